@@ -1,0 +1,168 @@
+"""Newton solvers: fixed-parameter Newton and the bordered pseudo-arclength corrector.
+
+The corrector works with *scaled* unknowns ``z_hat = z / S`` (S = state and
+parameter scales) so that the bordered matrix is well conditioned even when a
+parameter is ~1e5 while angles are ~1; the residual rows are left as the user
+wrote them.  Buffers are preallocated once per continuation run because the
+target residuals cost only ~50 us and Python allocation would dominate.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg import lu_factor, lu_solve
+
+__all__ = ["newton_fixed", "BorderedCorrector", "lu_sign_logdet"]
+
+
+def lu_sign_logdet(lu_piv) -> tuple[float, float]:
+    """Sign and log|det| of a matrix from its scipy LU factorisation.
+
+    log-det avoids overflow: Bratu's Jacobian with N = 100 has det ~ 1e400.
+    """
+    lu, piv = lu_piv
+    d = np.diagonal(lu)
+    with np.errstate(divide="ignore"):
+        logdet = float(np.sum(np.log(np.abs(d))))
+    sign = -1.0 if (np.count_nonzero(piv != np.arange(piv.size)) % 2) else 1.0
+    sign *= float(np.prod(np.sign(d)))
+    return sign, logdet
+
+
+def newton_fixed(prob, x, p, tol=1e-10, max_iter=20, step_tol=1e-12):
+    """Newton on F(x, p) = 0 at fixed p.
+
+    Returns ``(x, converged, iterations, residual_norm, message)``; never raises
+    on non-convergence (callers decide), non-finite values count as failure.
+    """
+    x = np.array(x, dtype=float)
+    xs = prob.x_scale
+    rnorm = math.inf
+    for it in range(max_iter + 1):
+        f = prob.residual(x, p)
+        if not np.all(np.isfinite(f)):
+            return x, False, it, math.inf, "non-finite residual"
+        rnorm = float(np.max(np.abs(f))) if f.size else 0.0
+        if rnorm <= tol:
+            return x, True, it, rnorm, "converged"
+        if it == max_iter:
+            break
+        J = prob.jac_x(x, p)
+        if not np.all(np.isfinite(J)):
+            return x, False, it, rnorm, "non-finite Jacobian"
+        try:
+            dx = np.linalg.solve(J, -f)
+        except np.linalg.LinAlgError:
+            dx = np.linalg.lstsq(J, -f, rcond=None)[0]
+        x = x + dx
+        if np.max(np.abs(dx / xs)) <= step_tol:
+            # Quadratic convergence: the residual after this update is O(|dx|^2).
+            return x, True, it + 1, rnorm, "converged (step)"
+    return x, False, max_iter, rnorm, f"no convergence in {max_iter} iterations (|F| = {rnorm:.3g})"
+
+
+class BorderedCorrector:
+    """Pseudo-arclength Newton corrector for z = (x, p_k).
+
+    Solves ``F(x, p) = 0`` and ``<t, z - z_base>_W = ds`` where ``W`` holds the
+    arclength weights.  The unknown update is computed in scaled coordinates.
+    The LU of the last Newton matrix is kept: its last row is the previous
+    tangent, so the new tangent and the sign of the bordered determinant
+    (branch-point test) come for one extra back-substitution.
+    """
+
+    def __init__(self, prob, k, omega, S, tol, max_iter, step_tol, max_dist):
+        self.prob = prob
+        self.k = k
+        self.n = prob.n
+        self.omega = omega            # weights for scaled components
+        self.S = S                    # scales (n+1)
+        self.W = omega / S**2         # weights for physical components
+        self.tol = tol
+        self.max_iter = max_iter
+        self.step_tol = step_tol
+        self.max_dist = max_dist
+        self.A = np.empty((self.n + 1, self.n + 1))
+        self.rhs = np.empty(self.n + 1)
+        self.e_last = np.zeros(self.n + 1)
+        self.e_last[-1] = 1.0
+        self.lu = None
+        self.iterations = 0
+        self.message = ""
+
+    def assemble(self, x, p, t):
+        """Fill the bordered matrix at (x, p) with last row from tangent t; LU it."""
+        n = self.n
+        J = self.prob.jac_x(x, p)
+        Jp = self.prob.jac_p_col(x, p, self.k)
+        if not (np.all(np.isfinite(J)) and np.all(np.isfinite(Jp))):
+            return False
+        A = self.A
+        A[:n, :n] = J
+        A[:n, :n] *= self.S[:n]
+        A[:n, n] = Jp * self.S[n]
+        A[n, :] = self.omega * (t / self.S)
+        self.lu = lu_factor(A, check_finite=False)
+        return True
+
+    def correct(self, z_pred, z_base, t, ds, p):
+        """Newton from the predictor.  ``p`` is a work parameter vector (modified).
+
+        Returns ``(z, converged)``; ``self.iterations``/``self.message`` explain.
+        """
+        n, k = self.n, self.k
+        z = z_pred.copy()
+        Wt = self.W * t
+        self.lu = None
+        prev = math.inf
+        for it in range(self.max_iter + 1):
+            x = z[:n]
+            p[k] = z[n]
+            f = self.prob.residual(x, p)
+            if not np.all(np.isfinite(f)):
+                self.iterations, self.message = it, "non-finite residual"
+                return z, False
+            rnorm = float(np.max(np.abs(f)))
+            if rnorm <= self.tol:
+                self.iterations, self.message = it, "converged"
+                return z, True
+            if it == self.max_iter:
+                break
+            # A residual that grows after the first correction means Newton is
+            # leaving the basin: give up early and let the step be shrunk.
+            if it >= 2 and rnorm > prev:
+                self.iterations, self.message = it, f"diverging (|F| {prev:.3g} -> {rnorm:.3g})"
+                return z, False
+            prev = rnorm
+            if not self.assemble(x, p, t):
+                self.iterations, self.message = it, "non-finite Jacobian"
+                return z, False
+            self.rhs[:n] = -f
+            self.rhs[n] = ds - Wt @ (z - z_base)
+            dzh = lu_solve(self.lu, self.rhs, check_finite=False)
+            if not np.all(np.isfinite(dzh)):
+                self.iterations, self.message = it, "singular bordered matrix"
+                return z, False
+            z += self.S * dzh
+            # Guard against branch jumping: the corrector may only move a
+            # fraction of the step away from the predictor.
+            dist = math.sqrt(float(self.W @ (z - z_pred) ** 2))
+            if dist > self.max_dist * abs(ds):
+                self.iterations, self.message = it + 1, "corrector moved too far from the predictor"
+                return z, False
+            if float(np.max(np.abs(dzh))) <= self.step_tol:
+                self.iterations, self.message = it + 1, "converged (step)"
+                return z, True
+        self.iterations, self.message = self.max_iter, f"no convergence in {self.max_iter} iterations"
+        return z, False
+
+    def tangent(self, x, p, t_prev, reuse=True):
+        """Unit tangent (W-norm) oriented like t_prev, plus (sign, logdet) of the bordered matrix."""
+        if self.lu is None or not reuse:
+            if not self.assemble(x, p, t_prev):
+                return None, (0.0, -math.inf)
+        th = lu_solve(self.lu, self.e_last, check_finite=False)
+        nrm = math.sqrt(float(self.omega @ th**2))
+        t = self.S * th / nrm
+        return t, lu_sign_logdet(self.lu)

@@ -1,0 +1,443 @@
+"""Read a gear URDF and its ``mlg:`` extension elements into a plain description.
+
+This module knows XML, not mechanics: it checks that every name an extension element uses
+exists, converts units to SI and resolves attachment points to link-frame coordinates.  The
+kinematic tree itself is read by Pinocchio (``mlg_pin.gear``) from the very same file; nothing
+here repeats a number of the file.
+
+Extension elements (namespace ``urn:mlg-pin``), see ``urdf/mlg.urdf`` for the bundled gear:
+
+``<loop_joint name type="spherical"><link1 link xyz rpy/><link2 link xyz rpy/></loop_joint>``
+    Isaac-Sim importer convention: a point closure between two links.  Optional attribute
+    ``mlg:redundant_axis_of="JOINT"``: the closure's component along that revolute joint's
+    axis is implied by the other equations (planar loop) and is dropped.
+``<mlg:parameter name value unit [min] [description]/>``
+    A named parameter; any attribute of the elements below may name one instead of a number.
+``<mlg:spring name stiffness free_length>`` with two ``<mlg:end link from toward distance/>``
+    A linear spring; end point = from + distance * unit(toward - from) in the link's frame,
+    ``from``/``toward`` naming ``com``, a joint of that link (its own or a child) or a loop end.
+``<mlg:actuator name force action="push|pull">`` with two ends: a force along the line of its ends.
+``<mlg:joint_moment name joint moment/>``: a moment on a revolute joint, conjugate to its angle.
+``<mlg:overcentre_angle lower_link upper_link knee/>``, ``<mlg:stop name coordinate lower/>``,
+``<mlg:gravity xyz/>``, ``<mlg:paper_frame euler unit/>``.
+"""
+from __future__ import annotations
+
+import math
+import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import GearFileError
+
+NS = "urn:mlg-pin"
+_Q = "{%s}" % NS
+
+# unit -> (factor to SI, SI unit shown in reports)
+UNITS = {
+    "m": (1.0, "m"),
+    "N": (1.0, "N"),
+    "N/m": (1.0, "N/m"),
+    "N*m": (1.0, "N*m"),
+    "rad": (1.0, "rad"),
+    "deg": (math.pi / 180.0, "rad"),
+    "1": (1.0, "1"),
+}
+
+
+@dataclass(frozen=True)
+class Parameter:
+    name: str
+    value: float            # SI
+    unit: str               # unit as written in the file (deg stays "deg" for display)
+    minimum: float | None
+    description: str
+
+    @property
+    def si_unit(self) -> str:
+        return UNITS[self.unit][1]
+
+    def display_value(self) -> float:
+        """Value in the file's unit (degrees for an angle written in degrees)."""
+        return self.value / UNITS[self.unit][0]
+
+
+@dataclass(frozen=True)
+class ValueRef:
+    """An attribute that is either a number or the name of a parameter."""
+    parameter: str | None
+    constant: float = 0.0
+
+    def resolve(self, values: dict[str, float]) -> float:
+        return values[self.parameter] if self.parameter is not None else self.constant
+
+
+@dataclass(frozen=True)
+class Attachment:
+    """A point on a link: from + distance * unit(toward - from), link-frame coordinates."""
+    link: str
+    origin: np.ndarray      # the 'from' point, link frame
+    direction: np.ndarray   # unit vector, link frame
+    distance: ValueRef
+    from_name: str
+    toward_name: str
+
+    def local_point(self, values: dict[str, float]) -> np.ndarray:
+        return self.origin + self.distance.resolve(values) * self.direction
+
+
+@dataclass(frozen=True)
+class LoopClosure:
+    name: str
+    link1: str
+    placement1: tuple[np.ndarray, np.ndarray]   # (xyz, rpy) w.r.t. link1's frame
+    link2: str
+    placement2: tuple[np.ndarray, np.ndarray]
+    redundant_axis_of: str | None
+
+
+@dataclass(frozen=True)
+class TwoPointElement:
+    name: str
+    kind: str                       # "spring" | "actuator"
+    ends: tuple[Attachment, Attachment]
+    stiffness: ValueRef | None = None
+    free_length: ValueRef | None = None
+    force: ValueRef | None = None
+    action: str = "push"            # actuators: "push" drives the ends apart
+
+
+@dataclass(frozen=True)
+class JointMoment:
+    name: str
+    joint: str
+    moment: ValueRef
+
+
+@dataclass(frozen=True)
+class OvercentreAngle:
+    lower_link: str
+    upper_link: str
+    knee: str
+
+
+@dataclass(frozen=True)
+class Stop:
+    name: str
+    coordinate: str
+    lower: ValueRef
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    name: str
+    type: str
+    parent: str
+    child: str
+    xyz: np.ndarray
+    rpy: np.ndarray
+    axis: np.ndarray
+
+
+@dataclass(frozen=True)
+class LinkInfo:
+    name: str
+    mass: float
+    com: np.ndarray
+
+
+@dataclass
+class GearDescription:
+    path: str
+    xml: str
+    links: dict[str, LinkInfo]
+    joints: dict[str, JointInfo]
+    parameters: dict[str, Parameter]
+    loops: list[LoopClosure]
+    springs: list[TwoPointElement]
+    actuators: list[TwoPointElement]
+    joint_moments: list[JointMoment]
+    overcentre: OvercentreAngle
+    stops: list[Stop]
+    gravity: np.ndarray
+    paper_frame_euler: np.ndarray | None = None
+    root_link: str = ""
+    parent_joint_of: dict[str, str] = field(default_factory=dict)
+
+    def parameter_values(self) -> dict[str, float]:
+        return {n: p.value for n, p in self.parameters.items()}
+
+    # --- zero-pose geometry, for reports and for the paper's formulation -------------------
+    def link_placement_zero(self, link: str) -> tuple[np.ndarray, np.ndarray]:
+        """(R, p) of a link frame in the world with every joint at 0."""
+        chain = []
+        while link != self.root_link:
+            j = self.joints[self.parent_joint_of[link]]
+            chain.append(j)
+            link = j.parent
+        R, p = np.eye(3), np.zeros(3)
+        for j in reversed(chain):
+            Rj = _rpy_matrix(j.rpy)
+            p = p + R @ j.xyz
+            R = R @ Rj
+        return R, p
+
+    def point_zero(self, link: str, local: np.ndarray) -> np.ndarray:
+        R, p = self.link_placement_zero(link)
+        return p + R @ np.asarray(local, float)
+
+
+def _rpy_matrix(rpy) -> np.ndarray:
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+def _vec(text: str | None, n: int, what: str, default: str | None = None) -> np.ndarray:
+    if text is None:
+        if default is None:
+            raise GearFileError(f"{what}: missing attribute")
+        text = default
+    try:
+        v = np.array([float(t) for t in text.split()], float)
+    except ValueError:
+        raise GearFileError(f"{what}: '{text}' is not a list of {n} numbers") from None
+    if v.shape != (n,) or not np.all(np.isfinite(v)):
+        raise GearFileError(f"{what}: '{text}' is not a list of {n} finite numbers")
+    return v
+
+
+def _req(e: ET.Element, attr: str, what: str) -> str:
+    v = e.get(attr)
+    if v is None or not v.strip():
+        raise GearFileError(f"{what}: missing attribute '{attr}'")
+    return v.strip()
+
+
+def load_description(path: str | os.PathLike) -> GearDescription:
+    """Parse ``path`` (a gear URDF) with its extension elements; raise GearFileError on any problem."""
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as f:
+            xml = f.read()
+    except OSError as exc:
+        raise GearFileError(f"cannot read URDF '{path}': {exc.strerror}") from None
+    return parse_description(xml, path)
+
+
+def parse_description(xml: str, path: str = "<string>") -> GearDescription:
+    try:
+        root = ET.fromstring(xml)
+    except ET.ParseError as exc:
+        raise GearFileError(f"{path}: malformed XML ({exc})") from None
+    if root.tag != "robot":
+        raise GearFileError(f"{path}: the root element is <{root.tag}>, not <robot>")
+
+    links: dict[str, LinkInfo] = {}
+    for le in root.findall("link"):
+        name = _req(le, "name", f"{path}: <link>")
+        mass, com = 0.0, np.zeros(3)
+        inertial = le.find("inertial")
+        if inertial is not None:
+            me = inertial.find("mass")
+            if me is not None:
+                try:
+                    mass = float(_req(me, "value", f"{path}: link '{name}' <mass>"))
+                except ValueError:
+                    raise GearFileError(f"{path}: link '{name}' has a non-numeric mass") from None
+                if not mass >= 0.0:
+                    raise GearFileError(f"{path}: link '{name}' has a negative mass {mass}")
+            oe = inertial.find("origin")
+            if oe is not None:
+                com = _vec(oe.get("xyz"), 3, f"{path}: link '{name}' inertial origin", "0 0 0")
+        links[name] = LinkInfo(name, mass, com)
+    if not links:
+        raise GearFileError(f"{path}: the URDF has no <link>")
+
+    joints: dict[str, JointInfo] = {}
+    parent_joint_of: dict[str, str] = {}
+    for je in root.findall("joint"):
+        name = _req(je, "name", f"{path}: <joint>")
+        what = f"{path}: joint '{name}'"
+        jtype = _req(je, "type", what)
+        pe, ce = je.find("parent"), je.find("child")
+        if pe is None or ce is None:
+            raise GearFileError(f"{what}: needs <parent> and <child>")
+        parent, child = _req(pe, "link", what + " <parent>"), _req(ce, "link", what + " <child>")
+        for ln in (parent, child):
+            if ln not in links:
+                raise GearFileError(f"{what}: names link '{ln}' that the URDF does not have")
+        if child in parent_joint_of:
+            raise GearFileError(f"{what}: link '{child}' already has parent joint "
+                                f"'{parent_joint_of[child]}' (write a loop as <loop_joint>)")
+        oe = je.find("origin")
+        xyz = _vec(None if oe is None else oe.get("xyz"), 3, what + " origin xyz", "0 0 0")
+        rpy = _vec(None if oe is None else oe.get("rpy"), 3, what + " origin rpy", "0 0 0")
+        ae = je.find("axis")
+        axis = _vec(None if ae is None else ae.get("xyz"), 3, what + " axis", "1 0 0")
+        if jtype in ("revolute", "continuous", "prismatic"):
+            na = np.linalg.norm(axis)
+            if na < 1e-12:
+                raise GearFileError(f"{what}: zero axis")
+            axis = axis / na
+        joints[name] = JointInfo(name, jtype, parent, child, xyz, rpy, axis)
+        parent_joint_of[child] = name
+    roots = [ln for ln in links if ln not in parent_joint_of]
+    if len(roots) != 1:
+        raise GearFileError(f"{path}: the joints must form one tree (roots found: {roots})")
+
+    # --- parameters -----------------------------------------------------------------------
+    parameters: dict[str, Parameter] = {}
+    for pe in root.findall(_Q + "parameter"):
+        name = _req(pe, "name", f"{path}: <mlg:parameter>")
+        what = f"{path}: <mlg:parameter {name}>"
+        unit = pe.get("unit", "1")
+        if unit not in UNITS:
+            raise GearFileError(f"{what}: unknown unit '{unit}' (known: {', '.join(UNITS)})")
+        try:
+            value = float(_req(pe, "value", what)) * UNITS[unit][0]
+        except ValueError:
+            raise GearFileError(f"{what}: value '{pe.get('value')}' is not a number") from None
+        minimum = pe.get("min")
+        try:
+            minimum = None if minimum is None else float(minimum) * UNITS[unit][0]
+        except ValueError:
+            raise GearFileError(f"{what}: min '{pe.get('min')}' is not a number") from None
+        if not math.isfinite(value):
+            raise GearFileError(f"{what}: value is not finite")
+        if minimum is not None and value < minimum:
+            raise GearFileError(f"{what}: value {pe.get('value')} {unit} is below its minimum {pe.get('min')}")
+        if name in parameters:
+            raise GearFileError(f"{what}: defined twice")
+        parameters[name] = Parameter(name, value, unit, minimum, pe.get("description", ""))
+
+    def ref(e: ET.Element, attr: str, what: str) -> ValueRef:
+        text = _req(e, attr, what)
+        try:
+            return ValueRef(None, float(text))
+        except ValueError:
+            pass
+        if text not in parameters:
+            raise GearFileError(f"{what}: '{attr}' names parameter '{text}' that the URDF does not define")
+        return ValueRef(text)
+
+    # --- loops ------------------------------------------------------------------------------
+    loops: list[LoopClosure] = []
+    for lj in root.findall("loop_joint"):
+        name = _req(lj, "name", f"{path}: <loop_joint>")
+        what = f"{path}: loop_joint '{name}'"
+        if lj.get("type", "spherical") != "spherical":
+            raise GearFileError(f"{what}: only type=\"spherical\" (point) closures are supported")
+        ends = []
+        for tag in ("link1", "link2"):
+            e = lj.find(tag)
+            if e is None:
+                raise GearFileError(f"{what}: needs <{tag}>")
+            ln = _req(e, "link", f"{what} <{tag}>")
+            if ln not in links:
+                raise GearFileError(f"{what}: names link '{ln}' that the URDF does not have")
+            ends.append((ln, (_vec(e.get("xyz"), 3, f"{what} <{tag}> xyz", "0 0 0"),
+                              _vec(e.get("rpy"), 3, f"{what} <{tag}> rpy", "0 0 0"))))
+        red = lj.get(_Q + "redundant_axis_of")
+        if red is not None and (red not in joints or joints[red].type not in ("revolute", "continuous")):
+            raise GearFileError(f"{what}: mlg:redundant_axis_of names '{red}', not a revolute joint of the URDF")
+        loops.append(LoopClosure(name, ends[0][0], ends[0][1], ends[1][0], ends[1][1], red))
+
+    loop_points = {}
+    for lp in loops:
+        loop_points[(lp.link1, lp.name)] = lp.placement1[0]
+        loop_points[(lp.link2, lp.name)] = lp.placement2[0]
+
+    def link_point(link: str, ref_name: str, what: str) -> np.ndarray:
+        if ref_name == "com":
+            return links[link].com
+        j = joints.get(ref_name)
+        if j is not None:
+            if j.child == link:
+                return np.zeros(3)
+            if j.parent == link:
+                return j.xyz
+        if (link, ref_name) in loop_points:
+            return loop_points[(link, ref_name)]
+        raise GearFileError(f"{what}: '{ref_name}' is not 'com', a joint of link '{link}' or a loop end on it")
+
+    def attachment(e: ET.Element, what: str) -> Attachment:
+        ln = _req(e, "link", what)
+        if ln not in links:
+            raise GearFileError(f"{what}: names link '{ln}' that the URDF does not have")
+        fr, to = _req(e, "from", what), _req(e, "toward", what)
+        o = link_point(ln, fr, what)
+        t = link_point(ln, to, what)
+        d = t - o
+        nd = np.linalg.norm(d)
+        if nd < 1e-9:
+            raise GearFileError(f"{what}: 'from' and 'toward' are the same point")
+        return Attachment(ln, o, d / nd, ref(e, "distance", what), fr, to)
+
+    def two_point(e: ET.Element, kind: str) -> TwoPointElement:
+        name = _req(e, "name", f"{path}: <mlg:{kind}>")
+        what = f"{path}: <mlg:{kind} {name}>"
+        ends = e.findall(_Q + "end")
+        if len(ends) != 2:
+            raise GearFileError(f"{what}: needs exactly two <mlg:end>")
+        a = (attachment(ends[0], what + " end 1"), attachment(ends[1], what + " end 2"))
+        if kind == "spring":
+            return TwoPointElement(name, kind, a, stiffness=ref(e, "stiffness", what),
+                                   free_length=ref(e, "free_length", what))
+        action = e.get("action", "push")
+        if action not in ("push", "pull"):
+            raise GearFileError(f"{what}: action must be 'push' or 'pull', not '{action}'")
+        return TwoPointElement(name, kind, a, force=ref(e, "force", what), action=action)
+
+    springs = [two_point(e, "spring") for e in root.findall(_Q + "spring")]
+    actuators = [two_point(e, "actuator") for e in root.findall(_Q + "actuator")]
+
+    joint_moments = []
+    for e in root.findall(_Q + "joint_moment"):
+        name = _req(e, "name", f"{path}: <mlg:joint_moment>")
+        what = f"{path}: <mlg:joint_moment {name}>"
+        jn = _req(e, "joint", what)
+        if jn not in joints or joints[jn].type not in ("revolute", "continuous"):
+            raise GearFileError(f"{what}: names '{jn}', not a revolute joint of the URDF")
+        joint_moments.append(JointMoment(name, jn, ref(e, "moment", what)))
+
+    oc = root.find(_Q + "overcentre_angle")
+    if oc is None:
+        raise GearFileError(f"{path}: needs an <mlg:overcentre_angle> element")
+    what = f"{path}: <mlg:overcentre_angle>"
+    overcentre = OvercentreAngle(_req(oc, "lower_link", what), _req(oc, "upper_link", what), _req(oc, "knee", what))
+    for ln in (overcentre.lower_link, overcentre.upper_link):
+        if ln not in links:
+            raise GearFileError(f"{what}: names link '{ln}' that the URDF does not have")
+    kj = joints.get(overcentre.knee)
+    if kj is None or kj.parent != overcentre.lower_link or kj.child != overcentre.upper_link:
+        raise GearFileError(f"{what}: knee '{overcentre.knee}' must be the joint from "
+                            f"'{overcentre.lower_link}' to '{overcentre.upper_link}'")
+
+    stops = []
+    for e in root.findall(_Q + "stop"):
+        name = _req(e, "name", f"{path}: <mlg:stop>")
+        what = f"{path}: <mlg:stop {name}>"
+        if e.get("coordinate") != "overcentre_angle":
+            raise GearFileError(f"{what}: coordinate must be 'overcentre_angle'")
+        stops.append(Stop(name, "overcentre_angle", ref(e, "lower", what)))
+
+    ge = root.find(_Q + "gravity")
+    gravity = _vec(None if ge is None else ge.get("xyz"), 3, f"{path}: <mlg:gravity>", "0 0 -9.81")
+
+    pf = root.find(_Q + "paper_frame")
+    paper_euler = None
+    if pf is not None:
+        unit = pf.get("unit", "rad")
+        if unit not in ("rad", "deg"):
+            raise GearFileError(f"{path}: <mlg:paper_frame>: unit must be rad or deg")
+        paper_euler = _vec(pf.get("euler"), 3, f"{path}: <mlg:paper_frame> euler") * UNITS[unit][0]
+
+    return GearDescription(path, xml, links, joints, parameters, loops, springs, actuators,
+                           joint_moments, overcentre, stops, gravity, paper_euler, roots[0], parent_joint_of)

@@ -1,0 +1,247 @@
+<?xml version="1.0"?>
+<!--
+  Main landing gear of Yin et al., "Optimization of a Main Landing Gear Locking Mechanism
+  Using Bifurcation Analysis", J. Aircraft 54(6), 2017 (Table 1).  This file is the one source
+  of the gear's geometry: every result of mlg-pin is computed from it.
+
+  Frame: the paper's global frame O-XYZ.  O where the three rotation axes cross, X the strut's
+  rotation axis (forward), Z vertically DOWN, Y by the right-hand rule; gravity is +Z (see
+  <mlg:gravity>).  SI units, radians (a <mlg:parameter> may say unit="deg"; it is converted).
+
+  Zero pose (all joint angles 0): the gear down (theta1 = 0), the side-stay straight along A->B,
+  the lock links in the "below over-centre" assembly.  Every link frame is parallel to the world
+  frame in the zero pose, so every xyz below is a world vector at theta1 = 0:
+    A  = side_stay_fold origin          (Table 1: A)
+    B  = loop_joint B, strut end        (Table 1: B at theta1 = 0)
+    H  = loop_joint H, strut end        (Table 1: "F" at theta1 = 0)
+    knee   = A + l2 * (B - A)/|B - A|   (side-stay knee)
+    P  = centre of link 2 + l24 * (link-2 axis turned by beta24 in the side-stay plane)
+    lock knee E: |E - P| = l4, |H - E| = l5, in the side-stay plane (below over-centre)
+  Lengths between joint frames are Table 1's l2..l5; masses are Table 1's m1..m5 with the CG at
+  the link centre (strut: at distance l1 from its axis, X = -C) and slender-rod inertias.
+
+  Tree: airframe -(strut_hinge)- strut;  airframe -(side_stay_fold, side_stay_swing: the
+  universal joint at A, first axis along OA, second normal to the side-stay plane)-
+  side_stay_upper -(side_stay_knee)- side_stay_lower;  side_stay_upper -(lock_joint at P)-
+  lock_link_lower -(lock_knee)- lock_link_upper.
+  Loops (Isaac-Sim-style <loop_joint>): B closes side_stay_lower on the strut, H closes
+  lock_link_upper on the strut.  The lock-link loop is planar, so H's component along the
+  lock-knee axis is redundant and dropped (mlg:redundant_axis_of).
+
+  Force elements and parameters are <mlg:*> extension elements (namespace urn:mlg-pin);
+  Pinocchio and yourdfpy ignore them.  An attribute that names a <mlg:parameter> takes its
+  value, so a study can vary it; anything else must be a number.
+-->
+<robot name="main_landing_gear" xmlns:mlg="urn:mlg-pin">
+
+  <material name="strut_grey"><color rgba="0.55 0.57 0.60 1"/></material>
+  <material name="stay_blue"><color rgba="0.20 0.40 0.75 1"/></material>
+  <material name="lock_orange"><color rgba="0.95 0.55 0.10 1"/></material>
+  <material name="airframe_dark"><color rgba="0.25 0.25 0.28 1"/></material>
+
+  <link name="airframe">
+    <visual>  <!-- a short beam between the strut hinge O and the side-stay hinge A -->
+      <origin xyz="0.07655 0.6039 0.14665" rpy="-0.1225621 -1.3325694 -1.5707963"/>
+      <geometry><box size="0.08 0.08 1.2523"/></geometry>
+      <material name="airframe_dark"/>
+    </visual>
+  </link>
+
+  <!-- Link 1, main strut: turns about OX by theta1; positive theta1 retracts the gear. -->
+  <joint name="strut_hinge" type="revolute">
+    <parent link="airframe"/>
+    <child link="strut"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <axis xyz="-1 0 0"/>
+    <limit lower="-0.1" upper="1.7" effort="1e6" velocity="1"/>
+  </joint>
+  <link name="strut">
+    <inertial>
+      <origin xyz="-0.7971 0 1.9224" rpy="0 0 0"/>
+      <mass value="1300.278"/>
+      <inertia ixx="1601.78" ixy="0" ixz="0" iyy="1601.78" iyz="0" izz="0"/>
+    </inertial>
+    <visual>  <!-- shock strut, centred on the CG -->
+      <origin xyz="-0.7971 0 1.9224" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.09" length="3.8448"/></geometry>
+      <material name="strut_grey"/>
+    </visual>
+    <visual>  <!-- trunnion along the hinge axis -->
+      <origin xyz="-0.40 0 0" rpy="0 1.5707963 0"/>
+      <geometry><cylinder radius="0.06" length="0.9"/></geometry>
+      <material name="strut_grey"/>
+    </visual>
+    <visual>  <!-- bracket to the side-stay joint B -->
+      <origin xyz="-0.7344 0.0659 1.6257" rpy="-2.3313163 -1.5707963 0"/>
+      <geometry><cylinder radius="0.035" length="0.1819"/></geometry>
+      <material name="strut_grey"/>
+    </visual>
+    <visual>  <!-- bracket to the lock-link joint H -->
+      <origin xyz="-0.45515 0.0111 0.2739" rpy="-0.0324495 1.5707963 0"/>
+      <geometry><cylinder radius="0.035" length="0.6843"/></geometry>
+      <material name="strut_grey"/>
+    </visual>
+    <visual>  <!-- wheel at the foot of the strut -->
+      <origin xyz="-0.7971 0 3.6" rpy="0 1.5707963 0"/>
+      <geometry><cylinder radius="0.55" length="0.35"/></geometry>
+      <material name="airframe_dark"/>
+    </visual>
+  </link>
+
+  <!-- Universal joint at A, first axis along OA: the side-stay plane turns about OA. -->
+  <joint name="side_stay_fold" type="revolute">
+    <parent link="airframe"/>
+    <child link="side_stay_plane"/>
+    <origin xyz="0.1531 1.2078 0.2933" rpy="0 0 0"/>
+    <axis xyz="0.1222554 0.9644684 0.2342098"/>
+    <limit lower="-3.2" upper="3.2" effort="1e6" velocity="1"/>
+  </joint>
+  <link name="side_stay_plane"/>  <!-- massless cross of the universal joint -->
+  <!-- Second axis: normal to the side-stay plane OAB (A x B at theta1 = 0). -->
+  <joint name="side_stay_swing" type="revolute">
+    <parent link="side_stay_plane"/>
+    <child link="side_stay_upper"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <axis xyz="0.8979357 -0.2080113 0.3878694"/>
+    <limit lower="-3.2" upper="3.2" effort="1e6" velocity="1"/>
+  </joint>
+
+  <!-- Link 2, upper side-stay, l2 from A to the knee. -->
+  <link name="side_stay_upper">
+    <inertial>
+      <origin xyz="-0.1643409 -0.2143923 0.2654799" rpy="0 0 0"/>
+      <mass value="73.197"/>
+      <inertia ixx="2.84111" ixy="-0.85966" ixz="1.06451" iyy="2.3786" iyz="1.38871" izz="1.78044"/>
+    </inertial>
+    <visual>
+      <origin xyz="-0.1643409 -0.2143923 0.2654799" rpy="0.4488207 0.6793369 -1.5707963"/>
+      <geometry><cylinder radius="0.045" length="0.7575"/></geometry>
+      <material name="stay_blue"/>
+    </visual>
+  </link>
+
+  <joint name="side_stay_knee" type="revolute">
+    <parent link="side_stay_upper"/>
+    <child link="side_stay_lower"/>
+    <origin xyz="-0.3286818 -0.4287847 0.5309597" rpy="0 0 0"/>
+    <axis xyz="0.8979357 -0.2080113 0.3878694"/>
+    <limit lower="-3.2" upper="3.2" effort="1e6" velocity="1"/>
+  </joint>
+
+  <!-- Link 3, lower side-stay, l3 from the knee to B. -->
+  <link name="side_stay_lower">
+    <inertial>
+      <origin xyz="-0.2480625 -0.3236121 0.4007257" rpy="0 0 0"/>
+      <mass value="69.296"/>
+      <inertia ixx="6.12821" ixy="-1.85427" ixz="2.29612" iyy="5.13059" iyz="2.99543" izz="3.84038"/>
+    </inertial>
+    <visual>
+      <origin xyz="-0.2480625 -0.3236121 0.4007257" rpy="0.4488207 0.6793369 -1.5707963"/>
+      <geometry><cylinder radius="0.045" length="1.1434"/></geometry>
+      <material name="stay_blue"/>
+    </visual>
+  </link>
+
+  <!-- Lock-link joint P on the upper side-stay: centre of link 2 + l24 at beta24 in the plane. -->
+  <joint name="lock_joint" type="revolute">
+    <parent link="side_stay_upper"/>
+    <child link="lock_link_lower"/>
+    <origin xyz="-0.3087646 -0.5075157 0.4426277" rpy="0 0 0"/>
+    <axis xyz="0.8979357 -0.2080113 0.3878694"/>
+    <limit lower="-3.2" upper="3.2" effort="1e6" velocity="1"/>
+  </joint>
+
+  <!-- Link 4, lower lock link, l4 from P to the lock knee E. -->
+  <link name="lock_link_lower">
+    <inertial>
+      <origin xyz="-0.0043186 -0.1441903 -0.0673436" rpy="0 0 0"/>
+      <mass value="10.492"/>
+      <inertia ixx="0.0885734" ixy="-0.00217776" ixz="-0.00101712" iyy="0.0159262" iyz="-0.0339601" izz="0.0727777"/>
+    </inertial>
+    <visual>
+      <origin xyz="-0.0043186 -0.1441903 -0.0673436" rpy="-3.1144628 1.1338571 1.5707963"/>
+      <geometry><cylinder radius="0.03" length="0.3184"/></geometry>
+      <material name="lock_orange"/>
+    </visual>
+  </link>
+
+  <!-- Lock knee E; its axis (the side-stay plane's normal) orients theta_ov. -->
+  <joint name="lock_knee" type="revolute">
+    <parent link="lock_link_lower"/>
+    <child link="lock_link_upper"/>
+    <origin xyz="-0.0086371 -0.2883805 -0.1346872" rpy="0 0 0"/>
+    <axis xyz="0.8979357 -0.2080113 0.3878694"/>
+    <limit lower="-3.2" upper="3.2" effort="1e6" velocity="1"/>
+  </joint>
+
+  <!-- Link 5, upper lock link, l5 from E to H on the strut. -->
+  <link name="lock_link_upper">
+    <inertial>
+      <origin xyz="0.0255509 -0.1948519 -0.1636703" rpy="0 0 0"/>
+      <mass value="7.788"/>
+      <inertia ixx="0.168105" ixy="0.0129245" ixz="0.0108563" iyy="0.0712363" iyz="-0.0827902" izz="0.100258"/>
+    </inertial>
+    <visual>
+      <origin xyz="0.0255509 -0.1948519 -0.1636703" rpy="3.0415201 0.8721525 1.5707963"/>
+      <geometry><cylinder radius="0.03" length="0.5115"/></geometry>
+      <material name="lock_orange"/>
+    </visual>
+  </link>
+
+  <!-- ===================== closed loops (Isaac Sim URDF importer convention) ===================== -->
+  <!-- B: universal joint, lower side-stay to strut (closed as a point: 3 position equations). -->
+  <loop_joint name="B" type="spherical">
+    <link1 link="side_stay_lower" xyz="-0.4961251 -0.6472243 0.8014513" rpy="0 0 0"/>
+    <link2 link="strut" xyz="-0.6717 0.1318 1.6257" rpy="0 0 0"/>
+  </loop_joint>
+  <!-- H: universal joint, upper lock link to strut.  Only its two in-plane components are kept:
+       the component along the lock knee's axis is implied by B (H lies on OB, in the plane). -->
+  <loop_joint name="H" type="spherical" mlg:redundant_axis_of="lock_knee">
+    <link1 link="lock_link_upper" xyz="0.0511017 -0.3897038 -0.3273405" rpy="0 0 0"/>
+    <link2 link="strut" xyz="-0.1132 0.0222 0.2739" rpy="0 0 0"/>
+  </loop_joint>
+
+  <!-- ===================== mlg-pin extensions ===================== -->
+  <mlg:gravity xyz="0 0 9.81"/>
+
+  <!-- Named parameters (Table 1 unless noted).  Any of them can be overridden per evaluation. -->
+  <mlg:parameter name="k" value="6000" unit="N/m" min="0" description="lock spring stiffness"/>
+  <mlg:parameter name="l_u" value="0.34" unit="m" min="0" description="lock spring free (unstrained) length"/>
+  <mlg:parameter name="s_u" value="0.2" unit="m" description="spring upper end: distance from the CG of the upper side-stay towards A"/>
+  <mlg:parameter name="s_l" value="0.225" unit="m" description="spring lower end: distance along the lower lock link from its reference point"/>
+  <mlg:parameter name="u_u" value="0.1" unit="m" description="unlock actuator upper end: distance from the CG of the upper side-stay towards A"/>
+  <mlg:parameter name="u_l" value="0.03" unit="m" description="unlock actuator lower end: distance along the lower lock link from its reference point"/>
+  <mlg:parameter name="F_u" value="0" unit="N" description="unlock actuator force (positive drives the lock links above over-centre)"/>
+  <mlg:parameter name="M_act" value="0" unit="N*m" description="retraction actuator moment on the strut hinge (positive retracts)"/>
+  <mlg:parameter name="stop_angle" value="-10" unit="deg" description="lock-link stop: lowest over-centre angle allowed (not in the paper: assumed)"/>
+
+  <!-- Lock spring between the upper side-stay and the lower lock link (paper eq. 7).
+       Each end: point = from + distance * unit(toward - from), in the link's frame, where from/toward
+       name a joint of that link (its own or a child), a loop_joint end on it, or "com". -->
+  <mlg:spring name="lock_spring" stiffness="k" free_length="l_u">
+    <mlg:end link="side_stay_upper" from="com" toward="side_stay_swing" distance="s_u"/>
+    <mlg:end link="lock_link_lower" from="lock_joint" toward="lock_knee" distance="s_l"/>
+  </mlg:spring>
+
+  <!-- Unlock actuator between the same two links (paper eq. 8).  action="push": a positive force
+       drives the two ends apart; "pull" draws them together. -->
+  <mlg:actuator name="unlock_actuator" force="F_u" action="push">
+    <mlg:end link="side_stay_upper" from="com" toward="side_stay_swing" distance="u_u"/>
+    <mlg:end link="lock_link_lower" from="com" toward="lock_knee" distance="u_l"/>
+  </mlg:actuator>
+
+  <!-- Retraction actuator: a moment about OX on the strut, conjugate to theta1 (paper eq. 9). -->
+  <mlg:joint_moment name="retraction_actuator" joint="strut_hinge" moment="M_act"/>
+
+  <!-- Over-centre angle theta_ov = theta4 - theta5: the signed angle, about the lock knee's axis,
+       from the upper lock link (H -> E) to the lower one (E -> P).  Zero when the lock links are
+       straight; positive = above over-centre. -->
+  <mlg:overcentre_angle lower_link="lock_link_lower" upper_link="lock_link_upper" knee="lock_knee"/>
+
+  <!-- Lock-link stops: a unilateral limit on theta_ov, imposed after the equilibrium (paper Sec. II.C). -->
+  <mlg:stop name="lock_link_stop" coordinate="overcentre_angle" lower="stop_angle"/>
+
+  <!-- Inputs of the paper's own formulation (mlg_pin.paper_model): its local side-stay frame
+       T'_g-l by the Euler angles of Table 1, X-Y'-Z'' order. -->
+  <mlg:paper_frame euler="-10.35 25.01 7.75" unit="deg"/>
+</robot>
