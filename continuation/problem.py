@@ -204,7 +204,11 @@ class Problem:
         F_xx symmetry: d/dx_i (w.Jv) = w.F_xx(e_i, v) = [(dJ/dv)^T w]_i.
         """
         vn = np.linalg.norm(v / self.x_scale)
-        eps = self.fd_step / max(vn, 1e-300)
+        # With a finite-difference Jacobian this is a nested difference, whose
+        # optimal step is eps**(1/4) rather than eps**(1/3) (rounding noise of
+        # the inner difference is divided by the outer step).
+        h = self.fd_step if self.jac_x_fn is not None else np.finfo(float).eps ** 0.25
+        eps = h / max(vn, 1e-300)
         xp = x + eps * v
         xm = x - eps * v
         Jpl = self.jac_x(xp, p)

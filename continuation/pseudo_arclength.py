@@ -12,9 +12,11 @@ Arclength uses a weighted norm on scaled unknowns ``(x / x_scale, p / p_scale)``
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg import LinAlgWarning
 
 from .branch import Branch, SpecialPoint
 from .newton import BorderedCorrector, lu_sign_logdet, newton_fixed
@@ -127,11 +129,20 @@ class _Stepper:
         return z if ok else None
 
     def tangent_at(self, z, a):
-        t, _ = self.corr.tangent(z[: self.n], self._p(z), a.t, reuse=False)
+        """Tangent at z oriented like a's; a's tangent where undefined (exactly at a BP)."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", LinAlgWarning)
+            t, _ = self.corr.tangent(z[: self.n], self._p(z), a.t, reuse=False)
+        if t is None or not np.all(np.isfinite(t)):
+            return a.t.copy()
         return t
 
     def det_at(self, z, a):
-        if not self.corr.assemble(z[: self.n], self._p(z), a.t):
+        with warnings.catch_warnings():
+            # Exactly at a branch point the bordered matrix is singular: det = 0 is the answer.
+            warnings.simplefilter("ignore", LinAlgWarning)
+            ok = self.corr.assemble(z[: self.n], self._p(z), a.t)
+        if not ok:
             return None
         sg, ld = lu_sign_logdet(self.corr.lu)
         # Scaled by a's |det| so the secant works on O(1) numbers (no overflow).
@@ -250,7 +261,19 @@ class _Stepper:
                 ds_eff = ds
             b = self._state(zb, tb, sgb, ldb, a.s + ds_eff)
             # -------- special points inside (a, b)
-            for sigma, sp, zs, ts in detect_and_locate(self, a, b, ds_eff):
+            found = detect_and_locate(self, a, b, ds_eff)
+            if (opts.locate_special_points and ds_eff > 16 * opts.ds_min and stop is None
+                    and any(sp.label in ("LP", "BP") and not sp.located for _, sp, _, _ in found)):
+                # A fold/branch-point test changed sign but no such point lies on
+                # the step: the usual signature of a jump to another branch (e.g.
+                # across the two sheets of a thin hyperbola).  Retry shorter.
+                steps -= 1
+                failed += 1
+                ds *= opts.step_shrink
+                if opts.verbose:
+                    print(f"  step rejected (unlocatable {[sp.label for _, sp, _, _ in found]}); ds -> {ds:.3g}")
+                continue
+            for sigma, sp, zs, ts in found:
                 self._add_special(sp, zs, ts if ts is not None else a.t, a.s + sigma)
                 if opts.verbose:
                     print(f"  {sp!r}")

@@ -20,10 +20,11 @@ Everything is SI: radians, metres, newtons.  Parameters are the file's ``<mlg:pa
 elements, in file order (``Gear.param_names``); ``Gear.parameter_vector(**overrides)`` builds
 a vector with some of them changed for one evaluation.
 
-Over-centre angle: ``theta_ov`` = signed angle, about the lock knee's axis, from the upper lock
-link (H -> E) to the lower lock link (E -> P); ``theta_ov = theta_ov_ref - q_knee``.  Zero when the
-lock links are straight; positive = above over-centre (the side the unlock actuator drives the
-links to), negative = below (the side the spring pulls them to, onto the stops).
+Over-centre angle: ``theta_ov`` = signed angle, about the lock knee's axis (as the URDF orients
+it), from the upper lock link (H -> E) to the lower lock link (E -> P); ``theta_ov = theta_ov_ref -
+q_knee``.  Zero when the lock links are straight; positive = above over-centre (the side the
+unlock actuator drives the links to), negative = below (the side the spring pulls them to, onto
+the stops).  The bundled URDF orients the knee axis so that this holds (docs/model.md).
 """
 from __future__ import annotations
 

@@ -154,35 +154,37 @@
   <!-- Link 4, lower lock link, l4 from P to the lock knee E. -->
   <link name="lock_link_lower">
     <inertial>
-      <origin xyz="-0.0043186 -0.1441903 -0.0673436" rpy="0 0 0"/>
+      <origin xyz="0.0205106 -0.1143674 -0.1088304" rpy="0 0 0"/>
       <mass value="10.492"/>
-      <inertia ixx="0.0885734" ixy="-0.00217776" ixz="-0.00101712" iyy="0.0159262" iyz="-0.0339601" izz="0.0727777"/>
+      <inertia ixx="0.0871674" ixy="0.00820383" ixz="0.00780665" iyy="0.0428939" iyz="-0.0435301" izz="0.0472161"/>
     </inertial>
     <visual>
-      <origin xyz="-0.0043186 -0.1441903 -0.0673436" rpy="-3.1144628 1.1338571 1.5707963"/>
+      <origin xyz="0.0205106 -0.1143674 -0.1088304" rpy="3.0123984 0.8102007 1.5707963"/>
       <geometry><cylinder radius="0.03" length="0.3184"/></geometry>
       <material name="lock_orange"/>
     </visual>
   </link>
 
-  <!-- Lock knee E; its axis (the side-stay plane's normal) orients theta_ov. -->
+  <!-- Lock knee E.  Its axis, normal to the side-stay plane, orients theta_ov: it points along
+       -(A x B), so that theta_ov is positive on the side the unlock actuator drives the links to
+       and negative on the side the spring pulls them to (see docs/model.md, "sign of theta_ov"). -->
   <joint name="lock_knee" type="revolute">
     <parent link="lock_link_lower"/>
     <child link="lock_link_upper"/>
-    <origin xyz="-0.0086371 -0.2883805 -0.1346872" rpy="0 0 0"/>
-    <axis xyz="0.8979357 -0.2080113 0.3878694"/>
+    <origin xyz="0.0410211 -0.2287348 -0.2176608" rpy="0 0 0"/>
+    <axis xyz="-0.8979357 0.2080113 -0.3878694"/>
     <limit lower="-3.2" upper="3.2" effort="1e6" velocity="1"/>
   </joint>
 
   <!-- Link 5, upper lock link, l5 from E to H on the strut. -->
   <link name="lock_link_upper">
     <inertial>
-      <origin xyz="0.0255509 -0.1948519 -0.1636703" rpy="0 0 0"/>
+      <origin xyz="0.0007217 -0.2246747 -0.1221835" rpy="0 0 0"/>
       <mass value="7.788"/>
-      <inertia ixx="0.168105" ixy="0.0129245" ixz="0.0108563" iyy="0.0712363" iyz="-0.0827902" izz="0.100258"/>
+      <inertia ixx="0.169798" ixy="0.000420959" ixz="0.000228928" iyy="0.0387565" iyz="-0.0712642" izz="0.131044"/>
     </inertial>
     <visual>
-      <origin xyz="0.0255509 -0.1948519 -0.1636703" rpy="3.0415201 0.8721525 1.5707963"/>
+      <origin xyz="0.0007217 -0.2246747 -0.1221835" rpy="3.1387706 1.0727073 1.5707963"/>
       <geometry><cylinder radius="0.03" length="0.5115"/></geometry>
       <material name="lock_orange"/>
     </visual>
@@ -197,7 +199,7 @@
   <!-- H: universal joint, upper lock link to strut.  Only its two in-plane components are kept:
        the component along the lock knee's axis is implied by B (H lies on OB, in the plane). -->
   <loop_joint name="H" type="spherical" mlg:redundant_axis_of="lock_knee">
-    <link1 link="lock_link_upper" xyz="0.0511017 -0.3897038 -0.3273405" rpy="0 0 0"/>
+    <link1 link="lock_link_upper" xyz="0.0014435 -0.4493495 -0.2443670" rpy="0 0 0"/>
     <link2 link="strut" xyz="-0.1132 0.0222 0.2739" rpy="0 0 0"/>
   </loop_joint>
 
@@ -224,7 +226,8 @@
   </mlg:spring>
 
   <!-- Unlock actuator between the same two links (paper eq. 8).  action="push": a positive force
-       drives the two ends apart; "pull" draws them together. -->
+       drives the two ends apart ("pull" draws them together).  Its ends sit close to the spring's,
+       so only a push can oppose the spring and unlock (docs/model.md). -->
   <mlg:actuator name="unlock_actuator" force="F_u" action="push">
     <mlg:end link="side_stay_upper" from="com" toward="side_stay_swing" distance="u_u"/>
     <mlg:end link="lock_link_lower" from="com" toward="lock_knee" distance="u_l"/>

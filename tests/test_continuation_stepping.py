@@ -1,0 +1,112 @@
+"""Step-size control, branch-jump guards, stopping rules, events and input validation."""
+import numpy as np
+import pytest
+
+import continuation as cont
+
+
+def test_thin_hyperbola_no_branch_jump():
+    # x^2 - p^2 = eps: the two sheets are 2 sqrt(eps) = 0.02 apart at p = 0 and the
+    # followed sheet turns by 90 degrees there; large steps would jump along x = -p.
+    eps = 1e-4
+    prob = cont.Problem(lambda x, p: np.array([x[0] ** 2 - p[0] ** 2 - eps]), np.array([2.0]), {"p": -2.0},
+                        jac_x=lambda x, p: np.array([[2 * x[0]]]), jac_p=lambda x, p: np.array([[-2 * p[0]]]))
+    br = cont.continuation(prob, "p", cont.ContinuationSettings(ds=0.1, ds_max=0.5, bounds={"p": (-2, 2)}))
+    assert br.success and "upper bound" in br.stop_reason
+    assert np.all(br.x[:, 0] > 0)
+    assert np.max(np.abs(br.x[:, 0] ** 2 - br.p[:, 0] ** 2 - eps)) <= 1e-10
+    assert br.x[:, 0].min() == pytest.approx(np.sqrt(eps), rel=0.05)  # went round the tip
+    assert not br.points("BP") and not br.points("LP")
+
+
+def test_two_nearby_parallel_branches():
+    d = 1e-3  # x = p^2 and x = p^2 + d
+    prob = cont.Problem(lambda x, p: np.array([(x[0] - p[0] ** 2) * (x[0] - p[0] ** 2 - d)]),
+                        np.array([1.0]), {"p": -1.0})
+    br = cont.continuation(prob, "p", cont.ContinuationSettings(ds=0.1, ds_max=0.5, bounds={"p": (-1, 1)}))
+    assert br.success and br.p[-1, 0] == pytest.approx(1.0, abs=1e-12)
+    assert np.max(np.abs(br.x[:, 0] - br.p[:, 0] ** 2)) < 1e-6
+
+
+def test_failing_corrector_shrinks_to_ds_min_and_says_why():
+    def F(x, p):  # model undefined for p >= 0.5
+        return np.array([np.nan]) if p[0] >= 0.5 else np.array([x[0] - p[0]])
+
+    prob = cont.Problem(F, np.array([0.0]), {"p": 0.0}, jac_x=lambda x, p: np.eye(1),
+                        jac_p=lambda x, p: -np.ones((1, 1)))
+    opts = cont.ContinuationSettings(ds=0.1, ds_max=0.2, ds_min=1e-6, max_steps=500)
+    br = cont.continuation(prob, "p", opts)
+    assert not br.success
+    assert "corrector failed to converge" in br.stop_reason and "ds_min" in br.stop_reason
+    assert "non-finite residual" in br.stop_reason and "near p = 0.49999" in br.stop_reason
+    assert 0.5 - 1e-5 < br.p[-1, 0] < 0.5
+    assert br.n_failed_steps > 5
+    assert "stopped: corrector failed" in str(br)
+
+
+def test_step_grows_on_easy_problem_and_respects_ds_max():
+    prob = cont.Problem(lambda x, p: np.array([x[0] - 2 * p[0]]), np.array([0.0]), {"p": 0.0})
+    opts = cont.ContinuationSettings(ds=1e-3, ds_max=0.1, bounds={"p": (-10, 1)})
+    br = cont.continuation(prob, "p", opts)
+    steps = np.diff(br.arclength)
+    assert steps.max() <= 0.1 + 1e-12 and steps[0] == pytest.approx(1e-3)
+    assert np.all(steps[1:12] / steps[:11] > 1.4)  # geometric growth by 1.5
+    assert br.p[-1, 0] == 1.0 and br.x[-1, 0] == pytest.approx(2.0, abs=1e-9)
+
+
+def test_direction_and_max_steps():
+    prob = cont.Problem(lambda x, p: np.array([x[0] - p[0]]), np.array([0.0]), {"p": 0.0})
+    br = cont.continuation(prob, "p", cont.ContinuationSettings(ds=0.01, ds_max=0.01, direction=-1, max_steps=7))
+    assert len(br) == 8 and br.stop_reason.startswith("reached max_steps = 7")
+    assert np.all(np.diff(br.p[:, 0]) < 0)
+    # weighted arclength: |dz|^2 = dx^2/2 + dp^2/2 with dx = dp -> dp = ds
+    assert br.p[-1, 0] == pytest.approx(-0.07, abs=1e-12)
+
+
+def test_user_event_observable_bound_and_stability_change():
+    # unit circle from (1, 0): event p = 0.5, stop when observable y = x drops below 0.2
+    prob = cont.Problem(lambda x, p: np.array([x[0] ** 2 + p[0] ** 2 - 1]), np.array([1.0]), {"p": 0.0},
+                        observables={"y": lambda x, p: x[0]}, events={"half": lambda x, p: p[0] - 0.5},
+                        stability=lambda x, p: x[0] - 0.6)
+    opts = cont.ContinuationSettings(ds=0.05, ds_max=0.2, observable_bounds={"y": (0.2, 2.0)})
+    br = cont.continuation(prob, "p", opts)
+    assert br.success and br.stop_reason == "reached y = 0.2 (lower bound)"
+    assert br.observables["y"][-1] == pytest.approx(0.2, abs=1e-9)
+    assert br.p[-1, 0] == pytest.approx(np.sqrt(1 - 0.04), abs=1e-9)
+    (uz,) = br.points("UZ")
+    assert uz.name == "half" and uz.p["p"] == pytest.approx(0.5, abs=1e-9)
+    assert uz.x[0] == pytest.approx(np.sqrt(0.75), abs=1e-9)
+    (sc,) = br.points("SC")
+    assert sc.x[0] == pytest.approx(0.6, abs=1e-9) and sc.p["p"] == pytest.approx(0.8, abs=1e-9)
+    assert br.stable[0] and not br.stable[-1]
+    # special points sit in the branch arrays, ordered along the branch
+    idx = [sp.index for sp in br.special_points]
+    assert idx == sorted(idx) and br.x[uz.index][0] == uz.x[0]
+
+
+def test_parameter_scaling_large_parameter():
+    # x = 1e-5 M with M ~ 1e5: p_scale makes one step cover the range sensibly
+    prob = cont.Problem(lambda x, p: np.array([x[0] - 1e-5 * p[0]]), np.array([0.0]), {"M": 0.0, "F": 3.0},
+                        p_scale={"M": 1e5}, x_scale=np.array([1.0]))
+    br = cont.continuation(prob, "M", cont.ContinuationSettings(ds=0.1, ds_max=0.2, bounds={"M": (0, 1e5)}))
+    assert br.stop_reason == "reached M = 100000 (upper bound)"
+    assert br.param("M")[-1] == 1e5 and br.x[-1, 0] == pytest.approx(1.0, abs=1e-9)
+    assert np.all(br.param("F") == 3.0) and 5 <= br.n_steps <= 12
+
+
+def test_bad_input_raises_clear_value_errors():
+    F = lambda x, p: np.array([x[0] - p[0]])
+    with pytest.raises(ValueError, match="unknown parameter 'q'"):
+        cont.continuation(cont.Problem(F, np.array([0.0]), {"p": 0.0}), "q")
+    with pytest.raises(ValueError, match="shape"):
+        cont.Problem(lambda x, p: np.array([1.0, 2.0]), np.array([0.0]), {"p": 0.0})
+    with pytest.raises(ValueError, match="not finite"):
+        cont.Problem(lambda x, p: np.array([np.inf]), np.array([0.0]), {"p": 0.0})
+    with pytest.raises(ValueError, match="non-finite"):
+        cont.Problem(F, np.array([np.nan]), {"p": 0.0})
+    with pytest.raises(ValueError, match="jac_x must return shape"):
+        cont.continuation(cont.Problem(F, np.array([0.0]), {"p": 0.0}, jac_x=lambda x, p: np.eye(2)), "p")
+    prob = cont.Problem(F, np.array([0.0]), {"p": 0.0})
+    assert list(prob.p_vector({"p": 2.0})) == [2.0]
+    with pytest.raises(cont.ConvergenceError):
+        cont.continuation(cont.Problem(lambda x, p: np.array([x[0] ** 2 + 1.0]), np.array([0.5]), {"p": 0.0}), "p")
