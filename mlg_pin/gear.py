@@ -52,8 +52,9 @@ def bundled_urdf() -> str:
     return str(resources.files("mlg_pin") / "data" / "mlg.urdf")
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors, or for the columns of a 3 x n matrix b (np.cross is slow on tiny arrays)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _hessian(h) -> np.ndarray:
@@ -223,7 +224,7 @@ class Gear:
         H = self._pos(self._upper_far)
         axis = self.data.oMi[self._knee_jid].rotation @ self.description.joints[self.description.overcentre.knee].axis
         v5, v4 = E - H, P - E
-        return math.atan2(float(np.dot(np.cross(v5, v4), axis)), float(np.dot(v5, v4)))
+        return math.atan2(float(np.dot(_cross(v5, v4), axis)), float(np.dot(v5, v4)))
 
     def overcentre_angle(self, x: np.ndarray) -> float:
         """theta_ov (rad) of a state or configuration; positive above over-centre."""
@@ -265,7 +266,7 @@ class Gear:
                     Jd = self._jac(cl["s1"]) - self._jac(cl["s2"])
                     Jw = pin.getJointJacobian(self.model, self.data, cl["basis_joint"], LWA)[3:]
                     # d(w.d) = (w x d).omega + w.dd   (w turns with the joint frame)
-                    Jc[cl["rows"]] = W.T @ Jd + np.cross(W.T, d) @ Jw
+                    Jc[cl["rows"]] = W.T @ Jd + np.vstack([_cross(W[:, 0], d), _cross(W[:, 1], d)]) @ Jw
                     info.append((cl, d, Jd, W, Jw))
         return c, Jc, info
 
@@ -383,9 +384,9 @@ class Gear:
             # Jc^T lam = Jd^T mu + Jw^T (mu x d),  mu = W lam turning with the basis joint's frame
             mu = W @ lm
             Hw = _hessian(pin.getJointKinematicHessian(m, d, cl["basis_joint"], LWA))[3:]
-            Mu = -_skew(mu) @ Jw                      # columns: d mu / dq_k = omega_k x mu
-            K = (np.einsum("a,aik->ik", np.cross(mu, dvec), Hw)
-                 + Jw.T @ (-_skew(dvec) @ Mu + _skew(mu) @ Jd)
+            Mu = -_cross(mu, Jw)                      # columns: d mu / dq_k = omega_k x mu
+            K = (np.einsum("a,aik->ik", _cross(mu, dvec), Hw)
+                 + Jw.T @ (_cross(mu, Jd) - _cross(dvec, Mu))
                  + np.einsum("a,aik->ik", mu, Hd)
                  + Jd.T @ Mu)
             Kq -= K
@@ -406,7 +407,7 @@ class Gear:
             t = R @ att.direction                                 # d p_end / ds, world
             Jw = pin.getJointJacobian(self.model, self.data, spec.joint, LWA)[3:]
             dd = sgn * t
-            dJd = sgn * (-_skew(t) @ Jw)                          # d J_point / ds
+            dJd = -sgn * _cross(t, Jw)                            # d J_point / ds
             u, length, Jd = geo["u"], geo["l"], geo["Jd"]
             dl = float(u @ dd)
             du = (dd - u * dl) / length
@@ -554,7 +555,10 @@ class Gear:
         # the stop acts as r * grad(theta_ov) on the generalized forces
         sol = self._linear_solve_forces(q, p, [], extra_col=-self.overcentre_gradient())
         x = np.concatenate([q, sol[: self.nc]])
-        return dict(x=x, stop_reaction=float(sol[self.nc]), in_contact=bool(sol[self.nc] >= 0.0))
+        r = float(sol[self.nc])
+        F = self.residual(x, p)
+        F[: self.nq] -= r * self.overcentre_gradient()      # the stop's generalized force
+        return dict(x=x, stop_reaction=r, in_contact=bool(r >= 0.0), residual_norm=float(np.linalg.norm(F)))
 
     def solve_equilibrium(self, x0: np.ndarray, p: np.ndarray, tol: float = 1e-9,
                           max_iter: int = 50) -> np.ndarray:
@@ -619,7 +623,7 @@ class Gear:
 
         def add(spec, r, f_world):
             pw = self._pos(spec, r)
-            fext[spec.joint] += d.oMi[spec.joint].actInv(pin.Force(f_world, np.cross(pw, f_world)))
+            fext[spec.joint] += d.oMi[spec.joint].actInv(pin.Force(f_world, _cross(pw, f_world)))
 
         out = {}
         for cl in self.closures:
@@ -644,7 +648,7 @@ class Gear:
             fw = d.oMi[jid].act(d.f[jid])          # spatial force about the world origin
             centre = d.oMi[jid].translation.copy()
             force = fw.linear.copy()
-            moment = fw.angular - np.cross(centre, force)
+            moment = fw.angular - _cross(centre, force)
             axis = d.oMi[jid].rotation @ self.description.joints[name].axis
             out[name] = dict(force=force, magnitude=float(np.linalg.norm(force)), moment=moment,
                              axial_moment=float(moment @ axis))
@@ -675,7 +679,7 @@ class Gear:
         Bp = self._pos(self._link_spec(j.child, *self._loop_end_on(j.child)))
         axis = self.data.oMi[self._jid[knee]].rotation @ j.axis
         v2, v3 = K - A, Bp - K
-        return math.atan2(float(np.dot(np.cross(v2, v3), axis)), float(np.dot(v2, v3)))
+        return math.atan2(float(np.dot(_cross(v2, v3), axis)), float(np.dot(v2, v3)))
 
     def _side_stay_knee_joint(self) -> str:
         # the knee is the joint whose child link carries a loop end and is not a lock link

@@ -1,0 +1,90 @@
+"""Shared plumbing of the benchmark scripts: machine info, medians, atomic writes, and the
+marked sections of docs/benchmarks.md that each script refreshes."""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import statistics
+import tempfile
+import time
+from importlib import metadata
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DOC = os.path.join(ROOT, "docs", "benchmarks.md")
+
+
+def machine_info() -> dict:
+    cpu = "unknown"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    versions = {}
+    for pkg in ("pin", "numpy", "scipy", "meshcat"):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            pass
+    return dict(platform=platform.platform(), cpu=cpu, cores=os.cpu_count(),
+                python=platform.python_version(), packages=versions,
+                date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
+
+
+def median_time(fn, repeats: int = 15, number: int = 200) -> float:
+    """Median over ``repeats`` of the mean time of ``number`` calls, seconds per call."""
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(number):
+            fn()
+        times.append((time.perf_counter() - t) / number)
+    return statistics.median(times)
+
+
+def atomic_write(path: str, text: str) -> None:
+    d = os.path.dirname(os.path.abspath(path))
+    os.makedirs(d, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.basename(path))
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def update_json(path: str, key: str, value) -> None:
+    """Set results[key] = value in a JSON file shared by several benchmarks."""
+    data = {}
+    if os.path.exists(path):
+        with open(path) as f:
+            data = json.load(f)
+    data[key] = value
+    data.setdefault("machine", machine_info())
+    atomic_write(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+
+
+def update_doc_section(name: str, markdown: str, doc: str = DOC) -> None:
+    """Replace the text between <!-- BEGIN name --> and <!-- END name --> (appended if absent)."""
+    begin, end = f"<!-- BEGIN {name} -->", f"<!-- END {name} -->"
+    text = open(doc).read() if os.path.exists(doc) else "# Benchmarks\n"
+    block = f"{begin}\n{markdown.rstrip()}\n{end}"
+    if begin in text and end in text:
+        head, rest = text.split(begin, 1)
+        _, tail = rest.split(end, 1)
+        text = head + block + tail
+    else:
+        text = text.rstrip() + "\n\n" + block + "\n"
+    atomic_write(doc, text)
+
+
+def machine_line(info: dict) -> str:
+    pk = ", ".join(f"{k} {v}" for k, v in info["packages"].items())
+    return f"Machine: {info['cpu']}, {info['cores']} cores, Python {info['python']}, {pk}; run {info['date']}."

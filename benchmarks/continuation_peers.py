@@ -1,0 +1,319 @@
+"""Side-by-side benchmark of `continuation` against bice and contique.
+
+Same problems, same counted residual / Jacobian callables, same stopping point
+(the first fold of the branch), medians of repeated runs.  Per package we report
+residual evaluations, dF/dx evaluations, dF/dp evaluations, wall time and the
+error of the fold parameter against an independent reference.
+
+* bice 0.4.6: pseudo-arclength stepper; folds detected by an eigenvalue sign
+  change and located by its built-in bisection (``always_locate_bifurcations``).
+  bice computes dF/dp by finite differences of the residual.
+* contique 1.1.1: local-parametrisation continuation; it has no fold detection
+  or location, so its fold estimate is the largest parameter value on the path
+  (the step after which the parameter starts to decrease ends the run).
+
+The peers are benchmark-only dependencies; the package never imports them.
+Writes ``benchmarks/results_continuation.json`` and the table between the
+``continuation-peers`` markers of ``docs/benchmarks.md``.
+
+Run:  .venv/bin/python benchmarks/continuation_peers.py [--repeats 5]
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import continuation as cont  # noqa: E402
+
+BEGIN = "<!-- BEGIN continuation-peers -->"
+END = "<!-- END continuation-peers -->"
+
+
+# --------------------------------------------------------------------------- problems
+class Counted:
+    """Residual F(x, p), Jacobian dF/dx and dF/dp with call counters."""
+
+    def __init__(self, F, J, Jp):
+        self._F, self._J, self._Jp = F, J, Jp
+        self.reset()
+
+    def reset(self):
+        self.nF = self.nJ = self.nJp = 0
+
+    def F(self, x, p):
+        self.nF += 1
+        return self._F(x, p)
+
+    def J(self, x, p):
+        self.nJ += 1
+        return self._J(x, p)
+
+    def Jp(self, x, p):
+        self.nJp += 1
+        return self._Jp(x, p)
+
+
+def bratu(N=100):
+    h = 1.0 / (N + 1)
+    off = np.full(N - 1, 1.0 / h**2)
+
+    def F(u, p):
+        r = -2.0 * u
+        r[1:] += u[:-1]
+        r[:-1] += u[1:]
+        return r / h**2 + p[0] * np.exp(u)
+
+    def J(u, p):
+        return np.diag(-2.0 / h**2 + p[0] * np.exp(u)) + np.diag(off, 1) + np.diag(off, -1)
+
+    def Jp(u, p):
+        return np.exp(u)[:, None]
+
+    # Reference fold: Newton on the standard extended system F = 0, J v = 0, v.v0 = 1
+    # with the analytic second derivatives (independent of the package under test).
+    u = 1.18 * np.sin(np.pi * np.arange(1, N + 1) * h)
+    lam = 3.5
+    v = np.sin(np.pi * np.arange(1, N + 1) * h)
+    v0 = v / np.linalg.norm(v)
+    v = v0.copy()
+    for _ in range(50):
+        Jm = J(u, [lam])
+        G = np.concatenate([F(u, [lam]), Jm @ v, [v0 @ v - 1]])
+        A = np.zeros((2 * N + 1, 2 * N + 1))
+        A[:N, :N], A[:N, 2 * N] = Jm, np.exp(u)
+        A[N:2 * N, :N] = np.diag(lam * np.exp(u) * v)
+        A[N:2 * N, N:2 * N] = Jm
+        A[N:2 * N, 2 * N] = np.exp(u) * v
+        A[2 * N, N:2 * N] = v0
+        d = np.linalg.solve(A, -G)
+        u, v, lam = u + d[:N], v + d[N:2 * N], lam + d[2 * N]
+        if np.max(np.abs(d)) < 1e-15:
+            break
+    return dict(name=f"Bratu N={N}", F=F, J=J, Jp=Jp, x0=np.zeros(N), p0=np.array([0.0]), k=0,
+                fold=float(lam), ds=0.1, ds_max=0.5)
+
+
+def cusp():
+    # x^3 - a x - b at a = 1, continued in b from x = -1.5: fold at b = 2 / (3 sqrt 3)
+    F = lambda x, p: np.array([x[0] ** 3 - p[0] * x[0] - p[1]])
+    J = lambda x, p: np.array([[3 * x[0] ** 2 - p[0]]])
+    Jp = lambda x, p: np.array([[-x[0], -1.0]])
+    return dict(name="cusp normal form x^3 - a x - b (fold in b, a = 1)", F=F, J=J, Jp=Jp,
+                x0=np.array([-1.5]), p0=np.array([1.0, -1.875]), k=1, fold=2 / (3 * np.sqrt(3)),
+                ds=0.05, ds_max=0.2)
+
+
+# --------------------------------------------------------------------------- runners
+def run_ours(pb, c: Counted):
+    names = [f"p{i}" for i in range(len(pb["p0"]))]
+    prob = cont.Problem(c.F, pb["x0"], dict(zip(names, pb["p0"])), jac_x=c.J, jac_p=c.Jp)
+    opts = cont.ContinuationSettings(ds=pb["ds"], ds_max=pb["ds_max"], stop_at=("LP",), max_steps=500,
+                                     detect_branch_points=False)
+    br = cont.continuation(prob, names[pb["k"]], opts)
+    lp = br.points("LP")[0]
+    return lp.p[names[pb["k"]]], dict(steps=br.n_steps)
+
+
+def run_bice(pb, c: Counted):
+    from bice import Equation, Problem
+
+    k = pb["k"]
+    p_fixed = pb["p0"].copy()
+
+    class Eq(Equation):
+        def __init__(self):
+            super().__init__()
+            self.u = pb["x0"].copy()
+            self.par = float(pb["p0"][k])
+
+        def _p(self):
+            p = p_fixed.copy()
+            p[k] = self.par
+            return p
+
+        def rhs(self, u):
+            return c.F(u, self._p())
+
+        def jacobian(self, u):
+            return c.J(u, self._p())
+
+    class Prob(Problem):
+        def __init__(self):
+            super().__init__()
+            self.eq_ = Eq()
+            self.add_equation(self.eq_)
+            self.continuation_parameter = (self.eq_, "par")
+
+    prob = Prob()
+    stp = prob.continuation_stepper
+    stp.ds, stp.ds_max = pb["ds"], pb["ds_max"]
+    stp.convergence_tolerance = 1e-10
+    prob.settings.always_locate_bifurcations = True
+    prob.settings.use_sparse_matrices = False
+    fold = None
+    steps = 0
+    with contextlib.redirect_stdout(io.StringIO()):
+        for steps in range(1, 501):
+            prob.continuation_step()
+            sol = prob.bifurcation_diagram.active_branch.solutions[-1]
+            if sol.is_bifurcation():
+                fold = sol.p
+                break
+    return fold, dict(steps=steps)
+
+
+def run_contique(pb, c: Counted):
+    import contique
+
+    k = pb["k"]
+    p_fixed = pb["p0"].copy()
+
+    def pv(lpf):
+        p = p_fixed.copy()
+        p[k] = lpf
+        return p
+
+    fun = lambda x, lpf, *_: c.F(x, pv(lpf))
+    dfdx = lambda x, lpf, *_: c.J(x, pv(lpf))
+    dfdl = lambda x, lpf, *_: c.Jp(x, pv(lpf))[:, k]
+    n = pb["x0"].size
+    best, prev, steps = -np.inf, -np.inf, 0
+    with contextlib.redirect_stdout(io.StringIO()):
+        gen = contique.solve(fun=fun, x0=pb["x0"].copy(), lpf0=float(pb["p0"][k]), jac=(dfdx, dfdl),
+                             dxmax=pb["ds"], dlpfmax=pb["ds"], maxsteps=500, maxiter=20, tol=1e-10)
+        for res in gen:
+            lpf = res.x[n]
+            steps += 1
+            if lpf < prev:  # first decrease: the fold was passed on the previous step
+                break
+            prev = lpf
+            best = max(best, lpf)
+    return best, dict(steps=steps - 1)
+
+
+RUNNERS = {"continuation (this package)": run_ours, "bice 0.4.6": run_bice, "contique 1.1.1": run_contique}
+
+
+def bench(pb, runner, repeats):
+    c = Counted(pb["F"], pb["J"], pb["Jp"])
+    rows = []
+    runner(pb, c)  # warm-up (imports, caches), not timed
+    for _ in range(repeats):
+        c.reset()
+        t0 = time.perf_counter()
+        fold, info = runner(pb, c)
+        dt = time.perf_counter() - t0
+        rows.append(dict(time=dt, nF=c.nF, nJ=c.nJ, nJp=c.nJp, fold=fold, **info))
+    med = lambda key: statistics.median(r[key] for r in rows)
+    fold = None if rows[0]["fold"] is None else float(rows[0]["fold"])
+    return dict(time_s=med("time"), residual_evals=med("nF"), jacobian_evals=med("nJ"),
+                dfdp_evals=med("nJp"), steps=med("steps"), fold=fold,
+                fold_error=None if fold is None else abs(fold - pb["fold"]), runs=len(rows))
+
+
+# --------------------------------------------------------------------------- output
+def machine_info():
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    vers = {}
+    for pkg in ("numpy", "scipy", "bice", "contique"):
+        try:
+            vers[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            vers[pkg] = "not installed"
+    return dict(platform=platform.platform(), cpu=cpu, cores=os.cpu_count(),
+                python=platform.python_version(), packages=vers)
+
+
+def atomic_write(path: Path, text: str):
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp_", suffix=path.name)
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def markdown(results, info, repeats):
+    lines = [
+        "## Continuation: fold location against bice and contique",
+        "",
+        f"Generated by `benchmarks/continuation_peers.py` (median of {repeats} runs each; same counted "
+        "callables; every package stops at its first fold).  Fold error is against an independent "
+        "reference (analytic for the cusp normal form; Newton on the standard extended system with "
+        "analytic second derivatives for Bratu).",
+        "",
+        f"Machine: {info['platform']}, CPU: {info['cpu']} ({info['cores']} cores), Python {info['python']}, "
+        + ", ".join(f"{k} {v}" for k, v in info["packages"].items()) + ".",
+        "",
+    ]
+    for res in results:
+        lines += [f"**{res['problem']}** (reference fold parameter {res['reference_fold']:.15g})", "",
+                  "| package | residual evals | dF/dx evals | dF/dp evals | steps | wall time [ms] | fold error |",
+                  "|---|---:|---:|---:|---:|---:|---:|"]
+        for pkg, r in res["packages"].items():
+            err = "not found" if r["fold_error"] is None else f"{r['fold_error']:.2e}"
+            lines.append(f"| {pkg} | {r['residual_evals']:g} | {r['jacobian_evals']:g} | {r['dfdp_evals']:g} | "
+                         f"{r['steps']:g} | {1e3 * r['time_s']:.2f} | {err} |")
+        lines.append("")
+    lines += [
+        "Notes: bice locates folds by bisection on the eigenvalue closest to zero (its default "
+        "tolerance) and differentiates in the parameter by finite differences of the residual "
+        "(counted as residual evaluations); its eigenvalue solve per step is part of its time.  "
+        "contique has no fold detection or location: its value is the largest parameter reached on "
+        "its path.  This package locates the fold by Newton on the minimally augmented system.",
+    ]
+    return "\n".join(lines)
+
+
+def write_docs(md: str):
+    path = ROOT / "docs" / "benchmarks.md"
+    path.parent.mkdir(exist_ok=True)
+    text = path.read_text() if path.exists() else f"# Benchmarks\n\n{BEGIN}\n{END}\n"
+    if BEGIN not in text or END not in text:
+        text = text.rstrip("\n") + f"\n\n{BEGIN}\n{END}\n"
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    atomic_write(path, f"{head}{BEGIN}\n{md}\n{END}{tail}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args(argv)
+    info = machine_info()
+    results = []
+    for pb in (bratu(100), cusp()):
+        res = dict(problem=pb["name"], reference_fold=pb["fold"], packages={})
+        for pkg, runner in RUNNERS.items():
+            res["packages"][pkg] = bench(pb, runner, args.repeats)
+            r = res["packages"][pkg]
+            print(f"{pb['name']:<55} {pkg:<28} F={r['residual_evals']:<6g} J={r['jacobian_evals']:<5g} "
+                  f"Jp={r['dfdp_evals']:<5g} t={1e3 * r['time_s']:8.2f} ms  err={r['fold_error']}")
+        results.append(res)
+    out = dict(machine=info, repeats=args.repeats, results=results)
+    atomic_write(ROOT / "benchmarks" / "results_continuation.json", json.dumps(out, indent=1))
+    write_docs(markdown(results, info, args.repeats))
+
+
+if __name__ == "__main__":
+    main()
