@@ -14,13 +14,12 @@ matrix well conditioned without changing the zero set of g.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 
-from .problem import ConvergenceError, Problem, fmt
+from .problem import ConvergenceError, Problem
 
 __all__ = ["FoldPoint", "locate_fold", "fold_continuation", "fold_system"]
 

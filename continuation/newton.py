@@ -11,23 +11,40 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import lu_factor, lu_solve
+from scipy.linalg.lapack import dgetrf, dgetrs
 
-__all__ = ["newton_fixed", "BorderedCorrector", "lu_sign_logdet"]
+__all__ = ["newton_fixed", "BorderedCorrector", "lu_sign_logdet", "lu_factor", "lu_solve"]
+
+
+# Thin LAPACK calls: scipy.linalg.lu_factor/lu_solve add ~20 us of argument
+# checking per call, which matters when a residual costs ~50 us.
+def lu_factor(A, check_finite=False):
+    lu, piv, _info = dgetrf(A)
+    return lu, piv
+
+
+def lu_solve(lu_piv, b, trans=0, check_finite=False):
+    x, _info = dgetrs(lu_piv[0], lu_piv[1], b, trans=trans)
+    return x
 
 
 def lu_sign_logdet(lu_piv) -> tuple[float, float]:
-    """Sign and log|det| of a matrix from its scipy LU factorisation.
+    """Sign and log|det| of a matrix from its LU factorisation (getrf, 0-based pivots).
 
     log-det avoids overflow: Bratu's Jacobian with N = 100 has det ~ 1e400.
     """
     lu, piv = lu_piv
     d = np.diagonal(lu)
     with np.errstate(divide="ignore"):
-        logdet = float(np.sum(np.log(np.abs(d))))
-    sign = -1.0 if (np.count_nonzero(piv != np.arange(piv.size)) % 2) else 1.0
-    sign *= float(np.prod(np.sign(d)))
+        logdet = float(np.log(np.abs(d)).sum())
+    flips = np.count_nonzero(d < 0) + np.count_nonzero(piv != np.arange(piv.size))
+    sign = 0.0 if logdet == -math.inf else (-1.0 if flips % 2 else 1.0)
     return sign, logdet
+
+
+def finite(a) -> bool:
+    """All entries finite (NaN/inf propagate into the sum; one reduction is cheap)."""
+    return math.isfinite(float(np.sum(a)))
 
 
 def newton_fixed(prob, x, p, tol=1e-10, max_iter=20, step_tol=1e-12):
@@ -96,7 +113,7 @@ class BorderedCorrector:
         n = self.n
         J = self.prob.jac_x(x, p)
         Jp = self.prob.jac_p_col(x, p, self.k)
-        if not (np.all(np.isfinite(J)) and np.all(np.isfinite(Jp))):
+        if not (finite(J) and finite(Jp)):
             return False
         A = self.A
         A[:n, :n] = J
@@ -120,7 +137,7 @@ class BorderedCorrector:
             x = z[:n]
             p[k] = z[n]
             f = self.prob.residual(x, p)
-            if not np.all(np.isfinite(f)):
+            if not finite(f):
                 self.iterations, self.message = it, "non-finite residual"
                 return z, False
             rnorm = float(np.max(np.abs(f)))
@@ -141,7 +158,7 @@ class BorderedCorrector:
             self.rhs[:n] = -f
             self.rhs[n] = ds - Wt @ (z - z_base)
             dzh = lu_solve(self.lu, self.rhs, check_finite=False)
-            if not np.all(np.isfinite(dzh)):
+            if not finite(dzh):
                 self.iterations, self.message = it, "singular bordered matrix"
                 return z, False
             z += self.S * dzh

@@ -19,7 +19,7 @@ import numpy as np
 from scipy.linalg import LinAlgWarning
 
 from .branch import Branch, SpecialPoint
-from .newton import BorderedCorrector, lu_sign_logdet, newton_fixed
+from .newton import BorderedCorrector, finite, lu_sign_logdet, newton_fixed
 from .problem import ConvergenceError, fmt
 from .special_points import cos_angle, detect_and_locate, illinois
 
@@ -170,13 +170,14 @@ class _Stepper:
         return _Pt(z, t, sg, ld, self.prob.stability(x, p), ev, s)
 
     # ------------------------------------------------------------ recording
-    def _record(self, z, t, s):
+    def _record(self, z, t, s, stab=False):
         x, p = z[: self.n], self._p(z)
         self.X.append(x.copy())
         self.PK.append(z[self.n])
         self.T.append(t.copy())
         self.SA.append(s)
-        self.STAB.append(self.prob.stability(x, p))
+        # stability may be an eigenvalue solve: reuse the value already computed for this point
+        self.STAB.append(self.prob.stability(x, p) if stab is False else stab)
         for name, val in self.prob.observe(x, p).items():
             self.OBS[name].append(val)
         hook = getattr(self.prob, "accept_point", None)
@@ -185,7 +186,7 @@ class _Stepper:
 
     def _add_special(self, sp, z, t, s):
         sp.index = len(self.X)
-        self._record(z, t, s)
+        self._record(z, t, s, sp.stability)
         self.specials.append(sp)
 
     # ------------------------------------------------------------ main loop
@@ -232,7 +233,7 @@ class _Stepper:
             if ok:
                 iters = self.corr.iterations
                 tb, (sgb, ldb) = self.corr.tangent(zb[:n], self._p(zb), a.t)
-                if tb is None or not np.all(np.isfinite(tb)):
+                if tb is None or not finite(tb):
                     ok, why = False, "non-finite tangent"
                 elif cos_angle(self.W, a.t, tb) < cos_max:
                     ok, why = False, f"tangent turned by more than {opts.max_angle_deg:g} deg"
@@ -279,7 +280,7 @@ class _Stepper:
                     print(f"  {sp!r}")
                 if sp.label in opts.stop_at and stop is None:
                     stop = f"reached the first {sp.label} at {self.param} = {fmt(sp.p[self.param])}"
-            self._record(zb, tb, b.s)
+            self._record(zb, tb, b.s, b.stab)
             if opts.verbose:
                 print(f"step {steps}: {self.param} = {fmt(zb[n])}, ds = {ds:.3g}, newton iters = {iters}")
             # -------- closed loop: the chord a->b passes by the start point

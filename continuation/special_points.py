@@ -24,7 +24,6 @@ import math
 
 import numpy as np
 
-from .branch import SpecialPoint
 
 __all__ = ["illinois", "detect_and_locate"]
 

@@ -111,3 +111,23 @@ def test_cusp_from_fold_continuation_matches_direct_solver():
     assert cp.located
     assert cp.p["a"] == pytest.approx(-0.12, abs=1e-9) and cp.p["b"] == pytest.approx(-0.008, abs=1e-9)
     assert cp.x[0] == pytest.approx(-0.2, abs=1e-9)
+
+
+def test_fold_continuation_from_foldpoint_matches_direct_solves():
+    prob = bratu_mu(20)
+    fp = cont.locate_fold(prob, 1.1 * np.sin(np.pi * np.linspace(0, 1, 22)[1:-1]), {"lam": 3.5, "mu": 0.0},
+                          param="lam").raise_if_failed()
+    opts = cont.ContinuationSettings(ds=0.05, ds_max=0.2, bounds={"mu": (-0.5, 0.5)}, max_steps=40)
+    fb = cont.fold_continuation(prob, fp, params=("lam", "mu"), opts=opts)
+    assert fb.success and fb.stop_reason == "reached mu = 0.5 (upper bound)"
+    mu, lam = fb.param("mu"), fb.param("lam")
+    assert np.all(np.diff(mu) > 0)
+    # every traced point is a fold: compare with direct solves at the same mu
+    for i in range(0, len(fb), max(1, len(fb) // 5)):
+        f = cont.locate_fold(prob, fb.x[i], {"lam": lam[i], "mu": mu[i]}, param="lam", tol=1e-12)
+        assert f.converged and abs(f.p["lam"] - lam[i]) < 1e-9
+    # slope of the traced curve at the start equals the IFT sensitivity
+    dlam_dmu = fb.tangent[0, -2] / fb.tangent[0, -1]
+    assert dlam_dmu == pytest.approx(fp.sensitivity("mu")[0], rel=1e-6)
+    # along the fold curve: fold_test (normalised w.F_xx(v,v)) keeps its sign -> no cusp
+    assert not fb.points("CP") and np.all(fb.observables["fold_test"] < 0)

@@ -110,3 +110,23 @@ def test_bad_input_raises_clear_value_errors():
     assert list(prob.p_vector({"p": 2.0})) == [2.0]
     with pytest.raises(cont.ConvergenceError):
         cont.continuation(cont.Problem(lambda x, p: np.array([x[0] ** 2 + 1.0]), np.array([0.5]), {"p": 0.0}), "p")
+
+
+def test_fold_in_large_units_with_scales():
+    # theta-like state ~ 1, moment-like parameter ~ 1e4, residual in N.m:
+    # F = 1e4 (x^3 - x) - M has folds at M = -+ 1e4 * 2 / (3 sqrt 3) = -+ 3849.0018
+    prob = cont.Problem(lambda x, p: np.array([1e4 * (x[0] ** 3 - x[0]) - p[0]]), np.array([-1.2]),
+                        {"M": 1e4 * (-1.728 + 1.2)}, jac_x=lambda x, p: np.array([[1e4 * (3 * x[0] ** 2 - 1)]]),
+                        jac_p=lambda x, p: -np.ones((1, 1)), p_scale={"M": 1e4},
+                        observables={"theta": lambda x, p: x[0]}, stability=lambda x, p: 3 * x[0] ** 2 - 1)
+    opts = cont.ContinuationSettings(ds=0.05, ds_max=0.3, bounds={"M": (-2e4, 2e4)})
+    br = cont.continuation(prob, "M", opts)
+    assert br.success and br.stop_reason == "reached M = 20000 (upper bound)"
+    lps = br.points("LP")
+    m_fold = 1e4 * 2 / (3 * np.sqrt(3))
+    assert [sp.p["M"] for sp in lps] == pytest.approx([m_fold, -m_fold], rel=1e-12)
+    assert [sp.observables["theta"] for sp in lps] == pytest.approx([-1 / np.sqrt(3), 1 / np.sqrt(3)], abs=1e-10)
+    # stable - unstable - stable, the changes being at the folds (no separate SC)
+    assert br.stable[0] and br.stable[-1] and not br.points("SC")
+    assert np.count_nonzero(np.diff(br.stable.astype(int))) == 2
+    assert br.n_steps < 40

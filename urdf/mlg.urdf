@@ -216,6 +216,7 @@
   <mlg:parameter name="F_u" value="0" unit="N" description="unlock actuator force (positive drives the lock links above over-centre)"/>
   <mlg:parameter name="M_act" value="0" unit="N*m" description="retraction actuator moment on the strut hinge (positive retracts)"/>
   <mlg:parameter name="stop_angle" value="-10" unit="deg" description="lock-link stop: lowest over-centre angle allowed (not in the paper: assumed)"/>
+  <mlg:parameter name="theta1_retracted" value="60" unit="deg" description="strut angle at the up-lock, end of the retraction stage (not in the paper: assumed)"/>
 
   <!-- Lock spring between the upper side-stay and the lower lock link (paper eq. 7).
        Each end: point = from + distance * unit(toward - from), in the link's frame, where from/toward

@@ -1,0 +1,216 @@
+"""Choose the paper's open attachment options by how well each reproduces the paper's numbers.
+
+The paper leaves open (MODEL-NOTES, "Force elements"): where s_l is measured from, where u_l is
+measured from, the direction of s_u and u_u from the CG of link 2, and whether the unlock actuator
+pushes or pulls.  Each is an attribute of an ``<mlg:end>`` or ``<mlg:actuator>`` of the URDF, so a
+variant is the shipped XML with attributes changed, built in memory (the file is never edited):
+
+    edits = {"lock_spring/end1/from": "lock_knee", "lock_spring/end1/toward": "lock_joint"}
+
+(``element/endN/attr`` for an end, N = 0 the side-stay end, 1 the lock-link end; ``element/attr``
+for the element itself).  ``evaluate`` computes the observables of MODEL-NOTES' table with
+``mlg_pin.scan`` on a model class (``PaperModel`` or ``Gear``); ``table`` does it for every
+variant and scores the paper model against the paper's targets.
+
+    .venv/bin/python -m mlg_pin.calibration            # prints the markdown table of docs/calibration.md
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import sys
+import xml.etree.ElementTree as ET
+from concurrent.futures import ProcessPoolExecutor
+
+from . import scan
+from .description import NS, load_description, parse_description
+from .errors import GearError
+
+DEG = math.pi / 180.0
+
+# The paper's observables (Table 3, Sec. V.C, Fig. 7) and the tolerance each is judged with.
+TARGETS = dict(
+    structural_angle=(20.0 * DEG, 0.5 * DEG),
+    critical_unlock_angle=(33.6 * DEG, 1.0 * DEG),
+    theta_ov0=(-45.0 * DEG, 3.0 * DEG),
+    critical_unlock_force=(4227.0, 422.7),
+)
+PAPER_REGIONS = {6000.0: "above_unlocked", 5000.0: "above_unlocked", 3500.0: "above_incomplete",
+                 2500.0: "locked", 1500.0: "below_incomplete", 0.0: "below_unlocked"}
+
+# ---------------------------------------------------------------------------- the options
+# s_l: "from the joint point" -- the lock joint P (towards the lock knee) or the lock knee (towards P)
+S_L = {
+    "sl@P": {"lock_spring/end1/from": "lock_joint", "lock_spring/end1/toward": "lock_knee"},
+    "sl@E": {"lock_spring/end1/from": "lock_knee", "lock_spring/end1/toward": "lock_joint"},
+}
+# u_l: from the centre of link 4 towards the knee or towards P (appendix C4: (l4/2 - u_l) from P),
+# or from either end
+U_L = {
+    "ul@c>E": {"unlock_actuator/end1/from": "com", "unlock_actuator/end1/toward": "lock_knee"},
+    "ul@c>P": {"unlock_actuator/end1/from": "com", "unlock_actuator/end1/toward": "lock_joint"},
+    "ul@P": {"unlock_actuator/end1/from": "lock_joint", "unlock_actuator/end1/toward": "lock_knee"},
+    "ul@E": {"unlock_actuator/end1/from": "lock_knee", "unlock_actuator/end1/toward": "lock_joint"},
+}
+# s_u and u_u: from the CG of link 2 towards A (appendix C3 for u_u) or towards the side-stay knee
+S_U = {
+    "su>A": {"lock_spring/end0/from": "com", "lock_spring/end0/toward": "side_stay_swing"},
+    "su>K": {"lock_spring/end0/from": "com", "lock_spring/end0/toward": "side_stay_knee"},
+}
+U_U = {
+    "uu>A": {"unlock_actuator/end0/from": "com", "unlock_actuator/end0/toward": "side_stay_swing"},
+    "uu>K": {"unlock_actuator/end0/from": "com", "unlock_actuator/end0/toward": "side_stay_knee"},
+}
+ACTION = {"push": {"unlock_actuator/action": "push"}, "pull": {"unlock_actuator/action": "pull"}}
+
+
+def variants() -> dict[str, dict[str, str]]:
+    """Every plausible combination: s_l x u_l x s_u x u_u with a pushing actuator (32), and the
+    pulling actuator on the shipped readings of the ends (eq. 8 read literally is a pull)."""
+    out = {}
+    for (a, ea), (b, eb), (c, ec), (d, ed) in itertools.product(S_L.items(), U_L.items(), S_U.items(), U_U.items()):
+        out[" ".join((a, b, c, d, "push"))] = {**ea, **eb, **ec, **ed, **ACTION["push"]}
+    for a, b in (("sl@P", "ul@c>E"), ("sl@P", "ul@c>P")):
+        out[" ".join((a, b, "su>A", "uu>A", "pull"))] = {**S_L[a], **U_L[b], **S_U["su>A"],
+                                                         **U_U["uu>A"], **ACTION["pull"]}
+    return out
+
+
+def apply_edits(xml: str, edits: dict[str, str]) -> str:
+    """The XML with the attribute edits applied (see the module docstring for the keys)."""
+    ET.register_namespace("mlg", NS)
+    root = ET.fromstring(xml)
+    by_name = {e.get("name"): e for tag in ("spring", "actuator") for e in root.iter("{%s}%s" % (NS, tag))}
+    for key, value in edits.items():
+        parts = key.split("/")
+        if parts[0] not in by_name:
+            raise GearError(f"calibration edit '{key}': no spring or actuator named '{parts[0]}'")
+        el = by_name[parts[0]]
+        if len(parts) == 3:
+            ends = el.findall("{%s}end" % NS)
+            el = ends[int(parts[1].removeprefix("end"))]
+        el.set(parts[-1], value)
+    return ET.tostring(root, encoding="unicode")
+
+
+def variant_description(edits: dict[str, str], path: str | None = None):
+    from .gear import bundled_urdf
+    base = load_description(bundled_urdf() if path is None else path)
+    return parse_description(apply_edits(base.xml, edits), base.path + " (calibration variant)")
+
+
+def evaluate(model_cls, edits: dict[str, str], path: str | None = None) -> dict:
+    """Observables (rad, N) of one variant on one model class; NaN where one does not exist."""
+    model = model_cls(variant_description(edits, path))
+    try:
+        return scan.observables(model)
+    except (GearError, ValueError, ArithmeticError) as exc:
+        return dict(error=str(exc))
+
+
+def score(obs: dict) -> tuple[int, float]:
+    """(targets met out of 10, sum of |error| in tolerances + 2 per wrong region): 4 numbers and
+    6 regions.  Ranked by targets met, then by the error sum; linear, not squared, so that a
+    target no variant can reach (the cusp angle) does not outweigh the others."""
+    met, err = 0, 0.0
+    for k, (target, tol) in TARGETS.items():
+        v = obs.get(k, math.nan)
+        if v is None or not math.isfinite(v):
+            err += 100.0
+            continue
+        e = (v - target) / tol
+        met += abs(e) <= 1.0
+        err += abs(e)
+    regs = obs.get("regions", {})
+    for F, want in PAPER_REGIONS.items():
+        ok = regs.get(F) == want
+        met += ok
+        err += 0.0 if ok else 2.0
+    return met, err
+
+
+def _job(args):
+    name, edits, cls_name = args
+    from .gear import Gear
+    from .paper_model import PaperModel
+    cls = dict(Gear=Gear, PaperModel=PaperModel)[cls_name]
+    return name, cls_name, evaluate(cls, edits)
+
+
+def table(workers: int | None = None) -> list[dict]:
+    """Rows (one per variant): the observables on the paper model and on the exact model, and the
+    paper model's score; best first."""
+    vs = variants()
+    jobs = [(n, e, c) for n, e in vs.items() for c in ("PaperModel", "Gear")]
+    workers = workers or min(len(jobs), os.cpu_count() or 1)
+    res = {}
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            for name, cls_name, obs in ex.map(_job, jobs, chunksize=2):
+                res[(name, cls_name)] = obs
+    else:
+        for j in jobs:
+            name, cls_name, obs = _job(j)
+            res[(name, cls_name)] = obs
+    rows = []
+    for n, e in vs.items():
+        paper, exact = res[(n, "PaperModel")], res[(n, "Gear")]
+        met, err = score(paper)
+        rows.append(dict(name=n, edits=e, paper=paper, exact=exact, met=met, err=err,
+                         exact_score=score(exact)))
+    rows.sort(key=lambda r: (-r["met"], r["err"]))
+    return rows
+
+
+# ---------------------------------------------------------------------------- report
+_ABBR = {"above_unlocked": "AU", "above_incomplete": "AI", "locked": "L", "below_incomplete": "BI",
+         "below_unlocked": "BU", "undetermined": "?"}
+
+
+def _fmt_obs(o):
+    if "error" in o:
+        return "error: " + o["error"], ""
+    def d(k):
+        v = o.get(k, math.nan)
+        return "—" if not math.isfinite(v) else f"{v / DEG:.1f}"
+    F = o.get("critical_unlock_force", math.nan)
+    Fs = "—" if not math.isfinite(F) else f"{F / 1000:.3f}"
+    regs = "".join(_ABBR.get(o["regions"].get(F_), "?") + " " for F_ in PAPER_REGIONS).strip()
+    lo, hi = o.get("edge_force_below", math.nan), o.get("edge_force_above", math.nan)
+    band = "—" if not (math.isfinite(lo) and math.isfinite(hi)) else f"{lo / 1000:.2f}-{hi / 1000:.2f}"
+    return (f"{d('structural_angle')} | {d('theta_ov0')} | {Fs} | {d('critical_unlock_angle')} | "
+            f"{d('operating_angle_at_critical_force')} | {band} | {regs}"), o.get("cusp_kind", "")
+
+
+def markdown(rows) -> str:
+    head = ("| variant | model | straight (deg) | theta_ov0 (deg) | F_c (kN) | cusp angle (deg) | "
+            "angle at F_c, M=0 (deg) | locked band F_u (kN) | regions 6, 5, 3.5, 2.5, 1.5, 0 kN | met |\n"
+            "|---|---|---|---|---|---|---|---|---|---|\n")
+    lines = [head.rstrip("\n")]
+    paper_regs = " ".join(_ABBR[PAPER_REGIONS[F]] for F in PAPER_REGIONS)
+    lines.append(f"| **paper** | | 20 | -45.0 | 4.227 | 33.6 | | (2.5 in it) | {paper_regs} | |")
+    for r in rows:
+        p, _ = _fmt_obs(r["paper"])
+        e, _ = _fmt_obs(r["exact"])
+        lines.append(f"| {r['name']} | paper | {p} | {r['met']}/10 |")
+        lines.append(f"| | exact | {e} | {r['exact_score'][0]}/10 |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    import time
+    t = time.time()
+    rows = table()
+    print(markdown(rows))
+    best = rows[0]
+    print()
+    print(f"best on the paper model: {best['name']}  ({best['met']}/10 targets, error {best['err']:.2f})")
+    for k, v in best["edits"].items():
+        print(f"  {k} = {v}")
+    print(f"({len(rows)} variants x 2 models in {time.time() - t:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

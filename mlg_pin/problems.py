@@ -1,0 +1,107 @@
+"""Continuation problems built from a gear model (the exact ``Gear`` or the ``PaperModel``).
+
+Both models offer the same interface (``residual``, ``jacobian``, ``overcentre_angle``,
+``retraction_angle``, ``reduced_stiffness``, ``state_scale``, ``param_names``); this module
+wraps them as ``continuation.Problem`` objects without knowing which one it has.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+import continuation as cont
+
+# Typical magnitudes of the parameters, for the arclength norm (SI).
+PARAM_SCALE = {"M_act": 1.0e4, "F_u": 1.0e3, "k": 1.0e3, "l_u": 0.1, "s_u": 0.1, "s_l": 0.1,
+               "u_u": 0.1, "u_l": 0.1, "stop_angle": 0.1}
+
+
+class _Memo:
+    """One-entry cache of (F, dF/dx, dF/dp): continuation asks for F, Jx, Jp and the stiffness at
+    the same point in turn, and each costs a full evaluation of the model."""
+
+    def __init__(self, model):
+        self.model = model
+        self.key = None
+        self.val = None
+
+    def __call__(self, x, p):
+        key = (x.tobytes(), p.tobytes())
+        if key != self.key:
+            self.val = self.model.residual_and_jacobian(x, p)
+            self.key = key
+        return self.val
+
+
+def equilibrium_problem(model, x0: np.ndarray, p: np.ndarray) -> cont.Problem:
+    """F(x; p) = 0 of the model, with theta_ov and theta1 recorded (rad) and the reduced
+    stiffness as the stability function."""
+    memo = _Memo(model)
+    return cont.Problem(
+        model.residual, x0, dict(zip(model.param_names, map(float, p))),
+        jac_x=lambda x, p: memo(x, p)[1],
+        jac_p=lambda x, p: memo(x, p)[2],
+        observables={"theta_ov": lambda x, p: model.overcentre_angle(x),
+                     "theta1": lambda x, p: model.retraction_angle(x)},
+        stability=model.reduced_stiffness,
+        x_scale=model.state_scale(),
+        p_scale={n: PARAM_SCALE.get(n, 1.0) for n in model.param_names},
+    )
+
+
+class HeldOvercentre:
+    """The equilibrium with theta_ov held at a value and one force parameter freed (paper Sec. V.B:
+    "using theta_ov as a fixed parameter and setting F_u as the state variable").
+
+    State y = (x, value of ``free``); equations F(x; p with free = y[-1]) = 0 and
+    theta_ov(x) = theta_ov_held.  The held angle becomes a parameter named ``theta_ov_held``.
+    """
+
+    def __init__(self, model, free: str = "F_u"):
+        self.model = model
+        self.free = free
+        self.ifree = model.param_index(free)
+        self.names = list(model.param_names) + ["theta_ov_held"]
+        self.grad = None
+        self._memo = _Memo(model)
+
+    def _split(self, y, p):
+        pm = np.array(p[:-1], float)
+        pm[self.ifree] = y[-1]
+        return y[:-1], pm
+
+    def residual(self, y, p):
+        x, pm = self._split(y, p)
+        return np.append(self.model.residual(x, pm), self.model.overcentre_angle(x) - p[-1])
+
+    def _jac(self, y, p):
+        x, pm = self._split(y, p)
+        _, Jx, Jp = self._memo(x, pm)
+        n = x.size
+        row = np.zeros(n)
+        # theta_ov is linear in the state: its gradient by one difference is exact
+        h = 1e-3
+        for i in range(n):
+            e = np.zeros(n)
+            e[i] = h
+            row[i] = (self.model.overcentre_angle(x + e) - self.model.overcentre_angle(x - e)) / (2 * h)
+        Jy = np.zeros((n + 1, n + 1))
+        Jy[:n, :n] = Jx
+        Jy[:n, n] = Jp[:, self.ifree]
+        Jy[n, :n] = row
+        Jq = np.zeros((n + 1, len(self.names)))
+        Jq[:n, :-1] = Jp
+        Jq[:n, self.ifree] = 0.0                 # the free parameter is a state now
+        Jq[n, -1] = -1.0
+        return Jy, Jq
+
+    def problem(self, y0: np.ndarray, p: np.ndarray, theta_ov_held: float) -> cont.Problem:
+        p0 = dict(zip(self.names, list(map(float, p)) + [float(theta_ov_held)]))
+        scale = np.append(self.model.state_scale(), PARAM_SCALE.get(self.free, 1.0))
+        return cont.Problem(
+            self.residual, y0, p0,
+            jac_x=lambda y, q: self._jac(y, q)[0], jac_p=lambda y, q: self._jac(y, q)[1],
+            observables={self.free: lambda y, q: float(y[-1]),
+                         "theta1": lambda y, q: self.model.retraction_angle(y[:-1])},
+            x_scale=scale,
+            p_scale={n: PARAM_SCALE.get(n, 1.0) for n in self.names},
+        )

@@ -1,0 +1,257 @@
+"""``mlg analyze``: run the analyses on the exact and the paper model and write the outputs.
+
+Everything is first written into a private temporary directory inside DIR, then moved into DIR
+file by file with ``os.replace`` (atomic on one file system), so an interrupted run leaves the old
+outputs or the new ones, never a half-written file.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+import time
+
+import numpy as np
+
+from . import figures
+from .analysis import PAPER, Analysis, analyze, summary
+
+
+class _Staging:
+    """A temporary directory inside ``out`` whose files are moved into ``out`` on commit."""
+
+    def __init__(self, out: str):
+        self.out = os.path.abspath(out)
+        os.makedirs(self.out, exist_ok=True)
+        self.tmp = tempfile.mkdtemp(prefix=".mlg-partial-", dir=self.out)
+
+    def path(self, rel: str) -> str:
+        p = os.path.join(self.tmp, rel)
+        os.makedirs(os.path.dirname(p), exist_ok=True)
+        return p
+
+    def commit(self):
+        for root, _, files in os.walk(self.tmp):
+            for f in files:
+                src = os.path.join(root, f)
+                dst = os.path.join(self.out, os.path.relpath(src, self.tmp))
+                os.makedirs(os.path.dirname(dst), exist_ok=True)
+                os.replace(src, dst)
+
+    def close(self):
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    raise TypeError(f"not JSON serializable: {type(o)}")
+
+
+def write_json(path: str, data) -> None:
+    with open(path, "w") as f:
+        json.dump(data, f, indent=2, default=_json_default)
+        f.write("\n")
+
+
+def _paper_block() -> dict:
+    return dict(structural_angle_deg=PAPER["structural_angle_deg"],
+                initial_overcentre_angle_deg=PAPER["initial_overcentre_angle_deg"],
+                critical_unlock_force_N=PAPER["critical_unlock_force_N"],
+                critical_unlock_angle_deg=PAPER["critical_unlock_angle_deg"],
+                cases={str(int(k)): v for k, v in PAPER["regions"].items()},
+                table2_critical_unlock_angle=PAPER["table2_critical_unlock_angle"],
+                hold_force=PAPER["hold_force"], optimum=PAPER["optimum"])
+
+
+def save_branches(st: _Staging, a: Analysis, prefix: str) -> list[str]:
+    """Every traced branch as continuation's JSON + NPZ pair (``continuation.Branch.load``)."""
+    names = []
+
+    def save(br, name):
+        if br is None:
+            return
+        br.save(st.path(os.path.join("branches", f"{prefix}{name}")))
+        names.append(f"branches/{prefix}{name}")
+
+    save(a.cycle.above_branch, "cycle_above_Fu6kN")
+    save(a.cycle.below_branch, "cycle_below_Fu0")
+    for c in a.cases:
+        for piece, br in c.branches.items():
+            save(br, f"case_{c.unlock_force / 1e3:g}kN_{piece}")
+    for side, br in a.loci.items():
+        save(br, f"fold_locus_{side}")
+    for h in a.hold_curves:
+        save(h.branch, f"hold_force_vs_{h.parameter}")
+    return names
+
+
+def write_figures(st: _Staging, a: Analysis, prefix: str, label: str) -> dict:
+    figs = {}
+
+    def go(name, fn, *args):
+        path = st.path(f"{prefix}{name}.png")
+        fn(*args, path, label)
+        figs[name] = os.path.basename(path)
+
+    go("cycle", figures.cycle_figure, a.cycle)
+    go("cases", figures.cases_figure, a.cases)
+    go("fold_loci", figures.fold_loci_figure, a.loci, {k: v for k, v in a.cusps.items()}, a.edges)
+    go("regions", figures.region_map_figure, a.boundaries, a.cases)
+    go("table2", figures.table2_figure, a.table2_curves)
+    go("hold_force", figures.hold_force_figure, a.hold_curves)
+    return figs
+
+
+def _cusp_cell(t):
+    if t is None:
+        return "—"
+    return f"{t['critical_unlock_force_N'] / 1e3:.3f} / {t['critical_unlock_angle_deg']:.1f}"
+
+
+def _fmt(v, nd=2):
+    return "—" if v is None else f"{v:.{nd}f}"
+
+
+def report_markdown(s: dict, sp: dict | None, figs: dict, figs_paper: dict | None, extra: str = "") -> str:
+    P = PAPER
+    rows = [
+        ("theta_ov with the side-stay straight (locked-region edge), deg", P["structural_angle_deg"],
+         "structural_angle_deg", 2),
+        ("initial over-centre angle theta_ov0 (F_u = 0, M_act = 0, no stops), deg", P["initial_overcentre_angle_deg"],
+         "initial_overcentre_angle_deg", 2),
+        ("critical unlock force, kN", P["critical_unlock_force_N"] / 1e3, "critical_unlock_force_N", 3),
+        ("critical unlock angle, deg", P["critical_unlock_angle_deg"], "critical_unlock_angle_deg", 2),
+    ]
+    lines = ["# mlg-pin analysis report", "",
+             "The paper's bifurcation analysis (Yin et al., J. Aircraft 2017, Secs. III-V) on the bundled gear, "
+             "with the exact rigid-body model (URDF + Pinocchio) and the paper's own formulation "
+             "(`mlg_pin.paper_model`). Produced by `mlg analyze`.", "",
+             "## Paper vs ours", "",
+             "| observable | paper | exact model | paper model |", "|---|---|---|---|"]
+    for label, pv, key, nd in rows:
+        ex = s[key] / 1e3 if key.endswith("_N") else s[key]
+        pm = None if sp is None else (sp[key] / 1e3 if key.endswith("_N") else sp[key])
+        lines.append(f"| {label} | {pv:g} | {_fmt(ex, nd)} | {_fmt(pm, nd)} |")
+    for i, c in enumerate(s["cases"]):
+        F = c["unlock_force_N"]
+        pmc = None if sp is None else sp["cases"][i]["region"]
+        lines.append(f"| region at F_u = {F / 1e3:g} kN | {P['regions'][F]} | {c['region']} | {pmc or '—'} |")
+    for i, t in enumerate(s["table2"]):
+        pm = None if sp is None else sp["table2"][i]
+        lines.append(f"| Table 2 case {i + 1} (k = {t['k_N_per_m'] / 1e3:g} kN/m, l_u = {t['free_length_m']:g} m, "
+                     f"s_l = {t['s_l_m']:g} m): critical force kN / angle deg | increases with case; angle 33.6 | "
+                     f"{t['critical_unlock_force_N'] / 1e3:.3f} / {t['critical_unlock_angle_deg']:.1f} | "
+                     f"{_cusp_cell(pm)} |")
+    for i, h in enumerate(s["hold_force"]):
+        pm = None if sp is None else sp["hold_force"][i]
+
+        def desc(hh):
+            if hh["limit_points"]:
+                return f"{len(hh['limit_points'])} limit points"
+            return f"linear, slope {hh['linear_fit']['slope']:.4g} N/unit, R^2 = {hh['linear_fit']['r_squared']:.5f}"
+        lines.append(f"| F_u holding theta_ov = 0 vs {h['parameter']} | "
+                     f"{'linear' if h['parameter'] != 's_l' else 'two limit points'} | {desc(h)} | "
+                     f"{'—' if pm is None else desc(pm)} |")
+    lines += ["", "## Figures (exact model)", ""]
+    for name, f in figs.items():
+        lines.append(f"![{name}]({f})")
+    if figs_paper:
+        lines += ["", "## Figures (paper model)", ""]
+        for name, f in figs_paper.items():
+            lines.append(f"![{name}]({f})")
+    lines += ["", "## Retraction cycle positions (exact model)", "",
+              "| position | theta1 deg | theta_ov deg | M_act kN·m | F_u kN |", "|---|---|---|---|---|"]
+    for k, v in s["cycle"].items():
+        lines.append(f"| {v['name']} | {v['theta1_deg']:.3f} | {v['overcentre_angle_deg']:.2f} | "
+                     f"{v['retraction_moment_Nm'] / 1e3:.3f} | {v['unlock_force_N'] / 1e3:.3f} |")
+    fu, stp = s["cycle_fold_up"], s["cycle_stop"]
+    lines += ["", f"Extension: the lock links snap at FP_u (M_act = {fu['retraction_moment_Nm'] / 1e3:.3f} kN·m, "
+              f"theta_ov = {fu['overcentre_angle_deg']:.2f} deg) onto the stops (theta_ov = "
+              f"{stp['overcentre_angle_deg']:.1f} deg, stop reaction {stp.get('stop_reaction_Nm', float('nan')):.1f} N·m)."]
+    if extra:
+        lines += ["", extra]
+    return "\n".join(lines) + "\n"
+
+
+def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_paper_model: bool = True,
+                viewer: bool = True) -> dict:
+    """The README's main job.  Returns the summary written to ``out/summary.json``."""
+    from .gear import Gear
+
+    t0 = time.perf_counter()
+    gear = Gear.load(urdf)
+    models = [("exact", gear)]
+    if with_paper_model:
+        from .paper_model import PaperModel
+        models.append(("paper", PaperModel.load(urdf)))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=7 * len(models), desc="mlg analyze", unit="step", leave=True)
+
+    results = {}
+    for name, model in models:
+        def tick(step, name=name):
+            if bar is not None:
+                bar.set_postfix_str(f"{name} model: {step}")
+                bar.update(1)
+        results[name] = analyze(model, name, progress=tick)
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+
+    st = _Staging(out)
+    try:
+        s = summary(results["exact"])
+        sp = summary(results["paper"]) if "paper" in results else None
+        s["paper"] = _paper_block()
+        if sp is not None:
+            s["paper_model"] = sp
+        s["branches"] = save_branches(st, results["exact"], "")
+        if sp is not None:
+            s["paper_model"]["branches"] = save_branches(st, results["paper"], "paper_model_")
+        figs = write_figures(st, results["exact"], "", "exact model")
+        figs_p = write_figures(st, results["paper"], "paper_model_", "paper model") if sp is not None else None
+        s["figures"] = figs
+        extra = ""
+        if viewer:
+            from .viewer_cycle import write_cycle_viewer
+            write_cycle_viewer(st.path("viewer.html"), gear, results["exact"].cycle)
+            s["viewer"] = "viewer.html"
+            extra = "Animated retraction/extension cycle: open `viewer.html` in a browser (works offline)."
+        s["wall_time_s"] = time.perf_counter() - t0
+        with open(st.path("report.md"), "w") as f:
+            f.write(report_markdown(s, sp, figs, figs_p, extra))
+        write_json(st.path("summary.json"), s)
+        st.commit()
+    finally:
+        st.close()
+    return s
+
+
+def print_summary(s: dict, out: str) -> None:
+    d = s.get("down_locked")
+    print(f"mlg analyze: wrote {out}/summary.json, report.md, figures and branches ({s['wall_time_s']:.1f} s)")
+    if d:
+        print(f"  down-locked (on the stops): theta1 = {d['theta1_deg']:.6f} deg, theta_ov = "
+              f"{d['overcentre_angle_deg']:.3f} deg, stop reaction {d['stop_reaction_Nm']:.1f} N*m, "
+              f"residual {d['residual_norm']:.1e}")
+    print(f"  lock ability theta_ov0 (F_u = 0, M_act = 0, no stops): {s['initial_overcentre_angle_deg']:.2f} deg "
+          f"(paper {PAPER['initial_overcentre_angle_deg']})")
+    print(f"  critical unlock force {s['critical_unlock_force_N'] / 1e3:.3f} kN at theta_ov = "
+          f"{s['critical_unlock_angle_deg']:.2f} deg (paper {PAPER['critical_unlock_force_N'] / 1e3:.3f} kN, "
+          f"{PAPER['critical_unlock_angle_deg']} deg)")
+    if "paper_model" in s:
+        pm = s["paper_model"]
+        print(f"  paper model: critical unlock force {pm['critical_unlock_force_N'] / 1e3:.3f} kN at "
+              f"{pm['critical_unlock_angle_deg']:.2f} deg, theta_ov0 {pm['initial_overcentre_angle_deg']:.2f} deg")
+    print("  regions: " + ", ".join(f"{c['unlock_force_N'] / 1e3:g} kN {c['region']}" for c in s["cases"]))
+    if "optimization" in s:
+        o = s["optimization"]
+        print(f"  optimized spring: {o['optimum']['critical_unlock_force_N'] / 1e3:.3f} kN "
+              f"({o['reduction_percent']:.1f} % less)")

@@ -1,0 +1,448 @@
+"""Observables of the down-lock by sweeping theta_ov (works on ``Gear`` and ``PaperModel``).
+
+Why a sweep instead of continuation: theta_ov is a global coordinate of the 1-DOF mechanism,
+so every equilibrium is ``static_state(theta_ov)``; and the balances are linear in M_act and F_u,
+so on the whole configuration curve
+
+    M_act(s; F_u) = a(s) + F_u b(s),          s = theta_ov,
+
+with a = M_act at F_u = 0 and b = dM_act/dF_u, from two static_state solves at the same geometry.
+With theta1' = dtheta1/ds and the reduced stiffness K = M_act'(s) theta1'(s) (virtual work, see
+``PaperModel.reduced_stiffness``):
+
+* folds in M_act at fixed F_u: K = 0, i.e. zeros of a' + F_u b'.  Because a and b both go like
+  1/theta1' where the side-stay is straight, the sweep locates them as the zeros of the smooth
+  ``psi(s) = (a' + F_u b') theta1'^2`` (psi stays finite where theta1' = 0);
+* fold locus in (M_act, F_u): F_u(s) = -a'/b'; the cusp, where two folds merge, is an extremum of
+  it: d/ds(a'/b') = 0 <=> a'' b' - a' b'' = 0 (then also a'' + F_u b'' = 0);
+* locked-region edges: theta1' = 0 with theta1 at a minimum (the side-stay straight): there
+  M_act = G/theta1' tends to infinity ("moment tending to infinity", paper Sec. IV.C);
+* unlock curve at M_act = 0: F_unlock(s) = -a/b, computed directly (static_state with F_u free),
+  finite where theta1' = 0;
+* theta_ov0: the stable zero of a(s) on the below side (F_u = 0, M_act = 0, no stops).
+
+First derivatives along the curve (a', b', theta1', F_unlock') come from the implicit-function
+theorem on the model's Jacobian; second derivatives (cusp) from central differences of those.
+Roots are refined with brentq on a grid bracket.  All angles rad, forces N, moments N*m.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .errors import GearError
+
+F_REF = 1000.0              # N: the second F_u of the two solves giving b (any value: linearity)
+DEG = math.pi / 180.0
+REGIONS = ("above_unlocked", "above_incomplete", "locked", "below_incomplete", "below_unlocked")
+
+
+# ----------------------------------------------------------------------------- one point
+def _selector_gradient(model, fn, x):
+    """Gradient of a linear selector (overcentre_angle, retraction_angle) by central differences
+    (exact to rounding for a linear function)."""
+    n = x.size
+    g = np.zeros(n)
+    h = 1e-4
+    for i in range(n):
+        e = np.zeros(n)
+        e[i] = h
+        g[i] = (fn(x + e) - fn(x - e)) / (2 * h)
+    g[np.abs(g) < 1e-9] = 0.0
+    return g
+
+
+class _Grad:
+    def __init__(self):
+        self.cache = {}
+
+    def get(self, model, x):
+        key = id(model)
+        if key not in self.cache:
+            self.cache[key] = (model, _selector_gradient(model, model.overcentre_angle, x),
+                               _selector_gradient(model, model.retraction_angle, x))
+        return self.cache[key][1:]
+
+
+_GRADS = _Grad()
+
+
+def _tangent(model, x, p, j):
+    """(dx/ds, dp_j/ds) along the static_state curve with parameter j free (IFT, scaled)."""
+    Jx, Jp = model.jacobian(x, p)
+    n = Jx.shape[0]
+    g_ov, g_th = _GRADS.get(model, x)
+    S = model.state_scale()
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = Jx * S[None, :]
+    col = Jp[:, j]
+    cs = max(float(np.abs(col).max()), 1e-300)
+    M[:n, n] = col / cs
+    M[n, :n] = g_ov * S
+    rhs = np.zeros(n + 1)
+    rhs[n] = 1.0
+    y = np.linalg.solve(M, rhs)
+    dx = y[:n] * S
+    return dx, y[n] / cs, float(g_th @ dx)
+
+
+@dataclass
+class CurvePoint:
+    theta_ov: float
+    theta1: float
+    dtheta1: float              # d theta1 / d theta_ov
+    a: float                    # M_act at F_u = 0 (N*m)
+    b: float                    # dM_act/dF_u (m)
+    da: float
+    db: float
+    F_unlock: float             # F_u at M_act = 0 (N)
+    dF_unlock: float
+    x: np.ndarray               # state at F_u = 0 (a seed for the next point)
+
+    def psi(self, F_u):
+        """(a' + F_u b') theta1'^2: smooth, zero at the folds in M_act at fixed F_u."""
+        return (self.da + F_u * self.db) * self.dtheta1 ** 2
+
+    def fold_force(self):
+        """F_u of the fold locus at this theta_ov: -a'/b'."""
+        return -self.da / self.db if self.db != 0 else math.nan
+
+    def M_act(self, F_u):
+        return self.a + F_u * self.b
+
+    def stiffness(self, F_u):
+        """K = M_act' theta1' at fixed F_u (N*m/rad), > 0 stable."""
+        return (self.da + F_u * self.db) * self.dtheta1
+
+
+def curve_point(model, s, p, seed=None) -> CurvePoint:
+    """a, b, the unlock force and their derivatives at theta_ov = s (three static_state solves at
+    one geometry).  Quantities that are singular here (M_act where theta1' = 0) are NaN."""
+    p = np.asarray(p, float)
+    iF, iM = model.param_index("F_u"), model.param_index("M_act")
+    pu = p.copy()
+    pu[iM] = 0.0
+    xu, puu = model.static_state(s, pu, "F_u", seed=seed)
+    _, dFu, dth1 = _tangent(model, xu, puu, iF)
+    Fu = puu[iF]
+    a = b = da = db = math.nan
+    xa = xu
+    try:
+        p0 = p.copy()
+        p0[iF] = 0.0
+        xa, pa = model.static_state(s, p0, "M_act", seed=xu)
+        p1 = p.copy()
+        p1[iF] = F_REF
+        x1, p1s = model.static_state(s, p1, "M_act", seed=xu)
+        _, da, _ = _tangent(model, xa, pa, iM)
+        _, d1, _ = _tangent(model, x1, p1s, iM)
+        a = pa[iM]
+        b = (p1s[iM] - a) / F_REF
+        db = (d1 - da) / F_REF
+    except (GearError, np.linalg.LinAlgError):
+        pass
+    return CurvePoint(s, model.retraction_angle(xu), dth1, a, b, da, db, Fu, dFu, xu)
+
+
+# ----------------------------------------------------------------------------- sweep
+@dataclass
+class Sweep:
+    model: object
+    p: np.ndarray
+    points: list = field(default_factory=list)
+    cache: dict = field(default_factory=dict)     # refined roots, computed once per sweep
+
+    def arr(self, name):
+        return np.array([getattr(c, name) for c in self.points])
+
+    @property
+    def s(self):
+        return self.arr("theta_ov")
+
+    def nearest(self, s):
+        i = int(np.argmin(np.abs(self.s - s)))
+        return self.points[i]
+
+    def at(self, s) -> CurvePoint:
+        """A fresh evaluation at s, seeded from the nearest grid point."""
+        return curve_point(self.model, s, self.p, seed=self.nearest(s).x)
+
+
+def sweep(model, p=None, lo=-80 * DEG, hi=80 * DEG, step=1.0 * DEG) -> Sweep:
+    """Evaluate ``curve_point`` on a midpoint grid of theta_ov (avoids theta_ov = 0, where the
+    symmetric geometry has theta1' = 0 exactly), walking outwards from +30 deg with seeds."""
+    p = model.defaults.copy() if p is None else np.asarray(p, float).copy()
+    n = int(round((hi - lo) / step))
+    grid = lo + step * (np.arange(n) + 0.5)
+    start = int(np.argmin(np.abs(grid - 30 * DEG)))
+    pts = [None] * n
+    seed = None
+    for order in (range(start, n), range(start - 1, -1, -1)):
+        seed = pts[start].x if pts[start] is not None else None
+        for i in order:
+            try:
+                pts[i] = curve_point(model, grid[i], p, seed=seed)
+                seed = pts[i].x
+            except (GearError, np.linalg.LinAlgError):
+                pts[i] = None
+    return Sweep(model, p, [c for c in pts if c is not None])
+
+
+def _sign_changes(s, f):
+    ok = np.isfinite(f)
+    out = []
+    for i in range(len(s) - 1):
+        if ok[i] and ok[i + 1] and f[i] * f[i + 1] < 0:
+            out.append(i)
+    return out
+
+
+def _refine(sw, fun, s0, s1, xtol=1e-10):
+    """brentq on fun(CurvePoint) between two grid neighbours."""
+    return brentq(lambda s: fun(sw.at(s)), s0, s1, xtol=xtol, rtol=1e-12)
+
+
+# ----------------------------------------------------------------------------- observables
+def locked_edges(sw: Sweep) -> tuple[float, float]:
+    """theta_ov (below, above) where the side-stay is straight: theta1' = 0 with theta1 at a
+    minimum (theta1' from - to + with increasing theta_ov).  The completely locked band lies
+    between them; M_act -> infinity at both."""
+    if "edges" in sw.cache:
+        return sw.cache["edges"]
+    s, d = sw.s, sw.arr("dtheta1")
+    mins = [i for i in _sign_changes(s, d) if d[i] < 0 < d[i + 1]]
+    above = [i for i in mins if s[i] > 0]
+    below = [i for i in mins if s[i + 1] < 0]
+    if not above or not below:
+        raise GearError("no straight side-stay (theta1 minimum) on both sides of theta_ov = 0 in the sweep")
+    f = lambda c: c.dtheta1
+    ia, ib = above[0], below[-1]
+    sw.cache["edges"] = (_refine(sw, f, s[ib], s[ib + 1]), _refine(sw, f, s[ia], s[ia + 1]))
+    return sw.cache["edges"]
+
+
+def structural_angle(sw: Sweep, side="above") -> float:
+    """theta_ov where the side-stay is straight (dtheta1/dtheta_ov = 0, theta1 minimum)."""
+    lo, hi = locked_edges(sw)
+    return hi if side == "above" else lo
+
+
+def theta1_zero_crossings(sw: Sweep) -> list[float]:
+    """theta_ov where theta1 = 0 (the gear exactly down)."""
+    s, t = sw.s, sw.arr("theta1")
+    return [_refine(sw, lambda c: c.theta1, s[i], s[i + 1]) for i in _sign_changes(s, t)]
+
+
+def initial_overcentre_angle(sw: Sweep) -> float:
+    """theta_ov0: F_u = 0, M_act = 0, no stops: the stable zero of a(s) on the below side
+    (K = a' theta1' > 0), the one nearest the locked band."""
+    if "theta_ov0" in sw.cache:
+        return sw.cache["theta_ov0"]
+    lo, _ = locked_edges(sw)
+    s, a = sw.s, sw.arr("a")
+    cands = []
+    for i in _sign_changes(s, a):
+        if s[i + 1] < lo:
+            r = _refine(sw, lambda c: c.a, s[i], s[i + 1])
+            c = sw.at(r)
+            if c.stiffness(0.0) > 0:
+                cands.append(r)
+    if not cands:
+        raise GearError("no stable equilibrium at F_u = 0, M_act = 0 on the below side of the sweep")
+    sw.cache["theta_ov0"] = max(cands)
+    return sw.cache["theta_ov0"]
+
+
+@dataclass
+class Fold:
+    theta_ov: float
+    M_act: float
+    F_u: float
+    theta1: float
+    change: str                 # stability with increasing theta_ov: "stable->unstable" or reverse
+
+    def as_dict(self):
+        return dict(theta_ov=self.theta_ov, M_act=self.M_act, F_u=self.F_u, theta1=self.theta1,
+                    change=self.change)
+
+
+def folds(sw: Sweep, F_u: float, refine: bool = True) -> list[Fold]:
+    """Folds in M_act at fixed F_u along the whole sweep (zeros of psi = (a' + F_u b') theta1'^2),
+    refined by brentq (``refine=False``: grid resolution, linear interpolation)."""
+    s = sw.s
+    psi = np.array([c.psi(F_u) for c in sw.points])
+    out = []
+    for i in _sign_changes(s, psi):
+        if refine:
+            r = _refine(sw, lambda c: c.psi(F_u), s[i], s[i + 1])
+            c = sw.at(r)
+        else:
+            w = psi[i] / (psi[i] - psi[i + 1])
+            r = s[i] + w * (s[i + 1] - s[i])
+            c = sw.points[i] if w < 0.5 else sw.points[i + 1]
+        k_before = sw.points[i].stiffness(F_u)
+        k_after = sw.points[i + 1].stiffness(F_u)
+        if not (k_before * k_after < 0):
+            continue      # psi changed sign with theta1' (not a fold)
+        out.append(Fold(r, c.M_act(F_u), F_u, c.theta1,
+                        "stable->unstable" if k_before > 0 else "unstable->stable"))
+    return out
+
+
+def fold_locus(sw: Sweep):
+    """(theta_ov, F_u, M_act) of the fold locus on the sweep grid."""
+    s = sw.s
+    F = np.array([c.fold_force() for c in sw.points])
+    M = np.array([c.M_act(f) if np.isfinite(f) else math.nan for c, f in zip(sw.points, F)])
+    return s, F, M
+
+
+@dataclass
+class Cusp:
+    theta_ov: float
+    F_u: float
+    M_act: float
+    kind: str                   # "smooth" (d F_fold/ds = 0) or "corner" (slope jumps sign: a kink)
+    slopes: tuple               # one-sided slopes d F_fold / d theta_ov (N/rad) left and right
+    a2_plus_Fb2: float          # a'' + F_u b'' at the cusp (0 at a smooth cusp)
+    scale: float                # |a''| + |F_u b''| for judging it
+
+
+def _fold_force_at(sw, s):
+    return sw.at(s).fold_force()
+
+
+def cusp(sw: Sweep, side="above", h=2e-4) -> Cusp:
+    """The cusp of the fold locus on one side: where the two folds of that branch merge, the
+    extremum of F_fold(s) = -a'/b' next to the locked edge (a maximum on the above side, where
+    F_u unlocks; a minimum on the below side).  Located by brentq on dF_fold/ds (central
+    differences of the IFT values of a', b'), bracketed on the grid."""
+    lo_e, hi_e = locked_edges(sw)
+    s, F, _ = fold_locus(sw)
+    sgn = 1.0 if side == "above" else -1.0
+    sel = (s > hi_e) if side == "above" else (s < lo_e)
+    idx = np.where(sel & np.isfinite(F))[0]
+    if idx.size < 3:
+        raise GearError(f"no fold locus on the {side} side of the sweep")
+    # the connected stretch of the locus that starts at the locked edge
+    if side == "below":
+        idx = idx[::-1]
+    stretch = [idx[0]]
+    for i in idx[1:]:
+        if abs(i - stretch[-1]) != 1 or abs(F[i] - F[stretch[-1]]) > 0.25 * (abs(F[i]) + abs(F[stretch[-1]]) + 1e3):
+            break
+        stretch.append(i)
+    stretch = np.array(sorted(stretch))
+    k = stretch[int(np.argmax(sgn * F[stretch]))]
+    if k in (stretch[0], stretch[-1]):
+        raise GearError(f"the fold locus on the {side} side has no interior extremum in the sweep")
+    d = lambda x: (_fold_force_at(sw, x + h) - _fold_force_at(sw, x - h)) / (2 * h)
+    s0, s1 = s[k - 1], s[k + 1]
+    d0, d1 = d(s0), d(s1)
+    if d0 * d1 > 0:       # the extremum is between k-1 and k or k and k+1: narrow by the middle
+        dm = d(s[k])
+        s0, s1 = (s[k - 1], s[k]) if d0 * dm < 0 else (s[k], s[k + 1])
+    r = brentq(d, s0, s1, xtol=1e-9)
+    Fc = _fold_force_at(sw, r)
+    # one-sided slopes at two step sizes: at a smooth extremum they shrink with the step (~ F'' h/2),
+    # at a corner (a kink of the formulation) they stay finite
+    def one_sided(hh):
+        return ((Fc - _fold_force_at(sw, r - hh)) / hh, (_fold_force_at(sw, r + hh) - Fc) / hh)
+    left, right = one_sided(h)
+    left4, right4 = one_sided(4 * h)
+    shrink = (abs(left4) + abs(right4)) / max(abs(left) + abs(right), 1e-300)
+    kind = "corner" if shrink < 2.0 else "smooth"
+    c0 = sw.at(r)
+    cm, cp = sw.at(r - h), sw.at(r + h)
+    a2 = (cp.da - cm.da) / (2 * h)
+    b2 = (cp.db - cm.db) / (2 * h)
+    return Cusp(r, Fc, c0.M_act(Fc), kind, (left, right), a2 + Fc * b2, abs(a2) + abs(Fc * b2))
+
+
+def operating_state(sw: Sweep, F_u: float) -> float:
+    """theta_ov of the gear at M_act = 0 after the unlock force is ramped from 0 to F_u (no stops):
+    starting at theta_ov0, the state follows the unlock curve F_unlock(s) upwards; where that curve
+    has a maximum below F_u the links snap to the next stable point.  So it is the first s above
+    theta_ov0 where F_unlock(s) reaches F_u from below."""
+    s0 = initial_overcentre_angle(sw)
+    if F_u <= 0:
+        return s0
+    s, F = sw.s, sw.arr("F_unlock")
+    for i in range(len(s) - 1):
+        if s[i + 1] <= s0 or not (np.isfinite(F[i]) and np.isfinite(F[i + 1])):
+            continue
+        if F[i] < F_u <= F[i + 1]:
+            return _refine(sw, lambda c: c.F_unlock - F_u, s[i], s[i + 1])
+    raise GearError(f"F_u = {F_u:g} N never balances the spring at M_act = 0 in the sweep")
+
+
+def region(sw: Sweep, F_u: float) -> str:
+    """Which of the paper's five regions (Fig. 8) the unlock force F_u puts the gear in.
+
+    With s* = ``operating_state`` (the gear at M_act = 0 after applying F_u) and the locked band
+    (lo, hi) between the straight-side-stay angles:
+      * lo < s* < hi: ``locked`` -- theta1 cannot grow: M_act -> infinity at both edges;
+      * s* > hi: above over-centre.  Increasing M_act moves the stable branch to larger theta_ov
+        (K = M_act' theta1' > 0 with theta1' > 0).  If a fold of that branch (K from + to -) lies
+        ahead, M_act has a maximum there (FP_u^1, M_act > 0 since M_act rose from 0): the gear
+        jumps at it, ``above_incomplete``; no fold ahead: ``above_unlocked``;
+      * s* < lo: below over-centre, the same with theta_ov decreasing (theta1' < 0):
+        ``below_incomplete`` or ``below_unlocked``.
+    Only folds within the sweep count (|theta_ov| up to 80 deg by default)."""
+    lo, hi = locked_edges(sw)
+    s_star = operating_state(sw, F_u)
+    if lo < s_star < hi:
+        return "locked"
+    fl = folds(sw, F_u, refine=False)
+    if s_star >= hi:
+        ahead = [f for f in fl if f.theta_ov > s_star and f.change == "stable->unstable"]
+        return "above_incomplete" if ahead else "above_unlocked"
+    ahead = [f for f in fl if f.theta_ov < s_star and f.change == "unstable->stable"]
+    return "below_incomplete" if ahead else "below_unlocked"
+
+
+def edge_forces(sw: Sweep) -> tuple[float, float]:
+    """F_u of the unlock curve at the two locked edges: the locked region's F_u band."""
+    lo, hi = locked_edges(sw)
+    return sw.at(lo).F_unlock, sw.at(hi).F_unlock
+
+
+def observables(model, p=None, forces=(6000.0, 5000.0, 3500.0, 2500.0, 1500.0, 0.0), sw=None) -> dict:
+    """The table of MODEL-NOTES for one model: angles in rad, forces in N."""
+    sw = sweep(model, p) if sw is None else sw
+    out = dict()
+    lo, hi = locked_edges(sw)
+    out["structural_angle"] = hi
+    out["structural_angle_below"] = lo
+    z = [t for t in theta1_zero_crossings(sw) if t > hi]
+    out["theta1_zero_above"] = z[0] if z else math.nan
+    try:
+        out["theta_ov0"] = initial_overcentre_angle(sw)
+    except (GearError, ValueError):
+        out["theta_ov0"] = math.nan
+    try:
+        c = cusp(sw, "above")
+        out.update(critical_unlock_force=c.F_u, critical_unlock_angle=c.theta_ov,
+                   cusp_M_act=c.M_act, cusp_kind=c.kind)
+        try:
+            # where the gear sits (M_act = 0) when driven by exactly the critical force: the other
+            # reading of the paper's "critical unlocked position" (Sec. V.C's 20-33.6 deg band)
+            out["operating_angle_at_critical_force"] = operating_state(sw, c.F_u)
+        except GearError:
+            out["operating_angle_at_critical_force"] = math.nan
+    except (GearError, ValueError):
+        out.update(critical_unlock_force=math.nan, critical_unlock_angle=math.nan,
+                   cusp_M_act=math.nan, cusp_kind="none", operating_angle_at_critical_force=math.nan)
+    Fe_lo, Fe_hi = edge_forces(sw)
+    out["edge_force_below"], out["edge_force_above"] = Fe_lo, Fe_hi
+    regs = {}
+    for F in forces:
+        try:
+            regs[F] = region(sw, F)
+        except (GearError, ValueError):
+            regs[F] = "undetermined"
+    out["regions"] = regs
+    return out

@@ -1,0 +1,210 @@
+"""The static viewer page: self-contained, animated (one track per link visual + the element
+lines, snaps without interpolation), overlay text that matches the gear, atomic writes; and the
+live viewer's server is started on localhost and killed by PID."""
+import base64
+import json
+import math
+import os
+import re
+import urllib.request
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import umsgpack
+
+from mlg_pin import viewer
+from mlg_pin.viewer import SNAP_LABEL, ViewerFrame
+
+XHTML = "http://www.w3.org/1999/xhtml"
+LINKS = ("strut", "side_stay_upper", "side_stay_lower", "lock_link_lower", "lock_link_upper")
+
+
+@pytest.fixture(scope="module")
+def params(gear):
+    return gear.parameter_vector(M_act=20000.0)
+
+
+@pytest.fixture(scope="module")
+def frames(gear, params):
+    fr = viewer.unlock_sweep_frames(gear, params, n_before=12, n_after=3)
+    assert any(f.snap for f in fr), "the unlock sweep at M_act = 20 kN*m should snap at FP_u"
+    return fr
+
+
+@pytest.fixture(scope="module")
+def page(gear, frames, params):
+    return viewer.build_static_html(gear, frames, fps=30, title="test sweep", p=params)
+
+
+def _f2(v):
+    s = f"{v:.2f}"
+    return "0.00" if s == "-0.00" else s
+
+
+def _commands(page):
+    out = []
+    for b64 in re.findall(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)', page):
+        out.append(umsgpack.unpackb(base64.b64decode(b64)))
+    return out
+
+
+def _frames_json(page):
+    m = re.search(r"<script type='application/json' id='mlg-frames'>(.*?)</script>", page, re.S)
+    assert m, "the page carries its frame table"
+    return json.loads(m.group(1))
+
+
+def test_page_is_self_contained(page):
+    urls = set(re.findall(r"https?://[^\s\"'<>)\\]*", page))
+    assert urls <= {XHTML}, f"network references in the page: {urls - {XHTML}}"
+    markup = re.sub(r"<script\b[^>]*>.*?</script>", "<script></script>", page, flags=re.S)
+    assert markup.count("<script></script>") == 4          # viewer, commands, frame table, overlay
+    assert not re.search(r"<[^>]*\b(src|href)\s*=", markup, re.I), "an HTML tag loads an external file"
+    assert not re.search(r"""\b(src|href)\s*=\s*["'](?!data:)""", page), "a script loads an external file"
+    literal_fetches = re.findall(r"""fetch\(\s*["']([^"']{0,30})""", page)
+    assert literal_fetches and all(f.startswith("data:") for f in literal_fetches)
+    assert "MeshCat.Viewer" in page and len(page) > 500_000   # three.js viewer inlined
+
+
+def test_animation_has_a_track_per_link_visual_and_the_two_lines(gear, page, frames, params):
+    cmds = _commands(page)
+    anims = [c for c in cmds if c["type"] == "set_animation"]
+    assert len(anims) == 1
+    clips = {a["path"]: a["clip"] for a in anims[0]["animations"]}
+    vm = pin.buildGeomFromUrdfString(gear.model, gear.description.xml, pin.GeometryType.VISUAL)
+    expected = {f"/meshcat/gear/visuals/{gear.model.frames[go.parentFrame].name}/{go.name}"
+                for go in vm.geometryObjects}
+    expected |= {"/meshcat/gear/elements/lock_spring", "/meshcat/gear/elements/unlock_actuator"}
+    assert set(clips) == expected
+    for link in LINKS:
+        assert any(p.startswith(f"/meshcat/gear/visuals/{link}/") for p in clips)
+    n_snaps = sum(1 for i, f in enumerate(frames) if f.snap and i > 0)
+    for path, clip in clips.items():
+        tracks = {t["name"]: t for t in clip["tracks"]}
+        assert {".position", ".quaternion", ".scale"} <= set(tracks)
+        for t in tracks.values():
+            assert len(t["keys"]) == len(frames) + n_snaps
+        assert clip["fps"] == 30
+    # the element line spans its end points at every frame: |scale.x| = element length
+    scale = [k["value"][0] for k in
+             next(t for t in clips["/meshcat/gear/elements/lock_spring"]["tracks"] if t["name"] == ".scale")["keys"]
+             if float(k["time"]).is_integer()]
+    lengths = [float(np.linalg.norm(np.subtract(*gear.element_points(f.q, params)["lock_spring"])))
+               for f in frames]
+    assert np.allclose(scale, lengths, rtol=1e-6)
+    objects = {c["path"]: c["object"] for c in cmds if c["type"] == "set_object"}
+    assert objects["/meshcat/gear/elements/lock_spring"]["object"]["type"] == "Line"
+    assert objects["/meshcat/gear/elements/unlock_actuator"]["object"]["type"] == "Line"
+
+
+def test_a_snap_is_not_interpolated(page, frames):
+    i = next(i for i, f in enumerate(frames) if f.snap)
+    clip = {a["path"]: a["clip"] for a in
+            next(c for c in _commands(page) if c["type"] == "set_animation")["animations"]}
+    keys = next(t for t in clip["/meshcat/gear/visuals/strut/strut_0"]["tracks"]
+                if t["name"] == ".quaternion")["keys"]
+    times = [k["time"] for k in keys]
+    j = times.index(i)
+    # the key just before the snap frame repeats the previous frame's pose
+    assert times[j - 1] == pytest.approx(i - viewer.SNAP_TRANSITION_FRAMES)
+    assert times[j - 2] == i - 1
+    assert keys[j - 1]["value"] == keys[j - 2]["value"]
+    assert not np.allclose(keys[j]["value"], keys[j - 1]["value"], atol=1e-3), "the snap moves the strut"
+    assert frames[i].label == SNAP_LABEL
+
+
+def test_overlay_shows_the_frame_values(gear, page, frames):
+    data = _frames_json(page)
+    assert data["fps"] == 30 and len(data["frames"]) == len(frames)
+    for k in (0, len(frames) // 2, len(frames) - 1):
+        t = data["frames"][k]
+        q = frames[k].q
+        assert t["theta_ov"] == _f2(math.degrees(gear.overcentre_angle(q)))
+        assert t["theta1"] == _f2(math.degrees(gear.retraction_angle(q)))
+        assert t["F_u"] == _f2(frames[k].unlock_force_N / 1e3)
+        assert t["M_act"] == _f2(frames[k].retraction_moment_Nm / 1e3)
+    snap = next(i for i, f in enumerate(frames) if f.snap)
+    assert data["frames"][snap]["label"] == SNAP_LABEL
+    # before any script runs, the overlay already shows frame 0
+    first = data["frames"][0]
+    assert f"<span id='mlg-theta_ov'>{first['theta_ov']}</span> deg" in page
+    assert f"<span id='mlg-M_act'>{first['M_act']}</span> kN&middot;m" in page
+    assert "viewer.animator.time" in page and "<title>test sweep</title>" in page
+
+
+def test_frame_text_of_a_known_configuration(gear):
+    q = gear.assemble(theta_ov=math.radians(-7.5))
+    fr = ViewerFrame(q, unlock_force_N=1234.0, retraction_moment_Nm=-5600.0, label="probe")
+    t = viewer._frame_text(gear, fr)
+    assert t == dict(theta1=_f2(math.degrees(gear.retraction_angle(q))), theta_ov="-7.50",
+                     M_act="-5.60", F_u="1.23", label="probe", snap=False)
+    assert viewer._frame_text(gear, ViewerFrame(q, float("nan"), 0.0, snap=True))["F_u"] == "n/a"
+    assert viewer._frame_text(gear, ViewerFrame(q, 0.0, 0.0, snap=True))["label"] == SNAP_LABEL
+
+
+def test_theta_sweep_runs_from_the_stop_to_above_over_centre(gear):
+    fr = viewer.theta_sweep_frames(gear, n=9, stop=math.radians(30.0))
+    th = [gear.overcentre_angle(f.q) for f in fr]
+    stop = gear.parameter_vector()[gear.param_index("stop_angle")]
+    assert th[0] == pytest.approx(stop) and th[-1] == pytest.approx(math.radians(30.0))
+    assert np.all(np.diff(th) > 0) and th[0] < 0 < th[-1]
+    assert all(np.linalg.norm(gear.closure_error(f.q)) < 1e-9 for f in fr)
+
+
+def test_written_page_replaces_the_old_one(gear, frames, params, tmp_path):
+    out = tmp_path / "viewer.html"
+    out.write_text("old")
+    assert viewer.write_static_html(out, gear, frames[:3], p=params) == str(out)
+    assert out.read_text().startswith("<!DOCTYPE html>")
+    assert os.listdir(tmp_path) == ["viewer.html"]
+
+
+@pytest.mark.parametrize("failing", ["fsync", "replace"])
+@pytest.mark.parametrize("old", [True, False])
+def test_a_failed_write_keeps_the_old_file_and_leaves_no_partial_file(gear, frames, params, tmp_path,
+                                                                      monkeypatch, failing, old):
+    out = tmp_path / "viewer.html"
+    if old:
+        out.write_text("old page")
+
+    def boom(*a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(viewer.os, failing, boom)
+    with pytest.raises(OSError, match="No space left"):
+        viewer.write_static_html(out, gear, frames[:3], p=params)
+    monkeypatch.undo()
+    if old:
+        assert out.read_text() == "old page"
+        assert os.listdir(tmp_path) == ["viewer.html"]
+    else:
+        assert os.listdir(tmp_path) == []
+
+
+def test_bad_frames_are_refused(gear):
+    with pytest.raises(ValueError, match="no frames"):
+        viewer.build_static_html(gear, [])
+    q = gear.assemble(theta_ov=-0.1)
+    with pytest.raises(ValueError, match="fps"):
+        viewer.build_static_html(gear, [ViewerFrame(q, 0.0, 0.0)], fps=0)
+
+
+def test_live_viewer_serves_on_localhost_and_close_kills_the_server(gear, capsys):
+    lv = viewer.LiveViewer(gear)
+    pid = lv.pid
+    try:
+        assert lv.url.startswith("http://127.0.0.1:")
+        assert lv.url in capsys.readouterr().out
+        with urllib.request.urlopen(lv.url, timeout=10) as r:
+            assert r.status == 200 and b"meshcat" in r.read().lower()
+        q = gear.assemble(theta_ov=-0.1)
+        lv.show(q)
+        lv.play([ViewerFrame(q, 0.0, 0.0), ViewerFrame(q, 1.0, 0.0, snap=True)], fps=100)
+        assert lv.running
+    finally:
+        lv.close()
+    assert not lv.running
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)
+    lv.close()                                   # twice is harmless

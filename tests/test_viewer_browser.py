@@ -1,0 +1,169 @@
+"""The static viewer page really draws the gear: headless Chromium (Debian's /usr/bin/chromium,
+software WebGL) opens tests/artifacts/viewer.html with every hostname blocked, plays/seeks the
+animation, and the screenshot tests/artifacts/viewer.png shows the gear.
+
+Without Chromium or Playwright the test is skipped, unless CI is set: then it fails.
+"""
+import math
+import os
+import shutil
+import signal
+from contextlib import contextmanager
+
+import numpy as np
+import pytest
+
+from mlg_pin import viewer
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ARTIFACTS = os.path.join(HERE, "artifacts")
+CHROMIUM = "/usr/bin/chromium"
+LINKS = ("strut", "side_stay_upper", "side_stay_lower", "lock_link_lower", "lock_link_upper")
+# BROWSER-NOTES: SwiftShader WebGL in headless mode; never --use-gl=swiftshader or
+# --disable-software-rasterizer (white page).  Playwright adds --headless and its own profile dir.
+FLAGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--no-first-run", "--window-size=1000,800", "--host-resolver-rules=MAP * ~NOTFOUND"]
+W, H = 1000, 800
+TREE = "viewer.scene_tree.children.meshcat.children.gear.children"
+
+
+def _unavailable(reason):
+    if os.environ.get("CI"):
+        pytest.fail(f"CI is set but {reason}")
+    pytest.skip(reason)
+
+
+@contextmanager
+def _deadline(seconds):
+    """Fail instead of hanging if the browser stops answering."""
+    def on_alarm(signum, frame):
+        raise TimeoutError(f"browser test exceeded {seconds} s")
+    old = signal.signal(signal.SIGALRM, on_alarm)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    if not (os.path.exists(CHROMIUM) or shutil.which("chromium")):
+        _unavailable("Debian chromium is not installed (apt-get install chromium; `make test` does it)")
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        _unavailable("the playwright package is not installed (pip install playwright)")
+    return CHROMIUM if os.path.exists(CHROMIUM) else shutil.which("chromium")
+
+
+@pytest.fixture(scope="module")
+def sweep(gear):
+    p = gear.parameter_vector(M_act=20000.0)
+    frames = viewer.unlock_sweep_frames(gear, p, n_before=14, n_after=4)
+    snap = next(i for i, f in enumerate(frames) if f.snap)
+    os.makedirs(ARTIFACTS, exist_ok=True)
+    path = viewer.write_static_html(os.path.join(ARTIFACTS, "viewer.html"), gear, frames, fps=30,
+                                    title="mlg-pin browser test: unlock sweep", p=p)
+    return path, frames, snap
+
+
+def _seek_js(t):
+    return (f"(() => {{ const a = viewer.animator; a.pause(); a.time = {t}; a.seek({t}); "
+            f"viewer.render(); return a.time; }})()")
+
+
+def _wheel_js():
+    # world position of the wheel (a strut visual): moves with theta1
+    return (f"(() => {{ const v = {TREE}.visuals.children.strut.children; "
+            "const n = v[Object.keys(v).sort().slice(-1)[0]]; const p = new MeshCat.THREE.Vector3(); "
+            "n.object.updateMatrixWorld(true); n.object.getWorldPosition(p); return [p.x, p.y, p.z]; })()")
+
+
+def test_browser_draws_the_gear_and_plays_the_snap(chromium, sweep, gear):
+    from PIL import Image, ImageChops
+    from playwright.sync_api import sync_playwright
+
+    path, frames, snap = sweep
+    fps = 30
+    shot = os.path.join(ARTIFACTS, "viewer.png")
+    errors = []
+    with _deadline(120), sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium, args=FLAGS, timeout=30_000)
+        try:
+            page = browser.new_page(viewport={"width": W, "height": H})
+            page.set_default_timeout(20_000)
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.goto("file://" + path, timeout=30_000)
+            # the scene commands apply asynchronously: wait for every link and both lines
+            links = " && ".join(f"v.children['{n}'] !== undefined" for n in LINKS)
+            page.wait_for_function(
+                "(() => { try { const g = " + TREE + "; const v = g.visuals; "
+                "return " + links + " && g.elements.children['lock_spring'] !== undefined && "
+                "g.elements.children['unlock_actuator'] !== undefined && "
+                "viewer.animator.duration > 0; } catch (e) { return false; } })()", timeout=30_000)
+            # existence through .children (scene_tree.find would create missing nodes)
+            present = page.evaluate(
+                "(() => { const v = " + TREE + ".visuals.children; return " + str(list(LINKS)) +
+                ".filter(n => v[n] !== undefined && Object.keys(v[n].children).length > 0); })()")
+            assert present == list(LINKS)
+            assert page.evaluate("viewer.animator.duration") == pytest.approx((len(frames) - 1) / fps, abs=1e-6)
+
+            # the animation plays by itself: the time advances
+            page.wait_for_function("viewer.animator.time > 0", timeout=20_000)
+
+            # the snap: half-way between the frame before it and the snap frame the gear still
+            # shows the frame before (no interpolation), then it has jumped
+            page.evaluate(_seek_js((snap - 1) / fps))
+            before = np.array(page.evaluate(_wheel_js()))
+            page.evaluate(_seek_js((snap - 0.5) / fps))
+            halfway = np.array(page.evaluate(_wheel_js()))
+            page.evaluate(_seek_js(snap / fps))
+            after = np.array(page.evaluate(_wheel_js()))
+            assert np.linalg.norm(after - before) > 0.5, "the snap moves the wheel"
+            assert np.linalg.norm(halfway - before) < 1e-3, "the snap is interpolated"
+            # the overlay follows viewer.animator.time
+            page.wait_for_function(f"window.mlgOverlay && mlgOverlay.shown() === {snap}", timeout=10_000)
+            label = page.inner_text("#mlg-label")
+            th = page.inner_text("#mlg-theta_ov")
+            assert label == viewer.SNAP_LABEL
+            assert th == viewer.format_value(math.degrees(gear.overcentre_angle(frames[snap].q)))
+
+            # the screenshot: the down-locked gear at the fold, just before the snap
+            k = snap - 1
+            page.evaluate(_seek_js(k / fps))
+            page.wait_for_function(f"mlgOverlay.shown() === {k}", timeout=10_000)
+            assert page.inner_text("#mlg-theta_ov") == viewer.format_value(math.degrees(gear.overcentre_angle(frames[k].q)))
+            assert page.inner_text("#mlg-theta1") == viewer.format_value(math.degrees(gear.retraction_angle(frames[k].q)))
+            page.wait_for_timeout(300)
+            page.screenshot(path=shot, timeout=20_000)
+            # the same view without the gear: what the gear adds to the picture
+            page.evaluate("(() => { " + TREE.rsplit(".children", 1)[0] + ".object.visible = false; "
+                          "viewer.render(); })()")
+            page.wait_for_timeout(300)
+            bare = os.path.join(ARTIFACTS, "viewer_background.png")
+            page.screenshot(path=bare, timeout=20_000)
+        finally:
+            browser.close()
+
+    assert not [e for e in errors if "WebGL" in e or "Error" in e], errors
+    img = Image.open(shot).convert("RGB")
+    assert img.size == (W, H)
+    colours = img.getcolors(1 << 20)
+    assert colours is not None and len(colours) > 50, "blank page (WebGL failed?)"
+    diff = np.asarray(ImageChops.difference(img, Image.open(bare).convert("RGB"))).max(axis=2) > 30
+    diff[:200, :450] = False                      # the text overlay does not count
+    ys, xs = np.nonzero(diff)
+    assert diff.mean() > 0.015, f"the gear covers only {diff.mean():.2%} of the picture"
+    # the gear is in the middle of the view and spans most of its height (it hangs down)
+    assert 0.3 * W < xs.mean() < 0.7 * W and 0.25 * H < ys.mean() < 0.75 * H
+    assert ys.max() - ys.min() > 0.45 * H
+    rgb = np.asarray(img).astype(int)
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    orange = (r > 170) & (g > 70) & (g < 180) & (b < 90) & diff      # the lock links
+    grey = (abs(r - g) < 20) & (abs(g - b) < 25) & (r < 200) & diff  # strut, wheel, airframe
+    assert orange.sum() > 150, "lock links (orange) not visible"
+    assert grey.sum() > 3000, "strut (grey) not visible"
