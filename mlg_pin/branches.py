@@ -64,6 +64,8 @@ def join(back: cont.Branch, fwd: cont.Branch) -> cont.Branch:
     n_back = len(back)
     sps = []
     for sp in back.special_points:
+        if sp.index == 0:
+            continue                  # the shared start point is not an end of the joined branch
         sps.append(replace(sp, index=n_back - 1 - sp.index))
     for sp in fwd.special_points:
         if sp.index == 0:

@@ -178,7 +178,7 @@ def _fmt_obs(o):
     Fs = "—" if not math.isfinite(F) else f"{F / 1000:.3f}"
     regs = "".join(_ABBR.get(o["regions"].get(F_), "?") + " " for F_ in PAPER_REGIONS).strip()
     lo, hi = o.get("edge_force_below", math.nan), o.get("edge_force_above", math.nan)
-    band = "—" if not (math.isfinite(lo) and math.isfinite(hi)) else f"{lo / 1000:.2f}-{hi / 1000:.2f}"
+    band = "—" if not (math.isfinite(lo) and math.isfinite(hi)) else f"{lo / 1000:.2f} to {hi / 1000:.2f}"
     return (f"{d('structural_angle')} | {d('theta_ov0')} | {Fs} | {d('critical_unlock_angle')} | "
             f"{d('operating_angle_at_critical_force')} | {band} | {regs}"), o.get("cusp_kind", "")
 
@@ -198,6 +198,42 @@ def markdown(rows) -> str:
     return "\n".join(lines)
 
 
+# Parameter cases of the paper (Table 2: the critical unlock angle should not move; Table 3: the
+# optimum, theta_ov0 -45.2 deg and F_c 2.664 kN); values in SI, quoted from the paper for the study
+PAPER_CASES = {
+    "Table 2 case 1": dict(k=2000.0, l_u=0.34, s_l=0.05),
+    "Table 2 case 2": dict(k=4000.0, l_u=0.365, s_l=0.1),
+    "Table 2 case 3": dict(k=6000.0, l_u=0.39, s_l=0.15),
+    "Table 3 optimum": dict(k=4820.0, l_u=0.25, s_l=0.102),
+}
+
+
+def parameter_cases(edits: dict[str, str], model_cls=None) -> dict[str, dict]:
+    """Observables of one variant at the paper's Table 2 and Table 3 parameter sets."""
+    from .paper_model import PaperModel
+    model = (model_cls or PaperModel)(variant_description(edits))
+    out = {}
+    for name, over in PAPER_CASES.items():
+        try:
+            out[name] = scan.observables(model, model.parameter_vector(**over), forces=())
+        except (GearError, ValueError) as exc:
+            out[name] = dict(error=str(exc))
+    return out
+
+
+def cases_markdown(cases: dict) -> str:
+    lines = ["| case | theta_ov0 (deg) | F_c (kN) | cusp angle (deg) | angle at F_c, M=0 (deg) |",
+             "|---|---|---|---|---|"]
+    for name, o in cases.items():
+        if "error" in o:
+            lines.append(f"| {name} | error: {o['error']} | | | |")
+            continue
+        f = lambda k, sc=1 / DEG, fmt="{:.1f}": "—" if not math.isfinite(o.get(k, math.nan)) else fmt.format(o[k] * sc)
+        lines.append(f"| {name} | {f('theta_ov0')} | {f('critical_unlock_force', 1e-3, '{:.3f}')} | "
+                     f"{f('critical_unlock_angle')} | {f('operating_angle_at_critical_force')} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     import time
     t = time.time()
@@ -208,7 +244,10 @@ def main(argv=None) -> int:
     print(f"best on the paper model: {best['name']}  ({best['met']}/10 targets, error {best['err']:.2f})")
     for k, v in best["edits"].items():
         print(f"  {k} = {v}")
-    print(f"({len(rows)} variants x 2 models in {time.time() - t:.0f} s)")
+    print()
+    print(f"paper model, chosen variant, the paper's parameter cases:")
+    print(cases_markdown(parameter_cases(best["edits"])))
+    print(f"({len(rows)} variants x 2 models and 4 parameter cases in {time.time() - t:.0f} s)")
     return 0
 
 

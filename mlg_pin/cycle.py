@@ -55,8 +55,9 @@ class Stage:
 class Cycle:
     positions: dict
     stages: list
-    above_branch: cont.Branch       # theta_ov vs M_act at F_unlock (above)
+    above_branch: cont.Branch       # theta_ov vs M_act at F_unlock (above): retraction
     below_branch: cont.Branch       # theta_ov vs M_act at F_u = 0 (below)
+    extension_branch: cont.Branch   # theta_ov vs M_act at F_u = 0 (above): extension to FP_u
     fold_up: Position               # FP_u: the fold where the extension snaps
     stop: Position                  # where the snap ends on the stops
     theta_s: float
@@ -214,7 +215,8 @@ def retraction_cycle(model, unlock_force: float = 6000.0, p: np.ndarray | None =
     fwd_b = _forward_from(below, xD1)
     positions["D3"] = _at_theta1(model, fwd_b, theta1_ret / 2, "D3")
     positions["D4"] = _at_theta1(model, fwd_b, theta1_ret, "D4")
-    return Cycle(positions, stages, above, below, fold_up, stop_pos, theta_s, theta1_ret)
+    extension = trace_moment_branch(model, pr, positions["U4_released"].theta_ov, theta_s, theta1_ret + 5 * DEG)
+    return Cycle(positions, stages, above, below, extension, fold_up, stop_pos, theta_s, theta1_ret)
 
 
 def _truncate(br: cont.Branch, last: int) -> cont.Branch:

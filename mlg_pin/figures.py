@@ -58,7 +58,9 @@ def cycle_figure(cycle, path, title=""):
     fig, ax = plt.subplots(figsize=(7.5, 5.2))
     _moment_branch(ax, cycle.above_branch, ABOVE, "above over-centre, $F_u$ = 6 kN")
     _moment_branch(ax, cycle.below_branch, BELOW, "below over-centre, $F_u$ = 0")
-    _mark_folds(ax, cycle.above_branch, "FP$_u$")
+    _moment_branch(ax, cycle.extension_branch, "0.25", "above over-centre, $F_u$ = 0 (extension)")
+    _mark_folds(ax, cycle.extension_branch, "FP$_u$")
+    _mark_folds(ax, cycle.above_branch, "FP")
     _mark_folds(ax, cycle.below_branch, "FP$_d$")
     for st in cycle.stages:
         if st.name in ("unlock", "release"):

@@ -79,6 +79,7 @@ def save_branches(st: _Staging, a: Analysis, prefix: str) -> list[str]:
 
     save(a.cycle.above_branch, "cycle_above_Fu6kN")
     save(a.cycle.below_branch, "cycle_below_Fu0")
+    save(a.cycle.extension_branch, "cycle_above_Fu0_extension")
     for c in a.cases:
         for piece, br in c.branches.items():
             save(br, f"case_{c.unlock_force / 1e3:g}kN_{piece}")
