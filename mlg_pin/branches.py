@@ -90,7 +90,7 @@ def join(back: cont.Branch, fwd: cont.Branch) -> cont.Branch:
 
 def piece_bounds(piece: str, theta_s: float, theta1_max: float) -> dict:
     """Observable bounds that keep a trace on one piece of the configuration curve."""
-    margin = 0.2 * DEG
+    margin = 0.01 * DEG         # the moment bound stops a trace at the divergence first
     if piece == "above":
         th = (theta_s + margin, 175 * DEG)
     elif piece == "below":

@@ -199,11 +199,12 @@ def markdown(rows) -> str:
 
 
 # Parameter cases of the paper (Table 2: the critical unlock angle should not move; Table 3: the
-# optimum, theta_ov0 -45.2 deg and F_c 2.664 kN); values in SI, quoted from the paper for the study
+# optimum, theta_ov0 -45.2 deg and F_c 2.664 kN); SI, quoted from the paper for the study.  A value
+# a case shares with Table 1 (case 1's l_u, case 3's k) is left out: the file's default is used.
 PAPER_CASES = {
-    "Table 2 case 1": dict(k=2000.0, l_u=0.34, s_l=0.05),
+    "Table 2 case 1": dict(k=2000.0, s_l=0.05),
     "Table 2 case 2": dict(k=4000.0, l_u=0.365, s_l=0.1),
-    "Table 2 case 3": dict(k=6000.0, l_u=0.39, s_l=0.15),
+    "Table 2 case 3": dict(l_u=0.39, s_l=0.15),
     "Table 3 optimum": dict(k=4820.0, l_u=0.25, s_l=0.102),
 }
 

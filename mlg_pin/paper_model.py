@@ -21,9 +21,18 @@ about A because the ground force at A is eliminated), 3 x-direction balances (eq
 strut moment (eq. 9 with eqs. 10-12).  ``M_act`` and ``F_u`` are inputs (parameters).
 
 Link axes (eq. 5): e_i = (cos theta_i, sin theta_i) in (y, z).  Link 2 runs A -> knee, link 3
-knee -> B, link 4 E -> P (so P = c4 + l4/2 e4), link 5 H -> E.  theta_ov = theta4 - theta5 is the
-angle from the upper lock link (H -> E) to the lower one (E -> P) about the local +x axis, which
-points along the side-stay plane's normal A x B: the same sign as ``Gear.overcentre_angle``.
+knee -> B, link 4 E -> P (so P = c4 + l4/2 e4), link 5 H -> E.  The paper's theta4 - theta5 is the
+angle from the upper lock link (H -> E) to the lower one (E -> P) about the local +x axis (within
+5 deg of A x B).  ``overcentre_angle`` returns ``ov_sign * (theta4 - theta5)``, ov_sign = +-1 the sign
+of the URDF's lock-knee axis along local x, so that it is measured like ``Gear.overcentre_angle``
+(the bundled file points the knee axis along -(A x B): ov_sign = -1, positive above over-centre).
+
+Reconstructions where the OCR'd text is garbled or silent (each also commented where it is used):
+eq. 5 row 13 "x4" is y4 and rows 13-14 use l24 (not l24/2, appendix C1, C2); row 19 "z3" is z5;
+appendix row 11 is the x force balance F2RA_x + sum m_i g^x + F31_x + F51_x = 0; the appendix
+matrix's right-hand side B is rebuilt as the gravity, spring and actuator terms of each balance;
+eq. 13's arms: signed distances from the line OB (local (y, z) of B) and the local z (the paper's
+"distance to OA"); t = T^-1 = T^T; the unlock force's direction (push or pull) from the URDF.
 
 Every number comes from the URDF through ``mlg_pin.description``: lengths are distances between
 joint origins, A, B(0), H(0) loop/joint points in the zero pose, C and l1 the strut's inertial

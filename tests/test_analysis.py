@@ -83,14 +83,15 @@ def test_fold_moment_rises_to_a_finite_limit_at_the_locked_region_edge(setup):
     pe = gear.parameter_vector(base=p, F_u=edge)
     u = 1e-4
     M_lim = 0.5 * sum(gear.static_state(theta_s + s * u, pe)[1][iM] for s in (1, -1))
-    gaps = []
-    for dF in (10.0, 1.0, 0.1):
+    gaps, angles = [], []
+    for dF in (3.0, 0.3, 0.03):
         br = trace_moment_branch(gear, gear.parameter_vector(base=p, F_u=edge + dF), 25 * DEG, theta_s, 65 * DEG,
                                  moment_bounds=(-1e6, 1e6), ds_max=0.02, max_steps=3000)
         lps = sorted(br.points("LP"), key=lambda s: s.observables["theta_ov"])
-        assert lps[0].observables["theta_ov"] - theta_s < 3 * DEG
+        angles.append(lps[0].observables["theta_ov"] - theta_s)
         gaps.append(M_lim - lps[0].p["M_act"])
     assert all(g > 0 for g in gaps)
+    assert angles == sorted(angles, reverse=True) and 0 < angles[-1] < 0.5 * DEG
     for a, b in zip(gaps, gaps[1:]):
         assert a / b == pytest.approx(math.sqrt(10), rel=0.15)
 

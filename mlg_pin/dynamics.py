@@ -1,0 +1,535 @@
+"""Forward dynamics of the closed-loop gear, reduced to its one degree of freedom.
+
+Approach and why
+----------------
+The gear is a 1-DOF mechanism: its configurations form one curve, and theta_ov (the angle
+between the lock links) is a global coordinate of that curve over the whole range that matters
+(MODEL-NOTES, "The one degree of freedom"; theta1 is not: it is flat over the locked band).
+The dynamics are therefore integrated *exactly on the constraint manifold* in the minimal
+coordinate theta = theta_ov (Lagrange's equations of the second kind), not with Pinocchio's
+``constraintDynamics`` on the tree:
+
+- no constraint drift, no Baumgarte gains to tune, and no redundant closure row to regularise
+  (PINOCCHIO-NOTES 5: the H loop is planar, one of its three rows is implied, and the proximal
+  solver needs ``mu > 0`` to cope) -- the loops are closed by Newton at every evaluation
+  (``tol`` 1e-12 m) and the state (theta, theta_dot) stays on the manifold by construction;
+- two state variables instead of 2 x 6 + multipliers, so scipy's adaptive integrators take the
+  steps the physics asks for; and the snap and stop events are one-line functions of theta;
+- ``constraintDynamics`` is still used, as an independent check (``constrained_acceleration``
+  and ``tests/test_dynamics.py``): both give the same theta_ddot.
+
+Equations (SI: rad, N*m, kg*m^2, s).  With q(theta) the closed configuration,
+z = dq/dtheta (``Gear.tangent_of_configuration``: Jc z = 0, dtheta_ov/dq . z = 1) and
+q_dot = z theta_dot, q_ddot = z theta_ddot + w, where w = z' theta_dot^2 solves
+``Jc w = -Jc_dot q_dot`` with ``dtheta_ov/dq . w = 0`` (the closure points' velocity-product
+accelerations, from Pinocchio's ``forwardKinematics(q, v, 0)``), projecting Pinocchio's
+equations of motion ``M q_ddot + nle = tau + Jc^T lam`` on z (z^T Jc^T = 0) gives::
+
+    m(theta) theta_ddot = -z^T F_q(q, lam = 0; p)  -  z^T [rnea(q, q_dot, w) - g(q)]  -  (z^T C z) theta_dot
+
+with m = z^T M z (``crba``), F_q(q, 0; p) = g + springs - actuators - moments = dV/dq the
+gear's equilibrium residual with zero closure forces (so the first term is -dV/dtheta, the
+potential and applied forces along the manifold), ``rnea(q, q_dot, w) - g`` the inertia terms
+other than M z theta_ddot (Coriolis/centrifugal and the curvature of the manifold), and
+C = diag(c_j) a light viscous damping at every tree joint (``damping``, N*m*s/rad).  With
+C = 0 and fixed parameters, E = 1/2 m theta_dot^2 + V(q) (``Gear.potential_energy``) is
+conserved: the tests check this as the truth test of the whole right-hand side.
+
+Lock-link stop: a unilateral limit theta >= stop_angle (the URDF's ``stop_angle``), as an
+inelastic contact: reaching it with theta_dot < 0 stops the links (theta_dot = 0); they stay
+there while the free acceleration pushes into the stop and are released when it turns positive.
+
+Inputs are parameter schedules (``LinearRamp``: slow ramps of M_act and F_u).  A *snap* is a fast
+jump of theta_ov: |theta_dot| rises above ``snap_rate`` after a quiet (quasi-static) stretch; its
+start is reported as the first time |theta_dot| crossed ``snap_rate`` (interpolated on the dense
+output), with the parameter values at that time.  As the ramp slows, the snap start converges to
+the fold of the quasi-static branch (dynamic delay of a slow passage through a saddle-node,
+~ rate^(2/3)); ``examples/time_domain_crosscheck.py`` and ``benchmarks/time_domain.py`` show it.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from .errors import AssemblyError
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+DEG = math.pi / 180.0
+
+
+# ---------------------------------------------------------------------------------- inputs
+@dataclass
+class LinearRamp:
+    """Parameter ``param`` going linearly from ``start`` to ``end`` between ``t0`` and
+    ``t0 + duration`` (s), held constant before and after.  SI values (N, N*m)."""
+    param: str
+    start: float
+    end: float
+    duration: float
+    t0: float = 0.0
+
+    @classmethod
+    def at_rate(cls, param: str, start: float, end: float, rate: float, t0: float = 0.0) -> "LinearRamp":
+        """A ramp at |rate| units per second (N/s, N*m/s)."""
+        return cls(param, start, end, abs(end - start) / abs(rate), t0)
+
+    @property
+    def rate(self) -> float:
+        return (self.end - self.start) / self.duration
+
+    def __call__(self, t: float) -> float:
+        s = min(max((t - self.t0) / self.duration, 0.0), 1.0)
+        return self.start + s * (self.end - self.start)
+
+    @property
+    def t_end(self) -> float:
+        return self.t0 + self.duration
+
+
+# ---------------------------------------------------------------------------------- results
+@dataclass
+class Snap:
+    """A fast jump of theta_ov.  Angles rad, times s, parameters SI."""
+    t_start: float              # first crossing of |theta_dot| = snap_rate
+    params_start: dict          # ramped parameters at t_start
+    theta_start: float          # theta_ov at t_start
+    theta_fold_side: float      # theta_ov at the last quiet point before the snap
+    direction: int              # +1 up (towards above over-centre), -1 down
+    peak_rate: float            # max |theta_dot| during the snap (rad/s)
+    theta_end: float | None = None   # theta_ov where the motion is quiet again (or the stop)
+
+    def as_dict(self) -> dict:
+        return dict(t_start_s=self.t_start, params_start=dict(self.params_start),
+                    overcentre_angle_start_deg=math.degrees(self.theta_start),
+                    direction=self.direction, peak_rate_deg_s=math.degrees(self.peak_rate),
+                    overcentre_angle_end_deg=None if self.theta_end is None else math.degrees(self.theta_end))
+
+
+@dataclass
+class Simulation:
+    """A time history (t in s, theta_ov in rad, theta_dot in rad/s) with its events."""
+    t: np.ndarray
+    theta: np.ndarray
+    theta_dot: np.ndarray
+    params: dict                     # ramped parameter name -> values at t
+    snaps: list
+    stop_contacts: list              # (t, theta_dot before impact) of every landing on the stop
+    stop_releases: list              # t of every release from the stop
+    on_stop_intervals: list          # (t_in, t_out) spent resting on the stop
+    status: str                      # "end of schedule", "retracted", or a failure message
+    n_rhs: int
+    wall_time: float
+    ramps: list = field(default_factory=list)
+
+    def summary(self) -> str:
+        lines = [f"simulation: {self.t[-1]:.3f} s, {len(self.t)} output points, {self.n_rhs} rhs evaluations, "
+                 f"{self.wall_time:.2f} s wall; ended: {self.status}"]
+        for s in self.snaps:
+            ps = ", ".join(f"{k} = {v:.2f}" for k, v in s.params_start.items())
+            lines.append(f"  snap {'up' if s.direction > 0 else 'down'} at t = {s.t_start:.3f} s ({ps}), "
+                         f"theta_ov {math.degrees(s.theta_start):.2f} deg -> "
+                         f"{'?' if s.theta_end is None else f'{math.degrees(s.theta_end):.2f}'} deg, "
+                         f"peak {math.degrees(s.peak_rate):.1f} deg/s")
+        for t_in, t_out in self.on_stop_intervals:
+            lines.append(f"  on the stop from t = {t_in:.3f} s to {t_out:.3f} s")
+        return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------- dynamics
+class GearDynamics:
+    """Reduced (1-DOF, theta_ov) forward dynamics of a ``Gear``; see the module docstring.
+
+    ``damping``: viscous damping at every tree joint, N*m*s/rad (a scalar or one per joint in
+    ``gear.joint_names`` order).  ``stop``: apply the lock-link stop (theta_ov >= stop_angle).
+    Holds the gear's Data as workspace (not thread-safe) and the last closed configuration as
+    the seed of the next closure solve.
+    """
+
+    def __init__(self, gear, damping=2.0, stop: bool = True):
+        self.gear = gear
+        self.model, self.data = gear.model, gear.data
+        self.nq = gear.nq
+        c = np.broadcast_to(np.asarray(damping, float), (self.nq,)).copy()
+        self.damping = c
+        self.stop = stop
+        self._e = gear.overcentre_gradient()           # d theta_ov / dq (constant)
+        self._q = gear.assemble(theta_ov=0.0)          # seed for the closure Newton
+        self.n_rhs = 0
+        self._zero_lam = np.zeros(gear.nc)
+
+    # -- the configuration curve
+    def configuration(self, theta: float) -> tuple[np.ndarray, np.ndarray, list]:
+        """(q, Jc, closure info) with the loops closed at theta_ov = theta (kinematics current)."""
+        g = self.gear
+        q = self._q.copy()
+        # a seed far from theta: walk through assemble (steps <= 10 deg)
+        if abs(g.overcentre_angle(q) - theta) > 5 * DEG:
+            q = g.assemble(theta_ov=theta, seed=q)
+        q[g._knee_q] = g.theta_ov_ref - theta
+        for _ in range(30):
+            pin.computeJointJacobians(self.model, self.data, q)
+            c, Jc, info = g._closures(q)
+            if float(np.max(np.abs(c))) < 1e-12:
+                break
+            A = np.vstack([Jc, self._e])
+            q = q + np.linalg.solve(A, -np.concatenate([c, [0.0]]))
+        else:
+            raise AssemblyError(f"the loops do not close at theta_ov = {math.degrees(theta):.4f} deg")
+        self._q = q
+        return q, Jc, info
+
+    def tangent(self, Jc: np.ndarray) -> np.ndarray:
+        A = np.vstack([Jc, self._e])
+        rhs = np.zeros(A.shape[0])
+        rhs[-1] = 1.0
+        return np.linalg.solve(A, rhs)
+
+    def _velocity_product(self, q, v, Jc, info) -> np.ndarray:
+        """w = q_ddot at theta_ddot = 0: Jc w = -Jc_dot v, e.w = 0 (from the closure points'
+        accelerations at zero joint acceleration)."""
+        m, d = self.model, self.data
+        pin.forwardKinematics(m, d, q, v, np.zeros(self.nq))
+        drift = np.empty(self.gear.nc)
+        for cl, _dvec, _Jd, W, _Jw in info:
+            a = self._point_accel(cl["s1"]) - self._point_accel(cl["s2"])
+            # the H loop keeps the two in-plane rows; its gap d is 0 on the manifold, so
+            # d^2/dt^2 (W^T d) = W^T d_ddot (the terms with d and d_dot vanish)
+            drift[cl["rows"]] = a if W is None else W.T @ a
+        A = np.vstack([Jc, self._e])
+        return np.linalg.solve(A, -np.concatenate([drift, [0.0]]))
+
+    def _point_accel(self, spec) -> np.ndarray:
+        """Classical (world) acceleration of a point fixed on a joint's body (after forwardKinematics
+        with v and a)."""
+        d = self.data
+        Mj = d.oMi[spec.joint]
+        vj, aj = d.v[spec.joint], d.a[spec.joint]       # spatial, local joint frame
+        r = spec.body.translation
+        v_lin = vj.linear + np.cross(vj.angular, r)
+        a_lin = aj.linear + np.cross(aj.angular, r) + np.cross(vj.angular, v_lin)
+        return Mj.rotation @ a_lin
+
+    def terms(self, theta: float, theta_dot: float, p: np.ndarray) -> dict:
+        """Every term of the reduced equation at (theta, theta_dot; p): generalized mass m
+        (kg*m^2), force Q = -dV/dtheta (N*m), velocity term h (N*m), damping coefficient
+        c (N*m*s/rad), and theta_ddot (rad/s^2) of the free motion."""
+        self.n_rhs += 1
+        m, d, g = self.model, self.data, self.gear
+        q, Jc, info = self.configuration(theta)
+        z = self.tangent(Jc)
+        Fq = g.residual(np.concatenate([q, self._zero_lam]), p)[: self.nq]   # dV/dq (recomputes kinematics)
+        M = pin.crba(m, d, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        mass = float(z @ M @ z)
+        Q = -float(z @ Fq)
+        v = z * theta_dot
+        if theta_dot != 0.0:
+            w = self._velocity_product(q, v, Jc, info)
+            grav = pin.computeGeneralizedGravity(m, d, q).copy()
+            h = float(z @ (pin.rnea(m, d, q, v, w) - grav))
+        else:
+            h = 0.0
+        cd = float(z @ (self.damping * z))
+        acc = (Q - h - cd * theta_dot) / mass
+        return dict(q=q, z=z, mass=mass, force=Q, velocity_term=h, damping=cd, theta_ddot=acc)
+
+    def acceleration(self, theta: float, theta_dot: float, p: np.ndarray) -> float:
+        return self.terms(theta, theta_dot, p)["theta_ddot"]
+
+    def energy(self, theta: float, theta_dot: float, p: np.ndarray) -> float:
+        """Kinetic + potential energy (J) at fixed parameters (potential from Gear.potential_energy)."""
+        q, Jc, _ = self.configuration(theta)
+        z = self.tangent(Jc)
+        M = pin.crba(self.model, self.data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        return 0.5 * float(z @ M @ z) * theta_dot ** 2 + self.gear.potential_energy(q, p)
+
+    def constrained_acceleration(self, theta: float, theta_dot: float, p: np.ndarray,
+                                 mu: float = 1e-10) -> np.ndarray:
+        """q_ddot from Pinocchio's ``constraintDynamics`` with the two loops as 3-D point
+        constraints (the redundant row of the planar loop handled by the proximal mu), at the
+        same state (undamped): an independent check of the reduction.  Returns q_ddot (nq)."""
+        m, g = self.model, self.gear
+        q, Jc, _ = self.configuration(theta)
+        z = self.tangent(Jc)
+        v = z * theta_dot
+        tau = -(g.residual(np.concatenate([q, self._zero_lam]), p)[: self.nq]
+                - pin.computeGeneralizedGravity(m, self.data, q))    # applied generalized forces
+        d = m.createData()
+        rcms = pin.StdVec_RigidConstraintModel()
+        rcds = pin.StdVec_RigidConstraintData()
+        for cl in g.closures:
+            rcm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, m, cl["s1"].joint, cl["s1"].body,
+                                           cl["s2"].joint, cl["s2"].body, pin.ReferenceFrame.LOCAL)
+            rcms.append(rcm)
+            rcds.append(rcm.createData())
+        pin.initConstraintDynamics(m, d, rcms, rcds)
+        prox = pin.ProximalSettings(1e-14, mu, 50)
+        return np.array(pin.constraintDynamics(m, d, q, v, tau, rcms, rcds, prox))
+
+    # -- integration
+    def simulate(self, theta0: float, ramps, t_end: float, p: np.ndarray | None = None,
+                 theta_dot0: float = 0.0, snap_rate: float = 0.05, quiet_time: float = 1.0,
+                 rtol: float = 1e-7, atol: float = 1e-9, max_step: float = np.inf, method: str = "RK45",
+                 stop_at_retracted: bool = True, theta_max: float = 170 * DEG,
+                 terminate_after_snaps: int | None = None) -> Simulation:
+        """Integrate from (theta0, theta_dot0) at t = 0 to t_end (s) with the parameters ``p``
+        (default: the file's) overridden by ``ramps`` (a LinearRamp or a list of them).
+
+        Ends early when the strut reaches ``theta1_retracted`` (if ``stop_at_retracted``), when
+        theta_ov leaves (stop or -theta_max, theta_max), or after ``terminate_after_snaps`` snaps.
+        ``snap_rate`` (rad/s) and ``quiet_time`` (s) define a snap (module docstring).
+        """
+        g = self.gear
+        ramps = [ramps] if isinstance(ramps, LinearRamp) else list(ramps)
+        base = g.parameter_vector() if p is None else np.asarray(p, float).copy()
+        idx = [(g.param_index(r.param), r) for r in ramps]
+        stop_angle = float(base[g.param_index(g.stop_parameter)]) if (self.stop and g.stop_parameter) else None
+        try:
+            t1_ret = float(base[g.param_index("theta1_retracted")])
+        except Exception:
+            t1_ret = 60 * DEG
+        i_t1 = g._qidx[g.description.joint_moments[0].joint]
+
+        def params(t):
+            pv = base.copy()
+            for i, r in idx:
+                pv[i] = r(t)
+            return pv
+
+        def rhs(t, y):
+            return [y[1], self.acceleration(y[0], y[1], params(t))]
+
+        def ev_stop(t, y):
+            return y[0] - stop_angle
+        ev_stop.terminal, ev_stop.direction = True, -1
+
+        def ev_retracted(t, y):
+            return float(self._q[i_t1]) - t1_ret if abs(g.overcentre_angle(self._q) - y[0]) < 1e-9 \
+                else g.retraction_angle(self.configuration(y[0])[0]) - t1_ret
+        ev_retracted.terminal, ev_retracted.direction = True, 1
+
+        def ev_range(t, y):
+            return theta_max - abs(y[0])
+        ev_range.terminal = True
+
+        events = [ev_range]
+        if stop_angle is not None:
+            events.append(ev_stop)
+        if stop_at_retracted:
+            events.append(ev_retracted)
+
+        t0w = time.perf_counter()
+        n0 = self.n_rhs
+        ts, ys = [np.array([0.0])], [np.array([[theta0], [theta_dot0]])]
+        contacts, releases, on_stop = [], [], []
+        t, y = 0.0, np.array([theta0, theta_dot0], float)
+        status = "end of schedule"
+        dense = []
+        if stop_angle is not None and theta0 <= stop_angle + 1e-12 and self.acceleration(theta0, 0.0, params(0.0)) <= 0:
+            y = np.array([stop_angle, 0.0])
+            t_rel = self._release_time(stop_angle, params, 0.0, t_end)
+            on_stop.append((0.0, t_rel))
+            tt = np.linspace(0.0, t_rel, 20)
+            ts.append(tt[1:]); ys.append(np.vstack([np.full(19, stop_angle), np.zeros(19)]))
+            t = t_rel
+            if t_rel < t_end:
+                releases.append(t_rel)
+        while t < t_end:
+            sol = solve_ivp(rhs, (t, t_end), y, method=method, rtol=rtol, atol=atol, max_step=max_step,
+                            events=events, dense_output=True)
+            if sol.status == -1:
+                status = f"integration failed: {sol.message}"
+                ts.append(sol.t[1:]); ys.append(sol.y[:, 1:])
+                break
+            ts.append(sol.t[1:]); ys.append(sol.y[:, 1:])
+            dense.append(sol.sol)
+            t, y = float(sol.t[-1]), sol.y[:, -1].copy()
+            if sol.status == 0:
+                break
+            hit = [k for k, e in enumerate(sol.t_events) if len(e)]
+            ev = events[hit[0]]
+            if ev is ev_range:
+                status = f"theta_ov left +/-{math.degrees(theta_max):.0f} deg"
+                break
+            if stop_at_retracted and ev is ev_retracted:
+                status = "retracted"
+                break
+            # landing on the stop: inelastic, then rest until the free acceleration turns positive
+            contacts.append((t, float(y[1])))
+            t_rel = self._release_time(stop_angle, params, t, t_end)
+            on_stop.append((t, t_rel))
+            tt = np.linspace(t, t_rel, 20)
+            ts.append(tt[1:]); ys.append(np.vstack([np.full(19, stop_angle), np.zeros(19)]))
+            t, y = t_rel, np.array([stop_angle, 0.0])
+            if t_rel < t_end:
+                releases.append(t_rel)
+        T = np.concatenate(ts)
+        Y = np.hstack(ys)
+        sim = Simulation(T, Y[0], Y[1], {r.param: np.array([r(ti) for ti in T]) for r in ramps}, [],
+                         contacts, releases, on_stop, status, self.n_rhs - n0, 0.0, ramps)
+        sim.snaps = _find_snaps(sim, params, g, snap_rate, quiet_time, [r.param for r in ramps], stop_angle)
+        sim.wall_time = time.perf_counter() - t0w
+        return sim
+
+    def _release_time(self, stop_angle, params, t0, t_end, n=200) -> float:
+        """First time after t0 when the free acceleration at the stop (theta_dot = 0) is positive."""
+        f = lambda t: self.acceleration(stop_angle, 0.0, params(t))  # noqa: E731
+        grid = np.linspace(t0, t_end, n + 1)
+        prev = f(grid[0])
+        for a, b in zip(grid[:-1], grid[1:]):
+            fb = f(b)
+            if prev <= 0 < fb:
+                return brentq(f, a, b, xtol=1e-9)
+            prev = fb
+        return t_end
+
+
+def _find_snaps(sim: Simulation, params, gear, snap_rate, quiet_time, names, stop_angle) -> list:
+    """Snaps: upward crossings of |theta_dot| = snap_rate after at least quiet_time below it."""
+    t, th, w = sim.t, sim.theta, np.abs(sim.theta_dot)
+    snaps = []
+    above = w > snap_rate
+    last_fast = -np.inf
+    i = 1
+    n = len(t)
+    while i < n:
+        if above[i] and not above[i - 1]:
+            if t[i] - last_fast >= quiet_time or (not snaps and last_fast == -np.inf):
+                # interpolate the crossing
+                f = (snap_rate - w[i - 1]) / (w[i] - w[i - 1])
+                tc = t[i - 1] + f * (t[i] - t[i - 1])
+                thc = th[i - 1] + f * (th[i] - th[i - 1])
+                pv = params(tc)
+                ps = {nm: float(pv[gear.param_index(nm)]) for nm in names}
+                direction = int(np.sign(sim.theta_dot[i]))
+                # the end: quiet again for quiet_time, or the stop
+                j = i
+                while j < n and not (t[j] - _last_fast_before(t, above, j) >= quiet_time):
+                    j += 1
+                seg = slice(i, min(j, n - 1) + 1)
+                peak = float(np.max(w[seg]))
+                end = float(th[min(j, n - 1)]) if j < n else None
+                if stop_angle is not None and any(i <= k for k in range(n) if False):
+                    pass
+                snaps.append(Snap(tc, ps, thc, float(th[i - 1]), direction, peak, end))
+        if above[i]:
+            last_fast = t[i]
+        i += 1
+    return snaps
+
+
+def _last_fast_before(t, above, j):
+    k = j
+    while k > 0 and not above[k]:
+        k -= 1
+    return t[k] if above[k] else -np.inf
+
+
+# ---------------------------------------------------------------------------------- drivers
+def static_equilibrium(gear, p: np.ndarray, theta_lo: float, theta_hi: float, n: int = 40):
+    """The stable equilibrium with theta_ov in (theta_lo, theta_hi) at the parameters p (M_act as
+    given): the root of M_act(theta) - M_act on a grid, stable (reduced stiffness > 0); the one
+    nearest theta_lo if several.  Returns theta (rad)."""
+    iM = gear.param_index("M_act")
+    target = p[iM]
+    grid = np.linspace(theta_lo, theta_hi, n)
+    seed, vals = None, []
+    for th in grid:
+        x, pe = gear.static_state(th, p, free="M_act", seed=seed)
+        seed = x
+        vals.append(pe[iM] - target)
+    f = lambda t: gear.static_state(t, p, free="M_act")[1][iM] - target  # noqa: E731
+    for i in range(n - 1):
+        if np.sign(vals[i]) != np.sign(vals[i + 1]) and max(abs(vals[i]), abs(vals[i + 1])) < 1e6:
+            th = brentq(f, grid[i], grid[i + 1], xtol=1e-13)
+            x, pe = gear.static_state(th, p, free="M_act")
+            if gear.reduced_stiffness(x, pe) > 0:
+                return th
+    raise ValueError(f"no stable equilibrium with theta_ov in [{math.degrees(theta_lo):.1f}, "
+                     f"{math.degrees(theta_hi):.1f}] deg at M_act = {target:.1f} N*m")
+
+
+@dataclass
+class RampResult:
+    """One slow ramp of M_act at a fixed F_u, started at rest on a stable equilibrium."""
+    unlock_force: float
+    rate: float                      # N*m/s (signed)
+    moment_start: float
+    theta_start: float
+    snap_moment: float | None        # M_act at the first snap's start (N*m); None: no snap
+    simulation: Simulation
+
+
+def moment_ramp(gear, unlock_force: float, moment_start: float, moment_end: float, rate: float,
+                theta_bracket: tuple[float, float], dyn: GearDynamics | None = None,
+                p: np.ndarray | None = None, stop_after_snap: bool = True, **sim_kw) -> RampResult:
+    """Ramp M_act from ``moment_start`` to ``moment_end`` at ``rate`` (N*m/s, magnitude) with F_u
+    held, starting at rest on the stable equilibrium in ``theta_bracket`` (rad); the first snap's
+    start moment is the time-domain estimate of the fold.  ``stop_after_snap`` ends the run
+    a little after the first snap (the cost of a search stays that of one fold passage)."""
+    dyn = GearDynamics(gear) if dyn is None else dyn
+    pv = gear.parameter_vector(base=p, F_u=unlock_force, M_act=moment_start)
+    th0 = static_equilibrium(gear, pv, *theta_bracket)
+    ramp = LinearRamp.at_rate("M_act", moment_start, moment_end, rate)
+    t_end = ramp.t_end
+    sim_kw.setdefault("max_step", max(ramp.duration / 200.0, 1e-3))
+    if stop_after_snap:
+        sim = _simulate_until_snap(dyn, th0, ramp, pv, t_end, **sim_kw)
+    else:
+        sim = dyn.simulate(th0, ramp, t_end, p=pv, **sim_kw)
+    snap = sim.snaps[0].params_start["M_act"] if sim.snaps else None
+    return RampResult(float(unlock_force), ramp.rate, float(moment_start), th0, snap, sim)
+
+
+def _simulate_until_snap(dyn, th0, ramp, pv, t_end, snap_rate=0.05, **kw):
+    """simulate() in chunks, stopping a little after |theta_dot| first exceeds snap_rate."""
+    kw = dict(kw)
+    kw["snap_rate"] = snap_rate
+    # a terminal event on the snap rate, then a short continuation to see where it goes
+    g = dyn.gear
+    orig = dyn.simulate
+
+    def ev_fast(t, y):
+        return abs(y[1]) - snap_rate
+    ev_fast.terminal, ev_fast.direction = True, 1
+    sim = _simulate_with_extra_event(dyn, th0, ramp, pv, t_end, ev_fast, **kw)
+    return sim
+
+
+def _simulate_with_extra_event(dyn, th0, ramp, pv, t_end, extra, **kw):
+    """One solve_ivp run from rest with an extra terminal event (used to stop at a snap)."""
+    g = dyn.gear
+    snap_rate = kw.pop("snap_rate")
+    quiet_time = kw.pop("quiet_time", 1.0)
+    rtol, atol = kw.pop("rtol", 1e-7), kw.pop("atol", 1e-9)
+    max_step = kw.pop("max_step", np.inf)
+    method = kw.pop("method", "RK45")
+    i = g.param_index(ramp.param)
+
+    def params(t):
+        q = pv.copy()
+        q[i] = ramp(t)
+        return q
+
+    t0w = time.perf_counter()
+    n0 = dyn.n_rhs
+    sol = solve_ivp(lambda t, y: [y[1], dyn.acceleration(y[0], y[1], params(t))], (0.0, t_end),
+                    [th0, 0.0], method=method, rtol=rtol, atol=atol, max_step=max_step, events=[extra])
+    status = "snap" if sol.status == 1 else ("end of schedule" if sol.status == 0 else sol.message)
+    sim = Simulation(sol.t, sol.y[0], sol.y[1], {ramp.param: np.array([ramp(ti) for ti in sol.t])}, [],
+                     [], [], [], status, dyn.n_rhs - n0, 0.0, [ramp])
+    if sol.status == 1:
+        tc = float(sol.t_events[0][0])
+        yc = sol.y_events[0][0]
+        pvc = params(tc)
+        sim.snaps = [Snap(tc, {ramp.param: float(pvc[i])}, float(yc[0]), float(yc[0]), int(np.sign(yc[1])),
+                          abs(float(yc[1])), None)]
+    sim.wall_time = time.perf_counter() - t0w
+    return sim
