@@ -58,6 +58,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from .errors import AssemblyError
+from .gear import _cross
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 DEG = math.pi / 180.0
@@ -160,6 +161,7 @@ class GearDynamics:
         self.stop = stop
         self._e = gear.overcentre_gradient()           # d theta_ov / dq (constant)
         self._q = gear.assemble(theta_ov=0.0)          # seed for the closure Newton
+        self._z = gear.tangent_of_configuration(self._q)
         self.n_rhs = 0
         self._zero_lam = np.zeros(gear.nc)
 
@@ -167,10 +169,12 @@ class GearDynamics:
     def configuration(self, theta: float) -> tuple[np.ndarray, np.ndarray, list]:
         """(q, Jc, closure info) with the loops closed at theta_ov = theta (kinematics current)."""
         g = self.gear
-        q = self._q.copy()
-        # a seed far from theta: walk through assemble (steps <= 10 deg)
-        if abs(g.overcentre_angle(q) - theta) > 5 * DEG:
-            q = g.assemble(theta_ov=theta, seed=q)
+        dth = theta - g.overcentre_angle(self._q)
+        if abs(dth) > 5 * DEG:
+            # a seed far from theta: walk there through assemble (steps <= 10 deg)
+            q = g.assemble(theta_ov=theta, seed=self._q)
+        else:
+            q = self._q + self._z * dth          # first-order predictor along the curve
         q[g._knee_q] = g.theta_ov_ref - theta
         for _ in range(30):
             pin.computeJointJacobians(self.model, self.data, q)
@@ -182,9 +186,11 @@ class GearDynamics:
         else:
             raise AssemblyError(f"the loops do not close at theta_ov = {math.degrees(theta):.4f} deg")
         self._q = q
+        self._z = self.tangent(Jc)
         return q, Jc, info
 
     def tangent(self, Jc: np.ndarray) -> np.ndarray:
+        """z = dq/dtheta_ov: Jc z = 0, dtheta_ov/dq . z = 1."""
         A = np.vstack([Jc, self._e])
         rhs = np.zeros(A.shape[0])
         rhs[-1] = 1.0
@@ -211,8 +217,8 @@ class GearDynamics:
         Mj = d.oMi[spec.joint]
         vj, aj = d.v[spec.joint], d.a[spec.joint]       # spatial, local joint frame
         r = spec.body.translation
-        v_lin = vj.linear + np.cross(vj.angular, r)
-        a_lin = aj.linear + np.cross(aj.angular, r) + np.cross(vj.angular, v_lin)
+        v_lin = vj.linear + _cross(vj.angular, r)
+        a_lin = aj.linear + _cross(aj.angular, r) + _cross(vj.angular, v_lin)
         return Mj.rotation @ a_lin
 
     def terms(self, theta: float, theta_dot: float, p: np.ndarray) -> dict:
@@ -222,7 +228,7 @@ class GearDynamics:
         self.n_rhs += 1
         m, d, g = self.model, self.data, self.gear
         q, Jc, info = self.configuration(theta)
-        z = self.tangent(Jc)
+        z = self._z
         Fq = g.residual(np.concatenate([q, self._zero_lam]), p)[: self.nq]   # dV/dq (recomputes kinematics)
         M = pin.crba(m, d, q)
         M = np.triu(M) + np.triu(M, 1).T
@@ -251,7 +257,7 @@ class GearDynamics:
         return 0.5 * float(z @ M @ z) * theta_dot ** 2 + self.gear.potential_energy(q, p)
 
     def constrained_acceleration(self, theta: float, theta_dot: float, p: np.ndarray,
-                                 mu: float = 1e-10) -> np.ndarray:
+                                 mu: float = 1e-6) -> np.ndarray:
         """q_ddot from Pinocchio's ``constraintDynamics`` with the two loops as 3-D point
         constraints (the redundant row of the planar loop handled by the proximal mu), at the
         same state (undamped): an independent check of the reduction.  Returns q_ddot (nq)."""
