@@ -484,6 +484,14 @@ def moment_ramp(gear, unlock_force: float, moment_start: float, moment_end: floa
     pv = gear.parameter_vector(base=p, F_u=unlock_force, M_act=moment_start)
     th0 = static_equilibrium(gear, pv, *theta_bracket)
     ramp = LinearRamp.at_rate("M_act", moment_start, moment_end, rate)
+    # start on the quasi-static path: theta_dot0 = (dtheta/dM_act) * rate, with dtheta/dM_act =
+    # (dtheta1/dtheta_ov) / k_red (the moment's generalized force along the curve over the reduced
+    # stiffness); starting at rest would set off a free oscillation that a threshold can take for a snap
+    x0, pe0 = gear.static_state(th0, pv, free="M_act")
+    z = gear.tangent_of_configuration(x0[: gear.nq])
+    i1 = gear.q_index(gear.description.joint_moments[0].joint)
+    thd0 = float(z[i1]) / gear.reduced_stiffness(x0, pe0) * ramp.rate
+    sim_kw.setdefault("theta_dot0", thd0)
     t_end = ramp.t_end
     sim_kw.setdefault("max_step", max(ramp.duration / 200.0, 1e-3))
     if stop_after_snap:
@@ -510,8 +518,9 @@ def _simulate_until_snap(dyn, th0, ramp, pv, t_end, snap_rate=0.05, **kw):
 
 
 def _simulate_with_extra_event(dyn, th0, ramp, pv, t_end, extra, **kw):
-    """One solve_ivp run from rest with an extra terminal event (used to stop at a snap)."""
+    """One solve_ivp run with an extra terminal event (used to stop at a snap)."""
     g = dyn.gear
+    thd0 = kw.pop("theta_dot0", 0.0)
     snap_rate = kw.pop("snap_rate")
     quiet_time = kw.pop("quiet_time", 1.0)
     rtol, atol = kw.pop("rtol", 1e-7), kw.pop("atol", 1e-9)
@@ -527,7 +536,7 @@ def _simulate_with_extra_event(dyn, th0, ramp, pv, t_end, extra, **kw):
     t0w = time.perf_counter()
     n0 = dyn.n_rhs
     sol = solve_ivp(lambda t, y: [y[1], dyn.acceleration(y[0], y[1], params(t))], (0.0, t_end),
-                    [th0, 0.0], method=method, rtol=rtol, atol=atol, max_step=max_step, events=[extra])
+                    [th0, thd0], method=method, rtol=rtol, atol=atol, max_step=max_step, events=[extra])
     status = "snap" if sol.status == 1 else ("end of schedule" if sol.status == 0 else sol.message)
     sim = Simulation(sol.t, sol.y[0], sol.y[1], {ramp.param: np.array([ramp(ti) for ti in sol.t])}, [],
                      [], [], [], status, dyn.n_rhs - n0, 0.0, [ramp])

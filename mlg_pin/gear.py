@@ -513,7 +513,8 @@ class Gear:
         if A.shape[1] != self.nq:
             raise ValueError(f"need {self.nq - self.nc} free unknowns, got {A.shape[1] - self.nc}")
         cond = np.linalg.cond(A)
-        if not np.isfinite(cond) or cond > 1e14:
+        # at theta1' = 0 (straight side-stay, or theta_ov = 0) M_act drops out of the balance
+        if not np.isfinite(cond) or cond > 1e12:
             raise AssemblyError("the force balance is singular at this configuration")
         return np.linalg.solve(A, -F0[: self.nq])
 
@@ -530,11 +531,7 @@ class Gear:
         p = np.asarray(p, float).copy()
         idx = self.param_index(free)
         p_lin = p.copy()
-        if free == "l_u":
-            # F is affine in l_u only through k (l - l_u): move the unknown into the column
-            p_lin[idx] = 0.0
-        else:
-            p_lin[idx] = 0.0
+        p_lin[idx] = 0.0          # the column of dF/dp then carries the whole (affine) effect
         sol = self._linear_solve_forces(q, p_lin, [free])
         lam, val = sol[: self.nc], sol[self.nc]
         p[idx] = val

@@ -79,7 +79,9 @@ class DesignEvaluation:
     initial_overcentre_angle: float = math.nan   # rad
     grad_force: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))   # N per (N/m, m, m)
     grad_angle: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))   # rad per (N/m, m, m)
+    grad_cusp_angle: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # rad per unit
     lock_x: np.ndarray | None = None
+    lock_dx: np.ndarray | None = None        # d lock_x / d design (nx, 3)
     cusp_x: np.ndarray | None = None
     cusp_p: np.ndarray | None = None
 
@@ -190,6 +192,7 @@ class DesignEvaluator:
         self.theta_s = structural_angle(self.model) if theta_s is None else theta_s
         self._cache: dict[bytes, DesignEvaluation] = {}
         self._good: list[DesignEvaluation] = []
+        self._locks: list = []          # (design, lock x, dx/d design, theta_ov0) of every lock solved
         self._grad_theta = np.concatenate([self.model.overcentre_gradient(),
                                            np.zeros(self.model.nx - self.model.nq)])
 
@@ -223,25 +226,43 @@ class DesignEvaluator:
         return self._good[int(np.argmin(np.linalg.norm(zs - z, axis=1)))]
 
     # ------------------------------------------------------------------ the two solves
-    def _lock(self, p, start):
-        """The lock at F_u = 0, M_act = 0: Newton from the start's lock, else the scan."""
+    def _lock(self, p, start=None):
+        """The lock at F_u = 0, M_act = 0: Newton from the nearest (or previous) lock solved so far,
+        predicted to first order with its IFT tangent, else the scan of ``initial_equilibrium``.
+        Returns (x, dx/d design)."""
         m = self.model
-        if start is not None:
+        design = p[self.idx]
+        near = None
+        if self._locks:
+            if self.warm == "previous":
+                near = self._locks[-1]
+            else:
+                zs = np.array([self.scale(d) for d, *_ in self._locks])
+                near = self._locks[int(np.argmin(np.linalg.norm(zs - self.scale(design), axis=1)))]
+        x = None
+        if near is not None:
+            d0, x0, dx0, th0 = near
             self.counts.equilibrium_solves += 1
             try:
-                x = m.solve_equilibrium(start.lock_x, p, tol=1e-11)
-                if m.overcentre_angle(x) < -self.theta_s and m.reduced_stiffness(x, p) > 0 and \
-                        abs(m.overcentre_angle(x) - start.initial_overcentre_angle) < 30 * DEG:
-                    return x
+                xg = m.solve_equilibrium(x0 + dx0 @ (design - d0), p, tol=1e-11)
+                th = m.overcentre_angle(xg)
+                if th < -self.theta_s and m.reduced_stiffness(xg, p) > 0 and abs(th - th0) < 30 * DEG:
+                    x = xg
             except (GearError, np.linalg.LinAlgError):
                 pass
-        self.counts.equilibrium_solves += 1
-        self.counts.cold_starts += 1
-        try:
-            x, _ = initial_equilibrium(m, p, self.theta_s)
-        except (GearError, ValueError, np.linalg.LinAlgError) as exc:
-            raise DesignError(f"the spring no longer locks the gear ({exc})", "no_lock") from None
-        return m.solve_equilibrium(x, p, tol=1e-11)
+        if x is None:
+            self.counts.equilibrium_solves += 1
+            self.counts.cold_starts += 1
+            try:
+                x, _ = initial_equilibrium(m, p, self.theta_s)
+                x = m.solve_equilibrium(x, p, tol=1e-11)
+            except (GearError, ValueError, np.linalg.LinAlgError) as exc:
+                raise DesignError(f"the spring no longer locks the gear ({exc})", "no_lock") from None
+        dx = self.lock_tangent(x, p)
+        self._locks.append((design.copy(), x, dx, m.overcentre_angle(x)))
+        if len(self._locks) > 4000:
+            del self._locks[: 1000]
+        return x, dx
 
     def _valid_cusp(self, cu, start) -> bool:
         ok = (np.isfinite(cu.critical_unlock_force) and cu.critical_unlock_force > 0
@@ -254,10 +275,22 @@ class DesignEvaluator:
         m = self.model
         if start is not None:
             self.counts.cusp_solves += 1
-            guess_p = p.copy()
-            guess_p[[self.iF, self.iM]] = start.cusp_p[[self.iF, self.iM]]
             try:
-                cu = critical_unlock(m, p, guess=(start.cusp_x, guess_p), theta_s=self.theta_s)
+                # first-order prediction of the cusp (IFT sensitivities of the start), put on the
+                # equilibrium manifold of the new design at the predicted force and angle
+                dd = p[self.idx] - start.design
+                Fp = start.critical_unlock_force + float(start.grad_force @ dd)
+                thp = start.critical_unlock_angle + float(start.grad_cusp_angle @ dd)
+                if not (np.isfinite(Fp) and np.isfinite(thp)) or Fp <= 0:
+                    raise DesignError("bad prediction")
+                try:
+                    gx, gp = m.static_state(thp, m.parameter_vector(base=p, F_u=Fp), free="M_act",
+                                            seed=start.cusp_x[: m.nq])
+                except GearError:
+                    gp = p.copy()
+                    gp[[self.iF, self.iM]] = start.cusp_p[[self.iF, self.iM]]
+                    gx = start.cusp_x
+                cu = critical_unlock(m, p, guess=(gx, gp), theta_s=self.theta_s)
                 if self._valid_cusp(cu, start):
                     return cu
             except (GearError, ValueError, np.linalg.LinAlgError):
@@ -274,11 +307,14 @@ class DesignEvaluator:
                               f"branch", "no_cusp")
         return cu
 
-    def angle_gradient(self, x, p) -> np.ndarray:
-        """d theta_ov0 / d(k, l_u, s_l) at the lock (x, p): implicit function theorem."""
+    def lock_tangent(self, x, p) -> np.ndarray:
+        """d x / d(k, l_u, s_l) at the lock (x, p): implicit function theorem, -F_x^{-1} F_p."""
         Jx, Jp = self.model.jacobian(x, p)
-        dx = -np.linalg.solve(Jx, Jp[:, self.idx])
-        return self._grad_theta @ dx
+        return -np.linalg.solve(Jx, Jp[:, self.idx])
+
+    def angle_gradient(self, x, p) -> np.ndarray:
+        """d theta_ov0 / d(k, l_u, s_l) at the lock (x, p): grad theta_ov . d q / d p."""
+        return self._grad_theta @ self.lock_tangent(x, p)
 
     # ------------------------------------------------------------------ public
     def evaluate(self, design) -> DesignEvaluation:
@@ -297,14 +333,15 @@ class DesignEvaluator:
             return ev
         start = self._start(design)
         try:
-            x = self._lock(p, start)
+            x, dx = self._lock(p)
             th0 = self.model.overcentre_angle(x)
-            gth = self.angle_gradient(x, p)
+            gth = self._grad_theta @ dx
             cu = self._cusp(p, start)
             ev = DesignEvaluation(design, True, critical_unlock_force=cu.critical_unlock_force,
                                   critical_unlock_angle=cu.critical_unlock_angle, initial_overcentre_angle=th0,
                                   grad_force=np.array([cu.sensitivity[n] for n in VARIABLES]),
-                                  grad_angle=gth, lock_x=x, cusp_x=cu.x, cusp_p=cu.p)
+                                  grad_angle=gth, lock_x=x, lock_dx=dx, cusp_x=cu.x, cusp_p=cu.p,
+                                  grad_cusp_angle=np.array([cu.angle_sensitivity.get(n, 0.0) for n in VARIABLES]))
             self._good.append(ev)
         except DesignError as exc:
             ev = DesignEvaluation(design, False, exc.reason, str(exc))
@@ -326,8 +363,7 @@ class DesignEvaluator:
             if ev.reason != "no_cusp":
                 raise DesignError(ev.message, ev.reason)
         p = self.model.parameter_vector(base=self.params(design))
-        start = self._start(design)
-        x = self._lock(p, start)
+        x, _ = self._lock(p)
         return self.model.overcentre_angle(x)
 
 

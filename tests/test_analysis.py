@@ -48,7 +48,8 @@ def test_direct_cusp_equals_where_the_two_folds_merge_in_a_one_parameter_scan(se
     gear, p, theta_s, _ = setup
     cusp = critical_unlock(gear, p, theta_s=theta_s)
     # independent of the cusp's defining system: count the folds of traced branches and bisect
-    lo, hi = 3000.0, 5000.0
+    edge = locked_region_edges(gear, p, theta_s)["above"]
+    lo, hi = edge + 100.0, edge + 3000.0       # between the locked edge and well past the cusp
     assert _above_fold_count(gear, p, lo, theta_s) == 2 and _above_fold_count(gear, p, hi, theta_s) == 0
     while hi - lo > 2.0:
         mid = 0.5 * (lo + hi)

@@ -210,9 +210,9 @@
   <mlg:parameter name="k" value="6000" unit="N/m" min="0" description="lock spring stiffness"/>
   <mlg:parameter name="l_u" value="0.34" unit="m" min="0" description="lock spring free (unstrained) length"/>
   <mlg:parameter name="s_u" value="0.2" unit="m" description="spring upper end: distance from the CG of the upper side-stay towards A"/>
-  <mlg:parameter name="s_l" value="0.225" unit="m" description="spring lower end: distance along the lower lock link from its reference point"/>
-  <mlg:parameter name="u_u" value="0.1" unit="m" description="unlock actuator upper end: distance from the CG of the upper side-stay towards A"/>
-  <mlg:parameter name="u_l" value="0.03" unit="m" description="unlock actuator lower end: distance along the lower lock link from its reference point"/>
+  <mlg:parameter name="s_l" value="0.225" unit="m" description="spring lower end: distance from the lock joint P along the lower lock link towards the lock knee"/>
+  <mlg:parameter name="u_u" value="0.1" unit="m" description="unlock actuator upper end: distance from the CG of the upper side-stay towards the side-stay knee"/>
+  <mlg:parameter name="u_l" value="0.03" unit="m" description="unlock actuator lower end: distance from the lock knee along the lower lock link towards P"/>
   <mlg:parameter name="F_u" value="0" unit="N" description="unlock actuator force (positive drives the lock links above over-centre)"/>
   <mlg:parameter name="M_act" value="0" unit="N*m" description="retraction actuator moment on the strut hinge (positive retracts)"/>
   <mlg:parameter name="stop_angle" value="-10" unit="deg" description="lock-link stop: lowest over-centre angle allowed (not in the paper: assumed)"/>
@@ -228,10 +228,14 @@
 
   <!-- Unlock actuator between the same two links (paper eq. 8).  action="push": a positive force
        drives the two ends apart ("pull" draws them together).  Its ends sit close to the spring's,
-       so only a push can oppose the spring and unlock (docs/model.md). -->
+       so only a push can oppose the spring and unlock (docs/model.md).  The reference points of
+       u_u and u_l are the calibrated reading (docs/calibration.md): u_u from the CG of link 2
+       towards the knee, u_l from the lock knee towards P.  The appendix's literal reading
+       (C3: towards A; C4: from the centre of link 4 towards P) is
+       toward="side_stay_swing" / from="com" toward="lock_joint". -->
   <mlg:actuator name="unlock_actuator" force="F_u" action="push">
-    <mlg:end link="side_stay_upper" from="com" toward="side_stay_swing" distance="u_u"/>
-    <mlg:end link="lock_link_lower" from="com" toward="lock_knee" distance="u_l"/>
+    <mlg:end link="side_stay_upper" from="com" toward="side_stay_knee" distance="u_u"/>
+    <mlg:end link="lock_link_lower" from="lock_knee" toward="lock_joint" distance="u_l"/>
   </mlg:actuator>
 
   <!-- Retraction actuator: a moment about OX on the strut, conjugate to theta1 (paper eq. 9). -->
