@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .branches import DEG, structural_angle
-from .cycle import Cycle, initial_equilibrium, retraction_cycle
+from .branches import DEG, overcentre_at_theta1, structural_angle
+from .cycle import Cycle, initial_equilibrium, retraction_cycle, stop_state
 from .spring_study import hold_force_curve, table2_cases
 from .unlock import (PAPER_CASES_N, critical_unlock, fold_locus, fold_locus_near_cusp, locked_region_edges,
                      unlock_case, unlock_curve)
@@ -72,11 +72,11 @@ def analyze(model, name: str = "exact", progress=None) -> Analysis:
     p = model.parameter_vector(F_u=0.0, M_act=0.0)
     tick("structural angle and lock")
     theta_s = structural_angle(model)
-    q0 = model.assemble(theta1=0.0, mode="above")
+    theta_ov_down = overcentre_at_theta1(model, 0.0, (theta_s + 1e-6, 60 * DEG))
     lock = initial_equilibrium(model, p, theta_s)
     stop = None
-    if hasattr(model, "stop_state"):
-        st = model.stop_state(p)
+    if "stop_angle" in model.param_names:
+        st = stop_state(model, p, p[model.param_index("stop_angle")])
         stop = dict(theta_ov=model.overcentre_angle(st["x"]), theta1=model.retraction_angle(st["x"]),
                     stop_reaction=st["stop_reaction"], residual_norm=st.get("residual_norm", float("nan")))
     lap("lock")
@@ -127,7 +127,7 @@ def analyze(model, name: str = "exact", progress=None) -> Analysis:
     hold = [hold_force_curve(model, n, p) for n in ("k", "l_u", "s_l")]
     lap("hold")
 
-    return Analysis(name, theta_s, model.overcentre_angle(q0), lock[0], lock[1],
+    return Analysis(name, theta_s, theta_ov_down, lock[0], lock[1],
                     model.overcentre_angle(lock[0]), model.reduced_stiffness(*lock), stop, cycle, cases,
                     loci, cusps, edges, boundaries, t2, t2_curves, hold, times)
 

@@ -49,6 +49,11 @@ def structural_angle(model, side: str = "above", bracket_deg=(5.0, 30.0)) -> flo
     return sign * brentq(slope, bracket_deg[0] * DEG, bracket_deg[1] * DEG, xtol=1e-12)
 
 
+def overcentre_at_theta1(model, theta1: float, bracket: tuple[float, float]) -> float:
+    """theta_ov (rad) in ``bracket`` where the strut angle is ``theta1`` (e.g. 0: the gear exactly down)."""
+    return brentq(lambda t: model.retraction_angle(model.assemble(theta_ov=t)) - theta1, *bracket, xtol=1e-12)
+
+
 def piece_of(theta_ov: float, theta_s: float) -> str:
     if theta_ov > theta_s:
         return "above"

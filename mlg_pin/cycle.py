@@ -127,7 +127,7 @@ def _follow(model, x, p, param, target, theta_s, theta1_max, stop_angle=None, ma
         eqs.sort(key=lambda e: abs(e["theta_ov"] - th_lp))
         before = _pos(model, "fold", x, p)
         if stop_angle is not None and s < 0 and (not eqs or eqs[0]["theta_ov"] < stop_angle):
-            st = model.stop_state(p, stop_angle)
+            st = stop_state(model, p, stop_angle)
             x = st["x"]
             jumps.append((before, _pos(model, "stop", x, p, st["stop_reaction"])))
             on_stop = True
@@ -137,6 +137,22 @@ def _follow(model, x, p, param, target, theta_s, theta1_max, stop_angle=None, ma
         x = eqs[0]["x"]
         jumps.append((before, _pos(model, "landing", x, p)))
     return x, p, branches, jumps, on_stop
+
+
+def stop_state(model, p: np.ndarray, stop_angle: float) -> dict:
+    """Resting on the lock-link stops: the model's own solve if it has one (the exact model solves
+    the closure forces and the stop moment together), else by virtual work along the mechanism:
+    with M_eq the moment that would hold theta_ov = stop angle alone, the stop supplies the moment
+    r = -(M_act - M_eq) * dtheta1/dtheta_ov about theta_ov (positive pushing theta_ov up)."""
+    if hasattr(model, "stop_state"):
+        return model.stop_state(p, stop_angle)
+    iM = model.param_index("M_act")
+    x, pe = model.static_state(stop_angle, p, free="M_act")
+    h = 1e-5
+    d1 = (model.retraction_angle(model.assemble(theta_ov=stop_angle + h))
+          - model.retraction_angle(model.assemble(theta_ov=stop_angle - h))) / (2 * h)
+    r = -(p[iM] - pe[iM]) * d1
+    return dict(x=x, stop_reaction=float(r), in_contact=bool(r >= 0.0), residual_norm=float("nan"))
 
 
 def _at_theta1(model, br: cont.Branch, theta1: float, name: str) -> Position:
@@ -200,7 +216,7 @@ def retraction_cycle(model, unlock_force: float = 6000.0, p: np.ndarray | None =
         # down to M_act = 0 on the stops (the gear hardly moves: theta_ov is held)
         pz = pe.copy()
         pz[iM] = 0.0
-        st = model.stop_state(pz, stop_angle)
+        st = stop_state(model, pz, stop_angle)
         positions["D1_on_stops"] = _pos(model, "D1 on stops", st["x"], pz, st["stop_reaction"])
     stages.append(Stage("extension", brs, jumps))
 

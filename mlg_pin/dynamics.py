@@ -284,13 +284,14 @@ class GearDynamics:
                  theta_dot0: float = 0.0, snap_rate: float = 0.05, quiet_time: float = 1.0,
                  rtol: float = 1e-7, atol: float = 1e-9, max_step: float = np.inf, method: str = "RK45",
                  stop_at_retracted: bool = True, theta_max: float = 170 * DEG,
-                 terminate_after_snaps: int | None = None) -> Simulation:
+                 stop_at_snap: bool = False, theta_exit: float | None = None) -> Simulation:
         """Integrate from (theta0, theta_dot0) at t = 0 to t_end (s) with the parameters ``p``
         (default: the file's) overridden by ``ramps`` (a LinearRamp or a list of them).
 
         Ends early when the strut reaches ``theta1_retracted`` (if ``stop_at_retracted``), when
-        theta_ov leaves (stop or -theta_max, theta_max), or after ``terminate_after_snaps`` snaps.
-        ``snap_rate`` (rad/s) and ``quiet_time`` (s) define a snap (module docstring).
+        |theta_ov| exceeds ``theta_max``, or (``stop_at_snap``) when |theta_dot| first exceeds
+        ``snap_rate``, or when theta_ov rises through ``theta_exit``.  ``snap_rate`` (rad/s) and ``quiet_time`` (s) define a snap (module docstring).
+        Output points are the integrator's steps (``max_step`` bounds them).
         """
         g = self.gear
         ramps = [ramps] if isinstance(ramps, LinearRamp) else list(ramps)
@@ -317,19 +318,30 @@ class GearDynamics:
         ev_stop.terminal, ev_stop.direction = True, -1
 
         def ev_retracted(t, y):
-            return float(self._q[i_t1]) - t1_ret if abs(g.overcentre_angle(self._q) - y[0]) < 1e-9 \
-                else g.retraction_angle(self.configuration(y[0])[0]) - t1_ret
+            return float(self.configuration(y[0])[0][i_t1]) - t1_ret
         ev_retracted.terminal, ev_retracted.direction = True, 1
+
+        def ev_fast(t, y):
+            return abs(y[1]) - snap_rate
+        ev_fast.terminal, ev_fast.direction = True, 1
 
         def ev_range(t, y):
             return theta_max - abs(y[0])
         ev_range.terminal = True
 
+        def ev_exit(t, y):
+            return y[0] - theta_exit
+        ev_exit.terminal, ev_exit.direction = True, 1
+
         events = [ev_range]
+        if theta_exit is not None:
+            events.append(ev_exit)
         if stop_angle is not None:
             events.append(ev_stop)
         if stop_at_retracted:
             events.append(ev_retracted)
+        if stop_at_snap:
+            events.append(ev_fast)
 
         t0w = time.perf_counter()
         n0 = self.n_rhs
@@ -337,7 +349,7 @@ class GearDynamics:
         contacts, releases, on_stop = [], [], []
         t, y = 0.0, np.array([theta0, theta_dot0], float)
         status = "end of schedule"
-        dense = []
+        first_snap = None
         if stop_angle is not None and theta0 <= stop_angle + 1e-12 and self.acceleration(theta0, 0.0, params(0.0)) <= 0:
             y = np.array([stop_angle, 0.0])
             t_rel = self._release_time(stop_angle, params, 0.0, t_end)
@@ -349,13 +361,12 @@ class GearDynamics:
                 releases.append(t_rel)
         while t < t_end:
             sol = solve_ivp(rhs, (t, t_end), y, method=method, rtol=rtol, atol=atol, max_step=max_step,
-                            events=events, dense_output=True)
+                            events=events)
             if sol.status == -1:
                 status = f"integration failed: {sol.message}"
                 ts.append(sol.t[1:]); ys.append(sol.y[:, 1:])
                 break
             ts.append(sol.t[1:]); ys.append(sol.y[:, 1:])
-            dense.append(sol.sol)
             t, y = float(sol.t[-1]), sol.y[:, -1].copy()
             if sol.status == 0:
                 break
@@ -364,8 +375,15 @@ class GearDynamics:
             if ev is ev_range:
                 status = f"theta_ov left +/-{math.degrees(theta_max):.0f} deg"
                 break
+            if ev is ev_exit:
+                status = f"theta_ov passed {math.degrees(theta_exit):.1f} deg"
+                break
             if stop_at_retracted and ev is ev_retracted:
                 status = "retracted"
+                break
+            if stop_at_snap and ev is ev_fast:
+                status = "snap"
+                first_snap = (t, y.copy())
                 break
             # landing on the stop: inelastic, then rest until the free acceleration turns positive
             contacts.append((t, float(y[1])))
@@ -380,7 +398,14 @@ class GearDynamics:
         Y = np.hstack(ys)
         sim = Simulation(T, Y[0], Y[1], {r.param: np.array([r(ti) for ti in T]) for r in ramps}, [],
                          contacts, releases, on_stop, status, self.n_rhs - n0, 0.0, ramps)
-        sim.snaps = _find_snaps(sim, params, g, snap_rate, quiet_time, [r.param for r in ramps], stop_angle)
+        names = [r.param for r in ramps]
+        if first_snap is not None:
+            tc, yc = first_snap
+            pvc = params(tc)
+            sim.snaps = [Snap(tc, {nm: float(pvc[g.param_index(nm)]) for nm in names}, float(yc[0]),
+                              float(yc[0]), int(np.sign(yc[1])), abs(float(yc[1])), None)]
+        else:
+            sim.snaps = _find_snaps(sim, params, g, snap_rate, quiet_time, names)
         sim.wall_time = time.perf_counter() - t0w
         return sim
 
@@ -397,74 +422,59 @@ class GearDynamics:
         return t_end
 
 
-def _find_snaps(sim: Simulation, params, gear, snap_rate, quiet_time, names, stop_angle) -> list:
-    """Snaps: upward crossings of |theta_dot| = snap_rate after at least quiet_time below it."""
+def _find_snaps(sim: Simulation, params, gear, snap_rate, quiet_time, names) -> list:
+    """Snaps: upward crossings of |theta_dot| = snap_rate after at least quiet_time below it; each
+    ends when |theta_dot| has stayed below snap_rate for quiet_time again (or on the stop)."""
     t, th, w = sim.t, sim.theta, np.abs(sim.theta_dot)
+    n = len(t)
+    fast = w > snap_rate
     snaps = []
-    above = w > snap_rate
     last_fast = -np.inf
     i = 1
-    n = len(t)
     while i < n:
-        if above[i] and not above[i - 1]:
-            if t[i] - last_fast >= quiet_time or (not snaps and last_fast == -np.inf):
-                # interpolate the crossing
-                f = (snap_rate - w[i - 1]) / (w[i] - w[i - 1])
-                tc = t[i - 1] + f * (t[i] - t[i - 1])
-                thc = th[i - 1] + f * (th[i] - th[i - 1])
-                pv = params(tc)
-                ps = {nm: float(pv[gear.param_index(nm)]) for nm in names}
-                direction = int(np.sign(sim.theta_dot[i]))
-                # the end: quiet again for quiet_time, or the stop
-                j = i
-                while j < n and not (t[j] - _last_fast_before(t, above, j) >= quiet_time):
-                    j += 1
-                seg = slice(i, min(j, n - 1) + 1)
-                peak = float(np.max(w[seg]))
-                end = float(th[min(j, n - 1)]) if j < n else None
-                if stop_angle is not None and any(i <= k for k in range(n) if False):
-                    pass
-                snaps.append(Snap(tc, ps, thc, float(th[i - 1]), direction, peak, end))
-        if above[i]:
+        if fast[i] and not fast[i - 1] and t[i] - last_fast >= quiet_time:
+            f = (snap_rate - w[i - 1]) / (w[i] - w[i - 1])         # interpolated crossing
+            tc = t[i - 1] + f * (t[i] - t[i - 1])
+            thc = th[i - 1] + f * (th[i] - th[i - 1])
+            pv = params(tc)
+            j, lf = i, t[i]
+            while j < n and t[j] - lf < quiet_time:
+                if fast[j]:
+                    lf = t[j]
+                j += 1
+            end = float(th[j - 1]) if j < n else None
+            snaps.append(Snap(float(tc), {nm: float(pv[gear.param_index(nm)]) for nm in names}, float(thc),
+                              float(th[i - 1]), int(np.sign(sim.theta_dot[i])), float(np.max(w[i:j])), end))
+            last_fast, i = lf, j
+            continue
+        if fast[i]:
             last_fast = t[i]
         i += 1
     return snaps
 
 
-def _last_fast_before(t, above, j):
-    k = j
-    while k > 0 and not above[k]:
-        k -= 1
-    return t[k] if above[k] else -np.inf
-
-
 # ---------------------------------------------------------------------------------- drivers
-def static_equilibrium(gear, p: np.ndarray, theta_lo: float, theta_hi: float, n: int = 40):
-    """The stable equilibrium with theta_ov in (theta_lo, theta_hi) at the parameters p (M_act as
-    given): the root of M_act(theta) - M_act on a grid, stable (reduced stiffness > 0); the one
-    nearest theta_lo if several.  Returns theta (rad)."""
-    iM = gear.param_index("M_act")
-    target = p[iM]
+def static_equilibrium(gear, p: np.ndarray, theta_lo: float, theta_hi: float, n: int = 40,
+                       dyn: "GearDynamics | None" = None) -> float:
+    """The stable equilibrium with theta_ov in (theta_lo, theta_hi) at the parameters p: a root of
+    the generalized force along the curve, Q(theta) = -dV/dtheta, with dQ/dtheta < 0; the one
+    nearest theta_lo if several.  (Q is regular where the moment-for-equilibrium diverges, e.g. in
+    the locked band.)  Returns theta (rad)."""
+    dyn = GearDynamics(gear) if dyn is None else dyn
+    f = lambda t: dyn.terms(t, 0.0, p)["force"]  # noqa: E731
     grid = np.linspace(theta_lo, theta_hi, n)
-    seed, vals = None, []
-    for th in grid:
-        x, pe = gear.static_state(th, p, free="M_act", seed=seed)
-        seed = x
-        vals.append(pe[iM] - target)
-    f = lambda t: gear.static_state(t, p, free="M_act")[1][iM] - target  # noqa: E731
+    vals = [f(t) for t in grid]
     for i in range(n - 1):
-        if np.sign(vals[i]) != np.sign(vals[i + 1]) and max(abs(vals[i]), abs(vals[i + 1])) < 1e6:
-            th = brentq(f, grid[i], grid[i + 1], xtol=1e-13)
-            x, pe = gear.static_state(th, p, free="M_act")
-            if gear.reduced_stiffness(x, pe) > 0:
-                return th
+        if vals[i] > 0 >= vals[i + 1]:            # Q falls through zero: a stable root
+            return brentq(f, grid[i], grid[i + 1], xtol=1e-13)
     raise ValueError(f"no stable equilibrium with theta_ov in [{math.degrees(theta_lo):.1f}, "
-                     f"{math.degrees(theta_hi):.1f}] deg at M_act = {target:.1f} N*m")
+                     f"{math.degrees(theta_hi):.1f}] deg at M_act = {p[gear.param_index('M_act')]:.1f} N*m, "
+                     f"F_u = {p[gear.param_index('F_u')]:.1f} N")
 
 
 @dataclass
 class RampResult:
-    """One slow ramp of M_act at a fixed F_u, started at rest on a stable equilibrium."""
+    """One slow ramp of M_act at a fixed F_u, started on a stable equilibrium."""
     unlock_force: float
     rate: float                      # N*m/s (signed)
     moment_start: float
@@ -477,74 +487,71 @@ def moment_ramp(gear, unlock_force: float, moment_start: float, moment_end: floa
                 theta_bracket: tuple[float, float], dyn: GearDynamics | None = None,
                 p: np.ndarray | None = None, stop_after_snap: bool = True, **sim_kw) -> RampResult:
     """Ramp M_act from ``moment_start`` to ``moment_end`` at ``rate`` (N*m/s, magnitude) with F_u
-    held, starting at rest on the stable equilibrium in ``theta_bracket`` (rad); the first snap's
-    start moment is the time-domain estimate of the fold.  ``stop_after_snap`` ends the run
-    a little after the first snap (the cost of a search stays that of one fold passage)."""
+    held, starting on the stable equilibrium in ``theta_bracket`` (rad) with its quasi-static
+    velocity; the first snap's start moment is the time-domain estimate of the fold.
+    ``stop_after_snap`` ends the run at the snap's start (a fold search then costs one quasi-static
+    approach); the run also ends when the strut is retracted (no snap: ``snap_moment`` None)."""
     dyn = GearDynamics(gear) if dyn is None else dyn
     pv = gear.parameter_vector(base=p, F_u=unlock_force, M_act=moment_start)
-    th0 = static_equilibrium(gear, pv, *theta_bracket)
+    th0 = static_equilibrium(gear, pv, *theta_bracket, dyn=dyn)
     ramp = LinearRamp.at_rate("M_act", moment_start, moment_end, rate)
     # start on the quasi-static path: theta_dot0 = (dtheta/dM_act) * rate, with dtheta/dM_act =
     # (dtheta1/dtheta_ov) / k_red (the moment's generalized force along the curve over the reduced
     # stiffness); starting at rest would set off a free oscillation that a threshold can take for a snap
-    x0, pe0 = gear.static_state(th0, pv, free="M_act")
-    z = gear.tangent_of_configuration(x0[: gear.nq])
+    h = 1e-6
+    T = dyn.terms(th0, 0.0, pv)
     i1 = gear.q_index(gear.description.joint_moments[0].joint)
-    thd0 = float(z[i1]) / gear.reduced_stiffness(x0, pe0) * ramp.rate
+    k_red = -(dyn.terms(th0 + h, 0.0, pv)["force"] - dyn.terms(th0 - h, 0.0, pv)["force"]) / (2 * h)
+    thd0 = float(T["z"][i1]) / k_red * ramp.rate
     sim_kw.setdefault("theta_dot0", thd0)
     t_end = ramp.t_end
     sim_kw.setdefault("max_step", max(ramp.duration / 200.0, 1e-3))
-    if stop_after_snap:
-        sim = _simulate_until_snap(dyn, th0, ramp, pv, t_end, **sim_kw)
-    else:
-        sim = dyn.simulate(th0, ramp, t_end, p=pv, **sim_kw)
+    sim = dyn.simulate(th0, ramp, t_end, p=pv, stop_at_snap=stop_after_snap, **sim_kw)
     snap = sim.snaps[0].params_start["M_act"] if sim.snaps else None
     return RampResult(float(unlock_force), ramp.rate, float(moment_start), th0, snap, sim)
 
 
-def _simulate_until_snap(dyn, th0, ramp, pv, t_end, snap_rate=0.05, **kw):
-    """simulate() in chunks, stopping a little after |theta_dot| first exceeds snap_rate."""
-    kw = dict(kw)
-    kw["snap_rate"] = snap_rate
-    # a terminal event on the snap rate, then a short continuation to see where it goes
-    g = dyn.gear
-    orig = dyn.simulate
-
-    def ev_fast(t, y):
-        return abs(y[1]) - snap_rate
-    ev_fast.terminal, ev_fast.direction = True, 1
-    sim = _simulate_with_extra_event(dyn, th0, ramp, pv, t_end, ev_fast, **kw)
-    return sim
+# ---------------------------------------------------------------------------------- reference folds
+@dataclass
+class MomentFold:
+    """A fold of the equilibria in M_act at fixed F_u, from the continuation package."""
+    unlock_force: float          # N
+    retraction_moment: float     # N*m
+    theta_ov: float              # rad
+    kind: str                    # "max": a rising M_act snaps past it (retraction, theta_ov up);
+                                 # "min": a falling M_act snaps past it (extension, theta_ov down)
+    x: np.ndarray
+    p: np.ndarray
 
 
-def _simulate_with_extra_event(dyn, th0, ramp, pv, t_end, extra, **kw):
-    """One solve_ivp run with an extra terminal event (used to stop at a snap)."""
-    g = dyn.gear
-    thd0 = kw.pop("theta_dot0", 0.0)
-    snap_rate = kw.pop("snap_rate")
-    quiet_time = kw.pop("quiet_time", 1.0)
-    rtol, atol = kw.pop("rtol", 1e-7), kw.pop("atol", 1e-9)
-    max_step = kw.pop("max_step", np.inf)
-    method = kw.pop("method", "RK45")
-    i = g.param_index(ramp.param)
+def moment_folds(gear, unlock_force: float, theta_lo: float, theta_hi: float, n: int = 48,
+                 p: np.ndarray | None = None) -> list[MomentFold]:
+    """Folds of M_act(theta_ov) on (theta_lo, theta_hi) at F_u: the local extrema of the moment
+    that holds each configuration (``Gear.static_state``, a 1-D scan), each refined by Newton on
+    the minimally augmented fold system (``continuation.locate_fold``).  Sorted by theta_ov."""
+    import continuation as cont
+    from .problems import equilibrium_problem
 
-    def params(t):
-        q = pv.copy()
-        q[i] = ramp(t)
-        return q
-
-    t0w = time.perf_counter()
-    n0 = dyn.n_rhs
-    sol = solve_ivp(lambda t, y: [y[1], dyn.acceleration(y[0], y[1], params(t))], (0.0, t_end),
-                    [th0, thd0], method=method, rtol=rtol, atol=atol, max_step=max_step, events=[extra])
-    status = "snap" if sol.status == 1 else ("end of schedule" if sol.status == 0 else sol.message)
-    sim = Simulation(sol.t, sol.y[0], sol.y[1], {ramp.param: np.array([ramp(ti) for ti in sol.t])}, [],
-                     [], [], [], status, dyn.n_rhs - n0, 0.0, [ramp])
-    if sol.status == 1:
-        tc = float(sol.t_events[0][0])
-        yc = sol.y_events[0][0]
-        pvc = params(tc)
-        sim.snaps = [Snap(tc, {ramp.param: float(pvc[i])}, float(yc[0]), float(yc[0]), int(np.sign(yc[1])),
-                          abs(float(yc[1])), None)]
-    sim.wall_time = time.perf_counter() - t0w
-    return sim
+    pv = gear.parameter_vector(base=p, F_u=unlock_force)
+    iM = gear.param_index("M_act")
+    grid = np.linspace(theta_lo, theta_hi, n)
+    xs, Ms, seed = [], [], None
+    for th in grid:
+        x, pe = gear.static_state(th, pv, free="M_act", seed=seed)
+        seed = x
+        xs.append((x, pe))
+        Ms.append(pe[iM])
+    Ms = np.array(Ms)
+    dM = np.diff(Ms)
+    out = []
+    for i in range(1, len(dM)):
+        if np.sign(dM[i - 1]) != np.sign(dM[i]):
+            x, pe = xs[i]
+            prob = equilibrium_problem(gear, x, pe)
+            fp = cont.locate_fold(prob, x, prob.p_dict(pe), param="M_act")
+            if not fp.converged:
+                continue
+            pf = prob.p_vector(fp.p)
+            out.append(MomentFold(float(unlock_force), float(fp.p["M_act"]), gear.overcentre_angle(fp.x),
+                                  "max" if dM[i - 1] > 0 else "min", fp.x, pf))
+    return sorted(out, key=lambda f: f.theta_ov)

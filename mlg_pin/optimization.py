@@ -349,6 +349,12 @@ class DesignEvaluator:
         self._cache[key] = ev
         return ev
 
+    def cusp(self, design):
+        """The cusp alone (``mlg_pin.unlock.Cusp``) of a design, warm-started like ``evaluate``;
+        raises DesignError(reason="no_cusp") where there is no cusp with a positive force."""
+        design = np.array(design, float).reshape(3)
+        return self._cusp(self.model.parameter_vector(base=self.params(design)), self._start(design))
+
     def __call__(self, design) -> DesignEvaluation:
         return self.evaluate(design)
 
@@ -529,6 +535,8 @@ def constraint_scan(ev: DesignEvaluator, target: float, n_lu: int = 10, n_sl: in
         for i, lu in enumerate(lus if j % 2 == 0 else lus[::-1]):
             i = i if j % 2 == 0 else n_lu - 1 - i
             p = ev.params([ev.base[ik], lu, sl])
+            if progress:
+                progress()
             try:
                 ev.counts.equilibrium_solves += 1
                 x, pk = m.static_state(target, p, free="k")
@@ -539,8 +547,6 @@ def constraint_scan(ev: DesignEvaluator, target: float, n_lu: int = 10, n_sl: in
                 continue
             K[j, i] = k
             e = ev.evaluate([k, lu, sl])
-            if progress:
-                progress()
             if not e.ok:
                 continue
             Am[j, i] = e.initial_overcentre_angle
@@ -600,7 +606,7 @@ def genetic_baseline(model=None, base=None, target: float | None = None, tol: fl
         return False
 
     res = differential_evolution(f, [(0.0, 1.0)] * 3, popsize=popsize, maxiter=maxiter, seed=seed, polish=False,
-                                 tol=1e-8, init="sobol" if False else "latinhypercube", callback=cb,
+                                 tol=1e-8, init="latinhypercube", callback=cb,
                                  constraints=NonlinearConstraint(g, -tol / DEG, tol / DEG), updating="immediate")
     e = ev.evaluate(ev.unscale(res.x))
     best = e if e.ok and abs(e.initial_overcentre_angle - target) <= tol else None
@@ -751,16 +757,16 @@ def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, q
     """The whole optimization study; writes ``out_dir/optimization.json`` and two PNGs, returns the dict.
 
     Full: SLSQP from 4 starts, a 10 x 10 constraint scan, the GA baseline (popsize 10, i.e. 30 designs
-    per generation, 20 generations), the trade-off curve -30..-60 deg in 5 deg steps.  ``quick``: 2
-    starts, a 5 x 5 scan, GA 6 x 6 generations, 3 trade-off points."""
+    per generation, 40 generations), the trade-off curve -30..-60 deg in 5 deg steps.  ``quick``: 2
+    starts, a 5 x 5 scan, GA 18 designs x 8 generations, 3 trade-off points."""
     from tqdm.auto import tqdm
 
     from .gear import Gear
 
     t_all = time.perf_counter()
     model = Gear.load(urdf)
-    cfg = dict(n_starts=2, scan=(5, 5), ga=(6, 6), angles=(-35.0, -45.0, -55.0)) if quick else \
-        dict(n_starts=4, scan=(10, 10), ga=(10, 20), angles=tuple(np.arange(-30.0, -60.01, -5.0)))
+    cfg = dict(n_starts=2, scan=(5, 5), ga=(6, 8), angles=(-40.0, -45.0, -50.0)) if quick else \
+        dict(n_starts=4, scan=(10, 10), ga=(10, 40), angles=tuple(np.arange(-30.0, -60.01, -5.0)))
     n_scan = cfg["scan"][0] * cfg["scan"][1]
     total = 2 + n_scan + cfg["ga"][1] + len(cfg["angles"]) + 1
     bar = tqdm(total=total, desc="optimize", disable=not progress, unit="step")
@@ -824,17 +830,11 @@ def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, q
                                            if scan.best else None)),
         tradeoff=[_row(e) for e in curve if e is not None],
         tradeoff_infeasible_deg=[float(a) for a, e in zip(cfg["angles"], curve) if e is None],
-        lagrange_multiplier_N_per_deg=float(kk["multiplier"]) * DEG / 1.0,
+        # envelope theorem: d F_uc* / d target = the constraint's multiplier (N per degree)
+        lagrange_multiplier_N_per_deg=float(kk["multiplier"]) * DEG,
         sensitivity=sensitivity_at(opt_ev, best),
         paper=PAPER_TABLE3,
     )
-    # the multiplier in N per degree of target: dF*/dtheta_target = mu (per rad) -> per degree
-    span = opt_ev.bounds[:, 1] - opt_ev.bounds[:, 0]
-    free = [i for i in range(3) if 1e-6 < opt_ev.scale(best.design)[i] < 1 - 1e-6]
-    if free:
-        gF, gT = best.grad_force[free], best.grad_angle[free]
-        result["lagrange_multiplier_N_per_deg"] = float(gF @ gT / (gT @ gT)) * DEG
-    del span
     os.makedirs(out_dir, exist_ok=True)
     result["figures"] = _figures(out_dir, result, scan, best, ga.best)
     result["total_wall_time_s"] = time.perf_counter() - t_all

@@ -26,6 +26,13 @@ class _Staging:
         os.makedirs(self.out, exist_ok=True)
         self.tmp = tempfile.mkdtemp(prefix=".mlg-partial-", dir=self.out)
 
+    @classmethod
+    def attach(cls, tmp: str) -> "_Staging":
+        """The same staging directory, seen from a worker process (no commit there)."""
+        st = cls.__new__(cls)
+        st.tmp, st.out = tmp, os.path.dirname(tmp)
+        return st
+
     def path(self, rel: str) -> str:
         p = os.path.join(self.tmp, rel)
         os.makedirs(os.path.dirname(p), exist_ok=True)
@@ -178,59 +185,86 @@ def report_markdown(s: dict, sp: dict | None, figs: dict, figs_paper: dict | Non
     return "\n".join(lines) + "\n"
 
 
+def _model_job(name: str, urdf: str | None, staging: str, viewer: bool, queue=None) -> dict:
+    """Analyse one model and write its branches, figures (and the viewer page) into ``staging``.
+    Runs in a worker process: it builds its own model and returns plain data (the summary)."""
+    from .gear import Gear
+
+    if name == "exact":
+        model = Gear.load(urdf)
+    else:
+        from .paper_model import PaperModel
+        model = PaperModel.load(urdf)
+
+    def tick(step):
+        if queue is not None:
+            queue.put((name, step))
+
+    a = analyze(model, name, progress=tick)
+    st = _Staging.attach(staging)
+    prefix, label = ("", "exact model") if name == "exact" else ("paper_model_", "paper model")
+    s = summary(a)
+    s["branches"] = save_branches(st, a, prefix)
+    s["figures"] = write_figures(st, a, prefix, label)
+    if viewer and name == "exact":
+        from .viewer_cycle import write_cycle_viewer
+        write_cycle_viewer(st.path("viewer.html"), model, a.cycle)
+        s["viewer"] = "viewer.html"
+    tick("done")
+    return s
+
+
 def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_paper_model: bool = True,
                 viewer: bool = True) -> dict:
-    """The README's main job.  Returns the summary written to ``out/summary.json``."""
+    """The README's main job.  Returns the summary written to ``out/summary.json``.
+
+    The exact and the paper model are analysed in two worker processes (this machine has two
+    cores); each writes into the same staging directory, committed into ``out`` at the end."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
     from .gear import Gear
 
     t0 = time.perf_counter()
-    gear = Gear.load(urdf)
-    models = [("exact", gear)]
-    if with_paper_model:
-        from .paper_model import PaperModel
-        models.append(("paper", PaperModel.load(urdf)))
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=7 * len(models), desc="mlg analyze", unit="step", leave=True)
-
-    results = {}
-    for name, model in models:
-        def tick(step, name=name):
-            if bar is not None:
-                bar.set_postfix_str(f"{name} model: {step}")
-                bar.update(1)
-        results[name] = analyze(model, name, progress=tick)
-        if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
-
+    Gear.load(urdf)                     # a bad URDF fails here, in one line, before any work
+    names = ["exact"] + (["paper"] if with_paper_model else [])
     st = _Staging(out)
+    bar = None
     try:
-        s = summary(results["exact"])
-        sp = summary(results["paper"]) if "paper" in results else None
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=7 * len(names), desc="mlg analyze", unit="step", leave=True)
+        ctx = mp.get_context("fork")
+        with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=len(names), mp_context=ctx) as pool:
+            queue = manager.Queue()
+            futures = {n: pool.submit(_model_job, n, urdf, st.tmp, viewer, queue) for n in names}
+            while not all(f.done() for f in futures.values()):
+                try:
+                    name, step = queue.get(timeout=0.2)
+                except Exception:
+                    continue
+                if bar is not None:
+                    bar.set_postfix_str(f"{name} model: {step}")
+                    bar.update(1)
+            results = {n: f.result() for n, f in futures.items()}
+        if bar is not None:
+            bar.close()
+        s = results["exact"]
+        sp = results.get("paper")
         s["paper"] = _paper_block()
         if sp is not None:
             s["paper_model"] = sp
-        s["branches"] = save_branches(st, results["exact"], "")
-        if sp is not None:
-            s["paper_model"]["branches"] = save_branches(st, results["paper"], "paper_model_")
-        figs = write_figures(st, results["exact"], "", "exact model")
-        figs_p = write_figures(st, results["paper"], "paper_model_", "paper model") if sp is not None else None
-        s["figures"] = figs
         extra = ""
         if viewer:
-            from .viewer_cycle import write_cycle_viewer
-            write_cycle_viewer(st.path("viewer.html"), gear, results["exact"].cycle)
-            s["viewer"] = "viewer.html"
             extra = "Animated retraction/extension cycle: open `viewer.html` in a browser (works offline)."
         s["wall_time_s"] = time.perf_counter() - t0
         with open(st.path("report.md"), "w") as f:
-            f.write(report_markdown(s, sp, figs, figs_p, extra))
+            f.write(report_markdown(s, sp, s["figures"], None if sp is None else sp["figures"], extra))
         write_json(st.path("summary.json"), s)
         st.commit()
     finally:
+        if bar is not None:
+            bar.close()
         st.close()
     return s
 

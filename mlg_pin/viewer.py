@@ -571,15 +571,89 @@ def _atomic_write_text(path: str, text: str) -> None:
 
 
 # ----------------------------------------------------------------------------- live viewer
+def _die_with_parent():            # runs in the child between fork and exec
+    try:
+        import ctypes
+        import signal
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)          # PR_SET_PDEATHSIG = 1
+    except Exception:
+        pass
+
+
+def _drain(stream) -> None:
+    try:
+        while stream.read(4096):
+            pass
+    except (OSError, ValueError):
+        pass
+
+
+def _start_meshcat_server(timeout: float):
+    """``python -m meshcat.servers.zmqserver`` as meshcat starts it, plus: the kernel kills it
+    when we die, its output is drained (never blocks on a full pipe), startup has a timeout.
+    Returns the Popen with ``zmq_url`` and ``web_url`` attributes."""
+    import selectors
+    import subprocess
+    import threading
+    import meshcat
+
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.path.dirname(os.path.dirname(os.path.abspath(meshcat.__file__)))
+    proc = subprocess.Popen([sys.executable, "-u", "-m", "meshcat.servers.zmqserver"],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
+                            env=env, start_new_session=True,
+                            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
+    zmq_url = web_url = None
+    deadline = time.monotonic() + timeout
+    fd = proc.stdout.fileno()
+    sel = selectors.DefaultSelector()
+    sel.register(fd, selectors.EVENT_READ)
+    buf = b""
+    try:
+        while web_url is None:
+            if proc.poll() is not None:
+                raise RuntimeError(f"the meshcat server exited at startup (exit code {proc.returncode})")
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise RuntimeError(f"the meshcat server did not start within {timeout:g} s")
+            if not sel.select(timeout=min(left, 0.5)):
+                continue
+            chunk = os.read(fd, 4096)          # raw reads: nothing hides in a Python buffer
+            if not chunk:
+                proc.wait(timeout=5)
+                continue
+            buf += chunk
+            *lines, buf = buf.split(b"\n")
+            for raw in lines:
+                line = raw.decode("utf-8", "replace").strip()
+                key, _, value = line.partition("=")
+                if key == "zmq_url":
+                    zmq_url = value
+                elif key == "web_url" and zmq_url:
+                    web_url = value
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
+    finally:
+        sel.close()
+    threading.Thread(target=_drain, args=(proc.stdout,), daemon=True).start()
+    proc.zmq_url, proc.web_url = zmq_url, web_url
+    return proc
+
+
 class LiveViewer:
     """meshcat's web server on localhost, showing the gear.
 
-    ``url`` is the address to open.  The server is a subprocess in its own session; ``close()``
-    (also on ``with`` exit and at interpreter exit) kills exactly that PID, since meshcat 0.3.2's
-    ``Visualizer.close()`` does not stop it.
+    ``url`` is the address to open, ``pid`` the server's process id.  The server is a
+    subprocess in its own session; ``close()`` (also on ``with`` exit and at interpreter exit)
+    kills exactly that PID, since meshcat 0.3.2's ``Visualizer.close()`` does not stop it.  On
+    Linux the server also gets SIGKILL from the kernel if this process dies without cleaning up
+    (``PR_SET_PDEATHSIG``), so a crash or ``kill -9`` leaves no server behind.
     """
 
-    def __init__(self, gear, p: np.ndarray | None = None, quiet: bool = False):
+    def __init__(self, gear, p: np.ndarray | None = None, quiet: bool = False, timeout: float = 30.0):
         import atexit
         import contextlib
         import io
@@ -588,12 +662,15 @@ class LiveViewer:
         self.gear = gear
         self.p = gear.parameter_vector() if p is None else np.asarray(p, float)
         self._proc = None
-        buf = io.StringIO()
-        with contextlib.redirect_stdout(buf):          # meshcat prints its URL itself
-            self._meshcat = meshcat.Visualizer()
-        self._proc = self._meshcat.window.server_proc
+        self._proc = _start_meshcat_server(timeout)
         self.pid = self._proc.pid
         atexit.register(self.close)
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):     # meshcat prints the URL itself
+                self._meshcat = meshcat.Visualizer(zmq_url=self._proc.zmq_url)
+        except BaseException:
+            self.close()
+            raise
         try:
             self.url = self._meshcat.url()
             self._scene = _Scene(gear, self._meshcat, self.p)
@@ -671,7 +748,7 @@ class LiveViewer:
         if proc is None:
             return
         try:
-            sock = getattr(self._meshcat.window, "zmq_socket", None)
+            sock = getattr(getattr(self, "_meshcat", None) and self._meshcat.window, "zmq_socket", None)
             if sock is not None:
                 sock.close(linger=0)
         except Exception:
