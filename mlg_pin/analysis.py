@@ -16,7 +16,7 @@ from .branches import DEG, overcentre_at_theta1, structural_angle
 from .cycle import Cycle, initial_equilibrium, retraction_cycle, stop_state
 from .spring_study import hold_force_curve, table2_cases
 from .unlock import (PAPER_CASES_N, critical_unlock, fold_locus, fold_locus_near_cusp, locked_region_edges,
-                     unlock_case, unlock_curve)
+                     operating_angle, unlock_case, unlock_curve)
 
 #: The paper's numbers (Yin et al. 2017), beside which every result is reported.
 PAPER = dict(
@@ -52,6 +52,7 @@ class Analysis:
     table2: list
     table2_curves: list
     hold_curves: list
+    operating_angle: float | None = None
     timings: dict = field(default_factory=dict)
 
 
@@ -109,6 +110,8 @@ def analyze(model, name: str = "exact", progress=None) -> Analysis:
             if side == "above":
                 raise
     edges = locked_region_edges(model, p, theta_s)
+    cu = cusps["above"]
+    op = operating_angle(model, p, cu.critical_unlock_force, theta_s, cu.critical_unlock_angle)
     boundaries = dict(above_cusp=cusps["above"].critical_unlock_force, above_edge=edges["above"],
                       below_edge=edges["below"],
                       below_cusp=cusps["below"].critical_unlock_force if "below" in cusps else 0.0)
@@ -129,7 +132,7 @@ def analyze(model, name: str = "exact", progress=None) -> Analysis:
 
     return Analysis(name, theta_s, theta_ov_down, lock[0], lock[1],
                     model.overcentre_angle(lock[0]), model.reduced_stiffness(*lock), stop, cycle, cases,
-                    loci, cusps, edges, boundaries, t2, t2_curves, hold, times)
+                    loci, cusps, edges, boundaries, t2, t2_curves, hold, op, times)
 
 
 def summary(a: Analysis) -> dict:
@@ -144,6 +147,7 @@ def summary(a: Analysis) -> dict:
         critical_unlock_force_N=cu.critical_unlock_force,
         critical_unlock_angle_deg=math.degrees(cu.critical_unlock_angle),
         critical_unlock_moment_Nm=cu.retraction_moment,
+        critical_unlock_operating_angle_deg=None if a.operating_angle is None else math.degrees(a.operating_angle),
         critical_unlock_force_sensitivity_N_per_unit={k: v for k, v in cu.sensitivity.items() if v != 0.0},
         below_cusp_unlock_force_N=a.cusps["below"].critical_unlock_force if "below" in a.cusps else None,
         locked_region_N=dict(lower=a.edges["below"], upper=a.edges["above"]),

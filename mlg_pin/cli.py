@@ -12,13 +12,16 @@ line at the bottom of this module::
 
 Every command gets ``--urdf PATH`` (default: the bundled gear) and ``--help``.  A command
 returns an exit code (None = 0).  Bad input (``GearError``, ``ValueError``, argument errors)
-ends the program with exit code 2 and one line on stderr, ``mlg: error: ...``; no traceback.
+and a viewer that cannot start (``ViewerError``) end the program with exit code 2 and one
+line on stderr, ``mlg: error: ...``; no traceback.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import re
+import signal
 import sys
 import time
 import xml.etree.ElementTree as ET
@@ -249,6 +252,28 @@ def cmd_info(args):
     print("\n".join(out))
 
 
+@contextlib.contextmanager
+def _stop_signals():
+    """Ctrl-C works even if SIGINT was inherited as ignored (``cmd &``), and SIGTERM/SIGHUP
+    unwind the stack (so ``finally`` blocks kill servers) instead of killing us on the spot."""
+    def terminate(signum, frame):
+        raise SystemExit(128 + signum)
+    wanted = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: terminate}
+    if hasattr(signal, "SIGHUP"):
+        wanted[signal.SIGHUP] = terminate
+    old = {}
+    try:
+        for sig, handler in wanted.items():
+            old[sig] = signal.signal(sig, handler)
+    except ValueError:                      # not the main thread: leave the handlers alone
+        pass
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
 def cmd_view(args):
     """Live 3-D viewer on localhost: the assembled gear, then a sweep of theta_ov.
 
@@ -271,7 +296,7 @@ def cmd_view(args):
     frames = theta_sweep_frames(gear, p, start=stop, stop=sweep_to, n=args.frames)
     iF, iM = gear.param_index("F_u"), gear.param_index("M_act")
     start = ViewerFrame(q, float(p[iF]), float(p[iM]), "assembled")
-    with LiveViewer(gear, p, quiet=True) as lv:
+    with _stop_signals(), LiveViewer(gear, p, quiet=True) as lv:
         print(f"meshcat viewer: {lv.url}  (server PID {lv.pid})", flush=True)
         lv.frame_scene([start.q] + [f.q for f in frames])
         lv.show(q, frame=start)
@@ -298,9 +323,10 @@ def cmd_view(args):
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from .viewer import ViewerError
     try:
         rc = args._command.func(args)
-    except (GearError, ValueError, CliError) as exc:
+    except (GearError, ValueError, CliError, ViewerError) as exc:
         msg = " ".join(str(exc).split()) or type(exc).__name__
         print(f"{PROG}: error: {msg}", file=sys.stderr)
         return 2

@@ -568,6 +568,14 @@ class GAResult:
     counts: Counts
     wall_time: float
     history: list             # best feasible F_uc after each generation (N)
+    evaluations_history: list = field(default_factory=list)   # model evaluations after each generation
+
+    def evaluations_to_reach(self, force: float):
+        """Model evaluations spent when the best feasible F_uc first got to ``force`` (None: never)."""
+        for f, n in zip(self.history, self.evaluations_history):
+            if np.isfinite(f) and f <= force:
+                return int(n)
+        return None
 
 
 def genetic_baseline(model=None, base=None, target: float | None = None, tol: float = 0.1 * DEG,
@@ -595,12 +603,13 @@ def genetic_baseline(model=None, base=None, target: float | None = None, tol: fl
         except DesignError:
             return 1.0e3
 
-    history = []
+    history, evals = [], []
 
     def cb(xk, convergence=None):
         e = ev.evaluate(ev.unscale(xk))
         history.append(e.critical_unlock_force if e.ok and abs(e.initial_overcentre_angle - target) <= tol
                        else math.nan)
+        evals.append((ev.counts - c0).model_evaluations)
         if progress:
             progress()
         return False
@@ -611,7 +620,7 @@ def genetic_baseline(model=None, base=None, target: float | None = None, tol: fl
     e = ev.evaluate(ev.unscale(res.x))
     best = e if e.ok and abs(e.initial_overcentre_angle - target) <= tol else None
     return GAResult(best, int(res.nit), popsize * 3, str(res.message), ev.counts - c0, time.perf_counter() - t0,
-                    history)
+                    history, evals)
 
 
 # ---------------------------------------------------------------------------- beyond the paper
@@ -653,6 +662,21 @@ def _row(e: DesignEvaluation) -> dict:
                 initial_overcentre_angle_deg=math.degrees(e.initial_overcentre_angle),
                 critical_unlock_force_N=float(e.critical_unlock_force),
                 critical_unlock_angle_deg=math.degrees(e.critical_unlock_angle))
+
+
+def _clean(obj):
+    """JSON-safe: numpy scalars/arrays to Python, NaN/inf to None (strict JSON has no NaN)."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, np.ndarray)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
 
 
 def _atomic_write_text(path: str, text: str) -> None:
@@ -820,6 +844,8 @@ def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, q
                          model_evaluations=ga.counts.model_evaluations, wall_time_s=ga.wall_time,
                          generations=ga.generations, population=ga.population, message=ga.message,
                          evaluations=ga.counts.as_dict(), best_per_generation_N=ga.history,
+                         model_evaluations_per_generation=ga.evaluations_history,
+                         evaluations_to_within_1_percent=ga.evaluations_to_reach(1.01 * best.critical_unlock_force),
                          gap_to_optimum_percent=(100.0 * (ga.best.critical_unlock_force / best.critical_unlock_force - 1)
                                                  if ga.best is not None else None)),
         scan_best_critical_unlock_force_N=float(scan.best.critical_unlock_force) if scan.best else None,
@@ -838,7 +864,9 @@ def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, q
     os.makedirs(out_dir, exist_ok=True)
     result["figures"] = _figures(out_dir, result, scan, best, ga.best)
     result["total_wall_time_s"] = time.perf_counter() - t_all
-    _atomic_write_text(os.path.join(out_dir, "optimization.json"), json.dumps(result, indent=2) + "\n")
+    result = _clean(result)
+    _atomic_write_text(os.path.join(out_dir, "optimization.json"),
+                       json.dumps(result, indent=2, allow_nan=False) + "\n")
     step("done")
     bar.close()
     return result

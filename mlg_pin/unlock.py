@@ -119,6 +119,24 @@ def unlock_curve(model, p: np.ndarray | None = None, theta_start: float = 25 * D
     return join(back, fwd)
 
 
+def operating_angle(model, p: np.ndarray, unlock_force: float, theta_s: float, theta_max: float) -> float | None:
+    """theta_ov (rad) where an unlock force alone (M_act = 0) holds the lock links above
+    over-centre, between the straight side-stay and theta_max: on the unlock curve F_u(theta_ov).
+    At the critical unlock force this is the other reading of the paper's "critical unlock angle"
+    (the position of the gear, rather than of the cusp)."""
+    from scipy.optimize import brentq
+
+    p = model.parameter_vector(base=p, M_act=0.0)
+    iF = model.param_index("F_u")
+    f = lambda t: model.static_state(t, p, free="F_u")[1][iF] - unlock_force  # noqa: E731
+    grid = np.linspace(theta_s + 1e-4, theta_max, 40)
+    vals = [f(t) for t in grid]
+    for i in range(len(grid) - 1):
+        if np.sign(vals[i]) != np.sign(vals[i + 1]):
+            return float(brentq(f, grid[i], grid[i + 1], xtol=1e-12))
+    return None
+
+
 def locked_region_edges(model, p: np.ndarray | None = None, theta_s: float | None = None) -> dict:
     """F_u at the two edges of the locked region: at theta_ov = +/-theta_s (side-stay straight,
     dtheta1/dtheta_ov = 0) the strut moment drops out of the balance along the mechanism, so

@@ -37,7 +37,11 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .errors import GearError
+from .errors import AssemblyError, GearError
+
+class ViewerError(RuntimeError):
+    """The viewer could not be started (e.g. meshcat's server did not come up)."""
+
 
 #: label given to the first frame after a jump at the unlock fold
 SNAP_LABEL = "snap at FP_u"
@@ -116,10 +120,14 @@ def unlock_sweep_frames(gear, p: np.ndarray | None = None, n_before: int = 40, n
     seed = None
     for t in np.arange(t0, theta_max + 1e-12, step):
         try:
-            q, f = solve(t, seed)
-        except GearError as exc:
-            if qs and "do not close" in str(exc):
+            q = gear.assemble(theta_ov=float(t), seed=seed)
+        except AssemblyError:
+            if qs:
                 break               # past the reach of the mechanism
+            raise
+        try:
+            q, f = solve(t, q)
+        except GearError:
             continue                # a singular force balance (pole of F_u): skip the sample
         seed = q
         thetas.append(float(t)), qs.append(q), fs.append(f)
@@ -613,10 +621,10 @@ def _start_meshcat_server(timeout: float):
     try:
         while web_url is None:
             if proc.poll() is not None:
-                raise RuntimeError(f"the meshcat server exited at startup (exit code {proc.returncode})")
+                raise ViewerError(f"the meshcat server exited at startup (exit code {proc.returncode})")
             left = deadline - time.monotonic()
             if left <= 0:
-                raise RuntimeError(f"the meshcat server did not start within {timeout:g} s")
+                raise ViewerError(f"the meshcat server did not start within {timeout:g} s")
             if not sel.select(timeout=min(left, 0.5)):
                 continue
             chunk = os.read(fd, 4096)          # raw reads: nothing hides in a Python buffer

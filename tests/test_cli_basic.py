@@ -3,8 +3,11 @@ parsing, one-line errors with non-zero exit codes, and ``mlg view --no-block``."
 import math
 import os
 import re
+import selectors
+import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -181,3 +184,30 @@ def test_a_new_subcommand_is_a_function_and_one_registration_line(capsys):
             cli.register("probe", cmd_probe)
     finally:
         cli.COMMANDS.pop("probe", None)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_blocking_view_stopped_by_a_signal_kills_its_server(sig):
+    proc = subprocess.Popen(MLG + ["view", "--frames", "5", "--fps", "50"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        sel = selectors.DefaultSelector()
+        sel.register(proc.stdout, selectors.EVENT_READ)
+        deadline, out, pid = time.monotonic() + 60, "", None
+        while pid is None and time.monotonic() < deadline and sel.select(timeout=5):
+            out += proc.stdout.readline()
+            m = re.search(r"\(server PID (\d+)\)", out)
+            pid = int(m.group(1)) if m else None
+        assert pid, out
+        os.kill(pid, 0)                                 # the server runs while mlg blocks
+        time.sleep(0.5)
+        proc.send_signal(sig)
+        rc = proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert rc == (0 if sig == signal.SIGINT else 128 + sig)
+    assert "Traceback" not in proc.stderr.read()
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)

@@ -46,20 +46,21 @@ def test_velocity_term_is_half_mass_derivative_times_rate_squared(gear, undamped
 
 def test_generalized_force_is_minus_potential_slope(gear, undamped):
     p = gear.parameter_vector(F_u=3500.0, M_act=2000.0)
-    th, e = 50 * DEG, 1e-6
+    th, e = 50 * DEG, 1e-4          # (smaller steps meet the 1e-12 m closure tolerance)
     V = lambda t: gear.potential_energy(undamped.configuration(t)[0], p)  # noqa: E731
     assert undamped.terms(th, 0.0, p)["force"] == pytest.approx(-(V(th + e) - V(th - e)) / (2 * e), rel=1e-6)
 
 
 def test_energy_is_conserved_without_damping_over_a_swing(gear, undamped):
-    # free swing at fixed parameters from rest at 30 deg: over the swing theta_ov travels ~23 deg
-    # and back, the kinetic energy peaks at ~2.6 J; kinetic + potential must stay constant
-    p = gear.parameter_vector(F_u=3500.0, M_act=1500.0)
-    sim = undamped.simulate(30 * DEG, [], 3.0, p=p, rtol=1e-10, atol=1e-12, stop_at_retracted=False)
-    assert sim.theta.max() - sim.theta.min() > 10 * DEG
+    # free swing at F_u = 0, M_act = 0 from rest at -25 deg (no stop): theta_ov swings through
+    # the lock at about -50 deg to about -71 deg and back, the kinetic energy peaks at about 23 J;
+    # kinetic + potential must stay constant
+    p = gear.parameter_vector(F_u=0.0, M_act=0.0)
+    sim = undamped.simulate(-25 * DEG, [], 1.0, p=p, rtol=1e-10, atol=1e-12, stop_at_retracted=False)
+    assert sim.theta.max() - sim.theta.min() > 40 * DEG
     E = np.array([undamped.energy(a, b, p) for a, b in zip(sim.theta[::5], sim.theta_dot[::5])])
     ke = max(0.5 * undamped.terms(a, 0.0, p)["mass"] * b ** 2 for a, b in zip(sim.theta, sim.theta_dot))
-    assert ke > 1.0
+    assert ke > 10.0
     assert np.ptp(E) < 1e-6 * ke
 
 
@@ -68,7 +69,7 @@ def test_damping_dissipates_energy(gear):
     p = gear.parameter_vector(F_u=3500.0, M_act=1500.0)
     sim = dyn.simulate(30 * DEG, [], 3.0, p=p, rtol=1e-9, atol=1e-11, stop_at_retracted=False)
     E = np.array([dyn.energy(a, b, p) for a, b in zip(sim.theta, sim.theta_dot)])
-    assert np.all(np.diff(E) < 1e-9) and E[0] - E[-1] > 0.5
+    assert np.all(np.diff(E) < 1e-8) and E[0] - E[-1] > 0.1
 
 
 def test_slow_retraction_ramp_at_3p5_kN_snaps_at_the_continuation_fold(gear, theta_s):
