@@ -455,16 +455,17 @@ def _find_snaps(sim: Simulation, params, gear, snap_rate, quiet_time, names) -> 
 
 # ---------------------------------------------------------------------------------- drivers
 def static_equilibrium(gear, p: np.ndarray, theta_lo: float, theta_hi: float, n: int = 40,
-                       dyn: "GearDynamics | None" = None) -> float:
+                       dyn: "GearDynamics | None" = None, pick: str = "first") -> float:
     """The stable equilibrium with theta_ov in (theta_lo, theta_hi) at the parameters p: a root of
-    the generalized force along the curve, Q(theta) = -dV/dtheta, with dQ/dtheta < 0; the one
-    nearest theta_lo if several.  (Q is regular where the moment-for-equilibrium diverges, e.g. in
-    the locked band.)  Returns theta (rad)."""
+    the generalized force along the curve, Q(theta) = -dV/dtheta, with dQ/dtheta < 0; if several,
+    the one nearest theta_lo (``pick="first"``) or theta_hi (``pick="last"``).  (Q is regular
+    where the moment-for-equilibrium diverges, e.g. in the locked band.)  Returns theta (rad)."""
     dyn = GearDynamics(gear) if dyn is None else dyn
     f = lambda t: dyn.terms(t, 0.0, p)["force"]  # noqa: E731
     grid = np.linspace(theta_lo, theta_hi, n)
     vals = [f(t) for t in grid]
-    for i in range(n - 1):
+    order = range(n - 1) if pick == "first" else range(n - 2, -1, -1)
+    for i in order:
         if vals[i] > 0 >= vals[i + 1]:            # Q falls through zero: a stable root
             return brentq(f, grid[i], grid[i + 1], xtol=1e-13)
     raise ValueError(f"no stable equilibrium with theta_ov in [{math.degrees(theta_lo):.1f}, "
@@ -485,7 +486,8 @@ class RampResult:
 
 def moment_ramp(gear, unlock_force: float, moment_start: float, moment_end: float, rate: float,
                 theta_bracket: tuple[float, float], dyn: GearDynamics | None = None,
-                p: np.ndarray | None = None, stop_after_snap: bool = True, **sim_kw) -> RampResult:
+                p: np.ndarray | None = None, stop_after_snap: bool = True, pick: str | None = None,
+                **sim_kw) -> RampResult:
     """Ramp M_act from ``moment_start`` to ``moment_end`` at ``rate`` (N*m/s, magnitude) with F_u
     held, starting on the stable equilibrium in ``theta_bracket`` (rad) with its quasi-static
     velocity; the first snap's start moment is the time-domain estimate of the fold.
@@ -493,7 +495,9 @@ def moment_ramp(gear, unlock_force: float, moment_start: float, moment_end: floa
     approach); the run also ends when the strut is retracted (no snap: ``snap_moment`` None)."""
     dyn = GearDynamics(gear) if dyn is None else dyn
     pv = gear.parameter_vector(base=p, F_u=unlock_force, M_act=moment_start)
-    th0 = static_equilibrium(gear, pv, *theta_bracket, dyn=dyn)
+    if pick is None:
+        pick = "first" if moment_end > moment_start else "last"
+    th0 = static_equilibrium(gear, pv, *theta_bracket, dyn=dyn, pick=pick)
     ramp = LinearRamp.at_rate("M_act", moment_start, moment_end, rate)
     # start on the quasi-static path: theta_dot0 = (dtheta/dM_act) * rate, with dtheta/dM_act =
     # (dtheta1/dtheta_ov) / k_red (the moment's generalized force along the curve over the reduced

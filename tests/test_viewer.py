@@ -208,3 +208,18 @@ def test_live_viewer_serves_on_localhost_and_close_kills_the_server(gear, capsys
     with pytest.raises(ProcessLookupError):
         os.kill(pid, 0)
     lv.close()                                   # twice is harmless
+
+
+def test_unlock_sweep_snaps_at_the_fold_to_an_equilibrium_with_the_same_force(gear, frames, params):
+    i = next(i for i, f in enumerate(frames) if f.snap)
+    fold, snap = frames[i - 1], frames[i]
+    assert fold.label == "fold FP_u" and snap.label == SNAP_LABEL
+    f_before = [f.unlock_force_N for f in frames[:i]]
+    assert max(f_before) == pytest.approx(fold.unlock_force_N, rel=1e-9)     # FP_u: the maximum
+    assert snap.unlock_force_N == pytest.approx(fold.unlock_force_N, rel=1e-6)
+    th_fold, th_snap = gear.overcentre_angle(fold.q), gear.overcentre_angle(snap.q)
+    assert abs(th_snap - th_fold) > math.radians(20), "a snap is a jump"
+    # the snapped state is an equilibrium at that force
+    x, pp = gear.static_state(th_snap, params, free="F_u", seed=snap.q)
+    assert pp[gear.param_index("F_u")] == pytest.approx(snap.unlock_force_N, rel=1e-6)
+    assert all(f.retraction_moment_Nm == 20000.0 for f in frames)
