@@ -22,7 +22,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _report import ROOT, machine_info, machine_line, update_doc_section, update_json  # noqa: E402
 
 from mlg_pin import Gear  # noqa: E402
-from mlg_pin.optimization import DesignEvaluator, genetic_baseline, optimize  # noqa: E402
+from mlg_pin.optimization import DesignEvaluator, at_target, genetic_baseline, optimize  # noqa: E402
 
 GA_POPSIZE, GA_MAXITER = 10, 40
 
@@ -42,10 +42,12 @@ def main(argv=None):
         wall = time.perf_counter() - t
         grad.append(dict(evals=ev.counts.model_evaluations, cusp=ev.counts.cusp_solves,
                          eq=ev.counts.equilibrium_solves, jac=ev.counts.jacobian_evals, wall=wall,
-                         F=r.best.critical_unlock_force, target=r.target, iterations=r.runs[0].iterations))
+                         F=r.best.critical_unlock_force, target=r.target, iterations=r.runs[0].iterations,
+                         mu=r.multiplier))
         print(f"gradient run {i}: {grad[-1]['evals']} model evaluations, {wall:.2f} s, F_uc {grad[-1]['F']:.2f} N")
     F_opt = statistics.median(g["F"] for g in grad)
     target = grad[0]["target"]
+    mu = grad[0]["mu"]          # d F* / d target (N/rad): compares a GA design in the band at the target
 
     ga = []
     for seed in range(a.repeats_ga):
@@ -53,11 +55,14 @@ def main(argv=None):
         g = genetic_baseline(gear, None, target, popsize=GA_POPSIZE, maxiter=GA_MAXITER, seed=seed)
         wall = time.perf_counter() - t
         F = g.best.critical_unlock_force if g.best is not None else math.nan
+        Ft = at_target(g.best, target, mu) if g.best is not None else math.nan
         ga.append(dict(evals=g.counts.model_evaluations, cusp=g.counts.cusp_solves, eq=g.counts.equilibrium_solves,
-                       jac=g.counts.jacobian_evals, wall=wall, F=F, gap=100 * (F / F_opt - 1),
+                       jac=g.counts.jacobian_evals, wall=wall, F=F, Ft=Ft, gap=100 * (Ft / F_opt - 1),
+                       dtheta=math.degrees(g.best.initial_overcentre_angle - target) if g.best is not None else math.nan,
                        to_1pct=g.evaluations_to_reach(1.01 * F_opt), generations=g.generations))
         print(f"GA seed {seed}: {ga[-1]['evals']} model evaluations ({ga[-1]['cusp']} cusp solves), {wall:.1f} s, "
-              f"F_uc {F:.1f} N ({ga[-1]['gap']:+.2f} % vs gradient), within 1 % after {ga[-1]['to_1pct']}")
+              f"F_uc {F:.1f} N at theta_ov0 - target = {ga[-1]['dtheta']:+.3f} deg, {Ft:.1f} N at the target "
+              f"({ga[-1]['gap']:+.2f} % vs gradient), within 1 % after {ga[-1]['to_1pct']}")
 
     def med(rows, key):
         vals = [r[key] for r in rows if r[key] is not None and not (isinstance(r[key], float) and math.isnan(r[key]))]
@@ -71,9 +76,11 @@ def main(argv=None):
                       iterations=med(grad, "iterations")),
         ga=dict(method=f"scipy differential_evolution, popsize {GA_POPSIZE} (x3 variables), maxiter {GA_MAXITER}, "
                        "NonlinearConstraint |theta_ov0 - target| <= 0.1 deg, no polish",
+                multiplier_N_per_deg=mu * math.pi / 180,
                 runs=len(ga), model_evaluations=med(ga, "evals"), cusp_solves=med(ga, "cusp"),
                 equilibrium_solves=med(ga, "eq"), jacobian_evals=med(ga, "jac"), wall_time_s=med(ga, "wall"),
-                critical_unlock_force_N=med(ga, "F"), gap_to_gradient_percent=med(ga, "gap"),
+                critical_unlock_force_N=med(ga, "F"), critical_unlock_force_at_target_N=med(ga, "Ft"),
+                gap_to_gradient_percent=med(ga, "gap"),
                 evaluations_to_within_1_percent=[r["to_1pct"] for r in ga]),
         target_initial_overcentre_angle_deg=math.degrees(target),
     )
@@ -97,11 +104,15 @@ or one equilibrium solve; medians of {g['runs']} gradient runs and {e['runs']} G
 | | model evaluations | cusp solves | equilibrium solves | Jacobian evaluations | wall time | F_uc reached |
 |---|---|---|---|---|---|---|
 | SLSQP, exact gradients, 1 start | {g['model_evaluations']:.0f} | {g['cusp_solves']:.0f} | {g['equilibrium_solves']:.0f} | {g['jacobian_evals']:.0f} | {g['wall_time_s']:.2f} s | {g['critical_unlock_force_N']:.1f} N |
-| differential evolution (GA baseline) | {e['model_evaluations']:.0f} | {e['cusp_solves']:.0f} | {e['equilibrium_solves']:.0f} | {e['jacobian_evals']:.0f} | {e['wall_time_s']:.1f} s | {e['critical_unlock_force_N']:.1f} N ({e['gap_to_gradient_percent']:+.2f} %) |
+| differential evolution (GA baseline) | {e['model_evaluations']:.0f} | {e['cusp_solves']:.0f} | {e['equilibrium_solves']:.0f} | {e['jacobian_evals']:.0f} | {e['wall_time_s']:.1f} s | {e['critical_unlock_force_N']:.1f} N; {e['critical_unlock_force_at_target_N']:.1f} N at the target ({e['gap_to_gradient_percent']:+.2f} %) |
 | ratio GA / gradient | {out['ratio_model_evaluations']:.0f}x | {out['ratio_cusp_solves']:.0f}x | | | {out['ratio_wall_time']:.0f}x | |
 
 The GA's budget is capped (30 designs x 40 generations; the constraint is checked first and the
-cusp solved only for designs that meet it); it had come within 1 % of the gradient optimum after
+cusp solved only for designs that meet it, so most of its model evaluations are the cheap
+equilibrium solves and the ratio in cusp solves is the fairer measure of work).  The GA may use
+the +/- 0.1 deg band of the constraint while SLSQP sits on the target, so its F_uc is also given
+moved to the target with the envelope theorem (F - mu (theta_ov0 - target), mu = dF*/dtarget =
+{mu * math.pi / 180:.1f} N/deg).  It had come within 1 % of the gradient optimum (raw F_uc) after
 {reach} model evaluations (per seed).  Targets: >= 50x fewer model evaluations and < 10 s for the
 gradient method: {'met' if out['targets']['met'] else 'NOT met'}.
 

@@ -338,6 +338,84 @@ def main(argv=None) -> int:
     return 0 if rc is None else int(rc)
 
 
+def cmd_analyze(args):
+    """Run the paper's whole bifurcation analysis (exact and paper model) and write DIR.
+
+    Writes DIR/summary.json, DIR/report.md, figures (PNG), the branches (JSON + NPZ, reloadable
+    with continuation.Branch.load) and DIR/viewer.html (the animated cycle, works offline).
+    Everything is staged and moved into DIR at the end: an interrupted run leaves no
+    half-written file."""
+    from .report import print_summary, run_analyze
+    s = run_analyze(args.out, urdf=args.urdf, progress=not args.quiet,
+                    with_paper_model=not args.no_paper_model, viewer=not args.no_viewer)
+    print_summary(s, args.out)
+
+
+def _si(gear, name, text):
+    """A value for parameter ``name`` written like --set (SI, or with a unit suffix)."""
+    return parse_overrides([f"{name}={text}"], gear)[name]
+
+
+def cmd_trace(args):
+    """Continue the equilibrium in any named parameter from a chosen state; write the branch.
+
+    The start: the equilibrium at --theta-ov (deg) with --free (M_act, F_u, k or l_u; default
+    --param itself when it is one of them, else M_act) solved so that the gear balances there; then pseudo-arclength continuation in --param between
+    --min and --max (values as for --set: SI or with a unit), both ways unless --one-way.
+    Writes OUT.json + OUT.npz (continuation.Branch.load(OUT)) and prints the branch summary."""
+    import continuation as cont
+
+    from .branches import join, settings
+    from .problems import equilibrium_problem
+
+    gear, p = load_gear(args)
+    model = gear
+    if args.model == "paper":
+        from .paper_model import PaperModel
+        model = PaperModel.load(args.urdf)
+        p = model.parameter_vector(**parse_overrides(args.set, gear))
+    name = args.param
+    gear.param_index(name)
+    free = args.free or (name if name in ("M_act", "F_u", "k", "l_u") else "M_act")
+    x0, p0 = model.static_state(math.radians(args.theta_ov), p, free=free)
+    lo = _si(gear, name, args.min) if args.min is not None else -math.inf
+    hi = _si(gear, name, args.max) if args.max is not None else math.inf
+    if not lo < hi:
+        raise CliError(f"--min must be below --max (got {lo:g} and {hi:g} in SI)")
+    start = p0[model.param_index(name)]
+    if not lo <= start <= hi:
+        raise CliError(f"the start state has {name} = {start:.6g} (SI), outside [--min, --max]")
+    prob = equilibrium_problem(model, x0, p0)
+    kw = dict(bounds={name: (lo, hi)}, max_steps=args.max_steps,
+              observable_bounds={"theta_ov": (-175 * math.pi / 180, 175 * math.pi / 180),
+                                 "theta1": (-math.pi / 180, 80 * math.pi / 180)})
+    fwd = cont.continuation(prob, name, settings(direction=1, **kw))
+    br = fwd if args.one_way else join(cont.continuation(prob, name, settings(direction=-1, **kw)), fwd)
+    if args.out:
+        br.save(args.out)
+    print(br)
+    if args.out:
+        print(f"wrote {args.out}.json and {args.out}.npz")
+
+
+register("analyze", cmd_analyze,
+         arg("--out", metavar="DIR", default="out", help="output directory (default %(default)s)"),
+         arg("--no-paper-model", action="store_true", help="analyse the exact model only"),
+         arg("--no-viewer", action="store_true", help="do not write viewer.html"),
+         arg("--quiet", action="store_true", help="no progress bar"))
+register("trace", cmd_trace, SET,
+         arg("--param", required=True, metavar="NAME", help="continuation parameter (e.g. M_act, F_u, k, s_l)"),
+         arg("--theta-ov", metavar="DEG", type=float, default=40.0,
+             help="over-centre angle of the start state (deg, default %(default)s)"),
+         arg("--free", default=None, choices=["M_act", "F_u", "k", "l_u"],
+             help="parameter solved at the start so that the gear balances there "
+                  "(default: --param if it is one of these, else M_act)"),
+         arg("--min", metavar="VALUE", default=None, help="lower bound of --param (SI or with a unit; write --min=-20kN*m for a negative value)"),
+         arg("--max", metavar="VALUE", default=None, help="upper bound of --param (SI or with a unit)"),
+         arg("--max-steps", type=int, default=600, help="steps per direction (default %(default)s)"),
+         arg("--one-way", action="store_true", help="continue only towards increasing --param"),
+         arg("--model", choices=["exact", "paper"], default="exact", help="model (default %(default)s)"),
+         arg("--out", metavar="PATH", default=None, help="write the branch to PATH.json + PATH.npz"))
 register("info", cmd_info, SET)
 register("view", cmd_view, SET,
          arg("--theta-ov", metavar="DEG", type=float, default=None,

@@ -517,6 +517,22 @@ class Scan:
     wall_time: float
 
 
+def k_on_constraint(ev: DesignEvaluator, l_u: float, s_l: float, target: float) -> float:
+    """The stiffness that puts the lock at theta_ov0 = target (rad) for this (l_u, s_l): the
+    equilibrium at a prescribed theta_ov with k free is linear in k (one linear solve); NaN if that
+    equilibrium is unstable or cannot be assembled.  Counts as one equilibrium solve."""
+    m = ev.model
+    ik = m.param_index("k")
+    ev.counts.equilibrium_solves += 1
+    try:
+        x, pk = m.static_state(target, ev.params([ev.base[ik], l_u, s_l]), free="k")
+    except GearError:
+        return math.nan
+    if m.reduced_stiffness(x, pk) <= 0:
+        return math.nan
+    return float(pk[ik])
+
+
 def constraint_scan(ev: DesignEvaluator, target: float, n_lu: int = 10, n_sl: int = 10, tol: float = 0.1 * DEG,
                     progress=None) -> Scan:
     """Brute force on the constraint surface: a grid in (l_u, s_l); at each node k is solved from
@@ -524,26 +540,18 @@ def constraint_scan(ev: DesignEvaluator, target: float, n_lu: int = 10, n_sl: in
     1-D root is exact), kept if inside the k bounds and if the lock found from the design (Newton +
     scan, as for any design) is that equilibrium; then F_uc there.  Rows are warm-started."""
     c0, t0 = ev.counts.copy(), time.perf_counter()
-    m = ev.model
     lus = np.linspace(*ev.bounds[1], n_lu)
     sls = np.linspace(*ev.bounds[2], n_sl)
     K = np.full((n_sl, n_lu), np.nan)
     Fm, Am = K.copy(), K.copy()
     best = None
-    ik = m.param_index("k")
     for j, sl in enumerate(sls):
         for i, lu in enumerate(lus if j % 2 == 0 else lus[::-1]):
             i = i if j % 2 == 0 else n_lu - 1 - i
-            p = ev.params([ev.base[ik], lu, sl])
             if progress:
                 progress()
-            try:
-                ev.counts.equilibrium_solves += 1
-                x, pk = m.static_state(target, p, free="k")
-                k = float(pk[ik])
-                if not (ev.bounds[0, 0] <= k <= ev.bounds[0, 1]) or m.reduced_stiffness(x, pk) <= 0:
-                    continue
-            except GearError:
+            k = k_on_constraint(ev, lu, sl, target)
+            if not (ev.bounds[0, 0] <= k <= ev.bounds[0, 1]):      # False for NaN too
                 continue
             K[j, i] = k
             e = ev.evaluate([k, lu, sl])
@@ -576,6 +584,13 @@ class GAResult:
             if np.isfinite(f) and f <= force:
                 return int(n)
         return None
+
+
+def at_target(e: DesignEvaluation, target: float, multiplier: float) -> float:
+    """F_uc of a design moved to first order onto theta_ov0 = target along the optimal trade-off
+    (envelope theorem: d F* / d target = the multiplier, N/rad): F - mu (theta_ov0 - target).
+    Puts designs that use the constraint's tolerance band on the same footing as one on the target."""
+    return float(e.critical_unlock_force - multiplier * (e.initial_overcentre_angle - target))
 
 
 def genetic_baseline(model=None, base=None, target: float | None = None, tol: float = 0.1 * DEG,
@@ -823,6 +838,12 @@ def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, q
     curve = tradeoff_curve(tr_ev, opt.best, cfg["angles"], progress=lambda: bar.update(1))
     best = opt.best
     kk = kkt(opt_ev, best)
+    # the paper's designs in this model: as given, and with the paper's (l_u, s_l) but k from the constraint
+    pe = DesignEvaluator(model, theta_s=ev.theta_s)
+    pd = PAPER_TABLE3["optimum"]
+    paper_opt = pe.evaluate([pd["k_N_per_m"], pd["free_length_m"], pd["s_l_m"]])
+    k_c = k_on_constraint(pe, pd["free_length_m"], pd["s_l_m"], target)
+    paper_on_c = pe.evaluate([k_c, pd["free_length_m"], pd["s_l_m"]]) if np.isfinite(k_c) else None
     result = dict(
         model=os.path.abspath(urdf) if urdf else "bundled urdf/mlg.urdf",
         quick=bool(quick),
@@ -847,7 +868,11 @@ def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, q
                          model_evaluations_per_generation=ga.evaluations_history,
                          evaluations_to_within_1_percent=ga.evaluations_to_reach(1.01 * best.critical_unlock_force),
                          gap_to_optimum_percent=(100.0 * (ga.best.critical_unlock_force / best.critical_unlock_force - 1)
-                                                 if ga.best is not None else None)),
+                                                 if ga.best is not None else None),
+                         # the GA may use the +/- tol band of the constraint, SLSQP sits on the target:
+                         # compare at the same lock angle with the envelope theorem, F - mu (theta - target)
+                         critical_unlock_force_at_target_N=(
+                             at_target(ga.best, target, kk["multiplier"]) if ga.best is not None else None)),
         scan_best_critical_unlock_force_N=float(scan.best.critical_unlock_force) if scan.best else None,
         scan=dict(grid=[len(scan.l_u), len(scan.s_l)], best=_row(scan.best) if scan.best else None,
                   feasible_nodes=int(np.isfinite(scan.force).sum()), model_evaluations=scan.counts.model_evaluations,
@@ -860,6 +885,9 @@ def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, q
         lagrange_multiplier_N_per_deg=float(kk["multiplier"]) * DEG,
         sensitivity=sensitivity_at(opt_ev, best),
         paper=PAPER_TABLE3,
+        paper_optimum_in_model=_row(paper_opt) if paper_opt.ok else paper_opt.as_dict(),
+        paper_lu_sl_with_k_from_constraint=(_row(paper_on_c) if paper_on_c is not None and paper_on_c.ok
+                                            else None),
     )
     os.makedirs(out_dir, exist_ok=True)
     result["figures"] = _figures(out_dir, result, scan, best, ga.best)
@@ -887,7 +915,9 @@ def print_optimization(result: dict) -> None:
     line("default", result["default"])
     line("optimum (SLSQP)", result["optimum"], f"  ({result['reduction_percent']:+.1f} %)")
     ga = result["baseline_ga"]
-    line("GA baseline", ga if ga.get("critical_unlock_force_N") is not None else None)
+    line("GA baseline", ga if ga.get("critical_unlock_force_N") is not None else None,
+         f"  ({ga['critical_unlock_force_at_target_N'] / 1e3:.3f} kN at the target)"
+         if ga.get("critical_unlock_force_at_target_N") is not None else "")
     if result.get("scan") and result["scan"].get("best"):
         line("scan best", result["scan"]["best"])
     line("paper default", result["paper"]["default"])

@@ -165,8 +165,11 @@ def test_run_optimize_quick(quick, capsys):
         100 * (data["optimum"]["critical_unlock_force_N"] / data["default"]["critical_unlock_force_N"] - 1))
     ga = data["baseline_ga"]
     assert ga["model_evaluations"] > data["gradient_single_start"]["model_evaluations"]
-    if ga["critical_unlock_force_N"] is not None:        # a GA result never beats the optimum by > 0.5 %
-        assert ga["critical_unlock_force_N"] >= 0.995 * data["optimum"]["critical_unlock_force_N"]
+    if ga["critical_unlock_force_N"] is not None:
+        # the GA may sit anywhere in the +/- 0.1 deg band; moved to the target (envelope theorem) it
+        # cannot beat the constrained optimum by more than 0.5 %
+        assert abs(ga["initial_overcentre_angle_deg"] - data["target_initial_overcentre_angle_deg"]) <= 0.1 + 1e-9
+        assert ga["critical_unlock_force_at_target_N"] >= 0.995 * data["optimum"]["critical_unlock_force_N"]
     for t in data["tradeoff"]:        # each point meets its own target (the list of targets is in the config)
         assert t["critical_unlock_force_N"] > 0
     for name in ("figure", "tradeoff_figure"):
@@ -182,9 +185,8 @@ def test_run_optimize_quick(quick, capsys):
 
 
 def test_tradeoff_is_monotone(quick):
-    """A deeper lock costs unlock force: F_uc* rises as theta_ov0 goes down (each point is a
-    constrained optimum, so a dearer lower target would contradict optimality of the cheaper
-    one only if the feasible sets nest; here we check the sign against the multiplier)."""
+    """A deeper lock costs unlock force: F_uc* rises as the target theta_ov0 goes down, with the
+    sign of the constraint's multiplier at the optimum (d F* / d target < 0)."""
     _, r = quick
     pts = sorted(r["tradeoff"], key=lambda t: t["initial_overcentre_angle_deg"])
     F = [t["critical_unlock_force_N"] for t in pts]

@@ -1,0 +1,89 @@
+"""The analysis commands of ``mlg``: analyze and trace, on the bundled gear and on an edited
+copy, and their one-line errors."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from mlg_pin import bundled_urdf
+from continuation import Branch
+
+MLG = [sys.executable, "-m", "mlg_pin.cli"]
+
+
+def run(*args, cwd=None):
+    return subprocess.run(MLG + list(args), capture_output=True, text=True, timeout=300, cwd=cwd)
+
+
+def _lp_moments(stem):
+    br = Branch.load(stem)
+    return sorted(sp.p["M_act"] for sp in br.points("LP"))
+
+
+@pytest.fixture(scope="module")
+def moved_H(tmp_path_factory):
+    """A copy of the gear whose lock-link attachment H on the strut sits 1 % further along OB
+    (a changed length of the lock-link loop)."""
+    xml = open(bundled_urdf()).read()
+    old = '<link2 link="strut" xyz="-0.1132 0.0222 0.2739" rpy="0 0 0"/>'
+    assert old in xml
+    new = '<link2 link="strut" xyz="%.6f %.6f %.6f" rpy="0 0 0"/>' % tuple(1.01 * v for v in (-0.1132, 0.0222, 0.2739))
+    path = tmp_path_factory.mktemp("gear") / "moved_H.urdf"
+    path.write_text(xml.replace(old, new))
+    return str(path)
+
+
+def test_trace_writes_a_reloadable_branch_with_the_folds(tmp_path):
+    stem = str(tmp_path / "b")
+    r = run("trace", "--param", "M_act", "--set", "F_u=3.5kN", "--min=-20kN*m", "--max", "30kN*m", "--out", stem)
+    assert r.returncode == 0, r.stderr
+    assert "LP at M_act" in r.stdout
+    assert len(_lp_moments(stem)) == 2                      # incompletely unlocked: two folds
+
+
+def test_trace_on_an_edited_urdf_moves_the_folds(tmp_path, moved_H):
+    a, b = str(tmp_path / "a"), str(tmp_path / "b")
+    assert run("trace", "--param", "M_act", "--set", "F_u=3.5kN", "--min=-20kN*m", "--max", "30kN*m",
+               "--out", a).returncode == 0
+    r = run("trace", "--urdf", moved_H, "--param", "M_act", "--set", "F_u=3.5kN", "--min=-20kN*m",
+            "--max", "30kN*m", "--out", b)
+    assert r.returncode == 0, r.stderr
+    ma, mb = _lp_moments(a), _lp_moments(b)
+    assert ma and mb and abs(ma[0] - mb[0]) > 1.0
+
+
+@pytest.mark.parametrize("args,needle", [
+    (("trace", "--param", "kk"), "unknown parameter 'kk'"),
+    (("trace", "--param", "M_act", "--min", "5", "--max", "1"), "--min must be below --max"),
+    (("trace", "--param", "M_act", "--theta-ov", "179"), "do not close"),
+    (("trace", "--param", "M_act", "--set", "F_u=3.5kN/m"), "'F_u' is in N, not N/m"),
+    (("analyze", "--urdf", "/nonexistent.urdf", "--out", "x"), "cannot read URDF"),
+])
+def test_bad_input_is_one_line_and_nonzero(args, needle, tmp_path):
+    r = run(*args, cwd=tmp_path)
+    assert r.returncode != 0
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_analyze_of_the_exact_model_writes_summary_report_figures_and_branches(tmp_path):
+    out = str(tmp_path / "out")
+    r = run("analyze", "--out", out, "--no-paper-model", "--no-viewer", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert "down-locked (on the stops)" in r.stdout and "critical unlock force" in r.stdout
+    s = json.load(open(os.path.join(out, "summary.json")))
+    for key in ("structural_angle_deg", "initial_overcentre_angle_deg", "critical_unlock_force_N",
+                "critical_unlock_angle_deg", "cases", "table2", "paper"):
+        assert key in s
+    assert [c["region"] for c in s["cases"]] == ["above_unlocked", "above_unlocked", "above_incomplete",
+                                                 "locked", "below_incomplete", "below_unlocked"]
+    for fig in ("cycle", "cases", "fold_loci", "regions", "table2", "hold_force"):
+        assert os.path.getsize(os.path.join(out, f"{fig}.png")) > 10_000
+    assert "![cycle](cycle.png)" in open(os.path.join(out, "report.md")).read()
+    br = Branch.load(os.path.join(out, s["branches"][0]))
+    assert len(br) > 10
+    # nothing staged is left behind
+    assert not [n for n in os.listdir(out) if n.startswith(".mlg-partial")]
