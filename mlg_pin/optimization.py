@@ -34,7 +34,7 @@ from scipy.optimize import NonlinearConstraint, differential_evolution, minimize
 
 from .branches import DEG, structural_angle
 from .cycle import initial_equilibrium
-from .errors import ConvergenceError, GearError
+from .errors import GearError
 from .unlock import critical_unlock
 
 #: the design variables, in this order everywhere (SI: N/m, m, m)
@@ -728,8 +728,8 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
 
     paths = {}
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.8))
-    labels, vals, colors = ["default (model)", "optimum (SLSQP)"], [result["default"]["critical_unlock_force_N"],
-                                                                   result["optimum"]["critical_unlock_force_N"]], ["C0", "C2"]
+    labels, colors = ["default (model)", "optimum (SLSQP)"], ["C0", "C2"]
+    vals = [result["default"]["critical_unlock_force_N"], result["optimum"]["critical_unlock_force_N"]]
     if result["baseline_ga"].get("critical_unlock_force_N") is not None:
         labels.append("GA baseline")
         vals.append(result["baseline_ga"]["critical_unlock_force_N"])
@@ -867,8 +867,9 @@ def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, q
                          evaluations=ga.counts.as_dict(), best_per_generation_N=ga.history,
                          model_evaluations_per_generation=ga.evaluations_history,
                          evaluations_to_within_1_percent=ga.evaluations_to_reach(1.01 * best.critical_unlock_force),
-                         gap_to_optimum_percent=(100.0 * (ga.best.critical_unlock_force / best.critical_unlock_force - 1)
-                                                 if ga.best is not None else None),
+                         gap_to_optimum_percent=(
+                             100.0 * (ga.best.critical_unlock_force / best.critical_unlock_force - 1)
+                             if ga.best is not None else None),
                          # the GA may use the +/- tol band of the constraint, SLSQP sits on the target:
                          # compare at the same lock angle with the envelope theorem, F - mu (theta - target)
                          critical_unlock_force_at_target_N=(
