@@ -22,7 +22,7 @@ Three parts, every answer computed on the bundled gear (nothing typed in):
 2. Critical unlock force (the cusp on the above branch).  Direct cusp solve (``critical_unlock``,
    cold and warm), the paper's pipeline (unlock curve + two one-parameter slices + fold-curve
    continuation to its CP point), and a time-domain search: bisection on F_u, each trial a ramp
-   of M_act from 0 at 30 N*m/s that either snaps (incompletely unlocked) or passes
+   of M_act from 0 at 10 N*m/s that either snaps (incompletely unlocked) or passes
    theta_ov = 100 deg smoothly (completely unlocked).
 
 Continuation times are medians of ``--repeats`` runs; the time-domain routes run once (each takes
@@ -40,6 +40,7 @@ import sys
 import time
 
 import numpy as np
+from scipy.optimize import brentq
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _report import ROOT, machine_info, machine_line, update_doc_section, update_json  # noqa: E402
@@ -53,6 +54,7 @@ from mlg_pin.problems import equilibrium_problem  # noqa: E402
 from mlg_pin.unlock import critical_unlock, unlock_curve  # noqa: E402
 
 DEG = math.pi / 180.0
+START_THETA1 = 40 * DEG          # strut angle where the time-domain extension ramps start
 RESULTS = os.path.join(ROOT, "benchmarks", "results.json")
 
 
@@ -142,11 +144,27 @@ def sweep_locate_chain(gear, theta_s, forces):
     return np.array(out)
 
 
-def sweep_time_domain(gear, theta_s, forces, rate=10.0, moment_start=4000.0):
+def overcentre_at_theta1(gear, theta1, lo=100 * DEG, hi=150 * DEG):
+    """theta_ov (rad) on the above piece where the strut angle is theta1."""
+    dyn = GearDynamics(gear)
+    return brentq(lambda t: gear.retraction_angle(dyn.configuration(t)[0]) - theta1, lo, hi, xtol=1e-12)
+
+
+def sweep_time_domain(gear, theta_s, forces, rate=10.0, start="retracted"):
+    """One ramp of M_act down to 0 per F_u, stopped at the snap.  ``start="retracted"``: from the
+    equilibrium at theta1 = START_THETA1 on the above branch (the extension begins retracted; the
+    reduced model's chart theta_ov ends near theta1 ~ 65 deg, so 40 deg, not the 60 deg up-lock);
+    ``start=<float>``: from that moment (N*m), which presumes one knows where the fold is."""
     dyn = GearDynamics(gear)
     vals, rhs = [], 0
+    th_ret = overcentre_at_theta1(gear, START_THETA1) if start == "retracted" else None
     for f in forces:
-        r = moment_ramp(gear, f, moment_start, 0.0, rate, (theta_s + 0.5 * DEG, 150 * DEG), dyn=dyn)
+        if th_ret is not None:
+            _, pe = gear.static_state(th_ret, gear.parameter_vector(F_u=f), free="M_act")
+            m0, bracket = float(pe[gear.param_index("M_act")]), (th_ret - 2 * DEG, th_ret + 2 * DEG)
+        else:
+            m0, bracket = float(start), (theta_s + 0.5 * DEG, 150 * DEG)
+        r = moment_ramp(gear, f, m0, 0.0, rate, bracket, dyn=dyn)
         vals.append(np.nan if r.snap_moment is None else r.snap_moment)
         rhs += r.simulation.n_rhs
     return np.array(vals), rhs
@@ -177,7 +195,7 @@ def retraction_snaps(gear, dyn, theta_s, F, rate, theta_exit=100 * DEG):
     return r.simulation.status == "snap", r.simulation.n_rhs
 
 
-def cusp_time_domain(gear, theta_s, lo=3200.0, hi=6000.0, tol=5.0, rate=30.0):
+def cusp_time_domain(gear, theta_s, lo=3200.0, hi=6000.0, tol=5.0, rate=10.0):
     """Bisection on F_u between a snapping and a smooth retraction."""
     dyn = GearDynamics(gear)
     n_sim, rhs = 0, 0
@@ -213,6 +231,7 @@ def main(argv=None):
     M_fc, t_fc = timed(lambda: sweep_continuation(gear, theta_s, forces), args.repeats)
     M_lc, t_lc = timed(lambda: sweep_locate_chain(gear, theta_s, forces), args.repeats)
     (M_td, rhs_td), t_td = timed(lambda: sweep_time_domain(gear, theta_s, forces))
+    (M_td4, rhs_td4), t_td4 = timed(lambda: sweep_time_domain(gear, theta_s, forces, start=4000.0))
     rel = np.abs(M_td / M_fc - 1.0)
     sweep = dict(unlock_forces_N=forces.tolist(), fold_moment_continuation_Nm=M_fc.tolist(),
                  fold_moment_locate_chain_Nm=M_lc.tolist(), snap_moment_time_domain_Nm=M_td.tolist(),
@@ -220,6 +239,10 @@ def main(argv=None):
                  ratio_locate_chain=t_td / t_lc, max_relative_difference=float(np.nanmax(rel)),
                  max_relative_difference_continuation_variants=float(np.nanmax(np.abs(M_lc / M_fc - 1))),
                  time_domain_rate_Nm_per_s=10.0, time_domain_rhs_evaluations=int(rhs_td),
+                 time_domain_start_theta1_deg=math.degrees(START_THETA1),
+                 time_domain_from_4kNm_s=t_td4, time_domain_from_4kNm_rhs_evaluations=int(rhs_td4),
+                 ratio_from_4kNm=t_td4 / t_fc,
+                 max_relative_difference_from_4kNm=float(np.nanmax(np.abs(M_td4 / M_fc - 1.0))),
                  repeats_continuation=args.repeats, repeats_time_domain=1)
     update_json(RESULTS, "fold_moment_sweep", sweep)
     print(f"sweep: continuation {t_fc:.3f} s, chain {t_lc:.3f} s, time domain {t_td:.1f} s, "
@@ -237,7 +260,7 @@ def main(argv=None):
               ratio=t_cu_td / t_cold, ratio_warm=t_cu_td / t_warm, ratio_pipeline=t_cu_td / t_pipe,
               relative_difference=abs(Fc_td / Fc - 1.0), relative_difference_pipeline=abs(Fc_pipe / Fc - 1.0),
               time_domain_simulations=n_sim, time_domain_rhs_evaluations=int(rhs_cu),
-              time_domain_bisection_tolerance_N=tol, time_domain_rate_Nm_per_s=30.0,
+              time_domain_bisection_tolerance_N=tol, time_domain_rate_Nm_per_s=10.0,
               repeats_continuation=args.repeats)
     update_json(RESULTS, "critical_unlock_force", cu)
     update_json(RESULTS, "time_domain_crosscheck", xc)
@@ -278,8 +301,13 @@ def render(info, xc, sweep, cu, forces) -> str:
               f"{sweep['continuation_s']:.3f} | {sweep['ratio']:.0f}x |",
               f"| warm-started locate_fold per F_u (median of {sweep['repeats_continuation']}) | "
               f"{sweep['locate_chain_s']:.3f} | {sweep['ratio_locate_chain']:.0f}x |",
-              f"| time domain: one ramp per F_u at {sweep['time_domain_rate_Nm_per_s']:g} N*m/s "
-              f"({sweep['time_domain_rhs_evaluations']} rhs evals, 1 run) | {sweep['time_domain_s']:.1f} | 1 |", "",
+              f"| time domain: one ramp per F_u at {sweep['time_domain_rate_Nm_per_s']:g} N*m/s from theta1 = "
+              f"{sweep['time_domain_start_theta1_deg']:.0f} deg ({sweep['time_domain_rhs_evaluations']} rhs evals, "
+              f"1 run) | {sweep['time_domain_s']:.1f} | 1 |",
+              f"| time domain, ramps started at M_act = 4 kN*m, just above the folds "
+              f"({sweep['time_domain_from_4kNm_rhs_evaluations']} rhs evals; max difference "
+              f"{sweep['max_relative_difference_from_4kNm']:.2%}) | {sweep['time_domain_from_4kNm_s']:.1f} | "
+              f"continuation {sweep['ratio_from_4kNm']:.0f}x faster |", "",
               f"Agreement: max |snap / fold - 1| = {sweep['max_relative_difference']:.2%} over the {len(forces)} "
               f"forces (the two continuation variants agree to {sweep['max_relative_difference_continuation_variants']:.1e}).",
               "", "| F_u (kN) | fold, continuation (N*m) | snap, time domain (N*m) | difference |", "|---:|---:|---:|---:|"]

@@ -110,7 +110,7 @@ def locate_fold(prob: Problem, x_guess, p_guess=None, param: str = None, tol: fl
     if param is None:
         raise ValueError("locate_fold needs param= (the fold's parameter name)")
     k = prob.param_index(param)
-    n, m = prob.n, prob.m
+    n = prob.n
     p = prob.p_vector(p_guess).copy()
     x = np.array(x_guess, dtype=float)
     if x.shape != (n,) or not np.all(np.isfinite(x)):

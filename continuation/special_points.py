@@ -70,7 +70,7 @@ def detect_and_locate(st, a, b, ds):
     ``point_at(sigma)``, ``tangent_at``, ``det_at``, the problem and settings.
     Returns a list of ``(sigma, SpecialPoint-without-index, z, t)`` sorted by sigma.
     """
-    opts, prob, n = st.opts, st.prob, st.n
+    opts, n = st.opts, st.n
     found = []
     fold_here = bp_here = False
     # ---- folds

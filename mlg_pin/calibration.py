@@ -246,7 +246,7 @@ def main(argv=None) -> int:
     for k, v in best["edits"].items():
         print(f"  {k} = {v}")
     print()
-    print(f"paper model, chosen variant, the paper's parameter cases:")
+    print("paper model, chosen variant, the paper's parameter cases:")
     print(cases_markdown(parameter_cases(best["edits"])))
     print(f"({len(rows)} variants x 2 models and 4 parameter cases in {time.time() - t:.0f} s)")
     return 0

@@ -175,7 +175,7 @@ def retraction_cycle(model, unlock_force: float = 6000.0, p: np.ndarray | None =
     theta_s = structural_angle(model)
     theta1_ret = _param(model, p, "theta1_retracted", 60 * DEG)
     stop_angle = _param(model, p, "stop_angle", None)
-    iM, iF = model.param_index("M_act"), model.param_index("F_u")
+    iM = model.param_index("M_act")
     stages, positions = [], {}
 
     # D1: the lock without stops

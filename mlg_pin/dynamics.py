@@ -3,8 +3,12 @@
 Approach and why
 ----------------
 The gear is a 1-DOF mechanism: its configurations form one curve, and theta_ov (the angle
-between the lock links) is a global coordinate of that curve over the whole range that matters
+between the lock links) is a global coordinate of that curve over the range that matters
 (MODEL-NOTES, "The one degree of freedom"; theta1 is not: it is flat over the locked band).
+Checked here: from below the stop (-10 deg) up to about +152 deg, where the curve turns in theta_ov
+(|dq/dtheta_ov| grows past 18 and m(theta) past 5e5 kg*m^2 at theta1 ~ 65 deg; the loops do not
+close at 154 deg).  The up-lock theta1 = 60 deg sits at theta_ov ~ 151 deg, close to that end:
+simulations start no higher than theta1 ~ 40 deg (theta_ov ~ 143 deg) and stop at the up-lock.
 The dynamics are therefore integrated *exactly on the constraint manifold* in the minimal
 coordinate theta = theta_ov (Lagrange's equations of the second kind), not with Pinocchio's
 ``constraintDynamics`` on the tree:
@@ -31,7 +35,9 @@ with m = z^T M z (``crba``), F_q(q, 0; p) = g + springs - actuators - moments = 
 gear's equilibrium residual with zero closure forces (so the first term is -dV/dtheta, the
 potential and applied forces along the manifold), ``rnea(q, q_dot, w) - g`` the inertia terms
 other than M z theta_ddot (Coriolis/centrifugal and the curvature of the manifold), and
-C = diag(c_j) a light viscous damping at every tree joint (``damping``, N*m*s/rad).  With
+C = diag(c_j) a light viscous damping at every tree joint (``damping``, N*m*s/rad; the default
+2 N*m*s/rad gives a damping ratio of ~0.2 in the light locked band and < 1 % on the heavy
+retracting part of the above branch, where the strut's 1300 kg dominate m).  With
 C = 0 and fixed parameters, E = 1/2 m theta_dot^2 + V(q) (``Gear.potential_energy``) is
 conserved: the tests check this as the truth test of the whole right-hand side.
 
@@ -41,8 +47,10 @@ there while the free acceleration pushes into the stop and are released when it 
 
 Inputs are parameter schedules (``LinearRamp``: slow ramps of M_act and F_u).  A *snap* is a fast
 jump of theta_ov: |theta_dot| rises above ``snap_rate`` after a quiet (quasi-static) stretch; its
-start is reported as the first time |theta_dot| crossed ``snap_rate`` (interpolated on the dense
-output), with the parameter values at that time.  As the ramp slows, the snap start converges to
+start is reported as the first time |theta_dot| crossed ``snap_rate`` (by a terminal event when
+``stop_at_snap``, else interpolated between integrator steps), with the parameter values at that
+time.  The default 0.05 rad/s is well above the quasi-static rate of the ramps used here
+(<= 30 N*m/s) away from a fold and well below a snap's peak (about 1-50 rad/s).  As the ramp slows, the snap start converges to
 the fold of the quasi-static branch (dynamic delay of a slow passage through a saddle-node,
 ~ rate^(2/3)); ``examples/time_domain_crosscheck.py`` and ``benchmarks/time_domain.py`` show it.
 """

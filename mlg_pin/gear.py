@@ -38,6 +38,7 @@ import pinocchio as pin
 
 from .description import GearDescription, TwoPointElement, load_description
 from .errors import AssemblyError, ConvergenceError, GearFileError, ParameterError
+from .parameters import NamedParameters
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _I3 = np.eye(3)
@@ -76,7 +77,7 @@ class _TwoPoint:
     sign: float         # actuators: +1 push, -1 pull
 
 
-class Gear:
+class Gear(NamedParameters):
     """A closed-loop gear: Pinocchio model + closures + force elements + named parameters.
 
     ``Gear.load(path)`` reads a URDF (default: the bundled gear).  Methods evaluate the
@@ -136,9 +137,7 @@ class Gear:
         self.nc = rows
         self.nx = self.nq + self.nc
 
-        self.param_names = tuple(desc.parameters)
-        self._pidx = {n: i for i, n in enumerate(self.param_names)}
-        self.defaults = np.array([desc.parameters[n].value for n in self.param_names])
+        self._init_parameters()
 
         def two_point(e: TwoPointElement) -> _TwoPoint:
             ends = tuple(link_spec(a.link) for a in e.ends)
@@ -167,35 +166,6 @@ class Gear:
         return cls(load_description(bundled_urdf() if path is None else path))
 
     # ------------------------------------------------------------------ parameters
-    def parameter_vector(self, base: np.ndarray | None = None, **overrides: float) -> np.ndarray:
-        """Parameters in ``param_names`` order: the file's defaults (or ``base``) with overrides, SI."""
-        p = (self.defaults if base is None else np.asarray(base, float)).copy()
-        for name, value in overrides.items():
-            if name not in self._pidx:
-                raise ParameterError(f"unknown parameter '{name}' (the gear has: {', '.join(self.param_names)})")
-            p[self._pidx[name]] = float(value)
-        self.check_parameters(p)
-        return p
-
-    def check_parameters(self, p: np.ndarray) -> None:
-        if p.shape != (len(self.param_names),):
-            raise ParameterError(f"parameter vector has shape {p.shape}, expected ({len(self.param_names)},)")
-        for i, name in enumerate(self.param_names):
-            v = p[i]
-            if not math.isfinite(v):
-                raise ParameterError(f"parameter '{name}' is not finite ({v})")
-            mn = self.description.parameters[name].minimum
-            if mn is not None and v < mn:
-                raise ParameterError(f"parameter '{name}' = {v:g} is below its minimum {mn:g}")
-
-    def param_index(self, name: str) -> int:
-        try:
-            return self._pidx[name]
-        except KeyError:
-            raise ParameterError(f"unknown parameter '{name}' (the gear has: {', '.join(self.param_names)})") from None
-
-    def _values(self, p: np.ndarray) -> dict[str, float]:
-        return dict(zip(self.param_names, p))
 
     # ------------------------------------------------------------------ kinematics
     def q_index(self, joint: str) -> int:
@@ -316,7 +286,7 @@ class Gear:
     def _evaluate(self, x, p, jacobian: bool):
         x = np.asarray(x, float)
         p = np.asarray(p, float)
-        nq, nc = self.nq, self.nc
+        nq = self.nq
         q, lam = x[:nq], x[nq:]
         m, d = self.model, self.data
         vals = self._values(p)
@@ -561,7 +531,6 @@ class Gear:
                           max_iter: int = 50) -> np.ndarray:
         """Newton on F(x; p) = 0 from x0 (damped); raises ConvergenceError on failure."""
         x = np.array(x0, float)
-        scale = self.state_scale()
         for it in range(max_iter):
             F, Jx, _ = self._evaluate(x, p, jacobian=True)
             fq = np.linalg.norm(F[: self.nq]) / max(1.0, np.abs(x[self.nq:]).max())

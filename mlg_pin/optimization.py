@@ -501,7 +501,9 @@ def kkt(ev: DesignEvaluator, e: DesignEvaluation, active_tol: float = 1e-6) -> d
     signs_ok = bool(np.all(r[lower] >= -1e-6 * np.linalg.norm(gFs)) and np.all(r[upper] <= 1e-6 * np.linalg.norm(gFs)))
     return dict(multiplier=mu, relative_residual=rel, active_lower=[VARIABLES[i] for i in np.where(lower)[0]],
                 active_upper=[VARIABLES[i] for i in np.where(upper)[0]], bound_signs_ok=signs_ok,
-                reduced_gradient=r.tolist())
+                reduced_gradient=r.tolist(),
+                # d F_uc* / d bound in physical units (N per N/m, N per m): what moving an active bound buys
+                reduced_gradient_per_unit=dict(zip(VARIABLES, (r / span).tolist())))
 
 
 # ---------------------------------------------------------------------------- brute force
@@ -758,7 +760,7 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
         a2.set_xlabel("free length l_u (m)")
         a2.set_ylabel("spring attachment s_l (m)")
         a2.set_title(f"theta_ov0 = {result['target_initial_overcentre_angle_deg']:.2f} deg, k from the constraint")
-        a2.legend(fontsize=8, loc="best")
+        a2.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     paths["figure"] = os.path.join(out_dir, "optimization.png")
     _atomic_savefig(fig, paths["figure"])
@@ -934,3 +936,106 @@ def print_optimization(result: dict) -> None:
         print(f"  trade-off: F_uc* from {a[0]['critical_unlock_force_N'] / 1e3:.3f} kN at "
               f"{a[0]['initial_overcentre_angle_deg']:.1f} deg to {a[-1]['critical_unlock_force_N'] / 1e3:.3f} kN at "
               f"{a[-1]['initial_overcentre_angle_deg']:.1f} deg")
+
+
+def markdown_report(result: dict) -> str:
+    """The tables of docs/optimization.md from a ``run_optimize`` result (its generated section)."""
+    def r(name, d, extra=""):
+        if d is None or d.get("critical_unlock_force_N") is None:
+            return f"| {name} | — | — | — | — | — | {extra} |"
+        return (f"| {name} | {d['k_N_per_m'] / 1e3:.3f} | {d['free_length_m']:.4f} | {d['s_l_m']:.4f} | "
+                f"{d['initial_overcentre_angle_deg']:.2f} | {d['critical_unlock_force_N'] / 1e3:.3f} | {extra} |")
+
+    ga, sc, kk = result["baseline_ga"], result["scan"], result["kkt"]
+    red = result["reduction_percent"]
+    lines = [
+        f"Generated from a run of `run_optimize` ({'quick' if result['quick'] else 'full'}; total "
+        f"{result['total_wall_time_s']:.0f} s on this machine). Target theta_ov0 = "
+        f"{result['target_initial_overcentre_angle_deg']:.2f} deg (the default design's, in this model), "
+        f"tolerance {result['constraint_tolerance_deg']} deg.",
+        "",
+        "| design | k (kN/m) | l_u (m) | s_l (m) | theta_ov0 (deg) | F_uc (kN) | notes |",
+        "|---|---|---|---|---|---|---|",
+        r("default (model)", result["default"]),
+        r("our optimum (SLSQP)", result["optimum"],
+          f"{red:+.1f} %; {result['model_evaluations']} model evaluations in {result['wall_time_s']:.1f} s "
+          f"({len(result['starts'])} starts; one start: {result['gradient_single_start']['model_evaluations']}, "
+          f"{result['gradient_single_start']['wall_time_s']:.1f} s)"),
+        r("GA baseline (differential evolution)", ga,
+          (f"{ga['critical_unlock_force_at_target_N'] / 1e3:.3f} kN moved to the target; "
+           if ga.get("critical_unlock_force_at_target_N") is not None else "")
+          + f"{ga['model_evaluations']} model evaluations ({ga['evaluations']['cusp_solves']} cusp solves) in "
+          f"{ga['wall_time_s']:.1f} s, {ga['generations']} generations x {ga['population']}"),
+        r("brute-force scan best", sc.get("best"),
+          f"{sc['grid'][0]} x {sc['grid'][1]} grid in (l_u, s_l), k from the constraint, {sc['feasible_nodes']} "
+          f"nodes feasible; optimum {sc['optimum_vs_scan_percent']:+.2f} % vs scan"),
+        r("paper default (Table 3)", result["paper"]["default"]),
+        r("paper optimum (Table 3)", result["paper"]["optimum"], f"{result['paper']['reduction_percent']:+.0f} %"),
+        r("paper optimum in this model", result.get("paper_optimum_in_model"), "the paper's (k, l_u, s_l) as given"),
+        r("paper (l_u, s_l), k from our constraint", result.get("paper_lu_sl_with_k_from_constraint"),
+          "k outside the bounds" if result.get("paper_lu_sl_with_k_from_constraint") and
+          result["paper_lu_sl_with_k_from_constraint"]["k_N_per_m"] > result["bounds"]["k_N_per_m"][1] else ""),
+        "",
+        f"KKT at our optimum: active bounds lower {kk['active_lower']}, upper {kk['active_upper']}; "
+        f"multiplier of the constraint dF_uc*/dtheta_ov0 = {result['lagrange_multiplier_N_per_deg']:.1f} N/deg; "
+        "what moving an active bound would buy (reduced gradient): "
+        + ", ".join(f"{n} {kk['reduced_gradient_per_unit'][n]:.4g} N per {u}"
+                    for n, u in zip(VARIABLES, ("N/m", "m", "m")) if n in kk["active_lower"] + kk["active_upper"])
+        + ".",
+        "",
+        "Sensitivity at our optimum (k, l_u, s_l held otherwise):",
+        "",
+        "| variable | dF_uc/dX | dtheta_ov0/dX | tolerance | F_uc change | theta_ov0 change |",
+        "|---|---|---|---|---|---|",
+    ]
+    units = dict(k=("N per N/m", "deg per N/m", "N/m"), l_u=("N/m", "deg/m", "m"), s_l=("N/m", "deg/m", "m"))
+    for n in VARIABLES:
+        s = result["sensitivity"][n]
+        dF = next(v for k_, v in s.items() if k_.startswith("dF_uc"))
+        dT = next(v for k_, v in s.items() if k_.startswith("dtheta"))
+        tol = s["tolerance"]
+        tol_s = f"+/-{tol * 1e3:g} mm" if n != "k" else f"+/-{tol:g} N/m"
+        lines.append(f"| {n} | {dF:.4g} {units[n][0]} | {dT:.4g} {units[n][1]} | {tol_s} | "
+                     f"+/-{s['force_change_for_tolerance_N']:.1f} N | +/-{s['angle_change_for_tolerance_deg']:.3f} deg |")
+    lines += ["", "Trade-off (optimal F_uc for each lock angle, warm-started along the curve):", "",
+              "| theta_ov0 (deg) | F_uc* (kN) | k (kN/m) | l_u (m) | s_l (m) |", "|---|---|---|---|---|"]
+    for t in result["tradeoff"]:
+        lines.append(f"| {t['initial_overcentre_angle_deg']:.1f} | {t['critical_unlock_force_N'] / 1e3:.3f} | "
+                     f"{t['k_N_per_m'] / 1e3:.3f} | {t['free_length_m']:.4f} | {t['s_l_m']:.4f} |")
+    if result.get("tradeoff_infeasible_deg"):
+        lines.append(f"\nNo feasible optimum inside the bounds at {result['tradeoff_infeasible_deg']} deg.")
+    return "\n".join(lines) + "\n"
+
+
+def update_doc(result: dict, doc: str) -> None:
+    """Refresh the generated section (between <!-- BEGIN generated --> and <!-- END generated -->) of a doc."""
+    begin, end = "<!-- BEGIN generated -->", "<!-- END generated -->"
+    text = open(doc).read() if os.path.exists(doc) else "# Optimization\n"
+    block = f"{begin}\n{markdown_report(result).rstrip()}\n{end}"
+    if begin in text and end in text:
+        head, rest = text.split(begin, 1)
+        text = head + block + rest.split(end, 1)[1]
+    else:
+        text = text.rstrip() + "\n\n" + block + "\n"
+    _atomic_write_text(doc, text)
+
+
+def main(argv=None) -> dict:
+    """``python -m mlg_pin.optimization --out DIR [--urdf PATH] [--quick] [--doc docs/optimization.md]``"""
+    import argparse
+    ap = argparse.ArgumentParser(prog="python -m mlg_pin.optimization", description=main.__doc__)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--urdf", default=None)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--doc", default=None, help="refresh this doc's generated section from the run")
+    a = ap.parse_args(argv)
+    result = run_optimize(a.out, urdf=a.urdf, progress=not a.no_progress, quick=a.quick)
+    print_optimization(result)
+    if a.doc:
+        update_doc(result, a.doc)
+    return result
+
+
+if __name__ == "__main__":
+    main()

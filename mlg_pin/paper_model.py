@@ -47,6 +47,7 @@ import os
 
 import numpy as np
 
+from .parameters import NamedParameters
 from .description import GearDescription, load_description
 from .errors import AssemblyError, ConvergenceError, GearFileError, ParameterError
 
@@ -105,7 +106,7 @@ def euler_xyz(alpha, beta, gamma) -> np.ndarray:
     ])
 
 
-class PaperModel:
+class PaperModel(NamedParameters):
     """The paper's equations 1-14 on the geometry of a gear URDF (same interface as ``Gear``)."""
 
     _AFFINE = ("M_act", "F_u", "k", "l_u")
@@ -195,9 +196,7 @@ class PaperModel:
         self.l24 = float(np.linalg.norm(P0 - c2))
         self.beta24 = float(math.atan2((P0 - c2) @ f2, (P0 - c2) @ e2))
 
-        self.param_names = tuple(desc.parameters)
-        self._pidx = {nm: i for i, nm in enumerate(self.param_names)}
-        self.defaults = np.array([desc.parameters[nm].value for nm in self.param_names])
+        self._init_parameters()
         self._elements = [self._element(e) for e in desc.springs + desc.actuators]
         self._moment = desc.joint_moments[0].moment
         # theta4 - theta5 is measured about the local +x axis (eq. 5: e = (cos, sin) in (y, z)); the
@@ -243,35 +242,6 @@ class PaperModel:
         return cls(load_description(bundled_urdf() if path is None else path))
 
     # ------------------------------------------------------------------ parameters (as Gear)
-    def parameter_vector(self, base: np.ndarray | None = None, **overrides: float) -> np.ndarray:
-        """Parameters in ``param_names`` order: the file's defaults (or ``base``) with overrides, SI."""
-        p = (self.defaults if base is None else np.asarray(base, float)).copy()
-        for name, value in overrides.items():
-            if name not in self._pidx:
-                raise ParameterError(f"unknown parameter '{name}' (the gear has: {', '.join(self.param_names)})")
-            p[self._pidx[name]] = float(value)
-        self.check_parameters(p)
-        return p
-
-    def check_parameters(self, p: np.ndarray) -> None:
-        if p.shape != (len(self.param_names),):
-            raise ParameterError(f"parameter vector has shape {p.shape}, expected ({len(self.param_names)},)")
-        for i, name in enumerate(self.param_names):
-            v = p[i]
-            if not math.isfinite(v):
-                raise ParameterError(f"parameter '{name}' is not finite ({v})")
-            mn = self.description.parameters[name].minimum
-            if mn is not None and v < mn:
-                raise ParameterError(f"parameter '{name}' = {v:g} is below its minimum {mn:g}")
-
-    def param_index(self, name: str) -> int:
-        try:
-            return self._pidx[name]
-        except KeyError:
-            raise ParameterError(f"unknown parameter '{name}' (the gear has: {', '.join(self.param_names)})") from None
-
-    def _values(self, p) -> dict:
-        return dict(zip(self.param_names, p))
 
     # ------------------------------------------------------------------ eqs. 1-4: the local frame
     def strut_points(self, theta1):

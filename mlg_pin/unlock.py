@@ -77,7 +77,6 @@ def unlock_case(model, unlock_force: float, p: np.ndarray | None = None, theta_s
     p = model.parameter_vector(base=p, F_u=0.0, M_act=0.0)
     theta_s = structural_angle(model) if theta_s is None else theta_s
     t1max = _theta1_max(model, p)
-    iM = model.param_index("M_act")
     if lock is None:
         lock = initial_equilibrium(model, p, theta_s)
     x, pu, _, _, _ = _follow(model, lock[0], lock[1], "F_u", unlock_force, theta_s, t1max)

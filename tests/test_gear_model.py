@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 import yourdfpy
 
-from mlg_pin import Gear, bundled_urdf
+from mlg_pin import bundled_urdf
 from paper_values import EXACT_PROBE, TABLE1
 
 DEG = math.pi / 180

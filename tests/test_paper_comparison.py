@@ -1,11 +1,10 @@
 """The paper's formulation and the exact rigid-body model agree once the paper's local frame is
 the true side-stay frame: their differences are the projection of Table 1's Euler angles."""
-import math
 
 import numpy as np
 import pytest
 
-from mlg_pin import Gear, scan
+from mlg_pin import scan
 from mlg_pin.branches import structural_angle
 from mlg_pin.comparison import exact_frame_euler, paper_formulation_exact_frame
 from mlg_pin.cycle import initial_equilibrium

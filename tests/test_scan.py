@@ -3,7 +3,6 @@ the models' own reduced stiffness, its cusp against the analytic cusp condition,
 against finite differences of static states."""
 import math
 
-import numpy as np
 import pytest
 
 from mlg_pin import Gear, scan
