@@ -16,6 +16,7 @@ venv: $(BIN)/python
 
 run: venv
 	$(BIN)/mlg analyze --out $(OUT)
+	$(BIN)/mlg optimize --out $(OUT)
 
 test-deps: $(BIN)/python
 	$(BIN)/pip install -q -e ".[test]"

@@ -1,5 +1,5 @@
 """Paper Table 3 / Fig. 14: the lock spring (k, l_u, s_l) that minimizes the critical unlock force
-while keeping the default design's lock angle theta_ov0 (about 10 s on 2 cores).
+while keeping the default design's lock angle theta_ov0 (a few seconds on 2 cores).
 
     .venv/bin/python examples/table3_optimization.py
 

@@ -398,6 +398,24 @@ def cmd_trace(args):
         print(f"wrote {args.out}.json and {args.out}.npz")
 
 
+def cmd_optimize(args):
+    """Optimize the lock spring (k, l_u, s_l) for the least critical unlock force at the same lock
+    ability (theta_ov0 of the default design), paper Sec. V.C / Table 3.
+
+    Writes DIR/optimization.json and its figures.  If DIR holds a `mlg analyze` report, the result
+    is added to DIR/summary.json ("optimization") and to DIR/report.md."""
+    from .optimization import print_optimization, run_optimize
+    from .report import merge_optimization
+    r = run_optimize(args.out, urdf=args.urdf, progress=not args.quiet, quick=args.quick)
+    print_optimization(r)
+    if merge_optimization(args.out, r):
+        print(f"added the optimization to {args.out}/summary.json and {args.out}/report.md")
+
+
+register("optimize", cmd_optimize,
+         arg("--out", metavar="DIR", default="out", help="output directory (default %(default)s)"),
+         arg("--quick", action="store_true", help="a reduced study (fewer starts, coarser scan, small GA)"),
+         arg("--quiet", action="store_true", help="no progress bar"))
 register("analyze", cmd_analyze,
          arg("--out", metavar="DIR", default="out", help="output directory (default %(default)s)"),
          arg("--no-paper-model", action="store_true", help="analyse the exact model only"),

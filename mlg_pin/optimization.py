@@ -862,6 +862,10 @@ def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, q
         gradient_single_start=dict(model_evaluations=first.counts.model_evaluations, wall_time_s=first.wall_time,
                                    iterations=first.iterations, **(_row(first.evaluation) if first.evaluation else {})),
         starts=[r.as_dict() for r in opt.runs],
+        # multi-start confidence: how far the successful starts' optima are from the best
+        starts_spread_percent=float(100.0 * (max(r.evaluation.critical_unlock_force for r in opt.runs if r.success)
+                                             / best.critical_unlock_force - 1.0)),
+        starts_succeeded=sum(r.success for r in opt.runs),
         kkt=kk,
         baseline_ga=dict(**(_row(ga.best) if ga.best is not None else dict(critical_unlock_force_N=None)),
                          model_evaluations=ga.counts.model_evaluations, wall_time_s=ga.wall_time,
@@ -959,7 +963,8 @@ def markdown_report(result: dict) -> str:
         r("default (model)", result["default"]),
         r("our optimum (SLSQP)", result["optimum"],
           f"{red:+.1f} %; {result['model_evaluations']} model evaluations in {result['wall_time_s']:.1f} s "
-          f"({len(result['starts'])} starts; one start: {result['gradient_single_start']['model_evaluations']}, "
+          f"({result['starts_succeeded']}/{len(result['starts'])} starts agree within "
+          f"{result['starts_spread_percent']:.1e} %; one start: {result['gradient_single_start']['model_evaluations']}, "
           f"{result['gradient_single_start']['wall_time_s']:.1f} s)"),
         r("GA baseline (differential evolution)", ga,
           (f"{ga['critical_unlock_force_at_target_N'] / 1e3:.3f} kN moved to the target; "

@@ -269,6 +269,62 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
     return s
 
 
+def _atomic_text(path: str, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), prefix=".tmp-")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def optimization_markdown(r: dict) -> str:
+    def row(name, d):
+        if not d or d.get("critical_unlock_force_N") is None:
+            return f"| {name} | — | — | — | — | — |"
+        return (f"| {name} | {d['k_N_per_m'] / 1e3:.3f} | {d['free_length_m']:.4f} | {d['s_l_m']:.4f} | "
+                f"{d['initial_overcentre_angle_deg']:.2f} | {d['critical_unlock_force_N'] / 1e3:.3f} |")
+    lines = ["## Lock-spring optimization (`mlg optimize`)", "",
+             f"Minimize the critical unlock force at theta_ov0 = {r['target_initial_overcentre_angle_deg']:.2f} deg "
+             f"(+/- {r['constraint_tolerance_deg']} deg), the default design's lock ability. Reduction: "
+             f"**{r['reduction_percent']:.1f} %** (paper: -37 % on its model). Details: `docs/optimization.md`.", "",
+             "| design | k (kN/m) | l_u (m) | s_l (m) | theta_ov0 (deg) | F_uc (kN) |", "|---|---|---|---|---|---|",
+             row("default", r["default"]), row("optimum (SLSQP, exact gradients)", r["optimum"]),
+             row("GA baseline (differential evolution)", r["baseline_ga"]),
+             row("paper Table 3 default", r["paper"]["default"]), row("paper Table 3 optimum", r["paper"]["optimum"]),
+             "", f"Model evaluations: {r['model_evaluations']} (SLSQP, all starts) vs "
+             f"{r['baseline_ga']['model_evaluations']} (GA); brute-force scan best "
+             f"{r['scan_best_critical_unlock_force_N'] / 1e3:.3f} kN.", "",
+             "![optimization](optimization.png)", "", "![trade-off](optimization_tradeoff.png)"]
+    return "\n".join(lines)
+
+
+def merge_optimization(out: str, r: dict) -> bool:
+    """Add an optimization result to an existing analyze report in ``out`` (atomic rewrites)."""
+    sp, rp = os.path.join(out, "summary.json"), os.path.join(out, "report.md")
+    if not (os.path.exists(sp) and os.path.exists(rp)):
+        return False
+    with open(sp) as f:
+        s = json.load(f)
+    s["optimization"] = {k: r[k] for k in ("default", "optimum", "reduction_percent", "model_evaluations",
+                                           "wall_time_s", "baseline_ga", "scan_best_critical_unlock_force_N")
+                         if k in r}
+    text = open(rp).read()
+    begin, end = "<!-- BEGIN optimization -->", "<!-- END optimization -->"
+    block = f"{begin}\n{optimization_markdown(r)}\n{end}"
+    if begin in text:
+        head, rest = text.split(begin, 1)
+        text = head + block + rest.split(end, 1)[1]
+    else:
+        text = text.rstrip() + "\n\n" + block + "\n"
+    _atomic_text(sp, json.dumps(s, indent=2, default=_json_default) + "\n")
+    _atomic_text(rp, text)
+    return True
+
+
 def print_summary(s: dict, out: str) -> None:
     d = s.get("down_locked")
     print(f"mlg analyze: wrote {out}/summary.json, report.md, figures and branches ({s['wall_time_s']:.1f} s)")

@@ -60,6 +60,7 @@ def test_trace_on_an_edited_urdf_moves_the_folds(tmp_path, moved_H):
     (("trace", "--param", "M_act", "--theta-ov", "179"), "do not close"),
     (("trace", "--param", "M_act", "--set", "F_u=3.5kN/m"), "'F_u' is in N, not N/m"),
     (("analyze", "--urdf", "/nonexistent.urdf", "--out", "x"), "cannot read URDF"),
+    (("optimize", "--urdf", "/nonexistent.urdf", "--out", "x"), "cannot read URDF"),
 ])
 def test_bad_input_is_one_line_and_nonzero(args, needle, tmp_path):
     r = run(*args, cwd=tmp_path)
