@@ -5,7 +5,8 @@
 F_u = 3.5 kN (the incompletely unlocked case of the paper's Fig. 7c): the fold of the above
 branch is located by continuation, then the gear is simulated (mlg_pin.dynamics: 1-DOF dynamics
 on the constraint manifold) while M_act rises at three rates from 90 % of the fold moment.  The
-snap starts closer to the fold as the ramp slows.  Runs in about 15 s.
+snap starts closer to the fold as the ramp slows.  Runs in about 5-15 s (each ramp stops at its
+snap); with --plot the ramps go on to 1.3x the fold moment, about a minute.
 """
 import argparse
 import math

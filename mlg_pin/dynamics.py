@@ -50,9 +50,11 @@ jump of theta_ov: |theta_dot| rises above ``snap_rate`` after a quiet (quasi-sta
 start is reported as the first time |theta_dot| crossed ``snap_rate`` (by a terminal event when
 ``stop_at_snap``, else interpolated between integrator steps), with the parameter values at that
 time.  The default 0.05 rad/s is well above the quasi-static rate of the ramps used here
-(<= 30 N*m/s) away from a fold and well below a snap's peak (about 1-50 rad/s).  As the ramp slows, the snap start converges to
-the fold of the quasi-static branch (dynamic delay of a slow passage through a saddle-node,
-~ rate^(2/3)); ``examples/time_domain_crosscheck.py`` and ``benchmarks/time_domain.py`` show it.
+(<= 30 N*m/s) away from a fold and well below a snap's peak (about 1-50 rad/s).  As the ramp
+slows, the snap start converges to the fold of the quasi-static branch (dynamic delay of a slow
+passage through a saddle-node, ~ rate^(2/3)); ``examples/time_domain_crosscheck.py`` and
+``benchmarks/time_domain.py`` show it.  Near a cusp the snap shrinks to nothing and a threshold
+cannot separate it from a fast quasi-static passage: there the time domain is the weaker tool.
 """
 from __future__ import annotations
 
@@ -298,8 +300,10 @@ class GearDynamics:
 
         Ends early when the strut reaches ``theta1_retracted`` (if ``stop_at_retracted``), when
         |theta_ov| exceeds ``theta_max``, or (``stop_at_snap``) when |theta_dot| first exceeds
-        ``snap_rate``, or when theta_ov rises through ``theta_exit``.  ``snap_rate`` (rad/s) and ``quiet_time`` (s) define a snap (module docstring).
-        Output points are the integrator's steps (``max_step`` bounds them).
+        ``snap_rate``, or when theta_ov rises through ``theta_exit``.  ``snap_rate`` (rad/s) and
+        ``quiet_time`` (s) define a snap (module docstring).  On the lock-link stop the state is
+        held (inelastic landing) until the free acceleration turns positive.  Output points are
+        the integrator's steps (``max_step`` bounds them).
         """
         g = self.gear
         ramps = [ramps] if isinstance(ramps, LinearRamp) else list(ramps)
@@ -358,7 +362,8 @@ class GearDynamics:
         t, y = 0.0, np.array([theta0, theta_dot0], float)
         status = "end of schedule"
         first_snap = None
-        if stop_angle is not None and theta0 <= stop_angle + 1e-12 and self.acceleration(theta0, 0.0, params(0.0)) <= 0:
+        if (stop_angle is not None and theta0 <= stop_angle + 1e-12
+                and self.acceleration(stop_angle, 0.0, params(0.0)) <= 0):
             y = np.array([stop_angle, 0.0])
             t_rel = self._release_time(stop_angle, params, 0.0, t_end)
             on_stop.append((0.0, t_rel))

@@ -108,3 +108,20 @@ def test_at_2p5_kN_the_gear_does_not_unlock(gear, theta_s):
     assert not sim.snaps
     q = dyn.configuration(sim.theta[-1])[0]
     assert abs(gear.retraction_angle(q)) < 0.01 * DEG
+
+
+def test_release_from_the_stop_happens_where_the_static_stop_reaction_vanishes(gear):
+    # resting on the lock-link stop at M_act = 0, F_u ramped up: the links leave the stop at the
+    # force where Gear.stop_state's reaction moment (an independent static solve) reaches zero
+    from scipy.optimize import brentq
+    dyn = GearDynamics(gear)
+    p = gear.parameter_vector(F_u=0.0, M_act=0.0)
+    stop = p[gear.param_index("stop_angle")]
+    ramp = LinearRamp.at_rate("F_u", 0.0, 3000.0, 1000.0)
+    sim = dyn.simulate(stop, ramp, ramp.duration + 0.2, p=p, max_step=0.05)
+    assert sim.on_stop_intervals and sim.stop_releases
+    f_release = ramp(sim.stop_releases[0])
+    reaction = lambda f: gear.stop_state(gear.parameter_vector(F_u=f, M_act=0.0))["stop_reaction"]  # noqa: E731
+    f_static = brentq(reaction, 0.0, 3000.0, xtol=1e-6)
+    assert f_release == pytest.approx(f_static, rel=1e-6)
+    assert sim.theta[-1] > stop + 1 * DEG          # and the links then move up, off the stop
