@@ -224,6 +224,7 @@ class _Stepper:
         steps = failed = 0
         success, stop = True, None
         lo_hi = {name: (prob.param_index(name), lo, hi) for name, (lo, hi) in opts.bounds.items()}
+        stop = self._outward_from_bound(z, t)
         while stop is None:
             if steps >= opts.max_steps:
                 stop = f"reached max_steps = {opts.max_steps} at {self.param} = {fmt(a.z[n])}"
@@ -315,6 +316,28 @@ class _Stepper:
                       special_points=self.specials, stop_reason=stop, success=success,
                       n_residual_evals=c1[0] - c0[0], n_jacobian_evals=c1[1] - c0[1],
                       n_steps=steps, n_failed_steps=failed, params=(self.param,))
+
+    def _outward_from_bound(self, z, t):
+        """A start on (or outside) a bound whose tangent points out of the box stops at once: the
+        crossing tests below see only sign changes, which a start on the bound never makes."""
+        n = self.n
+        checks = []
+        for name, (lo, hi) in self.opts.bounds.items():
+            if self.prob.param_index(name) == self.k:
+                checks.append((name, lo, hi, z[n], t[n]))
+        h = 1e-7
+        for name, (lo, hi) in self.opts.observable_bounds.items():
+            f = self.prob.observables[name]
+            v0 = float(f(z[:n], self._p(z)))
+            zh = z + h * t
+            checks.append((name, lo, hi, v0, (float(f(zh[:n], self._p(zh))) - v0) / h))
+        for name, lo, hi, v, slope in checks:
+            tol = 1e-12 * max(1.0, abs(v))
+            if lo is not None and (v < lo - tol or (v <= lo + tol and slope < 0)):
+                return f"started on or below the lower bound {name} = {fmt(lo)}, moving out of it"
+            if hi is not None and (v > hi + tol or (v >= hi - tol and slope > 0)):
+                return f"started on or above the upper bound {name} = {fmt(hi)}, moving out of it"
+        return None
 
     def _first_crossing(self, a, zb, ds, lo_hi):
         """First parameter/observable bound crossed between a and zb, located on the branch."""

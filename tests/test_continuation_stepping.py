@@ -130,3 +130,13 @@ def test_fold_in_large_units_with_scales():
     assert br.stable[0] and br.stable[-1] and not br.points("SC")
     assert np.count_nonzero(np.diff(br.stable.astype(int))) == 2
     assert br.n_steps < 40
+
+
+def test_a_start_on_a_bound_moving_out_of_it_stops_at_once():
+    """Starting exactly on a parameter bound with the tangent pointing out of the box must not
+    run away past it (a crossing test sees no sign change from a start on the bound)."""
+    prob = cont.Problem(lambda x, p: np.array([x[0] - p[0]]), np.array([0.0]), {"p": 0.0})
+    br = cont.continuation(prob, "p", cont.ContinuationSettings(direction=-1, bounds={"p": (0.0, 1.0)}))
+    assert len(br) == 1 and "lower bound" in br.stop_reason
+    br = cont.continuation(prob, "p", cont.ContinuationSettings(direction=1, bounds={"p": (0.0, 1.0)}, ds_max=0.5))
+    assert br.param_values("p")[-1] == pytest.approx(1.0) and "upper bound" in br.stop_reason
