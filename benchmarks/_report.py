@@ -6,7 +6,6 @@ import json
 import os
 import platform
 import statistics
-import tempfile
 import time
 from importlib import metadata
 
@@ -47,17 +46,8 @@ def median_time(fn, repeats: int = 15, number: int = 200) -> float:
 
 
 def atomic_write(path: str, text: str) -> None:
-    d = os.path.dirname(os.path.abspath(path))
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.basename(path))
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    from mlg_pin.atomic import write_text
+    write_text(path, text)
 
 
 def update_json(path: str, key: str, value) -> None:

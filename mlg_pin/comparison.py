@@ -15,11 +15,11 @@ import math
 import os
 import re
 import sys
-import tempfile
 
 import numpy as np
 
 from .analysis import PAPER
+from .atomic import write_text
 from .description import load_description, parse_description
 from .gear import bundled_urdf
 
@@ -140,11 +140,7 @@ def refresh(summary_path: str, doc: str = DOC) -> str:
     head, rest = text.split("<!-- BEGIN generated -->", 1)
     _, tail = rest.split("<!-- END generated -->", 1)
     text = head + block + tail
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(doc), suffix=".md")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, doc)
+    write_text(doc, text)
     return block
 
 

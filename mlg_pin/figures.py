@@ -4,8 +4,6 @@ computed results and a path, and writes one PNG atomically."""
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 
 import matplotlib
 
@@ -15,23 +13,18 @@ import numpy as np  # noqa: E402
 
 from continuation.plotting import plot_branch  # noqa: E402
 
+from .atomic import save_figure  # noqa: E402
+
 ABOVE, BELOW, UNLOCK = "black", "0.45", "0.72"
 REGION_COLOURS = {"above_unlocked": "#d8ecd0", "above_incomplete": "#f5e7c0", "locked": "#f2c9c4",
                   "below_incomplete": "#dcd6ee", "below_unlocked": "#cfe0ef"}
 
 
 def _save(fig, path):
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        os.chmod(tmp, 0o644)          # mkstemp makes it private; a figure is for reading
-        os.replace(tmp, path)
+        save_figure(fig, path, dpi=110, bbox_inches="tight")
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def _moment_branch(ax, br, color, label=None):

@@ -25,7 +25,6 @@ import copy
 import json
 import math
 import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 
@@ -36,6 +35,7 @@ from .branches import DEG, structural_angle
 from .cycle import initial_equilibrium
 from .errors import GearError
 from .unlock import critical_unlock
+from .atomic import save_figure, write_text
 
 #: the design variables, in this order everywhere (SI: N/m, m, m)
 VARIABLES = ("k", "l_u", "s_l")
@@ -696,33 +696,6 @@ def _clean(obj):
     return obj
 
 
-def _atomic_write_text(path: str, text: str) -> None:
-    d = os.path.dirname(os.path.abspath(path))
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.basename(path))
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def _atomic_savefig(fig, path: str) -> None:
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=".png")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=130, format="png")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: DesignEvaluation | None) -> dict:
     import matplotlib
     matplotlib.use("Agg")
@@ -763,7 +736,7 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
         a2.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     paths["figure"] = os.path.join(out_dir, "optimization.png")
-    _atomic_savefig(fig, paths["figure"])
+    save_figure(fig, paths["figure"], dpi=130)
     plt.close(fig)
 
     pts = [t for t in result["tradeoff"]]
@@ -789,7 +762,7 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
         b2.set_title("Optimal design along the curve")
         fig.tight_layout()
         paths["tradeoff_figure"] = os.path.join(out_dir, "optimization_tradeoff.png")
-        _atomic_savefig(fig, paths["tradeoff_figure"])
+        save_figure(fig, paths["tradeoff_figure"], dpi=130)
         plt.close(fig)
     return paths
 
@@ -900,7 +873,7 @@ def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, q
     result["figures"] = _figures(out_dir, result, scan, best, ga.best)
     result["total_wall_time_s"] = time.perf_counter() - t_all
     result = _clean(result)
-    _atomic_write_text(os.path.join(out_dir, "optimization.json"),
+    write_text(os.path.join(out_dir, "optimization.json"),
                        json.dumps(result, indent=2, allow_nan=False) + "\n")
     step("done")
     bar.close()
@@ -1022,7 +995,7 @@ def update_doc(result: dict, doc: str) -> None:
         text = head + block + rest.split(end, 1)[1]
     else:
         text = text.rstrip() + "\n\n" + block + "\n"
-    _atomic_write_text(doc, text)
+    write_text(doc, text)
 
 
 def main(argv=None) -> dict:

@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from . import figures
+from .atomic import write_text
 from .analysis import PAPER, Analysis, analyze, summary
 
 
@@ -160,7 +161,7 @@ def report_markdown(s: dict, sp: dict | None, figs: dict, figs_paper: dict | Non
         def desc(hh):
             if hh["limit_points"]:
                 return f"{len(hh['limit_points'])} limit points"
-            return f"linear, slope {hh['linear_fit']['slope']:.4g} N/unit, R^2 = {hh['linear_fit']['r_squared']:.5f}"
+            return f"no limit point; linear fit slope {hh['linear_fit']['slope']:.4g} N/unit, R^2 = {hh['linear_fit']['r_squared']:.5f}"
         lines.append(f"| F_u holding theta_ov = 0 vs {h['parameter']} | "
                      f"{'linear' if h['parameter'] != 's_l' else 'two limit points'} | {desc(h)} | "
                      f"{'—' if pm is None else desc(pm)} |")
@@ -269,18 +270,6 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
     return s
 
 
-def _atomic_text(path: str, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), prefix=".tmp-")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def optimization_markdown(r: dict) -> str:
     def row(name, d):
         if not d or d.get("critical_unlock_force_N") is None:
@@ -320,8 +309,8 @@ def merge_optimization(out: str, r: dict) -> bool:
         text = head + block + rest.split(end, 1)[1]
     else:
         text = text.rstrip() + "\n\n" + block + "\n"
-    _atomic_text(sp, json.dumps(s, indent=2, default=_json_default) + "\n")
-    _atomic_text(rp, text)
+    write_text(sp, json.dumps(s, indent=2, default=_json_default) + "\n")
+    write_text(rp, text)
     return True
 
 
