@@ -13,7 +13,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DOC = os.path.join(ROOT, "docs", "benchmarks.md")
 
 
-def machine_info() -> dict:
+def machine_info(packages=("pin", "numpy", "scipy", "meshcat")) -> dict:
     cpu = "unknown"
     try:
         with open("/proc/cpuinfo") as f:
@@ -24,11 +24,11 @@ def machine_info() -> dict:
     except OSError:
         pass
     versions = {}
-    for pkg in ("pin", "numpy", "scipy", "meshcat"):
+    for pkg in packages:
         try:
             versions[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
-            pass
+            versions[pkg] = "not installed"
     return dict(platform=platform.platform(), cpu=cpu, cores=os.cpu_count(),
                 python=platform.python_version(), packages=versions,
                 date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))

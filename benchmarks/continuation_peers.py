@@ -25,12 +25,10 @@ import contextlib
 import io
 import json
 import os
-import platform
 import statistics
 import sys
 import tempfile
 import time
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +37,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import continuation as cont  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _report  # noqa: E402
 
 BEGIN = "<!-- BEGIN continuation-peers -->"
 END = "<!-- END continuation-peers -->"
@@ -228,22 +229,7 @@ def bench(pb, runner, repeats):
 
 # --------------------------------------------------------------------------- output
 def machine_info():
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    vers = {}
-    for pkg in ("numpy", "scipy", "bice", "contique"):
-        try:
-            vers[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            vers[pkg] = "not installed"
-    return dict(platform=platform.platform(), cpu=cpu, cores=os.cpu_count(),
-                python=platform.python_version(), packages=vers)
+    return _report.machine_info(("numpy", "scipy", "bice", "contique"))
 
 
 def atomic_write(path: Path, text: str):

@@ -78,12 +78,8 @@ class HeldOvercentre:
         _, Jx, Jp = self._memo(x, pm)
         n = x.size
         row = np.zeros(n)
-        # theta_ov is linear in the state: its gradient by one difference is exact
-        h = 1e-3
-        for i in range(n):
-            e = np.zeros(n)
-            e[i] = h
-            row[i] = (self.model.overcentre_angle(x + e) - self.model.overcentre_angle(x - e)) / (2 * h)
+        g = self.model.overcentre_gradient()     # theta_ov is linear in the configuration
+        row[: g.size] = g
         Jy = np.zeros((n + 1, n + 1))
         Jy[:n, :n] = Jx
         Jy[:n, n] = Jp[:, self.ifree]
