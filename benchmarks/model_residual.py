@@ -31,8 +31,8 @@ def main():
     q = x[: gear.nq].copy()
     # the points the evaluation uses: 2 per closure, 2 per element
     vals = dict(zip(gear.param_names, p))
-    pts = [(cl["s1"].joint, cl["s1"].body) for cl in gear.closures] + \
-          [(cl["s2"].joint, cl["s2"].body) for cl in gear.closures]
+    pts = [(cl.end1.joint, cl.end1.body) for cl in gear.closures] + \
+          [(cl.end2.joint, cl.end2.body) for cl in gear.closures]
     for tp in gear._springs + gear._actuators:
         for att, spec in zip(tp.elem.ends, tp.ends):
             pts.append((spec.joint, spec.body * pin.SE3(np.eye(3), att.local_point(vals))))

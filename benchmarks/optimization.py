@@ -22,7 +22,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _report import ROOT, machine_info, machine_line, update_doc_section, update_json  # noqa: E402
 
 from mlg_pin import Gear  # noqa: E402
-from mlg_pin.optimization import DesignEvaluator, at_target, genetic_baseline, optimize  # noqa: E402
+from mlg_pin.design.evaluator import DesignEvaluator  # noqa: E402
+from mlg_pin.design.optimization import at_target, genetic_baseline, optimize  # noqa: E402
 
 GA_POPSIZE, GA_MAXITER = 10, 40
 

@@ -47,15 +47,21 @@ from _report import ROOT, machine_info, machine_line, update_doc_section, update
 
 import continuation as cont  # noqa: E402
 from mlg_pin import Gear  # noqa: E402
-from mlg_pin.branches import MOMENT_BOUNDS, settings, structural_angle, trace_moment_branch  # noqa: E402
-from mlg_pin.dynamics import (GearDynamics, LinearRamp, moment_folds, moment_ramp,  # noqa: E402
-                              static_equilibrium)
-from mlg_pin.problems import equilibrium_problem  # noqa: E402
-from mlg_pin.unlock import critical_unlock, unlock_curve  # noqa: E402
+from mlg_pin.analysis.branches import MOMENT_BOUNDS, settings, structural_angle, trace_moment_branch  # noqa: E402
+from mlg_pin.analysis.dynamics import GearDynamics, LinearRamp, moment_ramp  # noqa: E402
+from mlg_pin.analysis.folds import fold_search  # noqa: E402
+from mlg_pin.model.statics import stable_equilibrium  # noqa: E402
+from mlg_pin.analysis.problems import equilibrium_problem  # noqa: E402
+from mlg_pin.analysis.unlock import critical_unlock, unlock_curve  # noqa: E402
 
 DEG = math.pi / 180.0
 START_THETA1 = 40 * DEG          # strut angle where the time-domain extension ramps start
 RESULTS = os.path.join(ROOT, "benchmarks", "results.json")
+
+
+def moment_folds(gear, unlock_force, lo, hi, n=48):
+    """Folds of the retraction moment at this unlock force (``analysis.folds.fold_search``)."""
+    return fold_search(gear, gear.parameter_vector(F_u=unlock_force), lo, hi, n=n)
 
 
 def timed(fn, repeats=1):
@@ -92,7 +98,7 @@ def crosscheck(gear, theta_s, rates=(30.0, 10.0, 3.0)):
                          fold_overcentre_angle_deg=math.degrees(fold.theta_ov), ramps=rows)
     # F_u = 2.5 kN: locked
     p = gear.parameter_vector(F_u=2500.0, M_act=0.0)
-    th0 = static_equilibrium(gear, p, -theta_s + 0.01 * DEG, theta_s - 0.01 * DEG, dyn=dyn)
+    th0 = stable_equilibrium(gear, p, -theta_s + 0.01 * DEG, theta_s - 0.01 * DEG, n=40).theta_ov
     sim = dyn.simulate(th0, LinearRamp.at_rate("M_act", 0.0, 2.0e4, 2000.0), 10.0, p=p)
     q = dyn.configuration(sim.theta[-1])[0]
     out["locked, F_u = 2.5 kN"] = dict(

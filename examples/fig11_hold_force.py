@@ -6,8 +6,8 @@ against the spring stiffness, free length and attachment point.
 import os
 
 import mlg_pin
-from mlg_pin.figures import hold_force_figure
-from mlg_pin.spring_study import hold_force_curve
+from mlg_pin.report.figures import hold_force_figure
+from mlg_pin.analysis.spring_study import hold_force_curve
 
 gear = mlg_pin.Gear.load()
 curves = [hold_force_curve(gear, name) for name in ("k", "l_u", "s_l")]

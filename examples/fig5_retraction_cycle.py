@@ -9,8 +9,8 @@ import math
 import os
 
 import mlg_pin
-from mlg_pin.cycle import retraction_cycle
-from mlg_pin.figures import cycle_figure
+from mlg_pin.analysis.cycle import retraction_cycle
+from mlg_pin.report.figures import cycle_figure
 
 gear = mlg_pin.Gear.load()
 cycle = retraction_cycle(gear, unlock_force=6000.0)

@@ -6,11 +6,12 @@ import math
 import os
 
 import mlg_pin
-from mlg_pin.figures import cases_figure
-from mlg_pin.unlock import PAPER_CASES_N, unlock_case
+from mlg_pin.report.figures import cases_figure
+from mlg_pin import paper
+from mlg_pin.analysis.unlock import unlock_case
 
 gear = mlg_pin.Gear.load()
-cases = [unlock_case(gear, F) for F in PAPER_CASES_N]
+cases = [unlock_case(gear, F) for F in paper.CASE_FORCES]
 for c in cases:
     folds = ", ".join(f"{f.retraction_moment / 1e3:.2f} kN*m at {math.degrees(f.theta_ov):.1f} deg ({f.piece})"
                       for f in c.folds)

@@ -10,8 +10,8 @@ import os
 import time
 
 import mlg_pin
-from mlg_pin.figures import fold_loci_figure
-from mlg_pin.unlock import critical_unlock, fold_locus, locked_region_edges, unlock_case
+from mlg_pin.report.figures import fold_loci_figure
+from mlg_pin.analysis.unlock import critical_unlock, fold_locus, locked_region_edges, unlock_case
 
 gear = mlg_pin.Gear.load()
 t = time.perf_counter()

@@ -5,7 +5,7 @@
 import math
 
 import mlg_pin
-from mlg_pin.spring_study import table2_cases
+from mlg_pin.analysis.spring_study import table2_cases
 
 gear = mlg_pin.Gear.load()
 print(" k kN/m   l_u m   s_l m   F_uc kN   angle deg")

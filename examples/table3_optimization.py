@@ -4,12 +4,13 @@ while keeping the default design's lock angle theta_ov0 (a few seconds on 2 core
     .venv/bin/python examples/table3_optimization.py
 
 The full study (multi-start, brute-force scan, GA baseline, trade-off curve, figures) is
-``mlg optimize --out DIR`` (about 1.5 min), i.e. ``mlg_pin.optimization.run_optimize``.
+``mlg optimize --out DIR``, i.e. ``mlg_pin.report.optimize.run_optimize``.
 """
 import math
 
 import mlg_pin
-from mlg_pin.optimization import DesignEvaluator, PAPER_TABLE3, kkt, optimize
+from mlg_pin.design import DesignEvaluator, kkt, optimize
+from mlg_pin.report.optimize import PAPER_TABLE3
 
 gear = mlg_pin.Gear.load()
 ev = DesignEvaluator(gear)                    # F_uc(k, l_u, s_l) and theta_ov0 with exact gradients

@@ -3,7 +3,7 @@
     .venv/bin/python examples/time_domain_crosscheck.py [--plot out.png]
 
 F_u = 3.5 kN (the incompletely unlocked case of the paper's Fig. 7c): the fold of the above
-branch is located by continuation, then the gear is simulated (mlg_pin.dynamics: 1-DOF dynamics
+branch is located by continuation, then the gear is simulated (mlg_pin.analysis.dynamics: 1-DOF dynamics
 on the constraint manifold) while M_act rises at three rates from 90 % of the fold moment.  The
 snap starts closer to the fold as the ramp slows.  Runs in about 5-15 s (each ramp stops at its
 snap); with --plot the ramps go on to 1.3x the fold moment, about a minute.
@@ -12,8 +12,9 @@ import argparse
 import math
 
 from mlg_pin import Gear
-from mlg_pin.branches import structural_angle
-from mlg_pin.dynamics import moment_folds, moment_ramp
+from mlg_pin.analysis.branches import structural_angle
+from mlg_pin.analysis.dynamics import moment_ramp
+from mlg_pin.analysis.folds import fold_search
 
 DEG = math.pi / 180.0
 
@@ -24,7 +25,7 @@ args = ap.parse_args()
 gear = Gear.load()
 theta_s = structural_angle(gear)
 F_u = 3500.0
-folds = moment_folds(gear, F_u, theta_s + 0.5 * DEG, 150 * DEG)
+folds = fold_search(gear, gear.parameter_vector(F_u=F_u), theta_s + 0.5 * DEG, 150 * DEG)
 fold = next(f for f in folds if f.kind == "max")
 print(f"F_u = {F_u / 1e3:.1f} kN: continuation fold FP_u^1 at M_act = {fold.retraction_moment:.1f} N*m, "
       f"theta_ov = {math.degrees(fold.theta_ov):.2f} deg")
@@ -42,7 +43,7 @@ if args.plot:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from mlg_pin.branches import trace_moment_branch
+    from mlg_pin.analysis.branches import trace_moment_branch
 
     br = trace_moment_branch(gear, gear.parameter_vector(F_u=F_u), 45 * DEG, theta_s, 65 * DEG)
     fig, ax = plt.subplots(figsize=(7, 4.5))

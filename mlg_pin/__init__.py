@@ -6,10 +6,14 @@ lock links that a spring pulls over centre, released by an unlock actuator.
     >>> import mlg_pin
     >>> gear = mlg_pin.Gear.load()                 # the bundled URDF
     >>> q = gear.assemble(theta_ov=-0.2)           # close the loops (rad)
-"""
-from .errors import AssemblyError, ConvergenceError, GearError, GearFileError, ParameterError
-from .gear import Gear, bundled_urdf
-from .description import load_description
 
-__all__ = ["Gear", "bundled_urdf", "load_description", "GearError", "GearFileError",
-           "ParameterError", "AssemblyError", "ConvergenceError"]
+Layout: ``model`` (the URDF, the two models, the statics), ``analysis`` (branches, unlock cases,
+folds and cusps, the cycle, spring studies, dynamics), ``design`` (optimization), ``report``
+(outputs of ``mlg analyze`` / ``mlg optimize``), ``viewer`` (meshcat), ``cli`` (the ``mlg`` command),
+``paper`` (the paper's numbers), ``units``.
+"""
+from .errors import AssemblyError, ConvergenceError, GearError, GearFileError, NoEquilibriumError, ParameterError
+from .model import Gear, PaperModel, bundled_urdf, load_description
+
+__all__ = ["Gear", "PaperModel", "bundled_urdf", "load_description", "GearError", "GearFileError",
+           "ParameterError", "AssemblyError", "ConvergenceError", "NoEquilibriumError"]

@@ -1,4 +1,11 @@
-"""Errors that reach the user as one clear line."""
+"""Errors that reach the user as one clear line.
+
+One hierarchy: every error mlg-pin raises on purpose is a ``GearError``; the ``mlg`` command
+catches it (and continuation's ``ContinuationError``) in one place and prints one line.  A failed
+solve inside mlg-pin is a ``ConvergenceError``, which is also continuation's, so a caller can catch
+either package's convergence failures with one ``except continuation.ConvergenceError``.
+"""
+import continuation
 
 
 class GearError(ValueError):
@@ -17,5 +24,10 @@ class AssemblyError(GearError):
     """The loop closures cannot be satisfied: the geometry does not close at the requested state."""
 
 
-class ConvergenceError(GearError):
+class ConvergenceError(GearError, continuation.ConvergenceError):
     """A Newton solve did not converge; the message says which and how far it got."""
+
+
+class NoEquilibriumError(GearError):
+    """A search found no equilibrium of the kind asked for (e.g. no stable lock: the spring does
+    not lock this gear)."""

@@ -5,11 +5,13 @@ import math
 import pytest
 
 from mlg_pin import Gear, bundled_urdf
-from mlg_pin.branches import structural_angle, trace_moment_branch
-from mlg_pin.cycle import initial_equilibrium, retraction_cycle
-from mlg_pin.description import parse_description
-from mlg_pin.spring_study import hold_force_curve
-from mlg_pin.unlock import PAPER_CASES_N, critical_unlock, locked_region_edges, unlock_case
+from mlg_pin.analysis.branches import structural_angle, trace_moment_branch
+from mlg_pin import paper
+from mlg_pin.analysis.branches import lock as initial_equilibrium
+from mlg_pin.analysis.cycle import retraction_cycle
+from mlg_pin.model.description import parse_description
+from mlg_pin.analysis.spring_study import hold_force_curve
+from mlg_pin.analysis.unlock import critical_unlock, locked_region_edges, unlock_case
 
 DEG = math.pi / 180
 PAPER_REGIONS = {6000.0: "above_unlocked", 5000.0: "above_unlocked", 3500.0: "above_incomplete",
@@ -24,7 +26,7 @@ def setup(gear):
     return gear, p, theta_s, lock
 
 
-@pytest.mark.parametrize("F_u", PAPER_CASES_N)
+@pytest.mark.parametrize("F_u", paper.CASE_FORCES)
 def test_each_unlock_force_case_falls_in_the_papers_region(setup, F_u):
     gear, p, theta_s, lock = setup
     case = unlock_case(gear, F_u, p, theta_s, lock=lock)

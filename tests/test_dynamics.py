@@ -6,8 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from mlg_pin.branches import structural_angle
-from mlg_pin.dynamics import GearDynamics, LinearRamp, moment_folds, moment_ramp, static_equilibrium
+from mlg_pin.analysis.branches import structural_angle
+from mlg_pin.analysis.dynamics import GearDynamics, LinearRamp, moment_ramp
+from mlg_pin.analysis.folds import fold_search
+from mlg_pin.model.statics import stable_equilibrium
 
 DEG = math.pi / 180.0
 STATES = [(40 * DEG, 0.7), (60 * DEG, -1.3), (5 * DEG, 2.0), (-8 * DEG, 0.5), (100 * DEG, 0.3)]
@@ -74,7 +76,8 @@ def test_damping_dissipates_energy(gear):
 
 def test_slow_retraction_ramp_at_3p5_kN_snaps_at_the_continuation_fold(gear, theta_s):
     # the incompletely unlocked case: M_act rising snaps up at the first fold of the above branch
-    fold = [f for f in moment_folds(gear, 3500.0, theta_s + 0.5 * DEG, 150 * DEG) if f.kind == "max"][0]
+    fold = [f for f in fold_search(gear, gear.parameter_vector(F_u=3500.0), theta_s + 0.5 * DEG, 150 * DEG)
+            if f.kind == "max"][0]
     r = moment_ramp(gear, 3500.0, 0.9 * fold.retraction_moment, 2 * fold.retraction_moment, 10.0,
                     (theta_s + 0.5 * DEG, fold.theta_ov))
     assert r.snap_moment is not None and r.simulation.snaps[0].direction == 1
@@ -83,10 +86,11 @@ def test_slow_retraction_ramp_at_3p5_kN_snaps_at_the_continuation_fold(gear, the
 
 def test_extension_ramp_snaps_down_at_the_fold_and_lands_on_the_stop(gear, theta_s):
     # F_u = 0 after release: M_act falling on the above branch snaps down at FP_u onto the stops
-    fold = [f for f in moment_folds(gear, 0.0, theta_s + 0.5 * DEG, 150 * DEG) if f.kind == "min"][0]
+    fold = [f for f in fold_search(gear, gear.parameter_vector(F_u=0.0), theta_s + 0.5 * DEG, 150 * DEG)
+            if f.kind == "min"][0]
     dyn = GearDynamics(gear)
     p = gear.parameter_vector(F_u=0.0, M_act=1.1 * fold.retraction_moment)
-    th0 = static_equilibrium(gear, p, fold.theta_ov, 150 * DEG, dyn=dyn)
+    th0 = stable_equilibrium(gear, p, fold.theta_ov, 150 * DEG, n=40).theta_ov
     ramp = LinearRamp.at_rate("M_act", p[gear.param_index("M_act")], 0.0, 10.0)
     sim = dyn.simulate(th0, ramp, 0.1 * ramp.duration + 20.0, p=p, max_step=1.0)
     assert len(sim.snaps) == 1 and sim.snaps[0].direction == -1
@@ -101,7 +105,7 @@ def test_at_2p5_kN_the_gear_does_not_unlock(gear, theta_s):
     # theta_ov in the band where the side-stay is straight
     dyn = GearDynamics(gear)
     p = gear.parameter_vector(F_u=2500.0, M_act=0.0)
-    th0 = static_equilibrium(gear, p, -theta_s + 0.01 * DEG, theta_s - 0.01 * DEG, dyn=dyn)
+    th0 = stable_equilibrium(gear, p, -theta_s + 0.01 * DEG, theta_s - 0.01 * DEG, n=40).theta_ov
     sim = dyn.simulate(th0, LinearRamp.at_rate("M_act", 0.0, 2.0e4, 2000.0), 10.0, p=p)
     assert sim.status == "end of schedule"
     assert np.all(np.abs(sim.theta) < theta_s)
@@ -121,7 +125,7 @@ def test_release_from_the_stop_happens_where_the_static_stop_reaction_vanishes(g
     sim = dyn.simulate(stop, ramp, ramp.duration + 0.2, p=p, max_step=0.05)
     assert sim.on_stop_intervals and sim.stop_releases
     f_release = ramp(sim.stop_releases[0])
-    reaction = lambda f: gear.stop_state(gear.parameter_vector(F_u=f, M_act=0.0))["stop_reaction"]  # noqa: E731
+    reaction = lambda f: gear.stop_state(gear.parameter_vector(F_u=f, M_act=0.0)).stop_reaction  # noqa: E731
     f_static = brentq(reaction, 0.0, 3000.0, xtol=1e-6)
     assert f_release == pytest.approx(f_static, rel=1e-6)
     assert sim.theta[-1] > stop + 1 * DEG          # and the links then move up, off the stop

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from mlg_pin import AssemblyError, Gear, GearFileError, ParameterError, bundled_urdf
-from mlg_pin.description import parse_description
+from mlg_pin.model.description import parse_description
 
 DEG = math.pi / 180
 XML = open(bundled_urdf()).read()

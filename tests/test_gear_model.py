@@ -8,6 +8,8 @@ import pytest
 import yourdfpy
 
 from mlg_pin import bundled_urdf
+from mlg_pin.model.reactions import configuration_report, joint_reactions, side_stay_knee_angle
+from mlg_pin.model.statics import configuration_tangent
 from paper_values import EXACT_PROBE, TABLE1
 
 DEG = math.pi / 180
@@ -76,7 +78,7 @@ def test_side_stay_is_straight_at_theta1_zero(gear):
     assert np.linalg.norm(B0 - A) == pytest.approx(TABLE1["l2"] + TABLE1["l3"], abs=1e-4)
     # and the assembled model agrees: at theta_ov where theta1 is smallest the knee is straight
     q = gear.assemble(theta_ov=EXACT_PROBE["overcentre_at_straight_deg"] * DEG)
-    assert abs(gear.side_stay_knee_angle(q)) < 0.05 * DEG
+    assert abs(side_stay_knee_angle(gear, q)) < 0.05 * DEG
     assert gear.retraction_angle(q) / DEG == pytest.approx(EXACT_PROBE["straight_theta1_deg"], abs=2e-4)
 
 
@@ -88,7 +90,7 @@ def test_overcentre_angle_at_theta1_zero_matches_the_exact_geometry_probe(gear):
 @pytest.mark.parametrize("theta1_deg", [0.5, 10, 25, 40, 55, 70])
 def test_H_stays_on_line_OB_and_in_the_side_stay_plane(gear, theta1_deg):
     q = gear.assemble(theta1=theta1_deg * DEG, mode="above")
-    rep = gear.configuration_report(q)
+    rep = configuration_report(gear, q)
     pts = rep["points"]
     B, H = pts["B@strut"], pts["H@strut"]
     # Table 1 gives the points to 0.1 mm, so H lies on OB (H = 0.1685 B) to that precision
@@ -109,7 +111,7 @@ def test_unlock_actuator_drives_the_lock_links_above_over_centre(gear):
     for th in (-30 * DEG, -5 * DEG, 25 * DEG):
         x, _ = gear.static_state(th, p0, free="M_act")
         _, Jp = gear.jacobian(x, p0)
-        z = gear.tangent_of_configuration(x[: gear.nq])
+        z = configuration_tangent(gear, x[: gear.nq])
         # generalized force of F_u along d theta_ov: -dF/dF_u . z  (F = dV/dq - forces)
         assert -(Jp[: gear.nq, gear.param_index("F_u")] @ z) > 0
 
@@ -223,7 +225,7 @@ def test_reduced_stiffness_is_the_second_derivative_of_the_energy_along_the_curv
 def test_reactions_balance_the_applied_joint_moments(gear):
     p = gear.parameter_vector(F_u=3000.0)
     x, p_eq = gear.static_state(40 * DEG, p, free="M_act")
-    R = gear.reactions(x, p_eq)
+    R = joint_reactions(gear, x, p_eq)
     M = p_eq[gear.param_index("M_act")]
     # the strut hinge carries the retraction moment about its axis; free joints carry none
     assert R["strut_hinge"]["axial_moment"] == pytest.approx(-M, rel=1e-8) or \

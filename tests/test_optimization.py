@@ -11,8 +11,12 @@ import os
 import numpy as np
 import pytest
 
-from mlg_pin.optimization import (PAPER_BOUNDS, VARIABLES, DesignError, DesignEvaluation, DesignEvaluator, kkt,
-                                  optimize, print_optimization, run_optimize)
+from mlg_pin.design.evaluator import DesignError, DesignEvaluation, DesignEvaluator
+from mlg_pin.design.optimization import kkt, optimize
+from mlg_pin.paper import SPRING_BOUNDS as PAPER_BOUNDS
+from mlg_pin.report.optimize import print_optimization, run_optimize
+
+VARIABLES = ("k", "l_u", "s_l")        # the bundled gear's lock-spring parameters (its roles)
 
 DEG = math.pi / 180
 

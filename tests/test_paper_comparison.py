@@ -4,12 +4,12 @@ the true side-stay frame: their differences are the projection of Table 1's Eule
 import numpy as np
 import pytest
 
-from mlg_pin import scan
-from mlg_pin.branches import structural_angle
-from mlg_pin.comparison import exact_frame_euler, paper_formulation_exact_frame
-from mlg_pin.cycle import initial_equilibrium
-from mlg_pin.paper_model import euler_xyz
-from mlg_pin.unlock import critical_unlock
+from mlg_pin.analysis import sweep as scan
+from mlg_pin.analysis.branches import structural_angle
+from mlg_pin.report.comparison import exact_frame_euler, paper_formulation_exact_frame
+from mlg_pin.analysis.branches import lock as initial_equilibrium
+from mlg_pin.model.paper_model import euler_xyz
+from mlg_pin.analysis.unlock import critical_unlock
 
 
 def test_exact_frame_puts_A_B_H_in_its_local_x_zero_plane(gear):

@@ -9,8 +9,8 @@ import pytest
 from scipy.optimize import brentq
 
 from mlg_pin import GearFileError, ParameterError
-from mlg_pin.description import NS, parse_description
-from mlg_pin.paper_model import PaperModel
+from mlg_pin.model.description import NS, parse_description
+from mlg_pin.model.paper_model import PaperModel
 from paper_values import TABLE1
 
 DEG = math.pi / 180

@@ -3,10 +3,14 @@ the models' own reduced stiffness, its cusp against the analytic cusp condition,
 against finite differences of static states."""
 import math
 
+import numpy as np
+
 import pytest
 
-from mlg_pin import Gear, scan
-from mlg_pin.paper_model import PaperModel
+from mlg_pin import Gear
+from mlg_pin.analysis import sweep as scan
+from mlg_pin.model.reactions import side_stay_knee_angle
+from mlg_pin.model.paper_model import PaperModel
 from paper_values import EXACT_PROBE
 
 DEG = math.pi / 180
@@ -20,6 +24,16 @@ def exact_sweep():
 @pytest.fixture(scope="module")
 def paper_sweep():
     return scan.sweep(PaperModel.load())
+
+
+def _hessian_stiffness(g, x, p):
+    """z^T K z: the Hessian of the Lagrangian (Pinocchio's second derivatives, the q-block of
+    the exact model's Jacobian) along the configuration tangent z = dq/dtheta_ov (Jc z = 0)."""
+    Jx, _ = g.jacobian(x, p)
+    nq = g.nq
+    A = np.vstack([Jx[nq:, :nq], g.overcentre_gradient()])
+    z = np.linalg.solve(A, np.eye(A.shape[0])[-1])
+    return float(z @ Jx[:nq, :nq] @ z)
 
 
 def _M(model, s, p):
@@ -37,7 +51,7 @@ def test_exact_structural_angle_and_theta1_zero_match_the_probe(exact_sweep):
     # probe's straight theta1
     g = exact_sweep.model
     q = g.assemble(theta_ov=hi)
-    assert abs(g.side_stay_knee_angle(q)) < 1e-6
+    assert abs(side_stay_knee_angle(g, q)) < 1e-6
     assert g.retraction_angle(q) / DEG == pytest.approx(EXACT_PROBE["straight_theta1_deg"], abs=5e-5)
 
 
@@ -89,30 +103,32 @@ def test_initial_overcentre_angle_is_a_stable_zero_of_the_moment(exact_sweep):
 def test_folds_are_zeros_of_the_models_reduced_stiffness(exact_sweep, F_u):
     g = exact_sweep.model
     p = g.parameter_vector(F_u=F_u)
-    found = [f for f in scan.folds(exact_sweep, F_u) if abs(f.M_act) < 1e5]
+    found = [f for f in scan.folds(exact_sweep, F_u) if abs(f.retraction_moment) < 1e5]
     assert found
     for f in found:
         x, p1 = g.static_state(f.theta_ov, p)
-        assert p1[g.param_index("M_act")] == pytest.approx(f.M_act, rel=1e-8)
+        assert p1[g.param_index("M_act")] == pytest.approx(f.retraction_moment, rel=1e-8)
         # K from Pinocchio's Hessians (not from the scan's IFT) vanishes at the fold; compare it
         # with its size 1 deg away
-        K = g.reduced_stiffness(x, p1)
+        K = _hessian_stiffness(g, x, p1)
         x2, p2 = g.static_state(f.theta_ov + 1 * DEG, p)
-        assert abs(K) < 1e-5 * abs(g.reduced_stiffness(x2, p2))
-        # and the stability does change across it
+        assert abs(K) < 1e-5 * abs(_hessian_stiffness(g, x2, p2))
+        # and the stability does change across it, for the package's stiffness too
         xa, pa = g.static_state(f.theta_ov - 0.2 * DEG, p)
         xb, pb = g.static_state(f.theta_ov + 0.2 * DEG, p)
+        assert _hessian_stiffness(g, xa, pa) * _hessian_stiffness(g, xb, pb) < 0
         assert g.reduced_stiffness(xa, pa) * g.reduced_stiffness(xb, pb) < 0
 
 
 def test_paper_reduced_stiffness_equals_the_hessian_stiffness_for_the_exact_model(exact_sweep):
-    # the virtual-work identity K = M' theta1' (used by PaperModel) on the conservative exact model,
-    # whose reduced_stiffness is z^T K z from second derivatives: the two must agree
+    # the virtual-work identity K = M' theta1' (the sweep's, and statics.reduced_stiffness) on the
+    # conservative exact model, against z^T K z from second derivatives: they must agree
     g = exact_sweep.model
     for s in (-45 * DEG, 30 * DEG, 55 * DEG):
         c = exact_sweep.at(s)
         x, p = g.static_state(s, g.parameter_vector(F_u=2500.0))
-        assert c.stiffness(2500.0) == pytest.approx(g.reduced_stiffness(x, p), rel=1e-6)
+        assert c.stiffness(2500.0) == pytest.approx(_hessian_stiffness(g, x, p), rel=1e-6)
+        assert g.reduced_stiffness(x, p) == pytest.approx(_hessian_stiffness(g, x, p), rel=1e-8)
 
 
 # ----------------------------------------------------------------------------- cusp
@@ -120,25 +136,26 @@ def test_paper_reduced_stiffness_equals_the_hessian_stiffness_for_the_exact_mode
 def test_cusp_satisfies_the_cusp_condition_and_merges_two_folds(which, exact_sweep, paper_sweep):
     sw = exact_sweep if which == "exact" else paper_sweep
     c = scan.cusp(sw)
-    assert c.kind == "smooth"
-    assert abs(c.a2_plus_Fb2) < 1e-5 * c.scale            # a'' + F_u b'' = 0
+    assert c.shape == "smooth"
+    assert abs(c.diagnostics["a2_plus_Fb2"]) < 1e-5 * c.diagnostics["scale"]      # a'' + F_u b'' = 0
     # just below the critical force two folds on the above branch, just above none, near the cusp
-    near = lambda F: [f for f in scan.folds(sw, F) if abs(f.theta_ov - c.theta_ov) < 10 * DEG]
-    assert len(near(c.F_u * 0.995)) == 2
-    assert len(near(c.F_u * 1.005)) == 0
+    near = lambda F: [f for f in scan.folds(sw, F) if abs(f.theta_ov - c.critical_unlock_angle) < 10 * DEG]
+    assert len(near(c.critical_unlock_force * 0.995)) == 2
+    assert len(near(c.critical_unlock_force * 1.005)) == 0
     # the fold locus F = -a'/b' from finite differences of a and b (static states only)
     m, h = sw.model, 1e-5
     p0, p1 = m.parameter_vector(F_u=0.0), m.parameter_vector(F_u=1000.0)
-    da = (_M(m, c.theta_ov + h, p0) - _M(m, c.theta_ov - h, p0)) / (2 * h)
-    d1 = (_M(m, c.theta_ov + h, p1) - _M(m, c.theta_ov - h, p1)) / (2 * h)
-    assert -da / ((d1 - da) / 1000.0) == pytest.approx(c.F_u, rel=1e-6)
+    th = c.critical_unlock_angle
+    da = (_M(m, th + h, p0) - _M(m, th - h, p0)) / (2 * h)
+    d1 = (_M(m, th + h, p1) - _M(m, th - h, p1)) / (2 * h)
+    assert -da / ((d1 - da) / 1000.0) == pytest.approx(c.critical_unlock_force, rel=1e-6)
 
 
 def test_the_two_models_agree_on_the_cusp_within_the_projection_effect(exact_sweep, paper_sweep):
     # same attachments, same parameters: the paper's projection moves F_c by well under 5 %
     ce, cp = scan.cusp(exact_sweep), scan.cusp(paper_sweep)
-    assert cp.F_u == pytest.approx(ce.F_u, rel=0.05)
-    assert cp.theta_ov == pytest.approx(ce.theta_ov, abs=2 * DEG)
+    assert cp.critical_unlock_force == pytest.approx(ce.critical_unlock_force, rel=0.05)
+    assert cp.critical_unlock_angle == pytest.approx(ce.critical_unlock_angle, abs=2 * DEG)
 
 
 # ----------------------------------------------------------------------------- regions
@@ -153,7 +170,7 @@ def test_region_boundaries_are_the_edge_forces_and_the_cusp(exact_sweep):
     # the locked band in F_u is bounded by the unlock curve at the two straight-side-stay angles,
     # the above incomplete band by the cusp: check the classification just inside/outside each
     lo_F, hi_F = scan.edge_forces(exact_sweep)
-    Fc = scan.cusp(exact_sweep).F_u
+    Fc = scan.cusp(exact_sweep).critical_unlock_force
     assert scan.region(exact_sweep, hi_F * 0.99) == "locked"
     assert scan.region(exact_sweep, hi_F * 1.01) == "above_incomplete"
     assert scan.region(exact_sweep, lo_F * 1.01) == "locked"

@@ -241,6 +241,9 @@
   <!-- Retraction actuator: a moment about OX on the strut, conjugate to theta1 (paper eq. 9). -->
   <mlg:joint_moment name="retraction_actuator" joint="strut_hinge" moment="M_act"/>
 
+  <!-- Up-lock: it catches the strut at theta1 = theta1_retracted, the end of the retraction stage. -->
+  <mlg:uplock joint="strut_hinge" angle="theta1_retracted"/>
+
   <!-- Over-centre angle theta_ov = theta4 - theta5: the signed angle, about the lock knee's axis,
        from the upper lock link (H -> E) to the lower one (E -> P).  Zero when the lock links are
        straight; positive = above over-centre. -->

@@ -67,11 +67,12 @@ import pinocchio as pin
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from .errors import AssemblyError
-from .gear import _cross
+from ..errors import AssemblyError
+from ..model import statics
+from ..model.exact import _cross
+from ..paper import DEG
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-DEG = math.pi / 180.0
 
 
 # ---------------------------------------------------------------------------------- inputs
@@ -171,7 +172,7 @@ class GearDynamics:
         self.stop = stop
         self._e = gear.overcentre_gradient()           # d theta_ov / dq (constant)
         self._q = gear.assemble(theta_ov=0.0)          # seed for the closure Newton
-        self._z = gear.tangent_of_configuration(self._q)
+        self._z = self.tangent(gear.closure_equations(self._q)[1])
         self.n_rhs = 0
         self._zero_lam = np.zeros(gear.nc)
 
@@ -185,10 +186,9 @@ class GearDynamics:
             q = g.assemble(theta_ov=theta, seed=self._q)
         else:
             q = self._q + self._z * dth          # first-order predictor along the curve
-        q[g._knee_q] = g.theta_ov_ref - theta
+        q = g.with_overcentre_angle(q, theta)
         for _ in range(30):
-            pin.computeJointJacobians(self.model, self.data, q)
-            c, Jc, info = g._closures(q)
+            c, Jc, info = g.closure_equations(q)
             if float(np.max(np.abs(c))) < 1e-12:
                 break
             A = np.vstack([Jc, self._e])
@@ -213,10 +213,10 @@ class GearDynamics:
         pin.forwardKinematics(m, d, q, v, np.zeros(self.nq))
         drift = np.empty(self.gear.nc)
         for cl, _dvec, _Jd, W, _Jw in info:
-            a = self._point_accel(cl["s1"]) - self._point_accel(cl["s2"])
+            a = self._point_accel(cl.end1) - self._point_accel(cl.end2)
             # the H loop keeps the two in-plane rows; its gap d is 0 on the manifold, so
             # d^2/dt^2 (W^T d) = W^T d_ddot (the terms with d and d_dot vanish)
-            drift[cl["rows"]] = a if W is None else W.T @ a
+            drift[cl.rows] = a if W is None else W.T @ a
         A = np.vstack([Jc, self._e])
         return np.linalg.solve(A, -np.concatenate([drift, [0.0]]))
 
@@ -281,8 +281,8 @@ class GearDynamics:
         rcms = pin.StdVec_RigidConstraintModel()
         rcds = pin.StdVec_RigidConstraintData()
         for cl in g.closures:
-            rcm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, m, cl["s1"].joint, cl["s1"].body,
-                                           cl["s2"].joint, cl["s2"].body, pin.ReferenceFrame.LOCAL)
+            rcm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, m, cl.end1.joint, cl.end1.body,
+                                           cl.end2.joint, cl.end2.body, pin.ReferenceFrame.LOCAL)
             rcms.append(rcm)
             rcds.append(rcm.createData())
         pin.initConstraintDynamics(m, d, rcms, rcds)
@@ -298,7 +298,7 @@ class GearDynamics:
         """Integrate from (theta0, theta_dot0) at t = 0 to t_end (s) with the parameters ``p``
         (default: the file's) overridden by ``ramps`` (a LinearRamp or a list of them).
 
-        Ends early when the strut reaches ``theta1_retracted`` (if ``stop_at_retracted``), when
+        Ends early when the strut reaches the up-lock's angle (if ``stop_at_retracted``), when
         |theta_ov| exceeds ``theta_max``, or (``stop_at_snap``) when |theta_dot| first exceeds
         ``snap_rate``, or when theta_ov rises through ``theta_exit``.  ``snap_rate`` (rad/s) and
         ``quiet_time`` (s) define a snap (module docstring).  On the lock-link stop the state is
@@ -309,12 +309,9 @@ class GearDynamics:
         ramps = [ramps] if isinstance(ramps, LinearRamp) else list(ramps)
         base = g.parameter_vector() if p is None else np.asarray(p, float).copy()
         idx = [(g.param_index(r.param), r) for r in ramps]
-        stop_angle = float(base[g.param_index(g.stop_parameter)]) if (self.stop and g.stop_parameter) else None
-        try:
-            t1_ret = float(base[g.param_index("theta1_retracted")])
-        except Exception:
-            t1_ret = 60 * DEG
-        i_t1 = g._qidx[g.description.joint_moments[0].joint]
+        roles = g.roles
+        stop_angle = roles.stop_angle.value(base) if (self.stop and roles.stop_angle.present) else None
+        t1_ret = roles.retracted_angle.value(base) if stop_at_retracted else math.inf
 
         def params(t):
             pv = base.copy()
@@ -330,7 +327,7 @@ class GearDynamics:
         ev_stop.terminal, ev_stop.direction = True, -1
 
         def ev_retracted(t, y):
-            return float(self.configuration(y[0])[0][i_t1]) - t1_ret
+            return g.retraction_angle(self.configuration(y[0])[0]) - t1_ret
         ev_retracted.terminal, ev_retracted.direction = True, 1
 
         def ev_fast(t, y):
@@ -467,25 +464,6 @@ def _find_snaps(sim: Simulation, params, gear, snap_rate, quiet_time, names) -> 
 
 
 # ---------------------------------------------------------------------------------- drivers
-def static_equilibrium(gear, p: np.ndarray, theta_lo: float, theta_hi: float, n: int = 40,
-                       dyn: "GearDynamics | None" = None, pick: str = "first") -> float:
-    """The stable equilibrium with theta_ov in (theta_lo, theta_hi) at the parameters p: a root of
-    the generalized force along the curve, Q(theta) = -dV/dtheta, with dQ/dtheta < 0; if several,
-    the one nearest theta_lo (``pick="first"``) or theta_hi (``pick="last"``).  (Q is regular
-    where the moment-for-equilibrium diverges, e.g. in the locked band.)  Returns theta (rad)."""
-    dyn = GearDynamics(gear) if dyn is None else dyn
-    f = lambda t: dyn.terms(t, 0.0, p)["force"]  # noqa: E731
-    grid = np.linspace(theta_lo, theta_hi, n)
-    vals = [f(t) for t in grid]
-    order = range(n - 1) if pick == "first" else range(n - 2, -1, -1)
-    for i in order:
-        if vals[i] > 0 >= vals[i + 1]:            # Q falls through zero: a stable root
-            return brentq(f, grid[i], grid[i + 1], xtol=1e-13)
-    raise ValueError(f"no stable equilibrium with theta_ov in [{math.degrees(theta_lo):.1f}, "
-                     f"{math.degrees(theta_hi):.1f}] deg at M_act = {p[gear.param_index('M_act')]:.1f} N*m, "
-                     f"F_u = {p[gear.param_index('F_u')]:.1f} N")
-
-
 @dataclass
 class RampResult:
     """One slow ramp of M_act at a fixed F_u, started on a stable equilibrium."""
@@ -507,68 +485,23 @@ def moment_ramp(gear, unlock_force: float, moment_start: float, moment_end: floa
     ``stop_after_snap`` ends the run at the snap's start (a fold search then costs one quasi-static
     approach); the run also ends when the strut is retracted (no snap: ``snap_moment`` None)."""
     dyn = GearDynamics(gear) if dyn is None else dyn
-    pv = gear.parameter_vector(base=p, F_u=unlock_force, M_act=moment_start)
+    roles = gear.roles
+    M = roles.retraction_moment.name
+    pv = gear.parameter_vector(base=p, **{roles.unlock_force.name: unlock_force, M: moment_start})
     if pick is None:
         pick = "first" if moment_end > moment_start else "last"
-    th0 = static_equilibrium(gear, pv, *theta_bracket, dyn=dyn, pick=pick)
-    ramp = LinearRamp.at_rate("M_act", moment_start, moment_end, rate)
+    th0 = statics.stable_equilibrium(gear, pv, *theta_bracket, n=40, pick=pick).theta_ov
+    ramp = LinearRamp.at_rate(M, moment_start, moment_end, rate)
     # start on the quasi-static path: theta_dot0 = (dtheta/dM_act) * rate, with dtheta/dM_act =
     # (dtheta1/dtheta_ov) / k_red (the moment's generalized force along the curve over the reduced
     # stiffness); starting at rest would set off a free oscillation that a threshold can take for a snap
     h = 1e-6
     T = dyn.terms(th0, 0.0, pv)
-    i1 = gear.q_index(gear.description.joint_moments[0].joint)
     k_red = -(dyn.terms(th0 + h, 0.0, pv)["force"] - dyn.terms(th0 - h, 0.0, pv)["force"]) / (2 * h)
-    thd0 = float(T["z"][i1]) / k_red * ramp.rate
+    thd0 = float(gear.retraction_gradient() @ T["z"]) / k_red * ramp.rate
     sim_kw.setdefault("theta_dot0", thd0)
     t_end = ramp.t_end
     sim_kw.setdefault("max_step", max(ramp.duration / 200.0, 1e-3))
     sim = dyn.simulate(th0, ramp, t_end, p=pv, stop_at_snap=stop_after_snap, **sim_kw)
-    snap = sim.snaps[0].params_start["M_act"] if sim.snaps else None
+    snap = sim.snaps[0].params_start[M] if sim.snaps else None
     return RampResult(float(unlock_force), ramp.rate, float(moment_start), th0, snap, sim)
-
-
-# ---------------------------------------------------------------------------------- reference folds
-@dataclass
-class MomentFold:
-    """A fold of the equilibria in M_act at fixed F_u, from the continuation package."""
-    unlock_force: float          # N
-    retraction_moment: float     # N*m
-    theta_ov: float              # rad
-    kind: str                    # "max": a rising M_act snaps past it (retraction, theta_ov up);
-                                 # "min": a falling M_act snaps past it (extension, theta_ov down)
-    x: np.ndarray
-    p: np.ndarray
-
-
-def moment_folds(gear, unlock_force: float, theta_lo: float, theta_hi: float, n: int = 48,
-                 p: np.ndarray | None = None) -> list[MomentFold]:
-    """Folds of M_act(theta_ov) on (theta_lo, theta_hi) at F_u: the local extrema of the moment
-    that holds each configuration (``Gear.static_state``, a 1-D scan), each refined by Newton on
-    the minimally augmented fold system (``continuation.locate_fold``).  Sorted by theta_ov."""
-    import continuation as cont
-    from .problems import equilibrium_problem
-
-    pv = gear.parameter_vector(base=p, F_u=unlock_force)
-    iM = gear.param_index("M_act")
-    grid = np.linspace(theta_lo, theta_hi, n)
-    xs, Ms, seed = [], [], None
-    for th in grid:
-        x, pe = gear.static_state(th, pv, free="M_act", seed=seed)
-        seed = x
-        xs.append((x, pe))
-        Ms.append(pe[iM])
-    Ms = np.array(Ms)
-    dM = np.diff(Ms)
-    out = []
-    for i in range(1, len(dM)):
-        if np.sign(dM[i - 1]) != np.sign(dM[i]):
-            x, pe = xs[i]
-            prob = equilibrium_problem(gear, x, pe)
-            fp = cont.locate_fold(prob, x, prob.p_dict(pe), param="M_act")
-            if not fp.converged:
-                continue
-            pf = prob.p_vector(fp.p)
-            out.append(MomentFold(float(unlock_force), float(fp.p["M_act"]), gear.overcentre_angle(fp.x),
-                                  "max" if dM[i - 1] > 0 else "min", fp.x, pf))
-    return sorted(out, key=lambda f: f.theta_ov)

@@ -1,8 +1,8 @@
-"""Continuation problems built from a gear model (the exact ``Gear`` or the ``PaperModel``).
+"""Continuation problems built from a model (``mlg_pin.model.protocol.Model``).
 
-Both models offer the same interface (``residual``, ``jacobian``, ``overcentre_angle``,
-``retraction_angle``, ``reduced_stiffness``, ``state_scale``, ``param_names``); this module
-wraps them as ``continuation.Problem`` objects without knowing which one it has.
+``equilibrium_problem`` wraps F(x; p) = 0 with theta_ov and theta1 as observables and the reduced
+stiffness as stability; ``HeldOvercentre`` holds theta_ov and frees one force parameter (paper
+Sec. V.B).  Nothing here knows which model it has or what its parameters are called.
 """
 from __future__ import annotations
 
@@ -10,9 +10,15 @@ import numpy as np
 
 import continuation as cont
 
-# Typical magnitudes of the parameters, for the arclength norm (SI).
-PARAM_SCALE = {"M_act": 1.0e4, "F_u": 1.0e3, "k": 1.0e3, "l_u": 0.1, "s_u": 0.1, "s_l": 0.1,
-               "u_u": 0.1, "u_l": 0.1, "stop_angle": 0.1}
+from ..model import statics
+
+#: typical magnitude of a parameter by its SI unit, for the arclength norm
+UNIT_SCALE = {"N*m": 1.0e4, "N": 1.0e3, "N/m": 1.0e3, "m": 0.1, "rad": 0.1}
+
+
+def parameter_scale(model, name: str) -> float:
+    """Typical magnitude of a parameter (SI), from its unit."""
+    return UNIT_SCALE.get(model.description.parameters[name].si_unit, 1.0)
 
 
 class _Memo:
@@ -42,9 +48,9 @@ def equilibrium_problem(model, x0: np.ndarray, p: np.ndarray) -> cont.Problem:
         jac_p=lambda x, p: memo(x, p)[2],
         observables={"theta_ov": lambda x, p: model.overcentre_angle(x),
                      "theta1": lambda x, p: model.retraction_angle(x)},
-        stability=model.reduced_stiffness,
+        stability=lambda x, p: statics.reduced_stiffness(model, x, p, jac=memo(x, p)[1:]),
         x_scale=model.state_scale(),
-        p_scale={n: PARAM_SCALE.get(n, 1.0) for n in model.param_names},
+        p_scale={n: parameter_scale(model, n) for n in model.param_names},
     )
 
 
@@ -52,16 +58,16 @@ class HeldOvercentre:
     """The equilibrium with theta_ov held at a value and one force parameter freed (paper Sec. V.B:
     "using theta_ov as a fixed parameter and setting F_u as the state variable").
 
-    State y = (x, value of ``free``); equations F(x; p with free = y[-1]) = 0 and
-    theta_ov(x) = theta_ov_held.  The held angle becomes a parameter named ``theta_ov_held``.
+    State y = (x, value of ``free``, default the unlock force); equations F(x; p with free = y[-1])
+    = 0 and theta_ov(x) = theta_ov_held.  The held angle becomes a parameter named
+    ``theta_ov_held``.
     """
 
-    def __init__(self, model, free: str = "F_u"):
+    def __init__(self, model, free: str | None = None):
         self.model = model
-        self.free = free
-        self.ifree = model.param_index(free)
+        self.free = model.roles.unlock_force.name if free is None else free
+        self.ifree = model.param_index(self.free)
         self.names = list(model.param_names) + ["theta_ov_held"]
-        self.grad = None
         self._memo = _Memo(model)
 
     def _split(self, y, p):
@@ -92,12 +98,14 @@ class HeldOvercentre:
 
     def problem(self, y0: np.ndarray, p: np.ndarray, theta_ov_held: float) -> cont.Problem:
         p0 = dict(zip(self.names, list(map(float, p)) + [float(theta_ov_held)]))
-        scale = np.append(self.model.state_scale(), PARAM_SCALE.get(self.free, 1.0))
+        m = self.model
+        scale = np.append(m.state_scale(), parameter_scale(m, self.free))
+        p_scale = {n: parameter_scale(m, n) for n in m.param_names}
+        p_scale["theta_ov_held"] = 1.0
         return cont.Problem(
             self.residual, y0, p0,
             jac_x=lambda y, q: self._jac(y, q)[0], jac_p=lambda y, q: self._jac(y, q)[1],
             observables={self.free: lambda y, q: float(y[-1]),
-                         "theta1": lambda y, q: self.model.retraction_angle(y[:-1])},
-            x_scale=scale,
-            p_scale={n: PARAM_SCALE.get(n, 1.0) for n in self.names},
+                         "theta1": lambda y, q: m.retraction_angle(y[:-1])},
+            x_scale=scale, p_scale=p_scale,
         )

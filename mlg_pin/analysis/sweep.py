@@ -33,60 +33,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
-from .errors import GearError
+from .. import paper
+from ..errors import GearError
+from ..model import statics
+from .folds import Cusp, Fold, moment_line, piece_of
 
-F_REF = 1000.0              # N: the second F_u of the two solves giving b (any value: linearity)
-DEG = math.pi / 180.0
-REGIONS = ("above_unlocked", "above_incomplete", "locked", "below_incomplete", "below_unlocked")
-
-
-# ----------------------------------------------------------------------------- one point
-def _selector_gradient(model, fn, x):
-    """Gradient of a linear selector (overcentre_angle, retraction_angle) by central differences
-    (exact to rounding for a linear function)."""
-    n = x.size
-    g = np.zeros(n)
-    h = 1e-4
-    for i in range(n):
-        e = np.zeros(n)
-        e[i] = h
-        g[i] = (fn(x + e) - fn(x - e)) / (2 * h)
-    g[np.abs(g) < 1e-9] = 0.0
-    return g
-
-
-class _Grad:
-    def __init__(self):
-        self.cache = {}
-
-    def get(self, model, x):
-        key = id(model)
-        if key not in self.cache:
-            self.cache[key] = (model, _selector_gradient(model, model.overcentre_angle, x),
-                               _selector_gradient(model, model.retraction_angle, x))
-        return self.cache[key][1:]
-
-
-_GRADS = _Grad()
-
-
-def _tangent(model, x, p, j):
-    """(dx/ds, dp_j/ds) along the static_state curve with parameter j free (IFT, scaled)."""
-    Jx, Jp = model.jacobian(x, p)
-    n = Jx.shape[0]
-    g_ov, g_th = _GRADS.get(model, x)
-    S = model.state_scale()
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n] = Jx * S[None, :]
-    col = Jp[:, j]
-    cs = max(float(np.abs(col).max()), 1e-300)
-    M[:n, n] = col / cs
-    M[n, :n] = g_ov * S
-    rhs = np.zeros(n + 1)
-    rhs[n] = 1.0
-    y = np.linalg.solve(M, rhs)
-    dx = y[:n] * S
-    return dx, y[n] / cs, float(g_th @ dx)
+DEG = paper.DEG
 
 
 @dataclass
@@ -119,32 +71,23 @@ class CurvePoint:
 
 
 def curve_point(model, s, p, seed=None) -> CurvePoint:
-    """a, b, the unlock force and their derivatives at theta_ov = s (three static_state solves at
-    one geometry).  Quantities that are singular here (M_act where theta1' = 0) are NaN."""
+    """a, b, the unlock force and their derivatives at theta_ov = s (three static states at one
+    geometry).  Quantities that are singular here (the moment where theta1' = 0) are NaN."""
+    roles = model.roles
+    F = roles.unlock_force
     p = np.asarray(p, float)
-    iF, iM = model.param_index("F_u"), model.param_index("M_act")
     pu = p.copy()
-    pu[iM] = 0.0
-    xu, puu = model.static_state(s, pu, "F_u", seed=seed)
-    _, dFu, dth1 = _tangent(model, xu, puu, iF)
-    Fu = puu[iF]
+    pu[roles.retraction_moment.index] = 0.0
+    xu, puu = model.static_state(s, pu, F.name, seed=seed)
+    dxu, dFu = statics.tangent(model, xu, puu, F.name)
+    dth1 = float(model.retraction_gradient() @ dxu[: model.nq])
     a = b = da = db = math.nan
-    xa = xu
     try:
-        p0 = p.copy()
-        p0[iF] = 0.0
-        xa, pa = model.static_state(s, p0, "M_act", seed=xu)
-        p1 = p.copy()
-        p1[iF] = F_REF
-        x1, p1s = model.static_state(s, p1, "M_act", seed=xu)
-        _, da, _ = _tangent(model, xa, pa, iM)
-        _, d1, _ = _tangent(model, x1, p1s, iM)
-        a = pa[iM]
-        b = (p1s[iM] - a) / F_REF
-        db = (d1 - da) / F_REF
+        line = moment_line(model, s, p, seed=xu[: model.nq])
+        a, b, da, db = line.a, line.b, line.da, line.db
     except (GearError, np.linalg.LinAlgError):
         pass
-    return CurvePoint(s, model.retraction_angle(xu), dth1, a, b, da, db, Fu, dFu, xu)
+    return CurvePoint(s, model.retraction_angle(xu), dth1, a, b, da, db, F.value(puu), dFu, xu)
 
 
 # ----------------------------------------------------------------------------- sweep
@@ -256,22 +199,10 @@ def initial_overcentre_angle(sw: Sweep) -> float:
     return sw.cache["theta_ov0"]
 
 
-@dataclass
-class Fold:
-    theta_ov: float
-    M_act: float
-    F_u: float
-    theta1: float
-    change: str                 # stability with increasing theta_ov: "stable->unstable" or reverse
-
-    def as_dict(self):
-        return dict(theta_ov=self.theta_ov, M_act=self.M_act, F_u=self.F_u, theta1=self.theta1,
-                    change=self.change)
-
-
 def folds(sw: Sweep, F_u: float, refine: bool = True) -> list[Fold]:
     """Folds in M_act at fixed F_u along the whole sweep (zeros of psi = (a' + F_u b') theta1'^2),
-    refined by brentq (``refine=False``: grid resolution, linear interpolation)."""
+    refined by brentq (``refine=False``: grid resolution, linear interpolation).  Their piece is
+    given by the sweep's locked edges when both were found."""
     s = sw.s
     psi = np.array([c.psi(F_u) for c in sw.points])
     out = []
@@ -287,9 +218,18 @@ def folds(sw: Sweep, F_u: float, refine: bool = True) -> list[Fold]:
         k_after = sw.points[i + 1].stiffness(F_u)
         if not (k_before * k_after < 0):
             continue      # psi changed sign with theta1' (not a fold)
-        out.append(Fold(r, c.M_act(F_u), F_u, c.theta1,
-                        "stable->unstable" if k_before > 0 else "unstable->stable"))
+        # a' + F_u b' falls through zero at a maximum of the moment along theta_ov
+        rising = sw.points[i].da + F_u * sw.points[i].db > 0
+        out.append(Fold(c.M_act(F_u), F_u, r, c.theta1, _piece(sw, r), "max" if rising else "min",
+                        bool(k_before > 0), c.x))
     return out
+
+
+def _piece(sw: Sweep, theta_ov: float) -> str:
+    try:
+        return piece_of(theta_ov, locked_edges(sw)[1])
+    except GearError:
+        return ""
 
 
 def fold_locus(sw: Sweep):
@@ -298,17 +238,6 @@ def fold_locus(sw: Sweep):
     F = np.array([c.fold_force() for c in sw.points])
     M = np.array([c.M_act(f) if np.isfinite(f) else math.nan for c, f in zip(sw.points, F)])
     return s, F, M
-
-
-@dataclass
-class Cusp:
-    theta_ov: float
-    F_u: float
-    M_act: float
-    kind: str                   # "smooth" (d F_fold/ds = 0) or "corner" (slope jumps sign: a kink)
-    slopes: tuple               # one-sided slopes d F_fold / d theta_ov (N/rad) left and right
-    a2_plus_Fb2: float          # a'' + F_u b'' at the cusp (0 at a smooth cusp)
-    scale: float                # |a''| + |F_u b''| for judging it
 
 
 def _fold_force_at(sw, s):
@@ -359,7 +288,8 @@ def cusp(sw: Sweep, side="above", h=2e-4) -> Cusp:
     cm, cp = sw.at(r - h), sw.at(r + h)
     a2 = (cp.da - cm.da) / (2 * h)
     b2 = (cp.db - cm.db) / (2 * h)
-    return Cusp(r, Fc, c0.M_act(Fc), kind, (left, right), a2 + Fc * b2, abs(a2) + abs(Fc * b2))
+    return Cusp(Fc, r, c0.M_act(Fc), side, shape=kind,
+                diagnostics=dict(slopes=(left, right), a2_plus_Fb2=a2 + Fc * b2, scale=abs(a2) + abs(Fc * b2)))
 
 
 def operating_state(sw: Sweep, F_u: float) -> float:
@@ -398,9 +328,9 @@ def region(sw: Sweep, F_u: float) -> str:
         return "locked"
     fl = folds(sw, F_u, refine=False)
     if s_star >= hi:
-        ahead = [f for f in fl if f.theta_ov > s_star and f.change == "stable->unstable"]
+        ahead = [f for f in fl if f.theta_ov > s_star and f.stable_below]
         return "above_incomplete" if ahead else "above_unlocked"
-    ahead = [f for f in fl if f.theta_ov < s_star and f.change == "unstable->stable"]
+    ahead = [f for f in fl if f.theta_ov < s_star and not f.stable_below]
     return "below_incomplete" if ahead else "below_unlocked"
 
 
@@ -425,12 +355,12 @@ def observables(model, p=None, forces=(6000.0, 5000.0, 3500.0, 2500.0, 1500.0, 0
         out["theta_ov0"] = math.nan
     try:
         c = cusp(sw, "above")
-        out.update(critical_unlock_force=c.F_u, critical_unlock_angle=c.theta_ov,
-                   cusp_M_act=c.M_act, cusp_kind=c.kind)
+        out.update(critical_unlock_force=c.critical_unlock_force, critical_unlock_angle=c.critical_unlock_angle,
+                   cusp_M_act=c.retraction_moment, cusp_kind=c.shape)
         try:
             # where the gear sits (M_act = 0) when driven by exactly the critical force: the other
             # reading of the paper's "critical unlocked position" (Sec. V.C's 20-33.6 deg band)
-            out["operating_angle_at_critical_force"] = operating_state(sw, c.F_u)
+            out["operating_angle_at_critical_force"] = operating_state(sw, c.critical_unlock_force)
         except GearError:
             out["operating_angle_at_critical_force"] = math.nan
     except (GearError, ValueError):

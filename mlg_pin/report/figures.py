@@ -1,6 +1,7 @@
 """Figures in the paper's style: stable solid, unstable dashed, folds and cusps marked, units on
 the axes (degrees, kN, kN·m).  Kept apart from the computing modules; every function takes
-computed results and a path, and writes one PNG atomically."""
+computed results and a path, and writes one PNG atomically.  Parameters are read off the branches
+(``Branch.param``, ``Branch.params``) or given by role (``Names``), never by the gear's names."""
 from __future__ import annotations
 
 import math
@@ -13,7 +14,23 @@ import numpy as np  # noqa: E402
 
 from continuation.plotting import plot_branch  # noqa: E402
 
-from .atomic import save_figure  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+
+from .io import save_figure  # noqa: E402
+
+
+@dataclass(frozen=True)
+class Names:
+    """The parameter names of a model's roles that the figures need."""
+    moment: str
+    force: str
+    spring: tuple = ()
+
+    @classmethod
+    def of(cls, model) -> "Names":
+        r = model.roles
+        spring = tuple(x.name for x in r.spring) if r.spring_stiffness.parameter else ()
+        return cls(r.retraction_moment.name, r.unlock_force.name, spring)
 
 ABOVE, BELOW, UNLOCK = "black", "0.45", "0.72"
 REGION_COLOURS = {"above_unlocked": "#d8ecd0", "above_incomplete": "#f5e7c0", "locked": "#f2c9c4",
@@ -28,14 +45,14 @@ def _save(fig, path):
 
 
 def _moment_branch(ax, br, color, label=None):
-    return plot_branch(br, y=np.degrees(br.observables["theta_ov"]), x=br.param_values("M_act") / 1e3,
+    return plot_branch(br, y=np.degrees(br.observables["theta_ov"]), x=br.param_values(str(br.param)) / 1e3,
                        ax=ax, color=color, label=label, annotate=False, lw=1.6)
 
 
 def _mark_folds(ax, br, name="FP"):
     for sp in br.points("LP"):
-        ax.plot(sp.p["M_act"] / 1e3, math.degrees(sp.observables["theta_ov"]), "o", color="tab:red", ms=6)
-        ax.annotate(name, (sp.p["M_act"] / 1e3, math.degrees(sp.observables["theta_ov"])),
+        ax.plot(sp.p[str(br.param)] / 1e3, math.degrees(sp.observables["theta_ov"]), "o", color="tab:red", ms=6)
+        ax.annotate(name, (sp.p[str(br.param)] / 1e3, math.degrees(sp.observables["theta_ov"])),
                     textcoords="offset points", xytext=(5, 3), fontsize=8, color="tab:red")
 
 
@@ -46,7 +63,7 @@ def _moment_axes(ax):
     ax.grid(alpha=0.3)
 
 
-def cycle_figure(cycle, path, title=""):
+def cycle_figure(cycle, path, title="", names: Names | None = None):
     """Fig. 5: the retraction and extension cycle."""
     fig, ax = plt.subplots(figsize=(7.5, 5.2))
     _moment_branch(ax, cycle.above_branch, ABOVE, "above over-centre, $F_u$ = 6 kN")
@@ -58,7 +75,7 @@ def cycle_figure(cycle, path, title=""):
     for st in cycle.stages:
         if st.name in ("unlock", "release"):
             for br in st.branches:
-                ax.plot(br.param_values("M_act") / 1e3, np.degrees(br.observables["theta_ov"]), "-",
+                ax.plot(br.param_values(names.moment) / 1e3, np.degrees(br.observables["theta_ov"]), "-",
                         color=UNLOCK, lw=3, alpha=0.8, label="unlock force alone" if st.name == "unlock" else None)
     fu, stp = cycle.fold_up, cycle.stop
     ax.annotate("", xy=(stp.retraction_moment / 1e3, math.degrees(stp.theta_ov)),
@@ -79,7 +96,7 @@ def cycle_figure(cycle, path, title=""):
     _save(fig, path)
 
 
-def cases_figure(cases, path, title=""):
+def cases_figure(cases, path, title="", names: Names | None = None):
     """Fig. 7: the branches for six unlock forces."""
     fig, axes = plt.subplots(2, 3, figsize=(13, 7.5), sharey=True)
     for ax, case in zip(axes.flat, cases):
@@ -95,14 +112,15 @@ def cases_figure(cases, path, title=""):
     _save(fig, path)
 
 
-def fold_loci_figure(loci, cusps, edges, path, title=""):
+def fold_loci_figure(loci, cusps, edges, path, title="", names: Names | None = None):
     """Figs. 8b and 9: the fold loci in (M_act, F_u) with the cusps, and near the above cusp."""
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 5))
     for side, br in loci.items():
         c = ABOVE if side == "above" else BELOW
-        a1.plot(br.param_values("M_act") / 1e3, br.param_values("F_u") / 1e3, "-", color=c,
+        moment, force = br.params
+        a1.plot(br.param_values(moment) / 1e3, br.param_values(force) / 1e3, "-", color=c,
                 label=f"folds, {side} over-centre")
-        a2.plot(np.degrees(br.observables["theta_ov"]), br.param_values("F_u") / 1e3, "-", color=c)
+        a2.plot(np.degrees(br.observables["theta_ov"]), br.param_values(force) / 1e3, "-", color=c)
     for side, cu in cusps.items():
         a1.plot(cu.retraction_moment / 1e3, cu.critical_unlock_force / 1e3, "*", ms=14, color="tab:red")
         a1.annotate(f"cusp {cu.critical_unlock_force / 1e3:.3f} kN", (cu.retraction_moment / 1e3,
@@ -130,7 +148,7 @@ def fold_loci_figure(loci, cusps, edges, path, title=""):
     _save(fig, path)
 
 
-def region_map_figure(boundaries, cases, path, title=""):
+def region_map_figure(boundaries, cases, path, title="", names: Names | None = None):
     """Fig. 8: the five regions over F_u, their boundaries and the six cases."""
     fig, ax = plt.subplots(figsize=(8, 3.2))
     order = ["below_unlocked", "below_incomplete", "locked", "above_incomplete", "above_unlocked"]
@@ -153,17 +171,17 @@ def region_map_figure(boundaries, cases, path, title=""):
     _save(fig, path)
 
 
-def table2_figure(rows, path, title=""):
+def table2_figure(rows, path, title="", names: Names | None = None):
     """Fig. 10: per Table 2 case, the unlock curve (F_u vs theta_ov at M_act = 0), the fold locus
     and its cusp."""
     fig, ax = plt.subplots(figsize=(7.5, 5))
     colours = ["tab:blue", "tab:orange", "tab:green"]
     for (label, unlock_br, locus, cu), c in zip(rows, colours):
         if unlock_br is not None:
-            ax.plot(np.degrees(unlock_br.observables["theta_ov"]), unlock_br.param_values("F_u") / 1e3, "-",
+            ax.plot(np.degrees(unlock_br.observables["theta_ov"]), unlock_br.param_values(str(unlock_br.param)) / 1e3, "-",
                     color=c, lw=1, label=f"unlock curve, {label}")
         if locus is not None:
-            ax.plot(np.degrees(locus.observables["theta_ov"]), locus.param_values("F_u") / 1e3, "--", color=c,
+            ax.plot(np.degrees(locus.observables["theta_ov"]), locus.param_values(locus.params[1]) / 1e3, "--", color=c,
                     label=f"folds, {label}")
         ax.plot(math.degrees(cu.critical_unlock_angle), cu.critical_unlock_force / 1e3, "o", color="k")
     ax.set_xlabel(r"over-centre angle $\theta_{ov}$ (deg)")
@@ -176,13 +194,15 @@ def table2_figure(rows, path, title=""):
     _save(fig, path)
 
 
-def hold_force_figure(curves, path, title=""):
-    """Fig. 11: F_u holding theta_ov = 0 at M_act = 0, against k, l_u and s_l."""
-    units = {"k": ("spring stiffness $k$ (kN/m)", 1e-3), "l_u": ("free length $l_u$ (m)", 1.0),
-             "s_l": ("attachment point $s_l$ (m)", 1.0)}
+def hold_force_figure(curves, path, title="", names: Names | None = None):
+    """Fig. 11: F_u holding theta_ov = 0 at M_act = 0, against the lock spring's stiffness, free
+    length and lower attachment (the paper's k, l_u, s_l)."""
+    labels = [("spring stiffness $k$ (kN/m)", 1e-3), ("free length $l_u$ (m)", 1.0),
+              ("attachment point $s_l$ (m)", 1.0)]
+    spring = list(names.spring) if names is not None else []
     fig, axes = plt.subplots(1, len(curves), figsize=(4.2 * len(curves), 3.8))
     for ax, cv in zip(np.atleast_1d(axes), curves):
-        lab, f = units[cv.parameter]
+        lab, f = labels[spring.index(cv.parameter)] if cv.parameter in spring else (f"{cv.parameter} (SI)", 1.0)
         ax.plot(cv.values * f, cv.unlock_force / 1e3, "k-")
         for v, fu in cv.limit_points:
             ax.plot(v * f, fu / 1e3, "o", color="tab:red")

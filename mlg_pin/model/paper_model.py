@@ -47,9 +47,9 @@ import os
 
 import numpy as np
 
-from .parameters import NamedParameters
+from ..errors import AssemblyError, GearFileError
 from .description import GearDescription, load_description
-from .errors import AssemblyError, ConvergenceError, GearFileError, ParameterError
+from .protocol import NamedParameters
 
 GEOMETRY_NAMES = ("X1", "Y1", "Z1", "theta1", "x2", "y2", "z2", "theta2", "x3", "y3", "z3", "theta3",
                   "x4", "y4", "z4", "theta4", "x5", "y5", "z5", "theta5")
@@ -107,9 +107,12 @@ def euler_xyz(alpha, beta, gamma) -> np.ndarray:
 
 
 class PaperModel(NamedParameters):
-    """The paper's equations 1-14 on the geometry of a gear URDF (same interface as ``Gear``)."""
+    """The paper's equations 1-14 on the geometry of a gear URDF (``mlg_pin.model.protocol.Model``,
+    like ``Gear``)."""
 
-    _AFFINE = ("M_act", "F_u", "k", "l_u")
+    geometry_rows = slice(0, 19)         # eq. 5
+    force_rows = slice(19, 33)           # eq. 14
+    _LINK4_MOMENT, _LINK5_MOMENT = 19 + 6, 19 + 9   # rows: link 4 about P, link 5 about E
 
     # ------------------------------------------------------------------ construction
     def __init__(self, description: GearDescription):
@@ -207,7 +210,6 @@ class PaperModel(NamedParameters):
         self.ov_sign = 1.0 if axis @ self.T_prime[0] > 0 else -1.0
         self.nq = _NG
         self.nx = _NG + _NF
-        self.stop_parameter = desc.stops[0].lower.parameter if desc.stops else None
 
     def _link_number(self, link: str) -> int:
         for i, ln in self.links.items():
@@ -238,7 +240,7 @@ class PaperModel(NamedParameters):
 
     @classmethod
     def load(cls, path: str | os.PathLike | None = None) -> "PaperModel":
-        from .gear import bundled_urdf
+        from .exact import bundled_urdf
         return cls(load_description(bundled_urdf() if path is None else path))
 
     # ------------------------------------------------------------------ parameters (as Gear)
@@ -452,6 +454,22 @@ class PaperModel(NamedParameters):
         """theta1 (rad), positive retracting."""
         return float(np.real(x[3]))
 
+    def retraction_gradient(self) -> np.ndarray:
+        """d theta1 / d(geometry) (constant)."""
+        g = np.zeros(_NG)
+        g[3] = 1.0
+        return g
+
+    def stop_column(self, x) -> np.ndarray:
+        """dF/dr of the over-centre stop's reaction r (positive pushing theta_ov up): a pair of
+        moments about the local x axis between the lock links, ov_sign * r on link 4 and -ov_sign * r
+        on link 5 (virtual work r d theta_ov = r ov_sign (d theta4 - d theta5)); each enters its
+        link's moment balance (eq. 6) as an applied moment."""
+        s = np.zeros(self.nx)
+        s[self._LINK4_MOMENT] = self.ov_sign
+        s[self._LINK5_MOMENT] = -self.ov_sign
+        return s
+
     def state_scale(self) -> np.ndarray:
         """Typical magnitudes of the state components (m, rad, N)."""
         weight = sum(self.masses.values()) * float(np.linalg.norm(self.gravity))
@@ -551,85 +569,3 @@ class PaperModel(NamedParameters):
         if np.linalg.norm(self.geometric_residual(g)) > 1e-9:
             raise AssemblyError(f"eq. 5 is not closed at theta_ov = {math.degrees(theta_ov):.3f} deg")
         return g
-
-    # ------------------------------------------------------------------ statics
-    def _force_system(self, g, p):
-        """The balances are linear in the 13 forces: A f + b(p) = 0 at fixed geometry g."""
-        X = np.zeros((self.nx, _NF + 1))
-        X[:_NG] = g[:, None]
-        X[_NG:, 1:] = np.eye(_NF)
-        R = self.force_residual(X, np.repeat(np.asarray(p, float)[:, None], _NF + 1, axis=1))
-        return R[:, 1:] - R[:, :1], R[:, 0]
-
-    def static_state(self, theta_ov: float, p, free: str = "M_act", seed=None):
-        """Equilibrium at a prescribed theta_ov: assemble eq. 5, then solve the 14 balances (linear
-        in the 13 forces and in the free parameter M_act, F_u, k or l_u).  Returns (x, p)."""
-        if free not in self._AFFINE:
-            raise ParameterError(f"'{free}' does not enter the balances linearly (use one of {', '.join(self._AFFINE)})")
-        idx = self.param_index(free)
-        g = self.assemble(theta_ov=theta_ov, seed=seed)
-        p = np.asarray(p, float).copy()
-        p0 = p.copy()
-        p0[idx] = 0.0
-        p1 = p.copy()
-        p1[idx] = 1.0
-        A, b0 = self._force_system(g, p0)
-        b1 = self.force_residual(np.concatenate([g, np.zeros(_NF)]), p1)
-        M = np.hstack([A, (b1 - b0)[:, None]])
-        cond = np.linalg.cond(M)
-        if not np.isfinite(cond) or cond > 1e14:
-            raise AssemblyError("the paper's force balance is singular at this configuration")
-        sol = np.linalg.solve(M, -b0)
-        p[idx] = sol[-1]
-        x = np.concatenate([g, sol[:_NF]])
-        return x, p
-
-    def solve_equilibrium(self, x0, p, tol: float = 1e-9, max_iter: int = 50) -> np.ndarray:
-        """Newton on F(x; p) = 0 from x0 (damped in the angles); raises ConvergenceError on failure."""
-        x = np.array(x0, float)
-        p = np.asarray(p, float)
-        fq = fc = float("inf")
-        for _ in range(max_iter):
-            F = self.residual(x, p)
-            fc = float(np.linalg.norm(F[:19]))
-            fq = float(np.linalg.norm(F[19:])) / max(1.0, float(np.abs(x[_NG:]).max()))
-            if fq < tol and fc < tol:
-                return x
-            Jx, _ = self.jacobian(x, p)
-            try:
-                dx = np.linalg.solve(Jx, -F)
-            except np.linalg.LinAlgError:
-                raise ConvergenceError("equilibrium Newton: singular Jacobian (a fold or a "
-                                       "singular configuration)") from None
-            s = float(np.max(np.abs(dx[[3, 7, 11, 15, 19]])))
-            if s > 0.2:
-                dx *= 0.2 / s
-            x += dx
-        raise ConvergenceError(f"equilibrium Newton did not converge in {max_iter} steps "
-                               f"(force residual {fq:.3g}, closure {fc:.3g})")
-
-    def tangent(self, x, p, free: str = "M_act"):
-        """d(x, p_free)/d theta_ov along the static_state curve (implicit-function theorem)."""
-        Jx, Jp = self.jacobian(x, p)
-        n = self.nx
-        M = np.zeros((n + 1, n + 1))
-        M[:n, :n] = Jx
-        M[:n, n] = Jp[:, self.param_index(free)]
-        M[n, :_NG] = self.overcentre_gradient()
-        rhs = np.zeros(n + 1)
-        rhs[n] = 1.0
-        return np.linalg.solve(M, rhs)
-
-    def reduced_stiffness(self, x, p) -> float:
-        """Stiffness of the equilibrium about theta_ov (N*m/rad): K = (dM_act/dtheta_ov)(dtheta1/dtheta_ov)
-        along the static_state curve (M_act free, other parameters fixed).  > 0 stable, 0 at a fold.
-
-        Virtual work: on the 1-DOF curve (coordinate s = theta_ov) the retraction moment does the
-        work M dtheta1 = M theta1'(s) ds; the other loads give a generalized force -U'(s).  The net
-        generalized force is Q(s, M) = M theta1'(s) - U'(s), zero on the curve M_eq(s) = U'/theta1'.
-        The stiffness at fixed M is K = -dQ/ds = U'' - M theta1''.  Differentiating
-        M_eq theta1' = U' gives M_eq' theta1' + M_eq theta1'' = U'', so at M = M_eq:
-        K = M_eq'(s) theta1'(s).  (For the paper's balances U' is whatever eq. 14 makes it; the
-        identity needs only that M_act enters by its virtual work on theta1, as in eq. 9.)"""
-        z = self.tangent(np.asarray(x, float), p, "M_act")
-        return float(z[-1] * z[3])

@@ -19,7 +19,14 @@ Extension elements (namespace ``urn:mlg-pin``), see ``urdf/mlg.urdf`` for the bu
 ``<mlg:actuator name force action="push|pull">`` with two ends: a force along the line of its ends.
 ``<mlg:joint_moment name joint moment/>``: a moment on a revolute joint, conjugate to its angle.
 ``<mlg:overcentre_angle lower_link upper_link knee/>``, ``<mlg:stop name coordinate lower/>``,
+``<mlg:uplock joint angle/>`` (the strut angle at which the up-lock ends the retraction),
 ``<mlg:gravity xyz/>``, ``<mlg:paper_frame euler unit/>``.
+
+Roles: the analyses never use a parameter's name; they ask for the unlock force, the retraction
+moment, the stop or the retracted angle, and ``GearDescription.roles`` says which attribute of
+which element that is.  A file with one actuator, one joint moment and one spring needs nothing
+more; with several, ``role="unlock"`` (actuator), ``role="retraction"`` (joint moment) and
+``role="lock"`` (spring) pick the one meant.
 """
 from __future__ import annotations
 
@@ -30,21 +37,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import GearFileError
+from ..errors import GearFileError
+from ..units import UNITS, WRITTEN
 
 NS = "urn:mlg-pin"
 _Q = "{%s}" % NS
-
-# unit -> (factor to SI, SI unit shown in reports)
-UNITS = {
-    "m": (1.0, "m"),
-    "N": (1.0, "N"),
-    "N/m": (1.0, "N/m"),
-    "N*m": (1.0, "N*m"),
-    "rad": (1.0, "rad"),
-    "deg": (math.pi / 180.0, "rad"),
-    "1": (1.0, "1"),
-}
 
 
 @dataclass(frozen=True)
@@ -107,6 +104,7 @@ class TwoPointElement:
     free_length: ValueRef | None = None
     force: ValueRef | None = None
     action: str = "push"            # actuators: "push" drives the ends apart
+    role: str = ""                  # "unlock" (actuator), "lock" (spring), or "" (see Roles)
 
 
 @dataclass(frozen=True)
@@ -114,6 +112,15 @@ class JointMoment:
     name: str
     joint: str
     moment: ValueRef
+    role: str = ""                  # "retraction", or "" (see Roles)
+
+
+@dataclass(frozen=True)
+class Uplock:
+    """The up-lock: it engages the strut when ``joint`` reaches ``angle`` (rad), the end of the
+    retraction stage."""
+    joint: str
+    angle: ValueRef
 
 
 @dataclass(frozen=True)
@@ -128,6 +135,21 @@ class Stop:
     name: str
     coordinate: str
     lower: ValueRef
+
+
+@dataclass(frozen=True)
+class Roles:
+    """What the analyses need, by what it does rather than by name: which attribute of which
+    element is the unlock force, the retraction moment (and the strut joint it turns: theta1 is
+    that joint's angle), the lowest over-centre angle the stop allows, the strut angle at the
+    up-lock, and the lock spring.  ``None`` where the file has no such element."""
+    unlock_force: ValueRef | None
+    retraction_moment: ValueRef | None
+    retraction_joint: str | None
+    stop_angle: ValueRef | None
+    retracted_angle: ValueRef | None
+    lock_spring: TwoPointElement | None
+    unlock_actuator: TwoPointElement | None
 
 
 @dataclass(frozen=True)
@@ -165,6 +187,8 @@ class GearDescription:
     paper_frame_euler: np.ndarray | None = None
     root_link: str = ""
     parent_joint_of: dict[str, str] = field(default_factory=dict)
+    uplock: Uplock | None = None
+    roles: Roles | None = None
 
     def parameter_values(self) -> dict[str, float]:
         return {n: p.value for n, p in self.parameters.items()}
@@ -299,7 +323,7 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
         what = f"{path}: <mlg:parameter {name}>"
         unit = pe.get("unit", "1")
         if unit not in UNITS:
-            raise GearFileError(f"{what}: unknown unit '{unit}' (known: {', '.join(UNITS)})")
+            raise GearFileError(f"{what}: unknown unit '{unit}' (known: {WRITTEN})")
         try:
             value = float(_req(pe, "value", what)) * UNITS[unit][0]
         except ValueError:
@@ -387,13 +411,18 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
         if len(ends) != 2:
             raise GearFileError(f"{what}: needs exactly two <mlg:end>")
         a = (attachment(ends[0], what + " end 1"), attachment(ends[1], what + " end 2"))
+        role = e.get("role", "")
         if kind == "spring":
+            if role not in ("", "lock"):
+                raise GearFileError(f"{what}: role must be 'lock' (or absent), not '{role}'")
             return TwoPointElement(name, kind, a, stiffness=ref(e, "stiffness", what),
-                                   free_length=ref(e, "free_length", what))
+                                   free_length=ref(e, "free_length", what), role=role)
+        if role not in ("", "unlock"):
+            raise GearFileError(f"{what}: role must be 'unlock' (or absent), not '{role}'")
         action = e.get("action", "push")
         if action not in ("push", "pull"):
             raise GearFileError(f"{what}: action must be 'push' or 'pull', not '{action}'")
-        return TwoPointElement(name, kind, a, force=ref(e, "force", what), action=action)
+        return TwoPointElement(name, kind, a, force=ref(e, "force", what), action=action, role=role)
 
     springs = [two_point(e, "spring") for e in root.findall(_Q + "spring")]
     actuators = [two_point(e, "actuator") for e in root.findall(_Q + "actuator")]
@@ -405,7 +434,10 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
         jn = _req(e, "joint", what)
         if jn not in joints or joints[jn].type not in ("revolute", "continuous"):
             raise GearFileError(f"{what}: names '{jn}', not a revolute joint of the URDF")
-        joint_moments.append(JointMoment(name, jn, ref(e, "moment", what)))
+        role = e.get("role", "")
+        if role not in ("", "retraction"):
+            raise GearFileError(f"{what}: role must be 'retraction' (or absent), not '{role}'")
+        joint_moments.append(JointMoment(name, jn, ref(e, "moment", what), role))
 
     oc = root.find(_Q + "overcentre_angle")
     if oc is None:
@@ -428,6 +460,15 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
             raise GearFileError(f"{what}: coordinate must be 'overcentre_angle'")
         stops.append(Stop(name, "overcentre_angle", ref(e, "lower", what)))
 
+    uplock = None
+    ue = root.find(_Q + "uplock")
+    if ue is not None:
+        what = f"{path}: <mlg:uplock>"
+        jn = _req(ue, "joint", what)
+        if jn not in joints or joints[jn].type not in ("revolute", "continuous"):
+            raise GearFileError(f"{what}: names '{jn}', not a revolute joint of the URDF")
+        uplock = Uplock(jn, ref(ue, "angle", what))
+
     ge = root.find(_Q + "gravity")
     gravity = _vec(None if ge is None else ge.get("xyz"), 3, f"{path}: <mlg:gravity>", "0 0 -9.81")
 
@@ -439,5 +480,34 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
             raise GearFileError(f"{path}: <mlg:paper_frame>: unit must be rad or deg")
         paper_euler = _vec(pf.get("euler"), 3, f"{path}: <mlg:paper_frame> euler") * UNITS[unit][0]
 
+    roles = _roles(path, springs, actuators, joint_moments, stops, uplock)
     return GearDescription(path, xml, links, joints, parameters, loops, springs, actuators,
-                           joint_moments, overcentre, stops, gravity, paper_euler, roots[0], parent_joint_of)
+                           joint_moments, overcentre, stops, gravity, paper_euler, roots[0], parent_joint_of,
+                           uplock, roles)
+
+
+def _the_one(items, role: str, what: str, path: str):
+    """The element playing ``role``: the one marked with it, or the only one of its kind."""
+    marked = [e for e in items if e.role == role]
+    if len(marked) > 1:
+        raise GearFileError(f"{path}: {len(marked)} {what}s have role=\"{role}\"; only one may")
+    if marked:
+        return marked[0]
+    return items[0] if len(items) == 1 else None
+
+
+def _roles(path, springs, actuators, joint_moments, stops, uplock) -> Roles:
+    spring = _the_one(springs, "lock", "<mlg:spring>", path)
+    actuator = _the_one(actuators, "unlock", "<mlg:actuator>", path)
+    moment = _the_one(joint_moments, "retraction", "<mlg:joint_moment>", path)
+    if uplock is not None and (moment is None or uplock.joint != moment.joint):
+        raise GearFileError(f"{path}: <mlg:uplock> must name the joint of the retraction moment "
+                            f"('{moment.joint if moment else '(none)'}'), not '{uplock.joint}'")
+    if len(stops) > 1:
+        raise GearFileError(f"{path}: only one <mlg:stop> on the over-centre angle is supported")
+    return Roles(unlock_force=actuator.force if actuator else None,
+                 retraction_moment=moment.moment if moment else None,
+                 retraction_joint=moment.joint if moment else None,
+                 stop_angle=stops[0].lower if stops else None,
+                 retracted_angle=uplock.angle if uplock else None,
+                 lock_spring=spring, unlock_actuator=actuator)

@@ -1,81 +1,57 @@
 """``mlg analyze``: run the analyses on the exact and the paper model and write the outputs.
 
-Everything is first written into a private temporary directory inside DIR, then moved into DIR
+Everything is first written into a private staging directory inside DIR, then moved into DIR
 file by file with ``os.replace`` (atomic on one file system), so an interrupted run leaves the old
-outputs or the new ones, never a half-written file.
+outputs or the new ones, never a half-written file.  ``summary`` turns one model's
+``Analysis`` into the JSON summary (units in the key names).
 """
 from __future__ import annotations
 
 import json
+import math
 import os
-import shutil
-import tempfile
 import time
 
-import numpy as np
-
+from .. import paper
+from ..analysis.study import STEPS, Analysis, analyze
 from . import figures
-from .atomic import write_text
-from .analysis import PAPER, Analysis, analyze, summary
+from .io import Staging, json_text, write_json, write_text
+
+def summary(a: Analysis, model) -> dict:
+    """The JSON summary of one model's analysis (units in the key names); ``model`` the model
+    that was analysed."""
+    cu = a.cusps["above"]
+    out = dict(
+        model=a.name,
+        structural_angle_deg=math.degrees(a.structural_angle),
+        overcentre_angle_at_theta1_zero_deg=math.degrees(a.overcentre_at_theta1_zero),
+        initial_overcentre_angle_deg=math.degrees(a.initial_overcentre_angle),
+        initial_lock_stiffness_Nm_per_rad=a.lock_stiffness,
+        critical_unlock_force_N=cu.critical_unlock_force,
+        critical_unlock_angle_deg=math.degrees(cu.critical_unlock_angle),
+        critical_unlock_moment_Nm=cu.retraction_moment,
+        critical_unlock_operating_angle_deg=None if a.operating_angle is None else math.degrees(a.operating_angle),
+        critical_unlock_force_sensitivity_N_per_unit={k: v for k, v in cu.sensitivity.items() if v != 0.0},
+        below_cusp_unlock_force_N=a.cusps["below"].critical_unlock_force if "below" in a.cusps else None,
+        locked_region_N=dict(lower=a.edges["below"], upper=a.edges["above"]),
+        region_boundaries_N=a.boundaries,
+        cases=[c.as_dict() for c in a.cases],
+        cycle={k: v.as_dict() for k, v in a.cycle.positions.items()},
+        cycle_fold_up=a.cycle.fold_up.as_dict(),
+        cycle_stop=a.cycle.stop.as_dict(),
+        table2=[dict(k_N_per_m=k, free_length_m=l_u, s_l_m=s_l, critical_unlock_force_N=c.critical_unlock_force,
+                     critical_unlock_angle_deg=math.degrees(c.critical_unlock_angle)) for (k, l_u, s_l), c in a.table2],
+        hold_force=[h.as_dict() for h in a.hold_curves],
+        timings_s=a.timings,
+    )
+    if a.stop is not None:
+        out["down_locked"] = dict(overcentre_angle_deg=math.degrees(model.overcentre_angle(a.stop.x)),
+                                  theta1_deg=math.degrees(model.retraction_angle(a.stop.x)),
+                                  stop_reaction_Nm=a.stop.stop_reaction, residual_norm=a.stop.residual_norm)
+    return out
 
 
-class _Staging:
-    """A temporary directory inside ``out`` whose files are moved into ``out`` on commit."""
-
-    def __init__(self, out: str):
-        self.out = os.path.abspath(out)
-        os.makedirs(self.out, exist_ok=True)
-        self.tmp = tempfile.mkdtemp(prefix=".mlg-partial-", dir=self.out)
-
-    @classmethod
-    def attach(cls, tmp: str) -> "_Staging":
-        """The same staging directory, seen from a worker process (no commit there)."""
-        st = cls.__new__(cls)
-        st.tmp, st.out = tmp, os.path.dirname(tmp)
-        return st
-
-    def path(self, rel: str) -> str:
-        p = os.path.join(self.tmp, rel)
-        os.makedirs(os.path.dirname(p), exist_ok=True)
-        return p
-
-    def commit(self):
-        for root, _, files in os.walk(self.tmp):
-            for f in files:
-                src = os.path.join(root, f)
-                dst = os.path.join(self.out, os.path.relpath(src, self.tmp))
-                os.makedirs(os.path.dirname(dst), exist_ok=True)
-                os.replace(src, dst)
-
-    def close(self):
-        shutil.rmtree(self.tmp, ignore_errors=True)
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    raise TypeError(f"not JSON serializable: {type(o)}")
-
-
-def write_json(path: str, data) -> None:
-    with open(path, "w") as f:
-        json.dump(data, f, indent=2, default=_json_default)
-        f.write("\n")
-
-
-def _paper_block() -> dict:
-    return dict(structural_angle_deg=PAPER["structural_angle_deg"],
-                initial_overcentre_angle_deg=PAPER["initial_overcentre_angle_deg"],
-                critical_unlock_force_N=PAPER["critical_unlock_force_N"],
-                critical_unlock_angle_deg=PAPER["critical_unlock_angle_deg"],
-                cases={str(int(k)): v for k, v in PAPER["regions"].items()},
-                table2_critical_unlock_angle=PAPER["table2_critical_unlock_angle"],
-                hold_force=PAPER["hold_force"], optimum=PAPER["optimum"])
-
-
-def save_branches(st: _Staging, a: Analysis, prefix: str) -> list[str]:
+def save_branches(st: Staging, a: Analysis, prefix: str) -> list[str]:
     """Every traced branch as continuation's JSON + NPZ pair (``continuation.Branch.load``)."""
     names = []
 
@@ -98,12 +74,12 @@ def save_branches(st: _Staging, a: Analysis, prefix: str) -> list[str]:
     return names
 
 
-def write_figures(st: _Staging, a: Analysis, prefix: str, label: str) -> dict:
+def write_figures(st: Staging, a: Analysis, prefix: str, label: str, names: figures.Names) -> dict:
     figs = {}
 
     def go(name, fn, *args):
         path = st.path(f"{prefix}{name}.png")
-        fn(*args, path, label)
+        fn(*args, path, label, names=names)
         figs[name] = os.path.basename(path)
 
     go("cycle", figures.cycle_figure, a.cycle)
@@ -126,14 +102,13 @@ def _fmt(v, nd=2):
 
 
 def report_markdown(s: dict, sp: dict | None, figs: dict, figs_paper: dict | None, extra: str = "") -> str:
-    P = PAPER
     rows = [
-        ("theta_ov with the side-stay straight (locked-region edge), deg", P["structural_angle_deg"],
+        ("theta_ov with the side-stay straight (locked-region edge), deg", math.degrees(paper.STRUCTURAL_ANGLE),
          "structural_angle_deg", 2),
-        ("initial over-centre angle theta_ov0 (F_u = 0, M_act = 0, no stops), deg", P["initial_overcentre_angle_deg"],
-         "initial_overcentre_angle_deg", 2),
-        ("critical unlock force, kN", P["critical_unlock_force_N"] / 1e3, "critical_unlock_force_N", 3),
-        ("critical unlock angle, deg", P["critical_unlock_angle_deg"], "critical_unlock_angle_deg", 2),
+        ("initial over-centre angle theta_ov0 (F_u = 0, M_act = 0, no stops), deg",
+         math.degrees(paper.INITIAL_OVERCENTRE_ANGLE), "initial_overcentre_angle_deg", 2),
+        ("critical unlock force, kN", paper.CRITICAL_UNLOCK_FORCE / 1e3, "critical_unlock_force_N", 3),
+        ("critical unlock angle, deg", math.degrees(paper.CRITICAL_UNLOCK_ANGLE), "critical_unlock_angle_deg", 2),
     ]
     lines = ["# mlg-pin analysis report", "",
              "The paper's bifurcation analysis (Yin et al., J. Aircraft 2017, Secs. III-V) on the bundled gear, "
@@ -148,7 +123,7 @@ def report_markdown(s: dict, sp: dict | None, figs: dict, figs_paper: dict | Non
     for i, c in enumerate(s["cases"]):
         F = c["unlock_force_N"]
         pmc = None if sp is None else sp["cases"][i]["region"]
-        lines.append(f"| region at F_u = {F / 1e3:g} kN | {P['regions'][F]} | {c['region']} | {pmc or '—'} |")
+        lines.append(f"| region at F_u = {F / 1e3:g} kN | {paper.CASE_REGIONS[F]} | {c['region']} | {pmc or '—'} |")
     for i, t in enumerate(s["table2"]):
         pm = None if sp is None else sp["table2"][i]
         lines.append(f"| Table 2 case {i + 1} (k = {t['k_N_per_m'] / 1e3:g} kN/m, l_u = {t['free_length_m']:g} m, "
@@ -189,26 +164,22 @@ def report_markdown(s: dict, sp: dict | None, figs: dict, figs_paper: dict | Non
 def _model_job(name: str, urdf: str | None, staging: str, viewer: bool, queue=None) -> dict:
     """Analyse one model and write its branches, figures (and the viewer page) into ``staging``.
     Runs in a worker process: it builds its own model and returns plain data (the summary)."""
-    from .gear import Gear
+    from ..model import Gear, PaperModel
 
-    if name == "exact":
-        model = Gear.load(urdf)
-    else:
-        from .paper_model import PaperModel
-        model = PaperModel.load(urdf)
+    model = (Gear if name == "exact" else PaperModel).load(urdf)
 
     def tick(step):
         if queue is not None:
             queue.put((name, step))
 
     a = analyze(model, name, progress=tick)
-    st = _Staging.attach(staging)
+    st = Staging.attach(staging)
     prefix, label = ("", "exact model") if name == "exact" else ("paper_model_", "paper model")
-    s = summary(a)
+    s = summary(a, model)
     s["branches"] = save_branches(st, a, prefix)
-    s["figures"] = write_figures(st, a, prefix, label)
+    s["figures"] = write_figures(st, a, prefix, label, figures.Names.of(model))
     if viewer and name == "exact":
-        from .viewer_cycle import write_cycle_viewer
+        from ..viewer.page import write_cycle_viewer
         write_cycle_viewer(st.path("viewer.html"), model, a.cycle)
         s["viewer"] = "viewer.html"
     tick("done")
@@ -222,27 +193,28 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
     The exact and the paper model are analysed in two worker processes (this machine has two
     cores); each writes into the same staging directory, committed into ``out`` at the end."""
     import multiprocessing as mp
+    import queue as queue_mod
     from concurrent.futures import ProcessPoolExecutor
 
-    from .gear import Gear
+    from ..model import Gear
 
     t0 = time.perf_counter()
     Gear.load(urdf)                     # a bad URDF fails here, in one line, before any work
     names = ["exact"] + (["paper"] if with_paper_model else [])
-    st = _Staging(out)
+    st = Staging(out)
     bar = None
     try:
         if progress:
             from tqdm import tqdm
-            bar = tqdm(total=7 * len(names), desc="mlg analyze", unit="step", leave=True)
+            bar = tqdm(total=(len(STEPS) + 1) * len(names), desc="mlg analyze", unit="step", leave=True)
         ctx = mp.get_context("fork")
         with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=len(names), mp_context=ctx) as pool:
-            queue = manager.Queue()
-            futures = {n: pool.submit(_model_job, n, urdf, st.tmp, viewer, queue) for n in names}
+            q = manager.Queue()
+            futures = {n: pool.submit(_model_job, n, urdf, st.tmp, viewer, q) for n in names}
             while not all(f.done() for f in futures.values()):
                 try:
-                    name, step = queue.get(timeout=0.2)
-                except Exception:
+                    name, step = q.get(timeout=0.2)
+                except queue_mod.Empty:
                     continue
                 if bar is not None:
                     bar.set_postfix_str(f"{name} model: {step}")
@@ -252,15 +224,14 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
             bar.close()
         s = results["exact"]
         sp = results.get("paper")
-        s["paper"] = _paper_block()
+        s["paper"] = paper.summary_block()
         if sp is not None:
             s["paper_model"] = sp
         extra = ""
         if viewer:
             extra = "Animated retraction/extension cycle: open `viewer.html` in a browser (works offline)."
         s["wall_time_s"] = time.perf_counter() - t0
-        with open(st.path("report.md"), "w") as f:
-            f.write(report_markdown(s, sp, s["figures"], None if sp is None else sp["figures"], extra))
+        write_text(st.path("report.md"), report_markdown(s, sp, s["figures"], None if sp is None else sp["figures"], extra))
         write_json(st.path("summary.json"), s)
         st.commit()
     finally:
@@ -309,7 +280,7 @@ def merge_optimization(out: str, r: dict) -> bool:
         text = head + block + rest.split(end, 1)[1]
     else:
         text = text.rstrip() + "\n\n" + block + "\n"
-    write_text(sp, json.dumps(s, indent=2, default=_json_default) + "\n")
+    write_text(sp, json_text(s))
     write_text(rp, text)
     return True
 
@@ -322,10 +293,10 @@ def print_summary(s: dict, out: str) -> None:
               f"{d['overcentre_angle_deg']:.3f} deg, stop reaction {d['stop_reaction_Nm']:.1f} N*m, "
               f"residual {d['residual_norm']:.1e}")
     print(f"  lock ability theta_ov0 (F_u = 0, M_act = 0, no stops): {s['initial_overcentre_angle_deg']:.2f} deg "
-          f"(paper {PAPER['initial_overcentre_angle_deg']})")
+          f"(paper {math.degrees(paper.INITIAL_OVERCENTRE_ANGLE):.1f})")
     print(f"  critical unlock force {s['critical_unlock_force_N'] / 1e3:.3f} kN at theta_ov = "
-          f"{s['critical_unlock_angle_deg']:.2f} deg (paper {PAPER['critical_unlock_force_N'] / 1e3:.3f} kN, "
-          f"{PAPER['critical_unlock_angle_deg']} deg)")
+          f"{s['critical_unlock_angle_deg']:.2f} deg (paper {paper.CRITICAL_UNLOCK_FORCE / 1e3:.3f} kN, "
+          f"{math.degrees(paper.CRITICAL_UNLOCK_ANGLE):.1f} deg)")
     if "paper_model" in s:
         pm = s["paper_model"]
         print(f"  paper model: critical unlock force {pm['critical_unlock_force_N'] / 1e3:.3f} kN at "

@@ -1,4 +1,8 @@
-"""The gear as a Pinocchio model with loop closures and force elements: kinematics and statics.
+"""The exact model: the gear as a Pinocchio model with loop closures and force elements.
+
+It implements ``mlg_pin.model.protocol.Model``: the equations, their analytic Jacobian, the
+assembly of the loops and the observables.  The statics built on them (static states, the stop,
+stiffness, tangents) are in ``mlg_pin.model.statics``; joint reactions in ``reactions``.
 
 State and equations (the "exact model")
 ---------------------------------------
@@ -36,9 +40,9 @@ from importlib import resources
 import numpy as np
 import pinocchio as pin
 
+from ..errors import AssemblyError, GearFileError
 from .description import GearDescription, TwoPointElement, load_description
-from .errors import AssemblyError, ConvergenceError, GearFileError, ParameterError
-from .parameters import NamedParameters
+from .protocol import NamedParameters
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _I3 = np.eye(3)
@@ -47,7 +51,7 @@ _I3 = np.eye(3)
 def bundled_urdf() -> str:
     """Path of the bundled gear (``urdf/mlg.urdf`` of the source tree, or the installed copy)."""
     here = os.path.dirname(os.path.abspath(__file__))
-    src = os.path.join(os.path.dirname(here), "urdf", "mlg.urdf")
+    src = os.path.join(os.path.dirname(os.path.dirname(here)), "urdf", "mlg.urdf")
     if os.path.exists(src):
         return src
     return str(resources.files("mlg_pin") / "data" / "mlg.urdf")
@@ -64,16 +68,41 @@ def _hessian(h) -> np.ndarray:
     return h.reshape(-1).reshape(h.shape, order="F")
 
 
-@dataclass
-class _PointSpec:
+@dataclass(frozen=True)
+class BodyPoint:
+    """A point (or frame) fixed on a link: its Pinocchio joint and its placement w.r.t. that
+    joint (links merged through fixed joints are offset from their joint)."""
     joint: int          # Pinocchio joint id
-    body: pin.SE3       # link frame w.r.t. the joint
+    body: pin.SE3       # point frame w.r.t. the joint
 
 
-@dataclass
+@dataclass(frozen=True)
+class Closure:
+    """One ``<loop_joint>``: the point ``end1`` on ``link1`` coincides with ``end2`` on ``link2``.
+
+    ``rows`` are its equations in ``F``'s closure block.  A spatial closure keeps all three
+    world components of end1 - end2; a planar one (``redundant_axis_of``: the revolute joint
+    whose axis is normal to the loop's plane) keeps the two components along ``basis`` (3 x 2,
+    in that joint's frame), its third being implied by the rest of the mechanism."""
+    name: str
+    link1: str
+    link2: str
+    end1: BodyPoint
+    end2: BodyPoint
+    rows: slice
+    redundant_axis_of: str | None = None
+    basis_joint: int | None = None
+    basis: np.ndarray | None = None
+
+    @property
+    def n_equations(self) -> int:
+        return self.rows.stop - self.rows.start
+
+
+@dataclass(frozen=True)
 class _TwoPoint:
     elem: TwoPointElement
-    ends: tuple[_PointSpec, _PointSpec]
+    ends: tuple[BodyPoint, BodyPoint]
     sign: float         # actuators: +1 push, -1 pull
 
 
@@ -81,8 +110,7 @@ class Gear(NamedParameters):
     """A closed-loop gear: Pinocchio model + closures + force elements + named parameters.
 
     ``Gear.load(path)`` reads a URDF (default: the bundled gear).  Methods evaluate the
-    equilibrium equations, their analytic Jacobian, the reduced stiffness, reactions, and
-    assemble configurations.  A Gear holds one Pinocchio ``Data`` as workspace: it is not
+    equilibrium equations and their analytic Jacobian and assemble configurations.  A Gear holds one Pinocchio ``Data`` as workspace: it is not
     thread-safe (make one Gear per thread).
     """
 
@@ -103,17 +131,9 @@ class Gear(NamedParameters):
         self._jid = {n: m.getJointId(n) for n in self.joint_names}
         self._qidx = {n: m.joints[self._jid[n]].idx_q for n in self.joint_names}
 
-        def link_spec(link: str, local_xyz=np.zeros(3), local_rpy=np.zeros(3)) -> _PointSpec:
-            fid = m.getFrameId(link, pin.FrameType.BODY)
-            if fid >= len(m.frames):
-                raise GearFileError(f"{desc.path}: link '{link}' is not in the Pinocchio model")
-            f = m.frames[fid]
-            M = pin.SE3(pin.rpy.rpyToMatrix(*local_rpy), np.asarray(local_xyz, float))
-            return _PointSpec(f.parentJoint, f.placement * M)
-
-        self._link_spec = link_spec
+        link_spec = self.body_point
         # closures: B-like (3 rows) and planar ones (2 rows normal to a joint axis)
-        self.closures = []
+        closures = []
         rows = 0
         for lp in desc.loops:
             s1 = link_spec(lp.link1, *lp.placement1)
@@ -131,11 +151,14 @@ class Gear(NamedParameters):
                 t2 = np.cross(axis, t1)
                 basis = np.column_stack([t1, t2])      # in the joint's frame
                 n = 2
-            self.closures.append(dict(name=lp.name, s1=s1, s2=s2, rows=slice(rows, rows + n),
-                                      basis_joint=basis_joint, basis=basis, link1=lp.link1, link2=lp.link2))
+            closures.append(Closure(lp.name, lp.link1, lp.link2, s1, s2, slice(rows, rows + n),
+                                    lp.redundant_axis_of, basis_joint, basis))
             rows += n
+        self.closures = tuple(closures)
         self.nc = rows
         self.nx = self.nq + self.nc
+        self.geometry_rows = slice(self.nq, self.nx)     # the closures
+        self.force_rows = slice(0, self.nq)              # the generalized force balance
 
         self._init_parameters()
 
@@ -146,6 +169,8 @@ class Gear(NamedParameters):
         self._springs = [two_point(e) for e in desc.springs]
         self._actuators = [two_point(e) for e in desc.actuators]
         self._moments = [(self._qidx[jm.joint], jm.moment) for jm in desc.joint_moments]
+        theta1_joint = desc.roles.retraction_joint or self.joint_names[0]
+        self._theta1_q = self._qidx[theta1_joint]
 
         oc = desc.overcentre
         self._knee_q = self._qidx[oc.knee]
@@ -159,32 +184,49 @@ class Gear(NamedParameters):
         lp = far[0]
         self._upper_far = link_spec(oc.upper_link, *(lp.placement1 if lp.link1 == oc.upper_link else lp.placement2))
         self.theta_ov_ref = self._overcentre_from_points(np.zeros(self.nq))
-        self.stop_parameter = desc.stops[0].lower.parameter if desc.stops else None
 
     @classmethod
     def load(cls, path: str | os.PathLike | None = None) -> "Gear":
         return cls(load_description(bundled_urdf() if path is None else path))
 
-    # ------------------------------------------------------------------ parameters
-
     # ------------------------------------------------------------------ kinematics
     def q_index(self, joint: str) -> int:
+        """Position of a tree joint's angle in q."""
         return self._qidx[joint]
+
+    def joint_id(self, joint: str) -> int:
+        """Pinocchio's id of a tree joint."""
+        return self._jid[joint]
+
+    def body_point(self, link: str, local_xyz=np.zeros(3), local_rpy=np.zeros(3)) -> BodyPoint:
+        """A frame fixed on ``link`` at (xyz, rpy) in the link's frame."""
+        m = self.model
+        fid = m.getFrameId(link, pin.FrameType.BODY)
+        if fid >= len(m.frames):
+            raise GearFileError(f"{self.description.path}: link '{link}' is not in the Pinocchio model")
+        f = m.frames[fid]
+        M = pin.SE3(pin.rpy.rpyToMatrix(*local_rpy), np.asarray(local_xyz, float))
+        return BodyPoint(f.parentJoint, f.placement * M)
+
+    def position(self, s: BodyPoint, r: np.ndarray | None = None) -> np.ndarray:
+        """World position of a body point (or of the offset r in its frame); the kinematics of
+        ``self.data`` must be current."""
+        return self._pos(s, r)
 
     def _kinematics(self, q: np.ndarray) -> None:
         pin.computeJointJacobians(self.model, self.data, q)
 
-    def _pos(self, s: _PointSpec, r: np.ndarray | None = None) -> np.ndarray:
+    def _pos(self, s: BodyPoint, r: np.ndarray | None = None) -> np.ndarray:
         M = self.data.oMi[s.joint] * s.body
         return M.translation.copy() if r is None else M.act(r)
 
-    def _placement(self, s: _PointSpec, r: np.ndarray | None) -> pin.SE3:
+    def _placement(self, s: BodyPoint, r: np.ndarray | None) -> pin.SE3:
         return s.body if r is None else s.body * pin.SE3(_I3, r)
 
-    def _jac(self, s: _PointSpec, r=None) -> np.ndarray:
+    def _jac(self, s: BodyPoint, r=None) -> np.ndarray:
         return pin.getFrameJacobian(self.model, self.data, s.joint, self._placement(s, r), LWA)[:3]
 
-    def _hess(self, s: _PointSpec, r=None) -> np.ndarray:
+    def _hess(self, s: BodyPoint, r=None) -> np.ndarray:
         return _hessian(pin.getFrameKinematicHessian(self.model, self.data, s.joint, self._placement(s, r), LWA))[:3]
 
     def _overcentre_from_points(self, q: np.ndarray) -> float:
@@ -206,14 +248,51 @@ class Gear(NamedParameters):
         g[self._knee_q] = -1.0
         return g
 
+    def with_overcentre_angle(self, q: np.ndarray, theta_ov: float) -> np.ndarray:
+        """A copy of q with the knee set so that theta_ov(q) = theta_ov (loops not closed)."""
+        q = np.array(q[: self.nq], float)
+        q[self._knee_q] = self.theta_ov_ref - theta_ov
+        return q
+
     def retraction_angle(self, x: np.ndarray) -> float:
-        """theta1 (rad): the strut hinge angle, positive retracting."""
-        j = self.description.joint_moments[0].joint if self.description.joint_moments else self.joint_names[0]
-        return float(x[self._qidx[j]])
+        """theta1 (rad): the angle of the strut joint (the retraction moment's), positive retracting."""
+        return float(x[self._theta1_q])
+
+    def retraction_gradient(self) -> np.ndarray:
+        """d theta1 / dq (constant)."""
+        g = np.zeros(self.nq)
+        g[self._theta1_q] = 1.0
+        return g
+
+    def stop_column(self, x: np.ndarray) -> np.ndarray:
+        """dF/dr of the over-centre stop's reaction r (positive pushing theta_ov up): a generalized
+        force r * d theta_ov/dq, which enters F = dV/dq - (applied forces) with a minus."""
+        s = np.zeros(self.nx)
+        s[: self.nq] = -self.overcentre_gradient()
+        return s
+
+    def state_scale(self) -> np.ndarray:
+        """Typical magnitudes of the state components (rad, N): for norms and continuation."""
+        w = self.model.gravity.linear
+        weight = float(sum(inert.mass for inert in self.model.inertias)) * float(np.linalg.norm(w))
+        return np.concatenate([np.ones(self.nq), np.full(self.nc, max(weight, 1.0))])
 
     def closure_error(self, q: np.ndarray) -> np.ndarray:
+        """The closure equations c(q) (m) of every loop."""
         pin.forwardKinematics(self.model, self.data, q)
         return self._closures(q, need_jac=False)[0]
+
+    def closure_equations(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, list]:
+        """c(q) (m), its Jacobian Jc (nc x nq) and per-closure data (closure, gap, gap Jacobian,
+        world basis W or None, basis joint's angular Jacobian or None)."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        return self._closures(q, need_jac=True)
+
+    def closure_basis(self, cl: Closure) -> np.ndarray | None:
+        """A planar closure's two kept directions in the world (3 x 2); kinematics current."""
+        if cl.basis is None:
+            return None
+        return self.data.oMi[cl.basis_joint].rotation @ cl.basis
 
     def _closures(self, q, need_jac=True):
         """c, Jc and the per-closure data needed for second derivatives (kinematics must be current)."""
@@ -221,22 +300,22 @@ class Gear(NamedParameters):
         Jc = np.empty((self.nc, self.nq)) if need_jac else None
         info = []
         for cl in self.closures:
-            p1, p2 = self._pos(cl["s1"]), self._pos(cl["s2"])
+            p1, p2 = self._pos(cl.end1), self._pos(cl.end2)
             d = p1 - p2
-            if cl["basis"] is None:
-                c[cl["rows"]] = d
+            if cl.basis is None:
+                c[cl.rows] = d
                 if need_jac:
-                    Jd = self._jac(cl["s1"]) - self._jac(cl["s2"])
-                    Jc[cl["rows"]] = Jd
+                    Jd = self._jac(cl.end1) - self._jac(cl.end2)
+                    Jc[cl.rows] = Jd
                     info.append((cl, d, Jd, None, None))
             else:
-                W = self.data.oMi[cl["basis_joint"]].rotation @ cl["basis"]   # in-plane directions, world
-                c[cl["rows"]] = W.T @ d
+                W = self.data.oMi[cl.basis_joint].rotation @ cl.basis   # in-plane directions, world
+                c[cl.rows] = W.T @ d
                 if need_jac:
-                    Jd = self._jac(cl["s1"]) - self._jac(cl["s2"])
-                    Jw = pin.getJointJacobian(self.model, self.data, cl["basis_joint"], LWA)[3:]
+                    Jd = self._jac(cl.end1) - self._jac(cl.end2)
+                    Jw = pin.getJointJacobian(self.model, self.data, cl.basis_joint, LWA)[3:]
                     # d(w.d) = (w x d).omega + w.dd   (w turns with the joint frame)
-                    Jc[cl["rows"]] = W.T @ Jd + np.vstack([_cross(W[:, 0], d), _cross(W[:, 1], d)]) @ Jw
+                    Jc[cl.rows] = W.T @ Jd + np.vstack([_cross(W[:, 0], d), _cross(W[:, 1], d)]) @ Jw
                     info.append((cl, d, Jd, W, Jw))
         return c, Jc, info
 
@@ -346,14 +425,14 @@ class Gear(NamedParameters):
         """Kq -= d(Jc^T lam)/dq, closure by closure."""
         m, d = self.model, self.data
         for cl, dvec, Jd, W, Jw in cinfo:
-            lm = lam[cl["rows"]]
-            Hd = self._hess(cl["s1"]) - self._hess(cl["s2"])
+            lm = lam[cl.rows]
+            Hd = self._hess(cl.end1) - self._hess(cl.end2)
             if W is None:
                 Kq -= np.einsum("a,aik->ik", lm, Hd)
                 continue
             # Jc^T lam = Jd^T mu + Jw^T (mu x d),  mu = W lam turning with the basis joint's frame
             mu = W @ lm
-            Hw = _hessian(pin.getJointKinematicHessian(m, d, cl["basis_joint"], LWA))[3:]
+            Hw = _hessian(pin.getJointKinematicHessian(m, d, cl.basis_joint, LWA))[3:]
             Mu = -_cross(mu, Jw)                      # columns: d mu / dq_k = omega_k x mu
             K = (np.einsum("a,aik->ik", _cross(mu, dvec), Hw)
                  + Jw.T @ (_cross(mu, Jd) - _cross(dvec, Mu))
@@ -422,7 +501,7 @@ class Gear(NamedParameters):
         sign = 1.0 if mode == "above" else -1.0
         if seed is None:
             q = self._assemble_overcentre(sign * math.radians(35.0), q, tol, max_iter)
-        i1 = self._qidx[self.description.joint_moments[0].joint]
+        i1 = self._theta1_q
         fixed = np.zeros(self.nq)
         fixed[i1] = 1.0
         q = self._newton_closure(q, fixed, float(theta1), i1, tol, max_iter,
@@ -470,199 +549,3 @@ class Gear(NamedParameters):
         raise AssemblyError(f"the loops do not close at {what}: closure error {err:.3g} m after "
                             f"{max_iter} Newton steps (does the geometry reach this state?)")
 
-    # ------------------------------------------------------------------ statics helpers
-    def _linear_solve_forces(self, q, p, free: list[str], extra_col=None):
-        """Solve the nq force rows (linear in lam and in affine parameters) for lam and ``free``."""
-        x = np.concatenate([q, np.zeros(self.nc)])
-        # parameters held at zero so that their columns carry their whole effect
-        F0, Jx, Jp = self._evaluate(x, p, jacobian=True)
-        cols = [Jx[: self.nq, self.nq:]] + [Jp[: self.nq, [self.param_index(n)]] for n in free]
-        if extra_col is not None:
-            cols.append(extra_col[:, None])
-        A = np.hstack(cols)
-        if A.shape[1] != self.nq:
-            raise ValueError(f"need {self.nq - self.nc} free unknowns, got {A.shape[1] - self.nc}")
-        cond = np.linalg.cond(A)
-        # at theta1' = 0 (straight side-stay, or theta_ov = 0) M_act drops out of the balance
-        if not np.isfinite(cond) or cond > 1e12:
-            raise AssemblyError("the force balance is singular at this configuration")
-        return np.linalg.solve(A, -F0[: self.nq])
-
-    _AFFINE = ("M_act", "F_u", "k", "l_u")
-
-    def static_state(self, theta_ov: float, p: np.ndarray, free: str = "M_act",
-                     seed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """The equilibrium at a prescribed theta_ov: assemble q, then solve the (linear) force
-        balance for lam and the one free parameter (M_act, F_u, k or l_u).  Returns (x, p)."""
-        names = [n for n in self.param_names]
-        if free not in names:
-            raise ParameterError(f"unknown parameter '{free}'")
-        q = self.assemble(theta_ov=theta_ov, seed=seed)
-        p = np.asarray(p, float).copy()
-        idx = self.param_index(free)
-        p_lin = p.copy()
-        p_lin[idx] = 0.0          # the column of dF/dp then carries the whole (affine) effect
-        sol = self._linear_solve_forces(q, p_lin, [free])
-        lam, val = sol[: self.nc], sol[self.nc]
-        p[idx] = val
-        x = np.concatenate([q, lam])
-        r = self.residual(x, p)
-        if np.linalg.norm(r) > 1e-6 * (1.0 + np.abs(x[self.nq:]).max()):
-            raise ConvergenceError(f"'{free}' does not enter the equilibrium linearly; use solve_equilibrium")
-        return x, p
-
-    def stop_state(self, p: np.ndarray, stop_angle: float | None = None) -> dict:
-        """Equilibrium resting on the lock-link stop: theta_ov = stop angle, with the stop's
-        reaction moment (N*m, positive pushing theta_ov up) solved with the closure forces."""
-        if stop_angle is None:
-            if self.stop_parameter is None:
-                raise GearFileError("the gear has no <mlg:stop>")
-            stop_angle = p[self.param_index(self.stop_parameter)]
-        q = self.assemble(theta_ov=stop_angle)
-        # the stop acts as r * grad(theta_ov) on the generalized forces
-        sol = self._linear_solve_forces(q, p, [], extra_col=-self.overcentre_gradient())
-        x = np.concatenate([q, sol[: self.nc]])
-        r = float(sol[self.nc])
-        F = self.residual(x, p)
-        F[: self.nq] -= r * self.overcentre_gradient()      # the stop's generalized force
-        return dict(x=x, stop_reaction=r, in_contact=bool(r >= 0.0), residual_norm=float(np.linalg.norm(F)))
-
-    def solve_equilibrium(self, x0: np.ndarray, p: np.ndarray, tol: float = 1e-9,
-                          max_iter: int = 50) -> np.ndarray:
-        """Newton on F(x; p) = 0 from x0 (damped); raises ConvergenceError on failure."""
-        x = np.array(x0, float)
-        for it in range(max_iter):
-            F, Jx, _ = self._evaluate(x, p, jacobian=True)
-            fq = np.linalg.norm(F[: self.nq]) / max(1.0, np.abs(x[self.nq:]).max())
-            fc = np.linalg.norm(F[self.nq:])
-            if fq < tol and fc < tol:
-                return x
-            try:
-                dx = np.linalg.solve(Jx, -F)
-            except np.linalg.LinAlgError:
-                raise ConvergenceError("equilibrium Newton: singular Jacobian (a fold or a "
-                                       "singular configuration)") from None
-            s = float(np.max(np.abs(dx[: self.nq])))
-            if s > 0.2:
-                dx *= 0.2 / s
-            x += dx
-        raise ConvergenceError(f"equilibrium Newton did not converge in {max_iter} steps "
-                               f"(force residual {fq:.3g}, closure {fc:.3g} m)")
-
-    def state_scale(self) -> np.ndarray:
-        """Typical magnitudes of the state components (rad, N): for norms and continuation."""
-        w = self.model.gravity.linear
-        weight = float(sum(inert.mass for inert in self.model.inertias)) * float(np.linalg.norm(w))
-        return np.concatenate([np.ones(self.nq), np.full(self.nc, max(weight, 1.0))])
-
-    # ------------------------------------------------------------------ stability
-    def tangent_of_configuration(self, q: np.ndarray) -> np.ndarray:
-        """dq/dtheta_ov along the closed-loop configuration curve (1-DOF mechanism)."""
-        pin.computeJointJacobians(self.model, self.data, q)
-        _, Jc, _ = self._closures(q)
-        A = np.vstack([Jc, self.overcentre_gradient()])
-        rhs = np.zeros(self.nc + 1)
-        rhs[-1] = 1.0
-        return np.linalg.solve(A, rhs)
-
-    def reduced_stiffness(self, x: np.ndarray, p: np.ndarray) -> float:
-        """Stiffness of the equilibrium about theta_ov (N*m/rad): z^T K z with z = dq/dtheta_ov on the
-        constraint manifold and K the Hessian of the Lagrangian.  > 0 stable, < 0 unstable, 0 at a fold."""
-        _, Jx, _ = self._evaluate(x, p, jacobian=True)
-        z = self.tangent_of_configuration(np.asarray(x)[: self.nq])
-        return float(z @ Jx[: self.nq, : self.nq] @ z)
-
-    # ------------------------------------------------------------------ reactions and reports
-    def reactions(self, x: np.ndarray, p: np.ndarray) -> dict[str, dict]:
-        """Force transmitted by every joint (N, world frame) and its moment about the joint centre.
-
-        Tree joints: the force the parent link exerts on the child link (``force``), the moment
-        about the joint centre (``moment``) and its component about the joint axis
-        (``axial_moment``, which equals the applied joint moment at equilibrium).
-        Loop joints: the force on the closure's first link (the second gets the opposite)."""
-        x = np.asarray(x, float)
-        q, lam = x[: self.nq], x[self.nq:]
-        m, d = self.model, self.data
-        vals = self._values(p)
-        pin.computeJointJacobians(m, d, q)
-        fext = [pin.Force.Zero() for _ in range(m.njoints)]
-
-        def add(spec, r, f_world):
-            pw = self._pos(spec, r)
-            fext[spec.joint] += d.oMi[spec.joint].actInv(pin.Force(f_world, _cross(pw, f_world)))
-
-        out = {}
-        for cl in self.closures:
-            lm = lam[cl["rows"]]
-            f = lm if cl["basis"] is None else (d.oMi[cl["basis_joint"]].rotation @ cl["basis"]) @ lm
-            add(cl["s1"], None, f)
-            add(cl["s2"], None, -f)
-            out[cl["name"]] = dict(force=f.copy(), magnitude=float(np.linalg.norm(f)),
-                                   on=cl["link1"], by=cl["link2"])
-        for tp in self._springs + self._actuators:
-            geo = self._element_geometry(tp, vals, False)
-            if tp.elem.kind == "spring":
-                t = tp.elem.stiffness.resolve(vals) * (geo["l"] - tp.elem.free_length.resolve(vals))
-                fa = -t * geo["u"]                # tension pulls end a towards b
-            else:
-                fa = tp.sign * tp.elem.force.resolve(vals) * geo["u"]
-            add(tp.ends[0], geo["ra"], fa)
-            add(tp.ends[1], geo["rb"], -fa)
-        pin.rnea(m, d, q, np.zeros(m.nv), np.zeros(m.nv), fext)
-        for name in self.joint_names:
-            jid = self._jid[name]
-            fw = d.oMi[jid].act(d.f[jid])          # spatial force about the world origin
-            centre = d.oMi[jid].translation.copy()
-            force = fw.linear.copy()
-            moment = fw.angular - _cross(centre, force)
-            axis = d.oMi[jid].rotation @ self.description.joints[name].axis
-            out[name] = dict(force=force, magnitude=float(np.linalg.norm(force)), moment=moment,
-                             axial_moment=float(moment @ axis))
-        return out
-
-    def configuration_report(self, q: np.ndarray, p: np.ndarray | None = None) -> dict:
-        """Angles (rad) and every joint, closure and attachment point in world coordinates (m)."""
-        q = np.asarray(q, float)[: self.nq]
-        p = self.defaults if p is None else p
-        pin.forwardKinematics(self.model, self.data, q)
-        pts = {name: self.data.oMi[self._jid[name]].translation.copy() for name in self.joint_names}
-        for cl in self.closures:
-            pts[cl["name"] + "@" + cl["link1"]] = self._pos(cl["s1"])
-            pts[cl["name"] + "@" + cl["link2"]] = self._pos(cl["s2"])
-        for name, (a, b) in self.element_points(q, p).items():
-            pts[name + ".upper"], pts[name + ".lower"] = a, b
-        return dict(theta1=self.retraction_angle(q), theta_ov=self.overcentre_angle(q),
-                    side_stay_knee_angle=self.side_stay_knee_angle(q), points=pts)
-
-    def side_stay_knee_angle(self, q: np.ndarray) -> float:
-        """Bend of the side-stay at its knee (rad): 0 straight, signed about the knee axis."""
-        pin.forwardKinematics(self.model, self.data, q)
-        desc = self.description
-        knee = self._side_stay_knee_joint()
-        j = desc.joints[knee]
-        A = self.data.oMi[self._jid[desc.parent_joint_of[j.parent]]].translation.copy()
-        K = self.data.oMi[self._jid[knee]].translation.copy()
-        Bp = self._pos(self._link_spec(j.child, *self._loop_end_on(j.child)))
-        axis = self.data.oMi[self._jid[knee]].rotation @ j.axis
-        v2, v3 = K - A, Bp - K
-        return math.atan2(float(np.dot(_cross(v2, v3), axis)), float(np.dot(v2, v3)))
-
-    def _side_stay_knee_joint(self) -> str:
-        # the knee is the joint whose child link carries a loop end and is not a lock link
-        oc = self.description.overcentre
-        for lp in self.description.loops:
-            for ln in (lp.link1, lp.link2):
-                if ln in self.description.parent_joint_of and ln not in (oc.lower_link, oc.upper_link):
-                    j = self.description.parent_joint_of[ln]
-                    parent = self.description.joints[j].parent
-                    if parent in self.description.parent_joint_of:
-                        return j
-        raise GearFileError("cannot identify the side-stay knee")
-
-    def _loop_end_on(self, link: str):
-        for lp in self.description.loops:
-            if lp.link1 == link:
-                return lp.placement1
-            if lp.link2 == link:
-                return lp.placement2
-        raise GearFileError(f"no loop end on link '{link}'")

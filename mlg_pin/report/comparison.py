@@ -1,6 +1,6 @@
 """The paper vs the paper model vs the exact model, and what the differences come from.
 
-    .venv/bin/python -m mlg_pin.comparison out/summary.json
+    .venv/bin/python -m mlg_pin.report.comparison out/summary.json
 
 refreshes the generated tables of ``docs/paper-comparison.md`` (between its BEGIN/END markers)
 from a ``mlg analyze`` summary, and adds one more model to isolate the paper's projection: the
@@ -18,12 +18,13 @@ import sys
 
 import numpy as np
 
-from .analysis import PAPER
-from .atomic import write_text
-from .description import load_description, parse_description
-from .gear import bundled_urdf
+from .. import paper
+from ..model import bundled_urdf
+from ..model.description import load_description, parse_description
+from .io import write_text
 
-DOC = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "paper-comparison.md")
+DOC = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "docs",
+                   "paper-comparison.md")
 
 
 def exact_frame_euler(urdf: str | None = None) -> np.ndarray:
@@ -43,7 +44,7 @@ def exact_frame_euler(urdf: str | None = None) -> np.ndarray:
 
 def paper_formulation_exact_frame(urdf: str | None = None):
     """The paper's formulation with the exact side-stay frame instead of Table 1's Euler angles."""
-    from .paper_model import PaperModel
+    from ..model import PaperModel
 
     path = urdf or bundled_urdf()
     xml = open(path).read()
@@ -56,8 +57,8 @@ def paper_formulation_exact_frame(urdf: str | None = None):
 
 
 def projection_column(urdf: str | None = None) -> dict:
-    """Observables of the paper formulation with the exact frame (``mlg_pin.scan``)."""
-    from . import scan
+    """Observables of the paper formulation with the exact frame (``mlg_pin.analysis.sweep``)."""
+    from ..analysis import sweep as scan
 
     model, eul = paper_formulation_exact_frame(urdf)
     o = scan.observables(model)
@@ -74,12 +75,12 @@ def projection_column(urdf: str | None = None) -> dict:
 def tables(s: dict, proj: dict) -> str:
     sp = s["paper_model"]
     rows = [
-        ("theta_ov with the side-stay straight (deg)", PAPER["structural_angle_deg"], "structural_angle_deg", 1.0),
+        ("theta_ov with the side-stay straight (deg)", math.degrees(paper.STRUCTURAL_ANGLE), "structural_angle_deg", 1.0),
         ("theta_ov at theta1 = 0, above (deg)", None, "overcentre_angle_at_theta1_zero_deg", 1.0),
-        ("initial over-centre angle theta_ov0 (deg)", PAPER["initial_overcentre_angle_deg"],
+        ("initial over-centre angle theta_ov0 (deg)", math.degrees(paper.INITIAL_OVERCENTRE_ANGLE),
          "initial_overcentre_angle_deg", 1.0),
-        ("critical unlock force (kN)", PAPER["critical_unlock_force_N"] / 1e3, "critical_unlock_force_N", 1e-3),
-        ("critical unlock angle: theta_ov at the cusp (deg)", PAPER["critical_unlock_angle_deg"],
+        ("critical unlock force (kN)", paper.CRITICAL_UNLOCK_FORCE / 1e3, "critical_unlock_force_N", 1e-3),
+        ("critical unlock angle: theta_ov at the cusp (deg)", math.degrees(paper.CRITICAL_UNLOCK_ANGLE),
          "critical_unlock_angle_deg", 1.0),
     ]
     out = ["| observable | paper | paper model | paper formulation, exact frame | exact model | "
@@ -91,9 +92,10 @@ def tables(s: dict, proj: dict) -> str:
     op_p = sp.get("critical_unlock_operating_angle_deg")
     op_e = s.get("critical_unlock_operating_angle_deg")
     if op_p is not None and op_e is not None:
-        out.append(f"| theta_ov at M_act = 0 under the critical force (deg) | 33.6 (if this is its reading) | "
+        angle = math.degrees(paper.CRITICAL_UNLOCK_ANGLE)
+        out.append(f"| theta_ov at M_act = 0 under the critical force (deg) | {angle:g} (if this is its reading) | "
                    f"{op_p:.3f} | {proj['operating_angle_at_critical_force_deg']:.3f} | {op_e:.3f} | "
-                   f"{op_p - 33.6:+.3f} | {op_e - op_p:+.3f} |")
+                   f"{op_p - angle:+.3f} | {op_e - op_p:+.3f} |")
     lo_p, hi_p = sp["locked_region_N"]["lower"], sp["locked_region_N"]["upper"]
     lo_e, hi_e = s["locked_region_N"]["lower"], s["locked_region_N"]["upper"]
     out.append(f"| locked region F_u (kN) | contains 2.5 | {lo_p / 1e3:.3f}-{hi_p / 1e3:.3f} | "
@@ -101,11 +103,11 @@ def tables(s: dict, proj: dict) -> str:
                f"{lo_e / 1e3:.3f}-{hi_e / 1e3:.3f} | | |")
     for i, c in enumerate(s["cases"]):
         F = c["unlock_force_N"]
-        out.append(f"| region at F_u = {F / 1e3:g} kN | {PAPER['regions'][F]} | {sp['cases'][i]['region']} | "
+        out.append(f"| region at F_u = {F / 1e3:g} kN | {paper.CASE_REGIONS[F]} | {sp['cases'][i]['region']} | "
                    f"{proj['regions'][str(int(F))]} | {c['region']} | "
-                   f"{'ok' if sp['cases'][i]['region'] == PAPER['regions'][F] else 'differs'} | |")
+                   f"{'ok' if sp['cases'][i]['region'] == paper.CASE_REGIONS[F] else 'differs'} | |")
     out += ["", "Table 2 springs (critical unlock force kN / cusp angle deg; the paper: the force rises with "
-            "the case, the angle stays at 33.6):", "",
+            f"the case, the angle stays at {math.degrees(paper.CRITICAL_UNLOCK_ANGLE):g}):", "",
             "| case | k (kN/m) | l_u (m) | s_l (m) | paper model | exact model |", "|---|---|---|---|---|---|"]
     for i, (te, tp) in enumerate(zip(s["table2"], sp["table2"])):
         out.append(f"| {i + 1} | {te['k_N_per_m'] / 1e3:g} | {te['free_length_m']:g} | {te['s_l_m']:g} | "
@@ -119,9 +121,8 @@ def tables(s: dict, proj: dict) -> str:
             return f"{len(h['limit_points'])} limit points at " + ", ".join(f"{lp['value']:.4g}" for lp in h["limit_points"])
         lf = h["linear_fit"]
         return f"no limit point; linear fit slope {lf['slope']:.4g} N/unit, R^2 = {lf['r_squared']:.6f}"
-    paper_hold = {"k": "linear, rising", "l_u": "linear, falling", "s_l": "rises, falls, rises: two limit points"}
-    for he, hp in zip(s["hold_force"], sp["hold_force"]):
-        out.append(f"| {he['parameter']} | {paper_hold[he['parameter']]} | {desc(hp)} | {desc(he)} |")
+    for i, (he, hp) in enumerate(zip(s["hold_force"], sp["hold_force"])):
+        out.append(f"| {he['parameter']} | {paper.HOLD_FORCE_SHAPE[i]} | {desc(hp)} | {desc(he)} |")
     return "\n".join(out)
 
 

@@ -9,10 +9,10 @@ variant is the shipped XML with attributes changed, built in memory (the file is
 
 (``element/endN/attr`` for an end, N = 0 the side-stay end, 1 the lock-link end; ``element/attr``
 for the element itself).  ``evaluate`` computes the observables of MODEL-NOTES' table with
-``mlg_pin.scan`` on a model class (``PaperModel`` or ``Gear``); ``table`` does it for every
+``mlg_pin.analysis.sweep`` on a model class (``PaperModel`` or ``Gear``); ``table`` does it for every
 variant and scores the paper model against the paper's targets.
 
-    .venv/bin/python -m mlg_pin.calibration            # prints the markdown table of docs/calibration.md
+    .venv/bin/python -m mlg_pin.report.calibration     # prints the markdown table of docs/calibration.md
 """
 from __future__ import annotations
 
@@ -23,21 +23,21 @@ import sys
 import xml.etree.ElementTree as ET
 from concurrent.futures import ProcessPoolExecutor
 
-from . import scan
-from .description import NS, load_description, parse_description
-from .errors import GearError
+from .. import paper
+from ..analysis import sweep as scan
+from ..errors import GearError
+from ..model.description import NS, load_description, parse_description
 
-DEG = math.pi / 180.0
+DEG = paper.DEG
 
 # The paper's observables (Table 3, Sec. V.C, Fig. 7) and the tolerance each is judged with.
 TARGETS = dict(
-    structural_angle=(20.0 * DEG, 0.5 * DEG),
-    critical_unlock_angle=(33.6 * DEG, 1.0 * DEG),
-    theta_ov0=(-45.0 * DEG, 3.0 * DEG),
-    critical_unlock_force=(4227.0, 422.7),
+    structural_angle=(paper.STRUCTURAL_ANGLE, 0.5 * DEG),
+    critical_unlock_angle=(paper.CRITICAL_UNLOCK_ANGLE, 1.0 * DEG),
+    theta_ov0=(paper.INITIAL_OVERCENTRE_ANGLE, 3.0 * DEG),
+    critical_unlock_force=(paper.CRITICAL_UNLOCK_FORCE, 0.1 * paper.CRITICAL_UNLOCK_FORCE),
 )
-PAPER_REGIONS = {6000.0: "above_unlocked", 5000.0: "above_unlocked", 3500.0: "above_incomplete",
-                 2500.0: "locked", 1500.0: "below_incomplete", 0.0: "below_unlocked"}
+PAPER_REGIONS = paper.CASE_REGIONS
 
 # ---------------------------------------------------------------------------- the options
 # s_l: "from the joint point" -- the lock joint P (towards the lock knee) or the lock knee (towards P)
@@ -95,7 +95,7 @@ def apply_edits(xml: str, edits: dict[str, str]) -> str:
 
 
 def variant_description(edits: dict[str, str], path: str | None = None):
-    from .gear import bundled_urdf
+    from ..model import bundled_urdf
     base = load_description(bundled_urdf() if path is None else path)
     return parse_description(apply_edits(base.xml, edits), base.path + " (calibration variant)")
 
@@ -132,8 +132,7 @@ def score(obs: dict) -> tuple[int, float]:
 
 def _job(args):
     name, edits, cls_name = args
-    from .gear import Gear
-    from .paper_model import PaperModel
+    from ..model import Gear, PaperModel
     cls = dict(Gear=Gear, PaperModel=PaperModel)[cls_name]
     return name, cls_name, evaluate(cls, edits)
 
@@ -199,24 +198,21 @@ def markdown(rows) -> str:
 
 
 # Parameter cases of the paper (Table 2: the critical unlock angle should not move; Table 3: the
-# optimum, theta_ov0 -45.2 deg and F_c 2.664 kN); SI, quoted from the paper for the study.  A value
-# a case shares with Table 1 (case 1's l_u, case 3's k) is left out: the file's default is used.
-PAPER_CASES = {
-    "Table 2 case 1": dict(k=2000.0, s_l=0.05),
-    "Table 2 case 2": dict(k=4000.0, l_u=0.365, s_l=0.1),
-    "Table 2 case 3": dict(l_u=0.39, s_l=0.15),
-    "Table 3 optimum": dict(k=4820.0, l_u=0.25, s_l=0.102),
-}
+# optimum, theta_ov0 -45.2 deg and F_c 2.664 kN): lock springs (stiffness, free length, lower
+# attachment), quoted from the paper for the study.
+PAPER_CASES = {**{f"Table 2 case {i + 1}": spring for i, spring in enumerate(paper.TABLE2)},
+               "Table 3 optimum": paper.TABLE3_OPTIMUM["spring"]}
 
 
 def parameter_cases(edits: dict[str, str], model_cls=None) -> dict[str, dict]:
-    """Observables of one variant at the paper's Table 2 and Table 3 parameter sets."""
-    from .paper_model import PaperModel
+    """Observables of one variant at the paper's Table 2 and Table 3 springs."""
+    from ..model import PaperModel
     model = (model_cls or PaperModel)(variant_description(edits))
+    names = [r.name for r in model.roles.spring]
     out = {}
-    for name, over in PAPER_CASES.items():
+    for name, spring in PAPER_CASES.items():
         try:
-            out[name] = scan.observables(model, model.parameter_vector(**over), forces=())
+            out[name] = scan.observables(model, model.parameter_vector(**dict(zip(names, spring))), forces=())
         except (GearError, ValueError) as exc:
             out[name] = dict(error=str(exc))
     return out

@@ -1,0 +1,241 @@
+"""The retraction and extension cycle of the paper's Figs. 4-6, played quasi-statically.
+
+Schedule (Fig. 4): unlock (F_u 0 -> F_unlock at M_act = 0), retraction (M_act up until the strut
+reaches the retracted angle), release (F_u -> 0 at that moment), extension (M_act down).  The gear
+follows its stable equilibrium by continuation; where that equilibrium ends at a fold it snaps to
+the next stable equilibrium in the direction it was moving (a saddle-node: the state goes on
+through where the stable/unstable pair vanished), or onto the lock-link stops if they come first.
+
+Positions reported as in Fig. 6: U1-U4 with the lock links above over-centre (F_u = F_unlock:
+U1 unlocked at M_act = 0, U2 and U3 at 1/3 and 2/3 of the retracted angle, U4 retracted) and
+D1-D4 below (F_u = 0: D1 the lock at M_act = 0 without stops, D2 where the extension's jump at
+FP_u lands, D3 at half and D4 at the retracted angle).  The retracted angle is the up-lock's
+(``<mlg:uplock>``; the paper does not give one, the bundled gear assumes 60 deg).  Parameters are
+found by role (``model.roles``): the unlock force, the retraction moment, the stop.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq
+
+import continuation as cont
+
+from ..errors import NoEquilibriumError
+from ..model import statics
+from .branches import (DEG, THETA_OV_LIMIT, equilibria_at, lock, retracted_angle, settings, structural_angle,
+                       trace_moment_branch)
+from .problems import equilibrium_problem
+
+
+@dataclass
+class Position:
+    name: str
+    theta1: float            # rad
+    theta_ov: float          # rad
+    retraction_moment: float  # N*m
+    unlock_force: float      # N
+    stop_reaction: float | None = None   # N*m, when resting on the stops
+    x: np.ndarray | None = None
+
+    def as_dict(self) -> dict:
+        d = dict(name=self.name, theta1_deg=math.degrees(self.theta1), overcentre_angle_deg=math.degrees(self.theta_ov),
+                 retraction_moment_Nm=self.retraction_moment, unlock_force_N=self.unlock_force)
+        if self.stop_reaction is not None:
+            d["stop_reaction_Nm"] = self.stop_reaction
+        return d
+
+
+@dataclass
+class Stage:
+    name: str
+    branches: list = field(default_factory=list)   # continuation branches followed
+    jumps: list = field(default_factory=list)      # (from Position, to Position)
+
+
+@dataclass
+class Cycle:
+    positions: dict
+    stages: list
+    above_branch: cont.Branch       # theta_ov vs M_act at F_unlock (above): retraction
+    below_branch: cont.Branch       # theta_ov vs M_act at F_u = 0 (below)
+    extension_branch: cont.Branch   # theta_ov vs M_act at F_u = 0 (above): extension to FP_u
+    fold_up: Position               # FP_u: the fold where the extension snaps
+    stop: Position                  # where the snap ends on the stops
+    theta_s: float
+    theta1_retracted: float
+
+
+def _pos(model, name, x, p, stop_reaction=None) -> Position:
+    r = model.roles
+    return Position(name, model.retraction_angle(x), model.overcentre_angle(x),
+                    r.retraction_moment.value(p), r.unlock_force.value(p), stop_reaction, x)
+
+
+def initial_equilibrium(model, p: np.ndarray, theta_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The lock without stops (``branches.lock``)."""
+    return lock(model, p, theta_s)
+
+
+def _stopped_at_special_point(br) -> bool:
+    status = getattr(br, "stop_status", None)      # TEMPORARY until continuation has StopStatus
+    if status is not None:
+        return status == cont.StopStatus.SPECIAL_POINT
+    return br.stop_reason.startswith("reached the first LP")
+
+
+def follow(model, x, p, param, target, theta_s, theta1_max, stop_angle=None, max_jumps=4):
+    """Quasi-static path: continue in ``param`` towards ``target``; at a fold of the stable
+    branch, snap to the next stable equilibrium (or the stop).  Returns (x, p, branches, jumps,
+    on_stop)."""
+    ip = model.param_index(param)
+    branches, jumps = [], []
+    on_stop = False
+    for _ in range(max_jumps + 1):
+        if abs(p[ip] - target) < 1e-9 * max(1.0, abs(target)):
+            break
+        lo, hi = sorted((p[ip], target))
+        prob = equilibrium_problem(model, x, p)
+        direction = 1 if target > p[ip] else -1
+        br = cont.continuation(prob, param, settings(
+            direction=direction, bounds={param: (lo, hi)}, stop_at=("LP",),
+            observable_bounds={"theta_ov": (-THETA_OV_LIMIT, THETA_OV_LIMIT),
+                               "theta1": (-1 * DEG, theta1_max + 5 * DEG)}))
+        lps = br.points("LP")
+        if not (lps and _stopped_at_special_point(br)):
+            branches.append(br)
+            x, p = br.x[-1].copy(), br.p[-1].copy()
+            break
+        # the stable path ends at the fold: keep the branch up to it
+        lp = lps[0]
+        br = _truncate(br, lp.index)
+        branches.append(br)
+        x, p = lp.x.copy(), prob.p_vector(lp.p)
+        # snap: the state goes on in the direction theta_ov was moving into the fold
+        th = br.observables["theta_ov"]
+        th_lp = th[-1]
+        s = np.sign(th_lp - th[max(0, len(th) - 3)])
+        eqs = [e for e in equilibria_at(model, p, theta_s, theta1_max)
+               if e.stable and s * (e.theta_ov - th_lp) > 1e-3]
+        eqs.sort(key=lambda e: abs(e.theta_ov - th_lp))
+        before = _pos(model, "fold", x, p)
+        if stop_angle is not None and s < 0 and (not eqs or eqs[0].theta_ov < stop_angle):
+            st = statics.stop_state(model, p, stop_angle)
+            x = st.x
+            jumps.append((before, _pos(model, "stop", x, p, st.stop_reaction)))
+            on_stop = True
+            break
+        if not eqs:
+            raise NoEquilibriumError(f"no stable equilibrium to snap to after the fold at {param} = {p[ip]:.6g}")
+        x = eqs[0].x
+        jumps.append((before, _pos(model, "landing", x, p)))
+    return x, p, branches, jumps, on_stop
+
+
+def _at_theta1(model, br: cont.Branch, theta1: float, name: str) -> Position:
+    """The first point of a branch (in its order) where theta1 reaches a value: bracketed on the
+    branch, then solved on the configuration curve (theta1 is a function of theta_ov)."""
+    t1 = br.observables["theta1"]
+    th = br.observables["theta_ov"]
+    for i in range(len(t1) - 1):
+        if (t1[i] - theta1) * (t1[i + 1] - theta1) <= 0 and t1[i] != t1[i + 1]:
+            f = lambda t: model.retraction_angle(model.assemble(theta_ov=t, seed=br.x[i])) - theta1  # noqa: E731
+            t = brentq(f, th[i], th[i + 1], xtol=1e-12)
+            x, pe = model.static_state(t, br.p[i], seed=br.x[i])
+            return _pos(model, name, x, pe)
+    raise ValueError(f"the branch does not reach theta1 = {math.degrees(theta1):.2f} deg")
+
+
+def retraction_cycle(model, unlock_force: float = 6000.0, p: np.ndarray | None = None) -> Cycle:
+    """Play the paper's schedule on the model; see the module docstring."""
+    roles = model.roles
+    F, M = roles.unlock_force.name, roles.retraction_moment.name
+    p = model.parameter_vector(base=p, **{F: 0.0, M: 0.0})
+    theta_s = structural_angle(model)
+    theta1_ret = retracted_angle(model, p)
+    stop_angle = roles.stop_angle.value(p) if roles.stop_angle.present else None
+    iM = roles.retraction_moment.index
+    stages, positions = [], {}
+
+    # D1: the lock without stops
+    xD1, pD1 = lock(model, p, theta_s)
+    positions["D1"] = _pos(model, "D1", xD1, pD1)
+
+    # unlock stage, from the lock, the unlock force up at zero moment
+    x, pu, brs, jumps, _ = follow(model, xD1, pD1, F, unlock_force, theta_s, theta1_ret)
+    stages.append(Stage("unlock", brs, jumps))
+    positions["U1"] = _pos(model, "U1", x, pu)
+
+    # the two branches of Fig. 5
+    above = trace_moment_branch(model, pu, model.overcentre_angle(x), theta_s, theta1_ret + 5 * DEG)
+    below = trace_moment_branch(model, pD1, model.overcentre_angle(xD1), theta_s, theta1_ret + 5 * DEG)
+
+    # retraction stage, the moment up on the above branch until retracted
+    U4 = _at_theta1(model, _forward_from(above, x, M), theta1_ret, "U4")
+    x, pr, brs, jumps, _ = follow(model, x, pu, M, U4.retraction_moment, theta_s, theta1_ret)
+    stages.append(Stage("retraction", brs, jumps))
+    fwd = _forward_from(above, positions["U1"].x, M)
+    positions["U2"] = _at_theta1(model, fwd, theta1_ret / 3, "U2")
+    positions["U3"] = _at_theta1(model, fwd, 2 * theta1_ret / 3, "U3")
+    positions["U4"] = _pos(model, "U4", x, pr)
+
+    # release stage: the unlock force down to 0 at the retracted moment
+    x, pr, brs, jumps, _ = follow(model, x, pr, F, 0.0, theta_s, theta1_ret)
+    stages.append(Stage("release", brs, jumps))
+    positions["U4_released"] = _pos(model, "U4 released", x, pr)
+
+    # extension stage: the moment down to 0, with the snap at FP_u onto the stops
+    x, pe, brs, jumps, on_stop = follow(model, x, pr, M, 0.0, theta_s, theta1_ret, stop_angle=stop_angle)
+    if not jumps:
+        raise NoEquilibriumError("the extension reached zero moment without a snap: the lock links never fold down")
+    fold_up, stop_pos = jumps[0]
+    fold_up.name = "FP_u"
+    stop_pos.name = "stop" if on_stop else "landing"
+    if on_stop:
+        # down to zero moment on the stops (the gear hardly moves: theta_ov is held)
+        pz = pe.copy()
+        pz[iM] = 0.0
+        st = statics.stop_state(model, pz, stop_angle)
+        positions["D1_on_stops"] = _pos(model, "D1 on stops", st.x, pz, st.stop_reaction)
+    stages.append(Stage("extension", brs, jumps))
+
+    # D2: without stops the jump would land on the below branch at the fold moment
+    pj = pD1.copy()
+    pj[iM] = fold_up.retraction_moment
+    land = [e for e in equilibria_at(model, pj, theta_s, theta1_ret + 5 * DEG)
+            if e.stable and e.theta_ov < -theta_s]
+    if land:
+        e = max(land, key=lambda e: e.theta_ov)
+        positions["D2"] = _pos(model, "D2", e.x, pj)
+    fwd_b = _forward_from(below, xD1, M)
+    positions["D3"] = _at_theta1(model, fwd_b, theta1_ret / 2, "D3")
+    positions["D4"] = _at_theta1(model, fwd_b, theta1_ret, "D4")
+    extension = trace_moment_branch(model, pr, positions["U4_released"].theta_ov, theta_s, theta1_ret + 5 * DEG)
+    return Cycle(positions, stages, above, below, extension, fold_up, stop_pos, theta_s, theta1_ret)
+
+
+def _truncate(br: cont.Branch, last: int) -> cont.Branch:
+    """The branch up to and including point ``last``."""
+    return _subset(br, np.arange(0, last + 1), [sp for sp in br.special_points if sp.index <= last])
+
+
+def _subset(br, idx, special_points=()):
+    return cont.Branch(param=str(br.param), param_names=list(br.param_names), x=br.x[idx], p=br.p[idx],
+                       arclength=br.arclength[idx], tangent=br.tangent[idx],
+                       observables={k: v[idx] for k, v in br.observables.items()},
+                       stability=None if br.stability is None else br.stability[idx],
+                       special_points=list(special_points), stop_reason=br.stop_reason, success=br.success,
+                       n_residual_evals=br.n_residual_evals, n_jacobian_evals=br.n_jacobian_evals)
+
+
+def _forward_from(br: cont.Branch, x0: np.ndarray, moment: str) -> cont.Branch:
+    """The part of a branch after the point nearest x0, in the direction of increasing moment."""
+    i0 = int(np.argmin(np.linalg.norm(br.x - x0, axis=1)))
+    M = br.param_values(moment)
+    if i0 + 1 < len(M) and M[i0 + 1] < M[i0]:
+        idx = np.arange(i0, -1, -1)
+    else:
+        idx = np.arange(i0, len(M))
+    return _subset(br, idx)

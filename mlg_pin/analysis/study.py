@@ -1,0 +1,126 @@
+"""The paper's whole bifurcation analysis (Secs. III-V) on one model, as one result object.
+
+``analyze(model)`` runs, in order: the structural angle and the lock (theta_ov0), the retraction
+cycle (Figs. 4-6), the six unlock-force cases (Fig. 7), the fold loci with the cusps and the region
+map (Figs. 8-9), the Table 2 springs (Fig. 10) and the hold-force curves (Fig. 11).  It works on
+any model of the protocol (``mlg_pin.model.protocol.Model``); the report lives in
+``mlg_pin.report``.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import paper
+from ..errors import GearError
+from ..model import statics
+from .branches import DEG, lock as find_lock, overcentre_at_theta1, structural_angle
+from .cycle import Cycle, retraction_cycle
+from .spring_study import hold_force_curve, table2_cases
+from .unlock import (critical_unlock, fold_locus, fold_locus_near_cusp, locked_region_edges, operating_angle,
+                     unlock_case, unlock_curve)
+
+
+@dataclass
+class Analysis:
+    name: str
+    structural_angle: float
+    overcentre_at_theta1_zero: float
+    lock_x: np.ndarray
+    lock_p: np.ndarray
+    initial_overcentre_angle: float
+    lock_stiffness: float
+    stop: statics.StopState | None
+    cycle: Cycle
+    cases: list
+    loci: dict
+    cusps: dict
+    edges: dict
+    boundaries: dict
+    table2: list
+    table2_curves: list
+    hold_curves: list
+    operating_angle: float | None = None
+    timings: dict = field(default_factory=dict)
+
+
+STEPS = ("structural angle and lock", "retraction cycle", "six unlock forces", "fold loci and cusps",
+         "Table 2 springs", "hold-force curves")
+
+
+def analyze(model, name: str = "exact", progress=None) -> Analysis:
+    """Every analysis of the paper on ``model``; ``progress(step_name)`` is called between steps."""
+    tick = progress or (lambda s: None)
+    roles = model.roles
+    times = {}
+    t0 = time.perf_counter()
+
+    def lap(key):
+        nonlocal t0
+        t = time.perf_counter()
+        times[key] = t - t0
+        t0 = t
+
+    p = model.parameter_vector(**{roles.unlock_force.name: 0.0, roles.retraction_moment.name: 0.0})
+    tick(STEPS[0])
+    theta_s = structural_angle(model)
+    theta_ov_down = overcentre_at_theta1(model, 0.0, (theta_s + 1e-6, 60 * DEG))
+    lock = find_lock(model, p, theta_s)
+    stop = statics.stop_state(model, p) if roles.stop_angle.present else None
+    lap("lock")
+
+    tick(STEPS[1])
+    cycle = retraction_cycle(model, paper.CYCLE_UNLOCK_FORCE, p)
+    lap("cycle")
+
+    tick(STEPS[2])
+    cases = [unlock_case(model, F, p, theta_s, lock=lock) for F in paper.CASE_FORCES]
+    lap("cases")
+
+    tick(STEPS[3])
+    loci = {}
+    for side, F in paper.FOLD_LOCUS_CASES.items():
+        case = next(c for c in cases if c.unlock_force == F)
+        lps = case.branches[side].points("LP")
+        if lps:
+            loci[side] = fold_locus(model, lps[0])
+    cusps = {}
+    for side in ("above", "below"):
+        guess = None
+        if side in loci:
+            cps = loci[side].points("CP")
+            if cps:
+                guess = (cps[0].x, np.array([cps[0].p[n] for n in model.param_names]))
+        try:
+            cusps[side] = critical_unlock(model, p, guess=guess, theta_s=theta_s, side=side)
+        except (GearError, np.linalg.LinAlgError):
+            if side == "above":
+                raise                # the below cusp is optional: the paper's Fig. 8 shows it only
+    edges = locked_region_edges(model, p, theta_s)
+    cu = cusps["above"]
+    op = operating_angle(model, p, cu.critical_unlock_force, theta_s, cu.critical_unlock_angle)
+    boundaries = dict(above_cusp=cusps["above"].critical_unlock_force, above_edge=edges["above"],
+                      below_edge=edges["below"],
+                      below_cusp=cusps["below"].critical_unlock_force if "below" in cusps else 0.0)
+    lap("loci")
+
+    tick(STEPS[4])
+    t2 = table2_cases(model, p)
+    names = [r.name for r in roles.spring]
+    t2_curves = []
+    for spring, cu in t2:
+        ub = unlock_curve(model, model.parameter_vector(base=p, **dict(zip(names, spring))))
+        loc = fold_locus_near_cusp(model, cu)
+        k, l_u, s_l = spring
+        t2_curves.append((f"k={k / 1e3:g} kN/m, l_u={l_u:g} m, s_l={s_l:g} m", ub, loc, cu))
+    lap("table2")
+
+    tick(STEPS[5])
+    hold = [hold_force_curve(model, n, p) for n in names]
+    lap("hold")
+
+    return Analysis(name, theta_s, theta_ov_down, lock[0], lock[1],
+                    model.overcentre_angle(lock[0]), model.reduced_stiffness(*lock), stop, cycle, cases,
+                    loci, cusps, edges, boundaries, t2, t2_curves, hold, op, times)

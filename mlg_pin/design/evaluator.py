@@ -1,0 +1,341 @@
+"""One design of the lock spring, evaluated: the critical unlock force and the lock ability with
+their exact gradients (paper Sec. V.C, Table 3).
+
+The design is X = the lock spring's (stiffness, free length, lower attachment) (N/m, m, m), the
+paper's (k, l_u, s_l), found by role (``model.roles.spring``).  For each design two numbers are
+computed by direct solves, warm-started from earlier designs:
+
+* the critical unlock force F_uc(X): the cusp of the fold locus on the above branch, by Newton on
+  the cusp's defining system (``mlg_pin.analysis.unlock.critical_unlock``); its gradient is exact
+  by the implicit function theorem on that system (``Cusp.sensitivity``);
+* the lock ability theta_ov0(X): the equilibrium at zero unlock force and moment without stops
+  (the lock), by Newton on F(x; p) = 0; its gradient by the implicit function theorem,
+  d x / d p = -F_x^{-1} F_p, then d theta_ov0 / d p = grad theta_ov . d q / d p.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import paper
+from ..errors import GearError
+from ..analysis.branches import lock as find_lock, structural_angle
+from ..analysis.unlock import critical_unlock
+
+DEG = paper.DEG
+
+class DesignError(GearError):
+    """A design where F_uc or theta_ov0 does not exist (no cusp near it, or the spring no longer
+    locks the gear); ``reason`` is one of ``DesignEvaluation.REASONS``."""
+
+    def __init__(self, message: str, reason: str = "no_cusp"):
+        super().__init__(message)
+        self.reason = reason
+
+
+@dataclass
+class DesignEvaluation:
+    """F_uc and theta_ov0 of one design, with their exact gradients w.r.t. (k, l_u, s_l).
+
+    ``ok`` False means the design left the region where the quantities exist: ``reason`` says
+    which (``"no_lock"``: no stable lock at F_u = 0, M_act = 0; ``"no_cusp"``: no cusp of the fold
+    locus on the above branch) and ``message`` how; the numbers are then NaN."""
+
+    REASONS = ("no_lock", "no_cusp", "invalid_parameters")
+
+    design: np.ndarray
+    ok: bool
+    reason: str = ""
+    message: str = ""
+    critical_unlock_force: float = math.nan      # N
+    critical_unlock_angle: float = math.nan      # rad
+    initial_overcentre_angle: float = math.nan   # rad
+    grad_force: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))   # N per (N/m, m, m)
+    grad_angle: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))   # rad per (N/m, m, m)
+    grad_cusp_angle: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # rad per unit
+    lock_x: np.ndarray | None = None
+    lock_dx: np.ndarray | None = None        # d lock_x / d design (nx, 3)
+    cusp_x: np.ndarray | None = None
+    cusp_p: np.ndarray | None = None
+
+    def raise_if_failed(self) -> "DesignEvaluation":
+        if not self.ok:
+            raise DesignError(self.message, self.reason)
+        return self
+
+    def as_dict(self) -> dict:
+        k, l_u, s_l = map(float, self.design)
+        d = dict(k_N_per_m=k, free_length_m=l_u, s_l_m=s_l, ok=bool(self.ok))
+        if self.ok:
+            d.update(initial_overcentre_angle_deg=math.degrees(self.initial_overcentre_angle),
+                     critical_unlock_force_N=float(self.critical_unlock_force),
+                     critical_unlock_angle_deg=math.degrees(self.critical_unlock_angle))
+        else:
+            d.update(reason=self.reason, message=self.message)
+        return d
+
+
+@dataclass
+class Counts:
+    """Model evaluations: direct solves and the residual / Jacobian evaluations inside them."""
+
+    cusp_solves: int = 0
+    equilibrium_solves: int = 0
+    cold_starts: int = 0            # solves that needed a scan for their start (no usable warm start)
+    designs: int = 0                # distinct designs evaluated
+    failures: int = 0
+    residual_evals: int = 0
+    jacobian_evals: int = 0
+
+    @property
+    def model_evaluations(self) -> int:
+        return self.cusp_solves + self.equilibrium_solves
+
+    def as_dict(self) -> dict:
+        return dict(model_evaluations=self.model_evaluations, cusp_solves=self.cusp_solves,
+                    equilibrium_solves=self.equilibrium_solves, cold_starts=self.cold_starts,
+                    designs=self.designs, failures=self.failures, residual_evals=self.residual_evals,
+                    jacobian_evals=self.jacobian_evals)
+
+    def __sub__(self, other: "Counts") -> "Counts":
+        return Counts(*(getattr(self, f) - getattr(other, f) for f in
+                        ("cusp_solves", "equilibrium_solves", "cold_starts", "designs", "failures",
+                         "residual_evals", "jacobian_evals")))
+
+    def copy(self) -> "Counts":
+        return copy.copy(self)
+
+
+def _counting_model(model, counts: Counts):
+    """A shallow copy of the model whose residual / Jacobian evaluations (the protocol's
+    ``residual``, ``jacobian``, ``residual_and_jacobian``) are counted; the model given is left
+    untouched."""
+    m = copy.copy(model)
+    res, jac, raj = model.residual, model.jacobian, model.residual_and_jacobian
+
+    def residual(x, p):
+        counts.residual_evals += 1
+        return res(x, p)
+
+    def jacobian(x, p):
+        counts.jacobian_evals += 1
+        return jac(x, p)
+
+    def residual_and_jacobian(x, p):
+        counts.jacobian_evals += 1
+        return raj(x, p)
+    m.residual, m.jacobian, m.residual_and_jacobian = residual, jacobian, residual_and_jacobian
+    return m
+
+
+class DesignEvaluator:
+    """F_uc(X) and theta_ov0(X) with exact gradients, by direct solves warm-started from earlier designs.
+
+    ``warm="previous"`` starts each solve from the last successful design (for paths: SLSQP, the
+    trade-off curve, scan rows); ``warm="nearest"`` from the nearest successful design evaluated so
+    far, in scaled variables (for population methods).  A failed warm start is retried from a coarse
+    scan (cold start) before the design is declared outside the region (``ok=False``).  Results are
+    cached per design; ``counts`` has the model evaluations."""
+
+    def __init__(self, model=None, base: np.ndarray | None = None, bounds=paper.SPRING_BOUNDS,
+                 warm: str = "previous", theta_s: float | None = None):
+        from ..model import Gear
+        model = Gear.load() if model is None else model
+        self.counts = Counts()
+        self.model = _counting_model(model, self.counts)
+        roles = self.model.roles
+        self.variables = tuple(r.name for r in roles.spring)
+        self.base = self.model.parameter_vector(base=base, **{roles.unlock_force.name: 0.0,
+                                                              roles.retraction_moment.name: 0.0})
+        self.idx = [r.index for r in roles.spring]
+        self.iF, self.iM = roles.unlock_force.index, roles.retraction_moment.index
+        self.bounds = np.array(bounds, float)
+        if warm not in ("previous", "nearest"):
+            raise ValueError("warm must be 'previous' or 'nearest'")
+        self.warm = warm
+        self.theta_s = structural_angle(self.model) if theta_s is None else theta_s
+        self._cache: dict[bytes, DesignEvaluation] = {}
+        self._good: list[DesignEvaluation] = []
+        self._locks: list = []          # (design, lock x, dx/d design, theta_ov0) of every lock solved
+        self._grad_theta = np.concatenate([self.model.overcentre_gradient(),
+                                           np.zeros(self.model.nx - self.model.nq)])
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def default_design(self) -> np.ndarray:
+        return self.base[self.idx].copy()
+
+    def scale(self, design) -> np.ndarray:
+        lo, hi = self.bounds.T
+        return (np.asarray(design, float) - lo) / (hi - lo)
+
+    def unscale(self, z) -> np.ndarray:
+        lo, hi = self.bounds.T
+        return lo + np.asarray(z, float) * (hi - lo)
+
+    def params(self, design, **overrides) -> np.ndarray:
+        p = self.base.copy()
+        p[self.idx] = np.asarray(design, float)
+        for n, v in overrides.items():
+            p[self.model.param_index(n)] = v
+        return p
+
+    def _start(self, design):
+        if not self._good:
+            return None
+        if self.warm == "previous":
+            return self._good[-1]
+        z = self.scale(design)
+        zs = np.array([self.scale(e.design) for e in self._good])
+        return self._good[int(np.argmin(np.linalg.norm(zs - z, axis=1)))]
+
+    # ------------------------------------------------------------------ the two solves
+    def _lock(self, p, start=None):
+        """The lock at F_u = 0, M_act = 0: Newton from the nearest (or previous) lock solved so far,
+        predicted to first order with its IFT tangent, else the scan of ``initial_equilibrium``.
+        Returns (x, dx/d design)."""
+        m = self.model
+        design = p[self.idx]
+        near = None
+        if self._locks:
+            if self.warm == "previous":
+                near = self._locks[-1]
+            else:
+                zs = np.array([self.scale(d) for d, *_ in self._locks])
+                near = self._locks[int(np.argmin(np.linalg.norm(zs - self.scale(design), axis=1)))]
+        x = None
+        if near is not None:
+            d0, x0, dx0, th0 = near
+            self.counts.equilibrium_solves += 1
+            try:
+                xg = m.solve_equilibrium(x0 + dx0 @ (design - d0), p, tol=1e-11)
+                th = m.overcentre_angle(xg)
+                if th < -self.theta_s and m.reduced_stiffness(xg, p) > 0 and abs(th - th0) < 30 * DEG:
+                    x = xg
+            except (GearError, np.linalg.LinAlgError):
+                pass
+        if x is None:
+            self.counts.equilibrium_solves += 1
+            self.counts.cold_starts += 1
+            try:
+                x, _ = find_lock(m, p, self.theta_s)
+                x = m.solve_equilibrium(x, p, tol=1e-11)
+            except (ValueError, np.linalg.LinAlgError) as exc:      # GearError or scipy's bracket errors
+                raise DesignError(f"the spring no longer locks the gear ({exc})", "no_lock") from None
+        dx = self.lock_tangent(x, p)
+        self._locks.append((design.copy(), x, dx, m.overcentre_angle(x)))
+        if len(self._locks) > 4000:
+            del self._locks[: 1000]
+        return x, dx
+
+    def _valid_cusp(self, cu, start) -> bool:
+        ok = (np.isfinite(cu.critical_unlock_force) and cu.critical_unlock_force > 0
+              and cu.critical_unlock_angle > self.theta_s and all(n in cu.sensitivity for n in self.variables))
+        if ok and start is not None:       # the same cusp as the start's, not another one
+            ok = abs(cu.critical_unlock_angle - start.critical_unlock_angle) < 20 * DEG
+        return bool(ok)
+
+    def _cusp(self, p, start):
+        m = self.model
+        if start is not None:
+            self.counts.cusp_solves += 1
+            try:
+                # first-order prediction of the cusp (IFT sensitivities of the start), put on the
+                # equilibrium manifold of the new design at the predicted force and angle
+                dd = p[self.idx] - start.design
+                Fp = start.critical_unlock_force + float(start.grad_force @ dd)
+                thp = start.critical_unlock_angle + float(start.grad_cusp_angle @ dd)
+                if not (np.isfinite(Fp) and np.isfinite(thp)) or Fp <= 0:
+                    raise DesignError("bad prediction")
+                try:
+                    pg = p.copy()
+                    pg[self.iF] = Fp
+                    gx, gp = m.static_state(thp, pg, seed=start.cusp_x[: m.nq])
+                except GearError:
+                    gp = p.copy()
+                    gp[[self.iF, self.iM]] = start.cusp_p[[self.iF, self.iM]]
+                    gx = start.cusp_x
+                cu = critical_unlock(m, p, guess=(gx, gp), theta_s=self.theta_s)
+                if self._valid_cusp(cu, start):
+                    return cu
+            except (ValueError, np.linalg.LinAlgError):
+                pass
+        self.counts.cusp_solves += 1
+        self.counts.cold_starts += 1
+        try:
+            cu = critical_unlock(m, p, theta_s=self.theta_s)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            raise DesignError(f"no cusp on the above branch ({exc})", "no_cusp") from None
+        if not self._valid_cusp(cu, None):
+            raise DesignError(f"the cusp solve ended at F_u = {cu.critical_unlock_force:.6g} N, theta_ov = "
+                              f"{math.degrees(cu.critical_unlock_angle):.4g} deg: not a cusp on the above "
+                              f"branch", "no_cusp")
+        return cu
+
+    def lock_tangent(self, x, p) -> np.ndarray:
+        """d x / d(k, l_u, s_l) at the lock (x, p): implicit function theorem, -F_x^{-1} F_p."""
+        Jx, Jp = self.model.jacobian(x, p)
+        return -np.linalg.solve(Jx, Jp[:, self.idx])
+
+    def angle_gradient(self, x, p) -> np.ndarray:
+        """d theta_ov0 / d(k, l_u, s_l) at the lock (x, p): grad theta_ov . d q / d p."""
+        return self._grad_theta @ self.lock_tangent(x, p)
+
+    # ------------------------------------------------------------------ public
+    def evaluate(self, design) -> DesignEvaluation:
+        """The design's F_uc and theta_ov0 with gradients; ``ok=False`` (never garbage) outside."""
+        design = np.array(design, float).reshape(3)
+        key = design.tobytes()
+        if key in self._cache:
+            return self._cache[key]
+        self.counts.designs += 1
+        try:
+            p = self.model.parameter_vector(base=self.params(design))
+        except GearError as exc:
+            ev = DesignEvaluation(design, False, "invalid_parameters", str(exc))
+            self.counts.failures += 1
+            self._cache[key] = ev
+            return ev
+        start = self._start(design)
+        try:
+            x, dx = self._lock(p)
+            th0 = self.model.overcentre_angle(x)
+            gth = self._grad_theta @ dx
+            cu = self._cusp(p, start)
+            ev = DesignEvaluation(design, True, critical_unlock_force=cu.critical_unlock_force,
+                                  critical_unlock_angle=cu.critical_unlock_angle, initial_overcentre_angle=th0,
+                                  grad_force=np.array([cu.sensitivity[n] for n in self.variables]),
+                                  grad_angle=gth, lock_x=x, lock_dx=dx, cusp_x=cu.x, cusp_p=cu.p,
+                                  grad_cusp_angle=np.array([cu.angle_sensitivity.get(n, 0.0) for n in self.variables]))
+            self._good.append(ev)
+        except DesignError as exc:
+            ev = DesignEvaluation(design, False, exc.reason, str(exc))
+            self.counts.failures += 1
+        self._cache[key] = ev
+        return ev
+
+    def cusp(self, design):
+        """The cusp alone (``mlg_pin.analysis.folds.Cusp``) of a design, warm-started like ``evaluate``;
+        raises DesignError(reason="no_cusp") where there is no cusp with a positive force."""
+        design = np.array(design, float).reshape(3)
+        return self._cusp(self.model.parameter_vector(base=self.params(design)), self._start(design))
+
+    def __call__(self, design) -> DesignEvaluation:
+        return self.evaluate(design)
+
+    def lock_angle(self, design) -> float:
+        """theta_ov0 (rad) only: one equilibrium solve, no cusp (for constraint checks)."""
+        design = np.array(design, float).reshape(3)
+        key = design.tobytes()
+        if key in self._cache:
+            ev = self._cache[key]
+            if ev.ok:
+                return ev.initial_overcentre_angle
+            if ev.reason != "no_cusp":
+                raise DesignError(ev.message, ev.reason)
+        p = self.model.parameter_vector(base=self.params(design))
+        x, _ = self._lock(p)
+        return self.model.overcentre_angle(x)

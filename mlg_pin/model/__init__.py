@@ -1,0 +1,17 @@
+"""Models of a closed-loop mechanism and the statics built on them.
+
+``description`` reads the URDF and its ``mlg:`` elements; ``exact`` (``Gear``) and ``paper_model``
+(``PaperModel``) are the two models behind one protocol (``protocol.Model``); ``statics`` holds
+the algorithms written once for any model; ``reactions`` the joint forces of an equilibrium.
+"""
+from .description import GearDescription, load_description, parse_description
+from .exact import BodyPoint, Closure, Gear, bundled_urdf
+from .paper_model import PaperModel
+from .protocol import Model, ParameterRoles, Role
+from .statics import (Equilibrium, StopState, equilibria, holding_moment, reduced_stiffness, solve_equilibrium,
+                      stable_equilibrium, static_state, stop_state, tangent)
+
+__all__ = ["GearDescription", "load_description", "parse_description", "Gear", "PaperModel", "BodyPoint",
+           "Closure", "bundled_urdf", "Model", "ParameterRoles", "Role", "Equilibrium", "StopState",
+           "equilibria", "holding_moment", "reduced_stiffness", "solve_equilibrium", "stable_equilibrium",
+           "static_state", "stop_state", "tangent"]

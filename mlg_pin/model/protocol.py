@@ -1,0 +1,223 @@
+"""What every statics model of a mechanism provides, and the parts all models share.
+
+A model is the exact Pinocchio model (``mlg_pin.model.exact.Gear``) or the paper's formulation
+(``mlg_pin.model.paper_model.PaperModel``).  They differ only in their equations and in how they
+close the loops; everything else (static states, tangents, stiffness, the stop, the search for
+stable equilibria) is written once, in ``mlg_pin.model.statics``, against ``Model`` below.
+
+The state ``x`` is ``(configuration, internal forces)``: ``x[:nq]`` fixes the geometry (the
+configuration), ``x[nq:]`` are the closure or joint forces.  The equations ``F(x; p) = 0`` split
+into geometric rows (``geometry_rows``: they involve the configuration only) and force rows
+(``force_rows``), which at a fixed configuration are affine in the internal forces and in each of
+the ``affine_parameters`` (force magnitudes, spring constants): that is what makes a static state
+at a prescribed over-centre angle one linear solve.
+
+Parameters ``p`` are one ndarray in ``param_names`` order from the command line to the residual.
+Names and units are resolved at the edge; analyses find the parameters they need by role
+(``model.roles``: the unlock force, the retraction moment, the stop, the retracted angle, the lock
+spring's constants), never by the bundled gear's names.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ..errors import GearFileError, ParameterError
+from .description import GearDescription, ValueRef
+
+
+@dataclass(frozen=True)
+class Role:
+    """One role of the model (``what``, in words): a parameter (``index`` into p, ``parameter`` its
+    name) or a constant of the file."""
+    what: str
+    parameter: str | None = None
+    index: int | None = None
+    constant: float | None = None
+    source: str = ""                 # the file, for messages
+
+    @property
+    def present(self) -> bool:
+        return self.index is not None or self.constant is not None
+
+    @property
+    def name(self) -> str:
+        """The parameter's name (to vary it); a clear error if the file fixes it as a number."""
+        if self.parameter is None:
+            if self.constant is None:
+                raise GearFileError(f"{self.source}: the model has no {self.what}")
+            raise GearFileError(f"{self.source}: the {self.what} is the constant {self.constant:g}; "
+                                f"make it a <mlg:parameter> to vary it")
+        return self.parameter
+
+    def value(self, p: np.ndarray) -> float:
+        """Its value (SI) at the parameters p."""
+        if self.index is not None:
+            return float(p[self.index])
+        if self.constant is None:
+            raise GearFileError(f"{self.source}: the model has no {self.what}")
+        return float(self.constant)
+
+
+@dataclass(frozen=True)
+class ParameterRoles:
+    """The roles of the model's parameters (see ``GearDescription.roles``)."""
+    unlock_force: Role
+    retraction_moment: Role
+    stop_angle: Role
+    retracted_angle: Role
+    spring_stiffness: Role
+    spring_free_length: Role
+    spring_lower_attachment: Role      # the lock spring's end on the lower lock link (the paper's s_l)
+    spring_upper_attachment: Role      # its end on the upper side-stay (the paper's s_u)
+
+    @property
+    def spring(self) -> tuple[Role, Role, Role]:
+        """The paper's design variables (k, l_u, s_l), in that order."""
+        return self.spring_stiffness, self.spring_free_length, self.spring_lower_attachment
+
+
+class NamedParameters:
+    """Mixin for a model built from a ``GearDescription`` (``self.description``): parameters in
+    file order (``param_names``), their defaults, overrides by name, validation, and roles."""
+
+    def _init_parameters(self) -> None:
+        desc = self.description
+        self.param_names = tuple(desc.parameters)
+        self._pidx = {n: i for i, n in enumerate(self.param_names)}
+        self.defaults = np.array([desc.parameters[n].value for n in self.param_names])
+        self.roles = self._resolve_roles()
+        self.affine_parameters = self._affine_parameters()
+
+    def _role(self, what: str, ref: ValueRef | None) -> Role:
+        src = self.description.path
+        if ref is None:
+            return Role(what, source=src)
+        if ref.parameter is None:
+            return Role(what, constant=ref.constant, source=src)
+        return Role(what, ref.parameter, self._pidx[ref.parameter], source=src)
+
+    def _resolve_roles(self) -> ParameterRoles:
+        r = self.description.roles
+        spring = r.lock_spring
+        lower = self.description.overcentre.lower_link
+        ends = {} if spring is None else {("lower" if a.link == lower else "upper"): a for a in spring.ends}
+        return ParameterRoles(
+            unlock_force=self._role("unlock force", r.unlock_force),
+            retraction_moment=self._role("retraction moment", r.retraction_moment),
+            stop_angle=self._role("stop angle", r.stop_angle),
+            retracted_angle=self._role("retracted strut angle (<mlg:uplock>)", r.retracted_angle),
+            spring_stiffness=self._role("lock spring stiffness", spring.stiffness if spring else None),
+            spring_free_length=self._role("lock spring free length", spring.free_length if spring else None),
+            spring_lower_attachment=self._role("lock spring attachment on the lower lock link",
+                                               ends["lower"].distance if "lower" in ends else None),
+            spring_upper_attachment=self._role("lock spring attachment on the upper side-stay",
+                                               ends["upper"].distance if "upper" in ends else None))
+
+    def _affine_parameters(self) -> tuple[str, ...]:
+        """Parameters the force rows are affine in at a fixed configuration: force magnitudes,
+        moments, spring stiffness and free length (each on its own)."""
+        d = self.description
+        refs = [e.stiffness for e in d.springs] + [e.free_length for e in d.springs]
+        refs += [e.force for e in d.actuators] + [jm.moment for jm in d.joint_moments]
+        names = {r.parameter for r in refs if r is not None and r.parameter is not None}
+        return tuple(n for n in self.param_names if n in names)
+
+    def parameter_vector(self, base: np.ndarray | None = None, **overrides: float) -> np.ndarray:
+        """Parameters in ``param_names`` order: the file's defaults (or ``base``) with overrides, SI."""
+        p = (self.defaults if base is None else np.asarray(base, float)).copy()
+        for name, value in overrides.items():
+            p[self.param_index(name)] = float(value)
+        self.check_parameters(p)
+        return p
+
+    def check_parameters(self, p: np.ndarray) -> None:
+        if p.shape != (len(self.param_names),):
+            raise ParameterError(f"parameter vector has shape {p.shape}, expected ({len(self.param_names)},)")
+        for i, name in enumerate(self.param_names):
+            v = p[i]
+            if not math.isfinite(v):
+                raise ParameterError(f"parameter '{name}' is not finite ({v})")
+            mn = self.description.parameters[name].minimum
+            if mn is not None and v < mn:
+                raise ParameterError(f"parameter '{name}' = {v:g} is below its minimum {mn:g}")
+
+    def param_index(self, name: str) -> int:
+        try:
+            return self._pidx[name]
+        except KeyError:
+            raise ParameterError(f"unknown parameter '{name}' (the gear has: {', '.join(self.param_names)})") from None
+
+    def _values(self, p) -> dict[str, float]:
+        return dict(zip(self.param_names, p))
+
+    # --- the statics algorithms, as methods for convenience (they live in ``statics``) ---------
+    def static_state(self, theta_ov: float, p: np.ndarray, free: str | None = None, seed=None):
+        """``statics.static_state(self, ...)``: the equilibrium at a prescribed theta_ov (rad)."""
+        from . import statics
+        return statics.static_state(self, theta_ov, p, free=free, seed=seed)
+
+    def solve_equilibrium(self, x0: np.ndarray, p: np.ndarray, tol: float = 1e-9, max_iter: int = 50):
+        """``statics.solve_equilibrium(self, ...)``: Newton on F(x; p) = 0 from x0."""
+        from . import statics
+        return statics.solve_equilibrium(self, x0, p, tol=tol, max_iter=max_iter)
+
+    def reduced_stiffness(self, x: np.ndarray, p: np.ndarray) -> float:
+        """``statics.reduced_stiffness(self, ...)``: stiffness about theta_ov (N*m/rad)."""
+        from . import statics
+        return statics.reduced_stiffness(self, x, p)
+
+    def stop_state(self, p: np.ndarray, stop_angle: float | None = None):
+        """``statics.stop_state(self, ...)``: resting on the lock-link stop."""
+        from . import statics
+        return statics.stop_state(self, p, stop_angle)
+
+
+@runtime_checkable
+class Model(Protocol):
+    """The interface ``statics`` and the analyses use; both models implement it."""
+
+    description: GearDescription
+    param_names: tuple[str, ...]
+    defaults: np.ndarray
+    roles: ParameterRoles
+    affine_parameters: tuple[str, ...]
+    nq: int                        # configuration unknowns: x[:nq]
+    nx: int                        # state size
+    geometry_rows: slice           # rows of F that involve the configuration only
+    force_rows: slice              # rows affine in x[nq:] and in each affine parameter
+
+    def residual(self, x: np.ndarray, p: np.ndarray) -> np.ndarray: ...
+
+    def jacobian(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def residual_and_jacobian(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+    def assemble(self, theta_ov: float, seed: np.ndarray | None = None) -> np.ndarray:
+        """The configuration (nq) closing the loops at the over-centre angle theta_ov (rad)."""
+
+    def overcentre_angle(self, x: np.ndarray) -> float:
+        """theta_ov (rad) of a state or configuration: positive above over-centre."""
+
+    def overcentre_gradient(self) -> np.ndarray:
+        """d theta_ov / d configuration (nq,), constant."""
+
+    def retraction_angle(self, x: np.ndarray) -> float:
+        """theta1 (rad), the angle of the strut joint: positive retracting."""
+
+    def retraction_gradient(self) -> np.ndarray:
+        """d theta1 / d configuration (nq,), constant."""
+
+    def stop_column(self, x: np.ndarray) -> np.ndarray:
+        """dF/dr (nx,): how a reaction moment r of the over-centre stop (N*m, positive pushing
+        theta_ov up, acting between the two lock links) enters the equations."""
+
+    def state_scale(self) -> np.ndarray:
+        """Typical magnitudes of the state components, for norms and continuation."""
+
+    def parameter_vector(self, base: np.ndarray | None = None, **overrides: float) -> np.ndarray: ...
+
+    def param_index(self, name: str) -> int: ...

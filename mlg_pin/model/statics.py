@@ -1,0 +1,277 @@
+"""The quasi-static algorithms, written once for any model (``mlg_pin.model.protocol.Model``).
+
+Pinocchio-style free functions ``algorithm(model, ...)``: a model supplies its equations, their
+Jacobian, the assembly of its loops and two observables (theta_ov, theta1); everything here is
+built from those.  SI throughout (rad, N, N*m).
+
+The mechanism has one degree of freedom and theta_ov is a global coordinate of it, so most
+questions reduce to one linear solve at an assembled configuration q(theta_ov): at fixed q the
+force rows are affine in the internal forces f = x[nq:] and in each affine parameter,
+
+    F_force(q, f; p) = F0 + A f + c_j p_j                       (A = dF_force/df)
+
+which makes the static state at a prescribed theta_ov (``static_state``: f and one free parameter)
+and the stop state (``stop_state``: f and the stop's reaction r) square linear systems.  The same
+system with the stop column gives ``holding_moment``: the moment between the lock links that holds
+theta_ov, i.e. the negative of the loads' generalized force along the mechanism (virtual work).
+It is regular where the retraction moment that would hold the state diverges (straight
+side-stay), so the one search for equilibria (``equilibria``) brackets its zeros.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ..errors import AssemblyError, ConvergenceError, GearFileError, NoEquilibriumError, ParameterError
+
+#: a force balance whose (column-scaled) condition number exceeds this is singular: the free
+#: unknown drops out of the balance (e.g. the retraction moment where dtheta1/dtheta_ov = 0)
+SINGULAR_CONDITION = 1e12
+
+
+# ----------------------------------------------------------------------------- force balance
+def _force_balance(model, q: np.ndarray, p: np.ndarray, free: int | None, what: str) -> np.ndarray:
+    """Solve the force rows at configuration q for the internal forces and one more unknown: the
+    parameter ``free`` (its column of dF/dp; p[free] must be 0 so that the column carries its
+    whole affine effect), or with ``free=None`` the stop reaction (``model.stop_column``).
+    One evaluation of the model.  Returns (f, value)."""
+    nq = model.nq
+    x = np.concatenate([q, np.zeros(model.nx - nq)])
+    F, Jx, Jp = model.residual_and_jacobian(x, p)
+    col = model.stop_column(x) if free is None else Jp[:, free]
+    rows = model.force_rows
+    A = np.hstack([Jx[rows, nq:], col[rows, None]])
+    scale = np.linalg.norm(A, axis=0)
+    scale[scale == 0] = 1.0
+    cond = np.linalg.cond(A / scale)
+    if not np.isfinite(cond) or cond > SINGULAR_CONDITION:
+        raise AssemblyError(f"the force balance is singular at this configuration ({what} drops out)")
+    return np.linalg.solve(A, -F[rows])
+
+
+def static_state(model, theta_ov: float, p: np.ndarray, free: str | None = None,
+                 seed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The equilibrium at a prescribed theta_ov (rad): assemble the loops, then solve the (linear)
+    force balance for the internal forces and the one ``free`` parameter (default: the retraction
+    moment; any of ``model.affine_parameters``).  Returns (x, p) with p[free] solved."""
+    free = model.roles.retraction_moment.name if free is None else free
+    idx = model.param_index(free)
+    if free not in model.affine_parameters:
+        raise ParameterError(f"'{free}' does not enter the balances linearly; free one of "
+                             f"{', '.join(model.affine_parameters)} (or use solve_equilibrium)")
+    q = model.assemble(theta_ov, seed=seed)
+    p = np.asarray(p, float).copy()
+    p0 = p.copy()
+    p0[idx] = 0.0
+    sol = _force_balance(model, q, p0, idx, f"'{free}'")
+    p[idx] = sol[-1]
+    x = np.concatenate([q, sol[:-1]])
+    r = model.residual(x, p)
+    if np.linalg.norm(r) > 1e-6 * (1.0 + np.abs(x[model.nq:]).max()):
+        raise ConvergenceError(f"'{free}' does not enter the equilibrium linearly; use solve_equilibrium")
+    return x, p
+
+
+@dataclass(frozen=True)
+class StopState:
+    """Resting on the over-centre stop: the state, the stop's reaction moment (N*m, positive
+    pushing theta_ov up; >= 0 means the links press on the stop) and the residual of
+    F(x; p) + r * stop_column = 0."""
+    x: np.ndarray
+    stop_reaction: float
+    in_contact: bool
+    residual_norm: float
+
+
+def stop_angle(model, p: np.ndarray) -> float:
+    """The lowest theta_ov (rad) the stop allows, at the parameters p."""
+    return model.roles.stop_angle.value(p)
+
+
+def stop_state(model, p: np.ndarray, angle: float | None = None, seed: np.ndarray | None = None) -> StopState:
+    """The equilibrium resting on the stop (theta_ov = ``angle``, default the stop's), with the
+    stop's reaction moment solved together with the internal forces."""
+    angle = stop_angle(model, p) if angle is None else float(angle)
+    q = model.assemble(angle, seed=seed)
+    sol = _force_balance(model, q, p, None, "the stop reaction")
+    x = np.concatenate([q, sol[:-1]])
+    r = float(sol[-1])
+    F = model.residual(x, p) + r * model.stop_column(x)
+    return StopState(x, r, bool(r >= 0.0), float(np.linalg.norm(F)))
+
+
+def holding_moment(model, theta_ov: float, p: np.ndarray, seed: np.ndarray | None = None
+                   ) -> tuple[float, np.ndarray]:
+    """The moment r (N*m) that a stop at theta_ov would have to exert to hold the mechanism there
+    at the parameters p, and the state x.  r = 0 at an equilibrium; by virtual work r is minus the
+    loads' generalized force along theta_ov, so the equilibrium is stable where r rises through
+    zero with theta_ov (dr/dtheta_ov is the reduced stiffness there)."""
+    q = model.assemble(theta_ov, seed=seed)
+    sol = _force_balance(model, q, p, None, "the holding moment")
+    return float(sol[-1]), np.concatenate([q, sol[:-1]])
+
+
+# ----------------------------------------------------------------------------- Newton
+def solve_equilibrium(model, x0: np.ndarray, p: np.ndarray, tol: float = 1e-9, max_iter: int = 50) -> np.ndarray:
+    """Newton on F(x; p) = 0 from x0, damped to configuration steps of at most 0.2 (rad or m);
+    converged when the geometric rows are below ``tol`` (m, rad) and the force rows below ``tol``
+    relative to the largest internal force.  Raises ConvergenceError on failure."""
+    x = np.array(x0, float)
+    nq, rows, geo = model.nq, model.force_rows, model.geometry_rows
+    fq = fc = math.inf
+    for _ in range(max_iter):
+        F, Jx, _ = model.residual_and_jacobian(x, p)
+        fq = np.linalg.norm(F[rows]) / max(1.0, np.abs(x[nq:]).max())
+        fc = np.linalg.norm(F[geo])
+        if fq < tol and fc < tol:
+            return x
+        try:
+            dx = np.linalg.solve(Jx, -F)
+        except np.linalg.LinAlgError:
+            raise ConvergenceError("equilibrium Newton: singular Jacobian (a fold or a "
+                                   "singular configuration)") from None
+        s = float(np.max(np.abs(dx[:nq])))
+        if s > 0.2:
+            dx *= 0.2 / s
+        x += dx
+    raise ConvergenceError(f"equilibrium Newton did not converge in {max_iter} steps "
+                           f"(force residual {fq:.3g}, closure {fc:.3g})")
+
+
+# ----------------------------------------------------------------------------- tangents
+def _overcentre_row(model) -> np.ndarray:
+    row = np.zeros(model.nx)
+    row[: model.nq] = model.overcentre_gradient()
+    return row
+
+
+def tangent(model, x: np.ndarray, p: np.ndarray, free: str | None = None, jac=None) -> tuple[np.ndarray, float]:
+    """(dx/dtheta_ov, dp_free/dtheta_ov) along the static states with ``free`` (default the
+    retraction moment) solved: the implicit-function theorem on F = 0, theta_ov(x) = s, solved in
+    scaled unknowns (state scale, unit free column) because near a straight side-stay
+    dp_free/dtheta_ov grows without bound.  ``jac``: (Jx, Jp) at (x, p) if already evaluated."""
+    free = model.roles.retraction_moment.name if free is None else free
+    Jx, Jp = model.jacobian(x, p) if jac is None else jac
+    n = model.nx
+    S = model.state_scale()
+    col = Jp[:, model.param_index(free)]
+    cs = max(float(np.abs(col).max()), 1e-300)
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = Jx * S[None, :]
+    M[:n, n] = col / cs
+    M[n, :n] = _overcentre_row(model) * S
+    rhs = np.zeros(n + 1)
+    rhs[n] = 1.0
+    y = np.linalg.solve(M, rhs)
+    return y[:n] * S, float(y[n] / cs)
+
+
+def configuration_tangent(model, q: np.ndarray, jac=None) -> np.ndarray:
+    """dq/dtheta_ov along the closed-loop configurations (nq): the geometric rows' Jacobian has
+    the tangent as its null vector, normalised by d theta_ov = 1."""
+    if jac is None:
+        jac = model.jacobian(np.concatenate([q[: model.nq], np.zeros(model.nx - model.nq)]),
+                             model.defaults)
+    Jx = jac[0]
+    A = np.vstack([Jx[model.geometry_rows, : model.nq], model.overcentre_gradient()])
+    rhs = np.zeros(A.shape[0])
+    rhs[-1] = 1.0
+    return np.linalg.solve(A, rhs)
+
+
+def reduced_stiffness(model, x: np.ndarray, p: np.ndarray, jac=None) -> float:
+    """Stiffness of the equilibrium about theta_ov (N*m/rad) at fixed parameters: > 0 stable,
+    < 0 unstable, 0 at a fold.
+
+    Virtual work: on the one-degree-of-freedom curve (coordinate s = theta_ov) the retraction
+    moment M does the work M dtheta1 = M theta1'(s) ds and the other loads give -U'(s); the
+    equilibrium moment is M_eq(s) = U'/theta1'.  The stiffness at fixed M is K = U'' - M theta1'',
+    and differentiating M_eq theta1' = U' gives, at M = M_eq, K = M_eq'(s) theta1'(s): one
+    tangent of the static states with the retraction moment free.  (For the exact model this is
+    the Hessian of the Lagrangian projected on the constraint manifold, z^T K z, to rounding.)"""
+    dx, dM = tangent(model, x, p, jac=jac)
+    return float(dM * (model.retraction_gradient() @ dx[: model.nq]))
+
+
+def retraction_slope(model, q: np.ndarray, jac=None) -> float:
+    """dtheta1/dtheta_ov at the configuration q: 0 where the side-stay is straight."""
+    return float(model.retraction_gradient() @ configuration_tangent(model, q, jac))
+
+
+# ----------------------------------------------------------------------------- equilibria
+@dataclass(frozen=True)
+class Equilibrium:
+    """An equilibrium at given parameters: theta_ov (rad), the state, and its reduced stiffness
+    (N*m/rad; > 0 stable)."""
+    theta_ov: float
+    x: np.ndarray
+    stiffness: float
+
+    @property
+    def stable(self) -> bool:
+        return self.stiffness > 0
+
+
+def equilibria(model, p: np.ndarray, lo: float, hi: float, n: int = 60, xtol: float = 1e-13,
+               theta1_max: float | None = None) -> list[Equilibrium]:
+    """Every equilibrium with theta_ov in [lo, hi] (rad) at the parameters p: the zeros of the
+    holding moment on a grid of ``n`` angles, refined by brentq, in increasing theta_ov.  States
+    with theta1 above ``theta1_max`` (rad) are left out (past the up-lock)."""
+    grid = np.linspace(lo, hi, n)
+    vals, seeds, seed = [], [], None
+    for t in grid:
+        try:
+            r, x = holding_moment(model, float(t), p, seed=seed)
+        except AssemblyError:
+            vals.append(math.nan)
+            seeds.append(None)
+            seed = None
+            continue
+        seed = x[: model.nq]
+        if theta1_max is not None and model.retraction_angle(x) > theta1_max:
+            r = math.nan
+        vals.append(r)
+        seeds.append(seed)
+    out = []
+    for i in range(n - 1):
+        a, b = vals[i], vals[i + 1]
+        if not (np.isfinite(a) and np.isfinite(b)) or np.sign(a) == np.sign(b):
+            continue
+        s0 = seeds[i]
+        t = brentq(lambda t: holding_moment(model, t, p, seed=s0)[0], grid[i], grid[i + 1], xtol=xtol)
+        _, x = holding_moment(model, t, p, seed=s0)
+        out.append(Equilibrium(float(t), x, reduced_moment_stiffness(model, x, p)))
+    return out
+
+
+def reduced_moment_stiffness(model, x: np.ndarray, p: np.ndarray) -> float:
+    """The reduced stiffness of an equilibrium found by ``equilibria``: ``reduced_stiffness``
+    where the retraction moment acts along the mechanism, else (at a straight side-stay, where
+    it drops out) the slope of the holding moment by central differences."""
+    try:
+        return reduced_stiffness(model, x, p)
+    except np.linalg.LinAlgError:
+        t = model.overcentre_angle(x)
+        h = 1e-6
+        return (holding_moment(model, t + h, p, seed=x[: model.nq])[0]
+                - holding_moment(model, t - h, p, seed=x[: model.nq])[0]) / (2 * h)
+
+
+def stable_equilibrium(model, p: np.ndarray, lo: float, hi: float, n: int = 60, pick: str = "first",
+                       theta1_max: float | None = None) -> Equilibrium:
+    """The stable equilibrium with theta_ov in [lo, hi]: the first (lowest theta_ov) or, with
+    ``pick="last"``, the highest of ``equilibria``.  Raises NoEquilibriumError if there is none."""
+    stable = [e for e in equilibria(model, p, lo, hi, n, theta1_max=theta1_max) if e.stable]
+    if not stable:
+        raise NoEquilibriumError(f"no stable equilibrium with theta_ov in [{math.degrees(lo):.1f}, "
+                                 f"{math.degrees(hi):.1f}] deg at these parameters")
+    return stable[0] if pick == "first" else stable[-1]
+
+
+def require(role) -> None:
+    """Raise a one-line GearFileError if a model lacks the role an analysis needs."""
+    if not role.present:
+        raise GearFileError(f"{role.source}: the model has no {role.what}")

@@ -1,0 +1,82 @@
+"""``mlg info``: the model in words: links, joints, loops, force elements, roles, parameters."""
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+
+def _fmt_vec(v) -> str:
+    return "(" + ", ".join(f"{x:+.4g}" for x in np.asarray(v, float)) + ")"
+
+
+def _fmt_ref(ref, desc) -> str:
+    if ref.parameter is None:
+        return f"{ref.constant:g}"
+    prm = desc.parameters[ref.parameter]
+    return f"{ref.parameter} (= {prm.display_value():g} {prm.unit})"
+
+
+def model_summary(gear, p: np.ndarray) -> str:
+    """The text of ``mlg info`` for a ``Gear`` at the parameters p (SI)."""
+    desc = gear.description
+    try:
+        robot = ET.fromstring(desc.xml).get("name", "?")
+    except ET.ParseError:
+        robot = "?"
+    out = [f"gear '{robot}' from {desc.path}",
+           f"  Pinocchio model: nq = {gear.nq}, closure equations = {gear.nc}, state size = {gear.nx}"]
+    masses = [li.mass for li in desc.links.values()]
+    out.append(f"\nlinks ({len(desc.links)}, total mass {sum(masses):.3f} kg):")
+    w = max(len(n) for n in desc.links)
+    for li in desc.links.values():
+        parent = desc.parent_joint_of.get(li.name, "(root)")
+        out.append(f"  {li.name:<{w}}  mass {li.mass:10.3f} kg   CG {_fmt_vec(li.com)} m   parent joint {parent}")
+    out.append(f"\njoints ({len(desc.joints)}):")
+    w = max(len(n) for n in desc.joints)
+    for j in desc.joints.values():
+        out.append(f"  {j.name:<{w}}  {j.type:<9} axis {_fmt_vec(j.axis)}   {j.parent} -> {j.child}")
+    out.append(f"\nloops ({len(gear.closures)}):")
+    for cl in gear.closures:
+        kept = ("3 equations (x, y, z of the point closure)" if cl.basis is None else
+                f"{cl.n_equations} equations (in-plane; the component along the "
+                f"'{cl.redundant_axis_of}' axis is implied and dropped)")
+        out.append(f"  {cl.name}: {cl.link1} <-> {cl.link2}, {kept}")
+    out.append("\nforce elements:")
+    for e in desc.springs:
+        out.append(f"  spring {e.name}: stiffness {_fmt_ref(e.stiffness, desc)}, free length "
+                   f"{_fmt_ref(e.free_length, desc)}")
+        out += [f"    end on {a.link}: from {a.from_name} toward {a.toward_name}, distance "
+                f"{_fmt_ref(a.distance, desc)}" for a in e.ends]
+    for e in desc.actuators:
+        out.append(f"  actuator {e.name} ({e.action}): force {_fmt_ref(e.force, desc)}")
+        out += [f"    end on {a.link}: from {a.from_name} toward {a.toward_name}, distance "
+                f"{_fmt_ref(a.distance, desc)}" for a in e.ends]
+    for jm in desc.joint_moments:
+        out.append(f"  joint moment {jm.name} on {jm.joint}: {_fmt_ref(jm.moment, desc)}")
+    for st in desc.stops:
+        out.append(f"  stop {st.name}: {st.coordinate} >= {_fmt_ref(st.lower, desc)}")
+    if desc.uplock is not None:
+        out.append(f"  up-lock on {desc.uplock.joint} at {_fmt_ref(desc.uplock.angle, desc)}")
+    out.append(f"  gravity {_fmt_vec(desc.gravity)} m/s^2")
+    roles = gear.roles
+    out.append("\nroles (what the analyses use each parameter for):")
+    for field in ("unlock_force", "retraction_moment", "stop_angle", "retracted_angle", "spring_stiffness",
+                  "spring_free_length", "spring_lower_attachment", "spring_upper_attachment"):
+        r = getattr(roles, field)
+        shown = r.parameter if r.parameter else (f"{r.constant:g} (constant)" if r.constant is not None else "(none)")
+        out.append(f"  {r.what:<46} {shown}")
+    out.append(f"\nparameters ({len(gear.param_names)}):")
+    w = max(len(n) for n in gear.param_names)
+    for i, name in enumerate(gear.param_names):
+        prm = desc.parameters[name]
+        v = float(p[i])
+        if prm.unit == "deg":
+            shown = f"{math.degrees(v):g} deg ({v:.6g} rad)"
+        else:
+            shown = f"{v:g} {prm.si_unit}"
+        changed = "  [set]" if v != prm.value else ""
+        mn = "" if prm.minimum is None else f"  min {prm.minimum / (math.pi / 180 if prm.unit == 'deg' else 1):g}"
+        out.append(f"  {name:<{w}}  {shown:<28}{mn}  {prm.description}{changed}")
+    return "\n".join(out)

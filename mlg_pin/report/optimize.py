@@ -1,0 +1,355 @@
+"""``mlg optimize``: the whole spring-optimization study, its JSON, figures and text.
+
+``run_optimize`` runs the gradient optimizer, the brute-force scan, the GA baseline and the
+trade-off curve (``mlg_pin.design``) and writes ``optimization.json`` and two figures;
+``markdown_report`` / ``update_doc`` refresh ``docs/optimization.md``.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+
+import numpy as np
+
+from .. import paper
+from ..design.evaluator import DesignEvaluation, DesignEvaluator
+from ..design.optimization import (Scan, at_target, constraint_scan, genetic_baseline, k_on_constraint, kkt,
+                                   optimize, sensitivity_at, tradeoff_curve)
+from .io import json_value, save_figure, write_json, write_text
+
+DEG = paper.DEG
+
+#: the paper's Table 3 in the JSON layout of optimization.json
+PAPER_TABLE3 = dict(default=paper.table3_row(paper.TABLE3_DEFAULT), optimum=paper.table3_row(paper.TABLE3_OPTIMUM),
+                    reduction_percent=paper.TABLE3_CHANGE_PERCENT)
+
+def _row(e: DesignEvaluation) -> dict:
+    k, l_u, s_l = map(float, e.design)
+    return dict(k_N_per_m=k, free_length_m=l_u, s_l_m=s_l,
+                initial_overcentre_angle_deg=math.degrees(e.initial_overcentre_angle),
+                critical_unlock_force_N=float(e.critical_unlock_force),
+                critical_unlock_angle_deg=math.degrees(e.critical_unlock_angle))
+
+
+def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: DesignEvaluation | None) -> dict:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = {}
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.8))
+    labels, colors = ["default (model)", "optimum (SLSQP)"], ["C0", "C2"]
+    vals = [result["default"]["critical_unlock_force_N"], result["optimum"]["critical_unlock_force_N"]]
+    if result["baseline_ga"].get("critical_unlock_force_N") is not None:
+        labels.append("GA baseline")
+        vals.append(result["baseline_ga"]["critical_unlock_force_N"])
+        colors.append("C1")
+    labels += ["paper default", "paper optimum"]
+    vals += [PAPER_TABLE3["default"]["critical_unlock_force_N"], PAPER_TABLE3["optimum"]["critical_unlock_force_N"]]
+    colors += ["0.6", "0.35"]
+    a1.bar(range(len(vals)), np.array(vals) / 1e3, color=colors)
+    for i, v in enumerate(vals):
+        a1.text(i, v / 1e3 + 0.05, f"{v / 1e3:.3f}", ha="center")
+    a1.set_xticks(range(len(vals)), labels, rotation=20, ha="right")
+    a1.set_ylabel("critical unlock force F_uc (kN)")
+    a1.set_title("Critical unlock force (cf. paper Fig. 14)")
+    if scan is not None:
+        F = np.ma.masked_invalid(scan.force / 1e3)
+        cs = a2.pcolormesh(scan.l_u, scan.s_l, F, shading="nearest", cmap="viridis")
+        fig.colorbar(cs, ax=a2, label="F_uc on the constraint surface (kN)")
+        a2.plot(opt.design[1], opt.design[2], "r*", ms=16, label="optimum (SLSQP)")
+        if ga is not None:
+            a2.plot(ga.design[1], ga.design[2], "o", mfc="none", mec="orange", ms=12, mew=2, label="GA")
+        if scan.best is not None:
+            a2.plot(scan.best.design[1], scan.best.design[2], "ws", mfc="none", ms=12, mew=2, label="scan best")
+        a2.plot(PAPER_TABLE3["optimum"]["free_length_m"], PAPER_TABLE3["optimum"]["s_l_m"], "kx", ms=10,
+                label="paper optimum")
+        a2.plot(result["default"]["free_length_m"], result["default"]["s_l_m"], "b^", ms=10, label="default")
+        a2.set_xlabel("free length l_u (m)")
+        a2.set_ylabel("spring attachment s_l (m)")
+        a2.set_title(f"theta_ov0 = {result['target_initial_overcentre_angle_deg']:.2f} deg, k from the constraint")
+        a2.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    paths["figure"] = os.path.join(out_dir, "optimization.png")
+    save_figure(fig, paths["figure"], dpi=130)
+    plt.close(fig)
+
+    pts = [t for t in result["tradeoff"]]
+    if pts:
+        fig, (b1, b2) = plt.subplots(1, 2, figsize=(11, 4.2))
+        th = [t["initial_overcentre_angle_deg"] for t in pts]
+        b1.plot(th, [t["critical_unlock_force_N"] / 1e3 for t in pts], "o-")
+        b1.plot(result["optimum"]["initial_overcentre_angle_deg"], result["optimum"]["critical_unlock_force_N"] / 1e3,
+                "r*", ms=14, label="optimum at the default lock angle")
+        b1.plot(result["default"]["initial_overcentre_angle_deg"], result["default"]["critical_unlock_force_N"] / 1e3,
+                "b^", ms=10, label="default design")
+        b1.set_xlabel("lock ability theta_ov0 (deg)")
+        b1.set_ylabel("minimal critical unlock force (kN)")
+        b1.invert_xaxis()
+        b1.legend(fontsize=8)
+        b1.set_title("Trade-off: lock angle vs unlock force")
+        b2.plot(th, [t["k_N_per_m"] / 1e3 for t in pts], "o-", label="k (kN/m)")
+        b2.plot(th, [t["free_length_m"] * 10 for t in pts], "s-", label="l_u (dm)")
+        b2.plot(th, [t["s_l_m"] * 10 for t in pts], "^-", label="s_l (dm)")
+        b2.set_xlabel("lock ability theta_ov0 (deg)")
+        b2.invert_xaxis()
+        b2.legend(fontsize=8)
+        b2.set_title("Optimal design along the curve")
+        fig.tight_layout()
+        paths["tradeoff_figure"] = os.path.join(out_dir, "optimization_tradeoff.png")
+        save_figure(fig, paths["tradeoff_figure"], dpi=130)
+        plt.close(fig)
+    return paths
+
+
+def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, quick: bool = False) -> dict:
+    """The whole optimization study; writes ``out_dir/optimization.json`` and two PNGs, returns the dict.
+
+    Full: SLSQP from 4 starts, a 10 x 10 constraint scan, the GA baseline (popsize 10, i.e. 30 designs
+    per generation, 40 generations), the trade-off curve -30..-60 deg in 5 deg steps.  ``quick``: 2
+    starts, a 5 x 5 scan, GA 18 designs x 8 generations, 3 trade-off points."""
+    from tqdm.auto import tqdm
+
+    from ..model import Gear
+
+    t_all = time.perf_counter()
+    model = Gear.load(urdf)
+    cfg = dict(n_starts=2, scan=(5, 5), ga=(6, 8), angles=(-40.0, -45.0, -50.0)) if quick else \
+        dict(n_starts=4, scan=(10, 10), ga=(10, 40), angles=tuple(np.arange(-30.0, -60.01, -5.0)))
+    n_scan = cfg["scan"][0] * cfg["scan"][1]
+    total = 2 + n_scan + cfg["ga"][1] + len(cfg["angles"]) + 1
+    bar = tqdm(total=total, desc="optimize", disable=not progress, unit="step")
+
+    def step(msg=None):
+        if msg:
+            bar.set_postfix_str(msg)
+        bar.update(1)
+
+    ev = DesignEvaluator(model)
+    bar.set_postfix_str("default design")
+    default = ev.evaluate(ev.default_design).raise_if_failed()
+    target = default.initial_overcentre_angle
+    tol = 0.1 * DEG
+    step("gradient optimizer (SLSQP)")
+    opt_ev = DesignEvaluator(model, theta_s=ev.theta_s)
+    c0 = time.perf_counter()
+    opt = optimize(opt_ev, target / DEG, 0.1, n_starts=cfg["n_starts"])
+    opt_time = time.perf_counter() - c0
+    first = opt.runs[0]
+    step("constraint scan")
+    scan_ev = DesignEvaluator(model, theta_s=ev.theta_s)
+    scan = constraint_scan(scan_ev, target, cfg["scan"][0], cfg["scan"][1], tol, progress=lambda: bar.update(1))
+    bar.set_postfix_str("GA baseline")
+    ga = genetic_baseline(model, None, target, tol, popsize=cfg["ga"][0], maxiter=cfg["ga"][1],
+                          progress=lambda: bar.update(1))
+    bar.set_postfix_str("trade-off curve")
+    tr_ev = DesignEvaluator(model, theta_s=ev.theta_s)
+    tr_ev.evaluate(opt.best.design)
+    curve = tradeoff_curve(tr_ev, opt.best, cfg["angles"], progress=lambda: bar.update(1))
+    best = opt.best
+    kk = kkt(opt_ev, best)
+    # the paper's designs in this model: as given, and with the paper's (l_u, s_l) but k from the constraint
+    pe = DesignEvaluator(model, theta_s=ev.theta_s)
+    pd = PAPER_TABLE3["optimum"]
+    paper_opt = pe.evaluate([pd["k_N_per_m"], pd["free_length_m"], pd["s_l_m"]])
+    k_c = k_on_constraint(pe, pd["free_length_m"], pd["s_l_m"], target)
+    paper_on_c = pe.evaluate([k_c, pd["free_length_m"], pd["s_l_m"]]) if np.isfinite(k_c) else None
+    result = dict(
+        model=os.path.abspath(urdf) if urdf else "bundled urdf/mlg.urdf",
+        quick=bool(quick),
+        variables=list(ev.variables),
+        bounds=dict(k_N_per_m=list(ev.bounds[0]), free_length_m=list(ev.bounds[1]), s_l_m=list(ev.bounds[2])),
+        target_initial_overcentre_angle_deg=target / DEG,
+        constraint_tolerance_deg=0.1,
+        default=_row(default),
+        optimum=_row(best),
+        reduction_percent=100.0 * (best.critical_unlock_force / default.critical_unlock_force - 1.0),
+        model_evaluations=opt.counts.model_evaluations,
+        wall_time_s=opt_time,
+        evaluations=opt.counts.as_dict(),
+        gradient_single_start=dict(model_evaluations=first.counts.model_evaluations, wall_time_s=first.wall_time,
+                                   iterations=first.iterations, **(_row(first.evaluation) if first.evaluation else {})),
+        starts=[r.as_dict() for r in opt.runs],
+        # multi-start confidence: how far the successful starts' optima are from the best
+        starts_spread_percent=float(100.0 * (max(r.evaluation.critical_unlock_force for r in opt.runs if r.success)
+                                             / best.critical_unlock_force - 1.0)),
+        starts_succeeded=sum(r.success for r in opt.runs),
+        kkt=kk,
+        baseline_ga=dict(**(_row(ga.best) if ga.best is not None else dict(critical_unlock_force_N=None)),
+                         model_evaluations=ga.counts.model_evaluations, wall_time_s=ga.wall_time,
+                         generations=ga.generations, population=ga.population, message=ga.message,
+                         evaluations=ga.counts.as_dict(), best_per_generation_N=ga.history,
+                         model_evaluations_per_generation=ga.evaluations_history,
+                         evaluations_to_within_1_percent=ga.evaluations_to_reach(1.01 * best.critical_unlock_force),
+                         gap_to_optimum_percent=(
+                             100.0 * (ga.best.critical_unlock_force / best.critical_unlock_force - 1)
+                             if ga.best is not None else None),
+                         # the GA may use the +/- tol band of the constraint, SLSQP sits on the target:
+                         # compare at the same lock angle with the envelope theorem, F - mu (theta - target)
+                         critical_unlock_force_at_target_N=(
+                             at_target(ga.best, target, kk["multiplier"]) if ga.best is not None else None)),
+        scan_best_critical_unlock_force_N=float(scan.best.critical_unlock_force) if scan.best else None,
+        scan=dict(grid=[len(scan.l_u), len(scan.s_l)], best=_row(scan.best) if scan.best else None,
+                  feasible_nodes=int(np.isfinite(scan.force).sum()), model_evaluations=scan.counts.model_evaluations,
+                  wall_time_s=scan.wall_time,
+                  optimum_vs_scan_percent=(100.0 * (best.critical_unlock_force / scan.best.critical_unlock_force - 1)
+                                           if scan.best else None)),
+        tradeoff=[_row(e) for e in curve if e is not None],
+        tradeoff_infeasible_deg=[float(a) for a, e in zip(cfg["angles"], curve) if e is None],
+        # envelope theorem: d F_uc* / d target = the constraint's multiplier (N per degree)
+        lagrange_multiplier_N_per_deg=float(kk["multiplier"]) * DEG,
+        sensitivity=sensitivity_at(opt_ev, best),
+        paper=PAPER_TABLE3,
+        paper_optimum_in_model=_row(paper_opt) if paper_opt.ok else paper_opt.as_dict(),
+        paper_lu_sl_with_k_from_constraint=(_row(paper_on_c) if paper_on_c is not None and paper_on_c.ok
+                                            else None),
+    )
+    os.makedirs(out_dir, exist_ok=True)
+    result["figures"] = _figures(out_dir, result, scan, best, ga.best)
+    result["total_wall_time_s"] = time.perf_counter() - t_all
+    result = json_value(result)
+    write_json(os.path.join(out_dir, "optimization.json"), result)
+    step("done")
+    bar.close()
+    return result
+
+
+def print_optimization(result: dict) -> None:
+    """A short summary of ``run_optimize``'s result."""
+    def line(name, r, extra=""):
+        if r is None or r.get("critical_unlock_force_N") is None:
+            print(f"  {name:<16} (none feasible){extra}")
+            return
+        print(f"  {name:<16} k {r['k_N_per_m'] / 1e3:6.3f} kN/m  l_u {r['free_length_m']:.4f} m  "
+              f"s_l {r['s_l_m']:.4f} m  theta_ov0 {r['initial_overcentre_angle_deg']:7.2f} deg  "
+              f"F_uc {r['critical_unlock_force_N'] / 1e3:6.3f} kN{extra}")
+
+    print(f"Lock-spring optimization: min F_uc s.t. theta_ov0 = {result['target_initial_overcentre_angle_deg']:.2f} "
+          f"+/- {result['constraint_tolerance_deg']} deg")
+    line("default", result["default"])
+    line("optimum (SLSQP)", result["optimum"], f"  ({result['reduction_percent']:+.1f} %)")
+    ga = result["baseline_ga"]
+    line("GA baseline", ga if ga.get("critical_unlock_force_N") is not None else None,
+         f"  ({ga['critical_unlock_force_at_target_N'] / 1e3:.3f} kN at the target)"
+         if ga.get("critical_unlock_force_at_target_N") is not None else "")
+    if result.get("scan") and result["scan"].get("best"):
+        line("scan best", result["scan"]["best"])
+    line("paper default", result["paper"]["default"])
+    line("paper optimum", result["paper"]["optimum"], f"  ({result['paper']['reduction_percent']:+.0f} %)")
+    print(f"  evaluations: SLSQP {result['model_evaluations']} in {result['wall_time_s']:.1f} s "
+          f"(single start {result['gradient_single_start']['model_evaluations']}); "
+          f"GA {ga['model_evaluations']} in {ga['wall_time_s']:.1f} s")
+    s = result["sensitivity"]["s_l"]
+    print(f"  at the optimum: +/-1 mm of s_l moves F_uc by {s['force_change_for_tolerance_N']:.1f} N and "
+          f"theta_ov0 by {s['angle_change_for_tolerance_deg']:.2f} deg")
+    if result["tradeoff"]:
+        a = result["tradeoff"]
+        print(f"  trade-off: F_uc* from {a[0]['critical_unlock_force_N'] / 1e3:.3f} kN at "
+              f"{a[0]['initial_overcentre_angle_deg']:.1f} deg to {a[-1]['critical_unlock_force_N'] / 1e3:.3f} kN at "
+              f"{a[-1]['initial_overcentre_angle_deg']:.1f} deg")
+
+
+def markdown_report(result: dict) -> str:
+    """The tables of docs/optimization.md from a ``run_optimize`` result (its generated section)."""
+    def r(name, d, extra=""):
+        if d is None or d.get("critical_unlock_force_N") is None:
+            return f"| {name} | — | — | — | — | — | {extra} |"
+        return (f"| {name} | {d['k_N_per_m'] / 1e3:.3f} | {d['free_length_m']:.4f} | {d['s_l_m']:.4f} | "
+                f"{d['initial_overcentre_angle_deg']:.2f} | {d['critical_unlock_force_N'] / 1e3:.3f} | {extra} |")
+
+    ga, sc, kk = result["baseline_ga"], result["scan"], result["kkt"]
+    red = result["reduction_percent"]
+    lines = [
+        f"Generated from a run of `run_optimize` ({'quick' if result['quick'] else 'full'}; total "
+        f"{result['total_wall_time_s']:.0f} s on this machine). Target theta_ov0 = "
+        f"{result['target_initial_overcentre_angle_deg']:.2f} deg (the default design's, in this model), "
+        f"tolerance {result['constraint_tolerance_deg']} deg.",
+        "",
+        "| design | k (kN/m) | l_u (m) | s_l (m) | theta_ov0 (deg) | F_uc (kN) | notes |",
+        "|---|---|---|---|---|---|---|",
+        r("default (model)", result["default"]),
+        r("our optimum (SLSQP)", result["optimum"],
+          f"{red:+.1f} %; {result['model_evaluations']} model evaluations in {result['wall_time_s']:.1f} s "
+          f"({result['starts_succeeded']}/{len(result['starts'])} starts agree within "
+          f"{result['starts_spread_percent']:.1e} %; one start: {result['gradient_single_start']['model_evaluations']}, "
+          f"{result['gradient_single_start']['wall_time_s']:.1f} s)"),
+        r("GA baseline (differential evolution)", ga,
+          (f"{ga['critical_unlock_force_at_target_N'] / 1e3:.3f} kN moved to the target; "
+           if ga.get("critical_unlock_force_at_target_N") is not None else "")
+          + f"{ga['model_evaluations']} model evaluations ({ga['evaluations']['cusp_solves']} cusp solves) in "
+          f"{ga['wall_time_s']:.1f} s, {ga['generations']} generations x {ga['population']}"),
+        r("brute-force scan best", sc.get("best"),
+          f"{sc['grid'][0]} x {sc['grid'][1]} grid in (l_u, s_l), k from the constraint, {sc['feasible_nodes']} "
+          f"nodes feasible; optimum {sc['optimum_vs_scan_percent']:+.2f} % vs scan"),
+        r("paper default (Table 3)", result["paper"]["default"]),
+        r("paper optimum (Table 3)", result["paper"]["optimum"], f"{result['paper']['reduction_percent']:+.0f} %"),
+        r("paper optimum in this model", result.get("paper_optimum_in_model"), "the paper's (k, l_u, s_l) as given"),
+        r("paper (l_u, s_l), k from our constraint", result.get("paper_lu_sl_with_k_from_constraint"),
+          "k outside the bounds" if result.get("paper_lu_sl_with_k_from_constraint") and
+          result["paper_lu_sl_with_k_from_constraint"]["k_N_per_m"] > result["bounds"]["k_N_per_m"][1] else ""),
+        "",
+        f"KKT at our optimum: active bounds lower {kk['active_lower']}, upper {kk['active_upper']}; "
+        f"multiplier of the constraint dF_uc*/dtheta_ov0 = {result['lagrange_multiplier_N_per_deg']:.1f} N/deg; "
+        "what moving an active bound would buy (reduced gradient): "
+        + ", ".join(f"{n} {kk['reduced_gradient_per_unit'][n]:.4g} N per {u}"
+                    for n, u in zip(result["variables"], ("N/m", "m", "m")) if n in kk["active_lower"] + kk["active_upper"])
+        + ".",
+        "",
+        "Sensitivity at our optimum (k, l_u, s_l held otherwise):",
+        "",
+        "| variable | dF_uc/dX | dtheta_ov0/dX | tolerance | F_uc change | theta_ov0 change |",
+        "|---|---|---|---|---|---|",
+    ]
+    unit_list = (("N per N/m", "deg per N/m", "N/m"), ("N/m", "deg/m", "m"), ("N/m", "deg/m", "m"))
+    units = dict(zip(result["variables"], unit_list))
+    for i, n in enumerate(result["variables"]):
+        s = result["sensitivity"][n]
+        dF = next(v for k_, v in s.items() if k_.startswith("dF_uc"))
+        dT = next(v for k_, v in s.items() if k_.startswith("dtheta"))
+        tol = s["tolerance"]
+        tol_s = f"+/-{tol * 1e3:g} mm" if i > 0 else f"+/-{tol:g} N/m"
+        lines.append(f"| {n} | {dF:.4g} {units[n][0]} | {dT:.4g} {units[n][1]} | {tol_s} | "
+                     f"+/-{s['force_change_for_tolerance_N']:.1f} N | +/-{s['angle_change_for_tolerance_deg']:.3f} deg |")
+    lines += ["", "Trade-off (optimal F_uc for each lock angle, warm-started along the curve):", "",
+              "| theta_ov0 (deg) | F_uc* (kN) | k (kN/m) | l_u (m) | s_l (m) |", "|---|---|---|---|---|"]
+    for t in result["tradeoff"]:
+        lines.append(f"| {t['initial_overcentre_angle_deg']:.1f} | {t['critical_unlock_force_N'] / 1e3:.3f} | "
+                     f"{t['k_N_per_m'] / 1e3:.3f} | {t['free_length_m']:.4f} | {t['s_l_m']:.4f} |")
+    if result.get("tradeoff_infeasible_deg"):
+        lines.append(f"\nNo feasible optimum inside the bounds at {result['tradeoff_infeasible_deg']} deg.")
+    return "\n".join(lines) + "\n"
+
+
+def update_doc(result: dict, doc: str) -> None:
+    """Refresh the generated section (between <!-- BEGIN generated --> and <!-- END generated -->) of a doc."""
+    begin, end = "<!-- BEGIN generated -->", "<!-- END generated -->"
+    text = open(doc).read() if os.path.exists(doc) else "# Optimization\n"
+    block = f"{begin}\n{markdown_report(result).rstrip()}\n{end}"
+    if begin in text and end in text:
+        head, rest = text.split(begin, 1)
+        text = head + block + rest.split(end, 1)[1]
+    else:
+        text = text.rstrip() + "\n\n" + block + "\n"
+    write_text(doc, text)
+
+
+def main(argv=None) -> dict:
+    """``python -m mlg_pin.report.optimize --out DIR [--urdf PATH] [--quick] [--doc docs/optimization.md]``"""
+    import argparse
+    ap = argparse.ArgumentParser(prog="python -m mlg_pin.report.optimize", description=main.__doc__)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--urdf", default=None)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--doc", default=None, help="refresh this doc's generated section from the run")
+    a = ap.parse_args(argv)
+    result = run_optimize(a.out, urdf=a.urdf, progress=not a.no_progress, quick=a.quick)
+    print_optimization(result)
+    if a.doc:
+        update_doc(result, a.doc)
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,78 @@
+"""The one table of units: what the URDF reader and the command line accept, and what reports show.
+
+Inside mlg-pin everything is SI (m, N, N/m, N*m, rad).  A value written with a unit is converted
+once, at the edge (the URDF's ``unit="deg"``, the command line's ``--set stop_angle=-8deg``), with
+``to_si``; reports convert back with ``DISPLAY`` (kN, kN*m, deg, mm).
+"""
+from __future__ import annotations
+
+import math
+import re
+
+#: unit -> (factor to SI, the SI unit it belongs to)
+UNITS = {
+    "m": (1.0, "m"), "mm": (1e-3, "m"),
+    "N": (1.0, "N"), "kN": (1e3, "N"),
+    "N/m": (1.0, "N/m"), "kN/m": (1e3, "N/m"),
+    "N*m": (1.0, "N*m"), "Nm": (1.0, "N*m"), "N.m": (1.0, "N*m"),
+    "kN*m": (1e3, "N*m"), "kNm": (1e3, "N*m"), "kN.m": (1e3, "N*m"),
+    "rad": (1.0, "rad"), "deg": (math.pi / 180.0, "rad"),
+    "kg": (1.0, "kg"),
+    "1": (1.0, "1"),
+}
+
+#: how reports show a quantity of each SI unit: (unit shown, factor from SI)
+DISPLAY = {"N": ("kN", 1e-3), "N*m": ("kN*m", 1e-3), "rad": ("deg", 180.0 / math.pi),
+           "m": ("m", 1.0), "N/m": ("kN/m", 1e-3), "1": ("", 1.0), "kg": ("kg", 1.0)}
+
+#: the units a user may write, for messages
+WRITTEN = ", ".join(u for u in UNITS if u not in ("1", "Nm", "N.m", "kNm", "kN.m"))
+
+_NUMBER = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(\S*)\s*$")
+
+
+class UnitError(ValueError):
+    """A value or a unit that cannot be read; the message names it."""
+
+
+def si_unit(unit: str) -> str:
+    """The SI unit a written unit belongs to ('deg' -> 'rad', 'kN' -> 'N')."""
+    try:
+        return UNITS[unit][1]
+    except KeyError:
+        raise UnitError(f"unknown unit '{unit}' (known: {WRITTEN})") from None
+
+
+def to_si(value: float, unit: str) -> float:
+    """``value`` written in ``unit``, in SI."""
+    si_unit(unit)
+    return value * UNITS[unit][0]
+
+
+def from_si(value: float, unit: str) -> float:
+    """An SI value expressed in ``unit`` (for display in the unit a file was written in)."""
+    si_unit(unit)
+    return value / UNITS[unit][0]
+
+
+def split_number(text: str) -> tuple[float, str]:
+    """'6kN/m' -> (6.0, 'kN/m'); plain finite decimal numbers only (no nan/inf)."""
+    m = _NUMBER.match(text)
+    if m is None:
+        raise UnitError(f"'{text.strip()}' is not a number")
+    return float(m.group(1)), m.group(2)
+
+
+def parse_quantity(text: str, expected_si: str) -> float:
+    """A number with an optional unit, as SI for a quantity whose SI unit is ``expected_si``.
+
+    A plain number is SI; for an angle a plain number beyond 2 pi is refused (it is almost
+    certainly degrees written without the unit)."""
+    value, unit = split_number(text)
+    if unit:
+        if si_unit(unit) != expected_si:
+            raise UnitError(f"'{text.strip()}' is in {si_unit(unit)}, not {expected_si}")
+        return to_si(value, unit)
+    if expected_si == "rad" and abs(value) > 2 * math.pi:
+        raise UnitError(f"'{text.strip()}': plain numbers are SI (rad); write {text.strip()}deg for degrees")
+    return value
