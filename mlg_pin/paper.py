@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-DEG = math.pi / 180.0
+from .units import DEG
 
 #: Sec. V.C: theta_ov where the side-stay is straight (the edge of the completely locked band)
 STRUCTURAL_ANGLE = 20.0 * DEG

@@ -16,7 +16,7 @@ UNITS = {
     "N/m": (1.0, "N/m"), "kN/m": (1e3, "N/m"),
     "N*m": (1.0, "N*m"), "Nm": (1.0, "N*m"), "N.m": (1.0, "N*m"),
     "kN*m": (1e3, "N*m"), "kNm": (1e3, "N*m"), "kN.m": (1e3, "N*m"),
-    "rad": (1.0, "rad"), "deg": (math.pi / 180.0, "rad"),
+    "rad": (1.0, "rad"), "deg": (math.pi / 180.0, "rad"),     # = DEG
     "kg": (1.0, "kg"),
     "1": (1.0, "1"),
 }
@@ -27,6 +27,9 @@ DISPLAY = {"N": ("kN", 1e-3), "N*m": ("kN*m", 1e-3), "rad": ("deg", 180.0 / math
 
 #: the units a user may write, for messages
 WRITTEN = ", ".join(u for u in UNITS if u not in ("1", "Nm", "N.m", "kNm", "kN.m"))
+
+#: one degree in radians
+DEG = math.pi / 180.0
 
 _NUMBER = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(\S*)\s*$")
 

@@ -57,10 +57,10 @@ def test_exact_structural_angle_and_theta1_zero_match_the_probe(exact_sweep):
 
 def test_paper_structural_angle_and_theta1_zero_match_the_probe(paper_sweep):
     # MODEL-NOTES, paper's projection: 20.3 deg (side-stay straight), 33.8 deg (theta1 = 0)
-    assert scan.structural_angle(paper_sweep) / DEG == pytest.approx(20.3, abs=0.05)
+    assert scan.locked_edges(paper_sweep)[1] / DEG == pytest.approx(20.3, abs=0.05)
     z = [t for t in scan.theta1_zero_crossings(paper_sweep) if t > 0]
     assert z[0] / DEG == pytest.approx(33.8, abs=0.05)
-    theta1 = paper_sweep.at(scan.structural_angle(paper_sweep)).theta1
+    theta1 = paper_sweep.at(scan.locked_edges(paper_sweep)[1]).theta1
     assert theta1 / DEG == pytest.approx(-0.032, abs=5e-4)
 
 

@@ -171,8 +171,8 @@ def test_a_failed_write_keeps_the_old_file_and_leaves_no_partial_file(gear, fram
     def boom(*a, **k):
         raise OSError(28, "No space left on device")
 
-    from mlg_pin.report import io
-    monkeypatch.setattr(io.os, failing, boom)
+    from mlg_pin import files
+    monkeypatch.setattr(files.os, failing, boom)
     with pytest.raises(OSError, match="No space left"):
         viewer.write_static_html(out, gear, frames[:3], p=params)
     monkeypatch.undo()

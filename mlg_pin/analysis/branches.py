@@ -9,8 +9,6 @@ of ``mlg_pin.model.statics.equilibria``.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from scipy.optimize import brentq
 
@@ -18,10 +16,10 @@ import continuation as cont
 
 from ..errors import NoEquilibriumError
 from ..model import statics
+from ..units import DEG
 from .folds import piece_of
 from .problems import equilibrium_problem
 
-DEG = math.pi / 180.0
 
 #: default retraction-moment window of a traced branch (N*m): wider than any fold of the gear,
 #: narrow enough to stop soon after the divergence at the straight side-stay
@@ -100,7 +98,7 @@ def trace_both_ways(prob: cont.Problem, param: str, **opts) -> cont.Branch:
     """One branch through the problem's start, traced both ways in ``param`` and joined."""
     fwd = cont.continuation(prob, param, settings(direction=+1, **opts))
     back = cont.continuation(prob, param, settings(direction=-1, **opts))
-    return join(back, fwd)
+    return cont.Branch.join(back, fwd)
 
 
 def trace_moment_branch(model, p: np.ndarray, theta_start: float, theta_s: float, theta1_max: float,
@@ -114,63 +112,3 @@ def trace_moment_branch(model, p: np.ndarray, theta_start: float, theta_s: float
     kw = dict(bounds={moment: moment_bounds}, observable_bounds=piece_bounds(piece, theta_s, theta1_max))
     kw.update(opts)
     return trace_both_ways(prob, moment, **kw)
-
-
-# TEMPORARY until continuation has Branch.join / subset
-from dataclasses import replace  # noqa: E402
-
-
-def join(back: cont.Branch, fwd: cont.Branch) -> cont.Branch:
-    """One branch from two traces started at the same point in opposite directions."""
-    def cat(a, b):
-        return np.concatenate([a[::-1], b[1:]]) if a is not None else None
-    n_back = len(back)
-    sps = []
-    for sp in back.special_points:
-        if sp.index == 0:
-            continue                  # the shared start point is not an end of the joined branch
-        sps.append(replace(sp, index=n_back - 1 - sp.index))
-    for sp in fwd.special_points:
-        if sp.index == 0:
-            continue
-        sps.append(replace(sp, index=n_back - 1 + sp.index))
-    sps.sort(key=lambda s: s.index)
-    return cont.Branch(
-        param=str(fwd.param), param_names=list(fwd.param_names),
-        x=cat(back.x, fwd.x), p=cat(back.p, fwd.p),
-        arclength=np.concatenate([-back.arclength[::-1], fwd.arclength[1:]]),
-        tangent=np.concatenate([-back.tangent[::-1], fwd.tangent[1:]]),
-        observables={k: cat(back.observables[k], fwd.observables[k]) for k in fwd.observables},
-        stability=cat(back.stability, fwd.stability),
-        special_points=sps,
-        stop_reason=f"backward: {back.stop_reason}; forward: {fwd.stop_reason}",
-        success=back.success and fwd.success,
-        n_residual_evals=back.n_residual_evals + fwd.n_residual_evals,
-        n_jacobian_evals=back.n_jacobian_evals + fwd.n_jacobian_evals,
-        n_steps=back.n_steps + fwd.n_steps, n_failed_steps=back.n_failed_steps + fwd.n_failed_steps,
-        params=fwd.params, kind=fwd.kind)
-
-
-def _truncate(br: cont.Branch, last: int) -> cont.Branch:
-    """The branch up to and including point ``last``."""
-    return _subset(br, np.arange(0, last + 1), [sp for sp in br.special_points if sp.index <= last])
-
-
-def _subset(br, idx, special_points=()):
-    return cont.Branch(param=str(br.param), param_names=list(br.param_names), x=br.x[idx], p=br.p[idx],
-                       arclength=br.arclength[idx], tangent=br.tangent[idx],
-                       observables={k: v[idx] for k, v in br.observables.items()},
-                       stability=None if br.stability is None else br.stability[idx],
-                       special_points=list(special_points), stop_reason=br.stop_reason, success=br.success,
-                       n_residual_evals=br.n_residual_evals, n_jacobian_evals=br.n_jacobian_evals)
-
-
-def _forward_from(br: cont.Branch, x0: np.ndarray) -> cont.Branch:
-    """The part of a branch after the point nearest x0, in the direction of increasing M_act."""
-    i0 = int(np.argmin(np.linalg.norm(br.x - x0, axis=1)))
-    M = br.param_values("M_act")
-    if i0 + 1 < len(M) and M[i0 + 1] < M[i0]:
-        idx = np.arange(i0, -1, -1)
-    else:
-        idx = np.arange(i0, len(M))
-    return _subset(br, idx)

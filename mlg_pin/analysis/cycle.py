@@ -74,18 +74,6 @@ def _pos(model, name, x, p, stop_reaction=None) -> Position:
                     r.retraction_moment.value(p), r.unlock_force.value(p), stop_reaction, x)
 
 
-def initial_equilibrium(model, p: np.ndarray, theta_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """The lock without stops (``branches.lock``)."""
-    return lock(model, p, theta_s)
-
-
-def _stopped_at_special_point(br) -> bool:
-    status = getattr(br, "stop_status", None)      # TEMPORARY until continuation has StopStatus
-    if status is not None:
-        return status == cont.StopStatus.SPECIAL_POINT
-    return br.stop_reason.startswith("reached the first LP")
-
-
 def follow(model, x, p, param, target, theta_s, theta1_max, stop_angle=None, max_jumps=4):
     """Quasi-static path: continue in ``param`` towards ``target``; at a fold of the stable
     branch, snap to the next stable equilibrium (or the stop).  Returns (x, p, branches, jumps,
@@ -104,13 +92,13 @@ def follow(model, x, p, param, target, theta_s, theta1_max, stop_angle=None, max
             observable_bounds={"theta_ov": (-THETA_OV_LIMIT, THETA_OV_LIMIT),
                                "theta1": (-1 * DEG, theta1_max + 5 * DEG)}))
         lps = br.points("LP")
-        if not (lps and _stopped_at_special_point(br)):
+        if not (lps and br.status == cont.StopStatus.SPECIAL_POINT):
             branches.append(br)
             x, p = br.x[-1].copy(), br.p[-1].copy()
             break
         # the stable path ends at the fold: keep the branch up to it
         lp = lps[0]
-        br = _truncate(br, lp.index)
+        br = br.upto(lp.index)
         branches.append(br)
         x, p = lp.x.copy(), prob.p_vector(lp.p)
         # snap: the state goes on in the direction theta_ov was moving into the fold
@@ -216,20 +204,6 @@ def retraction_cycle(model, unlock_force: float = 6000.0, p: np.ndarray | None =
     return Cycle(positions, stages, above, below, extension, fold_up, stop_pos, theta_s, theta1_ret)
 
 
-def _truncate(br: cont.Branch, last: int) -> cont.Branch:
-    """The branch up to and including point ``last``."""
-    return _subset(br, np.arange(0, last + 1), [sp for sp in br.special_points if sp.index <= last])
-
-
-def _subset(br, idx, special_points=()):
-    return cont.Branch(param=str(br.param), param_names=list(br.param_names), x=br.x[idx], p=br.p[idx],
-                       arclength=br.arclength[idx], tangent=br.tangent[idx],
-                       observables={k: v[idx] for k, v in br.observables.items()},
-                       stability=None if br.stability is None else br.stability[idx],
-                       special_points=list(special_points), stop_reason=br.stop_reason, success=br.success,
-                       n_residual_evals=br.n_residual_evals, n_jacobian_evals=br.n_jacobian_evals)
-
-
 def _forward_from(br: cont.Branch, x0: np.ndarray, moment: str) -> cont.Branch:
     """The part of a branch after the point nearest x0, in the direction of increasing moment."""
     i0 = int(np.argmin(np.linalg.norm(br.x - x0, axis=1)))
@@ -238,4 +212,4 @@ def _forward_from(br: cont.Branch, x0: np.ndarray, moment: str) -> cont.Branch:
         idx = np.arange(i0, -1, -1)
     else:
         idx = np.arange(i0, len(M))
-    return _subset(br, idx)
+    return br.subset(idx, keep_special_points=False)

@@ -70,7 +70,7 @@ from scipy.optimize import brentq
 from ..errors import AssemblyError
 from ..model import statics
 from ..model.exact import _cross
-from ..paper import DEG
+from ..units import DEG
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

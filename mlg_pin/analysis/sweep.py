@@ -36,9 +36,9 @@ from scipy.optimize import brentq
 from .. import paper
 from ..errors import GearError
 from ..model import statics
+from ..units import DEG
 from .folds import Cusp, Fold, moment_line, piece_of
 
-DEG = paper.DEG
 
 
 @dataclass
@@ -165,12 +165,6 @@ def locked_edges(sw: Sweep) -> tuple[float, float]:
     ia, ib = above[0], below[-1]
     sw.cache["edges"] = (_refine(sw, f, s[ib], s[ib + 1]), _refine(sw, f, s[ia], s[ia + 1]))
     return sw.cache["edges"]
-
-
-def structural_angle(sw: Sweep, side="above") -> float:
-    """theta_ov where the side-stay is straight (dtheta1/dtheta_ov = 0, theta1 minimum)."""
-    lo, hi = locked_edges(sw)
-    return hi if side == "above" else lo
 
 
 def theta1_zero_crossings(sw: Sweep) -> list[float]:
@@ -340,7 +334,7 @@ def edge_forces(sw: Sweep) -> tuple[float, float]:
     return sw.at(lo).F_unlock, sw.at(hi).F_unlock
 
 
-def observables(model, p=None, forces=(6000.0, 5000.0, 3500.0, 2500.0, 1500.0, 0.0), sw=None) -> dict:
+def observables(model, p=None, forces=paper.CASE_FORCES, sw=None) -> dict:
     """The table of MODEL-NOTES for one model: angles in rad, forces in N."""
     sw = sweep(model, p) if sw is None else sw
     out = dict()

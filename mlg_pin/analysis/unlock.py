@@ -32,7 +32,7 @@ from ..errors import ConvergenceError
 from .branches import (DEG, MOMENT_BOUNDS, lock as find_lock, retracted_angle, settings, structural_angle,
                        trace_both_ways, trace_moment_branch)
 from .cycle import follow
-from .folds import Cusp, Fold, fold_from_branch, moment_line, piece_of
+from .folds import Cusp, fold_from_branch, moment_line, piece_of
 from .problems import equilibrium_problem
 
 
@@ -141,8 +141,7 @@ def fold_locus(model, start, p_bounds=(0.0, 8000.0), **kw) -> cont.Branch:
     opts.update(kw)
     fwd = cont.fold_continuation(prob, start, params=(M, F), opts=settings(direction=1, **opts))
     back = cont.fold_continuation(prob, start, params=(M, F), opts=settings(direction=-1, **opts))
-    from .branches import join
-    return join(back, fwd)
+    return cont.Branch.join(back, fwd)
 
 
 def fold_locus_near_cusp(model, cusp: Cusp, below: float = 0.97):
@@ -204,7 +203,7 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
     grad = model.overcentre_gradient()
     sens, asens = {}, {}
     for name in model.param_names:
-        if name in (M, F) or name not in cp.dparams or not np.any(Jp[:, model.param_index(name)]):
+        if name in (M, F) or name not in cp.sensitivities or not np.any(Jp[:, model.param_index(name)]):
             continue
         sens[name] = float(cp.sensitivity(name)[F])
         asens[name] = float(grad @ cp.dx(name)[: model.nq])

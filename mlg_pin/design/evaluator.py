@@ -24,8 +24,8 @@ from .. import paper
 from ..errors import GearError
 from ..analysis.branches import lock as find_lock, structural_angle
 from ..analysis.unlock import critical_unlock
+from ..units import DEG
 
-DEG = paper.DEG
 
 class DesignError(GearError):
     """A design where F_uc or theta_ov0 does not exist (no cusp near it, or the spring no longer
@@ -195,7 +195,7 @@ class DesignEvaluator:
     # ------------------------------------------------------------------ the two solves
     def _lock(self, p, start=None):
         """The lock at F_u = 0, M_act = 0: Newton from the nearest (or previous) lock solved so far,
-        predicted to first order with its IFT tangent, else the scan of ``initial_equilibrium``.
+        predicted to first order with its IFT tangent, else the search of ``branches.lock``.
         Returns (x, dx/d design)."""
         m = self.model
         design = p[self.idx]

@@ -21,9 +21,9 @@ from scipy.optimize import NonlinearConstraint, differential_evolution, minimize
 
 from .. import paper
 from ..errors import GearError
+from ..units import DEG
 from .evaluator import Counts, DesignError, DesignEvaluation, DesignEvaluator
 
-DEG = paper.DEG
 
 # ---------------------------------------------------------------------------- optimization
 @dataclass

@@ -1,3 +1,3 @@
-"""Outputs: ``io`` (atomic files, staging, the JSON policy), ``figures``, ``analyze`` (``mlg
+"""Outputs (written through ``mlg_pin.files``): ``figures``, ``analyze`` (``mlg
 analyze``: summary.json, report.md, branches), ``optimize`` (``mlg optimize``), ``info``
 (``mlg info``), ``comparison`` and ``calibration`` (the docs' generated tables)."""

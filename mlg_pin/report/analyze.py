@@ -15,7 +15,7 @@ import time
 from .. import paper
 from ..analysis.study import STEPS, Analysis, analyze
 from . import figures
-from .io import Staging, json_text, write_json, write_text
+from ..files import Staging, json_text, write_json, write_text
 
 def summary(a: Analysis, model) -> dict:
     """The JSON summary of one model's analysis (units in the key names); ``model`` the model
@@ -127,7 +127,7 @@ def report_markdown(s: dict, sp: dict | None, figs: dict, figs_paper: dict | Non
     for i, t in enumerate(s["table2"]):
         pm = None if sp is None else sp["table2"][i]
         lines.append(f"| Table 2 case {i + 1} (k = {t['k_N_per_m'] / 1e3:g} kN/m, l_u = {t['free_length_m']:g} m, "
-                     f"s_l = {t['s_l_m']:g} m): critical force kN / angle deg | increases with case; angle 33.6 | "
+                     f"s_l = {t['s_l_m']:g} m): critical force kN / angle deg | increases with case; angle {math.degrees(paper.CRITICAL_UNLOCK_ANGLE):g} | "
                      f"{t['critical_unlock_force_N'] / 1e3:.3f} / {t['critical_unlock_angle_deg']:.1f} | "
                      f"{_cusp_cell(pm)} |")
     for i, h in enumerate(s["hold_force"]):

@@ -27,8 +27,8 @@ from .. import paper
 from ..analysis import sweep as scan
 from ..errors import GearError
 from ..model.description import NS, load_description, parse_description
+from ..units import DEG
 
-DEG = paper.DEG
 
 # The paper's observables (Table 3, Sec. V.C, Fig. 7) and the tolerance each is judged with.
 TARGETS = dict(

@@ -21,7 +21,7 @@ import numpy as np
 from .. import paper
 from ..model import bundled_urdf
 from ..model.description import load_description, parse_description
-from .io import write_text
+from ..files import write_text
 
 DOC = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "docs",
                    "paper-comparison.md")

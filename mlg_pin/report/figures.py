@@ -16,7 +16,7 @@ from continuation.plotting import plot_branch  # noqa: E402
 
 from dataclasses import dataclass  # noqa: E402
 
-from .io import save_figure  # noqa: E402
+from ..files import save_figure  # noqa: E402
 
 
 @dataclass(frozen=True)

@@ -16,9 +16,9 @@ from .. import paper
 from ..design.evaluator import DesignEvaluation, DesignEvaluator
 from ..design.optimization import (Scan, at_target, constraint_scan, genetic_baseline, k_on_constraint, kkt,
                                    optimize, sensitivity_at, tradeoff_curve)
-from .io import json_value, save_figure, write_json, write_text
+from ..files import json_value, save_figure, write_json, write_text
+from ..units import DEG
 
-DEG = paper.DEG
 
 #: the paper's Table 3 in the JSON layout of optimization.json
 PAPER_TABLE3 = dict(default=paper.table3_row(paper.TABLE3_DEFAULT), optimum=paper.table3_row(paper.TABLE3_OPTIMUM),

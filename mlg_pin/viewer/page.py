@@ -11,7 +11,7 @@ import os
 
 import numpy as np
 
-from ..report.io import write_text
+from ..files import write_text
 from .frames import ViewerFrame, cycle_frames
 from .scene import ACTUATOR_COLOUR, SNAP_TRANSITION_FRAMES, SPRING_COLOUR, _frame_text, _Scene
 
