@@ -74,12 +74,12 @@ def save_branches(st: Staging, a: Analysis, prefix: str) -> list[str]:
     return names
 
 
-def write_figures(st: Staging, a: Analysis, prefix: str, label: str, names: figures.Names) -> dict:
+def write_figures(st: Staging, a: Analysis, prefix: str, label: str) -> dict:
     figs = {}
 
     def go(name, fn, *args):
         path = st.path(f"{prefix}{name}.png")
-        fn(*args, path, label, names=names)
+        fn(*args, path, label)
         figs[name] = os.path.basename(path)
 
     go("cycle", figures.cycle_figure, a.cycle)
@@ -177,7 +177,7 @@ def _model_job(name: str, urdf: str | None, staging: str, viewer: bool, queue=No
     prefix, label = ("", "exact model") if name == "exact" else ("paper_model_", "paper model")
     s = summary(a, model)
     s["branches"] = save_branches(st, a, prefix)
-    s["figures"] = write_figures(st, a, prefix, label, figures.Names.of(model))
+    s["figures"] = write_figures(st, a, prefix, label)
     if viewer and name == "exact":
         from ..viewer.page import write_cycle_viewer
         write_cycle_viewer(st.path("viewer.html"), model, a.cycle)

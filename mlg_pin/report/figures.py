@@ -1,7 +1,7 @@
 """Figures in the paper's style: stable solid, unstable dashed, folds and cusps marked, units on
 the axes (degrees, kN, kN·m).  Kept apart from the computing modules; every function takes
 computed results and a path, and writes one PNG atomically.  Parameters are read off the branches
-(``Branch.param``, ``Branch.params``) or given by role (``Names``), never by the gear's names."""
+(``Branch.param``, ``Branch.params``), never by the gear's names."""
 from __future__ import annotations
 
 import math
@@ -14,23 +14,8 @@ import numpy as np  # noqa: E402
 
 from continuation.plotting import plot_branch  # noqa: E402
 
-from dataclasses import dataclass  # noqa: E402
-
 from ..files import save_figure  # noqa: E402
 
-
-@dataclass(frozen=True)
-class Names:
-    """The parameter names of a model's roles that the figures need."""
-    moment: str
-    force: str
-    spring: tuple = ()
-
-    @classmethod
-    def of(cls, model) -> "Names":
-        r = model.roles
-        spring = tuple(x.name for x in r.spring) if r.spring_stiffness.parameter else ()
-        return cls(r.retraction_moment.name, r.unlock_force.name, spring)
 
 ABOVE, BELOW, UNLOCK = "black", "0.45", "0.72"
 REGION_COLOURS = {"above_unlocked": "#d8ecd0", "above_incomplete": "#f5e7c0", "locked": "#f2c9c4",
@@ -63,9 +48,10 @@ def _moment_axes(ax):
     ax.grid(alpha=0.3)
 
 
-def cycle_figure(cycle, path, title="", names: Names | None = None):
+def cycle_figure(cycle, path, title=""):
     """Fig. 5: the retraction and extension cycle."""
     fig, ax = plt.subplots(figsize=(7.5, 5.2))
+    moment = str(cycle.above_branch.param)          # the branches are traced in the retraction moment
     _moment_branch(ax, cycle.above_branch, ABOVE, "above over-centre, $F_u$ = 6 kN")
     _moment_branch(ax, cycle.below_branch, BELOW, "below over-centre, $F_u$ = 0")
     _moment_branch(ax, cycle.extension_branch, "0.25", "above over-centre, $F_u$ = 0 (extension)")
@@ -75,7 +61,7 @@ def cycle_figure(cycle, path, title="", names: Names | None = None):
     for st in cycle.stages:
         if st.name in ("unlock", "release"):
             for br in st.branches:
-                ax.plot(br.param_values(names.moment) / 1e3, np.degrees(br.observables["theta_ov"]), "-",
+                ax.plot(br.param_values(moment) / 1e3, np.degrees(br.observables["theta_ov"]), "-",
                         color=UNLOCK, lw=3, alpha=0.8, label="unlock force alone" if st.name == "unlock" else None)
     fu, stp = cycle.fold_up, cycle.stop
     ax.annotate("", xy=(stp.retraction_moment / 1e3, math.degrees(stp.theta_ov)),
@@ -96,7 +82,7 @@ def cycle_figure(cycle, path, title="", names: Names | None = None):
     _save(fig, path)
 
 
-def cases_figure(cases, path, title="", names: Names | None = None):
+def cases_figure(cases, path, title=""):
     """Fig. 7: the branches for six unlock forces."""
     fig, axes = plt.subplots(2, 3, figsize=(13, 7.5), sharey=True)
     for ax, case in zip(axes.flat, cases):
@@ -112,7 +98,7 @@ def cases_figure(cases, path, title="", names: Names | None = None):
     _save(fig, path)
 
 
-def fold_loci_figure(loci, cusps, edges, path, title="", names: Names | None = None):
+def fold_loci_figure(loci, cusps, edges, path, title=""):
     """Figs. 8b and 9: the fold loci in (M_act, F_u) with the cusps, and near the above cusp."""
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 5))
     for side, br in loci.items():
@@ -148,7 +134,7 @@ def fold_loci_figure(loci, cusps, edges, path, title="", names: Names | None = N
     _save(fig, path)
 
 
-def region_map_figure(boundaries, cases, path, title="", names: Names | None = None):
+def region_map_figure(boundaries, cases, path, title=""):
     """Fig. 8: the five regions over F_u, their boundaries and the six cases."""
     fig, ax = plt.subplots(figsize=(8, 3.2))
     order = ["below_unlocked", "below_incomplete", "locked", "above_incomplete", "above_unlocked"]
@@ -171,7 +157,7 @@ def region_map_figure(boundaries, cases, path, title="", names: Names | None = N
     _save(fig, path)
 
 
-def table2_figure(rows, path, title="", names: Names | None = None):
+def table2_figure(rows, path, title=""):
     """Fig. 10: per Table 2 case, the unlock curve (F_u vs theta_ov at M_act = 0), the fold locus
     and its cusp."""
     fig, ax = plt.subplots(figsize=(7.5, 5))
@@ -194,15 +180,14 @@ def table2_figure(rows, path, title="", names: Names | None = None):
     _save(fig, path)
 
 
-def hold_force_figure(curves, path, title="", names: Names | None = None):
+def hold_force_figure(curves, path, title=""):
     """Fig. 11: F_u holding theta_ov = 0 at M_act = 0, against the lock spring's stiffness, free
-    length and lower attachment (the paper's k, l_u, s_l)."""
-    labels = [("spring stiffness $k$ (kN/m)", 1e-3), ("free length $l_u$ (m)", 1.0),
-              ("attachment point $s_l$ (m)", 1.0)]
-    spring = list(names.spring) if names is not None else []
+    length and lower attachment (the paper's k, l_u, s_l), given in that order."""
+    labels = [("spring stiffness {} (kN/m)", 1e-3), ("free length {} (m)", 1.0), ("attachment point {} (m)", 1.0)]
     fig, axes = plt.subplots(1, len(curves), figsize=(4.2 * len(curves), 3.8))
-    for ax, cv in zip(np.atleast_1d(axes), curves):
-        lab, f = labels[spring.index(cv.parameter)] if cv.parameter in spring else (f"{cv.parameter} (SI)", 1.0)
+    for i, (ax, cv) in enumerate(zip(np.atleast_1d(axes), curves)):
+        lab, f = labels[i] if i < len(labels) else ("{} (SI)", 1.0)
+        lab = lab.format(cv.parameter)
         ax.plot(cv.values * f, cv.unlock_force / 1e3, "k-")
         for v, fu in cv.limit_points:
             ax.plot(v * f, fu / 1e3, "o", color="tab:red")
