@@ -46,7 +46,7 @@ def median_time(fn, repeats: int = 15, number: int = 200) -> float:
 
 
 def atomic_write(path: str, text: str) -> None:
-    from mlg_pin.atomic import write_text
+    from mlg_pin.files import write_text
     write_text(path, text)
 
 

@@ -56,7 +56,7 @@ def run_script(path: str, timeout: float = 900.0) -> dict:
 
 
 def time_analyze() -> dict:
-    from mlg_pin.report import run_analyze
+    from mlg_pin.report.analyze import run_analyze
     out = {}
     with tempfile.TemporaryDirectory(prefix="mlg-analyze-") as d:
         t = time.perf_counter()
@@ -74,7 +74,7 @@ def time_analyze() -> dict:
 
 def time_cusp(repeats: int = 20) -> dict:
     from mlg_pin import Gear
-    from mlg_pin.unlock import critical_unlock
+    from mlg_pin.analysis.unlock import critical_unlock
     gear = Gear.load()
     p = gear.parameter_vector()
     t = time.perf_counter()

@@ -6,13 +6,15 @@ direct fold and cusp solvers with implicit-function-theorem sensitivities;
 two-parameter fold continuation with cusp (CP) detection.  Independent of any
 application package.  Plotting lives in `continuation.plotting`.
 """
-from .branch import LABELS, Branch, SpecialPoint
+from .branch import LABELS, Branch, SpecialPoint, StopStatus
 from .cusp import CuspPoint, locate_cusp
-from .folds import FoldPoint, fold_continuation, locate_fold
-from .problem import ConvergenceError, Problem
+from .errors import ContinuationError, ConvergenceError, InputError
+from .fold_curve import fold_continuation
+from .folds import FoldPoint, locate_fold
+from .problem import Problem
 from .pseudo_arclength import ContinuationSettings, continuation
 
 __all__ = ["Problem", "ContinuationSettings", "continuation", "Branch", "SpecialPoint", "LABELS",
-           "FoldPoint", "locate_fold", "fold_continuation", "CuspPoint", "locate_cusp",
-           "ConvergenceError"]
-__version__ = "0.1.0"
+           "StopStatus", "FoldPoint", "locate_fold", "fold_continuation", "CuspPoint", "locate_cusp",
+           "ContinuationError", "ConvergenceError", "InputError"]
+__version__ = "0.2.0"

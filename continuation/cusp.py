@@ -4,29 +4,54 @@ Unknowns ``y = (x, p1, p2)``; equations
 
     F(x, p) = 0,   g(x, p) = 0  (fold, see `folds`),   kappa(x, p) = 0,
 
-with ``kappa = w.F_xx(v, v) / (|v|^2 |w|)`` the normalised quadratic
-coefficient of the fold, which vanishes at a cusp.  The F and g rows of the
-Jacobian are analytic-or-directional (as for folds); the kappa row would need
-third derivatives, so it is a central difference of kappa with the borders
-frozen.  That only slows Newton's convergence slightly: the defining system
-itself is exact, so the converged point is as accurate as the tolerance.
+with ``kappa = Q / N``, ``Q = w.F_xx(v, v)`` the fold's quadratic coefficient
+and ``N = |v|^2 |w|`` a normalisation (v, w from the bordered solves of
+`folds`); kappa vanishes at a cusp.  The F and g rows of the Jacobian are those
+of the fold system.  The kappa row is ``dQ / N`` (the ``Q dN`` term vanishes at
+the solution, so Newton stays quadratic and the IFT sensitivities are exact),
+with, for every unknown or parameter y_j (unit vector e_j) at once,
+
+    dQ_j = w.F_xxx(v, v, e_j) + 2 w.F_xx(v, dv_j) + dw_j.F_xx(v, v).
+
+The last two terms need no third derivatives and no dv_j, dw_j one by one.
+With M = [[J, b], [c^T, 0]] (frozen borders), differentiating
+``M [v; g] = [0; 1]`` and ``M^T [w; h] = [0; 1]`` gives
+``[dv_j; .] = -M^{-1} [F_xx(v, e_j); 0]`` and
+``[dw_j; .] = -M^{-T} [F_xx(e_j, .)^T w; 0]``, so
+
+    dw_j.F_xx(v, v)   = -w.F_xx(u, e_j),   M   [u; mu]    = [F_xx(v, v); 0],
+    w.F_xx(v, dv_j)   = -a.F_xx(v, e_j),   M^T [a; alpha] = [F_xx(v, .)^T w; 0],
+
+i.e. one directional derivative of the Jacobians along u, and one matrix-vector
+product with the derivative along v the fold rows already have.  The third
+derivative term for all j is a second difference of the Jacobians along v
+(`derivatives.second_derivative_along`).  Jacobian evaluations per Newton
+iteration: the centre, a pair along v (first difference), a pair along v
+(second difference, larger step), a pair along u: 7 (and one residual),
+whatever the number of parameters.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import lu_factor, lu_solve
 
-from .folds import _null_guess, fold_system
-from .problem import ConvergenceError, Problem
+from .derivatives import derivative_along, second_derivative_along
+from .errors import InputError
+from .folds import FoldSystem, SolvedPoint, fold_system, null_guess
+from .problem import Problem
 
-__all__ = ["CuspPoint", "locate_cusp"]
+__all__ = ["CuspPoint", "CuspSystem", "locate_cusp", "cusp_system"]
 
 
-@dataclass
-class CuspPoint:
-    """Result of `locate_cusp`.  ``sensitivity(q)`` -> {p1: dp1/dq, p2: dp2/dq}."""
+@dataclass(repr=False)
+class CuspPoint(SolvedPoint):
+    """Result of `locate_cusp`.
+
+    ``sensitivity(q)`` -> ``{p1: dp1/dq, p2: dp2/dq}`` and ``dx(q)`` the state's
+    derivative for every other parameter q (see `SolvedPoint`).
+    """
 
     x: np.ndarray
     p: dict
@@ -37,80 +62,70 @@ class CuspPoint:
     message: str
     iterations: int
     residual_norm: float
-    dparams: dict = field(default_factory=dict)
-    _dx: dict = field(default_factory=dict, repr=False)
+    sensitivities: dict = field(default_factory=dict)
+    _dx: dict = field(default_factory=dict)
 
     label = "CP"
+    kind = "cusp"
+    solver = "locate_cusp"
 
-    def sensitivity(self, other: str) -> dict:
-        """d(p1, p2 at the cusp)/d other as a dict; ``dx(other)`` gives the state's."""
-        if other not in self.dparams:
-            raise ValueError(f"no sensitivity for {other!r}; available: {list(self.dparams)}")
-        return dict(self.dparams[other])
-
-    def dx(self, other: str) -> np.ndarray:
-        return self._dx[other]
-
-    def raise_if_failed(self):
-        if not self.converged:
-            raise ConvergenceError(f"locate_cusp: {self.message}")
-        return self
+    @property
+    def dparams(self) -> dict:
+        """Deprecated alias of ``sensitivities`` (same content: q -> {p1: , p2: })."""
+        warnings.warn("CuspPoint.dparams is deprecated; use sensitivities", DeprecationWarning, stacklevel=2)
+        return self.sensitivities
 
 
-def _kappa(prob, x, p, b, c):
+@dataclass
+class CuspSystem:
+    """The cusp system at one point: residual ``H`` (n+2), Jacobian ``D`` (n+2, n+2)
+    with respect to (x, p1, p2), and ``Hq`` (n+2, len(others)) with respect to the
+    other parameters asked for.  ``fold`` is the fold system it was built on.
+    ``dQ`` is the gradient of Q = w.F_xx(v,v) over (x, p1, p2, others), the sum
+    of its three parts (module docstring): ``dQ_fxxx`` = w.F_xxx(v, v, .),
+    ``dQ_dv`` = 2 w.F_xx(v, dv) and ``dQ_dw`` = dw.F_xx(v, v)."""
+
+    H: np.ndarray
+    D: np.ndarray
+    Hq: np.ndarray
+    fold: FoldSystem
+    dQ: np.ndarray
+    dQ_fxxx: np.ndarray
+    dQ_dv: np.ndarray
+    dQ_dw: np.ndarray
+    N: float
+
+
+def cusp_system(prob: Problem, x, p, ks, b, c, others=(), J=None) -> CuspSystem:
+    """Evaluate the cusp system and its derivatives at (x, p) (see the module docstring).
+
+    ``ks = (k1, k2)`` are the indices of the cusp's two parameters, ``others``
+    those of parameters whose IFT columns are wanted; ``J`` may pass F_x at (x, p).
+    """
     n = prob.n
-    J = prob.jac_x(x, p)
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n], M[:n, n], M[n, :n] = J, b, c
-    lu = lu_factor(M, check_finite=False)
-    e = np.zeros(n + 1)
-    e[n] = 1.0
-    v = lu_solve(lu, e, check_finite=False)[:n]
-    w = lu_solve(lu, e, trans=1, check_finite=False)[:n]
-    _, _, Fxx_vv = prob.second_derivatives(x, p, v, w, [])
-    return float(w @ Fxx_vv) / (float(v @ v) * np.linalg.norm(w))
-
-
-def _system(prob, y, p, ks, b, c, fd_rel, others=()):
-    """H(y) and dH/dy (and dH/dq for parameters ``others``) at y = (x, p1, p2)."""
-    n = prob.n
-    x = y[:n]
-    pp = p.copy()
-    pp[ks[0]], pp[ks[1]] = y[n], y[n + 1]
     cols = list(ks) + list(others)
-    d = fold_system(prob, x, pp, ks[0], b, c, cols)
+    d = fold_system(prob, x, p, b, c, cols, J=J)
+    v, w = d.v, d.w
+    N = float(v @ v) * np.linalg.norm(w)
+    d2J, d2Jp = second_derivative_along(prob, x, p, v, cols, d.J, d.Jp)
+    third = np.concatenate([w @ d2J, w @ d2Jp])
+    u, _ = d.bordered.solve(d.Fxx_vv)
+    duJ, duJp = derivative_along(prob, x, p, u, cols)
+    from_dw = -np.concatenate([w @ duJ, w @ duJp])
+    a, _ = d.bordered.solve(-d.gx, transposed=True)          # -gx = F_xx(v, .)^T w
+    from_dv = -2.0 * np.concatenate([a @ d.dJ, a @ d.dJp])
+    dQ = third + from_dv + from_dw
     H = np.empty(n + 2)
-    H[:n], H[n] = d["F"], d["g"]
-    v, w = d["v"], d["w"]
-    H[n + 1] = float(w @ d["Fxx_vv"]) / (float(v @ v) * np.linalg.norm(w))
+    H[:n], H[n], H[n + 1] = d.F, d.g, float(w @ d.Fxx_vv) / N
     D = np.empty((n + 2, n + 2))
-    D[:n, :n], D[:n, n:] = d["J"], d["Jp"][:, :2]
-    D[n, :n], D[n, n:] = d["gx"], d["gp"][:2]
-    S = np.concatenate([prob.x_scale, prob.p_scale[list(ks)]])
-
-    def kap(yy, q=None, dq=0.0):
-        xx = yy[:n]
-        p2 = p.copy()
-        p2[ks[0]], p2[ks[1]] = yy[n], yy[n + 1]
-        if q is not None:
-            p2[q] += dq
-        return _kappa(prob, xx, p2, b, c)
-
-    for j in range(n + 2):
-        h = fd_rel * max(abs(y[j]), S[j])
-        yp, ym = y.copy(), y.copy()
-        yp[j] += h
-        ym[j] -= h
-        D[n + 1, j] = (kap(yp) - kap(ym)) / (2 * h)
-    Hq = None
-    if others:
-        Hq = np.empty((n + 2, len(others)))
-        Hq[:n] = d["Jp"][:, 2:]
-        Hq[n] = d["gp"][2:]
-        for col, q in enumerate(others):
-            h = fd_rel * max(abs(pp[q]), prob.p_scale[q])
-            Hq[n + 1, col] = (kap(y, q, h) - kap(y, q, -h)) / (2 * h)
-    return H, D, d, Hq
+    D[:n, :n], D[:n, n:] = d.J, d.Jp[:, :2]
+    D[n, :n], D[n, n:] = d.gx, d.gp[:2]
+    D[n + 1] = dQ[: n + 2] / N
+    Hq = np.empty((n + 2, len(others)))
+    Hq[:n] = d.Jp[:, 2:]
+    Hq[n] = d.gp[2:]
+    Hq[n + 1] = dQ[n + 2:] / N
+    return CuspSystem(H=H, D=D, Hq=Hq, fold=d, dQ=dQ, dQ_fxxx=third, dQ_dv=from_dv, dQ_dw=from_dw, N=N)
 
 
 def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 1e-10,
@@ -121,57 +136,57 @@ def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 
     last scaled Newton update.  Returns a `CuspPoint` (never raises on failure).
     """
     if params is None or len(params) != 2:
-        raise ValueError("locate_cusp needs params=(p1, p2)")
+        raise InputError("locate_cusp needs params=(p1, p2)")
     ks = (prob.param_index(params[0]), prob.param_index(params[1]))
     if ks[0] == ks[1]:
-        raise ValueError("params must be two different parameters")
+        raise InputError("params must be two different parameters")
     n, m = prob.n, prob.m
     p = prob.p_vector(p_guess).copy()
     x = np.array(x_guess, dtype=float)
     if x.shape != (n,) or not np.all(np.isfinite(x)):
-        raise ValueError(f"x_guess must be a finite array of shape ({n},)")
-    v0, w0 = _null_guess(prob.jac_x(x, p))
+        raise InputError(f"x_guess must be a finite array of shape ({n},)")
+    J0 = None
+    if v_guess is None or w_guess is None:
+        J0 = prob.jac_x(x, p)
+        v0, w0 = null_guess(J0)
     if v_guess is not None:
         v0 = np.asarray(v_guess, dtype=float)
     if w_guess is not None:
         w0 = np.asarray(w_guess, dtype=float)
     b, c = w0 / np.linalg.norm(w0), v0 / np.linalg.norm(v0)
-    y = np.concatenate([x, p[list(ks)]])
     S = np.concatenate([prob.x_scale, prob.p_scale[list(ks)]])
-    # Nested differences (kappa already holds a Jacobian difference): a larger
-    # outer step balances truncation against the inner rounding error.
-    fd_rel = np.finfo(float).eps ** 0.25
     converged, msg, it = False, f"no convergence in {max_iter} iterations", 0
     for it in range(1, max_iter + 1):
-        H, D, d, _ = _system(prob, y, p, ks, b, c, fd_rel)
-        if not (np.all(np.isfinite(H)) and np.all(np.isfinite(D))):
+        cs = cusp_system(prob, x, p, ks, b, c, J=J0 if it == 1 else None)
+        if not (np.all(np.isfinite(cs.H)) and np.all(np.isfinite(cs.D))):
             msg = "non-finite values in the cusp system"
             break
         try:
-            dyh = np.linalg.solve(D * S, -H)
+            dyh = np.linalg.solve(cs.D * S, -cs.H)
         except np.linalg.LinAlgError:
             msg = "singular cusp-system Jacobian"
             break
-        y = y + S * dyh
-        b = d["w"] / np.linalg.norm(d["w"])
-        c = d["v"] / np.linalg.norm(d["v"])
+        x = x + S[:n] * dyh[:n]
+        p[ks[0]] += S[n] * dyh[n]
+        p[ks[1]] += S[n + 1] * dyh[n + 1]
+        b = cs.fold.w / np.linalg.norm(cs.fold.w)
+        c = cs.fold.v / np.linalg.norm(cs.fold.v)
         if float(np.max(np.abs(dyh))) <= tol:
             converged, msg = True, f"converged in {it} iterations"
             break
-    pp = p.copy()
-    pp[ks[0]], pp[ks[1]] = y[n], y[n + 1]
     others = [j for j in range(m) if j not in ks]
-    H, D, d, Hq = _system(prob, y, p, ks, b, c, fd_rel, others)
+    cs = cusp_system(prob, x, p, ks, b, c, others)
+    H, d = cs.H, cs.fold
     rn = float(np.max(np.abs(H[:n]))) if np.all(np.isfinite(H)) else float("inf")
-    cp = CuspPoint(x=y[:n].copy(), p=prob.p_dict(pp), params=tuple(params),
-                   v=d["v"] / np.linalg.norm(d["v"]), w=d["w"] / np.linalg.norm(d["w"]),
+    cp = CuspPoint(x=x.copy(), p=prob.p_dict(p), params=tuple(params),
+                   v=d.v / np.linalg.norm(d.v), w=d.w / np.linalg.norm(d.w),
                    converged=converged and np.isfinite(rn), message=msg, iterations=it, residual_norm=rn)
     if cp.converged and others:
         try:
-            dy = -np.linalg.solve(D, Hq)
+            dy = -np.linalg.solve(cs.D, cs.Hq)
             for col, j in enumerate(others):
                 name = prob.param_names[j]
-                cp.dparams[name] = {params[0]: float(dy[n, col]), params[1]: float(dy[n + 1, col])}
+                cp.sensitivities[name] = {params[0]: float(dy[n, col]), params[1]: float(dy[n + 1, col])}
                 cp._dx[name] = dy[:n, col].copy()
         except np.linalg.LinAlgError:
             cp.message += "; cusp system singular at the solution (no sensitivities)"

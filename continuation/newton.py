@@ -13,7 +13,7 @@ import math
 import numpy as np
 from scipy.linalg.lapack import dgetrf, dgetrs
 
-__all__ = ["newton_fixed", "BorderedCorrector", "lu_sign_logdet", "lu_factor", "lu_solve"]
+__all__ = ["newton_fixed", "BorderedCorrector", "BorderedSystem", "lu_sign_logdet", "lu_factor", "lu_solve"]
 
 
 # Thin LAPACK calls: scipy.linalg.lu_factor/lu_solve add ~20 us of argument
@@ -26,6 +26,50 @@ def lu_factor(A, check_finite=False):
 def lu_solve(lu_piv, b, trans=0, check_finite=False):
     x, _info = dgetrs(lu_piv[0], lu_piv[1], b, trans=trans)
     return x
+
+
+class BorderedSystem:
+    """LU of the bordered matrix ``M = [[J, b], [c^T, 0]]``; solves with M and with M^T.
+
+    This is the one place the fold and cusp systems factorise it.  With b and c
+    close to the left and right null vectors of a (nearly) singular J, M is
+    regular and well conditioned, and
+
+        M [v; g] = [0; 1],     M^T [w; h] = [0; 1]
+
+    give the right and left null vectors v, w of J and the fold test function
+    g (= h), which is zero exactly where J is singular.  Other right-hand sides
+    give the derivatives of v and w (see `cusp`).
+    """
+
+    def __init__(self, J: np.ndarray, b: np.ndarray, c: np.ndarray):
+        n = J.shape[0]
+        M = np.zeros((n + 1, n + 1))
+        M[:n, :n] = J
+        M[:n, n] = b
+        M[n, :n] = c
+        self.n = n
+        self.lu_piv = lu_factor(M)
+        # getrf's info > 0: an exactly zero pivot; the solves then give inf/NaN,
+        # which callers treat as failure (a singular bordered matrix).
+        self.singular = bool(np.any(np.diagonal(self.lu_piv[0]) == 0.0))
+
+    def solve(self, r, s=0.0, transposed: bool = False):
+        """``(y, eta)`` with ``M [y; eta] = [r; s]`` (``M^T`` if transposed); r may be (n,) or (n, k)."""
+        r = np.asarray(r, dtype=float)
+        rhs = np.empty((self.n + 1,) + r.shape[1:])
+        rhs[: self.n] = r
+        rhs[self.n] = s
+        sol = lu_solve(self.lu_piv, rhs, trans=1 if transposed else 0)
+        return sol[: self.n], sol[self.n]
+
+    def null_vectors(self):
+        """``(v, g, w, h)``: right / left null-vector estimates and the test functions g = h."""
+        e = np.zeros(self.n + 1)
+        e[self.n] = 1.0
+        vg = lu_solve(self.lu_piv, e)
+        wh = lu_solve(self.lu_piv, e, trans=1)
+        return vg[: self.n], vg[self.n], wh[: self.n], wh[self.n]
 
 
 def lu_sign_logdet(lu_piv) -> tuple[float, float]:

@@ -12,21 +12,19 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-__all__ = ["Problem", "ConvergenceError"]
+from .errors import ConvergenceError, InputError
 
-
-class ConvergenceError(RuntimeError):
-    """Raised by ``raise_if_failed()`` of a direct solver that did not converge."""
+__all__ = ["Problem", "ConvergenceError"]   # ConvergenceError re-exported for old imports
 
 
 def _finite_vector(name: str, value, n: int | None = None) -> np.ndarray:
     arr = np.array(value, dtype=float)
     if arr.ndim != 1:
-        raise ValueError(f"{name} must be a 1-D array, got shape {arr.shape}")
+        raise InputError(f"{name} must be a 1-D array, got shape {arr.shape}")
     if n is not None and arr.shape[0] != n:
-        raise ValueError(f"{name} must have length {n}, got {arr.shape[0]}")
+        raise InputError(f"{name} must have length {n}, got {arr.shape[0]}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains non-finite values")
+        raise InputError(f"{name} contains non-finite values")
     return arr
 
 
@@ -68,9 +66,9 @@ class Problem:
         fd_step: float | None = None,
     ):
         if not callable(residual):
-            raise ValueError("residual must be callable F(x, p) -> ndarray(n)")
+            raise InputError("residual must be callable F(x, p) -> ndarray(n)")
         if not isinstance(p0, Mapping) or len(p0) == 0:
-            raise ValueError("p0 must be a non-empty dict name -> float")
+            raise InputError("p0 must be a non-empty dict name -> float")
         self.residual_fn = residual
         self.jac_x_fn = jac_x
         self.jac_p_fn = jac_p
@@ -86,26 +84,27 @@ class Problem:
         for name, d in (("observables", self.observables), ("events", self.events)):
             for k, f in d.items():
                 if not callable(f):
-                    raise ValueError(f"{name}[{k!r}] must be callable f(x, p) -> float")
+                    raise InputError(f"{name}[{k!r}] must be callable f(x, p) -> float")
         if x_scale is None:
             self.x_scale = np.ones(self.n)
         else:
             self.x_scale = _finite_vector("x_scale", x_scale, self.n)
             if np.any(self.x_scale <= 0):
-                raise ValueError("x_scale entries must be > 0")
+                raise InputError("x_scale entries must be > 0")
         self.p_scale = np.maximum(np.abs(self.p0), 1.0)
         for k, v in (p_scale or {}).items():
             self.p_scale[self.param_index(k)] = float(v)
         if np.any(~np.isfinite(self.p_scale)) or np.any(self.p_scale <= 0):
-            raise ValueError("p_scale entries must be finite and > 0")
+            raise InputError("p_scale entries must be finite and > 0")
         self.fd_step = float(fd_step) if fd_step is not None else np.finfo(float).eps ** (1 / 3)
         self.n_residual_evals = 0
-        self.n_jacobian_evals = 0
+        self.n_jacobian_evals = 0          # calls of jac_x (analytic or finite differences)
+        self.n_param_jacobian_evals = 0    # calls of the analytic jac_p (its FD costs residuals)
         # Validate the residual's shape and finiteness once, at the start, so a
         # wrong model fails loudly here rather than as a mysterious Newton failure.
         f0 = self.residual(self.x0, self.p0)
         if not np.all(np.isfinite(f0)):
-            raise ValueError("residual is not finite at (x0, p0)")
+            raise InputError("residual is not finite at (x0, p0)")
 
     # ---------------------------------------------------------------- helpers
     def param_index(self, name: str) -> int:
@@ -113,7 +112,7 @@ class Problem:
         try:
             return self._pindex[name]
         except KeyError:
-            raise ValueError(f"unknown parameter {name!r}; known: {self.param_names}") from None
+            raise InputError(f"unknown parameter {name!r}; known: {self.param_names}") from None
 
     def p_vector(self, values: Mapping[str, float] | np.ndarray | None = None) -> np.ndarray:
         """Full parameter vector from a dict of (possibly partial) overrides of p0."""
@@ -137,7 +136,7 @@ class Problem:
         if f.shape != (self.n,):
             f = f.reshape(-1) if f.size == self.n else f
             if f.shape != (self.n,):
-                raise ValueError(f"residual must return shape ({self.n},), got {np.shape(f)}")
+                raise InputError(f"residual must return shape ({self.n},), got {np.shape(f)}")
         return f
 
     def jac_x(self, x: np.ndarray, p: np.ndarray, f0: np.ndarray | None = None) -> np.ndarray:
@@ -146,7 +145,7 @@ class Problem:
         if self.jac_x_fn is not None:
             J = np.asarray(self.jac_x_fn(x, p), dtype=float)
             if J.shape != (self.n, self.n):
-                raise ValueError(f"jac_x must return shape ({self.n}, {self.n}), got {J.shape}")
+                raise InputError(f"jac_x must return shape ({self.n}, {self.n}), got {J.shape}")
             return J
         J = np.empty((self.n, self.n))
         xp = x.copy()
@@ -176,11 +175,12 @@ class Problem:
     def jac_p(self, x: np.ndarray, p: np.ndarray, cols=None) -> np.ndarray:
         """dF/dp for all parameters (or the given column indices)."""
         if self.jac_p_fn is not None:
+            self.n_param_jacobian_evals += 1
             Jp = np.asarray(self.jac_p_fn(x, p), dtype=float)
             if Jp.ndim == 1 and self.m == 1:
                 Jp = Jp.reshape(self.n, 1)
             if Jp.shape != (self.n, self.m):
-                raise ValueError(f"jac_p must return shape ({self.n}, {self.m}), got {Jp.shape}")
+                raise InputError(f"jac_p must return shape ({self.n}, {self.m}), got {Jp.shape}")
             return Jp if cols is None else Jp[:, list(cols)]
         cols = range(self.m) if cols is None else cols
         return np.column_stack([self.jac_p_col(x, p, k) for k in cols])
@@ -194,46 +194,12 @@ class Problem:
     def event_values(self, x: np.ndarray, p: np.ndarray) -> dict[str, float]:
         return {k: float(g(x, p)) for k, g in self.events.items()}
 
-    def second_derivatives(self, x, p, v, w, cols):
-        """Directional second derivatives for fold systems.
-
-        Returns ``(gx, gp, Fxx_vv)`` with ``gx = grad_x (w . J(x) v)`` (n,),
-        ``gp[k] = d/dp_cols[k] (w . J v)`` and ``Fxx_vv = F_xx(v, v)`` (n,).
-        Central differences of the Jacobian along v: second order accurate, and
-        exact for residuals quadratic in x (the cusp normal form).  Uses
-        F_xx symmetry: d/dx_i (w.Jv) = w.F_xx(e_i, v) = [(dJ/dv)^T w]_i.
-        """
-        vn = np.linalg.norm(v / self.x_scale)
-        # With a finite-difference Jacobian this is a nested difference, whose
-        # optimal step is eps**(1/4) rather than eps**(1/3) (rounding noise of
-        # the inner difference is divided by the outer step).
-        h = self.fd_step if self.jac_x_fn is not None else np.finfo(float).eps ** 0.25
-        eps = h / max(vn, 1e-300)
-        xp = x + eps * v
-        xm = x - eps * v
-        Jpl = self.jac_x(xp, p)
-        Jmi = self.jac_x(xm, p)
-        dJ = (Jpl - Jmi) / (2 * eps)
-        gx = dJ.T @ w
-        Fxx_vv = dJ @ v
-        cols = list(cols)
-        if cols:
-            dJp = (self.jac_p(xp, p, cols) - self.jac_p(xm, p, cols)) / (2 * eps)
-            gp = w @ dJp
-        else:
-            gp = np.zeros(0)
-        return gx, gp, Fxx_vv
-
     def counts(self) -> tuple[int, int]:
+        """``(residual evaluations, jac_x evaluations)`` so far (see also ``n_param_jacobian_evals``)."""
         return self.n_residual_evals, self.n_jacobian_evals
 
     def __repr__(self) -> str:
         return f"Problem(n={self.n}, params={self.param_names})"
-
-
-def check_finite(name: str, arr: np.ndarray) -> bool:
-    """True if all finite; used by solvers to turn NaN/inf into a clean failure."""
-    return bool(np.all(np.isfinite(arr)))
 
 
 def fmt(v: float) -> str:

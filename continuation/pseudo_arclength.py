@@ -18,9 +18,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import LinAlgWarning
 
-from .branch import Branch, SpecialPoint
+from .branch import Branch, SpecialPoint, StopStatus
+from .errors import ConvergenceError, InputError
 from .newton import BorderedCorrector, finite, lu_sign_logdet, newton_fixed
-from .problem import ConvergenceError, fmt
+from .problem import fmt
 from .special_points import cos_angle, detect_and_locate, illinois
 
 __all__ = ["ContinuationSettings", "continuation"]
@@ -68,13 +69,13 @@ class ContinuationSettings:
 
     def validate(self):
         if not (0 < self.ds_min <= self.ds_max) or not (self.ds > 0):
-            raise ValueError("need 0 < ds_min <= ds_max and ds > 0")
+            raise InputError("need 0 < ds_min <= ds_max and ds > 0")
         if self.direction not in (1, -1):
-            raise ValueError("direction must be +1 or -1")
+            raise InputError("direction must be +1 or -1")
         if not (0 < self.theta < 1):
-            raise ValueError("theta must be in (0, 1)")
+            raise InputError("theta must be in (0, 1)")
         if self.max_steps < 1 or self.newton_max_iter < 1:
-            raise ValueError("max_steps and newton_max_iter must be >= 1")
+            raise InputError("max_steps and newton_max_iter must be >= 1")
 
 
 class _Pt:
@@ -97,12 +98,12 @@ class _Stepper:
         self.p_work = prob.p_vector(p0) if not isinstance(p0, np.ndarray) else p0.astype(float).copy()
         x = prob.x0.copy() if x0 is None else np.asarray(x0, dtype=float).copy()
         if x.shape != (n,):
-            raise ValueError(f"x0 must have shape ({n},), got {x.shape}")
+            raise InputError(f"x0 must have shape ({n},), got {x.shape}")
         for name in opts.bounds:
             prob.param_index(name)
         for name in opts.observable_bounds:
             if name not in prob.observables:
-                raise ValueError(f"unknown observable {name!r} in observable_bounds; known: {list(prob.observables)}")
+                raise InputError(f"unknown observable {name!r} in observable_bounds; known: {list(prob.observables)}")
         self.detect_folds = opts.detect_folds and detect_folds
         self.S = np.concatenate([prob.x_scale, [prob.p_scale[self.k]]])
         self.omega = np.concatenate([np.full(n, (1.0 - opts.theta) / n), [opts.theta]])
@@ -222,12 +223,15 @@ class _Stepper:
         ds = min(opts.ds, opts.ds_max)
         cos_max = math.cos(math.radians(opts.max_angle_deg))
         steps = failed = 0
-        success, stop = True, None
+        success, stop, status = True, None, None
         lo_hi = {name: (prob.param_index(name), lo, hi) for name, (lo, hi) in opts.bounds.items()}
-        stop = self._outward_from_bound(z, t)
+        out = self._outward_from_bound(z, t)
+        if out is not None:
+            stop, status = out, StopStatus.STARTED_OUT_OF_BOUNDS
         while stop is None:
             if steps >= opts.max_steps:
                 stop = f"reached max_steps = {opts.max_steps} at {self.param} = {fmt(a.z[n])}"
+                status = StopStatus.MAX_STEPS
                 break
             zb, ok = self.corr.correct(a.z + ds * a.t, a.z, a.t, ds, p)
             why = self.corr.message
@@ -244,7 +248,7 @@ class _Stepper:
                 if opts.verbose:
                     print(f"  step rejected ({why}); ds -> {ds:.3g}")
                 if ds < opts.ds_min:
-                    success = False
+                    success, status = False, StopStatus.CORRECTOR_FAILED
                     stop = (f"corrector failed to converge ({why}) at ds = {ds:.3g} < ds_min = "
                             f"{opts.ds_min:.3g} near {self.param} = {fmt(a.z[n])}")
                 continue
@@ -255,7 +259,7 @@ class _Stepper:
                 sig, zc, what = crossing
                 tc = self.tangent_at(zc, a)
                 if tc is not None:
-                    ds_eff, zb, stop = sig, zc, what
+                    ds_eff, zb, stop, status = sig, zc, what, StopStatus.BOUND
                     tb, (sgb, ldb) = tc, lu_sign_logdet(self.corr.lu)
                 else:
                     ds_eff = ds
@@ -281,6 +285,7 @@ class _Stepper:
                     print(f"  {sp!r}")
                 if sp.label in opts.stop_at and stop is None:
                     stop = f"reached the first {sp.label} at {self.param} = {fmt(sp.p[self.param])}"
+                    status = StopStatus.SPECIAL_POINT
             self._record(zb, tb, b.s, b.stab)
             if opts.verbose:
                 print(f"step {steps}: {self.param} = {fmt(zb[n])}, ds = {ds:.3g}, newton iters = {iters}")
@@ -295,6 +300,7 @@ class _Stepper:
                         and self.wnorm(d0 - lam * chord) <= 0.25 * math.sqrt(cc)
                         and float(self.W @ (tb * t0)) > 0):
                     stop = f"closed loop: returned to the start point after arclength {b.s:.6g}"
+                    status = StopStatus.CLOSED_LOOP
             # -------- step-size control
             if iters <= opts.n_iter_grow:
                 ds = min(ds * opts.step_grow, opts.ds_max)
@@ -315,7 +321,7 @@ class _Stepper:
                       observables={nm: np.array(v) for nm, v in self.OBS.items()}, stability=stab,
                       special_points=self.specials, stop_reason=stop, success=success,
                       n_residual_evals=c1[0] - c0[0], n_jacobian_evals=c1[1] - c0[1],
-                      n_steps=steps, n_failed_steps=failed, params=(self.param,))
+                      n_steps=steps, n_failed_steps=failed, params=(self.param,), status=status)
 
     def _outward_from_bound(self, z, t):
         """A start on (or outside) a bound whose tangent points out of the box stops at once: the

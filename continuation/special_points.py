@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from .folds import locate_fold
 
 __all__ = ["illinois", "detect_and_locate"]
 
@@ -127,8 +128,6 @@ def _locate_by_test(st, a, b, ds, label, name, test):
 
 def _locate_lp(st, a, b, ds):
     """Fold between a and b: Newton on the fold system from the interpolated guess."""
-    from .folds import locate_fold  # local import: folds depends on the stepper module
-
     n, k = st.n, st.k
     ta, tb = a.t[n], b.t[n]
     lam = ta / (ta - tb)

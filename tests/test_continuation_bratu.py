@@ -28,7 +28,7 @@ def fold_of(N, analytic=True):
     prob = bratu(N, analytic)
     opts = cont.ContinuationSettings(ds=0.1, ds_max=0.5, bounds={"lam": (-1, 4)}, stop_at=("LP",))
     br = cont.continuation(prob, "lam", opts)
-    assert "first LP" in br.stop_reason
+    assert "first LP" in br.stop_reason and br.status is cont.StopStatus.SPECIAL_POINT
     (lp,) = br.points("LP")
     assert lp.located
     return lp, br

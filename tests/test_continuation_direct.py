@@ -33,10 +33,12 @@ def test_locate_fold_cusp_normal_form_analytic_sensitivity():
     assert fp.x[0] == pytest.approx(xs, abs=1e-13)
     assert fp.p["b"] == pytest.approx(-2 * (a / 3) ** 1.5, abs=1e-13)
     assert fp.quadratic_coefficient == pytest.approx(-6 * xs, rel=1e-8)
-    db, dx = fp.sensitivity("a")
+    db, dx = fp.sensitivity("a")["b"], fp.dx("a")
     assert db == pytest.approx(-np.sqrt(a / 3), rel=1e-7)
     assert dx[0] == pytest.approx(1 / (2 * np.sqrt(3 * a)), rel=1e-7)
-    assert fp.dparam == {"a": db}
+    assert fp.sensitivities == {"a": {"b": db}}
+    with pytest.warns(DeprecationWarning):
+        assert fp.dparam == {"a": db}               # the old name, kept for a while
 
 
 def test_locate_fold_sensitivity_matches_relocated_folds():
@@ -48,7 +50,7 @@ def test_locate_fold_sensitivity_matches_relocated_folds():
     fp = cont.locate_fold(prob, br.x[guess_i], {"lam": br.param("lam")[guess_i], "mu": 0.0}, param="lam")
     fp.raise_if_failed()
     assert fp.p["lam"] == pytest.approx(lp.p["lam"], abs=1e-11)
-    dlam, dx = fp.sensitivity("mu")
+    dlam, dx = fp.sensitivity("mu")["lam"], fp.dx("mu")
     d = 1e-4
     fps = [cont.locate_fold(prob, fp.x, {"lam": fp.p["lam"], "mu": s * d}, param="lam", tol=1e-13)
            for s in (+1, -1)]
@@ -58,6 +60,18 @@ def test_locate_fold_sensitivity_matches_relocated_folds():
     assert dlam == pytest.approx(fd_lam, rel=1e-6)
     assert np.max(np.abs(dx - fd_x)) < 1e-5 * np.max(np.abs(fd_x))
     assert dlam < 0  # a positive source term lowers the fold
+
+
+def test_locate_fold_evaluates_each_point_once():
+    # per Newton iteration: the residual, F_x and F_p at the point and at x +- h v; the guess's
+    # Jacobian serves both the null-vector guess and the first iteration; one more round at the end
+    prob = bratu_mu(30)
+    c0 = (prob.n_residual_evals, prob.n_jacobian_evals, prob.n_param_jacobian_evals)
+    fp = cont.locate_fold(prob, 1.1 * np.sin(np.pi * np.linspace(0, 1, 32)[1:-1]), {"lam": 3.5, "mu": 0.0},
+                          param="lam").raise_if_failed()
+    it = fp.iterations
+    counts = (prob.n_residual_evals - c0[0], prob.n_jacobian_evals - c0[1], prob.n_param_jacobian_evals - c0[2])
+    assert counts == (it + 1, 3 * it + 3, 3 * it + 3)
 
 
 def test_locate_fold_reports_failure():
@@ -81,9 +95,12 @@ def test_locate_cusp_moves_with_c(c):
     assert cp.p["a"] == pytest.approx(-c**2 / 3, abs=1e-9)
     assert cp.p["b"] == pytest.approx(-c**3 / 27, abs=1e-9)
     s = cp.sensitivity("c")
-    assert s["a"] == pytest.approx(-2 * c / 3, abs=1e-6)
-    assert s["b"] == pytest.approx(-c**2 / 9, abs=1e-6)
-    assert cp.dx("c")[0] == pytest.approx(-1 / 3, abs=1e-6)
+    # exact third-derivative contraction in the cusp row: far below the old FD-of-kappa 1e-6
+    assert s["a"] == pytest.approx(-2 * c / 3, abs=1e-10)
+    assert s["b"] == pytest.approx(-c**2 / 9, abs=1e-10)
+    assert cp.dx("c")[0] == pytest.approx(-1 / 3, abs=1e-9)
+    with pytest.warns(DeprecationWarning):
+        assert cp.dparams == cp.sensitivities        # the old name, kept for a while
 
 
 def test_cusp_from_fold_continuation_matches_direct_solver():
@@ -114,6 +131,6 @@ def test_fold_continuation_from_foldpoint_matches_direct_solves():
         assert f.converged and abs(f.p["lam"] - lam[i]) < 1e-9
     # slope of the traced curve at the start equals the IFT sensitivity
     dlam_dmu = fb.tangent[0, -2] / fb.tangent[0, -1]
-    assert dlam_dmu == pytest.approx(fp.sensitivity("mu")[0], rel=1e-6)
+    assert dlam_dmu == pytest.approx(fp.sensitivity("mu")["lam"], rel=1e-6)
     # along the fold curve: fold_test (normalised w.F_xx(v,v)) keeps its sign -> no cusp
     assert not fb.points("CP") and np.all(fb.observables["fold_test"] < 0)

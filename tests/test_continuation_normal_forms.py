@@ -63,7 +63,7 @@ def test_pitchfork_branch_point():
 def test_closed_branch_circle():
     prob = cont.Problem(lambda x, p: np.array([x[0] ** 2 + p[0] ** 2 - 1]), np.array([1.0]), {"p": 0.0})
     br = cont.continuation(prob, "p", cont.ContinuationSettings(ds=0.05, ds_max=0.2, max_steps=500))
-    assert br.success and "closed loop" in br.stop_reason
+    assert br.success and "closed loop" in br.stop_reason and br.status is cont.StopStatus.CLOSED_LOOP
     # once around: weighted arclength (theta = 1/2: |dz|^2 = dx^2/2 + dp^2/2) ~ 2 pi / sqrt(2)
     assert br.arclength[-1] == pytest.approx(2 * np.pi / np.sqrt(2), abs=0.1)
     assert np.max(np.abs(br.x[:, 0] ** 2 + br.p[:, 0] ** 2 - 1)) < 1e-9

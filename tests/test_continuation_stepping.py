@@ -12,7 +12,7 @@ def test_thin_hyperbola_no_branch_jump():
     prob = cont.Problem(lambda x, p: np.array([x[0] ** 2 - p[0] ** 2 - eps]), np.array([2.0]), {"p": -2.0},
                         jac_x=lambda x, p: np.array([[2 * x[0]]]), jac_p=lambda x, p: np.array([[-2 * p[0]]]))
     br = cont.continuation(prob, "p", cont.ContinuationSettings(ds=0.1, ds_max=0.5, bounds={"p": (-2, 2)}))
-    assert br.success and "upper bound" in br.stop_reason
+    assert br.success and "upper bound" in br.stop_reason and br.status is cont.StopStatus.BOUND
     assert np.all(br.x[:, 0] > 0)
     assert np.max(np.abs(br.x[:, 0] ** 2 - br.p[:, 0] ** 2 - eps)) <= 1e-10
     assert br.x[:, 0].min() == pytest.approx(np.sqrt(eps), rel=0.05)  # went round the tip
@@ -39,6 +39,7 @@ def test_failing_corrector_shrinks_to_ds_min_and_says_why():
     assert not br.success
     assert "corrector failed to converge" in br.stop_reason and "ds_min" in br.stop_reason
     assert "non-finite residual" in br.stop_reason and "near p = 0.49999" in br.stop_reason
+    assert br.status is cont.StopStatus.CORRECTOR_FAILED
     assert 0.5 - 1e-5 < br.p[-1, 0] < 0.5
     assert br.n_failed_steps > 5
     assert "stopped: corrector failed" in str(br)
@@ -58,6 +59,7 @@ def test_direction_and_max_steps():
     prob = cont.Problem(lambda x, p: np.array([x[0] - p[0]]), np.array([0.0]), {"p": 0.0})
     br = cont.continuation(prob, "p", cont.ContinuationSettings(ds=0.01, ds_max=0.01, direction=-1, max_steps=7))
     assert len(br) == 8 and br.stop_reason.startswith("reached max_steps = 7")
+    assert br.status is cont.StopStatus.MAX_STEPS and br.status == "max_steps"
     assert np.all(np.diff(br.p[:, 0]) < 0)
     # weighted arclength: |dz|^2 = dx^2/2 + dp^2/2 with dx = dp -> dp = ds
     assert br.p[-1, 0] == pytest.approx(-0.07, abs=1e-12)
@@ -71,6 +73,7 @@ def test_user_event_observable_bound_and_stability_change():
     opts = cont.ContinuationSettings(ds=0.05, ds_max=0.2, observable_bounds={"y": (0.2, 2.0)})
     br = cont.continuation(prob, "p", opts)
     assert br.success and br.stop_reason == "reached y = 0.2 (lower bound)"
+    assert br.status is cont.StopStatus.BOUND
     assert br.observables["y"][-1] == pytest.approx(0.2, abs=1e-9)
     assert br.p[-1, 0] == pytest.approx(np.sqrt(1 - 0.04), abs=1e-9)
     (uz,) = br.points("UZ")
@@ -95,6 +98,12 @@ def test_parameter_scaling_large_parameter():
 
 
 def test_bad_input_raises_clear_value_errors():
+    # one hierarchy: every deliberate error is a ContinuationError; input errors are also ValueErrors
+    assert issubclass(cont.InputError, cont.ContinuationError) and issubclass(cont.InputError, ValueError)
+    assert issubclass(cont.ConvergenceError, cont.ContinuationError)
+    assert issubclass(cont.ConvergenceError, RuntimeError)
+    with pytest.raises(cont.InputError, match="unknown parameter"):
+        cont.Problem(lambda x, p: x, np.zeros(1), {"p": 0.0}).param_index("q")
     F = lambda x, p: np.array([x[0] - p[0]])
     with pytest.raises(ValueError, match="unknown parameter 'q'"):
         cont.continuation(cont.Problem(F, np.array([0.0]), {"p": 0.0}), "q")
@@ -138,5 +147,7 @@ def test_a_start_on_a_bound_moving_out_of_it_stops_at_once():
     prob = cont.Problem(lambda x, p: np.array([x[0] - p[0]]), np.array([0.0]), {"p": 0.0})
     br = cont.continuation(prob, "p", cont.ContinuationSettings(direction=-1, bounds={"p": (0.0, 1.0)}))
     assert len(br) == 1 and "lower bound" in br.stop_reason
+    assert br.status is cont.StopStatus.STARTED_OUT_OF_BOUNDS
     br = cont.continuation(prob, "p", cont.ContinuationSettings(direction=1, bounds={"p": (0.0, 1.0)}, ds_max=0.5))
     assert br.param_values("p")[-1] == pytest.approx(1.0) and "upper bound" in br.stop_reason
+    assert br.status is cont.StopStatus.BOUND
