@@ -6,10 +6,10 @@
    continuation_peers, optimization if present, time_domain, ...), each in its own process with
    this interpreter; each refreshes its own entries of benchmarks/results.json and its own
    section of docs/benchmarks.md.  A failing script is reported and the others still run.
-2. Issue 4's targets: ``mlg analyze`` end to end (``mlg_pin.report.run_analyze(out,
-   with_paper_model=True)``, wall time, one run; target < 60 s) and the direct critical-unlock
+2. The targets: ``mlg analyze`` end to end (``mlg_pin.report.analyze.run_analyze(out,
+   with_paper_model=True)``, wall time, one run; target <= 15 s) and the direct critical-unlock
    force solve warm-started from the previous cusp (``critical_unlock(gear, p, guess=(cusp.x,
-   cusp.p))``, median of 20; target < 0.1 s).
+   cusp.p))``, median of 20; target <= 10 ms).
 
 Writes results.json ("run_all", "analyze") and the "run-all" section of docs/benchmarks.md.
 The whole run is meant to stay under ~15 minutes.
@@ -30,8 +30,8 @@ from _report import ROOT, machine_info, machine_line, update_doc_section, update
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "results.json")
-ANALYZE_TARGET_S = 60.0
-CUSP_TARGET_S = 0.1
+ANALYZE_TARGET_S = 15.0
+CUSP_TARGET_S = 0.010
 
 
 def scripts() -> list[str]:
@@ -68,7 +68,7 @@ def time_analyze() -> dict:
             out["analyze_s"] = None
             out["analyze_status"] = f"failed: {type(exc).__name__}: {exc}"
     out["analyze_target_s"] = ANALYZE_TARGET_S
-    out["analyze_meets_target"] = out["analyze_s"] is not None and out["analyze_s"] < ANALYZE_TARGET_S
+    out["analyze_meets_target"] = out["analyze_s"] is not None and out["analyze_s"] <= ANALYZE_TARGET_S
     return out
 
 
@@ -87,7 +87,7 @@ def time_cusp(repeats: int = 20) -> dict:
         ts.append(time.perf_counter() - t)
     warm = statistics.median(ts)
     return dict(critical_unlock_force_N=c.critical_unlock_force, cusp_cold_s=cold, cusp_warm_s=warm,
-                cusp_warm_repeats=repeats, cusp_target_s=CUSP_TARGET_S, cusp_meets_target=warm < CUSP_TARGET_S)
+                cusp_warm_repeats=repeats, cusp_target_s=CUSP_TARGET_S, cusp_meets_target=warm <= CUSP_TARGET_S)
 
 
 def main(argv=None):
@@ -122,14 +122,14 @@ def main(argv=None):
     lines = ["## All benchmarks (`benchmarks/run_all.py`)", "", machine_line(info), "",
              "| benchmark script | status | wall time (s) |", "|---|---|---:|"]
     lines += [f"| `benchmarks/{r['name']}.py` | {r['status']} | {r['wall_s']:.1f} |" for r in runs]
-    lines += ["", "| issue-4 target | measured | target | met |", "|---|---:|---:|---|"]
+    lines += ["", "| target | measured | target | met |", "|---|---:|---:|---|"]
     if "analyze_s" in timing:
         a = timing["analyze_s"]
         lines.append(f"| `mlg analyze` end to end (exact + paper model, 1 run) | "
                      f"{'n/a (' + timing['analyze_status'] + ')' if a is None else f'{a:.1f} s'} | "
-                     f"< {ANALYZE_TARGET_S:.0f} s | {yes(timing['analyze_meets_target'])} |")
+                     f"<= {ANALYZE_TARGET_S:.0f} s | {yes(timing['analyze_meets_target'])} |")
     lines.append(f"| critical unlock force, direct cusp solve, warm (median of {timing['cusp_warm_repeats']}) | "
-                 f"{timing['cusp_warm_s'] * 1e3:.1f} ms | < {CUSP_TARGET_S * 1e3:.0f} ms | "
+                 f"{timing['cusp_warm_s'] * 1e3:.1f} ms | <= {CUSP_TARGET_S * 1e3:.0f} ms | "
                  f"{yes(timing['cusp_meets_target'])} |")
     lines.append(f"| same, cold (its own coarse guess scan, 1 run) | {timing['cusp_cold_s'] * 1e3:.0f} ms | | |")
     lines += ["", f"Whole run: {total / 60:.1f} min."]

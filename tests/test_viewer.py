@@ -122,14 +122,14 @@ def test_overlay_shows_the_frame_values(gear, page, frames):
         q = frames[k].q
         assert t["theta_ov"] == _f2(math.degrees(gear.overcentre_angle(q)))
         assert t["theta1"] == _f2(math.degrees(gear.retraction_angle(q)))
-        assert t["F_u"] == _f2(frames[k].unlock_force_N / 1e3)
-        assert t["M_act"] == _f2(frames[k].retraction_moment_Nm / 1e3)
+        assert t["unlock_force"] == _f2(frames[k].unlock_force_N / 1e3)
+        assert t["retraction_moment"] == _f2(frames[k].retraction_moment_Nm / 1e3)
     snap = next(i for i, f in enumerate(frames) if f.snap)
     assert data["frames"][snap]["label"] == SNAP_LABEL
     # before any script runs, the overlay already shows frame 0
     first = data["frames"][0]
     assert f"<span id='mlg-theta_ov'>{first['theta_ov']}</span> deg" in page
-    assert f"<span id='mlg-M_act'>{first['M_act']}</span> kN&middot;m" in page
+    assert f"<span id='mlg-retraction_moment'>{first['retraction_moment']}</span> kN&middot;m" in page
     assert "viewer.animator.time" in page and "<title>test sweep</title>" in page
 
 
@@ -138,8 +138,8 @@ def test_frame_text_of_a_known_configuration(gear):
     fr = ViewerFrame(q, unlock_force_N=1234.0, retraction_moment_Nm=-5600.0, label="probe")
     t = viewer._frame_text(gear, fr)
     assert t == dict(theta1=_f2(math.degrees(gear.retraction_angle(q))), theta_ov="-7.50",
-                     M_act="-5.60", F_u="1.23", label="probe", snap=False)
-    assert viewer._frame_text(gear, ViewerFrame(q, float("nan"), 0.0, snap=True))["F_u"] == "n/a"
+                     retraction_moment="-5.60", unlock_force="1.23", label="probe", snap=False)
+    assert viewer._frame_text(gear, ViewerFrame(q, float("nan"), 0.0, snap=True))["unlock_force"] == "n/a"
     assert viewer._frame_text(gear, ViewerFrame(q, 0.0, 0.0, snap=True))["label"] == SNAP_LABEL
 
 

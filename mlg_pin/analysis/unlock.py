@@ -208,4 +208,4 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
         sens[name] = float(cp.sensitivity(name)[F])
         asens[name] = float(grad @ cp.dx(name)[: model.nq])
     return Cusp(float(cp.p[F]), float(model.overcentre_angle(cp.x)), float(cp.p[M]), side, cp.x, pv,
-                sens, asens, getattr(cp, "iterations", -1), sum(prob.counts()) - n0 + 1)
+                sens, asens, cp.iterations, sum(prob.counts()) - n0 + 1)

@@ -174,7 +174,7 @@ class LiveViewer:
         import meshcat.geometry as mg
         from PIL import Image, ImageDraw
         lines = [f"theta1   = {t['theta1']} deg", f"theta_ov = {t['theta_ov']} deg",
-                 f"M_act    = {t['M_act']} kN*m", f"F_u      = {t['F_u']} kN", t["label"]]
+                 f"M_act    = {t['retraction_moment']} kN*m", f"F_u      = {t['unlock_force']} kN", t["label"]]
         img = Image.new("RGB", (512, 256), (255, 255, 255))
         d = ImageDraw.Draw(img)
         try:

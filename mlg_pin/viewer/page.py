@@ -77,7 +77,7 @@ body{margin:0;font-family:sans-serif}
 _OVERLAY_JS = """
 (function(){
   var data = JSON.parse(document.getElementById('mlg-frames').textContent);
-  var ids = ['theta1','theta_ov','M_act','F_u','label'];
+  var ids = ['theta1','theta_ov','retraction_moment','unlock_force','label'];
   var el = {}; ids.forEach(function(k){ el[k] = document.getElementById('mlg-' + k); });
   var fr = document.getElementById('mlg-frame');
   var shown = -1;
@@ -143,8 +143,8 @@ def build_static_html(gear, frames: list[ViewerFrame], fps: float = 30,
         f"<div id='mlg-overlay'><div class='title'>{esc(title)}</div>"
         f"<div>theta1 = <span id='mlg-theta1'>{esc(first['theta1'])}</span> deg &nbsp; "
         f"theta_ov = <span id='mlg-theta_ov'>{esc(first['theta_ov'])}</span> deg</div>"
-        f"<div>M_act = <span id='mlg-M_act'>{esc(first['M_act'])}</span> kN&middot;m &nbsp; "
-        f"F_u = <span id='mlg-F_u'>{esc(first['F_u'])}</span> kN</div>"
+        f"<div>M_act = <span id='mlg-retraction_moment'>{esc(first['retraction_moment'])}</span> kN&middot;m &nbsp; "
+        f"F_u = <span id='mlg-unlock_force'>{esc(first['unlock_force'])}</span> kN</div>"
         f"<div>frame <span id='mlg-frame'>1/{len(frames)}</span> &nbsp; "
         f"<span id='mlg-label'>{esc(first['label'])}</span></div>"
         f"<div id='mlg-legend'>lock spring<span style='background:#{SPRING_COLOUR:06x}'></span>"

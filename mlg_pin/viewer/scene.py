@@ -42,13 +42,14 @@ def _frame_text(gear, fr: ViewerFrame) -> dict:
 
     return dict(theta1=fmt(math.degrees(gear.retraction_angle(q))),
                 theta_ov=fmt(math.degrees(gear.overcentre_angle(q))),
-                M_act=fmt(fr.retraction_moment_Nm, 1e-3), F_u=fmt(fr.unlock_force_N, 1e-3),
+                retraction_moment=fmt(fr.retraction_moment_Nm, 1e-3), unlock_force=fmt(fr.unlock_force_N, 1e-3),
                 label=label, snap=bool(fr.snap))
 
 
 def _text_line(t: dict) -> str:
     return (f"theta1 = {t['theta1']} deg   theta_ov = {t['theta_ov']} deg   "
-            f"M_act = {t['M_act']} kN*m   F_u = {t['F_u']} kN" + (f"   [{t['label']}]" if t["label"] else ""))
+            f"M_act = {t['retraction_moment']} kN*m   F_u = {t['unlock_force']} kN"
+            + (f"   [{t['label']}]" if t["label"] else ""))
 
 
 def _segment_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
