@@ -43,14 +43,15 @@ def retracted_angle(model, p: np.ndarray) -> float:
 def structural_angle(model, side: str = "above", bracket_deg=(5.0, 30.0)) -> float:
     """theta_ov (rad) where the side-stay is straight: dtheta1/dtheta_ov = 0, theta1 at its minimum.
 
-    Found as the root of dtheta1/dtheta_ov (central differences of the assembled theta1)."""
+    Found as the root of dtheta1/dtheta_ov (``statics.retraction_slope``: the exact tangent of the
+    closed-loop configurations), bracketed in ``bracket_deg``."""
     sign = 1.0 if side == "above" else -1.0
-    h = 1e-5
+    seed = [None]
 
     def slope(t):
-        th = sign * t
-        return (model.retraction_angle(model.assemble(theta_ov=th + h))
-                - model.retraction_angle(model.assemble(theta_ov=th - h))) / (2 * h) * sign
+        q = model.assemble(theta_ov=sign * t, seed=seed[0])
+        seed[0] = q
+        return statics.retraction_slope(model, q) * sign
 
     return sign * brentq(slope, bracket_deg[0] * DEG, bracket_deg[1] * DEG, xtol=1e-12)
 

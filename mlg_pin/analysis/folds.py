@@ -19,11 +19,9 @@ import numpy as np
 
 import continuation as cont
 
-from ..errors import GearError
 
 #: the paper's five unlock regions (Fig. 8), from the most to the least unlocked
 REGIONS = ("above_unlocked", "above_incomplete", "locked", "below_incomplete", "below_unlocked")
-PIECES = ("below", "locked", "above")
 
 
 def piece_of(theta_ov: float, theta_s: float) -> str:
@@ -152,14 +150,6 @@ def fold_search(model, p: np.ndarray, lo: float, hi: float, n: int = 48, free: s
                         theta, model.retraction_angle(fp.x),
                         piece_of(theta, theta_s) if theta_s is not None else "", kind, bool(k_before > 0), fp.x, pf))
     return sorted(out, key=lambda f: f.theta_ov)
-
-
-def require_fold(folds: list[Fold], kind: str, what: str) -> Fold:
-    """The first fold of a kind, or a one-line error naming what was looked for."""
-    for f in folds:
-        if f.kind == kind:
-            return f
-    raise GearError(f"no fold ({kind} of the moment) found {what}")
 
 
 #: the second unlock force (N) of the two static states that give b = dM/dF_u (any value: linear)

@@ -29,6 +29,14 @@ it), from the upper lock link (H -> E) to the lower lock link (E -> P); ``theta_
 q_knee``.  Zero when the lock links are straight; positive = above over-centre (the side the
 unlock actuator drives the links to), negative = below (the side the spring pulls them to, onto
 the stops).  The bundled URDF orients the knee axis so that this holds (docs/model.md).
+
+Evaluation
+----------
+One evaluation is one Pinocchio pass (``computeJointJacobians`` and the gravity terms); every
+point the equations use (closure ends, spring and actuator ends) comes out of it in batch: world
+positions as one constant linear map of ``data.oMi``, position Jacobians from the joint
+Jacobians ``data.J``, and second derivatives in closed form (``Gear._evaluate``).  The
+constants of that map are set up once (``Gear._init_batch``).
 """
 from __future__ import annotations
 
@@ -39,6 +47,7 @@ from importlib import resources
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dgesv as _dgesv
 
 from ..errors import AssemblyError, GearFileError
 from .description import GearDescription, TwoPointElement, load_description
@@ -60,6 +69,26 @@ def bundled_urdf() -> str:
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b for 3-vectors, or for the columns of a 3 x n matrix b (np.cross is slow on tiny arrays)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+# [v]x as a linear map of v: (v @ _SKEW).reshape(3, 3) @ w = v x w.  One matrix product gives the
+# cross-product matrices of a whole stack of vectors.
+_SKEW = np.zeros((3, 9))
+_SKEW[2, 1], _SKEW[1, 2] = -1.0, 1.0
+_SKEW[2, 3], _SKEW[0, 5] = 1.0, -1.0
+_SKEW[1, 6], _SKEW[0, 7] = -1.0, 1.0
+
+# [I | -[p]x] (3 x 6, flattened) = (p, 1) @ _POINT_VELOCITY: maps a joint's world-frame Jacobian
+# column (v; w) to the velocity v + w x p of the point p
+_POINT_VELOCITY = np.zeros((4, 18))
+for _a in range(3):
+    _POINT_VELOCITY[3, 7 * _a] = 1.0
+    _POINT_VELOCITY[:3, 6 * _a + 3: 6 * _a + 6] = -_SKEW[:, 3 * _a: 3 * _a + 3]
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """[v]x for a 3-vector (3 x 3) or for a stack of them (n, 3) -> (n, 3, 3)."""
+    return (v @ _SKEW).reshape(v.shape[:-1] + (3, 3))
 
 
 def _hessian(h) -> np.ndarray:
@@ -110,8 +139,9 @@ class Gear(NamedParameters):
     """A closed-loop gear: Pinocchio model + closures + force elements + named parameters.
 
     ``Gear.load(path)`` reads a URDF (default: the bundled gear).  Methods evaluate the
-    equilibrium equations and their analytic Jacobian and assemble configurations.  A Gear holds one Pinocchio ``Data`` as workspace: it is not
-    thread-safe (make one Gear per thread).
+    equilibrium equations and their analytic Jacobian and assemble configurations.  A Gear holds
+    one Pinocchio ``Data`` as workspace (and numpy views into it): it is not thread-safe (make
+    one Gear per thread).
     """
 
     # ------------------------------------------------------------------ construction
@@ -183,7 +213,207 @@ class Gear(NamedParameters):
             raise GearFileError(f"{desc.path}: no loop_joint closes the upper lock link '{oc.upper_link}'")
         lp = far[0]
         self._upper_far = link_spec(oc.upper_link, *(lp.placement1 if lp.link1 == oc.upper_link else lp.placement2))
+        self._init_batch()
         self.theta_ov_ref = self._overcentre_from_points(np.zeros(self.nq))
+
+    def _init_batch(self) -> None:
+        """Everything about the evaluation's points that does not change with (x, p), once.
+
+        The points come in pairs, pair i being points 2i and 2i + 1, so that one subtraction
+        gives every closure gap and element vector: the ends (end1, end2) of each closure; for
+        each planar closure a virtual pair (see below); the ends (a, b) of each spring and
+        actuator, springs first.  Each point is fixed on one joint's body; in that joint's frame
+        it sits at c0 + s c1, s its attachment distance (a parameter or a constant; s = 0 and
+        c1 = 0 for a closure end).
+
+        A planar closure's rows are W^T d, d = end1 - end2, with W = R_b basis turning with its
+        basis joint b; their Jacobian is W^T (Jd + d x omega_b), and Jd + d x omega_b = Jd +
+        J(end2 on b) - J(end1 on b), "end on b" meaning the point at that end's place but moved
+        by b's joints: the virtual pair (end2 on b, end1 on b).
+
+        The attachment distances that are parameters enter the second derivatives as extra
+        coordinates after q (``_evaluate``): ``nqe = nq + (their number)`` columns."""
+        m = self.model
+        nv = m.nv
+        self._n_par = n_par = len(self.param_names)
+        consts = [0.0]                         # the file's constants, after p in ``pext``
+
+        def source(ref) -> int:
+            """Index of a ValueRef's value in pext = (p, constants)."""
+            if ref is None:
+                return n_par                   # the constant 0
+            if ref.parameter is not None:
+                return self._pidx[ref.parameter]
+            consts.append(float(ref.constant))
+            return n_par + len(consts) - 1
+
+        planar = [cl for cl in self.closures if cl.basis is not None]
+        elements = self._springs + self._actuators
+        # (body point, attachment or None, the joint whose support moves it)
+        points = [(end, None, end.joint) for cl in self.closures for end in (cl.end1, cl.end2)]
+        points += [(end, None, cl.basis_joint) for cl in planar for end in (cl.end2, cl.end1)]
+        self._n_closure_points = ncp = len(points)
+        points += [(end, att, end.joint) for tp in elements for end, att in zip(tp.ends, tp.elem.ends)]
+        n, ncl, npl, ne = len(points), len(self.closures), len(planar), len(elements)
+        npair = n // 2
+        att = [(ncp + 2 * e + i, self._pidx[a.distance.parameter]) for e, tp in enumerate(elements)
+               for i, a in enumerate(tp.elem.ends) if a.distance.parameter is not None]
+        nqe = nv + len(att)
+
+        def support(joint: int) -> np.ndarray:
+            s = np.zeros(nqe)                  # 1 where q_i moves the body of ``joint``
+            for j in m.supports[joint][1:]:
+                s[m.joints[j].idx_v] = 1.0
+            return s
+
+        # World quantities as one linear map of X = every data.oMi, rotation column-major then
+        # origin (12 numbers per joint, ``_placements``): Y = M @ X holds, in this order, each
+        # planar closure's W^T (6), then per point (R c0 + t, 1) (4n), then per point (R c1, 0)
+        # (4n).  The 1 is X[0], the universe's R[0, 0] (its placement is the identity).
+        M = np.zeros((6 * npl + 8 * n, 12 * m.njoints))
+        for r, cl in enumerate(planar):
+            j = 12 * cl.basis_joint
+            for col in range(2):
+                for a in range(3):
+                    M[6 * r + 3 * col + a, j + a: j + 9: 3] = cl.basis[:, col]
+        base = 6 * npl
+        src = np.full(n, n_par, dtype=np.intp)
+        for k, (bp, at, _) in enumerate(points):
+            Rb, tb = bp.body.rotation, bp.body.translation
+            c0 = tb if at is None else tb + Rb @ at.origin
+            c1 = np.zeros(3) if at is None else Rb @ at.direction
+            if at is not None:
+                src[k] = source(at.distance)
+            j = 12 * bp.joint
+            for a in range(3):
+                M[base + 4 * k + a, j + a: j + 9: 3] = c0
+                M[base + 4 * k + a, j + 9 + a] = 1.0
+                M[base + 4 * n + 4 * k + a, j + a: j + 9: 3] = c1
+            M[base + 4 * k + 3, 0] = 1.0
+        self._M_points = M
+        self._M_closure_points = M[: base + 4 * ncp].copy()     # the closures' rows, for Newton
+        self._y_points = slice(base, base + 4 * n)
+        self._y_dirs = slice(base + 4 * n, base + 8 * n)
+        self._pt_src4 = np.repeat(src, 4)
+        S = np.array([support(j) for _, _, j in points]).reshape(n, nqe)
+        self._pt_support_rows = np.repeat(S[:, :nv], 3, axis=0)
+
+        # closures: (rows, pair, slice of W^T in Y or None, virtual pair or None)
+        batch, planar_batch, info_support = [], [], []
+        for i, cl in enumerate(self.closures):
+            if cl.basis is None:
+                batch.append((cl.rows, i, None, None))
+                info_support.append(None)
+            else:
+                r = len(planar_batch)
+                Sb = support(cl.basis_joint)
+                batch.append((cl.rows, i, slice(6 * r, 6 * r + 6), ncl + r))
+                planar_batch.append((cl.rows, i, slice(6 * r, 6 * r + 6), Sb))
+                info_support.append(Sb[:nv])
+        self._closure_batch, self._planar_batch = tuple(batch), tuple(planar_batch)
+        self._closure_info_support = tuple(info_support)
+        # second derivatives: every point (the virtual ones with weight 0), then one
+        # pseudo-point per planar closure (its turning basis, see _evaluate)
+        self._hess_support3 = np.concatenate([S] + [pb[3][None] for pb in planar_batch])[:, None, :]
+        # their weights w = _w_map @ (force in F on end 1 / a of each pair, planar gaps d)
+        self._w_map = np.zeros((n + npl, npair + npl))
+        for r in range(npair):
+            self._w_map[2 * r, r], self._w_map[2 * r + 1, r] = 1.0, -1.0
+        for r in range(npl):
+            self._w_map[n + r, npair + r] = -1.0
+        # a symmetric nq x nq matrix from the upper triangle of G (nqe x nqe):
+        # K[i, j] = G[min(i, j), max(i, j)]
+        i_, j_ = np.meshgrid(np.arange(nv), np.arange(nv), indexing="ij")
+        self._sym_index = np.minimum(i_, j_) * nqe + np.maximum(i_, j_)
+
+        # force elements, as one stack: generalized force phi(l) dl/dq with
+        # phi = k (l - l0) for a spring, -s F for an actuator (then k = l0 = 0)
+        self._el_pairs = slice(ncl + npl, ncl + npl + ne)
+        zero = [n_par] * len(self._actuators)
+        self._el_k = np.array([source(tp.elem.stiffness) for tp in self._springs] + zero, dtype=np.intp)
+        self._el_l0 = np.array([source(tp.elem.free_length) for tp in self._springs] + zero, dtype=np.intp)
+        self._el_f = np.array([n_par] * len(self._springs) + [source(tp.elem.force) for tp in self._actuators],
+                              dtype=np.intp)
+        self._el_sign = np.array([1.0] * len(self._springs) + [tp.sign for tp in self._actuators])
+        self._el_names = tuple(tp.elem.name for tp in elements)
+
+        # dF/dp columns proportional to an element's dl/dq: stiffness (l - l0), free length (-k),
+        # force (-s); kind i picks from the stack (l - l0, -k, -s), each of length ne
+        con = [(kind * ne + e, e, self._pidx[ref.parameter]) for e, tp in enumerate(elements)
+               for kind, ref in enumerate((tp.elem.stiffness, tp.elem.free_length, tp.elem.force))
+               if ref is not None and ref.parameter is not None]
+        self._con_pick = np.array([c[0] for c in con], dtype=np.intp)
+        self._con_elem = np.array([c[1] for c in con], dtype=np.intp)
+        self._con_onehot = np.zeros((len(con), n_par))
+        for r, c in enumerate(con):
+            self._con_onehot[r, c[2]] = 1.0
+        # attachment distances as coordinates q_{nq + r}: their point, t's place in Y, parameter
+        self._att_pt = np.array([a[0] for a in att], dtype=np.intp)
+        self._att_cols = nv + np.arange(len(att))
+        self._att_t_index = np.array([self._y_dirs.start + 4 * a[0] + c for a in att for c in range(3)],
+                                     dtype=np.intp)
+        self._att_onehot = np.zeros((len(att), n_par))
+        for r, a in enumerate(att):
+            self._att_onehot[r, a[1]] = 1.0
+
+        self._moment_rows = tuple((qi, source(ref)) for qi, ref in self._moments)
+        Jp0 = np.zeros((self.nx, n_par))       # the moments' dF/dp: constant
+        for qi, ref in self._moments:
+            if ref.parameter:
+                Jp0[qi, self._pidx[ref.parameter]] += -1.0
+        self._Jp_moments = Jp0
+        self._pext = np.zeros(n_par + len(consts))
+        self._pext[n_par:] = consts
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """Numpy views of ``self.data``'s joint placements, read by every evaluation.
+
+        ``data.oMi`` is one contiguous array of SE3 (the 3 x 3 rotation column-major, then the
+        origin: 12 doubles each), and numpy views into Data are live (PINOCCHIO-NOTES 3).  One
+        view over all of it replaces ~0.7 us of binding calls per joint and evaluation.  The
+        layout is checked here against Pinocchio's own accessors; should a Pinocchio build lay
+        it out otherwise, ``_placements`` copies the placements joint by joint (slower, same
+        numbers)."""
+        d, m = self.data, self.model
+        self._views_of = d                     # also keeps the Data the views point into alive
+        self._R_views = [d.oMi[j].rotation for j in range(m.njoints)]
+        self._t_views = [d.oMi[j].translation for j in range(m.njoints)]
+        self._X_view = None
+        # joint j's rotation (column-major: strides 8, 24 bytes) at 96 j, its origin at 96 j + 72
+        addr = self._R_views[0].__array_interface__["data"][0]
+        if all(self._R_views[j].__array_interface__["data"][0] == addr + 96 * j and
+               self._t_views[j].__array_interface__["data"][0] == addr + 96 * j + 72 and
+               self._R_views[j].strides == (8, 24) and self._t_views[j].strides == (8,)
+               for j in range(m.njoints)):
+            view = np.lib.stride_tricks.as_strided(self._R_views[0], shape=(12 * m.njoints,), strides=(8,),
+                                                   writeable=False)
+            if np.array_equal(view, self._placements_copied()):
+                self._X_view = view
+        if self._placements()[0] != 1.0:      # the points' homogeneous 1 (see _init_batch)
+            raise RuntimeError("Pinocchio's universe placement is not the identity")
+
+    # numpy views into a Data do not survive a copy of it: a copied Gear (copy, deepcopy,
+    # pickle) binds them afresh to its own Data
+    _VIEWS = ("_views_of", "_R_views", "_t_views", "_X_view")
+
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._bind_views()
+
+    def _placements_copied(self) -> np.ndarray:
+        R = np.array(self._R_views)
+        return np.concatenate([R.transpose(0, 2, 1).reshape(-1, 9), np.array(self._t_views)], axis=1).ravel()
+
+    def _placements(self) -> np.ndarray:
+        """X: every joint's world placement, rotation column-major then origin (12 per joint);
+        the kinematics of ``self.data`` must be current."""
+        if self.data is not self._views_of:       # the Gear was given a new Data
+            self._bind_views()
+        return self._placements_copied() if self._X_view is None else self._X_view
 
     @classmethod
     def load(cls, path: str | os.PathLike | None = None) -> "Gear":
@@ -213,9 +443,6 @@ class Gear(NamedParameters):
         ``self.data`` must be current."""
         return self._pos(s, r)
 
-    def _kinematics(self, q: np.ndarray) -> None:
-        pin.computeJointJacobians(self.model, self.data, q)
-
     def _pos(self, s: BodyPoint, r: np.ndarray | None = None) -> np.ndarray:
         M = self.data.oMi[s.joint] * s.body
         return M.translation.copy() if r is None else M.act(r)
@@ -228,6 +455,16 @@ class Gear(NamedParameters):
 
     def _hess(self, s: BodyPoint, r=None) -> np.ndarray:
         return _hessian(pin.getFrameKinematicHessian(self.model, self.data, s.joint, self._placement(s, r), LWA))[:3]
+
+    def _points_jacobian(self, P1: np.ndarray) -> np.ndarray:
+        """Position Jacobians (n, 3, nq) of the first n evaluation points, at P1 (n, 4: their
+        world positions and a 1); joint Jacobians current."""
+        # dp/dq_i = v_i + w_i x p = [I | -[p]x] (v_i; w_i), (v_i, w_i) = data.J's world-frame
+        # column (v_i at the world origin): one 2-D product for all points, then zero where
+        # q_i does not move the point
+        n = len(P1)
+        return (((P1 @ _POINT_VELOCITY).reshape(3 * n, 6) @ self.data.J)
+                * self._pt_support_rows[: 3 * n]).reshape(n, 3, -1)
 
     def _overcentre_from_points(self, q: np.ndarray) -> float:
         pin.forwardKinematics(self.model, self.data, q)
@@ -280,13 +517,13 @@ class Gear(NamedParameters):
     def closure_error(self, q: np.ndarray) -> np.ndarray:
         """The closure equations c(q) (m) of every loop."""
         pin.forwardKinematics(self.model, self.data, q)
-        return self._closures(q, need_jac=False)[0]
+        return self._closures(need_jac=False)[0]
 
     def closure_equations(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, list]:
         """c(q) (m), its Jacobian Jc (nc x nq) and per-closure data (closure, gap, gap Jacobian,
         world basis W or None, basis joint's angular Jacobian or None)."""
         pin.computeJointJacobians(self.model, self.data, q)
-        return self._closures(q, need_jac=True)
+        return self._closures(need_jac=True)
 
     def closure_basis(self, cl: Closure) -> np.ndarray | None:
         """A planar closure's two kept directions in the world (3 x 2); kinematics current."""
@@ -294,33 +531,45 @@ class Gear(NamedParameters):
             return None
         return self.data.oMi[cl.basis_joint].rotation @ cl.basis
 
-    def _closures(self, q, need_jac=True):
-        """c, Jc and the per-closure data needed for second derivatives (kinematics must be current)."""
+    def _closures(self, need_jac=True):
+        """c, Jc and the per-closure data of ``closure_equations`` (kinematics must be current:
+        ``computeJointJacobians`` if ``need_jac``, else forward kinematics)."""
+        Y = self._M_closure_points @ self._placements()
+        P1 = Y[self._y_points.start:].reshape(-1, 4)
+        D = P1[0::2, :3] - P1[1::2, :3]
         c = np.empty(self.nc)
-        Jc = np.empty((self.nc, self.nq)) if need_jac else None
-        info = []
-        for cl in self.closures:
-            p1, p2 = self._pos(cl.end1), self._pos(cl.end2)
-            d = p1 - p2
-            if cl.basis is None:
-                c[cl.rows] = d
-                if need_jac:
-                    Jd = self._jac(cl.end1) - self._jac(cl.end2)
-                    Jc[cl.rows] = Jd
-                    info.append((cl, d, Jd, None, None))
-            else:
-                W = self.data.oMi[cl.basis_joint].rotation @ cl.basis   # in-plane directions, world
-                c[cl.rows] = W.T @ d
-                if need_jac:
-                    Jd = self._jac(cl.end1) - self._jac(cl.end2)
-                    Jw = pin.getJointJacobian(self.model, self.data, cl.basis_joint, LWA)[3:]
-                    # d(w.d) = (w x d).omega + w.dd   (w turns with the joint frame)
-                    Jc[cl.rows] = W.T @ Jd + np.vstack([_cross(W[:, 0], d), _cross(W[:, 1], d)]) @ Jw
-                    info.append((cl, d, Jd, W, Jw))
+        if not need_jac:
+            self._closure_rows(Y, D, None, c, None)
+            return c, None, []
+        Jp = self._points_jacobian(P1)
+        Jd = Jp[0::2] - Jp[1::2]
+        Jc = np.empty((self.nc, self.nq))
+        self._closure_rows(Y, D, Jd, c, Jc)
+        W = self.data.J[3:]
+        info = [(cl, D[i], Jd[i], None, None) if b is None else (cl, D[i], Jd[i], Y[b].reshape(2, 3).T, W * Sb)
+                for cl, (_, i, b, _), Sb in zip(self.closures, self._closure_batch, self._closure_info_support)]
         return c, Jc, info
 
+    def _closure_rows(self, Y, D, Jd, c, Jc) -> None:
+        """Write the closures' c and (with Jd) Jc from the pair gaps D and their Jacobians Jd."""
+        for rows, i, b, v in self._closure_batch:
+            if b is None:
+                c[rows] = D[i]
+                if Jd is not None:
+                    Jc[rows] = Jd[i]
+            else:
+                WbT = Y[b].reshape(2, 3)        # the kept directions (rows), world
+                c[rows] = WbT @ D[i]
+                if Jd is not None:
+                    # d(W^T d) = W^T (dd + d x omega_b): the virtual pair's Jd (see _init_batch)
+                    Jc[rows] = WbT @ (Jd[i] + Jd[v])
+
     # ------------------------------------------------------------------ force elements
-    def _element_geometry(self, tp: _TwoPoint, vals, need_hess: bool):
+    def _element_geometry(self, tp: _TwoPoint, vals, need_hess: bool = False):
+        """One element's geometry from per-point Pinocchio calls, for reports (``reactions``):
+        end offsets ra, rb (link frames), world ends pa, pb, d = pa - pb, length l, unit u, and
+        with the joint Jacobians current Jd, Jl = dl/dq (and Hl = d2l/dq2 if ``need_hess``,
+        after computeJointKinematicHessians).  The equations use the batch in ``_evaluate``."""
         a_att, b_att = tp.elem.ends
         ra, rb = a_att.local_point(vals), b_att.local_point(vals)
         pa, pb = self._pos(tp.ends[0], ra), self._pos(tp.ends[1], rb)
@@ -352,116 +601,130 @@ class Gear(NamedParameters):
     # ------------------------------------------------------------------ equilibrium equations
     def residual(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
         """F(x; p): generalized force balance (nq rows, N*m or N) and closures (nc rows, m)."""
-        return self._evaluate(x, p, jacobian=False)[0]
+        return self._evaluate(x, p, False)[0]
 
     def jacobian(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(dF/dx, dF/dp), analytic, from Pinocchio's gravity derivatives and kinematic Hessians."""
-        _, Jx, Jp = self._evaluate(x, p, jacobian=True)
+        """(dF/dx, dF/dp), analytic: Pinocchio's gravity derivatives, and the points' second
+        derivatives in closed form from the joint Jacobians (``_evaluate``)."""
+        _, Jx, Jp = self._evaluate(x, p, True)
         return Jx, Jp
 
     def residual_and_jacobian(self, x, p):
-        return self._evaluate(x, p, jacobian=True)
+        return self._evaluate(x, p, True)
 
     def _evaluate(self, x, p, jacobian: bool):
+        """F(x; p) and, with ``jacobian``, dF/dx and dF/dp, from one Pinocchio pass.
+
+        Second derivatives of a point p fixed on a body of a revolute/prismatic chain, with
+        (v_i, w_i) the world joint Jacobian columns: d/dq_j (dp/dq_i) = w_a x dp/dq_b, a and b
+        the earlier and later of i, j in the chain (the later joint moves p, the earlier one
+        turns everything after it).  Contracted with the point's force f in F, f.(w_a x dp/dq_b)
+        = -w_a.(f x dp/dq_b): one matrix product for all points at once, kept for a <= b and
+        mirrored.  An attachment distance s is a coordinate after all of q that moves its point
+        along the line t (dp/ds = t, no rotation), so dF/ds is the (q, s) block of the same
+        second derivatives."""
         x = np.asarray(x, float)
-        p = np.asarray(p, float)
         nq = self.nq
-        q, lam = x[:nq], x[nq:]
+        q = x[:nq]
+        lam = x[nq:]
         m, d = self.model, self.data
-        vals = self._values(p)
-        self._kinematics(q)
+        pext = self._pext
+        pext[: self._n_par] = p
+        pin.computeJointJacobians(m, d, q)
         g = pin.computeGeneralizedGravity(m, d, q)
-        if jacobian:
-            pin.computeJointKinematicHessians(m, d)
-        c, Jc, cinfo = self._closures(q, need_jac=True)
-        Fq = g - Jc.T @ lam
-        if jacobian:
-            Kq = pin.computeGeneralizedGravityDerivatives(m, d, q).copy()
-            Jp = np.zeros((self.nx, len(p)))
-            self._closure_second_derivatives(Kq, lam, cinfo)
+        X = self._X_view
+        if X is None or d is not self._views_of:
+            X = self._placements()
+        Y = self._M_points @ X
+        P1 = (Y[self._y_points] + pext[self._pt_src4] * Y[self._y_dirs]).reshape(-1, 4)
+        Jp = self._points_jacobian(P1)
+        D = P1[0::2, :3] - P1[1::2, :3]         # pair gaps: closure end1 - end2, element a - b
+        Jd = Jp[0::2] - Jp[1::2]
+        F = np.empty(self.nx)
+        Jc = np.empty((self.nc, nq))
+        self._closure_rows(Y, D, Jd, F[nq:], Jc)
 
-        for tp in self._springs:
-            e = tp.elem
-            k, l0 = e.stiffness.resolve(vals), e.free_length.resolve(vals)
-            geo = self._element_geometry(tp, vals, jacobian)
-            tension = k * (geo["l"] - l0)
-            Fq += tension * geo["Jl"]
-            if jacobian:
-                Kq += k * np.outer(geo["Jl"], geo["Jl"]) + tension * geo["Hl"]
-                if e.stiffness.parameter:
-                    Jp[:nq, self._pidx[e.stiffness.parameter]] += (geo["l"] - l0) * geo["Jl"]
-                if e.free_length.parameter:
-                    Jp[:nq, self._pidx[e.free_length.parameter]] += -k * geo["Jl"]
-                self._attachment_param_derivs(Jp, tp, geo, dl_coeff=k, jl_coeff=tension)
+        # force elements: length l, unit u (end b to end a), dl/dq = u . (Jp_a - Jp_b)
+        De, Jde = D[self._el_pairs], Jd[self._el_pairs]
+        length = np.sqrt(np.add.reduce(De * De, 1))
+        if not np.minimum.reduce(length, initial=math.inf) >= 1e-9:     # (or NaN: F is then not finite)
+            short = length < 1e-9
+            if short.any():
+                raise AssemblyError(f"the two ends of '{self._el_names[int(np.argmax(short))]}' coincide: "
+                                    f"its direction is undefined")
+        k = pext[self._el_k]
+        stretch = length - pext[self._el_l0]
+        phi = k * stretch - self._el_sign * pext[self._el_f]
+        phi_u = (phi / length)[:, None] * De    # phi dl/dq = (phi u) . Jd
 
-        for tp in self._actuators:
-            e = tp.elem
-            f = tp.sign * e.force.resolve(vals)
-            geo = self._element_geometry(tp, vals, jacobian)
-            Fq -= f * geo["Jl"]
-            if jacobian:
-                Kq -= f * geo["Hl"]
-                if e.force.parameter:
-                    Jp[:nq, self._pidx[e.force.parameter]] += -tp.sign * geo["Jl"]
-                self._attachment_param_derivs(Jp, tp, geo, dl_coeff=0.0, jl_coeff=-f)
-
-        for qi, ref in self._moments:
-            Fq[qi] -= ref.resolve(vals)
-            if jacobian and ref.parameter:
-                Jp[qi, self._pidx[ref.parameter]] += -1.0
-
-        F = np.concatenate([Fq, c])
-        if not np.all(np.isfinite(F)):
+        F[:nq] = g - Jc.T @ lam + phi_u.ravel() @ Jde.reshape(-1, nq)
+        for qi, src in self._moment_rows:
+            F[qi] -= pext[src]
+        if not math.isfinite(np.add.reduce(F)) and not np.all(np.isfinite(F)):
             raise AssemblyError("the equilibrium equations are not finite at this state")
         if not jacobian:
             return F, None, None
+
+        # --- dF/dx.  dF_q/dq = dg/dq + every point's second derivatives weighted by its force in
+        # F (-/+ the closure force on a closure's ends, +/- phi u on an element's) + the
+        # elements' phi' Jl Jl^T + phi/l Jd^T (I - u u^T) Jd + the planar closures' turning
+        # basis: along lam their rows' Hessian is mu.Hd + d.H_mu + Jmu^T Jd + Jd^T Jmu, with
+        # mu = W lam, Jmu = d mu/dq (columns w_i x mu) and H_mu of a point's form (w_a x
+        # Jmu_b): a pseudo-point with Jacobian Jmu and weight -d.  Columns nq.. are the
+        # attachment distances (an attachment point's column is its line t).
+        W = d.J[3:]
+        natt = len(self._att_pt)
+        nqe = nq + natt
+        if natt:
+            JpE = np.zeros((len(Jp), 3, nqe))
+            JpE[:, :, :nq] = Jp
+            JpE[self._att_pt, :, self._att_cols] = Y[self._att_t_index].reshape(natt, 3)
+            Jd = JpE[0::2] - JpE[1::2]
+            Jde = Jd[self._el_pairs]
+            WE = np.zeros((3, nqe))
+            WE[:, :nq] = W
+        else:
+            JpE, WE = Jp, W
+        u = De / length[:, None]
+        Jl = (u[:, None, :] @ Jde)[:, 0, :]
+        c_l = phi / length
+        npair = len(D)
+        pw = np.zeros((npair + len(self._planar_batch), 3))
+        pw[self._el_pairs] = phi_u
+        for rows, i, b, _ in self._closure_batch:
+            if b is None:
+                pw[i] = -lam[rows]
+        # every symmetric term and the point terms as one product A^T B of stacked blocks
+        A = [(Jde * c_l[:, None, None]).reshape(-1, nqe), Jl * (k - c_l)[:, None]]
+        B = [Jde.reshape(-1, nqe), Jl]
+        Jh = [JpE]
+        for r, (rows, i, b, Sb) in enumerate(self._planar_batch):
+            mu = lam[rows] @ Y[b].reshape(2, 3)
+            pw[i] = -mu
+            pw[npair + r] = D[i]
+            Jmu = -((mu @ _SKEW).reshape(3, 3) @ WE) * Sb
+            Jh.append(Jmu[None])
+            A += [-Jmu, -Jd[i]]
+            B += [Jd[i], Jmu]
+        w = self._w_map @ pw
+        A.append(-(WE * self._hess_support3).reshape(-1, nqe))
+        B.append((_skew(w) @ (np.concatenate(Jh) if len(Jh) > 1 else JpE)).reshape(-1, nqe))
+        G = np.concatenate(A).T @ np.concatenate(B)
         Jx = np.zeros((self.nx, self.nx))
-        Jx[:nq, :nq] = Kq
-        Jx[:nq, nq:] = -Jc.T
+        # the point terms are in G's upper triangle (a <= b); the other terms are symmetric
+        np.add(pin.computeGeneralizedGravityDerivatives(m, d, q), G.ravel()[self._sym_index], out=Jx[:nq, :nq])
+        np.negative(Jc.T, out=Jx[:nq, nq:])
         Jx[nq:, :nq] = Jc
-        return F, Jx, Jp
 
-    def _closure_second_derivatives(self, Kq, lam, cinfo):
-        """Kq -= d(Jc^T lam)/dq, closure by closure."""
-        m, d = self.model, self.data
-        for cl, dvec, Jd, W, Jw in cinfo:
-            lm = lam[cl.rows]
-            Hd = self._hess(cl.end1) - self._hess(cl.end2)
-            if W is None:
-                Kq -= np.einsum("a,aik->ik", lm, Hd)
-                continue
-            # Jc^T lam = Jd^T mu + Jw^T (mu x d),  mu = W lam turning with the basis joint's frame
-            mu = W @ lm
-            Hw = _hessian(pin.getJointKinematicHessian(m, d, cl.basis_joint, LWA))[3:]
-            Mu = -_cross(mu, Jw)                      # columns: d mu / dq_k = omega_k x mu
-            K = (np.einsum("a,aik->ik", _cross(mu, dvec), Hw)
-                 + Jw.T @ (_cross(mu, Jd) - _cross(dvec, Mu))
-                 + np.einsum("a,aik->ik", mu, Hd)
-                 + Jd.T @ Mu)
-            Kq -= K
-
-    def _attachment_param_derivs(self, Jp, tp, geo, dl_coeff, jl_coeff):
-        """Columns of dF/dp for attachment-distance parameters of one element.
-
-        The element contributes ``phi(l) * dl/dq`` with ``phi = k (l - l0)`` (spring) or ``-s F``
-        (actuator); moving an end by ``t ds`` along the link changes l and dl/dq.
-        """
-        nq = self.nq
-        for end_i, (att, spec) in enumerate(zip(tp.elem.ends, tp.ends)):
-            name = att.distance.parameter
-            if name is None:
-                continue
-            sgn = 1.0 if end_i == 0 else -1.0
-            R = self.data.oMi[spec.joint].rotation @ spec.body.rotation
-            t = R @ att.direction                                 # d p_end / ds, world
-            Jw = pin.getJointJacobian(self.model, self.data, spec.joint, LWA)[3:]
-            dd = sgn * t
-            dJd = -sgn * _cross(t, Jw)                            # d J_point / ds
-            u, length, Jd = geo["u"], geo["l"], geo["Jd"]
-            dl = float(u @ dd)
-            du = (dd - u * dl) / length
-            dJl = u @ dJd + du @ Jd
-            Jp[:nq, self._pidx[name]] += dl_coeff * dl * geo["Jl"] + jl_coeff * dJl
+        # --- dF/dp: the moments' constant -1; (dphi/dp) dl/dq for a stiffness (l - l0), free
+        # length (-k) or force (-s); an attachment distance's column of G
+        Jp_out = self._Jp_moments.copy()
+        if len(self._con_pick):
+            pick = np.concatenate([stretch, -k, -self._el_sign])[self._con_pick]
+            Jp_out[:nq] += Jl[self._con_elem, :nq].T @ (pick[:, None] * self._con_onehot)
+        if natt:
+            Jp_out[:nq] += G[:nq, nq:] @ self._att_onehot
+        return F, Jx, Jp_out
 
     # ------------------------------------------------------------------ energy (for checks)
     def potential_energy(self, q: np.ndarray, p: np.ndarray) -> float:
@@ -522,25 +785,33 @@ class Gear(NamedParameters):
         return q
 
     def _newton_closure(self, q, row, value, idx, tol, max_iter, what):
+        """Newton on c(q) = 0 with q[idx] = value held (``row``: its unit row), on the closure
+        points of the batch only."""
+        m, d = self.model, self.data
+        nc, M, y0 = self.nc, self._M_closure_points, self._y_points.start
         q = q.copy()
         q[idx] = value
-        norm0 = None
-        for it in range(max_iter):
-            pin.computeJointJacobians(self.model, self.data, q)
-            c, Jc, _ = self._closures(q)
-            err = float(np.linalg.norm(c))
-            if norm0 is None:
-                norm0 = err
+        A = np.empty((nc + 1, self.nq))        # [Jc; row]: the held coordinate does not move
+        A[nc] = row
+        rhs = np.zeros(nc + 1)
+        c = np.empty(nc)
+        err = math.nan
+        for _ in range(max_iter):
+            pin.computeJointJacobians(m, d, q)
+            Y = M @ self._placements()
+            P1 = Y[y0:].reshape(-1, 4)
+            Jp = self._points_jacobian(P1)
+            self._closure_rows(Y, P1[0::2, :3] - P1[1::2, :3], Jp[0::2] - Jp[1::2], c, A[:nc])
+            err = math.sqrt(float(c @ c))
             if err < tol:
                 return q
-            A = np.vstack([Jc, row])
-            rhs = -np.concatenate([c, [0.0]])
-            try:
-                dq = np.linalg.solve(A, rhs)
-            except np.linalg.LinAlgError:
+            np.negative(c, out=rhs[:nc])
+            # LAPACK's dgesv, as np.linalg.solve calls it, without numpy's ~3 us of wrapping
+            _, _, dq, info = _dgesv(A, rhs)
+            if info != 0:                       # singular
                 dq = np.linalg.lstsq(A, rhs, rcond=None)[0]
             # damp large steps: a Newton step of more than ~0.3 rad has left the local model
-            s = float(np.max(np.abs(dq)))
+            s = float(np.abs(dq).max())
             if s > 0.3:
                 dq *= 0.3 / s
             q += dq
@@ -548,4 +819,3 @@ class Gear(NamedParameters):
                 break
         raise AssemblyError(f"the loops do not close at {what}: closure error {err:.3g} m after "
                             f"{max_iter} Newton steps (does the geometry reach this state?)")
-

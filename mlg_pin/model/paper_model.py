@@ -39,11 +39,18 @@ joint origins, A, B(0), H(0) loop/joint points in the zero pose, C and l1 the st
 origin, l24/beta24 the lock joint P relative to the centre of link 2, the Euler angles of T'_g-l
 ``<mlg:paper_frame>``, and the spring/actuator ends the same ``<mlg:end>`` elements as the exact
 model, mapped onto each link's axis coordinates.
+
+Two writings of the same equations: ``geometric_residual`` and ``force_residual`` are the
+transcription (numpy, differentiable by complex step: ``_jacobian_complex_step``); ``residual``,
+``jacobian`` and ``assemble`` use ``_evaluate``, ``_frame_at`` and ``_closure``, the same
+expressions on Python floats with analytic derivatives, ~8x cheaper, equal to rounding
+(tests/test_paper_speed.py).  Complex or non-finite input goes to the transcription.
 """
 from __future__ import annotations
 
 import math
 import os
+from array import array
 
 import numpy as np
 
@@ -210,6 +217,7 @@ class PaperModel(NamedParameters):
         self.ov_sign = 1.0 if axis @ self.T_prime[0] > 0 else -1.0
         self.nq = _NG
         self.nx = _NG + _NF
+        self._prepare_evaluation()
 
     def _link_number(self, link: str) -> int:
         for i, ln in self.links.items():
@@ -236,10 +244,10 @@ class PaperModel(NamedParameters):
                                     f"the side-stay plane: the paper's formulation is planar")
             ends.append((i, ab0, dab / np.linalg.norm(dab), att.distance))
         sign = 0.0 if e.kind == "spring" else (1.0 if e.action == "push" else -1.0)
-        return dict(elem=e, ends=ends, sign=sign)
+        return {"elem": e, "ends": ends, "sign": sign}
 
     @classmethod
-    def load(cls, path: str | os.PathLike | None = None) -> "PaperModel":
+    def load(cls, path: str | os.PathLike | None = None) -> PaperModel:
         from .exact import bundled_urdf
         return cls(load_description(bundled_urdf() if path is None else path))
 
@@ -407,9 +415,387 @@ class PaperModel(NamedParameters):
                  + m[1] * (Y1 * grav[2] - Z1 * grav[1]) - self._moment.resolve(vals))
         return np.array(r)
 
+    # ------------------------------------------------------------------ the same equations, fast
+    # ``geometric_residual`` and ``force_residual`` above are the transcription of the paper, kept
+    # vectorised so that a complex step can differentiate them (``_jacobian_complex_step``).  The
+    # analyses evaluate F, dF/dx and dF/dp some 10^4 times, where numpy's per-call cost on 2- and
+    # 3-vectors dominates; ``_evaluate`` writes the same expressions on Python floats, in the same
+    # order, with their derivatives by hand:
+    #   - eqs. 1-4 (T_g-l, eta, B, H) depend on theta1 only: once per evaluation (``_frame_at``,
+    #     memoised on the last theta1), with d/dtheta1;
+    #   - eq. 5 is trigonometric in the angles and linear in the CGs;
+    #   - eq. 14 is linear in the 13 forces (their columns are the coefficients) and in M_act.
+    # tests/test_paper_speed.py checks them against the complex step of the transcription.
+
+    def _prepare_evaluation(self):
+        """Constants of ``_evaluate``: geometry as floats, parameter indices of the force elements,
+        and the constant entries of the Jacobian."""
+        def tup(v):
+            return tuple(float(a) for a in v)
+
+        self._fA, self._fB0, self._fH0 = tup(self.A), tup(self.B0), tup(self.H0)
+        self._fn0 = tup(_cross3(self.A, self.B0))             # eq. 3's normal of OAB at theta1 = 0
+        self._fTp = tuple(tup(row) for row in self.T_prime)
+        self._fgrav = tup(self.gravity)
+        # row 1 of T_g-l is that of T' (eq. 2 turns about the local y axis): A and gravity's local y
+        self._fAly = sum(self.T_prime[1][j] * self._fA[j] for j in range(3))
+        self._fgly = sum(self.T_prime[1][j] * self._fgrav[j] for j in range(3))
+        self._frame_memo = None
+        self._start_memo = {}
+
+        def ref(r):
+            # a ValueRef as (index into p or None, constant): resolve() without the name lookup
+            if r is None:
+                return None
+            return (self._pidx[r.parameter], 0.0) if r.parameter is not None else (None, float(r.constant))
+
+        # per element: (is spring, ends, then k and l_u refs for a spring, or the push/pull sign and
+        # the force ref for the actuator); per end: (link, a0, b0, da, db, distance ref)
+        self._fel = []
+        for el in self._elements:
+            e = el["elem"]
+            ends = tuple((i, float(ab0[0]), float(ab0[1]), float(dab[0]), float(dab[1]), ref(dref))
+                         for i, ab0, dab, dref in el["ends"])
+            if e.kind == "spring":
+                self._fel.append((True, ends, ref(e.stiffness), ref(e.free_length)))
+            else:
+                self._fel.append((False, ends, float(el["sign"]), ref(e.force)))
+        self._fmoment = ref(self._moment)
+
+        # entries of dF/dx and dF/dp that do not depend on the state
+        J = np.zeros((self.nx, self.nx))
+        ones = [(0, 0), (1, 1), (2, 2), (3, 4), (4, 5), (5, 6), (6, 8), (7, 5), (8, 6), (9, 9), (10, 10),
+                (11, 12), (12, 13), (13, 14), (14, 16), (15, 17), (16, 18), (17, 17), (18, 18)]
+        minus = [(7, 9), (8, 10), (12, 5), (13, 6), (15, 13), (16, 14)]
+        # force balances of links 3-5 (rows 2-4, 5-7, 8-10 of eq. 14): -F_in + F_out
+        ones += [(20, 26), (21, 27), (23, 28), (24, 29), (26, 31), (27, 32), (29, 20), (29, 25), (29, 30)]
+        minus += [(20, 23), (21, 24), (23, 21), (24, 22), (26, 28), (27, 29)]
+        for r, c in ones:
+            J[r, c] = 1.0
+        for r, c in minus:
+            J[r, c] = -1.0
+        g, m1 = self._fgrav, self.masses[1]
+        J[32, 1], J[32, 2] = m1 * g[2], -m1 * g[1]        # eq. 9's gravity term m1 (Y1 g_z - Z1 g_y)
+        Jp = np.zeros((self.nx, len(self.param_names)))
+        if self._fmoment[0] is not None:
+            Jp[32, self._fmoment[0]] = -1.0
+        self._W = self.nx + len(self.param_names)
+        self._rowoff = tuple(r * self._W for r in range(self.nx))
+        self._Jt = array("d", np.hstack([J, Jp]).ravel().tolist())
+        self._fmass = (0.0,) + tuple(float(self.masses[i]) for i in range(1, 6))   # by link number
+        self._fmsum = sum(self.masses[i] for i in range(2, 6))     # as force_residual sums them
+
+    def _frame_at(self, th1):
+        """Eqs. 1-4 at one real theta1 (rad) with their theta1-derivatives: the rows of T_g-l and of
+        dT_g-l/dtheta1, B and H in global coordinates, A, B, H and gravity in the local frame.
+
+        eta is unsigned (eq. 3): d|n0 x n|/dtheta1 = (c . c')/|c| with c = n0 x n, which has a
+        |theta1| corner at theta1 = 0 where c = 0.  There the theta1 -> 0+ slope |c'| is taken: the
+        number the complex step of the transcription gives (sqrt of c.c = -h^2 |c'|^2 + 0i is
+        +i h |c'|), so that both Jacobians agree at the down-lock's theta1 = 0 too.
+
+        Memoised on the last theta1: the equations, their Jacobian and the assembly of one state
+        ask for the same theta1 several times."""
+        memo = self._frame_memo
+        if memo is not None and memo[0] == th1:
+            return memo[1]
+        c, s = math.cos(th1), math.sin(th1)
+        # strut_points: the strut turns about -X
+        b0x, b0y, b0z = self._fB0
+        h0x, h0y, h0z = self._fH0
+        B = (b0x, c * b0y + s * b0z, -s * b0y + c * b0z)
+        dB = (0.0, -s * b0y + c * b0z, -c * b0y - s * b0z)
+        H = (h0x, c * h0y + s * h0z, -s * h0y + c * h0z)
+        dH = (0.0, -s * h0y + c * h0z, -c * h0y - s * h0z)
+        # eta (eq. 3), as atan(|n0 x n| / n0 . n) like ``eta``
+        ax, ay, az = self._fA
+        n0x, n0y, n0z = self._fn0
+        nx_, ny_, nz_ = ay * B[2] - az * B[1], az * B[0] - ax * B[2], ax * B[1] - ay * B[0]
+        dnx, dny, dnz = ay * dB[2] - az * dB[1], az * dB[0] - ax * dB[2], ax * dB[1] - ay * dB[0]
+        cx, cy, cz = n0y * nz_ - n0z * ny_, n0z * nx_ - n0x * nz_, n0x * ny_ - n0y * nx_
+        dcx, dcy, dcz = n0y * dnz - n0z * dny, n0z * dnx - n0x * dnz, n0x * dny - n0y * dnx
+        sn = math.sqrt(cx * cx + cy * cy + cz * cz)
+        dn = n0x * nx_ + n0y * ny_ + n0z * nz_
+        eta = math.atan(sn / dn)
+        dsn = (cx * dcx + cy * dcy + cz * dcz) / sn if sn > 0.0 else math.sqrt(dcx * dcx + dcy * dcy + dcz * dcz)
+        ddn = n0x * dnx + n0y * dny + n0z * dnz
+        deta = (dsn * dn - sn * ddn) / (dn * dn + sn * sn)
+        # eq. 4: T = T_theta1(eta) T'; dT/dtheta1 = deta (row 2, 0, -row 0); row 1 is T''s
+        ce, se = math.cos(eta), math.sin(eta)
+        (p00, p01, p02), T1, (p20, p21, p22) = self._fTp
+        T0 = (ce * p00 + se * p20, ce * p01 + se * p21, ce * p02 + se * p22)
+        T2 = (-se * p00 + ce * p20, -se * p01 + ce * p21, -se * p02 + ce * p22)
+        dT0 = (deta * T2[0], deta * T2[1], deta * T2[2])
+        dT2 = (-deta * T0[0], -deta * T0[1], -deta * T0[2])
+        t10, t11, t12 = T1
+        gX, gY, gZ = self._fgrav
+        T2A = T2[0] * ax + T2[1] * ay + T2[2] * az
+        T2B = T2[0] * B[0] + T2[1] * B[1] + T2[2] * B[2]
+        T2H = T2[0] * H[0] + T2[1] * H[1] + T2[2] * H[2]
+        # T0 . v, for dT2 . v = -deta (T0 . v)
+        T0B = T0[0] * B[0] + T0[1] * B[1] + T0[2] * B[2]
+        T0H = T0[0] * H[0] + T0[1] * H[1] + T0[2] * H[2]
+        T0A = T0[0] * ax + T0[1] * ay + T0[2] * az
+        T0g = T0[0] * gX + T0[1] * gY + T0[2] * gZ
+        T2g = T2[0] * gX + T2[1] * gY + T2[2] * gZ
+        out = (T0, T1, T2, dT0, dT2, B, dB, H, dH,
+               # A, B, H in the local frame (y, z) and their derivatives (row 1 of T is constant)
+               (self._fAly, T2A), (0.0, -deta * T0A),
+               (t10 * B[0] + t11 * B[1] + t12 * B[2], T2B),
+               (t11 * dB[1] + t12 * dB[2], -deta * T0B + T2[1] * dB[1] + T2[2] * dB[2]),
+               (t10 * H[0] + t11 * H[1] + t12 * H[2], T2H),
+               (t11 * dH[1] + t12 * dH[2], -deta * T0H + T2[1] * dH[1] + T2[2] * dH[2]),
+               # gravity in the local frame and its derivative
+               (T0g, self._fgly, T2g), (deta * T2g, 0.0, -deta * T0g))
+        self._frame_memo = (th1, out)
+        return out
+
+    def _evaluate(self, x, p, jac):
+        """F(x; p) (list of 33 floats) and, with ``jac``, (dF/dx, dF/dp) as arrays: the expressions of
+        ``geometric_residual`` and ``force_residual`` on Python floats (x, p: sequences of floats).
+        With p None, x may be the geometry alone: eq. 5's 19 rows only."""
+        X1, Y1, Z1, th1, x2, y2, z2, t2, x3, y3, z3, t3, x4, y4, z4, t4, x5, y5, z5, t5 = x[:_NG]
+        (T0, T1, T2, dT0, dT2, Bg, dBg, Hg, dHg, (Aly, Alz), (dAly, dAlz), (Bly, Blz), (dBly, dBlz),
+         (Hly, Hlz), (dHly, dHlz), (gx, gy, gz), (dgx, dgy, dgz)) = self._frame_at(th1)
+        cos, sin = math.cos, math.sin
+        l1, l24, b24 = self.l1, self.l24, self.beta24
+        h2, h3, h4, h5 = self.l2 / 2, self.l3 / 2, self.l4 / 2, self.l5 / 2
+        c1, s1 = cos(th1), sin(th1)
+        ct2, st2, ct3, st3, ct4, st4, ct5, st5 = cos(t2), sin(t2), cos(t3), sin(t3), cos(t4), sin(t4), cos(t5), sin(t5)
+        cb, sb = cos(b24 + t2), sin(b24 + t2)
+        # ---- eq. 5 (rows as in geometric_residual)
+        F = [X1 + self.C, Y1 - l1 * s1, Z1 - l1 * c1,
+             x2, y2 - h2 * ct2 - Aly, z2 - h2 * st2 - Alz,
+             x3, y2 + h2 * ct2 - (y3 - h3 * ct3), z2 + h2 * st2 - (z3 - h3 * st3),
+             y3 + h3 * ct3 - Bly, z3 + h3 * st3 - Blz,
+             x4, y4 + h4 * ct4 - (y2 + l24 * cb), z4 + h4 * st4 - (z2 + l24 * sb),
+             x5, y5 + h5 * ct5 - (y4 - h4 * ct4), z5 + h5 * st5 - (z4 - h4 * st4),
+             y5 - h5 * ct5 - Hly, z5 - h5 * st5 - Hlz]
+        if p is None:
+            return F, None, None
+        F2RAx, F24y, F24z, F23y, F23z, F31x, F31y, F31z, F45y, F45z, F51x, F51y, F51z = x[_NG:]
+        # ---- eq. 14 (rows as in force_residual); link ends, local (y, z)
+        m = self._fmass
+        Ay, Az = y2 - h2 * ct2, z2 - h2 * st2
+        Ky, Kz = y2 + h2 * ct2, z2 + h2 * st2
+        Py, Pz = y2 + l24 * cb, z2 + l24 * sb
+        Ey, Ez = y4 - h4 * ct4, z4 - h4 * st4
+        By, Bz = y3 + h3 * ct3, z3 + h3 * st3
+        Hy, Hz = y5 - h5 * ct5, z5 - h5 * st5
+        cy = (0.0, 0.0, y2, y3, y4, y5)
+        cz = (0.0, 0.0, z2, z3, z4, z5)
+        ct = (0.0, 0.0, ct2, ct3, ct4, ct5)
+        st = (0.0, 0.0, st2, st3, st4, st5)
+        # moment centres of the appendix rows: (y, z, link it is on, d/dt of that link)
+        piv = (None, None, (Ay, Az, 2, h2 * st2, -h2 * ct2), (Ky, Kz, 2, -h2 * st2, h2 * ct2),
+               (Py, Pz, 2, -l24 * sb, l24 * cb), (Ey, Ez, 4, h4 * st4, -h4 * ct4))
+        # external loads: gravity at the CGs
+        fey = [0.0, 0.0] + [m[i] * gy for i in range(2, 6)]
+        fez = [0.0, 0.0] + [m[i] * gz for i in range(2, 6)]
+        mex = [0.0, 0.0] + [(cy[i] - piv[i][0]) * fez[i] - (cz[i] - piv[i][1]) * fey[i] for i in range(2, 6)]
+        # spring (eq. 7) and unlock actuator (eq. 8), as in _element_forces
+        loads = []
+        for spring, ends, r1, r2 in self._fel:
+            pts = []
+            for i, a0, b0, da, db, dref in ends:
+                dist = dref[1] if dref[0] is None else p[dref[0]]
+                a, b = a0 + dist * da, b0 + dist * db
+                qy = cy[i] + a * ct[i] + b * -st[i]
+                qz = cz[i] + a * st[i] + b * ct[i]
+                pts.append((i, qy, qz, a, b, da, db, dref[0]))
+            e1, e2 = pts
+            dy, dz = e2[1] - e1[1], e2[2] - e1[2]
+            L = math.sqrt(dy * dy + dz * dz)
+            uy, uz = dy / L, dz / L
+            if spring:
+                k = r1[1] if r1[0] is None else p[r1[0]]
+                L0 = r2[1] if r2[0] is None else p[r2[0]]
+                mag = k * (L - L0)
+            else:
+                mag = -r1 * (r2[1] if r2[0] is None else p[r2[0]])
+            f1y, f1z = mag * uy, mag * uz
+            for (i, qy, qz, *_), fy, fz in ((e1, f1y, f1z), (e2, -f1y, -f1z)):
+                fey[i] += fy
+                fez[i] += fz
+                mex[i] += (qy - piv[i][0]) * fz - (qz - piv[i][1]) * fy
+            if jac:
+                # G = df1/d(p2 - p1) (symmetric) and df1/dp_j for the element's own parameters
+                if spring:
+                    rho = (L - L0) / L
+                    G = (k * (uy * uy + rho * (1.0 - uy * uy)), k * (1.0 - rho) * uy * uz,
+                         k * (uz * uz + rho * (1.0 - uz * uz)))
+                    dpar = [(r[0], dfy, dfz) for r, dfy, dfz in ((r1, (L - L0) * uy, (L - L0) * uz),
+                                                                (r2, -k * uy, -k * uz)) if r[0] is not None]
+                else:
+                    q = mag / L
+                    G = (q * (1.0 - uy * uy), -q * uy * uz, q * (1.0 - uz * uz))
+                    dpar = [(r2[0], -r1 * uy, -r1 * uz)] if r2[0] is not None else []
+                loads.append((e1, e2, f1y, f1z, G, dpar))
+        u_ = math.sqrt(Bly * Bly + Blz * Blz)
+        uy, uz = Bly / u_, Blz / u_                # unit vector along OB (eq. 13)
+        S_ob = sum(m[i] * (cz[i] * uy - cy[i] * uz) for i in range(2, 6))
+        S_z = sum(m[i] * cz[i] for i in range(2, 6))
+        # eq. 9: F_{1;3} = -T^T F_{3;1}, F_{1;5} = -T^T F_{5;1}
+        F13 = [-(T0[k] * F31x + T1[k] * F31y + T2[k] * F31z) for k in range(3)]
+        F15 = [-(T0[k] * F51x + T1[k] * F51y + T2[k] * F51z) for k in range(3)]
+        gg = self._fgrav
+        Mref = self._fmoment
+        F += [
+            (Py - Ay) * F24z - (Pz - Az) * F24y + ((Ky - Ay) * F23z - (Kz - Az) * F23y) + mex[2],
+            -F23y + F31y + fey[3], -F23z + F31z + fez[3],
+            (By - Ky) * F31z - (Bz - Kz) * F31y + mex[3],
+            -F24y + F45y + fey[4], -F24z + F45z + fez[4],
+            (Ey - Py) * F45z - (Ez - Pz) * F45y + mex[4],
+            -F45y + F51y + fey[5], -F45z + F51z + fez[5],
+            (Hy - Ey) * F51z - (Hz - Ez) * F51y + mex[5],
+            F2RAx + self._fmsum * gx + F31x + F51x,
+            F2RAx * (Az * uy - Ay * uz) + gx * S_ob,
+            F51x * Hz + F31x * Bz + gx * S_z,
+            (-F13[1] * Bg[2] + F13[2] * Bg[1] - F15[1] * Hg[2] + F15[2] * Hg[1]
+             + m[1] * (Y1 * gg[2] - Z1 * gg[1]) - (Mref[1] if Mref[0] is None else p[Mref[0]])),
+        ]
+        if not jac:
+            return F, None, None
+
+        # ---- dF/dx, dF/dp: one row-major (33, 33 + n_p) block, [dF/dx | dF/dp], accumulated in an
+        # array.array (item updates at Python speed, ~270 of them) and handed to numpy without a copy
+        W, NX = self._W, self.nx
+        R = self._rowoff
+        Jb = self._Jt[:]                            # the constant entries
+        # eq. 5 (the CGs enter with +-1, in the template)
+        Jb[R[1] + 3], Jb[R[2] + 3] = -l1 * c1, l1 * s1
+        Jb[R[4] + 7], Jb[R[5] + 7], Jb[R[4] + 3], Jb[R[5] + 3] = h2 * st2, -h2 * ct2, -dAly, -dAlz
+        Jb[R[7] + 7], Jb[R[8] + 7], Jb[R[7] + 11], Jb[R[8] + 11] = -h2 * st2, h2 * ct2, -h3 * st3, h3 * ct3
+        Jb[R[9] + 11], Jb[R[10] + 11], Jb[R[9] + 3], Jb[R[10] + 3] = -h3 * st3, h3 * ct3, -dBly, -dBlz
+        Jb[R[12] + 15], Jb[R[13] + 15], Jb[R[12] + 7], Jb[R[13] + 7] = -h4 * st4, h4 * ct4, l24 * sb, -l24 * cb
+        Jb[R[15] + 19], Jb[R[16] + 19], Jb[R[15] + 15], Jb[R[16] + 15] = -h5 * st5, h5 * ct5, -h4 * st4, h4 * ct4
+        Jb[R[17] + 19], Jb[R[18] + 19], Jb[R[17] + 3], Jb[R[18] + 3] = h5 * st5, -h5 * ct5, -dHly, -dHlz
+
+        def on(ro, i, gy_, gz_, wy, wz):
+            # row (offset ro) += (gy_, gz_) . dQ for a point Q on link i: dQ/d(y_i, z_i) = 1,
+            # dQ/dtheta_i = (wy, wz)
+            k = ro + 4 * i - 3
+            Jb[k] += gy_
+            Jb[k + 1] += gz_
+            Jb[k + 2] += gy_ * wy + gz_ * wz
+
+        # moment rows of eq. 6 written with the unknown forces: cross2(Q - O, F) for Q, O on links,
+        # d/dF = (-(Q - O)_z, (Q - O)_y), d/dQ = (F_z, -F_y) = -d/dO
+        wA, wK, wP = (h2 * st2, -h2 * ct2), (-h2 * st2, h2 * ct2), (-l24 * sb, l24 * cb)
+        wE, wB, wH = (h4 * st4, -h4 * ct4), (-h3 * st3, h3 * ct3), (h5 * st5, -h5 * ct5)
+        for row, Qy, Qz, iQ, wQ, Oy, Oz, iO, wO, cf, fy, fz in (
+                (19, Py, Pz, 2, wP, Ay, Az, 2, wA, 21, F24y, F24z),
+                (19, Ky, Kz, 2, wK, Ay, Az, 2, wA, 23, F23y, F23z),
+                (22, By, Bz, 3, wB, Ky, Kz, 2, wK, 26, F31y, F31z),
+                (25, Ey, Ez, 4, wE, Py, Pz, 2, wP, 28, F45y, F45z),
+                (28, Hy, Hz, 5, wH, Ey, Ez, 4, wE, 31, F51y, F51z)):
+            ro = R[row]
+            Jb[ro + cf] += -(Qz - Oz)
+            Jb[ro + cf + 1] += Qy - Oy
+            on(ro, iQ, fz, -fy, *wQ)
+            on(ro, iO, -fz, fy, *wO)
+        frow = (None, None, None, R[20], R[23], R[26])   # y force balance of link i (z: next row)
+        mrow = (None, None, R[19], R[22], R[25], R[28])  # moment balance of link i
+        # gravity m_i g_local at the CG (depends on theta1 through T)
+        for i in range(2, 6):
+            fy, fz = m[i] * gy, m[i] * gz
+            dfy, dfz = m[i] * dgy, m[i] * dgz
+            if frow[i] is not None:
+                Jb[frow[i] + 3] += dfy
+                Jb[frow[i] + W + 3] += dfz
+            Oy, Oz, iO, woy, woz = piv[i]
+            ro = mrow[i]
+            Jb[ro + 3] += (cy[i] - Oy) * dfz - (cz[i] - Oz) * dfy
+            Jb[ro + 4 * i - 3] += fz
+            Jb[ro + 4 * i - 2] -= fy
+            on(ro, iO, -fz, fy, woy, woz)
+        # force elements: f1 on end 1, -f1 on end 2; df1 = G d(p2 - p1) + sum_j df1/dp_j dp_j
+        for e1, e2, f1y, f1z, (Gyy, Gyz, Gzz), dpar in loads:
+            # each end: (link, point, d/dt of the point, d/d(distance parameter) of the point)
+            ends = []
+            for i, qy, qz, a, b, da, db, kd in (e1, e2):
+                c_, s_ = ct[i], st[i]
+                ends.append((i, qy, qz, -a * s_ - b * c_, a * c_ - b * s_, da * c_ - db * s_, da * s_ + db * c_,
+                             None if kd is None else NX + kd))
+            (j1, _, _, w1y, w1z, v1y, v1z, k1), (j2, _, _, w2y, w2z, v2y, v2z, k2) = ends
+            for (i, qy, qz, wy, wz, vy, vz, kd), sg in ((ends[0], 1.0), (ends[1], -1.0)):
+                fy, fz = sg * f1y, sg * f1z
+                Oy, Oz, iO, woy, woz = piv[i]
+                ro = mrow[i]
+                rows = [(ro, -(qz - Oz), qy - Oy)]
+                if frow[i] is not None:
+                    rows += [(frow[i], 1.0, 0.0), (frow[i] + W, 0.0, 1.0)]
+                # the moment arm moves with the point and with the moment centre
+                on(ro, i, fz, -fy, wy, wz)
+                on(ro, iO, -fz, fy, woy, woz)
+                if kd is not None:
+                    Jb[ro + kd] += fz * vy - fy * vz
+                # the force moves with both ends and with the element's parameters
+                for rr, ly, lz in rows:
+                    hy, hz = sg * (Gyy * ly + Gyz * lz), sg * (Gyz * ly + Gzz * lz)
+                    on(rr, j2, hy, hz, w2y, w2z)
+                    on(rr, j1, -hy, -hz, w1y, w1z)
+                    if k2 is not None:
+                        Jb[rr + k2] += hy * v2y + hz * v2z
+                    if k1 is not None:
+                        Jb[rr + k1] -= hy * v1y + hz * v1z
+                    for kp, dfy, dfz in dpar:
+                        Jb[rr + NX + kp] += sg * (ly * dfy + lz * dfz)
+        # eq. 13, x balance: gravity's x component
+        Jb[R[29] + 3] += self._fmsum * dgx
+        # eq. 13, moments about OB: arms z u_y - y u_z, u = B_l/|B_l| turns with theta1
+        bd = uy * dBly + uz * dBlz
+        duy, duz = (dBly - uy * bd) / u_, (dBlz - uz * bd) / u_
+        r30, r31 = R[30], R[31]
+        Jb[r30 + 20] = Az * uy - Ay * uz
+        on(r30, 2, -F2RAx * uz, F2RAx * uy, *wA)
+        for i in range(2, 6):
+            Jb[r30 + 4 * i - 3] += -gx * m[i] * uz
+            Jb[r30 + 4 * i - 2] += gx * m[i] * uy
+            Jb[r31 + 4 * i - 2] += gx * m[i]
+        Jb[r30 + 3] += (F2RAx * (Az * duy - Ay * duz) + dgx * S_ob
+                        + gx * sum(m[i] * (cz[i] * duy - cy[i] * duz) for i in range(2, 6)))
+        # eq. 13, moments about the local y axis: arms local z
+        Jb[r31 + 30], Jb[r31 + 25] = Hz, Bz
+        on(r31, 5, 0.0, F51x, *wH)
+        on(r31, 3, 0.0, F31x, *wB)
+        Jb[r31 + 3] += dgx * S_z
+        # eq. 9: the strut moment, d/dF_{3;1}, d/dF_{5;1} and d/dtheta1 (T, B, H turn with theta1)
+        r32 = R[32]
+        for j, Tj in enumerate((T0, T1, T2)):
+            Jb[r32 + 25 + j] = Tj[1] * Bg[2] - Tj[2] * Bg[1]
+            Jb[r32 + 30 + j] = Tj[1] * Hg[2] - Tj[2] * Hg[1]
+        dF13 = [-(dT0[k] * F31x + dT2[k] * F31z) for k in range(3)]
+        dF15 = [-(dT0[k] * F51x + dT2[k] * F51z) for k in range(3)]
+        Jb[r32 + 3] += (-dF13[1] * Bg[2] - F13[1] * dBg[2] + dF13[2] * Bg[1] + F13[2] * dBg[1]
+                        - dF15[1] * Hg[2] - F15[1] * dHg[2] + dF15[2] * Hg[1] + F15[2] * dHg[1])
+        M = np.frombuffer(Jb, dtype=float).reshape(NX, W)
+        return F, M[:, :NX], M[:, NX:]
+
     # ------------------------------------------------------------------ interface
+    def _fast(self, x, p, jac):
+        """``_evaluate`` at real x (33) and p, or None where it does not apply: complex input (a
+        caller's complex step), wrong shapes, or a state where an expression is not finite (a
+        zero-length element, inf/nan input), left to the transcription, which handles them as
+        it always has."""
+        x, p = np.asarray(x), np.asarray(p)
+        if (x.shape != (self.nx,) or p.shape != (self.defaults.size,)
+                or x.dtype.kind not in "fiu" or p.dtype.kind not in "fiu"):
+            return None
+        try:
+            F, Jx, Jp = self._evaluate(x.tolist(), p.tolist(), jac)
+        except (ArithmeticError, ValueError):          # math's ZeroDivisionError, domain errors
+            return None
+        s = sum(F)
+        if s - s != 0.0:                 # nan or inf somewhere (or an overflowing sum: harmless)
+            return None
+        return np.array(F), Jx, Jp
+
     def residual(self, x, p):
         """F(x; p): eq. 5 (19 rows, m and rad) then eq. 14 (14 rows, N and N*m)."""
+        out = self._fast(x, p, False)
+        if out is not None:
+            return out[0]
         x = np.asarray(x)
         F = np.concatenate([self.geometric_residual(x[:_NG]), self.force_residual(x, p)])
         if not np.all(np.isfinite(F)):
@@ -417,9 +803,18 @@ class PaperModel(NamedParameters):
         return F
 
     def jacobian(self, x, p):
-        """(dF/dx, dF/dp) by complex step (exact to rounding; the equations are analytic except at
-        theta1 = 0, where the unsigned eta of eq. 3 has a corner and the step gives the
-        theta1 -> 0+ one-sided derivative)."""
+        """(dF/dx, dF/dp), analytic (``_evaluate``; equal to the complex step of the transcription to
+        rounding).  The equations are analytic except at theta1 = 0, where the unsigned eta of
+        eq. 3 has a corner: there the theta1 -> 0+ one-sided derivative is returned, as the
+        complex step gives it."""
+        out = self._fast(x, p, True)
+        if out is not None:
+            return out[1], out[2]
+        return self._jacobian_complex_step(x, p)
+
+    def _jacobian_complex_step(self, x, p):
+        """(dF/dx, dF/dp) by complex step through the transcription (``geometric_residual``,
+        ``force_residual``): exact to rounding, the reference the analytic Jacobian is tested on."""
         x = np.asarray(x, float)
         p = np.asarray(p, float)
         n, npar = x.size, p.size
@@ -435,7 +830,11 @@ class PaperModel(NamedParameters):
         return np.concatenate([self.geometric_residual(x[:_NG]), self.force_residual(x, p)])
 
     def residual_and_jacobian(self, x, p):
-        Jx, Jp = self.jacobian(x, p)
+        """(F, dF/dx, dF/dp) from one evaluation."""
+        out = self._fast(x, p, True)
+        if out is not None:
+            return out
+        Jx, Jp = self._jacobian_complex_step(x, p)
         return self.residual(x, p), Jx, Jp
 
     def overcentre_angle(self, x) -> float:
@@ -497,32 +896,87 @@ class PaperModel(NamedParameters):
         r = self.geometric_residual(g)
         return np.array([r[9], r[10], r[17], r[18], self.ov_sign * (th[3] - th[4]) - theta_ov])
 
+    def _geometry_from_angles_fast(self, th):
+        """``_geometry_from_angles`` on Python floats (same expressions, same order): a list."""
+        th1, t2, t3, t4, t5 = th
+        Aly, Alz = self._frame_at(th1)[9]
+        h2, h3, h4, h5, l24 = self.l2 / 2, self.l3 / 2, self.l4 / 2, self.l5 / 2, self.l24
+        e2 = (math.cos(t2), math.sin(t2))
+        eb = (math.cos(self.beta24 + t2), math.sin(self.beta24 + t2))
+        e3, e4, e5 = (math.cos(t3), math.sin(t3)), (math.cos(t4), math.sin(t4)), (math.cos(t5), math.sin(t5))
+        c2 = [Aly + h2 * e2[0], Alz + h2 * e2[1]]
+        c3 = [c2[k] + h2 * e2[k] + h3 * e3[k] for k in (0, 1)]
+        P = [c2[k] + l24 * eb[k] for k in (0, 1)]
+        c4 = [P[k] - h4 * e4[k] for k in (0, 1)]
+        c5 = [c4[k] - h4 * e4[k] - h5 * e5[k] for k in (0, 1)]
+        return [-self.C, self.l1 * math.sin(th1), self.l1 * math.cos(th1), th1,
+                0.0, c2[0], c2[1], t2, 0.0, c3[0], c3[1], t3,
+                0.0, c4[0], c4[1], t4, 0.0, c5[0], c5[1], t5]
+
+    def _closure(self, th, theta_ov):
+        """``_loop_residual`` (5 rows: B, H, theta_ov) at real angles and its 5x5 Jacobian in
+        (theta1..theta5), analytic: with the CGs of ``_geometry_from_angles`` the ends of the
+        chains are B = A + l2 e2 + l3 e3 and H = A + l2/2 e2 + l24 e(beta24 + theta2) - l4 e4 - l5 e5
+        (local), e' = e-perp; A, B_l, H_l turn with theta1 (``_frame_at``; A's local y does not:
+        row 1 of T_g-l is that of T')."""
+        th1, t2, t3, t4, t5 = th
+        fr = self._frame_at(th1)
+        (Bly, Blz), (dBly, dBlz), (Hly, Hlz), (dHly, dHlz) = fr[11], fr[12], fr[13], fr[14]
+        dAlz = fr[10][1]
+        g = self._geometry_from_angles_fast(th)
+        h2, h3, h4, h5, l24 = self.l2 / 2, self.l3 / 2, self.l4 / 2, self.l5 / 2, self.l24
+        ct2, st2, ct3, st3 = math.cos(t2), math.sin(t2), math.cos(t3), math.sin(t3)
+        ct4, st4, ct5, st5 = math.cos(t4), math.sin(t4), math.cos(t5), math.sin(t5)
+        cb, sb = math.cos(self.beta24 + t2), math.sin(self.beta24 + t2)
+        sg = self.ov_sign
+        # eq. 5 rows 10-11 and 18-19 as geometric_residual writes them
+        r = [g[9] + h3 * ct3 - Bly, g[10] + h3 * st3 - Blz,
+             g[17] - h5 * ct5 - Hly, g[18] - h5 * st5 - Hlz,
+             sg * (t4 - t5) - theta_ov]
+        J = [[-dBly, -2 * h2 * st2, -2 * h3 * st3, 0.0, 0.0],
+             [dAlz - dBlz, 2 * h2 * ct2, 2 * h3 * ct3, 0.0, 0.0],
+             [-dHly, -h2 * st2 - l24 * sb, 0.0, 2 * h4 * st4, 2 * h5 * st5],
+             [dAlz - dHlz, h2 * ct2 + l24 * cb, 0.0, -2 * h4 * ct4, -2 * h5 * ct5],
+             [0.0, 0.0, 0.0, sg, -sg]]
+        return r, J
+
     def _newton_angles(self, th, theta_ov, tol, max_iter):
-        th = np.array(th, float)
+        # the angles stay Python floats between the 5x5 solves (the same IEEE operations as on
+        # arrays, without numpy's per-call cost on 5-vectors)
+        th = [float(v) for v in th]
         err = float("inf")
         for _ in range(max_iter):
-            r = self._loop_residual(th, theta_ov)
-            err = float(np.linalg.norm(r))
-            if err < tol:
-                return th
-            tc = np.repeat(th[:, None], 5, axis=1).astype(complex) + 1j * _CS_H * np.eye(5)
-            J = self._loop_residual(tc, theta_ov).imag / _CS_H
             try:
-                d = np.linalg.solve(J, -r)
+                r, J = self._closure(th, theta_ov)
+            except (ArithmeticError, ValueError):   # where numpy gave nan (e.g. n0 . n = 0 in eq. 3)
+                break
+            err = math.sqrt(sum(v * v for v in r))
+            if err < tol:
+                return np.array(th)
+            try:
+                d = np.linalg.solve(J, [-v for v in r]).tolist()
             except np.linalg.LinAlgError:
                 break
-            s = float(np.max(np.abs(d)))
+            s = max(abs(v) for v in d)
             if s > 0.2:                      # a step of more than ~0.2 rad has left the local model
-                d *= 0.2 / s
-            th += d
-            if not np.all(np.isfinite(th)):
+                d = [v * (0.2 / s) for v in d]
+            th = [a + b for a, b in zip(th, d)]
+            if not all(map(math.isfinite, th)):
                 break
         raise AssemblyError(f"the paper's loops do not close at theta_ov = {math.degrees(theta_ov):.3f} deg: "
                             f"closure error {err:.3g} after {max_iter} Newton steps")
 
     def _start_angles(self, sign):
         """A first configuration at theta1 = 0: side-stay along A -> B, lock links by the triangle
-        P-E-H on the requested side (sign of theta_ov)."""
+        P-E-H on the requested side (sign of theta_ov).  A constant of the geometry: memoised
+        (every assemble without a seed starts here)."""
+        memo = self._start_memo
+        if sign not in memo:
+            memo[sign] = self._start_angles_uncached(sign)
+        th, ov = memo[sign]
+        return th.copy(), ov
+
+    def _start_angles_uncached(self, sign):
         Al, Bl, Hl, _ = self.local_points(0.0)
         A, B, H = Al[1:], Bl[1:], Hl[1:]
         d = B - A
@@ -562,10 +1016,15 @@ class PaperModel(NamedParameters):
             start = self.ov_sign * float(th[3] - th[4])
         else:
             th, start = self._start_angles(1.0 if theta_ov >= 0 else -1.0)
-        n = max(1, int(math.ceil(abs(theta_ov - start) / math.radians(5.0))))
+        n = max(1, math.ceil(abs(theta_ov - start) / math.radians(5.0)))
+        # Each sub-step starts Newton from the last one: its first step is the tangent predictor.
+        # (A secant predictor and looser intermediate closures would save ~25% of a cold walk but
+        # change the Newton path, hence the result within tol: up to 1e-12 of the angles where the
+        # loops are ill-conditioned, theta_ov ~ +-120-155 deg.  Kept to the path of the reference.)
         for i in range(1, n + 1):
             th = self._newton_angles(th, start + (theta_ov - start) * i / n, tol, max_iter)
-        g = self._geometry_from_angles(th)
-        if np.linalg.norm(self.geometric_residual(g)) > 1e-9:
+        g = self._geometry_from_angles_fast(th.tolist())
+        r = self._evaluate(g, None, False)[0]
+        if math.sqrt(sum(v * v for v in r)) > 1e-9:
             raise AssemblyError(f"eq. 5 is not closed at theta_ov = {math.degrees(theta_ov):.3f} deg")
-        return g
+        return np.array(g)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from ..errors import AssemblyError, ConvergenceError, GearFileError, NoEquilibriumError, ParameterError
+from ..errors import AssemblyError, ConvergenceError, NoEquilibriumError, ParameterError
 
 #: a force balance whose (column-scaled) condition number exceeds this is singular: the free
 #: unknown drops out of the balance (e.g. the retraction moment where dtheta1/dtheta_ov = 0)
@@ -269,9 +269,3 @@ def stable_equilibrium(model, p: np.ndarray, lo: float, hi: float, n: int = 60, 
         raise NoEquilibriumError(f"no stable equilibrium with theta_ov in [{math.degrees(lo):.1f}, "
                                  f"{math.degrees(hi):.1f}] deg at these parameters")
     return stable[0] if pick == "first" else stable[-1]
-
-
-def require(role) -> None:
-    """Raise a one-line GearFileError if a model lacks the role an analysis needs."""
-    if not role.present:
-        raise GearFileError(f"{role.source}: the model has no {role.what}")
