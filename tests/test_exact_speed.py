@@ -26,7 +26,7 @@ from test_exact_speed_reference import Gear as ReferenceGear
 
 from mlg_pin import AssemblyError, Gear, bundled_urdf
 from mlg_pin.model.description import load_description, parse_description
-from mlg_pin.model.exact import _hessian
+from mlg_pin.model.points import _hessian
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 DEG = math.pi / 180

@@ -69,7 +69,7 @@ from scipy.optimize import brentq
 
 from ..errors import AssemblyError
 from ..model import statics
-from ..model.exact import _cross
+from ..model.points import _cross
 from ..units import DEG
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED

@@ -1,8 +1,10 @@
 """Models of a closed-loop mechanism and the statics built on them.
 
-``description`` reads the URDF and its ``mlg:`` elements; ``exact`` (``Gear``) and ``paper_model``
-(``PaperModel``) are the two models behind one protocol (``protocol.Model``); ``statics`` holds
-the algorithms written once for any model; ``reactions`` the joint forces of an equilibrium.
+``description`` reads the URDF and its ``mlg:`` elements; ``exact`` (``Gear``, with ``points``: the
+batched point kinematics) and ``paper_model`` (``PaperModel``, with ``paper_equations``: the
+transcription, and ``paper_fast``: the same equations with hand-written derivatives) are the two
+models behind one protocol (``protocol.Model``); ``statics`` holds the algorithms written once for
+any model; ``reactions`` the joint forces of an equilibrium.
 """
 from .description import GearDescription, load_description, parse_description
 from .exact import BodyPoint, Closure, Gear, bundled_urdf

@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import GearFileError
-from .exact import _cross
+from .points import _cross
 
 
 def joint_reactions(gear, x: np.ndarray, p: np.ndarray) -> dict[str, dict]:
