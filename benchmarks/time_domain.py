@@ -4,7 +4,7 @@
 
 Three parts, every answer computed on the bundled gear (nothing typed in):
 
-0. Cross-check (issue 7).  Slow M_act ramps simulated with ``mlg_pin.dynamics`` (reduced 1-DOF
+0. Cross-check (issue 7).  Slow M_act ramps simulated with ``mlg_pin.analysis.dynamics`` (reduced 1-DOF
    dynamics on the constraint manifold, light joint damping, lock-link stop) against the folds
    from continuation: the retraction snap of the incompletely unlocked case F_u = 3.5 kN
    (first fold of the above branch, M_act rising), and the extension stage at F_u = 0 after
@@ -281,7 +281,7 @@ def main(argv=None):
 def render(info, xc, sweep, cu, forces) -> str:
     lines = ["## Continuation against time-domain simulation (`benchmarks/time_domain.py`)", "",
              machine_line(info),
-             "Time domain: `mlg_pin.dynamics` (1-DOF dynamics on the constraint manifold, joint damping "
+             "Time domain: `mlg_pin.analysis.dynamics` (1-DOF dynamics on the constraint manifold, joint damping "
              "2 N*m*s/rad, lock-link stop), scipy RK45 (rtol 1e-7); a snap starts where |dtheta_ov/dt| first "
              "exceeds 0.05 rad/s.", "",
              "### Cross-check: snap moment of slow ramps against the continuation fold", "",
