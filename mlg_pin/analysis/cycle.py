@@ -27,6 +27,7 @@ from ..errors import NoEquilibriumError
 from ..model import statics
 from .branches import (DEG, THETA_OV_LIMIT, equilibria_at, lock, retracted_angle, settings, structural_angle,
                        trace_moment_branch)
+from .folds import Fold, fold_from_branch, piece_of
 from .problems import equilibrium_problem
 
 
@@ -52,7 +53,7 @@ class Position:
 class Stage:
     name: str
     branches: list = field(default_factory=list)   # continuation branches followed
-    jumps: list = field(default_factory=list)      # (from Position, to Position)
+    jumps: list = field(default_factory=list)      # (the Fold it snaps at, the Position it lands in)
 
 
 @dataclass
@@ -62,7 +63,7 @@ class Cycle:
     above_branch: cont.Branch       # theta_ov vs M_act at F_unlock (above): retraction
     below_branch: cont.Branch       # theta_ov vs M_act at F_u = 0 (below)
     extension_branch: cont.Branch   # theta_ov vs M_act at F_u = 0 (above): extension to FP_u
-    fold_up: Position               # FP_u: the fold where the extension snaps
+    fold_up: Fold                   # FP_u: the fold where the extension snaps
     stop: Position                  # where the snap ends on the stops
     theta_s: float
     theta1_retracted: float
@@ -98,6 +99,7 @@ def follow(model, x, p, param, target, theta_s, theta1_max, stop_angle=None, max
             break
         # the stable path ends at the fold: keep the branch up to it
         lp = lps[0]
+        before = fold_from_branch(model, br, lp, piece_of(lp.observables["theta_ov"], theta_s))
         br = br.upto(lp.index)
         branches.append(br)
         x, p = lp.x.copy(), prob.p_vector(lp.p)
@@ -108,7 +110,6 @@ def follow(model, x, p, param, target, theta_s, theta1_max, stop_angle=None, max
         eqs = [e for e in equilibria_at(model, p, theta_s, theta1_max)
                if e.stable and s * (e.theta_ov - th_lp) > 1e-3]
         eqs.sort(key=lambda e: abs(e.theta_ov - th_lp))
-        before = _pos(model, "fold", x, p)
         if stop_angle is not None and s < 0 and (not eqs or eqs[0].theta_ov < stop_angle):
             st = statics.stop_state(model, p, stop_angle)
             x = st.x
@@ -179,7 +180,6 @@ def retraction_cycle(model, unlock_force: float = 6000.0, p: np.ndarray | None =
     if not jumps:
         raise NoEquilibriumError("the extension reached zero moment without a snap: the lock links never fold down")
     fold_up, stop_pos = jumps[0]
-    fold_up.name = "FP_u"
     stop_pos.name = "stop" if on_stop else "landing"
     if on_stop:
         # down to zero moment on the stops (the gear hardly moves: theta_ov is held)

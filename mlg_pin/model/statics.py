@@ -243,11 +243,11 @@ def equilibria(model, p: np.ndarray, lo: float, hi: float, n: int = 60, xtol: fl
         s0 = seeds[i]
         t = brentq(lambda t: holding_moment(model, t, p, seed=s0)[0], grid[i], grid[i + 1], xtol=xtol)
         _, x = holding_moment(model, t, p, seed=s0)
-        out.append(Equilibrium(float(t), x, reduced_moment_stiffness(model, x, p)))
+        out.append(Equilibrium(float(t), x, _equilibrium_stiffness(model, x, p)))
     return out
 
 
-def reduced_moment_stiffness(model, x: np.ndarray, p: np.ndarray) -> float:
+def _equilibrium_stiffness(model, x: np.ndarray, p: np.ndarray) -> float:
     """The reduced stiffness of an equilibrium found by ``equilibria``: ``reduced_stiffness``
     where the retraction moment acts along the mechanism, else (at a straight side-stay, where
     it drops out) the slope of the holding moment by central differences."""

@@ -37,7 +37,7 @@ def summary(a: Analysis, model) -> dict:
         region_boundaries_N=a.boundaries,
         cases=[c.as_dict() for c in a.cases],
         cycle={k: v.as_dict() for k, v in a.cycle.positions.items()},
-        cycle_fold_up=a.cycle.fold_up.as_dict(),
+        cycle_fold_up=_fold_position(a.cycle.fold_up, "FP_u"),
         cycle_stop=a.cycle.stop.as_dict(),
         table2=[dict(k_N_per_m=k, free_length_m=l_u, s_l_m=s_l, critical_unlock_force_N=c.critical_unlock_force,
                      critical_unlock_angle_deg=math.degrees(c.critical_unlock_angle)) for (k, l_u, s_l), c in a.table2],
@@ -49,6 +49,12 @@ def summary(a: Analysis, model) -> dict:
                                   theta1_deg=math.degrees(model.retraction_angle(a.stop.x)),
                                   stop_reaction_Nm=a.stop.stop_reaction, residual_norm=a.stop.residual_norm)
     return out
+
+
+def _fold_position(f, name: str) -> dict:
+    """A fold of the cycle in the layout of its positions (``cycle.Position.as_dict``)."""
+    return dict(name=name, theta1_deg=math.degrees(f.theta1), overcentre_angle_deg=math.degrees(f.theta_ov),
+                retraction_moment_Nm=f.retraction_moment, unlock_force_N=f.unlock_force)
 
 
 def save_branches(st: Staging, a: Analysis, prefix: str) -> list[str]:
