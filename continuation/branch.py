@@ -1,12 +1,42 @@
 """Continuation results: `SpecialPoint`, `Branch`, `StopStatus`, printed summary and save/load.
 
-Storage is two files, ``<stem>.npz`` (all arrays, bit-exact) and ``<stem>.json``
-(metadata, human readable).  Each is written to a temporary file in the same
-directory and moved with ``os.replace`` so a crash never leaves a torn file;
-the JSON records the SHA-256 of the NPZ so a mismatched pair is detected.
-File format version 2 adds the stop status codes; version-1 files still load
-(their codes are inferred from the recorded stop reason, see
-`StopStatus.from_reason`).
+Storage is one unit of two files, ``<stem>.npz`` (all arrays, bit-exact) and
+``<stem>.json`` (metadata, human readable).  The JSON records the SHA-256 of
+the NPZ (``npz_sha256``) and of its own content (``json_sha256``: the SHA-256
+of the canonical JSON text - sorted keys, no spaces - of every other field),
+so an edited JSON, a damaged NPZ or an NPZ of another save is refused.
+
+Crash safety.  Every file is written to a temporary file in the same folder,
+fsynced, moved into place with ``os.replace`` (then the folder is fsynced),
+mode 0644.  ``save`` runs three renames:
+
+1. the new NPZ to a *pending* file named by its hash, ``.<stem>.npz.<sha[:16]>.pending``;
+2. the new JSON onto ``<stem>.json`` - the commit point;
+3. the pending file onto ``<stem>.npz`` (then stale pending files of the stem are removed).
+
+Before 2 the old pair is untouched and loads (the pending file is an ignored
+orphan, removed by the next save); after 2 the JSON names the new NPZ by hash,
+and ``load``, finding ``<stem>.npz`` does not match, takes the pending file
+that does - so after a crash at any point either the old pair or the new one
+loads whole.  ``load`` never writes.  A pair no writer of this design leaves
+(e.g. an NPZ replaced by hand, or the two-rename writer of version 2
+interrupted) fails with one line: the NPZ does not match, the pair is
+inconsistent.  Nothing is ever mixed.
+
+Validation.  ``load`` checks the format version, the top-level type, every
+key (no missing, no unknown) and its type, that array shapes agree (points x
+state dimension, parameter columns vs ``param_names``, tangents, stability and
+observables vs the point count, special-point arrays vs the state), that
+special-point indices are on the branch and names are unique; every failure
+is a `BranchFileError` ``"<path>: <problem>"``.  ``save`` runs the same checks
+first, so it never writes a file ``load`` refuses.
+
+Versions.  Format 3 adds ``json_sha256`` (required) and ``units``.  Versions 1
+and 2 still load, fully validated; they carry the NPZ hash but no JSON hash (it
+did not exist), so an edit of an old JSON that keeps it well-formed is not
+detectable - re-save to get a checksummed file.  Version 2 added the stop
+status codes; for version 1 they are inferred from the recorded stop reason
+(`StopStatus.from_reason`).
 """
 from __future__ import annotations
 
@@ -15,18 +45,20 @@ import hashlib
 import io
 import json
 import os
+import re
 import tempfile
+import zipfile
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .errors import InputError
+from .errors import BranchFileError, InputError
 from .problem import fmt
 
 __all__ = ["SpecialPoint", "Branch", "LABELS", "StopStatus"]
 
-FORMAT = "continuation.Branch/2"
-_READABLE_FORMATS = ("continuation.Branch/1", FORMAT)
+FORMAT = "continuation.Branch/3"
+_READABLE_FORMATS = ("continuation.Branch/1", "continuation.Branch/2", FORMAT)
 
 LABELS = {
     "EP": "end point",
@@ -137,6 +169,7 @@ class Branch:
     kind: str = "equilibria"            # or "folds"
     status: StopStatus | None = None    # why it stopped at its last point (see StopStatus)
     backward_status: StopStatus | None = None   # joined branches: why it stopped at its first point
+    units: dict = field(default_factory=dict)   # parameter/observable name -> unit, e.g. {"M_act": "N*m"}
 
     # ------------------------------------------------------------ accessors
     def param_values(self, name: str | None = None) -> np.ndarray:
@@ -164,6 +197,7 @@ class Branch:
         self.status = StopStatus(self.status)
         if self.backward_status is not None:
             self.backward_status = StopStatus(self.backward_status)
+        self.units = _check_units(self.units, self.param_names, self.observables)
 
     @property
     def stable(self):
@@ -184,8 +218,8 @@ class Branch:
         if sps:
             lines.append(" special points:")
             for i, sp in enumerate(sps, 1):
-                pv = ", ".join(f"{k} = {fmt(sp.p[k])}" for k in (self.params or (str(self.param),)))
-                obs = "".join(f"  {k} = {fmt(v)}" for k, v in sp.observables.items())
+                pv = ", ".join(f"{k} = {fmt(sp.p[k])}{self._unit(k)}" for k in (self.params or (str(self.param),)))
+                obs = "".join(f"  {k} = {fmt(v)}{self._unit(k)}" for k, v in sp.observables.items())
                 nm = f" {sp.name}" if sp.name else ""
                 loc = "" if sp.located else "  (not located)"
                 lines.append(f"  #{i} {sp.label}{nm} at {pv}{obs}{loc}")
@@ -195,16 +229,55 @@ class Branch:
 
     __repr__ = __str__
 
+    def _unit(self, name: str) -> str:
+        """`` <unit>`` of a parameter or observable for printing ("" without one)."""
+        u = self.units.get(name, "")
+        return f" {u}" if u else ""
+
     # ------------------------------------------------------------------- IO
     def save(self, path) -> tuple[str, str]:
-        """Write ``<stem>.npz`` and ``<stem>.json`` atomically; returns both paths."""
-        stem = os.fspath(path)
-        for ext in (".json", ".npz"):
-            if stem.endswith(ext):
-                stem = stem[: -len(ext)]
-        arrays = {"x": self.x, "p": self.p, "arclength": self.arclength, "tangent": self.tangent}
+        """Write ``<stem>.npz`` and ``<stem>.json`` as one unit (see the module docstring).
+
+        Returns both paths.  The branch is first checked as `load` checks a file: one that
+        would not load again is a `BranchFileError` naming the JSON path, and nothing is written.
+        """
+        stem = _stem(path)
+        npz_path, json_path = stem + ".npz", stem + ".json"
+        arrays, meta = self._file_content()
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        data = buf.getvalue()
+        try:
+            # check what load will see: JSON turns tuples into lists, numpy floats into floats
+            meta = json.loads(json.dumps(meta))
+        except (TypeError, ValueError) as e:
+            raise BranchFileError(json_path, f"not saved, the metadata is not JSON: {e}") from None
+        meta["npz_sha256"] = hashlib.sha256(data).hexdigest()
+        meta["json_sha256"] = _json_digest(meta)
+        try:
+            _check_meta(meta)
+            _check_arrays(meta, arrays)
+        except _Problem as e:
+            raise BranchFileError(json_path, f"not saved, the branch would not load again: {e}") from None
+        pending = _pending_path(npz_path, meta["npz_sha256"])
+        _atomic_write(pending, data)
+        try:
+            # the commit point; json's float repr is shortest-round-trip, so metadata floats are exact
+            _atomic_write(json_path, json.dumps(meta, indent=1).encode())
+        except BaseException:
+            _unlink(pending)                # the old pair still stands; the new arrays are no use
+            raise
+        os.replace(pending, npz_path)
+        _fsync_dir(npz_path)
+        _remove_stale_pending(npz_path)
+        return npz_path, json_path
+
+    def _file_content(self) -> tuple[dict, dict]:
+        """The arrays of the NPZ and the JSON metadata (without the two checksums)."""
+        arrays = {"x": np.asarray(self.x), "p": np.asarray(self.p), "arclength": np.asarray(self.arclength),
+                  "tangent": np.asarray(self.tangent)}
         if self.stability is not None:
-            arrays["stability"] = self.stability
+            arrays["stability"] = np.asarray(self.stability)
         obs_names = list(self.observables)
         for i, k in enumerate(obs_names):
             arrays[f"obs_{i}"] = np.asarray(self.observables[k])
@@ -221,9 +294,6 @@ class Branch:
                     arrays[f"sp{j}_{a}"] = np.asarray(val)
                     d["arrays"].append(a)
             sp_meta.append(d)
-        buf = io.BytesIO()
-        np.savez(buf, **arrays)
-        data = buf.getvalue()
         meta = {"format": FORMAT, "param": str(self.param),
                 "param_names": list(self.param_names), "stop_reason": self.stop_reason,
                 "success": bool(self.success), "n_residual_evals": int(self.n_residual_evals),
@@ -231,30 +301,36 @@ class Branch:
                 "n_failed_steps": int(self.n_failed_steps), "params": list(self.params),
                 "kind": self.kind, "status": self.status.value,
                 "backward_status": None if self.backward_status is None else self.backward_status.value,
-                "observable_names": obs_names, "special_points": sp_meta,
-                "npz_sha256": hashlib.sha256(data).hexdigest()}
-        npz_path, json_path = stem + ".npz", stem + ".json"
-        _atomic_write(npz_path, data)
-        # json's float repr is shortest-round-trip, so metadata floats are exact.
-        _atomic_write(json_path, json.dumps(meta, indent=1).encode())
-        return npz_path, json_path
+                "observable_names": obs_names, "special_points": sp_meta, "units": dict(self.units or {})}
+        return arrays, meta
 
     @classmethod
     def load(cls, path) -> "Branch":
-        stem = os.fspath(path)
-        for ext in (".json", ".npz"):
-            if stem.endswith(ext):
-                stem = stem[: -len(ext)]
-        with open(stem + ".json", "rb") as fh:
-            meta = json.loads(fh.read())
-        if meta.get("format") not in _READABLE_FORMATS:
-            raise InputError(f"{stem}.json is not a branch file this version reads "
-                             f"(format {meta.get('format')!r}; known: {list(_READABLE_FORMATS)})")
-        with open(stem + ".npz", "rb") as fh:
-            data = fh.read()
-        if hashlib.sha256(data).hexdigest() != meta.get("npz_sha256"):
-            raise InputError(f"{stem}.npz does not match {stem}.json (checksum differs)")
-        arr = np.load(io.BytesIO(data))
+        """Read a pair written by `save` (format 1, 2 or 3), validated (see the module docstring).
+
+        ``path`` with or without ``.json``/``.npz``.  Every problem - a missing, unreadable,
+        damaged, edited or inconsistent file, an unknown format - is a `BranchFileError`
+        ``"<path>: <problem>"``.
+        """
+        stem = _stem(path)
+        json_path, npz_path = stem + ".json", stem + ".npz"
+        meta = _read_meta(json_path)
+        try:
+            _check_meta(meta)
+        except _Problem as e:
+            raise BranchFileError(json_path, str(e)) from None
+        data, npz_used = _read_npz(npz_path, meta["npz_sha256"], json_path)
+        try:
+            with np.load(io.BytesIO(data), allow_pickle=False) as z:
+                arr = {k: z[k] for k in z.files}
+        except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile) as e:
+            # the checksum matched: what the writer recorded is not an NPZ (allow_pickle=False
+            # refuses object arrays with a ValueError)
+            raise BranchFileError(npz_used, f"not a readable NPZ archive ({type(e).__name__}: {e})") from None
+        try:
+            _check_arrays(meta, arr)
+        except _Problem as e:
+            raise BranchFileError(json_path if e.in_json else npz_used, str(e)) from None
         obs = {k: arr[f"obs_{i}"] for i, k in enumerate(meta["observable_names"])}
         sps = []
         for j, d in enumerate(meta["special_points"]):
@@ -267,13 +343,14 @@ class Branch:
                                     x=kw.pop("x", None), **kw))
         return cls(param=meta["param"], param_names=meta["param_names"], x=arr["x"], p=arr["p"],
                    arclength=arr["arclength"], tangent=arr["tangent"], observables=obs,
-                   stability=arr["stability"] if "stability" in arr.files else None,
+                   stability=arr.get("stability"),
                    special_points=sps, stop_reason=meta["stop_reason"], success=meta["success"],
                    n_residual_evals=meta["n_residual_evals"], n_jacobian_evals=meta["n_jacobian_evals"],
                    n_steps=meta["n_steps"], n_failed_steps=meta["n_failed_steps"],
                    params=tuple(meta["params"]), kind=meta["kind"],
                    # version 1 has no codes: None lets __post_init__ infer them from the reason
-                   status=meta.get("status"), backward_status=meta.get("backward_status"))
+                   status=meta.get("status"), backward_status=meta.get("backward_status"),
+                   units=meta.get("units", {}))
 
     # ------------------------------------------------------------ utilities
     @classmethod
@@ -286,11 +363,17 @@ class Branch:
         tangent of the backward part change sign so both run along the joined
         branch.  ``stop_reason`` is ``"backward: ...; forward: ..."``,
         ``status`` the forward trace's code and ``backward_status`` the
-        backward one's; evaluation and step counts are summed.
+        backward one's; evaluation and step counts are summed; ``units`` are
+        the union of both (a name with two different units is an InputError).
         """
         def cat(a, b):
             return np.concatenate([a[::-1], b[1:]]) if a is not None else None
 
+        units = dict(backward.units)
+        for k, u in forward.units.items():
+            if units.setdefault(k, u) != u:
+                raise InputError(f"cannot join branches that give {k!r} different units "
+                                 f"({units[k]!r} backward, {u!r} forward)")
         n_back = len(backward)
         sps = [replace(sp, index=n_back - 1 - sp.index) for sp in backward.special_points if sp.index != 0]
         sps += [replace(sp, index=n_back - 1 + sp.index) for sp in forward.special_points if sp.index != 0]
@@ -310,7 +393,9 @@ class Branch:
             n_steps=backward.n_steps + forward.n_steps,
             n_failed_steps=backward.n_failed_steps + forward.n_failed_steps,
             params=forward.params, kind=forward.kind,
-            status=forward.status, backward_status=backward.status)
+            status=forward.status, backward_status=backward.status,
+            # a unit of a name only the backward trace has would name nothing on the result
+            units={k: u for k, u in units.items() if k in forward.param_names or k in forward.observables})
 
     def subset(self, indices, keep_special_points: bool = True) -> "Branch":
         """The points ``indices`` (in that order) as a branch of their own.
@@ -319,7 +404,7 @@ class Branch:
         new rows, ordered along the result) unless ``keep_special_points`` is
         False.  Rows are copied as they are (a reversed subset keeps the
         original tangents and arclengths).  Everything else - stop reason and
-        codes, evaluation and step counts, ``params``, ``kind`` - is the
+        codes, evaluation and step counts, ``params``, ``kind``, ``units`` - is the
         parent's: the subset describes part of the same computation.
         """
         idx = np.asarray(indices, dtype=int).reshape(-1)
@@ -337,7 +422,8 @@ class Branch:
                       special_points=sps, stop_reason=self.stop_reason, success=self.success,
                       n_residual_evals=self.n_residual_evals, n_jacobian_evals=self.n_jacobian_evals,
                       n_steps=self.n_steps, n_failed_steps=self.n_failed_steps, params=self.params,
-                      kind=self.kind, status=self.status, backward_status=self.backward_status)
+                      kind=self.kind, status=self.status, backward_status=self.backward_status,
+                      units=dict(self.units))
 
     def upto(self, last: int) -> "Branch":
         """The branch up to and including point ``last`` (with the special points on it)."""
@@ -361,7 +447,17 @@ class _ParamName(str):
         return (str, (str(self),))
 
 
+# ---------------------------------------------------------------- file helpers
+def _stem(path) -> str:
+    stem = os.fspath(path)
+    for ext in (".json", ".npz"):
+        if stem.endswith(ext):
+            stem = stem[: -len(ext)]
+    return stem
+
+
 def _atomic_write(path: str, data: bytes) -> None:
+    """Temporary file in the same folder, fsync, ``os.replace``, fsync of the folder; mode 0644."""
     d = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp_", suffix=os.path.basename(path))
     try:
@@ -369,8 +465,335 @@ def _atomic_write(path: str, data: bytes) -> None:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)            # mkstemp makes the file private; branch files are for reading
         os.replace(tmp, path)
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        _unlink(tmp)
         raise
+    _fsync_dir(path)
+
+
+def _fsync_dir(path: str) -> None:
+    """Make a rename in ``path``'s folder durable (where the platform allows opening a folder)."""
+    try:
+        fd = os.open(os.path.dirname(os.path.abspath(path)), os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _unlink(path: str) -> None:
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
+
+
+def _pending_path(npz_path: str, sha256: str) -> str:
+    """Where `save` puts the new NPZ, named by its hash, until the new JSON is in place."""
+    d, base = os.path.split(os.path.abspath(npz_path))
+    return os.path.join(d, f".{base}.{sha256[:16]}.pending")
+
+
+def _remove_stale_pending(npz_path: str) -> None:
+    """Pending NPZ files of earlier interrupted saves of this stem (the pair now in place needs none)."""
+    d, base = os.path.split(os.path.abspath(npz_path))
+    pattern = re.compile(re.escape(f".{base}.") + "[0-9a-f]{16}" + re.escape(".pending"))
+    try:
+        names = os.listdir(d)
+    except OSError:
+        return
+    for name in names:
+        if pattern.fullmatch(name):
+            try:
+                os.unlink(os.path.join(d, name))
+            except OSError:
+                pass
+
+
+def _json_digest(meta: dict) -> str:
+    """SHA-256 of the canonical JSON text of ``meta`` without its ``json_sha256`` (independent
+    of indentation and key order, so only a change of content changes it)."""
+    body = {k: v for k, v in meta.items() if k != "json_sha256"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _read_meta(json_path: str) -> dict:
+    """The branch JSON as a dict of a readable format, its own checksum verified (format 3)."""
+    try:
+        with open(json_path, "rb") as fh:
+            raw = fh.read()
+    except FileNotFoundError:
+        raise BranchFileError(json_path, "no such file") from None
+    except OSError as e:
+        raise BranchFileError(json_path, f"cannot be read ({e.strerror or e})") from None
+    if not raw.strip():
+        raise BranchFileError(json_path, "empty file, not a branch file")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise BranchFileError(json_path, f"not UTF-8 text (byte 0x{raw[e.start]:02x} at offset {e.start}), "
+                                         "not a branch file") from None
+    try:
+        meta = json.loads(text)
+    except ValueError as e:             # JSONDecodeError
+        where = f" at line {e.lineno} column {e.colno}" if isinstance(e, json.JSONDecodeError) else ""
+        raise BranchFileError(json_path, f"not valid JSON ({getattr(e, 'msg', e)}{where})") from None
+    except RecursionError:
+        raise BranchFileError(json_path, "not a branch file (JSON nested too deeply)") from None
+    if not isinstance(meta, dict):
+        raise BranchFileError(json_path, f"the top level is {_jtype(meta)}; a branch file is a JSON object")
+    fmt_ = meta.get("format")
+    if not isinstance(fmt_, str) or fmt_ not in _READABLE_FORMATS:
+        raise BranchFileError(json_path, f"not a branch file this version reads (format {_short(fmt_)}; "
+                                         f"known: {list(_READABLE_FORMATS)})")
+    if _version(meta) >= 3:
+        digest = meta.get("json_sha256")
+        if not isinstance(digest, str):
+            raise BranchFileError(json_path, f"no 'json_sha256' checksum (required in {fmt_})")
+        if digest != _json_digest(meta):
+            raise BranchFileError(json_path, "the content does not match its checksum 'json_sha256': "
+                                             "the file was edited or damaged; not loaded")
+    return meta
+
+
+def _read_npz(npz_path: str, sha256: str, json_path: str) -> tuple[bytes, str]:
+    """The NPZ bytes whose hash the JSON records (and the file they came from): ``<stem>.npz``,
+    or the pending file a save interrupted after its commit point left."""
+    def read(p):
+        try:
+            with open(p, "rb") as fh:
+                return fh.read()
+        except FileNotFoundError:
+            return None
+        except OSError as e:
+            raise BranchFileError(p, f"cannot be read ({e.strerror or e})") from None
+
+    data = read(npz_path)
+    if data is not None and hashlib.sha256(data).hexdigest() == sha256:
+        return data, npz_path
+    pending = _pending_path(npz_path, sha256)
+    pdata = read(pending)
+    if pdata is not None and hashlib.sha256(pdata).hexdigest() == sha256:
+        return pdata, pending
+    js = os.path.basename(json_path)
+    if data is None:
+        raise BranchFileError(npz_path, f"no such file, and {js} needs it: the pair is incomplete")
+    raise BranchFileError(npz_path, f"its checksum (SHA-256) differs from the one {js} records: the pair "
+                                    "is inconsistent (a damaged file, or the NPZ of another save); not loaded")
+
+
+# ------------------------------------------------------------- validation
+class _Problem(Exception):
+    """A validation failure; the caller adds the path (``in_json``: the JSON, else the NPZ)."""
+
+    def __init__(self, msg: str, in_json: bool = True):
+        super().__init__(msg)
+        self.in_json = in_json
+
+
+def _jtype(v) -> str:
+    """The JSON name of a parsed value's type, with an article."""
+    for t, name in ((bool, "a boolean"), (int, "an integer"), (float, "a number"), (str, "a string"),
+                    (list, "a list"), (dict, "an object"), (type(None), "null")):
+        if isinstance(v, t):
+            return name
+    return f"a {type(v).__name__}"
+
+
+def _short(v) -> str:
+    r = repr(v)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+def _version(meta: dict) -> int:
+    return int(meta["format"].rsplit("/", 1)[1])
+
+
+def _is_num(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _is_count(v):
+    return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+
+def _is_names(v):
+    return isinstance(v, list) and all(isinstance(s, str) for s in v)
+
+
+def _is_hex64(v):
+    return isinstance(v, str) and re.fullmatch("[0-9a-f]{64}", v) is not None
+
+
+def _is_status(v):
+    return isinstance(v, str) and v in {s.value for s in StopStatus}
+
+
+def _is_num_dict(v):
+    return isinstance(v, dict) and all(_is_num(x) for x in v.values())
+
+
+_STR = ("a string", lambda v: isinstance(v, str))
+_BOOL = ("true or false", lambda v: isinstance(v, bool))
+_COUNT = ("a non-negative integer", _is_count)
+_NAMES = ("a list of strings", _is_names)
+_NUM_OR_NULL = ("a number or null", lambda v: v is None or _is_num(v))
+
+_TOP_KEYS = {           # format version -> key -> (description, check)
+    1: {"format": _STR, "param": _STR, "param_names": _NAMES, "stop_reason": _STR, "success": _BOOL,
+        "n_residual_evals": _COUNT, "n_jacobian_evals": _COUNT, "n_steps": _COUNT, "n_failed_steps": _COUNT,
+        "params": _NAMES, "kind": ("'equilibria' or 'folds'", lambda v: v in ("equilibria", "folds")),
+        "observable_names": _NAMES, "special_points": ("a list", lambda v: isinstance(v, list)),
+        "npz_sha256": ("a SHA-256 hex digest", _is_hex64)},
+}
+_TOP_KEYS[2] = {**_TOP_KEYS[1], "status": ("a stop status code", _is_status),
+                "backward_status": ("a stop status code or null", lambda v: v is None or _is_status(v))}
+_TOP_KEYS[3] = {**_TOP_KEYS[2], "units": ("an object of name -> unit string", lambda v: isinstance(v, dict)),
+                "json_sha256": ("a SHA-256 hex digest", _is_hex64)}
+
+_SP_KEYS = {"label": (f"one of {list(LABELS)}", lambda v: isinstance(v, str) and v in LABELS),
+            "index": ("a non-negative integer", _is_count),
+            "p": ("an object of name -> number", _is_num_dict), "param": _STR,
+            "observables": ("an object of name -> number", _is_num_dict), "located": _BOOL,
+            "residual_norm": _NUM_OR_NULL, "stability": _NUM_OR_NULL, "name": _STR,
+            "quadratic_coefficient": _NUM_OR_NULL, "message": _STR, "params": _NAMES,
+            "arrays": (f"a list of names from {list(_SP_ARRAYS)}",
+                       lambda v: _is_names(v) and set(v) <= set(_SP_ARRAYS))}
+
+
+def _check_keys(d: dict, spec: dict, where: str, fmt_: str) -> None:
+    missing = [k for k in spec if k not in d]
+    if missing:
+        raise _Problem(f"{where}missing {', '.join(map(repr, missing))} (required in {fmt_})")
+    unknown = [k for k in d if k not in spec]
+    if unknown:
+        raise _Problem(f"{where}unknown {', '.join(map(repr, unknown))} (not part of {fmt_})")
+    for k, (desc, ok) in spec.items():
+        if not ok(d[k]):
+            raise _Problem(f"{where}{k!r} must be {desc}, not {_jtype(d[k])} {_short(d[k])}")
+
+
+def _unique(names: list, what: str) -> None:
+    seen = set()
+    for n in names:
+        if n in seen:
+            raise _Problem(f"{what} lists {n!r} twice")
+        seen.add(n)
+
+
+def _units_problem(units: dict, param_names, observable_names) -> str | None:
+    """What is wrong with a units mapping (None if nothing)."""
+    known = set(param_names) | set(observable_names)
+    for k, u in units.items():
+        if not isinstance(k, str) or not isinstance(u, str) or not u.strip():
+            return f"units: {_short(k)}: {_short(u)} is not a name with a non-empty unit string"
+        if k not in known:
+            return (f"units: {k!r} is neither a parameter {list(param_names)} "
+                    f"nor an observable {list(observable_names)}")
+    return None
+
+
+def _check_units(units, param_names, observables) -> dict:
+    """``Branch.units`` as a new dict, checked (InputError naming the bad entry)."""
+    units = {} if units is None else units
+    if not isinstance(units, dict):
+        raise InputError(f"units must be a dict of name -> unit string, not {type(units).__name__}")
+    problem = _units_problem(units, [str(n) for n in param_names], list(observables))
+    if problem:
+        raise InputError(problem)
+    return dict(units)
+
+
+def _check_meta(meta: dict) -> None:
+    """Keys, types and internal consistency of a parsed branch JSON (format already known)."""
+    fmt_ = meta["format"]
+    _check_keys(meta, _TOP_KEYS[_version(meta)], "", fmt_)
+    names, obs_names = meta["param_names"], meta["observable_names"]
+    if not names:
+        raise _Problem("'param_names' is empty")
+    _unique(names, "'param_names'")
+    _unique(obs_names, "'observable_names'")
+    param = meta["param"]
+    if param not in names:
+        raise _Problem(f"'param' {param!r} is not in 'param_names' {names}")
+    params = meta["params"]
+    if meta["kind"] == "folds":
+        if len(params) != 2 or params[0] == params[1] or params[1] != param or params[0] not in names:
+            raise _Problem(f"a fold curve's 'params' must be [p1, {param!r}] with p1 another of {names}, "
+                           f"not {params}")
+    elif params not in ([], [param]):
+        raise _Problem(f"'params' of a branch of {param!r} must be [{param!r}] (or []), not {params}")
+    if "units" in meta:
+        problem = _units_problem(meta["units"], names, obs_names)
+        if problem:
+            raise _Problem(problem)
+    shown = params or [param]
+    for j, d in enumerate(meta["special_points"]):
+        where = f"special point #{j}: "
+        if not isinstance(d, dict):
+            raise _Problem(f"{where}must be an object, not {_jtype(d)}")
+        _check_keys(d, _SP_KEYS, where + f"({d.get('label', '?')}) ", fmt_)
+        where = f"special point #{j} ({d['label']}): "
+        if d["param"] not in names:
+            raise _Problem(f"{where}'param' {d['param']!r} is not in 'param_names' {names}")
+        for k in d["p"]:
+            if k not in names:
+                raise _Problem(f"{where}'p' has {k!r}, which is not in 'param_names' {names}")
+        for k in dict.fromkeys([d["param"], *shown, *d["params"]]):
+            if k not in d["p"]:
+                raise _Problem(f"{where}'p' has no value of {k!r}")
+        for k in d["observables"]:
+            if k not in obs_names:
+                raise _Problem(f"{where}'observables' has {k!r}, which is not in 'observable_names' {obs_names}")
+        _unique(d["arrays"], where + "'arrays'")
+
+
+def _check_arrays(meta: dict, arr: dict) -> None:
+    """The NPZ's arrays against each other and against the (checked) JSON."""
+    expected = ["x", "p", "arclength", "tangent"] + (["stability"] if "stability" in arr else [])
+    expected += [f"obs_{i}" for i in range(len(meta["observable_names"]))]
+    expected += [f"sp{j}_{a}" for j, d in enumerate(meta["special_points"]) for a in d["arrays"]]
+    missing = [k for k in expected if k not in arr]
+    if missing:
+        raise _Problem(f"no array {', '.join(map(repr, missing))}, which the JSON describes", in_json=False)
+    extra = sorted(set(arr) - set(expected))
+    if extra:
+        raise _Problem(f"array {', '.join(map(repr, extra))} is not described by the JSON", in_json=False)
+    for k in expected:
+        a = arr[k]
+        if not isinstance(a, np.ndarray) or a.dtype.kind not in "biuf":
+            raise _Problem(f"array {k!r} is not real numbers (dtype {getattr(a, 'dtype', type(a).__name__)})",
+                           in_json=False)
+
+    def shape(k, want, what, in_json=False):
+        if arr[k].shape != want:
+            raise _Problem(f"array {k!r} has shape {arr[k].shape}, expected {want} ({what})", in_json)
+
+    x = arr["x"]
+    if x.ndim != 2:
+        raise _Problem(f"array 'x' has shape {x.shape}, expected (points, state dimension)", in_json=False)
+    N, n = x.shape
+    m = len(meta["param_names"])
+    if arr["p"].ndim != 2 or arr["p"].shape[0] != N:
+        shape("p", (N, m), f"{N} points x {m} parameters")
+    shape("p", (N, m), f"one column per name of 'param_names' {meta['param_names']}", in_json=True)
+    shape("arclength", (N,), f"one per point of 'x' {x.shape}")
+    nt = n + (2 if meta["kind"] == "folds" else 1)      # a fold curve's state is (x, p1)
+    shape("tangent", (N, nt), f"one per point, state + parameter of a {'fold curve' if nt > n + 1 else 'branch'}")
+    if "stability" in arr:
+        shape("stability", (N,), f"one per point of 'x' {x.shape}")
+    for i, k in enumerate(meta["observable_names"]):
+        shape(f"obs_{i}", (N,), f"observable {k!r}, one value per point of 'x' {x.shape}")
+    for j, d in enumerate(meta["special_points"]):
+        if d["index"] >= N:
+            raise _Problem(f"special point #{j} ({d['label']}): 'index' {d['index']} is not a point of "
+                           f"the branch (0..{N - 1})")
+        for a in d["arrays"]:
+            shape(f"sp{j}_{a}", (nt,) if a == "tangent" else (n,), f"special point #{j}'s {a}")

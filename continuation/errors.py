@@ -3,6 +3,9 @@
 * `InputError` - bad input (unknown parameter, wrong shape, non-finite start, a
   damaged branch file).  It is also a ``ValueError``, which is what it was
   before the hierarchy existed, so ``except ValueError`` keeps working.
+* `BranchFileError` - an `InputError` for a branch file pair (``Branch.load``/
+  ``save``) that is unreadable, damaged, inconsistent or of an unknown format;
+  one line ``"<path>: <problem>"``, the path also in ``.path``.
 * `ConvergenceError` - a Newton solve that had to succeed did not (the start
   of a continuation, ``raise_if_failed()`` of a direct solver).  Also a
   ``RuntimeError``, as before.
@@ -12,7 +15,9 @@ An application may subclass these (e.g. its own ConvergenceError deriving from
 """
 from __future__ import annotations
 
-__all__ = ["ContinuationError", "InputError", "ConvergenceError"]
+import os
+
+__all__ = ["ContinuationError", "InputError", "ConvergenceError", "BranchFileError"]
 
 
 class ContinuationError(Exception):
@@ -21,6 +26,19 @@ class ContinuationError(Exception):
 
 class InputError(ContinuationError, ValueError):
     """Invalid input: the message says which argument and why."""
+
+
+class BranchFileError(InputError):
+    """A branch file that cannot be used: ``str(e) == f"{e.path}: {e.problem}"``, one line."""
+
+    def __init__(self, path, problem: str):
+        self.path = os.fspath(path)
+        # one line whatever the cause's text (numpy/zipfile messages may span lines)
+        self.problem = " ".join(str(problem).split())
+        super().__init__(f"{self.path}: {self.problem}")
+
+    def __reduce__(self):               # picklable although __init__ takes two arguments
+        return (type(self), (self.path, self.problem))
 
 
 class ConvergenceError(ContinuationError, RuntimeError):
