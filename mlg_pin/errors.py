@@ -31,3 +31,20 @@ class ConvergenceError(GearError, continuation.ConvergenceError):
 class NoEquilibriumError(GearError):
     """A search found no equilibrium of the kind asked for (e.g. no stable lock: the spring does
     not lock this gear)."""
+
+
+class OutputError(GearError):
+    """An output location (``--out``) that cannot take the outputs: a file, a path under a file, a
+    system folder, an unwritable folder, or a folder another mlg run is writing to; checked before
+    any work."""
+
+
+class InputError(GearError):
+    """An argument of an API call that cannot be computed with: not a finite number, a vector of
+    the wrong length, a count below 1 (``max_iter=0``); refused before any work, naming it."""
+
+
+class PlanarityError(GearFileError):
+    """A planar loop (``mlg:redundant_axis_of``) whose geometry is no longer planar: the closure
+    component its equations drop exceeds the tolerance at a returned solution.  Not an
+    ``AssemblyError``: a search that skips states that do not assemble must not skip this."""
