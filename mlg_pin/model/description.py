@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 
@@ -237,6 +238,110 @@ def _vec(text: str | None, n: int, what: str, default: str | None = None) -> np.
     return v
 
 
+#: relative tolerance (to the trace) of the inertia tensor checks: files write 6 significant
+#: digits, and a slender rod's tensor rounded so is off positive-definite by ~2e-7 of its trace
+INERTIA_TOL = 1e-5
+
+# a number as urdfdom reads one: Python's float() also takes "1_000", "inf" or "nan", which
+# urdfdom refuses, and then drops the whole <inertial> (the cross-check in ``Gear`` is the net)
+_URDF_NUMBER = re.compile(r"\s*[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?\s*$")
+
+
+def _urdf_number(text: str, what: str) -> float:
+    v = float(text) if _URDF_NUMBER.match(text) else math.nan
+    if not math.isfinite(v):
+        raise GearFileError(f"{what} '{text}' is not a finite number")
+    return v
+
+
+def _inertial_mass(inertial: ET.Element, what: str) -> float:
+    """Check a link's <inertial> as Pinocchio's parser would read it, and return its mass (kg).
+
+    Pinocchio (urdfdom) drops an <inertial> it cannot parse, a mass "inf" or "nan" or a missing
+    <inertia>, and builds the model anyway, and it accepts a negative mass or an inertia tensor
+    no body can have: each is refused here, with the file, link and attribute."""
+    me = inertial.find("mass")
+    if me is None:
+        raise GearFileError(f"{what} <inertial>: needs a <mass value=...>")
+    text = _req(me, "value", f"{what} <mass>")
+    mass = _urdf_number(text, f"{what} <mass>: value")
+    if not mass > 0.0:
+        raise GearFileError(f"{what} <mass>: value '{text}' must be > 0 kg (leave out the <inertial> of a "
+                            f"massless link)")
+    ie = inertial.find("inertia")
+    if ie is None:
+        raise GearFileError(f"{what} <inertial>: needs an <inertia ixx ixy ixz iyy iyz izz>")
+    c = {}
+    for attr in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+        c[attr] = _urdf_number(_req(ie, attr, f"{what} <inertia>"), f"{what} <inertia>: {attr}")
+    I = np.array([[c["ixx"], c["ixy"], c["ixz"]], [c["ixy"], c["iyy"], c["iyz"]], [c["ixz"], c["iyz"], c["izz"]]])
+    tol = INERTIA_TOL * max(float(np.trace(I)), 1e-300)
+    for attr in ("ixx", "iyy", "izz"):
+        if c[attr] < -tol:
+            raise GearFileError(f"{what} <inertia>: {attr} = {c[attr]:g} is negative")
+    e = np.linalg.eigvalsh(I)            # principal moments, ascending
+    if e[0] < -tol:
+        raise GearFileError(f"{what} <inertia>: the tensor is not positive semi-definite (principal moment "
+                            f"{e[0]:.3g} kg*m^2)")
+    if e[0] + e[1] < e[2] - tol:
+        raise GearFileError(f"{what} <inertia>: the principal moments {e[0]:.4g}, {e[1]:.4g}, {e[2]:.4g} kg*m^2 "
+                            f"break the triangle inequality (no mass distribution has them)")
+    return mass
+
+
+#: the attributes each URDF shape needs (and how many numbers each holds), as urdfdom reads them
+_SHAPES = {"box": (("size", 3),), "cylinder": (("radius", 1), ("length", 1)), "sphere": (("radius", 1),)}
+
+
+def _check_shapes(le: ET.Element, what: str) -> None:
+    """Every <visual>/<collision> shape complete, finite and of positive size.
+
+    urdfdom prints an error for a shape it cannot parse and then drops that visual, so the
+    viewer would silently show a link without its body: refused here instead."""
+    for kind in ("visual", "collision"):
+        for ve in le.findall(kind):
+            oe = ve.find("origin")
+            if oe is not None:
+                _vec(oe.get("xyz"), 3, f"{what} <{kind}> origin xyz", "0 0 0")
+                _vec(oe.get("rpy"), 3, f"{what} <{kind}> origin rpy", "0 0 0")
+            ge = ve.find("geometry")
+            shapes = [] if ge is None else list(ge)
+            if len(shapes) != 1:
+                raise GearFileError(f"{what} <{kind}>: needs a <geometry> with one shape (box, cylinder, sphere "
+                                    f"or mesh)")
+            shape = shapes[0]
+            if shape.tag == "mesh":
+                _req(shape, "filename", f"{what} <{kind}> <mesh>")
+                continue
+            if shape.tag not in _SHAPES:
+                raise GearFileError(f"{what} <{kind}>: unknown shape <{shape.tag}> (box, cylinder, sphere or mesh)")
+            for attr, n in _SHAPES[shape.tag]:
+                text = _req(shape, attr, f"{what} <{kind}> <{shape.tag}>")
+                parts = text.split()
+                if len(parts) != n:
+                    raise GearFileError(f"{what} <{kind}> <{shape.tag}>: {attr} '{text}' needs {n} number(s)")
+                for part in parts:
+                    if not _urdf_number(part, f"{what} <{kind}> <{shape.tag}>: {attr}") > 0.0:
+                        raise GearFileError(f"{what} <{kind}> <{shape.tag}>: {attr} '{text}' must be > 0 m")
+
+
+def _check_materials(root: ET.Element, path: str) -> None:
+    """Every <material><color rgba>: four numbers in [0, 1] (the viewer draws with them; a bad
+    one would be clamped or dropped without a word)."""
+    for me in root.iter("material"):
+        ce = me.find("color")
+        if ce is None:
+            continue
+        what = f"{path}: material '{me.get('name', '')}' <color>"
+        text = _req(ce, "rgba", what)
+        parts = text.split()
+        if len(parts) != 4:
+            raise GearFileError(f"{what}: rgba '{text}' needs 4 numbers")
+        for part in parts:
+            if not 0.0 <= _urdf_number(part, f"{what}: rgba") <= 1.0:
+                raise GearFileError(f"{what}: rgba '{text}' must lie in [0, 1]")
+
+
 def _req(e: ET.Element, attr: str, what: str) -> str:
     v = e.get(attr)
     if v is None or not v.strip():
@@ -252,6 +357,9 @@ def load_description(path: str | os.PathLike) -> GearDescription:
             xml = f.read()
     except OSError as exc:
         raise GearFileError(f"cannot read URDF '{path}': {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise GearFileError(f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); "
+                            f"save the URDF as UTF-8") from None
     return parse_description(xml, path)
 
 
@@ -263,23 +371,19 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
     if root.tag != "robot":
         raise GearFileError(f"{path}: the root element is <{root.tag}>, not <robot>")
 
+    _check_materials(root, path)
     links: dict[str, LinkInfo] = {}
     for le in root.findall("link"):
         name = _req(le, "name", f"{path}: <link>")
+        _check_shapes(le, f"{path}: link '{name}'")
         mass, com = 0.0, np.zeros(3)
         inertial = le.find("inertial")
         if inertial is not None:
-            me = inertial.find("mass")
-            if me is not None:
-                try:
-                    mass = float(_req(me, "value", f"{path}: link '{name}' <mass>"))
-                except ValueError:
-                    raise GearFileError(f"{path}: link '{name}' has a non-numeric mass") from None
-                if not mass >= 0.0:
-                    raise GearFileError(f"{path}: link '{name}' has a negative mass {mass}")
+            mass = _inertial_mass(inertial, f"{path}: link '{name}'")
             oe = inertial.find("origin")
             if oe is not None:
                 com = _vec(oe.get("xyz"), 3, f"{path}: link '{name}' inertial origin", "0 0 0")
+                _vec(oe.get("rpy"), 3, f"{path}: link '{name}' inertial origin rpy", "0 0 0")
         links[name] = LinkInfo(name, mass, com)
     if not links:
         raise GearFileError(f"{path}: the URDF has no <link>")
@@ -324,8 +428,9 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
         unit = pe.get("unit", "1")
         if unit not in UNITS:
             raise GearFileError(f"{what}: unknown unit '{unit}' (known: {WRITTEN})")
+        text = _req(pe, "value", what)
         try:
-            value = float(_req(pe, "value", what)) * UNITS[unit][0]
+            value = float(text) * UNITS[unit][0]
         except ValueError:
             raise GearFileError(f"{what}: value '{pe.get('value')}' is not a number") from None
         minimum = pe.get("min")
@@ -335,6 +440,8 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
             raise GearFileError(f"{what}: min '{pe.get('min')}' is not a number") from None
         if not math.isfinite(value):
             raise GearFileError(f"{what}: value is not finite")
+        if minimum is not None and not math.isfinite(minimum):
+            raise GearFileError(f"{what}: min '{pe.get('min')}' is not a finite number")
         if minimum is not None and value < minimum:
             raise GearFileError(f"{what}: value {pe.get('value')} {unit} is below its minimum {pe.get('min')}")
         if name in parameters:
@@ -344,9 +451,13 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
     def ref(e: ET.Element, attr: str, what: str) -> ValueRef:
         text = _req(e, attr, what)
         try:
-            return ValueRef(None, float(text))
+            value = float(text)
         except ValueError:
-            pass
+            value = None
+        if value is not None:
+            if not math.isfinite(value):
+                raise GearFileError(f"{what}: '{attr}' = '{text}' is not a finite number")
+            return ValueRef(None, value)
         if text not in parameters:
             raise GearFileError(f"{what}: '{attr}' names parameter '{text}' that the URDF does not define")
         return ValueRef(text)

@@ -16,7 +16,9 @@ equilibrium ``F(x; p) = 0`` is::
 ``g`` is Pinocchio's generalized gravity (= dV_gravity/dq), ``l`` an element's length, ``s`` = +1
 for a pushing actuator (-1 pulling), ``e_j`` the unit vector of the joint a moment acts on, and
 ``c`` the loop closures: the full 3-D point closure for B, and for H only the two components
-normal to the lock knee's axis (the lock-link loop is planar, its third component is implied).
+normal to the lock knee's axis (the lock-link loop is planar, its third component is implied;
+since nothing would enforce it in a geometry that is not, every returned solution is checked to
+drop at most ``PLANAR_GAP_TOL``, else ``PlanarityError``).
 ``lam`` is then the world force on the closure's first link at the closure point (for H, its two
 in-plane components along ``Gear.closure_basis``); the second link gets the opposite force.
 
@@ -48,9 +50,11 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dgesv as _dgesv
 
-from ..errors import AssemblyError, GearFileError
+from ..errors import AssemblyError, GearFileError, InputError, PlanarityError
+from . import checks
 from .description import GearDescription, TwoPointElement, load_description
-from .points import _POINT_VELOCITY, _SKEW, BatchedPoints, BodyPoint, Closure, _cross, _hessian, _skew, _TwoPoint
+from .points import (_POINT_VELOCITY, _SKEW, PLANAR_GAP_TOL, BatchedPoints, BodyPoint, Closure, _cross, _hessian,
+                     _skew, _TwoPoint)
 from .protocol import NamedParameters
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -84,6 +88,7 @@ class Gear(NamedParameters, BatchedPoints):
             raise GearFileError(f"{desc.path}: Pinocchio cannot build the model ({str(exc).strip()})") from None
         self.model.gravity = pin.Motion(np.asarray(desc.gravity, float), np.zeros(3))
         self.data = self.model.createData()
+        self._check_masses()
         m = self.model
         self.nq = m.nq
         if m.nq != m.nv:
@@ -146,6 +151,62 @@ class Gear(NamedParameters, BatchedPoints):
         self._upper_far = link_spec(oc.upper_link, *(lp.placement1 if lp.link1 == oc.upper_link else lp.placement2))
         self._init_batch()
         self.theta_ov_ref = self._overcentre_from_points(np.zeros(self.nq))
+        self._init_planarity()
+        self._check_planar_at_load()
+
+    def _init_planarity(self) -> None:
+        """The planarity check's one linear map: for each planar closure, its gap d = end1 - end2
+        and its normal n (the basis joint's axis, world) as 6 rows of a map of X (``_placements``),
+        so that the dropped components d . n cost one small product."""
+        self._planar = tuple(cl for cl in self.closures if cl.basis is not None)
+        G = np.zeros((6 * len(self._planar), 12 * self.model.njoints))
+
+        def point(rows, bp, sign):         # world point R_j t + o_j of a body point, times sign
+            j = 12 * bp.joint
+            for a in range(3):
+                G[rows + a, j + a: j + 9: 3] += sign * bp.body.translation
+                G[rows + a, j + 9 + a] += sign
+
+        for r, cl in enumerate(self._planar):
+            point(6 * r, cl.end1, 1.0)
+            point(6 * r, cl.end2, -1.0)
+            n = np.cross(cl.basis[:, 0], cl.basis[:, 1])      # unit: the basis is orthonormal
+            for a in range(3):
+                G[6 * r + 3 + a, 12 * cl.basis_joint + a: 12 * cl.basis_joint + 9: 3] = n
+        self._G_planar = G
+
+    def _check_masses(self) -> None:
+        """Pinocchio's URDF parser drops an <inertial> it cannot read and carries on (the link
+        becomes massless, with a message on stderr at most): each joint's mass in the model must
+        be the sum of its links' masses in the file."""
+        m, desc = self.model, self.description
+        want = np.zeros(m.njoints)
+        on = [[] for _ in range(m.njoints)]
+        for li in desc.links.values():
+            fid = m.getFrameId(li.name, pin.FrameType.BODY)
+            if fid < len(m.frames):
+                j = m.frames[fid].parentJoint
+                want[j] += li.mass
+                on[j].append(li.name)
+        for j in range(m.njoints):
+            got = float(m.inertias[j].mass)
+            if not abs(got - want[j]) <= 1e-9 * max(1.0, want[j]):
+                raise GearFileError(f"{desc.path}: Pinocchio read {got:g} kg for link(s) {', '.join(on[j])} where "
+                                    f"the URDF says {want[j]:g} kg: its parser dropped an <inertial>")
+
+    def _check_planar_at_load(self) -> None:
+        """Refuse at once a file whose planar loops close in-plane but not out of it: close the
+        loops with every joint but the knee's started at 0 and the knee held there (the zero
+        pose of a file written assembled, like the bundled one); a file whose zero pose is far
+        from closing is checked at its first assembly instead."""
+        if not self._planar:
+            return
+        try:
+            q = self._newton_closure(np.zeros(self.nq), -self.overcentre_gradient(), 0.0, self._knee_q,
+                                     1e-12, 20, "the zero pose")
+        except AssemblyError:
+            return
+        self._check_planarity(q, "the file's zero pose")
 
     @classmethod
     def load(cls, path: str | os.PathLike | None = None) -> "Gear":
@@ -154,11 +215,16 @@ class Gear(NamedParameters, BatchedPoints):
     # ------------------------------------------------------------------ kinematics
     def q_index(self, joint: str) -> int:
         """Position of a tree joint's angle in q."""
-        return self._qidx[joint]
+        return self._qidx[self._known_joint(joint)]
 
     def joint_id(self, joint: str) -> int:
         """Pinocchio's id of a tree joint."""
-        return self._jid[joint]
+        return self._jid[self._known_joint(joint)]
+
+    def _known_joint(self, joint: str) -> str:
+        if not isinstance(joint, str) or joint not in self._jid:
+            raise InputError(f"unknown joint {str(joint)[:40]!r} (the gear has: {', '.join(self.joint_names)})")
+        return joint
 
     def body_point(self, link: str, local_xyz=np.zeros(3), local_rpy=np.zeros(3)) -> BodyPoint:
         """A frame fixed on ``link`` at (xyz, rpy) in the link's frame."""
@@ -209,7 +275,17 @@ class Gear(NamedParameters, BatchedPoints):
 
     def overcentre_angle(self, x: np.ndarray) -> float:
         """theta_ov (rad) of a state or configuration; positive above over-centre."""
-        return self.theta_ov_ref - float(x[self._knee_q])
+        return self.theta_ov_ref - self._coordinate(x, self._knee_q, "overcentre_angle")
+
+    def _coordinate(self, x, i: int, what: str) -> float:
+        # one entry of a state: the cheap observables check only what they read
+        try:
+            v = float(x[i])
+        except (IndexError, TypeError, ValueError):
+            raise InputError(f"{what}: x must be a configuration or a state (at least {self.nq} numbers)") from None
+        if not math.isfinite(v):
+            raise InputError(f"{what}: x[{i}] = {v} is not finite")
+        return v
 
     def overcentre_gradient(self) -> np.ndarray:
         """d theta_ov / dq (constant)."""
@@ -219,13 +295,13 @@ class Gear(NamedParameters, BatchedPoints):
 
     def with_overcentre_angle(self, q: np.ndarray, theta_ov: float) -> np.ndarray:
         """A copy of q with the knee set so that theta_ov(q) = theta_ov (loops not closed)."""
-        q = np.array(q[: self.nq], float)
-        q[self._knee_q] = self.theta_ov_ref - theta_ov
+        q = checks.configuration(self, q, "with_overcentre_angle: q")
+        q[self._knee_q] = self.theta_ov_ref - checks.number(theta_ov, "with_overcentre_angle: theta_ov (rad)")
         return q
 
     def retraction_angle(self, x: np.ndarray) -> float:
         """theta1 (rad): the angle of the strut joint (the retraction moment's), positive retracting."""
-        return float(x[self._theta1_q])
+        return self._coordinate(x, self._theta1_q, "retraction_angle")
 
     def retraction_gradient(self) -> np.ndarray:
         """d theta1 / dq (constant)."""
@@ -248,14 +324,58 @@ class Gear(NamedParameters, BatchedPoints):
 
     def closure_error(self, q: np.ndarray) -> np.ndarray:
         """The closure equations c(q) (m) of every loop."""
+        q = checks.configuration(self, q, "closure_error: q")
         pin.forwardKinematics(self.model, self.data, q)
         return self._closures(need_jac=False)[0]
 
     def closure_equations(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, list]:
         """c(q) (m), its Jacobian Jc (nc x nq) and per-closure data (closure, gap, gap Jacobian,
         world basis W or None, basis joint's angular Jacobian or None)."""
+        q = checks.configuration(self, q, "closure_equations: q")
         pin.computeJointJacobians(self.model, self.data, q)
         return self._closures(need_jac=True)
+
+    # ------------------------------------------------------------------ planarity
+    def closure_gaps(self, q: np.ndarray) -> list[tuple[Closure, float, float | None]]:
+        """Per loop, at the configuration q: (closure, the 3-D distance between its two points
+        (m), and for a planar loop the component its equations drop (m, signed: along its basis
+        joint's axis), else None).  At a solution a planar loop's distance is that component."""
+        q = checks.configuration(self, q, "closure_gaps: q")
+        pin.forwardKinematics(self.model, self.data, q)
+        P1 = (self._M_closure_points[self._y_points.start:] @ self._placements()).reshape(-1, 4)
+        D = P1[0::2, :3] - P1[1::2, :3]
+        dropped = dict(zip((cl.name for cl in self._planar), self._planar_gaps()))
+        return [(cl, float(np.linalg.norm(D[i])), dropped.get(cl.name)) for i, cl in enumerate(self.closures)]
+
+    def check_planarity(self, q: np.ndarray, what: str) -> None:
+        """Raise PlanarityError if a planar loop's dropped component exceeds PLANAR_GAP_TOL at the
+        configuration q (a solution of its kept equations); ``what`` says which solution."""
+        self._check_planarity(checks.configuration(self, q, "check_planarity: q"), what)
+
+    def check_solution(self, x: np.ndarray, what: str) -> None:
+        """``check_planarity`` of a state's configuration (the statics' returned solutions)."""
+        self._check_planarity(checks.configuration(self, x, "check_solution: x"), what)
+
+    def _check_planarity(self, q: np.ndarray, what: str) -> None:
+        if not self._planar:
+            return
+        pin.forwardKinematics(self.model, self.data, q)
+        for cl, gap in zip(self._planar, self._planar_gaps()):
+            if not abs(gap) <= PLANAR_GAP_TOL:            # (NaN fails too)
+                self._planarity_error(cl, abs(gap), q, what)
+
+    def _planarity_error(self, cl: Closure, gap: float, q: np.ndarray, what: str):
+        raise PlanarityError(
+            f"{self.description.path}: loop '{cl.name}': the dropped out-of-plane component is {gap:.2e} m "
+            f"(> {PLANAR_GAP_TOL:.0e} m) at {what} (theta_ov = {math.degrees(self.overcentre_angle(q)):.2f} deg): "
+            f"the geometry is no longer planar; both ends of the loop must stay in the plane normal to the "
+            f"'{cl.redundant_axis_of}' axis")
+
+    def _planar_gaps(self) -> list[float]:
+        """The dropped component (m) of each planar closure (``_planar``): its gap along the loop's
+        normal, the basis joint's axis turned into the world; forward kinematics current."""
+        Y = self._G_planar @ self._placements()
+        return [float(Y[r: r + 3] @ Y[r + 3: r + 6]) for r in range(0, len(Y), 6)]
 
     def closure_basis(self, cl: Closure) -> np.ndarray | None:
         """A planar closure's two kept directions in the world (3 x 2); kinematics current."""
@@ -322,8 +442,9 @@ class Gear(NamedParameters, BatchedPoints):
 
     def element_points(self, q: np.ndarray, p: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """World positions of both ends of every spring and actuator, by element name."""
+        q = checks.configuration(self, q, "element_points: q")
+        vals = self._values(checks.parameters(self, p, "element_points: p"))
         pin.forwardKinematics(self.model, self.data, q)
-        vals = self._values(p)
         out = {}
         for tp in self._springs + self._actuators:
             ra, rb = tp.elem.ends[0].local_point(vals), tp.elem.ends[1].local_point(vals)
@@ -356,6 +477,12 @@ class Gear(NamedParameters, BatchedPoints):
         along the line t (dp/ds = t, no rotation), so dF/ds is the (q, s) block of the same
         second derivatives."""
         x = np.asarray(x, float)
+        try:                                    # lengths only: this is the Newton iterations' hot path
+            sized = len(x) == self.nx and len(p) == self._n_par
+        except TypeError:
+            sized = False
+        if not sized:
+            checks.lengths(self, x, p, "the equilibrium equations")
         nq = self.nq
         q = x[:nq]
         lam = x[nq:]
@@ -393,7 +520,9 @@ class Gear(NamedParameters, BatchedPoints):
         for qi, src in self._moment_rows:
             F[qi] -= pext[src]
         if not math.isfinite(np.add.reduce(F)) and not np.all(np.isfinite(F)):
-            raise AssemblyError("the equilibrium equations are not finite at this state")
+            bad = checks.not_finite(x, p, self.param_names)
+            raise AssemblyError("the equilibrium equations are not finite at this state"
+                                + (f" ({bad} is not finite)" if bad else ""))
         if not jacobian:
             return F, None, None
 
@@ -462,7 +591,8 @@ class Gear(NamedParameters, BatchedPoints):
     def potential_energy(self, q: np.ndarray, p: np.ndarray) -> float:
         """Total potential (J): gravity + springs - actuator work - moment work (M * angle)."""
         m, d = self.model, self.data
-        vals = self._values(p)
+        q = checks.configuration(self, q, "potential_energy: q")
+        vals = self._values(checks.parameters(self, p, "potential_energy: p"))
         V = float(pin.computePotentialEnergy(m, d, q))   # runs forward kinematics
         for tp in self._springs:
             ra, rb = tp.elem.ends[0].local_point(vals), tp.elem.ends[1].local_point(vals)
@@ -484,22 +614,35 @@ class Gear(NamedParameters, BatchedPoints):
 
         ``theta_ov`` fixes the lock-link knee (it is a global coordinate of the mechanism).  With
         ``theta1`` give ``mode`` = "above" or "below" (lock links above/below over-centre): the
-        solve starts from theta_ov = +/-35 deg and keeps that side.
+        solve starts from theta_ov = +/-35 deg and keeps that side.  The result is checked:
+        every planar loop's dropped component within ``PLANAR_GAP_TOL`` (else PlanarityError).
         """
+        theta_ov = checks.optional_number(theta_ov, "assemble: theta_ov (rad)")
+        theta1 = checks.optional_number(theta1, "assemble: theta1 (rad)")
+        seed = checks.seed(self, seed, "assemble: seed")
+        tol = checks.positive(tol, "assemble: tol")
+        max_iter = checks.count(max_iter, "assemble: max_iter")
+        q = self._assemble(theta_ov, theta1, mode, seed, tol, max_iter)
+        self._check_planarity(q, "the assembly")
+        return q
+
+    def _assemble(self, theta_ov, theta1, mode, seed, tol, max_iter) -> np.ndarray:
+        """``assemble`` on checked arguments, without the planarity check (``mlg info`` shows the
+        gaps of a gear that fails it)."""
         if (theta_ov is None) == (theta1 is None):
-            raise ValueError("assemble needs exactly one of theta_ov or theta1")
+            raise InputError("assemble needs exactly one of theta_ov or theta1")
         q = np.zeros(self.nq) if seed is None else np.array(seed[: self.nq], float)
         if theta_ov is not None:
-            return self._assemble_overcentre(float(theta_ov), q, tol, max_iter)
+            return self._assemble_overcentre(theta_ov, q, tol, max_iter)
         if mode not in ("above", "below"):
-            raise ValueError("assemble(theta1=...) needs mode='above' or mode='below'")
+            raise InputError("assemble(theta1=...) needs mode='above' or mode='below'")
         sign = 1.0 if mode == "above" else -1.0
         if seed is None:
             q = self._assemble_overcentre(sign * math.radians(35.0), q, tol, max_iter)
         i1 = self._theta1_q
         fixed = np.zeros(self.nq)
         fixed[i1] = 1.0
-        q = self._newton_closure(q, fixed, float(theta1), i1, tol, max_iter,
+        q = self._newton_closure(q, fixed, theta1, i1, tol, max_iter,
                                  what=f"theta1 = {math.degrees(theta1):.3f} deg ({mode})")
         if np.sign(self.overcentre_angle(q)) != sign:
             raise AssemblyError(f"no {mode}-over-centre assembly near theta1 = {math.degrees(theta1):.3f} deg")

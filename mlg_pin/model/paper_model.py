@@ -53,7 +53,8 @@ import os
 
 import numpy as np
 
-from ..errors import AssemblyError, GearFileError
+from ..errors import AssemblyError, GearFileError, InputError
+from . import checks
 from .description import GearDescription, load_description
 from .paper_equations import FORCE_NAMES, GEOMETRY_NAMES, euler_xyz  # noqa: F401  (the model's public names)
 from .paper_equations import _CS_H, _NF, _NG, _TH, PaperEquations, _e, _eperp
@@ -223,10 +224,13 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         out = self._fast(x, p, False)
         if out is not None:
             return out[0]
+        checks.lengths(self, x, p, "the paper's equations")     # (off the hot path: _fast declined)
         x = np.asarray(x)
         F = np.concatenate([self.geometric_residual(x[:_NG]), self.force_residual(x, p)])
         if not np.all(np.isfinite(F)):
-            raise AssemblyError("the paper's equations are not finite at this state")
+            bad = checks.not_finite(x, p, self.param_names)
+            raise AssemblyError("the paper's equations are not finite at this state"
+                                + (f" ({bad} is not finite)" if bad else ""))
         return F
 
     def jacobian(self, x, p):
@@ -237,6 +241,7 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         out = self._fast(x, p, True)
         if out is not None:
             return out[1], out[2]
+        checks.lengths(self, x, p, "the paper's equations")
         return self._jacobian_complex_step(x, p)
 
     def _jacobian_complex_step(self, x, p):
@@ -261,13 +266,19 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         out = self._fast(x, p, True)
         if out is not None:
             return out
+        checks.lengths(self, x, p, "the paper's equations")
         Jx, Jp = self._jacobian_complex_step(x, p)
         return self.residual(x, p), Jx, Jp
 
     def overcentre_angle(self, x) -> float:
         """theta_ov (rad), wrapped to (-pi, pi]: the paper's theta4 - theta5 times ``ov_sign``, so that
         it is measured about the lock knee's axis like ``Gear.overcentre_angle`` (positive above)."""
-        d = self.ov_sign * float(np.real(x[_TH[4]] - x[_TH[5]]))
+        try:
+            d = self.ov_sign * float(np.real(x[_TH[4]] - x[_TH[5]]))
+        except (IndexError, TypeError, ValueError):
+            raise InputError(f"overcentre_angle: x must be a configuration or a state (at least {_NG} numbers)") from None
+        if not math.isfinite(d):
+            raise InputError("overcentre_angle: x holds a non-finite angle")
         return math.atan2(math.sin(d), math.cos(d))
 
     def overcentre_gradient(self) -> np.ndarray:
@@ -278,7 +289,13 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
 
     def retraction_angle(self, x) -> float:
         """theta1 (rad), positive retracting."""
-        return float(np.real(x[3]))
+        try:
+            v = float(np.real(x[3]))
+        except (IndexError, TypeError, ValueError):
+            raise InputError(f"retraction_angle: x must be a configuration or a state (at least {_NG} numbers)") from None
+        if not math.isfinite(v):
+            raise InputError(f"retraction_angle: x[3] = {v} is not finite")
+        return v
 
     def retraction_gradient(self) -> np.ndarray:
         """d theta1 / d(geometry) (constant)."""
@@ -436,10 +453,13 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         reduced loop equations, walking theta_ov in steps of at most 5 deg from the seed (or from
         the straight side-stay at theta1 = 0 on the requested side)."""
         if theta_ov is None:
-            raise ValueError("assemble needs theta_ov")
-        theta_ov = float(theta_ov)
+            raise InputError("assemble needs theta_ov")
+        theta_ov = checks.number(theta_ov, "assemble: theta_ov (rad)")
+        seed = checks.seed(self, seed, "assemble: seed")
+        tol = checks.positive(tol, "assemble: tol")
+        max_iter = checks.count(max_iter, "assemble: max_iter")
         if seed is not None:
-            th = self._angles(np.asarray(seed)[:_NG])
+            th = self._angles(seed)
             start = self.ov_sign * float(th[3] - th[4])
         else:
             th, start = self._start_angles(1.0 if theta_ov >= 0 else -1.0)

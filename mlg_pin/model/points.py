@@ -54,6 +54,17 @@ class BodyPoint:
     body: pin.SE3       # point frame w.r.t. the joint
 
 
+#: the largest out-of-plane component (m) a planar closure may drop at a solution.  Its two kept
+#: equations say nothing about the third component, so a geometry that is no longer planar
+#: would still "close"; every solution the model returns is checked against this.  The bundled
+#: gear's Table 1 data hold it to the last digit they give (0.1 mm): its H (4 decimals) lies
+#: 2.7e-5 m off the plane OAB, and the dropped component grows with the strut angle, 2.9e-8 m
+#: down-locked, 1.7e-5 m at theta_ov = +-150 deg, 2.1e-5 m at theta1 = 60 deg (the up-lock),
+#: 5.6e-5 m at theta1 = 143 deg (the end of the reachable range).  A 1 mm move of one joint
+#: origin out of the plane opens 1.5e-4 m (the side-stay knee) to 9e-4 m (the lock joint).
+PLANAR_GAP_TOL = 1e-4
+
+
 @dataclass(frozen=True)
 class Closure:
     """One ``<loop_joint>``: the point ``end1`` on ``link1`` coincides with ``end2`` on ``link2``.
@@ -61,7 +72,9 @@ class Closure:
     ``rows`` are its equations in ``F``'s closure block.  A spatial closure keeps all three
     world components of end1 - end2; a planar one (``redundant_axis_of``: the revolute joint
     whose axis is normal to the loop's plane) keeps the two components along ``basis`` (3 x 2,
-    in that joint's frame), its third being implied by the rest of the mechanism."""
+    in that joint's frame), its third being implied by the rest of the mechanism as long as the
+    geometry is planar: ``Gear`` checks that it stays below ``PLANAR_GAP_TOL`` at every solution
+    it returns."""
     name: str
     link1: str
     link2: str

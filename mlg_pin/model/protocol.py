@@ -26,6 +26,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ..errors import GearFileError, ParameterError
+from . import checks
 from .description import GearDescription, ValueRef
 
 
@@ -128,13 +129,23 @@ class NamedParameters:
 
     def parameter_vector(self, base: np.ndarray | None = None, **overrides: float) -> np.ndarray:
         """Parameters in ``param_names`` order: the file's defaults (or ``base``) with overrides, SI."""
-        p = (self.defaults if base is None else np.asarray(base, float)).copy()
+        p = self.defaults.copy() if base is None else checks.parameters(self, base, "parameter_vector: base")
         for name, value in overrides.items():
-            p[self.param_index(name)] = float(value)
+            i = self.param_index(name)
+            try:
+                p[i] = float(value)
+            except (TypeError, ValueError):
+                raise ParameterError(f"parameter '{name}' = {str(value)[:40]!r} is not a number") from None
         self.check_parameters(p)
         return p
 
     def check_parameters(self, p: np.ndarray) -> None:
+        """Refuse a parameter vector of the wrong shape, with a non-finite entry or a value below
+        its parameter's minimum (ParameterError, naming it)."""
+        try:
+            p = np.asarray(p, float)
+        except (TypeError, ValueError):
+            raise ParameterError("the parameter vector is not a vector of numbers") from None
         if p.shape != (len(self.param_names),):
             raise ParameterError(f"parameter vector has shape {p.shape}, expected ({len(self.param_names)},)")
         for i, name in enumerate(self.param_names):
@@ -148,11 +159,16 @@ class NamedParameters:
     def param_index(self, name: str) -> int:
         try:
             return self._pidx[name]
-        except KeyError:
+        except (KeyError, TypeError):
             raise ParameterError(f"unknown parameter '{name}' (the gear has: {', '.join(self.param_names)})") from None
 
     def _values(self, p) -> dict[str, float]:
         return dict(zip(self.param_names, p))
+
+    def check_solution(self, x: np.ndarray, what: str) -> None:
+        """Refuse a solution the model's equations cannot vouch for (``Gear``: a planar loop whose
+        dropped component is not small, ``PlanarityError``); the statics call it on every state
+        they return.  The paper's formulation is planar by construction: nothing to check."""
 
     # --- the statics algorithms, as methods for convenience (they live in ``statics``) ---------
     def static_state(self, theta_ov: float, p: np.ndarray, free: str | None = None, seed=None):
@@ -217,6 +233,10 @@ class Model(Protocol):
 
     def state_scale(self) -> np.ndarray:
         """Typical magnitudes of the state components, for norms and continuation."""
+
+    def check_solution(self, x: np.ndarray, what: str) -> None:
+        """Raise a GearError if the state x, a solution of F = 0, is not one of the mechanism
+        (a planar loop that is no longer planar)."""
 
     def parameter_vector(self, base: np.ndarray | None = None, **overrides: float) -> np.ndarray: ...
 

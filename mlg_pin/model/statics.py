@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from ..errors import AssemblyError, ConvergenceError, NoEquilibriumError, ParameterError
+from ..errors import AssemblyError, ConvergenceError, InputError, NoEquilibriumError, ParameterError
+from . import checks
 
 #: a force balance whose (column-scaled) condition number exceeds this is singular: the free
 #: unknown drops out of the balance (e.g. the retraction moment where dtheta1/dtheta_ov = 0)
@@ -49,7 +50,15 @@ def _force_balance(model, q: np.ndarray, p: np.ndarray, free: int | None, what: 
     cond = np.linalg.cond(A / scale)
     if not np.isfinite(cond) or cond > SINGULAR_CONDITION:
         raise AssemblyError(f"the force balance is singular at this configuration ({what} drops out)")
-    return np.linalg.solve(A, -F[rows])
+    with np.errstate(over="ignore", invalid="ignore"):
+        sol = np.linalg.solve(A, -F[rows])
+        # loads near the float range (|p| ~ 1e300) overflow in the products of the balance
+        ok = np.all(np.isfinite(F)) and np.all(np.isfinite(sol)) and np.all(np.isfinite(A @ sol))
+    if not ok:
+        i = int(np.argmax(np.abs(p)))
+        raise ConvergenceError(f"the force balance for {what} overflows in double precision (the largest "
+                               f"parameter is {model.param_names[i]} = {p[i]:.3g} in SI): reduce it")
+    return sol
 
 
 def static_state(model, theta_ov: float, p: np.ndarray, free: str | None = None,
@@ -57,13 +66,15 @@ def static_state(model, theta_ov: float, p: np.ndarray, free: str | None = None,
     """The equilibrium at a prescribed theta_ov (rad): assemble the loops, then solve the (linear)
     force balance for the internal forces and the one ``free`` parameter (default: the retraction
     moment; any of ``model.affine_parameters``).  Returns (x, p) with p[free] solved."""
+    theta_ov = checks.number(theta_ov, "static_state: theta_ov (rad)")
+    p = checks.parameters(model, p, "static_state: p")
+    seed = checks.seed(model, seed, "static_state: seed")
     free = model.roles.retraction_moment.name if free is None else free
     idx = model.param_index(free)
     if free not in model.affine_parameters:
         raise ParameterError(f"'{free}' does not enter the balances linearly; free one of "
                              f"{', '.join(model.affine_parameters)} (or use solve_equilibrium)")
     q = model.assemble(theta_ov, seed=seed)
-    p = np.asarray(p, float).copy()
     p0 = p.copy()
     p0[idx] = 0.0
     sol = _force_balance(model, q, p0, idx, f"'{free}'")
@@ -88,19 +99,27 @@ class StopState:
 
 def stop_angle(model, p: np.ndarray) -> float:
     """The lowest theta_ov (rad) the stop allows, at the parameters p."""
-    return model.roles.stop_angle.value(p)
+    return model.roles.stop_angle.value(checks.parameters(model, p, "stop_angle: p"))
 
 
 def stop_state(model, p: np.ndarray, angle: float | None = None, seed: np.ndarray | None = None) -> StopState:
     """The equilibrium resting on the stop (theta_ov = ``angle``, default the stop's), with the
     stop's reaction moment solved together with the internal forces."""
-    angle = stop_angle(model, p) if angle is None else float(angle)
+    p = checks.parameters(model, p, "stop_state: p")
+    seed = checks.seed(model, seed, "stop_state: seed")
+    angle = stop_angle(model, p) if angle is None else checks.number(angle, "stop_state: angle (rad)")
     q = model.assemble(angle, seed=seed)
     sol = _force_balance(model, q, p, None, "the stop reaction")
     x = np.concatenate([q, sol[:-1]])
     r = float(sol[-1])
-    F = model.residual(x, p) + r * model.stop_column(x)
-    return StopState(x, r, bool(r >= 0.0), float(np.linalg.norm(F)))
+    with np.errstate(over="ignore", invalid="ignore"):
+        F = model.residual(x, p) + r * model.stop_column(x)
+        norm = float(np.linalg.norm(F))
+    if not math.isfinite(norm):
+        i = int(np.argmax(np.abs(p)))
+        raise ConvergenceError(f"the stop state's balance overflows in double precision (the largest "
+                               f"parameter is {model.param_names[i]} = {p[i]:.3g} in SI): reduce it")
+    return StopState(x, r, bool(r >= 0.0), norm)
 
 
 def holding_moment(model, theta_ov: float, p: np.ndarray, seed: np.ndarray | None = None
@@ -109,7 +128,9 @@ def holding_moment(model, theta_ov: float, p: np.ndarray, seed: np.ndarray | Non
     at the parameters p, and the state x.  r = 0 at an equilibrium; by virtual work r is minus the
     loads' generalized force along theta_ov, so the equilibrium is stable where r rises through
     zero with theta_ov (dr/dtheta_ov is the reduced stiffness there)."""
-    q = model.assemble(theta_ov, seed=seed)
+    theta_ov = checks.number(theta_ov, "holding_moment: theta_ov (rad)")
+    p = checks.parameters(model, p, "holding_moment: p")
+    q = model.assemble(theta_ov, seed=checks.seed(model, seed, "holding_moment: seed"))
     sol = _force_balance(model, q, p, None, "the holding moment")
     return float(sol[-1]), np.concatenate([q, sol[:-1]])
 
@@ -119,7 +140,10 @@ def solve_equilibrium(model, x0: np.ndarray, p: np.ndarray, tol: float = 1e-9, m
     """Newton on F(x; p) = 0 from x0, damped to configuration steps of at most 0.2 (rad or m);
     converged when the geometric rows are below ``tol`` (m, rad) and the force rows below ``tol``
     relative to the largest internal force.  Raises ConvergenceError on failure."""
-    x = np.array(x0, float)
+    x = checks.state(model, x0, "solve_equilibrium: x0")
+    p = checks.parameters(model, p, "solve_equilibrium: p")
+    tol = checks.positive(tol, "solve_equilibrium: tol")
+    max_iter = checks.count(max_iter, "solve_equilibrium: max_iter")
     nq, rows, geo = model.nq, model.force_rows, model.geometry_rows
     fq = fc = math.inf
     for _ in range(max_iter):
@@ -127,6 +151,7 @@ def solve_equilibrium(model, x0: np.ndarray, p: np.ndarray, tol: float = 1e-9, m
         fq = np.linalg.norm(F[rows]) / max(1.0, np.abs(x[nq:]).max())
         fc = np.linalg.norm(F[geo])
         if fq < tol and fc < tol:
+            model.check_solution(x, "the equilibrium found by solve_equilibrium")
             return x
         try:
             dx = np.linalg.solve(Jx, -F)
@@ -153,6 +178,8 @@ def tangent(model, x: np.ndarray, p: np.ndarray, free: str | None = None, jac=No
     retraction moment) solved: the implicit-function theorem on F = 0, theta_ov(x) = s, solved in
     scaled unknowns (state scale, unit free column) because near a straight side-stay
     dp_free/dtheta_ov grows without bound.  ``jac``: (Jx, Jp) at (x, p) if already evaluated."""
+    x = checks.state(model, x, "tangent: x")
+    p = checks.parameters(model, p, "tangent: p")
     free = model.roles.retraction_moment.name if free is None else free
     Jx, Jp = model.jacobian(x, p) if jac is None else jac
     n = model.nx
@@ -172,6 +199,7 @@ def tangent(model, x: np.ndarray, p: np.ndarray, free: str | None = None, jac=No
 def configuration_tangent(model, q: np.ndarray, jac=None) -> np.ndarray:
     """dq/dtheta_ov along the closed-loop configurations (nq): the geometric rows' Jacobian has
     the tangent as its null vector, normalised by d theta_ov = 1."""
+    q = checks.configuration(model, q, "configuration_tangent: q")
     if jac is None:
         jac = model.jacobian(np.concatenate([q[: model.nq], np.zeros(model.nx - model.nq)]),
                              model.defaults)
@@ -220,6 +248,13 @@ def equilibria(model, p: np.ndarray, lo: float, hi: float, n: int = 60, xtol: fl
     """Every equilibrium with theta_ov in [lo, hi] (rad) at the parameters p: the zeros of the
     holding moment on a grid of ``n`` angles, refined by brentq, in increasing theta_ov.  States
     with theta1 above ``theta1_max`` (rad) are left out (past the up-lock)."""
+    p = checks.parameters(model, p, "equilibria: p")
+    lo, hi = checks.number(lo, "equilibria: lo (rad)"), checks.number(hi, "equilibria: hi (rad)")
+    if not lo < hi:
+        raise InputError(f"equilibria: the interval [lo, hi] = [{lo:g}, {hi:g}] rad is empty (needs lo < hi)")
+    n = checks.count(n, "equilibria: n (grid points)", minimum=2)
+    xtol = checks.positive(xtol, "equilibria: xtol")
+    theta1_max = checks.optional_number(theta1_max, "equilibria: theta1_max (rad)")
     grid = np.linspace(lo, hi, n)
     vals, seeds, seed = [], [], None
     for t in grid:
@@ -264,6 +299,8 @@ def stable_equilibrium(model, p: np.ndarray, lo: float, hi: float, n: int = 60, 
                        theta1_max: float | None = None) -> Equilibrium:
     """The stable equilibrium with theta_ov in [lo, hi]: the first (lowest theta_ov) or, with
     ``pick="last"``, the highest of ``equilibria``.  Raises NoEquilibriumError if there is none."""
+    if pick not in ("first", "last"):
+        raise InputError(f"stable_equilibrium: pick = {str(pick)[:40]!r} must be 'first' or 'last'")
     stable = [e for e in equilibria(model, p, lo, hi, n, theta1_max=theta1_max) if e.stable]
     if not stable:
         raise NoEquilibriumError(f"no stable equilibrium with theta_ov in [{math.degrees(lo):.1f}, "

@@ -6,6 +6,9 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from ..errors import GearError
+from ..model.points import PLANAR_GAP_TOL
+
 
 def _fmt_vec(v) -> str:
     return "(" + ", ".join(f"{x:+.4g}" for x in np.asarray(v, float)) + ")"
@@ -16,6 +19,31 @@ def _fmt_ref(ref, desc) -> str:
         return f"{ref.constant:g}"
     prm = desc.parameters[ref.parameter]
     return f"{ref.parameter} (= {prm.display_value():g} {prm.unit})"
+
+
+def _loop_gaps(gear, p) -> list[tuple[str, list[float] | None]]:
+    """(state, the 3-D gap (m) of each loop there, or None where it does not assemble) at the
+    down-lock (the stop) and at the up-lock: a planar loop's gap is the component its equations
+    drop, and for a geometry off its plane it grows with the strut angle."""
+    roles = gear.roles
+    states = []
+    if roles.stop_angle.present:
+        t = roles.stop_angle.value(p)
+        states.append((f"theta_ov = {math.degrees(t):g} deg (the stop)", (t, None, None)))
+    else:
+        states.append(("theta_ov = 0 deg", (0.0, None, None)))
+    if roles.retracted_angle.present:
+        t = roles.retracted_angle.value(p)
+        states.append((f"theta1 = {math.degrees(t):g} deg (the up-lock)", (None, t, "above")))
+    out = []
+    for label, (theta_ov, theta1, mode) in states:
+        try:
+            # unchecked assembly: show the gap of a gear that the planarity check refuses
+            q = gear._assemble(theta_ov, theta1, mode, None, 1e-12, 50)
+            out.append((label, [d for _, d, _ in gear.closure_gaps(q)]))
+        except GearError:
+            out.append((label, None))
+    return out
 
 
 def model_summary(gear, p: np.ndarray) -> str:
@@ -38,11 +66,19 @@ def model_summary(gear, p: np.ndarray) -> str:
     for j in desc.joints.values():
         out.append(f"  {j.name:<{w}}  {j.type:<9} axis {_fmt_vec(j.axis)}   {j.parent} -> {j.child}")
     out.append(f"\nloops ({len(gear.closures)}):")
-    for cl in gear.closures:
+    gaps = _loop_gaps(gear, p)
+    for i, cl in enumerate(gear.closures):
         kept = ("3 equations (x, y, z of the point closure)" if cl.basis is None else
                 f"{cl.n_equations} equations (in-plane; the component along the "
                 f"'{cl.redundant_axis_of}' axis is implied and dropped)")
         out.append(f"  {cl.name}: {cl.link1} <-> {cl.link2}, {kept}")
+        at = ", ".join(f"{'(does not assemble)' if g is None else f'{g[i]:.2g} m'} at {state}" for state, g in gaps)
+        line = f"    gap (3-D distance between its two points): {at}"
+        if cl.basis is not None:
+            line += f"; tolerance on this dropped component {PLANAR_GAP_TOL:.0e} m"
+            if any(g is not None and not g[i] <= PLANAR_GAP_TOL for _, g in gaps):
+                line += " -- EXCEEDED: the geometry is not planar, the analyses refuse this gear"
+        out.append(line)
     out.append("\nforce elements:")
     for e in desc.springs:
         out.append(f"  spring {e.name}: stiffness {_fmt_ref(e.stiffness, desc)}, free length "
@@ -77,6 +113,7 @@ def model_summary(gear, p: np.ndarray) -> str:
         else:
             shown = f"{v:g} {prm.si_unit}"
         changed = "  [set]" if v != prm.value else ""
-        mn = "" if prm.minimum is None else f"  min {prm.minimum / (math.pi / 180 if prm.unit == 'deg' else 1):g}"
-        out.append(f"  {name:<{w}}  {shown:<28}{mn}  {prm.description}{changed}")
+        mn = "" if prm.minimum is None else (f"min {math.degrees(prm.minimum):g} deg" if prm.unit == "deg"
+                                             else f"min {prm.minimum:g} {prm.si_unit}")
+        out.append(f"  {name:<{w}}  {shown:<28}  {mn:<12}  {prm.description}{changed}")
     return "\n".join(out)
