@@ -6,16 +6,24 @@ parametrized by theta_ov; in the retraction moment that curve splits into the pi
 start, until the moment or angle bounds.  ``lock`` finds the lock (the stable equilibrium below
 over-centre), ``equilibria_at`` every equilibrium at given parameters: both through the one search
 of ``mlg_pin.model.statics.equilibria``.
+
+No bracket is fixed in advance: every search runs over the part of the configuration curve the
+gear has (``closing_range``: where its loops close) and its pieces (``pieces``: split at the
+structural angle, found by walking the exact tangent out from theta_ov = 0).  Where a search
+finds nothing, it raises one GearError line naming the range it searched.
 """
 from __future__ import annotations
+
+import math
+import weakref
 
 import numpy as np
 from scipy.optimize import brentq
 
 import continuation as cont
 
-from ..errors import NoEquilibriumError
-from ..model import statics
+from ..errors import AssemblyError, GearError, NoEquilibriumError
+from ..model import checks, statics
 from ..units import DEG
 from .folds import piece_of
 from .problems import equilibrium_problem
@@ -24,8 +32,76 @@ from .problems import equilibrium_problem
 #: default retraction-moment window of a traced branch (N*m): wider than any fold of the gear,
 #: narrow enough to stop soon after the divergence at the straight side-stay
 MOMENT_BOUNDS = (-6.0e4, 6.0e4)
-#: the widest |theta_ov| a trace or a search goes to (rad): past it the links fold back
+#: the widest |theta_ov| a trace or a search goes to (rad): past it the links fold back; the
+#: searches stop earlier, where the loops stop closing (``closing_range``)
 THETA_OV_LIMIT = 175 * DEG
+#: the step (rad) of the walks along the configuration curve (``closing_range``, the straight
+#: side-stay, theta1 crossings): seeded assemblies, each a few Newton steps from the last
+SCAN_STEP = 1.0 * DEG
+#: the resolution (rad) of the ends of ``closing_range``
+CLOSING_TOL = 0.01 * DEG
+#: how far inside the ends of ``closing_range`` the equilibrium searches stop (rad): at an end
+#: the curve turns in theta_ov and the holding moment diverges through a sign change, which a
+#: grid would take for an equilibrium
+END_MARGIN = 1.0 * DEG
+
+_closing_cache = weakref.WeakKeyDictionary()
+
+
+def bracketed_root(f, a: float, b: float, what: str, xtol: float = 1e-12) -> float:
+    """brentq on f in [a, b] (rad), for a bracket a grid found: if f no longer changes sign there on
+    re-evaluation (noise at a grid point), a one-line GearError naming ``what`` and the bracket
+    instead of scipy's message; f's own GearErrors pass through."""
+    try:
+        return brentq(f, a, b, xtol=xtol)
+    except GearError:
+        raise
+    except ValueError as exc:
+        raise GearError(f"{what}: no sign change to refine between theta_ov = {math.degrees(a):.4f} and "
+                        f"{math.degrees(b):.4f} deg ({exc})") from None
+
+
+def closing_range(model) -> tuple[float, float]:
+    """(lo, hi): the theta_ov (rad) between which the loops close, walked out from theta_ov = 0
+    (the lock links straight) both ways in ``SCAN_STEP`` steps, each assembly seeded by the last,
+    up to +/-THETA_OV_LIMIT; each end refined by bisection to ``CLOSING_TOL``.  Past an end the
+    curve turns in theta_ov (theta_ov stops being a coordinate of it), so every search over a
+    piece of the curve ends there.  A property of the geometry alone: cached per model."""
+    try:
+        return _closing_cache[model]
+    except (KeyError, TypeError):
+        pass
+    try:
+        q0 = model.assemble(theta_ov=0.0)
+    except AssemblyError as exc:
+        raise AssemblyError(f"the loops do not close with the lock links straight (theta_ov = 0): {exc}") from None
+    ends = []
+    for sign in (1.0, -1.0):
+        ok, q, fail = 0.0, q0, None
+        n = int(math.ceil(THETA_OV_LIMIT / SCAN_STEP))
+        for i in range(1, n + 1):
+            t = min(i * SCAN_STEP, THETA_OV_LIMIT)
+            try:
+                q = model.assemble(theta_ov=sign * t, seed=q)
+            except AssemblyError:
+                fail = t
+                break
+            ok = t
+        if fail is not None:
+            while fail - ok > CLOSING_TOL:
+                mid = 0.5 * (ok + fail)
+                try:
+                    q = model.assemble(theta_ov=sign * mid, seed=q)
+                    ok = mid
+                except AssemblyError:
+                    fail = mid
+        ends.append(sign * ok)
+    out = (ends[1], ends[0])
+    try:
+        _closing_cache[model] = out
+    except TypeError:
+        pass
+    return out
 
 
 def settings(**kw) -> cont.ContinuationSettings:
@@ -40,11 +116,17 @@ def retracted_angle(model, p: np.ndarray) -> float:
     return model.roles.retracted_angle.value(p)
 
 
-def structural_angle(model, side: str = "above", bracket_deg=(5.0, 30.0)) -> float:
+def structural_angle(model, side: str = "above", bracket_deg=None) -> float:
     """theta_ov (rad) where the side-stay is straight: dtheta1/dtheta_ov = 0, theta1 at its minimum.
 
-    Found as the root of dtheta1/dtheta_ov (``statics.retraction_slope``: the exact tangent of the
-    closed-loop configurations), bracketed in ``bracket_deg``."""
+    The root of dtheta1/dtheta_ov (``statics.retraction_slope``: the exact tangent of the
+    closed-loop configurations) where it turns from - to + (a minimum of theta1: at theta_ov = 0,
+    where the lock links are straight, theta1 has a maximum), on the given side of theta_ov = 0.
+    Bracketed by a walk out from theta_ov = 0 in ``SCAN_STEP`` steps over the range where the
+    loops close (or inside ``bracket_deg`` = (lo, hi) in degrees from 0, if given); refined by
+    brentq.  Raises NoEquilibriumError naming the range if the side-stay never straightens."""
+    if side not in ("above", "below"):
+        raise GearError(f"structural_angle: side = {str(side)[:20]!r} must be 'above' or 'below'")
     sign = 1.0 if side == "above" else -1.0
     seed = [None]
 
@@ -53,33 +135,123 @@ def structural_angle(model, side: str = "above", bracket_deg=(5.0, 30.0)) -> flo
         seed[0] = q
         return statics.retraction_slope(model, q) * sign
 
-    return sign * brentq(slope, bracket_deg[0] * DEG, bracket_deg[1] * DEG, xtol=1e-12)
+    if bracket_deg is not None:
+        lo, hi = (checks.number(v, "structural_angle: bracket_deg") * DEG for v in bracket_deg)
+        grid = np.linspace(lo, hi, max(2, int(math.ceil((hi - lo) / SCAN_STEP)) + 1))
+        end = hi
+    else:
+        # from just off 0 (the slope vanishes at theta_ov = 0 on a symmetric gear) outwards
+        grid = (np.arange(int(math.ceil(THETA_OV_LIMIT / SCAN_STEP))) + 0.25) * SCAN_STEP
+        end = None
+    prev = None
+    for t in grid:
+        try:
+            g = slope(float(t))
+        except AssemblyError:
+            end = prev[0] if prev is not None else 0.0
+            break
+        if prev is not None and prev[1] < 0.0 <= g:
+            a, b = prev[0], float(t)
+            if g == 0.0:
+                return sign * b
+            return sign * bracketed_root(slope, a, b, "the straight side-stay (dtheta1/dtheta_ov = 0)")
+        prev = (float(t), g)
+    else:
+        end = float(grid[-1]) if end is None else end
+    start = float(grid[0])
+    raise NoEquilibriumError(
+        f"the side-stay never straightens (dtheta1/dtheta_ov never turns from - to +) between theta_ov = "
+        f"{math.degrees(sign * start):.2f} and {math.degrees(sign * end):.2f} deg ({side} over-centre"
+        f"{', where the loops stop closing' if bracket_deg is None else ''})")
 
 
-def overcentre_at_theta1(model, theta1: float, bracket: tuple[float, float]) -> float:
-    """theta_ov (rad) in ``bracket`` where the strut angle is ``theta1`` (e.g. 0: the gear exactly down)."""
-    return brentq(lambda t: model.retraction_angle(model.assemble(theta_ov=t)) - theta1, *bracket, xtol=1e-12)
+def overcentre_at_theta1(model, theta1: float, bracket: tuple[float, float] | None = None) -> float:
+    """theta_ov (rad) where the strut angle is ``theta1`` (e.g. 0: the gear exactly down): the
+    first crossing walking up from ``bracket[0]`` to ``bracket[1]`` (default the above piece:
+    from the straight side-stay to where the loops stop closing) in ``SCAN_STEP`` steps, refined
+    by brentq.  Raises AssemblyError naming the range if theta1 never reaches the value there."""
+    theta1 = checks.number(theta1, "overcentre_at_theta1: theta1 (rad)")
+    if bracket is None:
+        bracket = (structural_angle(model) + 1e-6, closing_range(model)[1])
+    lo, hi = (checks.number(v, "overcentre_at_theta1: bracket (rad)") for v in bracket)
+    grid = np.linspace(lo, hi, max(2, int(math.ceil(abs(hi - lo) / SCAN_STEP)) + 1))
+    seed, prev, seen = None, None, []
+
+    def f(t, s=None):
+        return model.retraction_angle(model.assemble(theta_ov=t, seed=s)) - theta1
+
+    for t in grid:
+        try:
+            q = model.assemble(theta_ov=float(t), seed=seed)
+        except AssemblyError:
+            break
+        v = model.retraction_angle(q) - theta1
+        seen.append(v + theta1)
+        if prev is not None and prev[1] * v <= 0.0:
+            if v == 0.0:
+                return float(t)
+            s0 = prev[2]
+            return bracketed_root(lambda u: f(u, s0), prev[0], float(t), f"theta1 = {math.degrees(theta1):.4f} deg")
+        seed, prev = q, (float(t), v, q)
+    span = (f" (theta1 from {math.degrees(min(seen)):.4f} to {math.degrees(max(seen)):.4f} deg there)"
+            if seen else "")
+    raise AssemblyError(f"theta1 never reaches {math.degrees(theta1):.4f} deg between theta_ov = "
+                        f"{math.degrees(lo):.2f} and {math.degrees(hi):.2f} deg{span}")
 
 
 def lock(model, p: np.ndarray, theta_s: float) -> tuple[np.ndarray, np.ndarray]:
     """The lock without stops at the parameters p (usually F_u = 0, M_act = 0): the stable
-    equilibrium on the below piece nearest its far end (theta_ov0 is its theta_ov).  Returns
-    (x, p); raises NoEquilibriumError if the spring does not lock the gear."""
+    equilibrium on the below piece (``pieces``: from where the loops stop closing to -theta_s) nearest the
+    locked band, where the links come to rest falling from it (theta_ov0 is its theta_ov).
+    Returns (x, p); raises NoEquilibriumError if the spring does not lock the gear."""
+    p = checks.parameters(model, p, "lock: p")
+    theta_s = checks.number(theta_s, "lock: theta_s (rad)")
+    lo, hi = pieces(model, theta_s)["below"]
     try:
-        eq = statics.stable_equilibrium(model, p, -100 * DEG, -theta_s - 0.5 * DEG, n=60)
+        eq = statics.stable_equilibrium(model, p, lo, hi, n=_grid_count(lo, hi), pick="last")
     except NoEquilibriumError:
-        raise NoEquilibriumError("no stable below-over-centre equilibrium: the spring does not lock "
-                                 "this gear") from None
+        raise NoEquilibriumError(f"no stable below-over-centre equilibrium (theta_ov from {math.degrees(lo):.1f} "
+                                 f"to {math.degrees(hi):.1f} deg): the spring does not lock this gear") from None
     return eq.x, np.asarray(p, float).copy()
 
 
-def equilibria_at(model, p: np.ndarray, theta_s: float, theta1_max: float, n: int = 240) -> list:
+#: the widest spacing (rad) of the grids that bracket equilibria (``lock``, ``equilibria_at``):
+#: an equilibrium pair closer than this (near a fold) can be missed
+EQUILIBRIUM_SPACING = 1.5 * DEG
+
+
+#: the fewest grid points of a piece in ``equilibria_at`` (the locked band's halves are narrow)
+LOCKED_GRID = 30
+
+
+def _grid_count(lo: float, hi: float, spacing: float = EQUILIBRIUM_SPACING, minimum: int = 8) -> int:
+    return max(minimum, int(math.ceil(abs(hi - lo) / spacing)) + 1)
+
+
+def pieces(model, theta_s: float) -> dict:
+    """The four pieces of the configuration curve, piece -> (lo, hi) theta_ov (rad): ``below``
+    and ``above`` out to ``END_MARGIN`` short of where the loops stop closing, the two halves of
+    ``locked`` around 0 (``folds.piece_of``)."""
+    lo, hi = closing_range(model)
+    return {"below": (lo + END_MARGIN, -theta_s - 1e-6), "locked_below": (-theta_s + 1e-6, -1e-6),
+            "locked_above": (1e-6, theta_s - 1e-6), "above": (theta_s + 1e-6, hi - END_MARGIN)}
+
+
+def equilibria_at(model, p: np.ndarray, theta_s: float, theta1_max: float, n: int | None = None) -> list:
     """Every equilibrium at the parameters p over the whole configuration curve, piece by piece
-    (``statics.Equilibrium``: theta_ov, x, stiffness), leaving out states past theta1_max."""
+    (``statics.Equilibrium``: theta_ov, x, stiffness), leaving out states past theta1_max.  Each
+    piece's grid is at most ``EQUILIBRIUM_SPACING`` apart, and at least ``LOCKED_GRID`` points on
+    each half of the narrow locked band (``n``: a total number of grid points instead, shared by
+    the pieces in proportion to their widths)."""
+    p = checks.parameters(model, p, "equilibria_at: p")
+    theta_s = checks.number(theta_s, "equilibria_at: theta_s (rad)")
+    theta1_max = checks.number(theta1_max, "equilibria_at: theta1_max (rad)")
+    ranges = [r for r in pieces(model, theta_s).values() if r[1] > r[0]]
+    total = sum(hi - lo for lo, hi in ranges)
     out = []
-    for lo, hi in ((-THETA_OV_LIMIT, -theta_s - 1e-6), (-theta_s + 1e-6, -1e-6), (1e-6, theta_s - 1e-6),
-                   (theta_s + 1e-6, THETA_OV_LIMIT)):
-        out += statics.equilibria(model, p, lo, hi, n // 4, xtol=1e-12, theta1_max=theta1_max)
+    for lo, hi in ranges:
+        m = _grid_count(lo, hi, minimum=LOCKED_GRID) if n is None else max(4, int(round(n * (hi - lo) / total)))
+        out += statics.equilibria(model, p, lo, hi, m, xtol=1e-12, theta1_max=theta1_max)
     return out
 
 
@@ -106,6 +278,9 @@ def trace_moment_branch(model, p: np.ndarray, theta_start: float, theta_s: float
                         moment_bounds=MOMENT_BOUNDS, **opts) -> cont.Branch:
     """Equilibria theta_ov vs the retraction moment at the parameters p (moment free), through
     theta_start (rad), traced both ways on the piece of the curve that holds theta_start."""
+    theta_start = checks.number(theta_start, "trace_moment_branch: theta_start (rad)")
+    theta_s = checks.number(theta_s, "trace_moment_branch: theta_s (rad)")
+    theta1_max = checks.number(theta1_max, "trace_moment_branch: theta1_max (rad)")
     moment = model.roles.retraction_moment.name
     x0, p0 = model.static_state(theta_start, p, free=moment)
     prob = equilibrium_problem(model, x0, p0)

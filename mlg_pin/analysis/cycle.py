@@ -4,7 +4,9 @@ Schedule (Fig. 4): unlock (F_u 0 -> F_unlock at M_act = 0), retraction (M_act up
 reaches the retracted angle), release (F_u -> 0 at that moment), extension (M_act down).  The gear
 follows its stable equilibrium by continuation; where that equilibrium ends at a fold it snaps to
 the next stable equilibrium in the direction it was moving (a saddle-node: the state goes on
-through where the stable/unstable pair vanished), or onto the lock-link stops if they come first.
+through where the stable/unstable pair vanished), or onto the lock-link stops if they come first,
+or onto the up-lock if the strut reaches the retracted angle first (a snap that would land past
+the up-lock: the up-lock catches the strut, and its reaction holds it there).
 
 Positions reported as in Fig. 6: U1-U4 with the lock links above over-centre (F_u = F_unlock:
 U1 unlocked at M_act = 0, U2 and U3 at 1/3 and 2/3 of the retracted angle, U4 retracted) and
@@ -19,14 +21,13 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
 
 import continuation as cont
 
-from ..errors import NoEquilibriumError
-from ..model import statics
-from .branches import (DEG, THETA_OV_LIMIT, equilibria_at, lock, retracted_angle, settings, structural_angle,
-                       trace_moment_branch)
+from ..errors import AssemblyError, NoEquilibriumError
+from ..model import checks, statics
+from .branches import (DEG, SCAN_STEP, THETA_OV_LIMIT, bracketed_root, closing_range, equilibria_at, lock,
+                       retracted_angle, settings, structural_angle, trace_moment_branch)
 from .folds import Fold, fold_from_branch, piece_of
 from .problems import equilibrium_problem
 
@@ -38,7 +39,8 @@ class Position:
     theta_ov: float          # rad
     retraction_moment: float  # N*m
     unlock_force: float      # N
-    stop_reaction: float | None = None   # N*m, when resting on the stops
+    stop_reaction: float | None = None   # N*m: the stops' reaction when resting on them (name "stop"),
+    #                                      the up-lock's about the strut hinge when caught by it ("uplock")
     x: np.ndarray | None = None
 
     def as_dict(self) -> dict:
@@ -75,10 +77,44 @@ def _pos(model, name, x, p, stop_reaction=None) -> Position:
                     r.retraction_moment.value(p), r.unlock_force.value(p), stop_reaction, x)
 
 
+def uplock_landing(model, p, x_from, theta_from: float, direction: float, theta1_max: float):
+    """Where a snap from theta_ov = ``theta_from`` (rad) moving in ``direction`` (+1/-1) meets the
+    up-lock: the first theta_ov along the curve where theta1 reaches ``theta1_max``, walked in
+    ``SCAN_STEP`` steps up to where the loops stop closing (None if it is not reached).  Returns
+    (x, reaction): the state held there, its force balance closed by the up-lock's reaction moment
+    about the strut hinge (the retraction moment's joint: N*m, negative holding the strut back)."""
+    lo, hi = closing_range(model)
+    end = hi if direction > 0 else lo
+    n = max(2, int(math.ceil(abs(end - theta_from) / SCAN_STEP)) + 1)
+    grid = np.linspace(theta_from, end, n)
+    seed, prev = x_from, None
+    for t in grid:
+        try:
+            q = model.assemble(theta_ov=float(t), seed=seed)
+        except AssemblyError:
+            return None
+        v = model.retraction_angle(q) - theta1_max
+        if prev is not None and prev[1] < 0.0 <= v:
+            s0 = prev[2]
+            t_up = bracketed_root(lambda u: model.retraction_angle(model.assemble(theta_ov=u, seed=s0)) - theta1_max,
+                                  prev[0], float(t), "the up-lock's strut angle")
+            moment = model.roles.retraction_moment
+            xu, pu = model.static_state(t_up, p, free=moment.name, seed=s0)
+            return xu, float(moment.value(pu) - moment.value(p))
+        seed, prev = q, (float(t), v, q)
+    return None
+
+
 def follow(model, x, p, param, target, theta_s, theta1_max, stop_angle=None, max_jumps=4):
     """Quasi-static path: continue in ``param`` towards ``target``; at a fold of the stable
-    branch, snap to the next stable equilibrium (or the stop).  Returns (x, p, branches, jumps,
-    on_stop)."""
+    branch, snap to the next stable equilibrium (or the stop, or the up-lock at ``theta1_max``:
+    the path ends there).  Returns (x, p, branches, jumps, on_stop)."""
+    x = checks.state(model, x, "follow: x")
+    p = checks.parameters(model, p, "follow: p")
+    if not (isinstance(target, float) and math.isinf(target)):     # +/-inf: no bound, until retracted or a fold
+        target = checks.number(target, f"follow: target {param}")
+    theta_s = checks.number(theta_s, "follow: theta_s (rad)")
+    theta1_max = checks.number(theta1_max, "follow: theta1_max (rad)")
     ip = model.param_index(param)
     branches, jumps = [], []
     on_stop = False
@@ -96,6 +132,11 @@ def follow(model, x, p, param, target, theta_s, theta1_max, stop_angle=None, max
         if not (lps and br.status == cont.StopStatus.SPECIAL_POINT):
             branches.append(br)
             x, p = br.x[-1].copy(), br.p[-1].copy()
+            if br.status in (cont.StopStatus.MAX_STEPS, cont.StopStatus.CORRECTOR_FAILED):
+                # short of the target for want of steps, not for a reason of the mechanism: the
+                # state is not the one asked for
+                raise NoEquilibriumError(f"the stable branch in {param} stopped at {param} = {p[ip]:.6g} before "
+                                         f"{target:.6g} ({br.stop_reason})")
             break
         # the stable path ends at the fold: keep the branch up to it
         lp = lps[0]
@@ -117,9 +158,23 @@ def follow(model, x, p, param, target, theta_s, theta1_max, stop_angle=None, max
             on_stop = True
             break
         if not eqs:
-            raise NoEquilibriumError(f"no stable equilibrium to snap to after the fold at {param} = {p[ip]:.6g}")
+            # no stable state ahead before the retracted angle: the snap carries the strut to the
+            # up-lock if the curve gets there (a stiff spring's fold near the straight side-stay
+            # can need more moment than any state short of the up-lock resists)
+            up = uplock_landing(model, p, x, th_lp, s, theta1_max) if s != 0 else None
+            if up is None:
+                raise NoEquilibriumError(
+                    f"no stable equilibrium to snap to after the fold at {param} = {p[ip]:.6g} (theta_ov = "
+                    f"{math.degrees(th_lp):.2f} deg, moving {'up' if s > 0 else 'down'}): none with theta1 below "
+                    f"{math.degrees(theta1_max):.2f} deg, and the curve does not reach the up-lock")
+            x = up[0]
+            jumps.append((before, _pos(model, "uplock", x, p, up[1])))
+            break
         x = eqs[0].x
         jumps.append((before, _pos(model, "landing", x, p)))
+    else:
+        raise NoEquilibriumError(f"the path in {param} snapped {max_jumps + 1} times before {target:.6g} "
+                                 f"(last at {param} = {p[ip]:.6g}): no quasi-static path to follow")
     return x, p, branches, jumps, on_stop
 
 
@@ -131,14 +186,17 @@ def _at_theta1(model, br: cont.Branch, theta1: float, name: str) -> Position:
     for i in range(len(t1) - 1):
         if (t1[i] - theta1) * (t1[i + 1] - theta1) <= 0 and t1[i] != t1[i + 1]:
             f = lambda t: model.retraction_angle(model.assemble(theta_ov=t, seed=br.x[i])) - theta1  # noqa: E731
-            t = brentq(f, th[i], th[i + 1], xtol=1e-12)
+            t = bracketed_root(f, th[i], th[i + 1], f"{name}: theta1 = {math.degrees(theta1):.2f} deg on the branch")
             x, pe = model.static_state(t, br.p[i], seed=br.x[i])
             return _pos(model, name, x, pe)
-    raise ValueError(f"the branch does not reach theta1 = {math.degrees(theta1):.2f} deg")
+    raise NoEquilibriumError(f"{name}: the traced branch does not reach theta1 = {math.degrees(theta1):.2f} deg "
+                             f"(theta1 from {math.degrees(np.min(t1)):.3f} to {math.degrees(np.max(t1)):.3f} deg "
+                             f"on it)")
 
 
 def retraction_cycle(model, unlock_force: float = 6000.0, p: np.ndarray | None = None) -> Cycle:
     """Play the paper's schedule on the model; see the module docstring."""
+    unlock_force = checks.number(unlock_force, "retraction_cycle: unlock_force (N)")
     roles = model.roles
     F, M = roles.unlock_force.name, roles.retraction_moment.name
     p = model.parameter_vector(base=p, **{F: 0.0, M: 0.0})
@@ -156,6 +214,11 @@ def retraction_cycle(model, unlock_force: float = 6000.0, p: np.ndarray | None =
     x, pu, brs, jumps, _ = follow(model, xD1, pD1, F, unlock_force, theta_s, theta1_ret)
     stages.append(Stage("unlock", brs, jumps))
     positions["U1"] = _pos(model, "U1", x, pu)
+    if piece_of(positions["U1"].theta_ov, theta_s) != "above":
+        raise NoEquilibriumError(f"the cycle's unlock force {unlock_force:g} N leaves the lock links at theta_ov = "
+                                 f"{math.degrees(positions['U1'].theta_ov):.2f} deg, not above over-centre (the "
+                                 f"side-stay is straight at {math.degrees(theta_s):.2f} deg): the retraction cannot "
+                                 f"start")
 
     # the two branches of Fig. 5
     above = trace_moment_branch(model, pu, model.overcentre_angle(x), theta_s, theta1_ret + 5 * DEG)

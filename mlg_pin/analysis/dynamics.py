@@ -67,10 +67,11 @@ import pinocchio as pin
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from ..errors import AssemblyError
-from ..model import statics
+from ..errors import AssemblyError, GearError, InputError
+from ..model import checks, statics
 from ..model.points import _cross
 from ..units import DEG
+from .branches import closing_range
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -293,19 +294,33 @@ class GearDynamics:
     def simulate(self, theta0: float, ramps, t_end: float, p: np.ndarray | None = None,
                  theta_dot0: float = 0.0, snap_rate: float = 0.05, quiet_time: float = 1.0,
                  rtol: float = 1e-7, atol: float = 1e-9, max_step: float = np.inf, method: str = "RK45",
-                 stop_at_retracted: bool = True, theta_max: float = 170 * DEG,
+                 stop_at_retracted: bool = True, theta_max: float | None = None,
                  stop_at_snap: bool = False, theta_exit: float | None = None) -> Simulation:
         """Integrate from (theta0, theta_dot0) at t = 0 to t_end (s) with the parameters ``p``
         (default: the file's) overridden by ``ramps`` (a LinearRamp or a list of them).
 
         Ends early when the strut reaches the up-lock's angle (if ``stop_at_retracted``), when
-        |theta_ov| exceeds ``theta_max``, or (``stop_at_snap``) when |theta_dot| first exceeds
-        ``snap_rate``, or when theta_ov rises through ``theta_exit``.  ``snap_rate`` (rad/s) and
-        ``quiet_time`` (s) define a snap (module docstring).  On the lock-link stop the state is
-        held (inelastic landing) until the free acceleration turns positive.  Output points are
-        the integrator's steps (``max_step`` bounds them).
+        |theta_ov| exceeds ``theta_max`` (default: theta_ov leaves the range where the loops close,
+        ``branches.closing_range``; past it theta_ov is no coordinate of the curve), or
+        (``stop_at_snap``) when |theta_dot| first exceeds ``snap_rate``, or when theta_ov rises
+        through ``theta_exit``.  ``snap_rate`` (rad/s) and ``quiet_time`` (s) define a snap
+        (module docstring).  On the lock-link stop the state is held (inelastic landing) until
+        the free acceleration turns positive.  Output points are the integrator's steps
+        (``max_step`` bounds them).
         """
         g = self.gear
+        theta0 = checks.number(theta0, "simulate: theta0 (rad)")
+        theta_dot0 = checks.number(theta_dot0, "simulate: theta_dot0 (rad/s)")
+        t_end = checks.positive(t_end, "simulate: t_end (s)")
+        if theta_max is None:
+            c_lo, c_hi = closing_range(g)
+            th_lo, th_hi = c_lo + 0.1 * DEG, c_hi - 0.1 * DEG
+        else:
+            theta_max = checks.positive(theta_max, "simulate: theta_max (rad)")
+            th_lo, th_hi = -theta_max, theta_max
+        if not th_lo < theta0 < th_hi:
+            raise InputError(f"simulate: theta0 = {math.degrees(theta0):.2f} deg is outside theta_ov = "
+                             f"{math.degrees(th_lo):.2f}..{math.degrees(th_hi):.2f} deg (where the loops close)")
         ramps = [ramps] if isinstance(ramps, LinearRamp) else list(ramps)
         base = g.parameter_vector() if p is None else np.asarray(p, float).copy()
         idx = [(g.param_index(r.param), r) for r in ramps]
@@ -335,7 +350,7 @@ class GearDynamics:
         ev_fast.terminal, ev_fast.direction = True, 1
 
         def ev_range(t, y):
-            return theta_max - abs(y[0])
+            return min(y[0] - th_lo, th_hi - y[0])
         ev_range.terminal = True
 
         def ev_exit(t, y):
@@ -383,7 +398,7 @@ class GearDynamics:
             hit = [k for k, e in enumerate(sol.t_events) if len(e)]
             ev = events[hit[0]]
             if ev is ev_range:
-                status = f"theta_ov left +/-{math.degrees(theta_max):.0f} deg"
+                status = f"theta_ov left {math.degrees(th_lo):.1f}..{math.degrees(th_hi):.1f} deg"
                 break
             if ev is ev_exit:
                 status = f"theta_ov passed {math.degrees(theta_exit):.1f} deg"
@@ -427,7 +442,12 @@ class GearDynamics:
         for a, b in zip(grid[:-1], grid[1:]):
             fb = f(b)
             if prev <= 0 < fb:
-                return brentq(f, a, b, xtol=1e-9)
+                try:
+                    return brentq(f, a, b, xtol=1e-9)
+                except GearError:
+                    raise
+                except ValueError:          # f(a) re-evaluated a hair above 0: the release is at a
+                    return a
             prev = fb
         return t_end
 
@@ -484,6 +504,11 @@ def moment_ramp(gear, unlock_force: float, moment_start: float, moment_end: floa
     velocity; the first snap's start moment is the time-domain estimate of the fold.
     ``stop_after_snap`` ends the run at the snap's start (a fold search then costs one quasi-static
     approach); the run also ends when the strut is retracted (no snap: ``snap_moment`` None)."""
+    unlock_force = checks.number(unlock_force, "moment_ramp: unlock_force (N)")
+    moment_start = checks.number(moment_start, "moment_ramp: moment_start (N*m)")
+    moment_end = checks.number(moment_end, "moment_ramp: moment_end (N*m)")
+    rate = checks.positive(abs(checks.number(rate, "moment_ramp: rate (N*m/s)")), "moment_ramp: |rate| (N*m/s)")
+    theta_bracket = tuple(checks.number(t, "moment_ramp: theta_bracket (rad)") for t in theta_bracket)
     dyn = GearDynamics(gear) if dyn is None else dyn
     roles = gear.roles
     M = roles.retraction_moment.name

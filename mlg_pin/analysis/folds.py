@@ -119,21 +119,34 @@ def fold_search(model, p: np.ndarray, lo: float, hi: float, n: int = 48, free: s
     p for theta_ov in (lo, hi) (rad): the local extrema of ``free`` along a grid of ``n`` static
     states, each located by Newton on the minimally augmented fold system
     (``continuation.locate_fold``).  Sorted by theta_ov."""
+    from ..errors import AssemblyError
+    from ..model import checks
     from .problems import equilibrium_problem
 
+    p = checks.parameters(model, p, "fold_search: p")
+    lo, hi = checks.number(lo, "fold_search: lo (rad)"), checks.number(hi, "fold_search: hi (rad)")
+    n = checks.count(n, "fold_search: n", minimum=3)
     free = model.roles.retraction_moment.name if free is None else free
     ip = model.param_index(free)
     grid = np.linspace(lo, hi, n)
     states, vals, seed = [], [], None
     for th in grid:
-        x, pe = model.static_state(float(th), p, free=free, seed=seed)
+        try:
+            x, pe = model.static_state(float(th), p, free=free, seed=seed)
+        except AssemblyError:
+            # the loops do not close there, or ``free`` drops out of the balance (the moment at a
+            # straight side-stay): a gap in the grid, no extremum is read across it
+            states.append(None)
+            vals.append(np.nan)
+            seed = None
+            continue
         seed = x[: model.nq]
         states.append((x, pe))
         vals.append(pe[ip])
     d = np.diff(vals)
     out = []
     for i in range(1, len(d)):
-        if np.sign(d[i - 1]) == np.sign(d[i]):
+        if not (np.isfinite(d[i - 1]) and np.isfinite(d[i])) or np.sign(d[i - 1]) == np.sign(d[i]):
             continue
         x, pe = states[i]
         prob = equilibrium_problem(model, x, pe)

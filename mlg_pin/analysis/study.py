@@ -8,15 +8,16 @@ any model of the protocol (``mlg_pin.model.protocol.Model``); the report lives i
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import paper
-from ..errors import GearError
+from ..errors import AssemblyError, GearError
 from ..model import statics
-from .branches import DEG, lock as find_lock, overcentre_at_theta1, structural_angle
+from .branches import closing_range, lock as find_lock, overcentre_at_theta1, structural_angle
 from .cycle import Cycle, retraction_cycle
 from .spring_study import hold_force_curve, table2_cases
 from .unlock import (critical_unlock, fold_locus, fold_locus_near_cusp, locked_region_edges, operating_angle,
@@ -27,7 +28,7 @@ from .unlock import (critical_unlock, fold_locus, fold_locus_near_cusp, locked_r
 class Analysis:
     name: str
     structural_angle: float
-    overcentre_at_theta1_zero: float
+    overcentre_at_theta1_zero: float        # NaN where the strut never reaches theta1 = 0 above over-centre
     lock_x: np.ndarray
     lock_p: np.ndarray
     initial_overcentre_angle: float
@@ -66,7 +67,11 @@ def analyze(model, name: str = "exact", progress=None) -> Analysis:
     p = model.parameter_vector(**{roles.unlock_force.name: 0.0, roles.retraction_moment.name: 0.0})
     tick(STEPS[0])
     theta_s = structural_angle(model)
-    theta_ov_down = overcentre_at_theta1(model, 0.0, (theta_s + 1e-6, 60 * DEG))
+    try:
+        theta_ov_down = overcentre_at_theta1(model, 0.0, (theta_s + 1e-6, closing_range(model)[1]))
+    except AssemblyError:
+        # a gear whose side-stay straightens with the strut past theta1 = 0 never reaches it
+        theta_ov_down = math.nan
     lock = find_lock(model, p, theta_s)
     stop = statics.stop_state(model, p) if roles.stop_angle.present else None
     lap("lock")

@@ -35,8 +35,9 @@ from scipy.optimize import brentq
 
 from .. import paper
 from ..errors import GearError
-from ..model import statics
+from ..model import checks, statics
 from ..units import DEG
+from .branches import closing_range
 from .folds import Cusp, Fold, moment_line, piece_of
 
 
@@ -114,10 +115,23 @@ class Sweep:
         return curve_point(self.model, s, self.p, seed=self.nearest(s).x)
 
 
-def sweep(model, p=None, lo=-80 * DEG, hi=80 * DEG, step=1.0 * DEG) -> Sweep:
-    """Evaluate ``curve_point`` on a midpoint grid of theta_ov (avoids theta_ov = 0, where the
-    symmetric geometry has theta1' = 0 exactly), walking outwards from +30 deg with seeds."""
-    p = model.defaults.copy() if p is None else np.asarray(p, float).copy()
+#: the sweep's default window of theta_ov (rad): the stretch the cross-check compares (the
+#: regions count folds inside it only); cut to where the loops close (``branches.closing_range``)
+WINDOW = (-80 * DEG, 80 * DEG)
+
+
+def sweep(model, p=None, lo=None, hi=None, step=1.0 * DEG) -> Sweep:
+    """Evaluate ``curve_point`` on a midpoint grid of theta_ov from lo to hi (rad; default
+    ``WINDOW`` cut to where the loops close), avoiding theta_ov = 0 (where the symmetric geometry
+    has theta1' = 0 exactly), walking outwards from +30 deg with seeds."""
+    p = model.defaults.copy() if p is None else checks.parameters(model, p, "sweep: p")
+    c_lo, c_hi = closing_range(model)
+    lo = max(WINDOW[0], c_lo) if lo is None else checks.number(lo, "sweep: lo (rad)")
+    hi = min(WINDOW[1], c_hi) if hi is None else checks.number(hi, "sweep: hi (rad)")
+    step = checks.positive(step, "sweep: step (rad)")
+    if not hi - lo >= 2 * step:
+        raise GearError(f"sweep: theta_ov from {math.degrees(lo):.2f} to {math.degrees(hi):.2f} deg holds no "
+                        f"two steps of {math.degrees(step):g} deg")
     n = int(round((hi - lo) / step))
     grid = lo + step * (np.arange(n) + 0.5)
     start = int(np.argmin(np.abs(grid - 30 * DEG)))
@@ -143,9 +157,20 @@ def _sign_changes(s, f):
     return out
 
 
-def _refine(sw, fun, s0, s1, xtol=1e-10):
+def _root(f, s0, s1, what, xtol):
+    """brentq on a grid bracket; a one-line GearError (not scipy's message) if it does not hold."""
+    try:
+        return brentq(f, s0, s1, xtol=xtol, rtol=1e-12)
+    except GearError:
+        raise
+    except ValueError as exc:
+        raise GearError(f"sweep: {what} has no sign change to refine between theta_ov = {math.degrees(s0):.4f} "
+                        f"and {math.degrees(s1):.4f} deg ({exc})") from None
+
+
+def _refine(sw, fun, s0, s1, xtol=1e-10, what="a root"):
     """brentq on fun(CurvePoint) between two grid neighbours."""
-    return brentq(lambda s: fun(sw.at(s)), s0, s1, xtol=xtol, rtol=1e-12)
+    return _root(lambda s: fun(sw.at(s)), s0, s1, what, xtol)
 
 
 # ----------------------------------------------------------------------------- observables
@@ -160,7 +185,8 @@ def locked_edges(sw: Sweep) -> tuple[float, float]:
     above = [i for i in mins if s[i] > 0]
     below = [i for i in mins if s[i + 1] < 0]
     if not above or not below:
-        raise GearError("no straight side-stay (theta1 minimum) on both sides of theta_ov = 0 in the sweep")
+        raise GearError(f"no straight side-stay (theta1 minimum) on both sides of theta_ov = 0 in the sweep "
+                        f"(theta_ov from {math.degrees(s[0]):.1f} to {math.degrees(s[-1]):.1f} deg)")
     f = lambda c: c.dtheta1
     ia, ib = above[0], below[-1]
     sw.cache["edges"] = (_refine(sw, f, s[ib], s[ib + 1]), _refine(sw, f, s[ia], s[ia + 1]))
@@ -197,6 +223,7 @@ def folds(sw: Sweep, F_u: float, refine: bool = True) -> list[Fold]:
     """Folds in M_act at fixed F_u along the whole sweep (zeros of psi = (a' + F_u b') theta1'^2),
     refined by brentq (``refine=False``: grid resolution, linear interpolation).  Their piece is
     given by the sweep's locked edges when both were found."""
+    F_u = checks.number(F_u, "folds: F_u (N)")
     s = sw.s
     psi = np.array([c.psi(F_u) for c in sw.points])
     out = []
@@ -268,7 +295,7 @@ def cusp(sw: Sweep, side="above", h=2e-4) -> Cusp:
     if d0 * d1 > 0:       # the extremum is between k-1 and k or k and k+1: narrow by the middle
         dm = d(s[k])
         s0, s1 = (s[k - 1], s[k]) if d0 * dm < 0 else (s[k], s[k + 1])
-    r = brentq(d, s0, s1, xtol=1e-9)
+    r = _root(d, s0, s1, f"dF_fold/dtheta_ov at the {side} cusp", 1e-9)
     Fc = _fold_force_at(sw, r)
     # one-sided slopes at two step sizes: at a smooth extremum they shrink with the step (~ F'' h/2),
     # at a corner (a kink of the formulation) they stay finite
@@ -291,6 +318,7 @@ def operating_state(sw: Sweep, F_u: float) -> float:
     starting at theta_ov0, the state follows the unlock curve F_unlock(s) upwards; where that curve
     has a maximum below F_u the links snap to the next stable point.  So it is the first s above
     theta_ov0 where F_unlock(s) reaches F_u from below."""
+    F_u = checks.number(F_u, "operating_state: F_u (N)")
     s0 = initial_overcentre_angle(sw)
     if F_u <= 0:
         return s0
@@ -316,6 +344,7 @@ def region(sw: Sweep, F_u: float) -> str:
       * s* < lo: below over-centre, the same with theta_ov decreasing (theta1' < 0):
         ``below_incomplete`` or ``below_unlocked``.
     Only folds within the sweep count (|theta_ov| up to 80 deg by default)."""
+    F_u = checks.number(F_u, "region: F_u (N)")
     lo, hi = locked_edges(sw)
     s_star = operating_state(sw, F_u)
     if lo < s_star < hi:

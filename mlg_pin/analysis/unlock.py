@@ -24,13 +24,13 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
 
 import continuation as cont
 
-from ..errors import ConvergenceError
-from .branches import (DEG, MOMENT_BOUNDS, lock as find_lock, retracted_angle, settings, structural_angle,
-                       trace_both_ways, trace_moment_branch)
+from ..errors import AssemblyError, ConvergenceError, GearError, InputError, NoEquilibriumError
+from ..model import checks
+from .branches import (DEG, MOMENT_BOUNDS, bracketed_root, closing_range, lock as find_lock, retracted_angle, settings,
+                       structural_angle, trace_both_ways, trace_moment_branch)
 from .cycle import follow
 from .folds import Cusp, fold_from_branch, moment_line, piece_of
 from .problems import equilibrium_problem
@@ -58,9 +58,26 @@ def _zero_loads(model, p):
     return model.parameter_vector(base=p, **{r.unlock_force.name: 0.0, r.retraction_moment.name: 0.0})
 
 
+#: where the branches of an unlock case are started (rad): Fig. 7's +/-45 deg, or the middle of
+#: the piece where a gear's piece does not hold it
+CASE_START = 45 * DEG
+
+
+def _piece_start(model, piece: str, theta_s: float) -> float:
+    lo, hi = closing_range(model)
+    a, b = (theta_s, hi) if piece == "above" else (lo, -theta_s)
+    th = CASE_START if piece == "above" else -CASE_START
+    return th if a + 1 * DEG < th < b - 1 * DEG else 0.5 * (a + b)
+
+
 def unlock_case(model, unlock_force: float, p: np.ndarray | None = None, theta_s: float | None = None,
                 lock=None) -> UnlockCase:
     """One of Fig. 7's panels: branches at this unlock force with their folds, and the region."""
+    unlock_force = checks.number(unlock_force, "unlock_case: unlock_force (N)")
+    if unlock_force < 0:            # positive unlocks (the role's sign): a negative one locks harder
+        raise InputError(f"unlock_case: unlock_force = {unlock_force:g} N must be >= 0 (a positive unlock force "
+                         f"drives the lock links towards unlocked)")
+    theta_s = checks.optional_number(theta_s, "unlock_case: theta_s (rad)")
     roles = model.roles
     F, M = roles.unlock_force.name, roles.retraction_moment.name
     p = _zero_loads(model, p)
@@ -70,23 +87,32 @@ def unlock_case(model, unlock_force: float, p: np.ndarray | None = None, theta_s
         lock = find_lock(model, p, theta_s)
     x, pu, _, _, _ = follow(model, lock[0], lock[1], F, unlock_force, theta_s, t1max)
     start = model.overcentre_angle(x)
-    # retraction: the moment up until retracted (or until the moment bound: locked)
-    x2, pr, brs, jumps, _ = follow(model, x, pu, M, MOMENT_BOUNDS[1], theta_s, t1max)
-    retracted = model.retraction_angle(x2) > 0.9 * t1max
     side = piece_of(start, theta_s)
-    if side == "locked" or not retracted:
+    jumps = []
+    if side == "locked":
+        # the moment that moves the strut grows without bound at both edges of the band
         region = "locked"
     else:
-        region = f"{side}_{'incomplete' if jumps else 'unlocked'}"
+        # retraction: the moment up, with no bound, until the strut is retracted (the up-lock):
+        # on the above or below piece the stable state moves away from the straight side-stay as
+        # the moment rises, and a fold can need any moment (it grows without bound as the start
+        # nears theta_s), so a fixed moment bound would call an unlocked gear locked
+        x2, pr, brs, jumps, _ = follow(model, x, pu, M, math.inf, theta_s, t1max)
+        retracted = model.retraction_angle(x2) > 0.9 * t1max
+        region = f"{side}_{'incomplete' if jumps else 'unlocked'}" if retracted else "locked"
     snaps = [(a.retraction_moment, a.theta_ov, b.theta_ov) for a, b in jumps]
+    # the traced branches show every fold the retraction met
+    window = max([MOMENT_BOUNDS[1]] + [1.5 * abs(m) for m, _, _ in snaps])
 
     branches, folds = {}, []
-    for piece, th0 in (("above", 45 * DEG), ("below", -45 * DEG)):
-        br = trace_moment_branch(model, pu.copy(), th0, theta_s, t1max + 5 * DEG)
+    for piece in ("above", "below"):
+        br = trace_moment_branch(model, pu.copy(), _piece_start(model, piece, theta_s), theta_s, t1max + 5 * DEG,
+                                 moment_bounds=(-window, window))
         branches[piece] = br
         folds += [fold_from_branch(model, br, lp, piece) for lp in br.points("LP")]
     if side == "locked":
-        branches["locked"] = trace_moment_branch(model, pu, start, theta_s, t1max + 5 * DEG)
+        branches["locked"] = trace_moment_branch(model, pu, start, theta_s, t1max + 5 * DEG,
+                                                 moment_bounds=(-window, window))
     folds.sort(key=lambda f: f.theta_ov)
     return UnlockCase(float(unlock_force), region, folds, branches, start, snaps)
 
@@ -95,12 +121,16 @@ def unlock_curve(model, p: np.ndarray | None = None, theta_start: float = 25 * D
                  force_bounds=(0.0, 8000.0)) -> cont.Branch:
     """The unlock curve (Fig. 10's thin lines): equilibria at zero moment as the unlock force
     varies, traced both ways from theta_ov = theta_start (the paper starts at 25 deg)."""
+    theta_start = checks.number(theta_start, "unlock_curve: theta_start (rad)")
+    force_bounds = tuple(checks.number(v, "unlock_curve: force_bounds (N)") for v in force_bounds)
     F = model.roles.unlock_force.name
     p = model.parameter_vector(base=p, **{model.roles.retraction_moment.name: 0.0})
     x0, p0 = model.static_state(theta_start, p, free=F)
     prob = equilibrium_problem(model, x0, p0)
+    # the curve's window of the configuration: where the loops close, the strut short of the up-lock
     return trace_both_ways(prob, F, bounds={F: force_bounds},
-                           observable_bounds={"theta_ov": (-100 * DEG, 120 * DEG), "theta1": (-1 * DEG, 60 * DEG)})
+                           observable_bounds={"theta_ov": closing_range(model),
+                                              "theta1": (-1 * DEG, retracted_angle(model, p0))})
 
 
 def operating_angle(model, p: np.ndarray, unlock_force: float, theta_s: float, theta_max: float) -> float | None:
@@ -108,6 +138,9 @@ def operating_angle(model, p: np.ndarray, unlock_force: float, theta_s: float, t
     over-centre, between the straight side-stay and theta_max: on the unlock curve F_u(theta_ov).
     At the critical unlock force this is the other reading of the paper's "critical unlock angle"
     (the position of the gear, rather than of the cusp)."""
+    unlock_force = checks.number(unlock_force, "operating_angle: unlock_force (N)")
+    theta_s = checks.number(theta_s, "operating_angle: theta_s (rad)")
+    theta_max = checks.number(theta_max, "operating_angle: theta_max (rad)")
     role = model.roles.unlock_force
     p = model.parameter_vector(base=p, **{model.roles.retraction_moment.name: 0.0})
     f = lambda t: role.value(model.static_state(t, p, free=role.name)[1]) - unlock_force  # noqa: E731
@@ -115,7 +148,7 @@ def operating_angle(model, p: np.ndarray, unlock_force: float, theta_s: float, t
     vals = [f(t) for t in grid]
     for i in range(len(grid) - 1):
         if np.sign(vals[i]) != np.sign(vals[i + 1]):
-            return float(brentq(f, grid[i], grid[i + 1], xtol=1e-12))
+            return float(bracketed_root(f, grid[i], grid[i + 1], f"the operating angle at F_u = {unlock_force:g} N"))
     return None
 
 
@@ -126,6 +159,7 @@ def locked_region_edges(model, p: np.ndarray | None = None, theta_s: float | Non
     fold moment goes to infinity."""
     role = model.roles.unlock_force
     p = model.parameter_vector(base=p, **{model.roles.retraction_moment.name: 0.0})
+    theta_s = checks.optional_number(theta_s, "locked_region_edges: theta_s (rad)")
     theta_s = structural_angle(model) if theta_s is None else theta_s
     return {side: role.value(model.static_state(th, p, free=role.name)[1])
             for side, th in (("above", theta_s), ("below", -theta_s))}
@@ -149,7 +183,10 @@ def fold_locus_near_cusp(model, cusp: Cusp, below: float = 0.97):
     (the two folds are then a few degrees either side of the cusp angle); None if none is found."""
     roles = model.roles
     p = model.parameter_vector(base=cusp.p, **{roles.unlock_force.name: below * cusp.critical_unlock_force})
-    x, pe = model.static_state(cusp.critical_unlock_angle - 4 * DEG, p, free=roles.retraction_moment.name)
+    try:
+        x, pe = model.static_state(cusp.critical_unlock_angle - 4 * DEG, p, free=roles.retraction_moment.name)
+    except GearError:           # e.g. 4 deg below the cusp is the straight side-stay: no start there
+        return None
     prob = equilibrium_problem(model, x, pe)
     fp = cont.locate_fold(prob, x, prob.p_dict(pe), param=roles.retraction_moment.name)
     if not fp.converged:
@@ -157,18 +194,46 @@ def fold_locus_near_cusp(model, cusp: Cusp, below: float = 0.97):
     return fold_locus(model, fp)
 
 
+#: the fold-locus scan of the cusp's start: from this far past the straight side-stay (rad; the
+#: moment lines are singular at it), in steps of FOLD_LOCUS_STEP along the piece
+FOLD_LOCUS_OFFSET = 4 * DEG
+FOLD_LOCUS_STEP = 3 * DEG
+
+
 def _fold_locus_guess(model, p, theta_s, side="above"):
-    """A start for the cusp solve: the fold locus F_u(theta) = -a'/b' on a coarse theta_ov grid
-    (``folds.moment_line``), and its maximum."""
+    """A start for the cusp solve: the fold locus F_u(theta) = -a'/b' (``folds.moment_line``) on a
+    coarse theta_ov grid walked out from the straight side-stay along the piece, over its stretch
+    of one sign next to the locked band (past it the locus has poles where b' = 0), and its
+    extremum there (a maximum above over-centre, a minimum below, as ``sweep.cusp``)."""
     sign = 1.0 if side == "above" else -1.0
-    grid = sign * np.linspace(theta_s + 4 * DEG, theta_s + 70 * DEG, 23)
-    best, seed = None, None
+    end = sign * closing_range(model)[0 if sign < 0 else 1] - 1 * DEG
+    n = int(math.floor((end - theta_s - FOLD_LOCUS_OFFSET) / FOLD_LOCUS_STEP)) + 1
+    if n < 1:
+        raise NoEquilibriumError(f"no fold locus to start the cusp solve from: the {side} piece ends at theta_ov = "
+                                 f"{math.degrees(sign * (end + 1 * DEG)):.2f} deg, within "
+                                 f"{math.degrees(FOLD_LOCUS_OFFSET):g} deg of the straight side-stay")
+    grid = sign * (theta_s + FOLD_LOCUS_OFFSET + FOLD_LOCUS_STEP * np.arange(n))
+    best, seed, first = None, None, None
     for th in grid:
-        line = moment_line(model, float(th), p, seed=seed)
+        try:
+            line = moment_line(model, float(th), p, seed=seed)
+        except (AssemblyError, np.linalg.LinAlgError):
+            if best is not None:
+                break
+            seed = None
+            continue
         seed = line.x[: model.nq]
         fu = line.fold_force()
-        if np.isfinite(fu) and (best is None or fu > best[1]):
+        if not np.isfinite(fu) or (first is not None and np.sign(fu) != first):
+            if best is not None:
+                break
+            continue
+        first = np.sign(fu) if first is None else first
+        if best is None or sign * fu > sign * best[1]:
             best = (th, fu)
+    if best is None:
+        raise NoEquilibriumError(f"no fold locus on the {side} piece to start the cusp solve from (theta_ov from "
+                                 f"{math.degrees(grid[0]):.2f} to {math.degrees(grid[-1]):.2f} deg)")
     th, fu = best
     roles = model.roles
     return model.static_state(th, model.parameter_vector(base=p, **{roles.unlock_force.name: fu}),
@@ -186,7 +251,14 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
     roles = model.roles
     M, F = roles.retraction_moment.name, roles.unlock_force.name
     p = model.parameter_vector(base=p)
+    if side not in ("above", "below"):
+        raise GearError(f"critical_unlock: side = {str(side)[:20]!r} must be 'above' or 'below'")
+    tol = checks.positive(tol, "critical_unlock: tol")
+    if guess is not None:
+        guess = (checks.state(model, guess[0], "critical_unlock: guess x"),
+                 checks.parameters(model, guess[1], "critical_unlock: guess p"))
     if guess is None:
+        theta_s = checks.optional_number(theta_s, "critical_unlock: theta_s (rad)")
         theta_s = structural_angle(model) if theta_s is None else theta_s
         guess = _fold_locus_guess(model, p, theta_s, side)
     x0, p0 = guess

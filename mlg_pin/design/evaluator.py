@@ -21,10 +21,25 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import paper
-from ..errors import GearError
+from ..errors import GearError, InputError
 from ..analysis.branches import lock as find_lock, structural_angle
 from ..analysis.unlock import critical_unlock
 from ..units import DEG
+
+
+def _design_bounds(bounds) -> np.ndarray:
+    """The design box (3 x 2, SI): finite, each low end below its high end (the scaled variables
+    divide by the width)."""
+    try:
+        b = np.array(bounds, float)
+    except (TypeError, ValueError):
+        raise InputError("DesignEvaluator: bounds must be three (low, high) pairs of numbers") from None
+    if b.shape != (3, 2):
+        raise InputError(f"DesignEvaluator: bounds has shape {b.shape}, expected (3, 2): (low, high) of k, l_u, s_l")
+    if not np.all(np.isfinite(b)) or not np.all(b[:, 0] < b[:, 1]):
+        i = int(np.flatnonzero(~(np.isfinite(b).all(axis=1) & (b[:, 0] < b[:, 1])))[0])
+        raise InputError(f"DesignEvaluator: bounds[{i}] = ({b[i, 0]:g}, {b[i, 1]:g}) must be finite with low < high")
+    return b
 
 
 class DesignError(GearError):
@@ -152,9 +167,9 @@ class DesignEvaluator:
                                                               roles.retraction_moment.name: 0.0})
         self.idx = [r.index for r in roles.spring]
         self.iF, self.iM = roles.unlock_force.index, roles.retraction_moment.index
-        self.bounds = np.array(bounds, float)
+        self.bounds = _design_bounds(bounds)
         if warm not in ("previous", "nearest"):
-            raise ValueError("warm must be 'previous' or 'nearest'")
+            raise InputError(f"DesignEvaluator: warm = {str(warm)[:20]!r} must be 'previous' or 'nearest'")
         self.warm = warm
         self.theta_s = structural_angle(self.model) if theta_s is None else theta_s
         self._cache: dict[bytes, DesignEvaluation] = {}

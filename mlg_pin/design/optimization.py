@@ -21,6 +21,7 @@ from scipy.optimize import NonlinearConstraint, differential_evolution, minimize
 
 from .. import paper
 from ..errors import GearError
+from ..model import checks
 from ..units import DEG
 from .evaluator import Counts, DesignError, DesignEvaluation, DesignEvaluator
 
@@ -114,6 +115,8 @@ def optimize(evaluator: DesignEvaluator | None = None, target_deg: float | None 
     scaled variables, from ``starts`` (default: the default design + Sobol points).  The target is
     the default design's theta_ov0 unless given.  Each start after the first is solved with its own
     evaluator state (warm starts along its own path)."""
+    target_deg = checks.optional_number(target_deg, "optimize: target_deg")
+    tol_deg = checks.positive(tol_deg, "optimize: tol_deg")
     ev = evaluator or DesignEvaluator()
     c0, t0 = ev.counts.copy(), time.perf_counter()
     if target_deg is None:
@@ -194,6 +197,8 @@ def constraint_scan(ev: DesignEvaluator, target: float, n_lu: int = 10, n_sl: in
     theta_ov0 = target (the equilibrium at a prescribed theta_ov with k free: linear in k, so this
     1-D root is exact), kept if inside the k bounds and if the lock found from the design (Newton +
     scan, as for any design) is that equilibrium; then F_uc there.  Rows are warm-started."""
+    target = checks.number(target, "constraint_scan: target (rad)")
+    tol = checks.positive(tol, "constraint_scan: tol (rad)")
     c0, t0 = ev.counts.copy(), time.perf_counter()
     lus = np.linspace(*ev.bounds[1], n_lu)
     sls = np.linspace(*ev.bounds[2], n_sl)
@@ -257,6 +262,8 @@ def genetic_baseline(model=None, base=None, target: float | None = None, tol: fl
     solved only for designs that satisfy it), no gradient polish.  Its own evaluator warm-starts
     each design from the nearest one evaluated so far.  Budget: popsize * 3 designs per generation,
     ``maxiter`` generations."""
+    target = checks.optional_number(target, "genetic_baseline: target (rad)")
+    tol = checks.positive(tol, "genetic_baseline: tol (rad)")
     ev = DesignEvaluator(model, base, bounds=bounds, warm="nearest")
     c0, t0 = ev.counts.copy(), time.perf_counter()
     if target is None:
@@ -299,6 +306,8 @@ def tradeoff_curve(ev: DesignEvaluator, start: DesignEvaluation, angles_deg, tol
     """The optimal F_uc for each lock angle theta_ov0 (deg), each optimum warm-started from the
     previous one (continuation of the optimum in the target).  ``start`` is an optimum near the
     first angle; entries are DesignEvaluations or None (no feasible optimum)."""
+    angles_deg = [checks.number(a, "tradeoff_curve: angles_deg") for a in angles_deg]
+    tol_deg = checks.positive(tol_deg, "tradeoff_curve: tol_deg")
     out = []
     prev = start.design
     for a in angles_deg:
@@ -315,11 +324,13 @@ def sensitivity_at(ev: DesignEvaluator, e: DesignEvaluation, tolerances=(100.0, 
     """How F_uc and theta_ov0 move with each variable at a design, and what a manufacturing
     tolerance costs: a +/-tolerance (100 N/m, 1 mm, 1 mm by default) gives +/-|dF/dX| * tol."""
     out = {}
-    units = ("N_per_N_per_m", "N_per_m", "N_per_m")
+    # the variables' SI units as key suffixes (stiffness N/m, free length m, attachment m): every
+    # number of the JSON says its unit in its key
+    var_units = ("N_per_m", "m", "m")
     for i, n in enumerate(ev.variables):
-        out[n] = dict(tolerance=float(tolerances[i]),
-                      **{f"dF_uc_d{n}_{units[i]}": float(e.grad_force[i])},
-                      **{f"dtheta_ov0_d{n}_deg_per_unit": float(e.grad_angle[i] / DEG)},
+        out[n] = dict(**{f"tolerance_{var_units[i]}": float(tolerances[i])},
+                      **{f"dF_uc_d{n}_N_per_{var_units[i]}": float(e.grad_force[i])},
+                      **{f"dtheta_ov0_d{n}_deg_per_{var_units[i]}": float(e.grad_angle[i] / DEG)},
                       force_change_for_tolerance_N=float(abs(e.grad_force[i]) * tolerances[i]),
                       angle_change_for_tolerance_deg=float(abs(e.grad_angle[i]) * tolerances[i] / DEG))
     return out
