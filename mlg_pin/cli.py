@@ -136,6 +136,46 @@ def parse_overrides(items, gear) -> dict[str, float]:
     return out
 
 
+#: the largest |angle| (deg) an angle option accepts: beyond it the value is almost certainly a
+#: typo (and inf or 1e300 would wrap around or overflow deep in the model)
+MAX_ANGLE_DEG = 180.0
+
+
+def angle_deg(text: str) -> float:
+    """argparse type: a finite angle in degrees within +-MAX_ANGLE_DEG."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number (degrees)") from None
+    if not (math.isfinite(v) and abs(v) <= MAX_ANGLE_DEG):
+        raise argparse.ArgumentTypeError(f"'{text}' is not an angle in [-{MAX_ANGLE_DEG:g}, {MAX_ANGLE_DEG:g}] deg")
+    return v
+
+
+def count(lo: int, hi: int):
+    """argparse type factory: an integer in [lo, hi]."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{v} is not in [{lo}, {hi}]")
+        return v
+    return parse
+
+
+def positive(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"'{text}' is not a finite positive number")
+    return v
+
+
 def _si(gear, name, text):
     """A value for parameter ``name`` written like --set (SI, or with a unit)."""
     return parse_overrides([f"{name}={text}"], gear)[name]
@@ -200,11 +240,13 @@ def cmd_analyze(args):
 
     Writes DIR/summary.json, DIR/report.md, figures (PNG), the branches (JSON + NPZ, reloadable
     with continuation.Branch.load) and DIR/viewer.html (the animated cycle, works offline).
-    Everything is staged and moved into DIR at the end: an interrupted run leaves no
-    half-written file."""
+    DIR (made if missing) is checked before any work; everything is staged and committed into
+    DIR at the end as one unit: an interrupted run leaves the old outputs or the new ones, never
+    a mix.  A second run writing to the same DIR is refused while one runs."""
     from .report.analyze import print_summary, run_analyze
-    s = run_analyze(args.out, urdf=args.urdf, progress=not args.quiet,
-                    with_paper_model=not args.no_paper_model, viewer=not args.no_viewer)
+    with _stop_signals():               # SIGTERM/SIGHUP unwind too: workers ended, staging removed
+        s = run_analyze(args.out, urdf=args.urdf, progress=not args.quiet,
+                        with_paper_model=not args.no_paper_model, viewer=not args.no_viewer)
     print_summary(s, args.out)
 
 
@@ -215,10 +257,21 @@ def cmd_trace(args):
     there (any parameter the balances are linear in: a force, a moment, a spring's stiffness or
     free length; default --param itself when it is one of them, else the retraction moment);
     then pseudo-arclength continuation in --param between --min and --max (values as for --set:
-    SI or with a unit), both ways unless --one-way.  Writes OUT.json + OUT.npz
-    (continuation.Branch.load(OUT)) and prints the branch summary."""
-    from .analysis.trace import trace
+    SI or with a unit), both ways unless --one-way.  Without --min/--max the bounds are the start
+    value +- 10 x max(|start|, |its value in the file|) (if both are ~0: +- 10 x the unit's
+    typical size, 1e4 N*m, 1e3 N, 1e3 N/m, 0.1 m), clipped to the minimum the gear file declares
+    (e.g. k >= 0); the bounds used are printed.  Every trace also stops where the strut angle
+    theta1 leaves [-1 deg, --theta1-max] (default 80 deg: a window of the trace, not a limit of
+    the model, past the up-lock at theta1_retracted where the retraction ends) or where
+    |theta_ov| exceeds 175 deg (past it the links fold back).
+    A parameter the equilibrium does not depend on at the start (e.g. stop_angle) is refused.
+    Writes OUT.json + OUT.npz (continuation.Branch.load(OUT); SI units recorded) and prints the
+    branch summary: angles in deg, forces in N, moments in N*m."""
+    from .analysis.trace import summary, trace
+    from .files import check_output_stem, save_branch
 
+    if args.out is not None:            # PATH.json + PATH.npz: checked before the work
+        args.out = check_output_stem(args.out)
     gear, p = load_gear(args)
     model = gear
     if args.model == "paper":
@@ -230,15 +283,15 @@ def cmd_trace(args):
     if args.free is not None and args.free not in model.affine_parameters:
         raise CliError(f"--free {args.free}: the balances are not linear in it; choose one of "
                        f"{', '.join(model.affine_parameters)}")
-    lo = _si(gear, name, args.min) if args.min is not None else -math.inf
-    hi = _si(gear, name, args.max) if args.max is not None else math.inf
-    if not lo < hi:
+    lo = _si(gear, name, args.min) if args.min is not None else None
+    hi = _si(gear, name, args.max) if args.max is not None else None
+    if lo is not None and hi is not None and not lo < hi:
         raise CliError(f"--min must be below --max (got {lo:g} and {hi:g} in SI)")
-    br = trace(model, name, math.radians(args.theta_ov), p, free=args.free, bounds=(lo, hi),
-               max_steps=args.max_steps, one_way=args.one_way)
+    t = trace(model, name, math.radians(args.theta_ov), p, free=args.free, bounds=(lo, hi),
+              max_steps=args.max_steps, one_way=args.one_way, theta1_max=math.radians(args.theta1_max))
     if args.out:
-        br.save(args.out)
-    print(br)
+        save_branch(t.branch, args.out)
+    print(summary(model, t))
     if args.out:
         print(f"wrote {args.out}.json and {args.out}.npz")
 
@@ -249,11 +302,19 @@ def cmd_optimize(args):
 
     Writes DIR/optimization.json and its figures.  If DIR holds a `mlg analyze` report, the result
     is added to DIR/summary.json ("optimization") and to DIR/report.md."""
+    from .files import OutputDir
     from .report.analyze import merge_optimization
-    from .report.optimize import print_optimization, run_optimize
-    r = run_optimize(args.out, urdf=args.urdf, progress=not args.quiet, quick=args.quick)
+    from .report.optimize import OPTIMIZE_FILES, print_optimization, run_optimize
+    merged_files = ("summary.json", "report.md")
+    od = OutputDir(args.out, files=OPTIMIZE_FILES + merged_files)     # checked before the work
+    # one lock and one commit for the study and its merge: a concurrent analyze is refused
+    # instead of erasing the merge, and the folder never holds the study without its merge
+    with _stop_signals(), od:
+        r = run_optimize(args.out, urdf=args.urdf, progress=not args.quiet, quick=args.quick, output=od)
+        merged = merge_optimization(args.out, r, output=od)
+        od.commit("optimize", shared=merged_files)
     print_optimization(r)
-    if merge_optimization(args.out, r):
+    if merged:
         print(f"added the optimization to {args.out}/summary.json and {args.out}/report.md")
 
 
@@ -267,6 +328,13 @@ def main(argv=None) -> int:
     except (GearError, continuation.ContinuationError, ValueError, CliError, ViewerError) as exc:
         msg = " ".join(str(exc).split()) or type(exc).__name__
         print(f"{PROG}: error: {msg}", file=sys.stderr)
+        return 2
+    except ArithmeticError as exc:
+        # a blow-up no check foresaw (OverflowError, ZeroDivisionError, FloatingPointError): still
+        # one line, saying it is numerical and which input range to suspect
+        msg = " ".join(str(exc).split()) or type(exc).__name__
+        print(f"{PROG}: error: numerical failure ({type(exc).__name__}: {msg}); an input is too large "
+              f"or out of range for the model", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
@@ -287,26 +355,36 @@ register("analyze", cmd_analyze,
          arg("--quiet", action="store_true", help="no progress bar"))
 register("trace", cmd_trace, SET,
          arg("--param", required=True, metavar="NAME", help="continuation parameter (e.g. M_act, F_u, k, s_l)"),
-         arg("--theta-ov", metavar="DEG", type=float, default=40.0,
+         arg("--theta-ov", metavar="DEG", type=angle_deg, default=40.0,
              help="over-centre angle of the start state (deg, default %(default)s)"),
          arg("--free", default=None, metavar="NAME",
              help="parameter solved at the start so that the gear balances there: a force, a moment, "
                   "a spring's stiffness or free length (default: --param if it is one of them, else "
                   "the retraction moment)"),
-         arg("--min", metavar="VALUE", default=None, help="lower bound of --param (SI or with a unit; write --min=-20kN*m for a negative value)"),
-         arg("--max", metavar="VALUE", default=None, help="upper bound of --param (SI or with a unit)"),
-         arg("--max-steps", type=int, default=600, help="steps per direction (default %(default)s)"),
+         arg("--min", metavar="VALUE", default=None,
+             help="lower bound of --param (SI or with a unit; write --min=-20kN*m for a negative value; "
+                  "default: start - 10 x max(|start|, |file value|), not below the declared "
+                  "minimum)"),
+         arg("--max", metavar="VALUE", default=None,
+             help="upper bound of --param (SI or with a unit; default: start + 10 x max(|start|, "
+                  "|file value|))"),
+         arg("--theta1-max", metavar="DEG", type=angle_deg, default=80.0,
+             help="stop where the strut angle theta1 exceeds this (deg, default %(default)s: past the "
+                  "up-lock, theta1_retracted, where the retraction ends; the lower end is -1 deg)"),
+         arg("--max-steps", metavar="N", type=count(1, 100000), default=600,
+             help="steps per direction, 1..100000 (default %(default)s)"),
          arg("--one-way", action="store_true", help="continue only towards increasing --param"),
          arg("--model", choices=["exact", "paper"], default="exact", help="model (default %(default)s)"),
          arg("--out", metavar="PATH", default=None, help="write the branch to PATH.json + PATH.npz"))
 register("info", cmd_info, SET)
 register("view", cmd_view, SET,
-         arg("--theta-ov", metavar="DEG", type=float, default=None,
+         arg("--theta-ov", metavar="DEG", type=angle_deg, default=None,
              help="over-centre angle to assemble and show first (deg; default: the stop angle)"),
-         arg("--sweep-to", metavar="DEG", type=float, default=40.0,
+         arg("--sweep-to", metavar="DEG", type=angle_deg, default=40.0,
              help="end of the theta_ov sweep, above over-centre (deg, default %(default)s)"),
-         arg("--frames", metavar="N", type=int, default=61, help="frames in the sweep (default %(default)s)"),
-         arg("--fps", type=float, default=20.0, help="frames per second (default %(default)s)"),
+         arg("--frames", metavar="N", type=count(2, 10000), default=61,
+             help="frames in the sweep, 2..10000 (default %(default)s)"),
+         arg("--fps", type=positive, default=20.0, help="frames per second, > 0 (default %(default)s)"),
          arg("--no-block", action="store_true", help="play the sweep once and exit"))
 
 

@@ -63,7 +63,10 @@ def split_number(text: str) -> tuple[float, str]:
     m = _NUMBER.match(text)
     if m is None:
         raise UnitError(f"'{text.strip()}' is not a number")
-    return float(m.group(1)), m.group(2)
+    value = float(m.group(1))
+    if not math.isfinite(value):                    # e.g. 1e400: beyond double precision
+        raise UnitError(f"'{text.strip()}' is out of the floating-point range")
+    return value, m.group(2)
 
 
 def parse_quantity(text: str, expected_si: str) -> float:
@@ -79,3 +82,11 @@ def parse_quantity(text: str, expected_si: str) -> float:
     if expected_si == "rad" and abs(value) > 2 * math.pi:
         raise UnitError(f"'{text.strip()}': plain numbers are SI (rad); write {text.strip()}deg for degrees")
     return value
+
+
+def show_si(value: float, si: str) -> str:
+    """A value of SI unit ``si`` as text with its unit, for the command line's output: angles in
+    degrees (labelled), every other quantity in SI ('3101.9 N*m'); six significant digits."""
+    if si == "rad":
+        return f"{math.degrees(value):.6g} deg"
+    return f"{value:.6g}" if si in ("1", "") else f"{value:.6g} {si}"

@@ -434,9 +434,9 @@ def test_mlg_trace_reports_the_closed_form_fold(tmp_path, extra):
     r = run("trace", "--urdf", URDF, "--param", MOMENT, "--theta-ov", "100", "--min", "0", "--max", "60",
             "--out", stem, *extra)
     assert r.returncode == 0, r.stderr
-    lps = re.findall(r"LP at hinge_moment = (\S+)\s+theta_ov = (\S+)", r.stdout)
+    lps = re.findall(r"LP at hinge_moment = (\S+) N\*m\s+theta_ov = (\S+) deg", r.stdout)
     assert len(lps) == 1, r.stdout
-    m, t = map(float, lps[0])
+    m, t = float(lps[0][0]), math.radians(float(lps[0][1]))      # printed in N*m and deg
     # the summary prints 6 significant digits: half a unit of the last one
     assert m == pytest.approx(m_fold, rel=5e-6)
     assert t == pytest.approx(t_fold, rel=5e-6)

@@ -1,4 +1,4 @@
-"""The live viewer: meshcat's web server on localhost, showing the gear and playing frames.
+"""The live viewer: meshcat's web server on 127.0.0.1 only, showing the gear and playing frames.
 
 The server is a subprocess in its own session that ``LiveViewer.close()`` kills by PID (meshcat
 0.3.2's ``Visualizer.close()`` does not stop it); on Linux the kernel also kills it if this
@@ -38,8 +38,9 @@ def _drain(stream) -> None:
 
 
 def _start_meshcat_server(timeout: float):
-    """``python -m meshcat.servers.zmqserver`` as meshcat starts it, plus: the kernel kills it
-    when we die, its output is drained (never blocks on a full pipe), startup has a timeout.
+    """meshcat's server as meshcat starts it, but through ``meshcat_server.py`` so that every
+    socket listens on 127.0.0.1 only (meshcat's own listens on all interfaces), plus: the kernel
+    kills it when we die, its output is drained (never blocks on a full pipe), startup has a timeout.
     Returns the Popen with ``zmq_url`` and ``web_url`` attributes."""
     import selectors
     import subprocess
@@ -48,7 +49,9 @@ def _start_meshcat_server(timeout: float):
 
     env = dict(os.environ)
     env["PYTHONPATH"] = os.path.dirname(os.path.dirname(os.path.abspath(meshcat.__file__)))
-    proc = subprocess.Popen([sys.executable, "-u", "-m", "meshcat.servers.zmqserver"],
+    # our wrapper of meshcat's server: the same server, but its web port listens on 127.0.0.1 only
+    server = os.path.join(os.path.dirname(os.path.abspath(__file__)), "meshcat_server.py")
+    proc = subprocess.Popen([sys.executable, "-u", server],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
                             env=env, start_new_session=True,
                             preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
@@ -235,7 +238,10 @@ def serve_sweep(gear, p: np.ndarray, theta_ov: float | None, sweep_to: float, n_
     if not fps > 0:
         raise ValueError(f"--fps must be positive, got {fps:g}")
     q = gear.assemble(theta_ov=theta)
-    frames = theta_sweep_frames(gear, p, start=stop, stop=sweep_to, n=n_frames)
+    # absurd loads (--set k=1e300) overflow to inf/NaN, which the panel shows as such: no
+    # RuntimeWarning lines on stderr
+    with np.errstate(over="ignore", invalid="ignore"):
+        frames = theta_sweep_frames(gear, p, start=stop, stop=sweep_to, n=n_frames)
     r = gear.roles
     start = ViewerFrame(q, r.unlock_force.value(p) if r.unlock_force.present else 0.0,
                         r.retraction_moment.value(p), "assembled")
