@@ -120,7 +120,8 @@ def tables(s: dict, proj: dict) -> str:
         if h["limit_points"]:
             return f"{len(h['limit_points'])} limit points at " + ", ".join(f"{lp['value']:.4g}" for lp in h["limit_points"])
         lf = h["linear_fit"]
-        return f"no limit point; linear fit slope {lf['slope']:.4g} N/unit, R^2 = {lf['r_squared']:.6f}"
+        return (f"no limit point; linear fit slope {lf['slope']:.4g} {lf.get('slope_unit', 'N per SI unit')}, "
+                f"R^2 = {lf['r_squared']:.6f}")
     for i, (he, hp) in enumerate(zip(s["hold_force"], sp["hold_force"])):
         out.append(f"| {he['parameter']} | {paper.HOLD_FORCE_SHAPE[i]} | {desc(hp)} | {desc(he)} |")
     return "\n".join(out)

@@ -12,8 +12,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from continuation.plotting import plot_branch  # noqa: E402
-
 from ..files import save_figure  # noqa: E402
 
 
@@ -29,9 +27,147 @@ def _save(fig, path):
         plt.close(fig)
 
 
-def _moment_branch(ax, br, color, label=None):
-    return plot_branch(br, y=np.degrees(br.observables["theta_ov"]), x=br.param_values(str(br.param)) / 1e3,
-                       ax=ax, color=color, label=label, annotate=False, lw=1.6)
+def _title(label: str, what: str) -> str:
+    """'exact model: what the figure shows' (the label alone used to replace the description)."""
+    return f"{label}: {what}" if label else what
+
+
+# ----------------------------------------------------------------------------- dense branches
+#: samples per continuation step when a branch is drawn (the steps are sized for the corrector,
+#: not for the eye: drawn as a polyline, the curves show kinks)
+PER_STEP = 12
+
+
+def _unknowns(br) -> np.ndarray | None:
+    """The branch's unknowns z = (x, continuation parameter(s)) per point, the space its tangents
+    live in (a fold curve: (x, p1, p2)); None if the tangents do not match."""
+    names = br.params if br.kind == "folds" and br.params else (str(br.param),)
+    z = np.column_stack([br.x] + [br.param_values(n) for n in names])
+    t = getattr(br, "tangent", None)
+    if t is None or np.shape(t) != z.shape or len(z) < 2 or not np.all(np.diff(br.arclength) > 0):
+        return None
+    return z
+
+
+def _linear_map(z: np.ndarray, t: np.ndarray, q: np.ndarray):
+    """(c, q0) with q = q0 + c.(z - z[0]) at every point, if q is linear in the unknowns (the
+    parameters are; theta_ov is, in both models: a joint angle or the difference of two), so that
+    c.t is the true dq/ds; None otherwise.  First a map on one or two unknowns that the points pin
+    down (more points than coefficients; the paper model has more unknowns than a branch has
+    points, so a general fit would leave tangent directions unseen), else a general fit if the
+    tangents lie in the span of the chords."""
+    D = z - z[0]
+    dq = q - q[0]
+    n = z.shape[1]
+    sc = np.abs(D).max(axis=0)
+    sc[sc == 0] = 1.0
+    tol = 1e-8 * max(1.0, np.abs(q).max())
+    if np.abs(dq).max() <= tol:
+        return np.zeros(n), q[0]                     # constant
+    if len(z) >= 5:
+        # all one- and two-unknown fits at once (normal equations; each fit is checked on the points)
+        G, g = D.T @ D, D.T @ dq
+        d = np.diag(G)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a1 = np.where(d > 0, g / d, 0.0)
+            r1 = np.abs(D * a1 - dq[:, None]).max(axis=0)
+            if np.nanmin(r1) <= tol:
+                c = np.zeros(n)
+                i = int(np.nanargmin(r1))
+                c[i] = a1[i]
+                return c, q[0]
+            i, j = np.triu_indices(n, 1)
+            det = d[i] * d[j] - G[i, j] ** 2
+            good = det > 1e-12 * d[i] * d[j]
+            ai = (d[j] * g[i] - G[i, j] * g[j]) / det
+            aj = (d[i] * g[j] - G[i, j] * g[i]) / det
+            r2 = np.abs(D[:, i] * ai + D[:, j] * aj - dq[:, None]).max(axis=0)
+            r2[~good | ~np.isfinite(r2)] = np.inf
+        k = int(np.argmin(r2))
+        if r2[k] <= tol:
+            c = np.zeros(n)
+            c[i[k]], c[j[k]] = ai[k], aj[k]
+            return c, q[0]
+    Ds = D / sc
+    cs, *_ = np.linalg.lstsq(Ds, dq, rcond=1e-12)
+    if np.abs(Ds @ cs - dq).max() > tol:
+        return None
+    _, S, Vt = np.linalg.svd(Ds, full_matrices=False)
+    V = Vt[S > 1e-10 * S[0]]
+    ts = t / sc
+    out = ts - (ts @ V.T) @ V
+    if np.linalg.norm(out, axis=1).max() > 1e-6 * max(np.linalg.norm(ts, axis=1).max(), 1e-300):
+        return None
+    return cs / sc, q[0]
+
+
+def dense_branch(br, *values, per_step: int = PER_STEP):
+    """Quantities of a branch (arrays with one value per point) sampled ``per_step`` times per
+    continuation step, for drawing: the unknowns are interpolated by cubic Hermite in arclength
+    with the branch's own tangents (dz/ds at every point), and each quantity is read off the
+    interpolated unknowns through its linear map (``_linear_map``).  Every computed point is kept
+    exactly; a quantity that is not linear in the unknowns is interpolated linearly (no
+    invention).  Returns (dense values..., stable) where ``stable`` (None if the branch has no
+    stability) is the stability of the step each sample lies in."""
+    values = [np.asarray(v, float) for v in values]
+    n = len(br)
+    z = _unknowns(br)
+    tau = np.linspace(0.0, 1.0, per_step + 1)[:-1]
+    seg = np.concatenate([np.repeat(np.arange(n - 1), len(tau)), [n - 2]]) if n > 1 else np.zeros(1, int)
+    tt = np.concatenate([np.tile(tau, n - 1), [1.0]]) if n > 1 else np.zeros(1)
+    out = []
+    if z is not None:
+        t, s = br.tangent, br.arclength
+        h = (s[1:] - s[:-1])[seg][:, None]
+        a, b = tt[:, None], 1.0 - tt[:, None]
+        zd = ((b * b * (1 + 2 * a)) * z[seg] + (a * a * (3 - 2 * a)) * z[seg + 1]
+              + h * (a * b * b) * t[seg] - h * (a * a * b) * t[seg + 1])
+    for v in values:
+        lm = None if z is None else _linear_map(z, br.tangent, v)
+        if lm is None:
+            out.append(v[seg] + tt * (v[np.minimum(seg + 1, n - 1)] - v[seg]))
+        else:
+            c, q0 = lm
+            out.append(q0 + (zd - z[0]) @ c)
+    st = br.stable
+    # the step i -> i+1 takes the style of point i+1, as continuation.plotting draws it
+    out.append(None if st is None else st[np.minimum(seg + 1, n - 1)])
+    return tuple(out)
+
+
+def _draw_dense(ax, xs, ys, stable, color, label=None, lw=1.6):
+    """Stable solid, unstable dashed, runs sharing their end points."""
+    if stable is None:
+        ax.plot(xs, ys, "-", color=color, label=label, lw=lw)
+        return
+    cut = np.flatnonzero(np.diff(stable.astype(int))) + 1
+    first = True
+    for s0, e0 in zip(np.concatenate([[0], cut]), np.concatenate([cut, [len(xs)]])):
+        sl = slice(max(s0 - 1, 0), e0)
+        ax.plot(xs[sl], ys[sl], "-" if stable[s0] else "--", color=color, label=label if first else None, lw=lw)
+        first = False
+
+
+def _end_points(br):
+    return [sp for sp in br.special_points if sp.label == "EP"]
+
+
+def _moment_branch(ax, br, color, label=None, ends=True):
+    """An equilibrium branch in (M_act kN*m, theta_ov deg), densely drawn; its ends marked x."""
+    xs, ys, st = dense_branch(br, br.param_values(str(br.param)) / 1e3, np.degrees(br.observables["theta_ov"]))
+    _draw_dense(ax, xs, ys, st, color, label)
+    if ends:
+        for sp in _end_points(br):
+            ax.plot(sp.p[str(br.param)] / 1e3, math.degrees(sp.observables["theta_ov"]), "x", color="gray", ms=7)
+    return ax
+
+
+def _end_label(branches, xlim) -> str:
+    """Legend text for the x markers: where the visible branch ends are (the trace's limit)."""
+    t1 = sorted({round(math.degrees(sp.observables["theta1"]), 1) for br in branches for sp in _end_points(br)
+                 if "theta1" in sp.observables and xlim[0] <= sp.p[str(br.param)] / 1e3 <= xlim[1]})
+    where = f" at $\\theta_1$ = {', '.join(f'{v:g}' for v in t1)} deg" if t1 else ""
+    return f"end of the traced branch{where} (the trace's limit)"
 
 
 def _mark_folds(ax, br, name="FP"):
@@ -52,6 +188,7 @@ def cycle_figure(cycle, path, title=""):
     """Fig. 5: the retraction and extension cycle."""
     fig, ax = plt.subplots(figsize=(7.5, 5.2))
     moment = str(cycle.above_branch.param)          # the branches are traced in the retraction moment
+    branches = (cycle.above_branch, cycle.below_branch, cycle.extension_branch)
     _moment_branch(ax, cycle.above_branch, ABOVE, "above over-centre, $F_u$ = 6 kN")
     _moment_branch(ax, cycle.below_branch, BELOW, "below over-centre, $F_u$ = 0")
     _moment_branch(ax, cycle.extension_branch, "0.25", "above over-centre, $F_u$ = 0 (extension)")
@@ -61,15 +198,20 @@ def cycle_figure(cycle, path, title=""):
     for st in cycle.stages:
         if st.name in ("unlock", "release"):
             for br in st.branches:
-                ax.plot(br.param_values(moment) / 1e3, np.degrees(br.observables["theta_ov"]), "-",
-                        color=UNLOCK, lw=3, alpha=0.8, label="unlock force alone" if st.name == "unlock" else None)
+                xs, ys, _ = dense_branch(br, br.param_values(moment) / 1e3, np.degrees(br.observables["theta_ov"]))
+                ax.plot(xs, ys, "-", color=UNLOCK, lw=3, alpha=0.8,
+                        label="unlock force alone ($M_{act}$ held)" if st.name == "unlock" else None)
     fu, stp = cycle.fold_up, cycle.stop
     ax.annotate("", xy=(stp.retraction_moment / 1e3, math.degrees(stp.theta_ov)),
                 xytext=(fu.retraction_moment / 1e3, math.degrees(fu.theta_ov)),
                 arrowprops=dict(arrowstyle="->", color="tab:red", lw=1.2, ls=":"))
-    ax.plot(stp.retraction_moment / 1e3, math.degrees(stp.theta_ov), "s", color="tab:blue", ms=6)
-    ax.annotate("stop", (stp.retraction_moment / 1e3, math.degrees(stp.theta_ov)), textcoords="offset points",
-                xytext=(6, -10), fontsize=8, color="tab:blue")
+    # the stop state reached by the snap at FP_u, still at FP_u's moment: not the down-locked
+    # state at M_act = 0 (same theta1 and theta_ov, another stop reaction)
+    stop_label = (f"on the stops after the snap at FP$_u$ ($M_{{act}}$ = {stp.retraction_moment / 1e3:.2f} kN·m"
+                  + (f", stop reaction {stp.stop_reaction:.1f} N·m)" if stp.stop_reaction is not None else ")"))
+    ax.plot(stp.retraction_moment / 1e3, math.degrees(stp.theta_ov), "s", color="tab:blue", ms=6, ls="none",
+            label=stop_label)
+    ax.plot([], [], ":", color="tab:red", label="snap (saddle-node jump)")
     for name, pos in cycle.positions.items():
         if name[:1] in "UD" and len(name) == 2:
             ax.plot(pos.retraction_moment / 1e3, math.degrees(pos.theta_ov), "k.", ms=7)
@@ -77,24 +219,64 @@ def cycle_figure(cycle, path, title=""):
                         textcoords="offset points", xytext=(-14, 5), fontsize=8)
     _moment_axes(ax)
     ax.set_xlim(-5, 30)
-    ax.legend(fontsize=8, loc="lower right")
-    ax.set_title(title or "Retraction and extension cycle")
+    _style_legend_entries(ax, _end_label(branches, ax.get_xlim()))
+    # below the axes: inside, it hid D4
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)
+    ax.set_title(_title(title, "retraction and extension cycle"))
     _save(fig, path)
 
 
-def cases_figure(cases, path, title=""):
-    """Fig. 7: the branches for six unlock forces."""
+def _style_legend_entries(ax, end_label: str):
+    """Legend entries for what every branch figure draws: the line styles and the markers."""
+    ax.plot([], [], "-", color="0.5", label="stable equilibria (solid)")
+    ax.plot([], [], "--", color="0.5", label="unstable equilibria (dashed)")
+    ax.plot([], [], "o", color="tab:red", ms=6, ls="none", label="FP: fold (limit point)")
+    ax.plot([], [], "x", color="gray", ms=7, ls="none", label=end_label)
+
+
+def _region_name(region: str) -> str:
+    return region.replace("_", ", ")
+
+
+def cases_figure(cases, path, title="", theta_s: float | None = None):
+    """Fig. 7: the branches for six unlock forces; ``theta_s`` (rad) the structural angle, for
+    the legend of the locked branch."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
     fig, axes = plt.subplots(2, 3, figsize=(13, 7.5), sharey=True)
+    xlim = (-10, 30)
     for ax, case in zip(axes.flat, cases):
         for piece, br in case.branches.items():
             _moment_branch(ax, br, ABOVE if piece == "above" else BELOW if piece == "below" else UNLOCK)
             _mark_folds(ax, br)
         ax.set_facecolor(REGION_COLOURS[case.region])
-        ax.set_title(f"$F_u$ = {case.unlock_force / 1e3:g} kN: {case.region.replace('_', ', ')}", fontsize=10)
+        ax.set_title(f"$F_u$ = {case.unlock_force / 1e3:g} kN: {_region_name(case.region)}", fontsize=10)
         _moment_axes(ax)
-        ax.set_xlim(-10, 30)
-    fig.suptitle(title or "Equilibria for six unlock forces (stable solid, unstable dashed)")
-    fig.tight_layout()
+        ax.set_xlim(*xlim)
+    branches = [br for c in cases for br in c.branches.values()]
+    handles = [Line2D([], [], color=ABOVE, lw=1.6, label=r"equilibria above over-centre ($\theta_{ov}$ > 0)"),
+               Line2D([], [], color=BELOW, lw=1.6, label=r"equilibria below over-centre ($\theta_{ov}$ < 0)"),
+               Line2D([], [], color="0.3", lw=1.6, ls="-", label="stable (solid)"),
+               Line2D([], [], color="0.3", lw=1.6, ls="--", label="unstable (dashed)"),
+               Line2D([], [], marker="o", color="tab:red", ls="none", ms=6, label="FP: fold (limit point)"),
+               Line2D([], [], marker="x", color="gray", ls="none", ms=7, label=_end_label(branches, xlim))]
+    if any("locked" in c.branches for c in cases):
+        band = "" if theta_s is None else f" ($|\\theta_{{ov}}|$ < {math.degrees(theta_s):.1f} deg)"
+        t1 = max(float(np.degrees(np.abs(c.branches["locked"].observables["theta1"])).max())
+                 for c in cases if "locked" in c.branches)
+        handles.append(Line2D([], [], color=UNLOCK, lw=1.6,
+                              label=f"locked branch: $F_u$ leaves the links near straight{band}; "
+                                    f"$\\theta_1$ stays below {t1:.2g} deg for every $M_{{act}}$ traced"))
+    regions = []
+    for c in cases:
+        if c.region not in regions:
+            regions.append(c.region)
+    handles += [Patch(facecolor=REGION_COLOURS[r], edgecolor="0.6",
+                      label=f"region {_region_name(r)} (panel background)") for r in REGION_COLOURS if r in regions]
+    fig.suptitle(_title(title, "equilibria for six unlock forces $F_u$ (Fig. 7)"))
+    fig.tight_layout(rect=(0, 0.13, 1, 1))
+    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False, bbox_to_anchor=(0.5, 0.0))
     _save(fig, path)
 
 
@@ -104,21 +286,31 @@ def fold_loci_figure(loci, cusps, edges, path, title=""):
     for side, br in loci.items():
         c = ABOVE if side == "above" else BELOW
         moment, force = br.params
-        a1.plot(br.param_values(moment) / 1e3, br.param_values(force) / 1e3, "-", color=c,
-                label=f"folds, {side} over-centre")
-        a2.plot(np.degrees(br.observables["theta_ov"]), br.param_values(force) / 1e3, "-", color=c)
-    for side, cu in cusps.items():
-        a1.plot(cu.retraction_moment / 1e3, cu.critical_unlock_force / 1e3, "*", ms=14, color="tab:red")
+        M, F, T, _ = dense_branch(br, br.param_values(moment) / 1e3, br.param_values(force) / 1e3,
+                                  np.degrees(br.observables["theta_ov"]))
+        a1.plot(M, F, "-", color=c, label=f"folds, {side} over-centre")
+        a2.plot(T, F, "-", color=c, label=f"folds, {side} over-centre")
+    for i, (side, cu) in enumerate(cusps.items()):
+        lab = "cusps (the above one: the critical unlock force)" if i == 0 else None
+        a1.plot(cu.retraction_moment / 1e3, cu.critical_unlock_force / 1e3, "*", ms=14, color="tab:red", ls="none",
+                label=lab)
         a1.annotate(f"cusp {cu.critical_unlock_force / 1e3:.3f} kN", (cu.retraction_moment / 1e3,
                     cu.critical_unlock_force / 1e3), textcoords="offset points", xytext=(8, 4), fontsize=8)
-        a2.plot(math.degrees(cu.critical_unlock_angle), cu.critical_unlock_force / 1e3, "*", ms=14, color="tab:red")
-        a2.annotate(f"{math.degrees(cu.critical_unlock_angle):.1f} deg", (math.degrees(cu.critical_unlock_angle),
-                    cu.critical_unlock_force / 1e3), textcoords="offset points", xytext=(8, 4), fontsize=8)
-    for side, fe in edges.items():
+        a2.plot(math.degrees(cu.critical_unlock_angle), cu.critical_unlock_force / 1e3, "*", ms=14, color="tab:red",
+                ls="none", label=lab)
+        a2.annotate(f"{cu.critical_unlock_force / 1e3:.3f} kN at {math.degrees(cu.critical_unlock_angle):.1f} deg",
+                    (math.degrees(cu.critical_unlock_angle), cu.critical_unlock_force / 1e3),
+                    textcoords="offset points", xytext=(8, 4), fontsize=8)
+    box = dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.85)
+    for i, (side, fe) in enumerate(edges.items()):
         for ax in (a1, a2):
-            ax.axhline(fe / 1e3, color="tab:red", lw=0.8, ls=":")
-        a1.annotate(f"locked-region edge ({side}) {fe / 1e3:.3f} kN", (1, fe / 1e3), fontsize=7,
-                    textcoords="offset points", xytext=(0, 3), color="tab:red")
+            ax.axhline(fe / 1e3, color="tab:red", lw=0.8, ls=":",
+                       label="locked-region edges (side-stay straight)" if i == 0 else None)
+        # inside the locked band (between the two edges), away from the loci, on a white box:
+        # on its line the label was struck through by the locus that runs along it
+        a1.annotate(f"locked-region edge ({side}) {fe / 1e3:.3f} kN", (12, fe / 1e3), fontsize=7,
+                    textcoords="offset points", xytext=(0, -11 if side == "above" else 4), color="tab:red",
+                    bbox=box)
     a1.set_xlabel("retraction moment $M_{act}$ (kN·m)")
     a1.set_ylabel("unlock force $F_u$ (kN)")
     a1.set_xlim(0, 30)
@@ -128,8 +320,9 @@ def fold_loci_figure(loci, cusps, edges, path, title=""):
     a2.set_xlabel(r"over-centre angle at the fold $\theta_{ov}$ (deg)")
     a2.set_ylabel("unlock force $F_u$ (kN)")
     a2.set_ylim(0, 8)
+    a2.legend(fontsize=8, loc="upper center")
     a2.grid(alpha=0.3)
-    fig.suptitle(title or "Fold loci and cusp")
+    fig.suptitle(_title(title, "fold loci and cusps (Figs. 8b, 9)"))
     fig.tight_layout()
     _save(fig, path)
 
@@ -144,16 +337,17 @@ def region_map_figure(boundaries, cases, path, title=""):
         ax.text((lo + hi) / 2, 0.75, name.replace("_", "\n"), ha="center", va="center", fontsize=8)
     for e in edges[1:-1]:
         ax.axvline(e, color="k", lw=0.8)
-        ax.text(e, 0.05, f"{e:.3f}", ha="center", fontsize=7, rotation=90)
-    for c in cases:
-        ax.plot(c.unlock_force / 1e3, 0.35, "v", color="k")
+        ax.text(e, 0.05, f"{e:.3f} kN", ha="center", fontsize=7, rotation=90)
+    for i, c in enumerate(cases):
+        ax.plot(c.unlock_force / 1e3, 0.35, "v", color="k", ls="none", label="the six cases (kN)" if i == 0 else None)
         ax.annotate(f"{c.unlock_force / 1e3:g}", (c.unlock_force / 1e3, 0.35), textcoords="offset points",
                     xytext=(0, -12), ha="center", fontsize=8)
     ax.set_xlim(0, 8)
     ax.set_ylim(0, 1)
     ax.set_yticks([])
     ax.set_xlabel("unlock force $F_u$ (kN)")
-    ax.set_title(title or "Unlock regions")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.22), frameon=False)
+    ax.set_title(_title(title, "unlock regions over $F_u$ (Fig. 8)"))
     _save(fig, path)
 
 
@@ -164,37 +358,47 @@ def table2_figure(rows, path, title=""):
     colours = ["tab:blue", "tab:orange", "tab:green"]
     for (label, unlock_br, locus, cu), c in zip(rows, colours):
         if unlock_br is not None:
-            ax.plot(np.degrees(unlock_br.observables["theta_ov"]), unlock_br.param_values(str(unlock_br.param)) / 1e3, "-",
-                    color=c, lw=1, label=f"unlock curve, {label}")
+            T, F, _ = dense_branch(unlock_br, np.degrees(unlock_br.observables["theta_ov"]),
+                                   unlock_br.param_values(str(unlock_br.param)) / 1e3)
+            ax.plot(T, F, "-", color=c, lw=1, label=f"unlock curve ($M_{{act}}$ = 0), {label}")
         if locus is not None:
-            ax.plot(np.degrees(locus.observables["theta_ov"]), locus.param_values(locus.params[1]) / 1e3, "--", color=c,
-                    label=f"folds, {label}")
-        ax.plot(math.degrees(cu.critical_unlock_angle), cu.critical_unlock_force / 1e3, "o", color="k")
+            T, F, _ = dense_branch(locus, np.degrees(locus.observables["theta_ov"]),
+                                   locus.param_values(locus.params[1]) / 1e3)
+            ax.plot(T, F, "--", color=c, label=f"folds, {label}")
+        ax.plot(math.degrees(cu.critical_unlock_angle), cu.critical_unlock_force / 1e3, "o", color="k", ls="none")
+    ax.plot([], [], "o", color="k", ls="none", label="cusps: critical unlock force and angle")
     ax.set_xlabel(r"over-centre angle $\theta_{ov}$ (deg)")
     ax.set_ylabel("unlock force $F_u$ (kN)")
     ax.set_xlim(0, 100)
     ax.set_ylim(0, 8)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    ax.set_title(title or "Spring cases of Table 2: unlock curves, fold loci, cusps (dots)")
+    ax.set_title(_title(title, "Table 2 springs: unlock curves, fold loci, cusps (Fig. 10)"))
     _save(fig, path)
 
 
-def hold_force_figure(curves, path, title=""):
-    """Fig. 11: F_u holding theta_ov = 0 at M_act = 0, against the lock spring's stiffness, free
-    length and lower attachment (the paper's k, l_u, s_l), given in that order."""
+def hold_force_figure(curves, path, title="", theta_ov: float = 0.0):
+    """Fig. 11: F_u holding theta_ov (rad; the study holds 0, the lock links straight) at
+    M_act = 0, against the lock spring's stiffness, free length and lower attachment (the
+    paper's k, l_u, s_l), given in that order."""
     labels = [("spring stiffness {} (kN/m)", 1e-3), ("free length {} (m)", 1.0), ("attachment point {} (m)", 1.0)]
     fig, axes = plt.subplots(1, len(curves), figsize=(4.2 * len(curves), 3.8))
     for i, (ax, cv) in enumerate(zip(np.atleast_1d(axes), curves)):
         lab, f = labels[i] if i < len(labels) else ("{} (SI)", 1.0)
         lab = lab.format(cv.parameter)
-        ax.plot(cv.values * f, cv.unlock_force / 1e3, "k-")
+        if cv.branch is not None and len(cv.branch) == len(cv.values):
+            V, F, _ = dense_branch(cv.branch, cv.values * f, cv.unlock_force / 1e3)
+        else:
+            V, F = cv.values * f, cv.unlock_force / 1e3
+        ax.plot(V, F, "k-")
         for v, fu in cv.limit_points:
             ax.plot(v * f, fu / 1e3, "o", color="tab:red")
             ax.annotate("LP", (v * f, fu / 1e3), textcoords="offset points", xytext=(4, 4), fontsize=8)
         ax.set_xlabel(lab)
         ax.set_ylabel("unlock force $F_u$ (kN)")
         ax.grid(alpha=0.3)
-    fig.suptitle(title or r"Unlock force holding $\theta_{ov}$ = 0 at $M_{act}$ = 0")
+    held = "the lock links straight" if theta_ov == 0.0 else "the lock links"
+    fig.suptitle(_title(title, rf"unlock force $F_u$ holding $\theta_{{ov}}$ = {math.degrees(theta_ov):g} deg "
+                               rf"({held}) at $M_{{act}}$ = 0 (Fig. 11)"))
     fig.tight_layout()
     _save(fig, path)

@@ -16,7 +16,7 @@ from .. import paper
 from ..design.evaluator import DesignEvaluation, DesignEvaluator
 from ..design.optimization import (Scan, at_target, constraint_scan, genetic_baseline, k_on_constraint, kkt,
                                    optimize, sensitivity_at, tradeoff_curve)
-from ..files import json_value, save_figure, write_json, write_text
+from ..files import OutputDir, json_value, save_figure, write_json, write_text
 from ..units import DEG
 
 
@@ -62,13 +62,19 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
         if ga is not None:
             a2.plot(ga.design[1], ga.design[2], "o", mfc="none", mec="orange", ms=12, mew=2, label="GA")
         if scan.best is not None:
-            a2.plot(scan.best.design[1], scan.best.design[2], "ws", mfc="none", ms=12, mew=2, label="scan best")
+            # magenta, not white: a white outline vanished on the white legend and background
+            a2.plot(scan.best.design[1], scan.best.design[2], "s", mfc="none", mec="magenta", ms=12, mew=2,
+                    ls="none", label="scan best")
         a2.plot(PAPER_TABLE3["optimum"]["free_length_m"], PAPER_TABLE3["optimum"]["s_l_m"], "kx", ms=10,
                 label="paper optimum")
         a2.plot(result["default"]["free_length_m"], result["default"]["s_l_m"], "b^", ms=10, label="default")
+        (lu0, lu1), (sl0, sl1) = result["bounds"]["free_length_m"], result["bounds"]["s_l_m"]
+        a2.plot([lu0, lu1, lu1, lu0, lu0], [sl0, sl0, sl1, sl1, sl0], "--", color="0.3", lw=1,
+                label="design bounds of l_u, s_l")
         a2.set_xlabel("free length l_u (m)")
         a2.set_ylabel("spring attachment s_l (m)")
-        a2.set_title(f"theta_ov0 = {result['target_initial_overcentre_angle_deg']:.2f} deg, k from the constraint")
+        a2.set_title(f"theta_ov0 = {result['target_initial_overcentre_angle_deg']:.2f} deg, k from the constraint\n"
+                     "(white: k outside its bounds or no lock there)", fontsize=10)
         a2.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     paths["figure"] = os.path.join(out_dir, "optimization.png")
@@ -77,7 +83,7 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
 
     pts = [t for t in result["tradeoff"]]
     if pts:
-        fig, (b1, b2) = plt.subplots(1, 2, figsize=(11, 4.2))
+        fig, (b1, b2, b3) = plt.subplots(1, 3, figsize=(15, 4.2))
         th = [t["initial_overcentre_angle_deg"] for t in pts]
         b1.plot(th, [t["critical_unlock_force_N"] / 1e3 for t in pts], "o-")
         b1.plot(result["optimum"]["initial_overcentre_angle_deg"], result["optimum"]["critical_unlock_force_N"] / 1e3,
@@ -85,17 +91,36 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
         b1.plot(result["default"]["initial_overcentre_angle_deg"], result["default"]["critical_unlock_force_N"] / 1e3,
                 "b^", ms=10, label="default design")
         b1.set_xlabel("lock ability theta_ov0 (deg)")
-        b1.set_ylabel("minimal critical unlock force (kN)")
+        b1.set_ylabel("minimal critical unlock force F_uc* (kN)")
         b1.invert_xaxis()
         b1.legend(fontsize=8)
         b1.set_title("Trade-off: lock angle vs unlock force")
-        b2.plot(th, [t["k_N_per_m"] / 1e3 for t in pts], "o-", label="k (kN/m)")
-        b2.plot(th, [t["free_length_m"] * 10 for t in pts], "s-", label="l_u (dm)")
-        b2.plot(th, [t["s_l_m"] * 10 for t in pts], "^-", label="s_l (dm)")
+        # one axis per unit (kN/m, m), bounds drawn: where a curve runs along a bound, that bound,
+        # not the physics, is what limits the optimum
+        k0, k1 = result["bounds"]["k_N_per_m"]
+        b2.plot(th, [t["k_N_per_m"] / 1e3 for t in pts], "o-", color="C0", label="k")
+        for v, side in ((k0, "lower"), (k1, "upper")):
+            b2.axhline(v / 1e3, color="C0", ls=":", lw=1)
+            b2.annotate(f"k {side} bound {v / 1e3:g} kN/m", (1.0, v / 1e3), xycoords=("axes fraction", "data"),
+                        xytext=(-4, 3 if side == "lower" else -10), textcoords="offset points", ha="right",
+                        fontsize=7, color="C0")
+        b2.set_ylim(k0 / 1e3 - 0.05 * (k1 - k0) / 1e3, k1 / 1e3 + 0.05 * (k1 - k0) / 1e3)
         b2.set_xlabel("lock ability theta_ov0 (deg)")
+        b2.set_ylabel("spring stiffness k (kN/m)")
         b2.invert_xaxis()
-        b2.legend(fontsize=8)
-        b2.set_title("Optimal design along the curve")
+        b2.set_title("Optimal stiffness along the curve")
+        for key, name, c in (("free_length_m", "l_u", "C1"), ("s_l_m", "s_l", "C2")):
+            b3.plot(th, [t[key] for t in pts], "s-" if name == "l_u" else "^-", color=c, label=name)
+            for v, side in zip(result["bounds"][key], ("lower", "upper")):
+                b3.axhline(v, color=c, ls=":", lw=1)
+                b3.annotate(f"{name} {side} bound {v:g} m", (1.0, v), xycoords=("axes fraction", "data"),
+                            xytext=(-4, 3 if side == "lower" else -10), textcoords="offset points", ha="right",
+                            fontsize=7, color=c)
+        b3.set_xlabel("lock ability theta_ov0 (deg)")
+        b3.set_ylabel("length (m)")
+        b3.invert_xaxis()
+        b3.legend(fontsize=8, loc="center left")
+        b3.set_title("Optimal free length l_u and attachment s_l")
         fig.tight_layout()
         paths["tradeoff_figure"] = os.path.join(out_dir, "optimization_tradeoff.png")
         save_figure(fig, paths["tradeoff_figure"], dpi=130)
@@ -103,12 +128,32 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
     return paths
 
 
-def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, quick: bool = False) -> dict:
+#: what ``mlg optimize`` writes in DIR (checked before the work: none may be a folder)
+OPTIMIZE_FILES = ("optimization.json", "optimization.png", "optimization_tradeoff.png")
+
+
+def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, quick: bool = False,
+                 output: OutputDir | None = None) -> dict:
     """The whole optimization study; writes ``out_dir/optimization.json`` and two PNGs, returns the dict.
 
     Full: SLSQP from 4 starts, a 10 x 10 constraint scan, the GA baseline (popsize 10, i.e. 30 designs
     per generation, 40 generations), the trade-off curve -30..-60 deg in 5 deg steps.  ``quick``: 2
-    starts, a 5 x 5 scan, GA 18 designs x 8 generations, 3 trade-off points."""
+    starts, a 5 x 5 scan, GA 18 designs x 8 generations, 3 trade-off points.
+
+    ``out_dir`` is checked before any work and locked for the run; the files are staged and
+    committed as one unit (``mlg_pin.files.OutputDir``).  ``output``: an ``OutputDir`` of
+    ``out_dir`` that the caller has entered and commits itself (``mlg optimize`` adds its merge
+    into summary.json/report.md to the same commit)."""
+    if output is not None:
+        return _study(out_dir, urdf, progress, quick, output)
+    with OutputDir(out_dir, files=OPTIMIZE_FILES) as od:
+        result = _study(out_dir, urdf, progress, quick, od)
+        od.commit("optimize")
+    return result
+
+
+def _study(out_dir: str, urdf: str | None, progress: bool, quick: bool, od: OutputDir) -> dict:
+    """``run_optimize``'s work; its files go into ``od``'s staging, their paths name ``out_dir``."""
     from tqdm.auto import tqdm
 
     from ..model import Gear
@@ -175,7 +220,7 @@ def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, q
         starts_spread_percent=float(100.0 * (max(r.evaluation.critical_unlock_force for r in opt.runs if r.success)
                                              / best.critical_unlock_force - 1.0)),
         starts_succeeded=sum(r.success for r in opt.runs),
-        kkt=kk,
+        kkt=kkt_json(kk, ev.variables),        # units in the keys
         baseline_ga=dict(**(_row(ga.best) if ga.best is not None else dict(critical_unlock_force_N=None)),
                          model_evaluations=ga.counts.model_evaluations, wall_time_s=ga.wall_time,
                          generations=ga.generations, population=ga.population, message=ga.message,
@@ -205,14 +250,92 @@ def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, q
         paper_lu_sl_with_k_from_constraint=(_row(paper_on_c) if paper_on_c is not None and paper_on_c.ok
                                             else None),
     )
-    os.makedirs(out_dir, exist_ok=True)
-    result["figures"] = _figures(out_dir, result, scan, best, ga.best)
+    figs = _figures(od.staging.tmp, result, scan, best, ga.best)
+    result["figures"] = {k: os.path.join(out_dir, os.path.basename(v)) for k, v in figs.items()}
     result["total_wall_time_s"] = time.perf_counter() - t_all
     result = json_value(result)
-    write_json(os.path.join(out_dir, "optimization.json"), result)
+    write_json(od.path("optimization.json"), result)
     step("done")
     bar.close()
     return result
+
+
+# ----------------------------------------------------------------------------- the words of the outputs
+#: the design variables by position (the lock spring's roles: stiffness, free length, lower
+#: attachment): SI unit, its suffix in JSON keys, the unit a value is shown in (factor from SI),
+#: and the step a bound's effect is quoted per (its size in SI)
+VARIABLE_UNITS = (("N/m", "N_per_m", ("kN/m", 1e-3), ("kN/m", 1e3)),
+                  ("m", "m", ("m", 1.0), ("mm", 1e-3)),
+                  ("m", "m", ("m", 1.0), ("mm", 1e-3)))
+#: the keys of the design variables in result["bounds"] and in every design row
+DESIGN_KEYS = ("k_N_per_m", "free_length_m", "s_l_m")
+#: a variable within this fraction of its bound span sits on the bound (as ``design.optimization.kkt``)
+ACTIVE_TOL = 1e-6
+
+
+def change_text(percent: float | None, of: str = "the default") -> str:
+    """The one sign convention of every change in mlg-pin: (new / old - 1) in percent, negative =
+    less force; said in words too, so that '-18.4 %' can never read as '18.4 % more'."""
+    if percent is None:
+        return "—"
+    return f"{percent:+.1f} % vs {of} ({abs(percent):.1f} % {'less' if percent < 0 else 'more'} force)"
+
+
+def kkt_json(kk: dict, variables) -> dict:
+    """``design.optimization.kkt``'s result in the layout of optimization.json: units in the keys."""
+    sfx = [u[1] for u in VARIABLE_UNITS]
+    return dict(multiplier_N_per_rad=kk["multiplier"], relative_residual=kk["relative_residual"],
+                active_lower=list(kk["active_lower"]), active_upper=list(kk["active_upper"]),
+                bound_signs_ok=kk["bound_signs_ok"],
+                # per unit of the scaled variable (0 at its lower bound, 1 at its upper)
+                reduced_gradient_N_per_bound_span=dict(zip(variables, kk["reduced_gradient"])),
+                # d F_uc* / d bound in physical units: what moving an active bound buys
+                reduced_gradient={f"{n}_N_per_{u}": kk["reduced_gradient_per_unit"][n] for n, u in zip(variables, sfx)})
+
+
+def active_bounds(result: dict, tol: float = ACTIVE_TOL) -> list[dict]:
+    """The optimum's design variables that sit on a bound (within ``tol`` of the bound span), read
+    off the design and the bounds themselves: variable, index, side, value and bound (SI), and
+    ``gain_N_per_SI``, the first-order change of F_uc* per SI unit the bound is moved outward (the
+    KKT reduced gradient; None if the result has none)."""
+    out = []
+    opt, rg = result["optimum"], (result.get("kkt") or {}).get("reduced_gradient") or {}
+    for i, name in enumerate(result["variables"]):
+        key = DESIGN_KEYS[i]
+        lo, hi = result["bounds"][key]
+        v = opt[key]
+        z = (v - lo) / (hi - lo)
+        for side, on, bound, outward in (("lower", z <= tol, lo, -1.0), ("upper", z >= 1.0 - tol, hi, 1.0)):
+            if on:
+                g = rg.get(f"{name}_N_per_{VARIABLE_UNITS[i][1]}") if isinstance(rg, dict) else None
+                out.append(dict(variable=name, index=i, side=side, value=v, bound=bound,
+                                gain_N_per_SI=None if g is None else g * outward))
+    return out
+
+
+def bounds_text(result: dict) -> str:
+    """Which design variables of the optimum sit on which bound (with units), and that the bound
+    is what stops it when a freer bound would give a lower F_uc."""
+    ab = active_bounds(result)
+    if not ab:
+        rng = ", ".join(f"{n} {lo * VARIABLE_UNITS[i][2][1]:g}-{hi * VARIABLE_UNITS[i][2][1]:g} "
+                        f"{VARIABLE_UNITS[i][2][0]}" for i, n in enumerate(result["variables"])
+                        for lo, hi in [result["bounds"][DESIGN_KEYS[i]]])
+        return f"No design bound is active: the optimum is inside the bounds ({rng})."
+    on = " and ".join(f"{b['variable']} = {b['bound'] * VARIABLE_UNITS[b['index']][2][1]:g} "
+                      f"{VARIABLE_UNITS[b['index']][2][0]} (its {b['side']} bound)" for b in ab)
+    text = f"The optimum sits on {'a bound' if len(ab) == 1 else f'{len(ab)} bounds'}: {on}."
+    gains = [b["gain_N_per_SI"] for b in ab]
+    if all(g is not None for g in gains):
+        per = ", ".join(f"{b['gain_N_per_SI'] * VARIABLE_UNITS[b['index']][3][1]:+.3g} N per "
+                        f"{VARIABLE_UNITS[b['index']][3][0]} that the {b['variable']} bound is "
+                        f"{'raised' if b['side'] == 'upper' else 'lowered'}" for b in ab)
+        if all(g < 0 for g in gains):
+            text += (f" {'This bound' if len(ab) == 1 else 'These bounds'}, not the lock, stop it: a freer bound "
+                     f"would give a lower F_uc ({per}; first order, along the constraint).")
+        else:
+            text += f" F_uc* per bound moved outward (first order): {per}."
+    return text
 
 
 def print_optimization(result: dict) -> None:
@@ -228,7 +351,8 @@ def print_optimization(result: dict) -> None:
     print(f"Lock-spring optimization: min F_uc s.t. theta_ov0 = {result['target_initial_overcentre_angle_deg']:.2f} "
           f"+/- {result['constraint_tolerance_deg']} deg")
     line("default", result["default"])
-    line("optimum (SLSQP)", result["optimum"], f"  ({result['reduction_percent']:+.1f} %)")
+    line("optimum (SLSQP)", result["optimum"], f"  ({change_text(result['reduction_percent'])})")
+    print(f"  bounds: {bounds_text(result)}")
     ga = result["baseline_ga"]
     line("GA baseline", ga if ga.get("critical_unlock_force_N") is not None else None,
          f"  ({ga['critical_unlock_force_at_target_N'] / 1e3:.3f} kN at the target)"
@@ -236,7 +360,8 @@ def print_optimization(result: dict) -> None:
     if result.get("scan") and result["scan"].get("best"):
         line("scan best", result["scan"]["best"])
     line("paper default", result["paper"]["default"])
-    line("paper optimum", result["paper"]["optimum"], f"  ({result['paper']['reduction_percent']:+.0f} %)")
+    line("paper optimum", result["paper"]["optimum"],
+         f"  ({change_text(result['paper']['reduction_percent'], 'the paper default')})")
     print(f"  evaluations: SLSQP {result['model_evaluations']} in {result['wall_time_s']:.1f} s "
           f"(single start {result['gradient_single_start']['model_evaluations']}); "
           f"GA {ga['model_evaluations']} in {ga['wall_time_s']:.1f} s")
@@ -270,7 +395,7 @@ def markdown_report(result: dict) -> str:
         "|---|---|---|---|---|---|---|",
         r("default (model)", result["default"]),
         r("our optimum (SLSQP)", result["optimum"],
-          f"{red:+.1f} %; {result['model_evaluations']} model evaluations in {result['wall_time_s']:.1f} s "
+          f"{change_text(red)}; {result['model_evaluations']} model evaluations in {result['wall_time_s']:.1f} s "
           f"({result['starts_succeeded']}/{len(result['starts'])} starts agree within "
           f"{result['starts_spread_percent']:.1e} %; one start: {result['gradient_single_start']['model_evaluations']}, "
           f"{result['gradient_single_start']['wall_time_s']:.1f} s)"),
@@ -281,33 +406,32 @@ def markdown_report(result: dict) -> str:
           f"{ga['wall_time_s']:.1f} s, {ga['generations']} generations x {ga['population']}"),
         r("brute-force scan best", sc.get("best"),
           f"{sc['grid'][0]} x {sc['grid'][1]} grid in (l_u, s_l), k from the constraint, {sc['feasible_nodes']} "
-          f"nodes feasible; optimum {sc['optimum_vs_scan_percent']:+.2f} % vs scan"),
+          f"nodes feasible; optimum {sc['optimum_vs_scan_percent']:+.2f} % vs the scan (optimum / scan - 1)"),
         r("paper default (Table 3)", result["paper"]["default"]),
-        r("paper optimum (Table 3)", result["paper"]["optimum"], f"{result['paper']['reduction_percent']:+.0f} %"),
+        r("paper optimum (Table 3)", result["paper"]["optimum"],
+          change_text(result['paper']['reduction_percent'], "the paper default")),
         r("paper optimum in this model", result.get("paper_optimum_in_model"), "the paper's (k, l_u, s_l) as given"),
         r("paper (l_u, s_l), k from our constraint", result.get("paper_lu_sl_with_k_from_constraint"),
           "k outside the bounds" if result.get("paper_lu_sl_with_k_from_constraint") and
           result["paper_lu_sl_with_k_from_constraint"]["k_N_per_m"] > result["bounds"]["k_N_per_m"][1] else ""),
         "",
-        f"KKT at our optimum: active bounds lower {kk['active_lower']}, upper {kk['active_upper']}; "
-        f"multiplier of the constraint dF_uc*/dtheta_ov0 = {result['lagrange_multiplier_N_per_deg']:.1f} N/deg; "
-        "what moving an active bound would buy (reduced gradient): "
-        + ", ".join(f"{n} {kk['reduced_gradient_per_unit'][n]:.4g} N per {u}"
-                    for n, u in zip(result["variables"], ("N/m", "m", "m")) if n in kk["active_lower"] + kk["active_upper"])
-        + ".",
+        (f"{bounds_text(result)} KKT at our optimum: active bounds lower {kk['active_lower']}, upper "
+         f"{kk['active_upper']}, bound multipliers of the right sign: {kk['bound_signs_ok']}, relative residual "
+         f"{kk['relative_residual']:.1e} on the free variables; multiplier of the constraint dF_uc*/dtheta_ov0 = "
+         f"{result['lagrange_multiplier_N_per_deg']:.1f} N/deg."),
         "",
         "Sensitivity at our optimum (k, l_u, s_l held otherwise):",
         "",
         "| variable | dF_uc/dX | dtheta_ov0/dX | tolerance | F_uc change | theta_ov0 change |",
         "|---|---|---|---|---|---|",
     ]
-    unit_list = (("N per N/m", "deg per N/m", "N/m"), ("N/m", "deg/m", "m"), ("N/m", "deg/m", "m"))
+    unit_list = (("N per N/m", "deg per N/m", "N/m"), ("N per m", "deg per m", "m"), ("N per m", "deg per m", "m"))
     units = dict(zip(result["variables"], unit_list))
     for i, n in enumerate(result["variables"]):
         s = result["sensitivity"][n]
         dF = next(v for k_, v in s.items() if k_.startswith("dF_uc"))
         dT = next(v for k_, v in s.items() if k_.startswith("dtheta"))
-        tol = s["tolerance"]
+        tol = next(v for k_, v in s.items() if k_.startswith("tolerance"))
         tol_s = f"+/-{tol * 1e3:g} mm" if i > 0 else f"+/-{tol:g} N/m"
         lines.append(f"| {n} | {dF:.4g} {units[n][0]} | {dT:.4g} {units[n][1]} | {tol_s} | "
                      f"+/-{s['force_change_for_tolerance_N']:.1f} N | +/-{s['angle_change_for_tolerance_deg']:.3f} deg |")
