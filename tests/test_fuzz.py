@@ -1,0 +1,440 @@
+"""Fuzz: no input reaches a user of ``mlg`` (or of the API) as a traceback or a silent wrong answer.
+
+Generated, from a fixed seed (so a failing case is reproducible by its id):
+
+- command lines: every subcommand with bad and edge values for each option (NaN, infinities,
+  huge and tiny numbers, wrong units, garbage, missing values, unknown names, bad output
+  locations and model files);
+- URDF perturbations of the bundled gear: one number of one element jittered (1 mm / 1e-3 rad),
+  scaled, negated, made non-finite or garbage, an attribute or an element dropped, a reference
+  renamed, the file truncated or re-encoded; each perturbed file is run through ``mlg info``
+  and a short ``mlg trace``;
+- API calls with non-finite, out-of-range or wrong-shape arguments.
+
+The outcome of every case must be one of:
+
+- exit code 2 (a ``GearError`` for the API) with exactly one line ``mlg: error: ...``;
+- exit code 0 with finite numbers only, and every returned state satisfying the equations:
+  the force balance residual, and each loop closed *in 3-D* (all three components, the ones a
+  planar closure drops included), measured independently of Pinocchio by yourdfpy's forward
+  kinematics of the file itself.
+
+``MLG_FUZZ_SCALE=10 MLG_FUZZ_SEED=7 pytest tests/test_fuzz.py`` runs ten times as many cases, from another seed.
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import os
+import re
+import time
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from mlg_pin import GearError, bundled_urdf
+from mlg_pin import cli
+
+SEED = int(os.environ.get("MLG_FUZZ_SEED", "20261217"))
+SCALE = int(os.environ.get("MLG_FUZZ_SCALE", "1"))
+N_CLI, N_URDF, N_API = 70 * SCALE, 36 * SCALE, 40 * SCALE
+
+MLG_NS = "urn:mlg-pin"
+ET.register_namespace("mlg", MLG_NS)
+BUNDLED = bundled_urdf()
+with open(BUNDLED, encoding="utf-8") as _f:
+    BUNDLED_TEXT = _f.read()
+
+from mlg_pin.model.points import PLANAR_GAP_TOL   # noqa: E402
+
+# the 3-D closure an exit-0 answer must satisfy: a point closure (all three components solved)
+# to 1e-6 m; a planar one (two solved, the third implied by the geometry) to its stated tolerance
+CLOSURE_TOL_M = 1e-6
+NONFINITE = re.compile(r"(?<![A-Za-z_])(nan|inf|infinity)(?![A-Za-z_])", re.IGNORECASE)
+
+BAD_NUMBERS = ["nan", "NaN", "inf", "-inf", "1e309", "-1e309", "1e300", "-1e300", "1e-320", "",
+               " ", "abc", "0x10", "1,5", "3 kN", "5deg", "--", "1e", "+-3", "١٢"]
+EDGE_NUMBERS = ["0", "-0", "1", "-1", "0.5", "1e-9", "1e9", "-1e9", "42", "-179", "179", "360", "1e6"]
+UNITS = ["kN", "N", "kN*m", "N*m", "deg", "rad", "m", "mm", "kN/m", "N/m", "kg", "s"]
+
+
+# ----------------------------------------------------------------------------- running mlg
+def run_mlg(argv: list[str]) -> tuple[int, str, str]:
+    """``mlg argv`` in this process: (exit code, stdout, stderr).  Any exception escaping
+    ``cli.main`` is a traceback a user would see: it fails the test as itself."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = cli.main(argv)
+        except SystemExit as exc:               # argparse's usage errors
+            rc = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    return rc, out.getvalue(), err.getvalue()
+
+
+def assert_one_line_error(rc: int, out: str, err: str, argv) -> None:
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2, f"{argv}: exit {rc}, stderr {err!r}"
+    assert len(lines) == 1, f"{argv}: stderr is not one line: {err!r}"
+    assert lines[0].startswith("mlg: error: "), f"{argv}: {lines[0]!r}"
+    assert "Traceback" not in err, argv
+
+
+def assert_finite_output(out: str, argv) -> None:
+    bad = NONFINITE.search(out)
+    assert bad is None, f"{argv}: exit 0 printed a non-finite number: ...{out[max(0, bad.start() - 80):bad.end() + 20]}..."
+
+
+# ----------------------------------------------------------------------------- independent 3-D check
+class Kinematics:
+    """The file's own kinematics through yourdfpy (not Pinocchio, not mlg's reader): world
+    positions of the two points of every ``<loop_joint>``."""
+
+    def __init__(self, path: str):
+        import yourdfpy
+        self.robot = yourdfpy.URDF.load(path, load_meshes=False, build_collision_scene_graph=False)
+        root = ET.parse(path).getroot()
+        self.loops = []
+        for lp in root.iter("loop_joint"):
+            ends = []
+            for tag in ("link1", "link2"):
+                e = lp.find(tag)
+                ends.append((e.get("link"), np.array([float(v) for v in e.get("xyz", "0 0 0").split()])))
+            planar = any(k.endswith("redundant_axis_of") for k in lp.attrib)
+            self.loops.append((lp.get("name"), ends, PLANAR_GAP_TOL if planar else CLOSURE_TOL_M))
+
+    def closure_gaps(self, gear, q: np.ndarray) -> dict[str, tuple[float, float]]:
+        """loop name -> (3-D distance of its two points (m), the tolerance it must meet (m))."""
+        cfg = {n: float(q[gear.q_index(n)]) for n in self.robot.actuated_joint_names}
+        self.robot.update_cfg(cfg)
+        gaps = {}
+        for name, ends, tol in self.loops:
+            pts = []
+            for link, xyz in ends:
+                T = self.robot.get_transform(link)
+                pts.append(T[:3, :3] @ xyz + T[:3, 3])
+            gaps[name] = (float(np.linalg.norm(pts[0] - pts[1])), tol)
+        return gaps
+
+
+def assert_equilibrium(gear, kin: Kinematics, x: np.ndarray, p: np.ndarray, what) -> None:
+    """x satisfies the gear's equations at p: balance rows small, every loop closed in 3-D."""
+    assert np.all(np.isfinite(x)) and np.all(np.isfinite(p)), f"{what}: non-finite state"
+    r = gear.residual(x, p)
+    loads = max(1.0, float(np.max(np.abs(p))))
+    balance = float(np.linalg.norm(r[gear.force_rows]))
+    assert balance <= 1e-6 * loads, f"{what}: force balance residual {balance:.3g} (loads ~{loads:.3g})"
+    q = x[:gear.nq]
+    for loop, (gap, tol) in kin.closure_gaps(gear, q).items():
+        assert gap <= tol, f"{what}: loop {loop} open by {gap:.3g} m in 3-D (> {tol:g} m)"
+
+
+def verify_branch(urdf: str | None, prefix: str, what) -> None:
+    """A branch written by ``mlg trace``: every point is an equilibrium, closed in 3-D."""
+    import continuation
+    from mlg_pin import Gear, PaperModel
+    br = continuation.Branch.load(prefix)
+    assert len(br) >= 1
+    gear = Gear.load(urdf)
+    if br.x.shape[1] != gear.nx:            # a paper-model branch: its own equations
+        model = PaperModel.load(urdf)
+        for i in sorted({0, len(br) // 2, len(br) - 1}):
+            r = model.residual(br.x[i], br.p[i])
+            assert np.all(np.isfinite(r)) and np.linalg.norm(r) <= 1e-6 * max(1.0, np.abs(br.p[i]).max()), what
+        return
+    kin = Kinematics(urdf or BUNDLED)
+    for i in sorted({0, len(br) // 3, 2 * len(br) // 3, len(br) - 1}):
+        assert_equilibrium(gear, kin, br.x[i], br.p[i], f"{what} point {i}")
+
+
+def check_outcome(argv, rc, out, err, verify=None) -> None:
+    if rc == 0:
+        assert "Traceback" not in err, f"{argv}: {err}"
+        assert_finite_output(out, argv)
+        if verify is not None:
+            verify()
+    else:
+        assert_one_line_error(rc, out, err, argv)
+
+
+# ----------------------------------------------------------------------------- command lines
+PARAMS = ["k", "l_u", "s_u", "s_l", "u_u", "u_l", "F_u", "M_act", "stop_angle", "theta1_retracted"]
+
+
+def _number(rng) -> str:
+    r = rng.random()
+    if r < 0.45:
+        return str(rng.choice(BAD_NUMBERS))
+    if r < 0.8:
+        return str(rng.choice(EDGE_NUMBERS))
+    return f"{rng.normal() * 10.0 ** int(rng.integers(-3, 5)):.4g}{rng.choice(UNITS + [''] * 6)}"
+
+
+def _name(rng) -> str:
+    return str(rng.choice(PARAMS + ["", "kk", "theta_ov", "K", "F_u ", "nan"]))
+
+
+def _bad_out(rng, tmp) -> str:
+    return str(rng.choice(["", "/proc/mlg-out", "/sys/mlg", os.path.join(tmp, "a_file"),
+                           os.path.join(tmp, "a_file", "below"), "/dev/null/x"]))
+
+
+def _bad_urdf(rng, tmp) -> str:
+    return str(rng.choice(["/nonexistent.urdf", tmp, "/dev/null", os.path.join(tmp, "empty.urdf"),
+                           os.path.join(tmp, "a_file"), os.path.join(tmp, "latin1.urdf")]))
+
+
+def cli_cases(n: int, seed: int) -> list[list[str]]:
+    """Command lines with at least one bad or edge value each (output paths as placeholders)."""
+    rng = np.random.default_rng(seed)
+    cases = []
+    for _ in range(n):
+        kind = rng.choice(["info", "trace", "trace", "trace", "view", "analyze", "optimize", "global"])
+        argv: list[str] = []
+        if kind == "info":
+            argv = ["info"] + sum((["--set", f"{_name(rng)}={_number(rng)}"] for _ in range(rng.integers(1, 3))), [])
+        elif kind == "trace":
+            argv = ["trace", "--param", _name(rng) if rng.random() < 0.4 else str(rng.choice(["M_act", "F_u", "k", "s_l"]))]
+            # bounded work: every trace takes a handful of steps
+            argv += ["--max-steps", str(rng.choice(["3", "6", "0", "-1", "x", "1e3", "nan"])) if rng.random() < 0.3 else "5"]
+            for opt in ("--theta-ov", "--min", "--max", "--free", "--set", "--model", "--one-way", "--out"):
+                if rng.random() < 0.35:
+                    if opt == "--theta-ov":
+                        argv += [opt, str(rng.choice(BAD_NUMBERS + EDGE_NUMBERS))]
+                    elif opt in ("--min", "--max"):
+                        argv += [f"{opt}={_number(rng)}"]
+                    elif opt == "--free":
+                        argv += [opt, _name(rng)]
+                    elif opt == "--set":
+                        argv += [opt, f"{_name(rng)}={_number(rng)}"]
+                    elif opt == "--model":
+                        argv += [opt, str(rng.choice(["exact", "paper", "PAPER", ""]))]
+                    elif opt == "--one-way":
+                        argv += [opt]
+                    else:
+                        argv += [opt, "@BADOUT@" if rng.random() < 0.5 else "@OUT@"]
+            if "--out" not in argv:
+                argv += ["--out", "@OUT@"]
+        elif kind == "view":
+            # always one bad value: a valid one would start a server (the viewer's own tests do)
+            opt = str(rng.choice(["--theta-ov", "--sweep-to", "--frames", "--fps", "--set"]))
+            val = str(rng.choice(["nan", "inf", "-inf", "1e309", "abc", ""]))
+            argv = ["view", "--no-block"] + ([opt, f"k={val}"] if opt == "--set" else [opt, val])
+        elif kind in ("analyze", "optimize"):
+            # must fail before any work: a bad output location or model file
+            if rng.random() < 0.5:
+                argv = [str(kind), "--quiet", "--out", "@BADOUT@"]
+            else:
+                argv = [str(kind), "--quiet", "--urdf", "@BADURDF@", "--out", "@OUT@"]
+        else:
+            pool = [[], ["nope"], ["--urdf"], ["info", "--urdf"], ["info", "--set"],
+                    ["trace"], ["info", "--bogus"], ["trace", "--param"]]
+            argv = list(pool[int(rng.integers(len(pool)))])
+        cases.append(argv)
+    return cases
+
+
+@pytest.fixture
+def places(tmp_path):
+    (tmp_path / "a_file").write_text("not a folder\n")
+    (tmp_path / "empty.urdf").write_text("")
+    (tmp_path / "latin1.urdf").write_bytes(BUNDLED_TEXT.replace("lock spring stiffness", "Federsteifigkeit \xe4").encode("latin-1"))
+    (tmp_path / "outdir").mkdir()
+    return tmp_path
+
+
+def _fill(argv, tmp, rng) -> tuple[list[str], str | None]:
+    out_prefix = os.path.join(str(tmp), "outdir", "branch")
+    filled = []
+    for a in argv:
+        if a == "@OUT@":
+            a = out_prefix if filled and filled[0] == "trace" else os.path.join(str(tmp), "outdir")
+        elif a == "@BADOUT@":
+            a = _bad_out(rng, str(tmp))
+        elif a == "@BADURDF@":
+            a = _bad_urdf(rng, str(tmp))
+        filled.append(a)
+    return filled, out_prefix
+
+
+CLI_CASES = cli_cases(N_CLI, SEED)
+
+
+@pytest.mark.parametrize("i", range(len(CLI_CASES)), ids=[f"cli{i}" for i in range(len(CLI_CASES))])
+def test_fuzz_command_line(i, places, monkeypatch):
+    monkeypatch.chdir(places)             # a relative or empty --out must not land in the repository
+    argv, prefix = _fill(CLI_CASES[i], places, np.random.default_rng(SEED + i))
+    t0 = time.perf_counter()
+    rc, out, err = run_mlg(argv)
+    elapsed = time.perf_counter() - t0
+    if argv and argv[0] in ("analyze", "optimize"):
+        # every one of these has a bad location or model file: refused before any work
+        assert rc == 2 and elapsed < 5.0, f"{argv}: exit {rc} after {elapsed:.1f} s"
+    verify = None
+    if argv and argv[0] == "trace" and rc == 0 and os.path.exists(prefix + ".json"):
+        verify = lambda: verify_branch(None, prefix, argv)        # noqa: E731
+    check_outcome(argv, rc, out, err, verify)
+
+
+# ----------------------------------------------------------------------------- URDF perturbations
+def _numeric_sites(root) -> list[tuple[ET.Element, str]]:
+    """Every (element, attribute) of the file whose value is a number or a vector of numbers."""
+    sites = []
+    for el in root.iter():
+        for att, val in el.attrib.items():
+            try:
+                [float(v) for v in val.split()]
+            except ValueError:
+                continue
+            if val.split():
+                sites.append((el, att))
+    return sites
+
+
+def _references(root) -> list[tuple[ET.Element, str]]:
+    return [(el, att) for el in root.iter() for att in el.attrib
+            if att in ("link", "joint", "knee", "lower_link", "upper_link", "toward", "from", "name",
+                       "stiffness", "free_length", "force", "moment", "distance", "lower")
+            or att.endswith("redundant_axis_of")]
+
+
+def perturbed_urdf(rng) -> tuple[str, bytes]:
+    """(what was done, file bytes): one perturbation of the bundled gear."""
+    kind = str(rng.choice(["jitter", "jitter", "jitter", "scale", "negate", "nonfinite", "garbage",
+                           "drop_attribute", "drop_element", "rename_reference", "truncate", "reencode"]))
+    if kind == "truncate":
+        n = int(rng.integers(0, len(BUNDLED_TEXT)))
+        return f"truncate at {n}", BUNDLED_TEXT[:n].encode()
+    if kind == "reencode":
+        return "latin-1 character", BUNDLED_TEXT.replace("<robot", "<!-- \xe9 --><robot", 1).encode("latin-1")
+    root = ET.fromstring(BUNDLED_TEXT)
+    if kind in ("rename_reference",):
+        el, att = _references(root)[int(rng.integers(len(_references(root))))]
+        el.set(att, el.get(att) + "_x")
+        what = f"{kind} {el.tag}@{att}"
+    elif kind == "drop_element":
+        parents = [(par, ch) for par in root.iter() for ch in par]
+        par, ch = parents[int(rng.integers(len(parents)))]
+        par.remove(ch)
+        what = f"{kind} {ch.tag} {ch.get('name', '')}"
+    else:
+        sites = _numeric_sites(root)
+        el, att = sites[int(rng.integers(len(sites)))]
+        vals = np.array([float(v) for v in el.get(att).split()])
+        if kind == "jitter":
+            j = int(rng.integers(vals.size))
+            vals[j] += float(rng.choice([-1.0, 1.0])) * 1e-3
+            new = " ".join(repr(float(v)) for v in vals)
+        elif kind == "scale":
+            new = " ".join(repr(float(v)) for v in vals * float(rng.uniform(0.5, 2.0)))
+        elif kind == "negate":
+            new = " ".join(repr(float(v)) for v in -vals)
+        elif kind == "nonfinite":
+            bad = [repr(float(v)) for v in vals]
+            bad[int(rng.integers(vals.size))] = str(rng.choice(["nan", "inf", "-inf", "1e400"]))
+            new = " ".join(bad)
+        elif kind == "garbage":
+            new = str(rng.choice(["", "abc", "1 2 3 4", "1,2,3", "0x1"]))
+        else:
+            new = None
+        if new is None:
+            del el.attrib[att]
+        else:
+            el.set(att, new)
+        what = f"{kind} {el.tag.split('}')[-1]} {el.get('name', '')}@{att.split('}')[-1]} -> {new!r}"
+    return what, ET.tostring(root, encoding="utf-8", xml_declaration=True)
+
+
+URDF_CASES = [perturbed_urdf(np.random.default_rng([SEED, i])) for i in range(N_URDF)]
+
+
+@pytest.mark.parametrize("i", range(len(URDF_CASES)), ids=[f"urdf{i}" for i in range(len(URDF_CASES))])
+def test_fuzz_perturbed_urdf(i, tmp_path):
+    what, data = URDF_CASES[i]
+    path = str(tmp_path / "perturbed.urdf")
+    with open(path, "wb") as f:
+        f.write(data)
+    argv = ["info", "--urdf", path]
+    rc, out, err = run_mlg(argv)
+    check_outcome([what] + argv, rc, out, err)
+    prefix = str(tmp_path / "branch")
+    argv = ["trace", "--urdf", path, "--param", "M_act", "--theta-ov", "30", "--max-steps", "6", "--out", prefix]
+    rc, out, err = run_mlg(argv)
+    check_outcome([what] + argv, rc, out, err, lambda: verify_branch(path, prefix, [what] + argv))
+
+
+# ----------------------------------------------------------------------------- the API
+def api_cases(n: int, seed: int) -> list[tuple[str, object]]:
+    rng = np.random.default_rng(seed)
+    values = [math.nan, math.inf, -math.inf, 1e300, -1e300, 1e6, -1e6, 4.0, -4.0, 3.1, 0.0, 0.7, -0.9, 1e-300]
+    calls = ["assemble_overcentre", "assemble_theta1", "static_state", "parameter_vector", "residual_short",
+             "residual_nan", "unlock_case", "solve_equilibrium_iter", "critical_unlock_p", "stop_state"]
+    return [(str(rng.choice(calls)), values[int(rng.integers(len(values)))]) for _ in range(n)]
+
+
+API_CASES = api_cases(N_API, SEED + 1)
+
+
+@pytest.fixture(scope="module")
+def kin():
+    return Kinematics(BUNDLED)
+
+
+@pytest.mark.parametrize("i", range(len(API_CASES)), ids=[f"api{i}_{c}" for i, (c, _) in enumerate(API_CASES)])
+def test_fuzz_api(i, gear, kin):
+    from mlg_pin.analysis.unlock import critical_unlock, unlock_case
+    from mlg_pin.model import statics
+    call, v = API_CASES[i]
+    p = gear.parameter_vector()
+    what = f"{call}({v!r})"
+    try:
+        if call == "assemble_overcentre":
+            q = gear.assemble(theta_ov=v)
+            assert_equilibrium_closures(gear, kin, q, what)
+        elif call == "assemble_theta1":
+            q = gear.assemble(theta1=v)
+            assert_equilibrium_closures(gear, kin, q, what)
+        elif call == "static_state":
+            x, p1 = gear.static_state(v, p, free="M_act")
+            assert_equilibrium(gear, kin, x, p1, what)
+        elif call == "parameter_vector":
+            p1 = gear.parameter_vector(**{PARAMS[i % len(PARAMS)]: v})
+            assert np.all(np.isfinite(p1)), what
+        elif call == "residual_short":
+            gear.residual(np.zeros(gear.nx), p[: i % len(p)])
+            pytest.fail(f"{what}: a short parameter vector was accepted")
+        elif call == "residual_nan":
+            x = np.zeros(gear.nx)
+            x[i % gear.nx] = v
+            r = gear.residual(x, p)
+            if not math.isfinite(v):
+                pytest.fail(f"{what}: a non-finite state was accepted (residual {r[:3]}...)")
+        elif call == "unlock_case":
+            c = unlock_case(gear, v)
+            assert math.isfinite(v) and 0 <= v < 1e5, f"{what}: returned {c.region!r}"
+        elif call == "solve_equilibrium_iter":
+            x0, p0 = gear.static_state(0.5, p, free="M_act")
+            x = statics.solve_equilibrium(gear, x0, p0, max_iter=int(v) if math.isfinite(v) and abs(v) < 1e3 else v)
+            assert_equilibrium(gear, kin, x, p0, what)
+        elif call == "critical_unlock_p":
+            p1 = p.copy()
+            p1[gear.param_index("k")] = v
+            cu = critical_unlock(gear, p1)
+            assert math.isfinite(cu.critical_unlock_force), what
+        elif call == "stop_state":
+            p1 = p.copy()
+            p1[gear.param_index("M_act")] = v
+            st = statics.stop_state(gear, p1)
+            # balanced with the stop's reaction: its residual, and the loops closed in 3-D
+            assert st.residual_norm <= 1e-6 * max(1.0, abs(v)), f"{what}: residual {st.residual_norm}"
+            assert_equilibrium_closures(gear, kin, st.x[: gear.nq], what)
+    except GearError as exc:
+        msg = str(exc)
+        assert msg and "\n" not in msg and len(msg) < 400, f"{what}: {msg!r}"
+
+
+def assert_equilibrium_closures(gear, kin, q, what) -> None:
+    assert np.all(np.isfinite(q)), f"{what}: non-finite configuration"
+    for loop, (gap, tol) in kin.closure_gaps(gear, q).items():
+        assert gap <= tol, f"{what}: loop {loop} open by {gap:.3g} m in 3-D (> {tol:g} m)"
