@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= out
 
-.PHONY: run test venv test-deps bench clean
+.PHONY: run test venv test-deps bench clean urdf
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -26,6 +26,11 @@ test-deps: $(BIN)/python
 
 test: test-deps
 	$(BIN)/python -m pytest -q
+
+# urdf/mlg.urdf is generated from urdf/mlg.urdf.xacro (Table 1's numbers as xacro args);
+# tests/test_xacro_source.py checks that the committed file is a fresh generation.
+urdf: venv
+	$(BIN)/python -m mlg_pin.model.xacro_source urdf/mlg.urdf.xacro urdf/mlg.urdf
 
 bench: venv
 	$(BIN)/pip install -q -e ".[bench]"

@@ -1,5 +1,6 @@
 """Bad input gets one clear line that names the problem, never a deep traceback or a NaN."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -99,11 +100,8 @@ def test_non_finite_parameter_is_refused():
 
 def test_geometry_that_cannot_close_is_reported():
     # l3 shortened by 20 %: the side-stay can no longer reach B with the gear down
-    d = parse_description(XML)
-    b_end = next(lp for lp in d.loops if lp.name == "B").placement1[0]
-    old = " ".join(f"{v:.7f}" for v in b_end)
-    new = " ".join(f"{v:.7f}" for v in 0.8 * b_end)
-    assert old in XML
+    old = re.search(r'<link1 link="side_stay_lower" xyz="([^"]+)"', XML).group(1)
+    new = " ".join(repr(0.8 * float(v)) for v in old.split())
     gear = _gear(XML.replace(f'link="side_stay_lower" xyz="{old}"', f'link="side_stay_lower" xyz="{new}"'))
     with pytest.raises(AssemblyError) as e:
         gear.assemble(theta1=0.0, mode="below")
@@ -111,8 +109,10 @@ def test_geometry_that_cannot_close_is_reported():
 
 
 def test_lock_links_too_short_to_reach_H_is_reported():
-    gear = _gear(XML.replace('<origin xyz="0.0410211 -0.2287348 -0.2176608" rpy="0 0 0"/>',
-                             '<origin xyz="0.0246127 -0.1372409 -0.1305965" rpy="0 0 0"/>'))
+    # the lower lock link at 60 % of its length (the lock knee's joint origin, in P's frame)
+    old = re.search(r'<joint name="lock_knee".*?<origin xyz="([^"]+)"', XML, re.S).group(1)
+    new = " ".join(repr(0.6 * float(v)) for v in old.split())
+    gear = _gear(XML.replace(f'<origin xyz="{old}"', f'<origin xyz="{new}"'))
     with pytest.raises(AssemblyError) as e:
         gear.assemble(theta1=0.0, mode="below")      # |PH| > l4 + l5 with the gear down
     assert "closure error" in _one_line(e)

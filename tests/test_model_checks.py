@@ -21,7 +21,9 @@ DEG = math.pi / 180
 XML = open(bundled_urdf(), encoding="utf-8").read()
 PLANAR = bundled_urdf().replace("mlg.urdf", "planar_overcentre.urdf")
 H_ON_STRUT = '<link2 link="strut" xyz="-0.1132 0.0222 0.2739"'
-KNEE_ORIGIN = '<origin xyz="-0.3286818 -0.4287847 0.5309597" rpy="0 0 0"/>'
+KNEE_XYZ = re.search(r'<joint name="side_stay_knee".*?<origin xyz="([^"]+)"', XML, re.S).group(1)
+KNEE_ORIGIN = f'<origin xyz="{KNEE_XYZ}"'
+STRUT_IXX = re.search(r'<link name="strut">.*?ixx="([^"]+)"', XML, re.S).group(1)
 LOCK_NORMAL = np.array([0.8979357, -0.2080113, 0.3878694])   # the lock knee's axis, zero pose
 
 
@@ -95,7 +97,8 @@ def test_bundled_gears_stay_planar_within_the_tolerance_over_their_reachable_ran
 def test_geometry_broken_out_of_plane_is_refused_naming_loop_H_and_its_gap(case, tmp_path):
     if case == "knee_1mm":        # side-stay knee origin 1 mm along x: 0.15 mm out of the plane
         assert KNEE_ORIGIN in XML
-        xml = XML.replace(KNEE_ORIGIN, KNEE_ORIGIN.replace("-0.3286818", "-0.3276818"))
+        x, y, z = (float(v) for v in KNEE_XYZ.split())
+        xml = XML.replace(KNEE_ORIGIN, f'<origin xyz="{x + 1e-3!r} {y!r} {z!r}"')
     else:
         xml = _h_moved(0.010 * LOCK_NORMAL)
     path = _write(tmp_path, xml)
@@ -198,7 +201,7 @@ def test_info_flags_a_gear_that_leaves_its_plane_at_the_up_lock():
 
 # ------------------------------------------------------------------ 2. what Pinocchio would drop
 STRUT_INERTIAL = ('<mass value="1300.278"/>\n      '
-                  '<inertia ixx="1601.78" ixy="0" ixz="0" iyy="1601.78" iyz="0" izz="0"/>')
+                  f'<inertia ixx="{STRUT_IXX}" ixy="0" ixz="0" iyy="{STRUT_IXX}" iyz="0" izz="0"/>')
 
 
 @pytest.mark.parametrize("edit, words", [
@@ -208,13 +211,13 @@ STRUT_INERTIAL = ('<mass value="1300.278"/>\n      '
     (('value="1300.278"', 'value="1_300.278"'), ["link 'strut' <mass>", "'1_300.278'"]),
     (('value="1300.278"', 'value="-1300.278"'), ["link 'strut' <mass>", "> 0"]),
     (('value="1300.278"', 'value="0"'), ["link 'strut' <mass>", "> 0"]),
-    (('ixx="1601.78"', 'ixx="nan"'), ["link 'strut' <inertia>", "ixx 'nan'"]),
-    (('ixx="1601.78"', 'ixx="-5"'), ["link 'strut' <inertia>", "ixx = -5 is negative"]),
+    ((f'ixx="{STRUT_IXX}"', 'ixx="nan"'), ["link 'strut' <inertia>", "ixx 'nan'"]),
+    ((f'ixx="{STRUT_IXX}"', 'ixx="-5"'), ["link 'strut' <inertia>", "ixx = -5 is negative"]),
     (('ixy="0"', 'ixy="2000"'), ["link 'strut' <inertia>", "not positive semi-definite"]),
     (('izz="0"', 'izz="4000"'), ["link 'strut' <inertia>", "triangle inequality"]),
-    (('ixx="1601.78" ', ''), ["link 'strut' <inertia>", "'ixx'"]),
+    ((f'ixx="{STRUT_IXX}" ', ''), ["link 'strut' <inertia>", "'ixx'"]),
     ((STRUT_INERTIAL, '<mass value="1300.278"/>'), ["link 'strut' <inertial>", "<inertia"]),
-    ((STRUT_INERTIAL, '<inertia ixx="1601.78" ixy="0" ixz="0" iyy="1601.78" iyz="0" izz="0"/>'),
+    ((STRUT_INERTIAL, f'<inertia ixx="{STRUT_IXX}" ixy="0" ixz="0" iyy="{STRUT_IXX}" iyz="0" izz="0"/>'),
      ["link 'strut' <inertial>", "<mass"]),
 ])
 def test_inertials_pinocchio_would_drop_or_accept_wrongly_are_refused(edit, words, tmp_path):

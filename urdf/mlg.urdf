@@ -1,8 +1,10 @@
-<?xml version="1.0"?>
+<?xml version="1.0" ?>
+<!-- Generated from mlg.urdf.xacro by xacro: edit the xacro and run `make urdf`, not this file. -->
 <!--
   Main landing gear of Yin et al., "Optimization of a Main Landing Gear Locking Mechanism
-  Using Bifurcation Analysis", J. Aircraft 54(6), 2017 (Table 1).  This file is the one source
-  of the gear's geometry: every result of mlg-pin is computed from it.
+  Using Bifurcation Analysis", J. Aircraft 54(6), 2017 (Table 1).  urdf/mlg.urdf.xacro is the one
+  source of the gear's geometry (urdf/mlg.urdf is generated from it): every result of mlg-pin is
+  computed from it.
 
   Frame: the paper's global frame O-XYZ.  O where the three rotation axes cross, X the strut's
   rotation axis (forward), Z vertically DOWN, Y by the right-hand rule; gravity is +Z (see
@@ -13,7 +15,7 @@
   frame in the zero pose, so every xyz below is a world vector at theta1 = 0:
     A  = side_stay_fold origin          (Table 1: A)
     B  = loop_joint B, strut end        (Table 1: B at theta1 = 0)
-    H  = loop_joint H, strut end        (Table 1: "F" at theta1 = 0)
+    H  = loop_joint H, strut end        (Table 1: "F" at theta1 = 0; H_on_OB: projected onto OB)
     knee   = A + l2 * (B - A)/|B - A|   (side-stay knee)
     P  = centre of link 2 + l24 * (link-2 axis turned by beta24 in the side-stay plane)
     lock knee E: |E - P| = l4, |H - E| = l5, in the side-stay plane (below over-centre)
@@ -31,22 +33,24 @@
   Force elements and parameters are <mlg:*> extension elements (namespace urn:mlg-pin);
   Pinocchio and yourdfpy ignore them.  An attribute that names a <mlg:parameter> takes its
   value, so a study can vary it; anything else must be a number.
+
+  Source: urdf/mlg.urdf.xacro holds Table 1's numbers as xacro args; every other number is
+  computed from them.  `make urdf` regenerates urdf/mlg.urdf; to study another gear, pass the
+  args (e.g. `xacro urdf/mlg.urdf.xacro l4:=0.3284`) or load the .xacro with mlg-pin directly.
 -->
 <robot name="main_landing_gear" xmlns:mlg="urn:mlg-pin">
-
   <material name="strut_grey"><color rgba="0.55 0.57 0.60 1"/></material>
   <material name="stay_blue"><color rgba="0.20 0.40 0.75 1"/></material>
   <material name="lock_orange"><color rgba="0.95 0.55 0.10 1"/></material>
   <material name="airframe_dark"><color rgba="0.25 0.25 0.28 1"/></material>
-
   <link name="airframe">
-    <visual>  <!-- a short beam between the strut hinge O and the side-stay hinge A -->
-      <origin xyz="0.07655 0.6039 0.14665" rpy="-0.1225621 -1.3325694 -1.5707963"/>
-      <geometry><box size="0.08 0.08 1.2523"/></geometry>
+    <visual>
+      <!-- a short beam between the strut hinge O and the side-stay hinge A -->
+      <origin xyz="0.07655 0.6039 0.14665" rpy="-0.12256205158156341 -1.3325694393016356 -1.5707963267948966"/>
+      <geometry><box size="0.08 0.08 1.2522960273034487"/></geometry>
       <material name="airframe_dark"/>
     </visual>
   </link>
-
   <!-- Link 1, main strut: turns about OX by theta1; positive theta1 retracts the gear. -->
   <joint name="strut_hinge" type="revolute">
     <parent link="airframe"/>
@@ -57,155 +61,150 @@
   </joint>
   <link name="strut">
     <inertial>
-      <origin xyz="-0.7971 0 1.9224" rpy="0 0 0"/>
+      <origin xyz="-0.7971 0.0 1.9224" rpy="0 0 0"/>
       <mass value="1300.278"/>
-      <inertia ixx="1601.78" ixy="0" ixz="0" iyy="1601.78" iyz="0" izz="0"/>
+      <inertia ixx="1601.77855694976" ixy="0" ixz="0" iyy="1601.77855694976" iyz="0" izz="0"/>
     </inertial>
-    <visual>  <!-- shock strut, centred on the CG -->
+    <visual>
+      <!-- shock strut, centred on the CG -->
       <origin xyz="-0.7971 0 1.9224" rpy="0 0 0"/>
       <geometry><cylinder radius="0.09" length="3.8448"/></geometry>
       <material name="strut_grey"/>
     </visual>
-    <visual>  <!-- trunnion along the hinge axis -->
-      <origin xyz="-0.40 0 0" rpy="0 1.5707963 0"/>
+    <visual>
+      <!-- trunnion along the hinge axis -->
+      <origin xyz="-0.40 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.06" length="0.9"/></geometry>
       <material name="strut_grey"/>
     </visual>
-    <visual>  <!-- bracket to the side-stay joint B -->
-      <origin xyz="-0.7344 0.0659 1.6257" rpy="-2.3313163 -1.5707963 0"/>
-      <geometry><cylinder radius="0.035" length="0.1819"/></geometry>
+    <visual>
+      <!-- bracket to the side-stay joint B -->
+      <origin xyz="-0.7343999999999999 0.0659 1.6257" rpy="-2.3313162648041685 -1.5707963267948966 0.0"/>
+      <geometry><cylinder radius="0.035" length="0.18192416002279635"/></geometry>
       <material name="strut_grey"/>
     </visual>
-    <visual>  <!-- bracket to the lock-link joint H -->
-      <origin xyz="-0.45515 0.0111 0.2739" rpy="-0.0324495 1.5707963 0"/>
-      <geometry><cylinder radius="0.035" length="0.6843"/></geometry>
+    <visual>
+      <!-- bracket to the lock-link joint H -->
+      <origin xyz="-0.45515 0.0111 0.2739" rpy="-3.1091431617364447 -1.5707963267948966 0.0"/>
+      <geometry><cylinder radius="0.035" length="0.6842602209686021"/></geometry>
       <material name="strut_grey"/>
     </visual>
-    <visual>  <!-- wheel at the foot of the strut -->
-      <origin xyz="-0.7971 0 3.6" rpy="0 1.5707963 0"/>
+    <visual>
+      <!-- wheel at the foot of the strut -->
+      <origin xyz="-0.7971 0 3.6" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.55" length="0.35"/></geometry>
       <material name="airframe_dark"/>
     </visual>
   </link>
-
   <!-- Universal joint at A, first axis along OA: the side-stay plane turns about OA. -->
   <joint name="side_stay_fold" type="revolute">
     <parent link="airframe"/>
     <child link="side_stay_plane"/>
     <origin xyz="0.1531 1.2078 0.2933" rpy="0 0 0"/>
-    <axis xyz="0.1222554 0.9644684 0.2342098"/>
+    <axis xyz="0.12225543854009349 0.9644684432967009 0.23420979832664546"/>
     <limit lower="-3.2" upper="3.2" effort="1e6" velocity="1"/>
   </joint>
-  <link name="side_stay_plane"/>  <!-- massless cross of the universal joint -->
+  <link name="side_stay_plane"/>
+  <!-- massless cross of the universal joint -->
   <!-- Second axis: normal to the side-stay plane OAB (A x B at theta1 = 0). -->
   <joint name="side_stay_swing" type="revolute">
     <parent link="side_stay_plane"/>
     <child link="side_stay_upper"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
-    <axis xyz="0.8979357 -0.2080113 0.3878694"/>
+    <axis xyz="0.8979357434377647 -0.2080113145704384 0.3878694286323002"/>
     <limit lower="-3.2" upper="3.2" effort="1e6" velocity="1"/>
   </joint>
-
   <!-- Link 2, upper side-stay, l2 from A to the knee. -->
   <link name="side_stay_upper">
     <inertial>
-      <origin xyz="-0.1643409 -0.2143923 0.2654799" rpy="0 0 0"/>
+      <origin xyz="-0.16434088803756539 -0.21439233211496164 0.26547987296466063" rpy="0 0 0"/>
       <mass value="73.197"/>
-      <inertia ixx="2.84111" ixy="-0.85966" ixz="1.06451" iyy="2.3786" iyz="1.38871" izz="1.78044"/>
+      <inertia ixx="2.841108250829176" ixy="-0.8596603670302575" ixz="1.0645088039322628" iyy="2.3785972790090844" iyz="1.3887142010561528" izz="1.7804438170367396"/>
     </inertial>
     <visual>
-      <origin xyz="-0.1643409 -0.2143923 0.2654799" rpy="0.4488207 0.6793369 -1.5707963"/>
+      <origin xyz="-0.16434088803756539 -0.21439233211496164 0.26547987296466063" rpy="0.4488207001408259 0.6793369339370994 -1.5707963267948966"/>
       <geometry><cylinder radius="0.045" length="0.7575"/></geometry>
       <material name="stay_blue"/>
     </visual>
   </link>
-
   <joint name="side_stay_knee" type="revolute">
     <parent link="side_stay_upper"/>
     <child link="side_stay_lower"/>
-    <origin xyz="-0.3286818 -0.4287847 0.5309597" rpy="0 0 0"/>
-    <axis xyz="0.8979357 -0.2080113 0.3878694"/>
+    <origin xyz="-0.32868177607513077 -0.4287846642299233 0.5309597459293213" rpy="0 0 0"/>
+    <axis xyz="0.8979357434377647 -0.2080113145704384 0.3878694286323002"/>
     <limit lower="-3.2" upper="3.2" effort="1e6" velocity="1"/>
   </joint>
-
   <!-- Link 3, lower side-stay, l3 from the knee to B. -->
   <link name="side_stay_lower">
     <inertial>
-      <origin xyz="-0.2480625 -0.3236121 0.4007257" rpy="0 0 0"/>
+      <origin xyz="-0.24806253647808882 -0.32361213536666295 0.400725659072994" rpy="0 0 0"/>
       <mass value="69.296"/>
-      <inertia ixx="6.12821" ixy="-1.85427" ixz="2.29612" iyy="5.13059" iyz="2.99543" izz="3.84038"/>
+      <inertia ixx="6.128211809551586" ixy="-1.8542696540692383" ixz="2.296123501005439" iyy="5.130585197215411" iyz="2.995427845637552" izz="3.840380535526339"/>
     </inertial>
     <visual>
-      <origin xyz="-0.2480625 -0.3236121 0.4007257" rpy="0.4488207 0.6793369 -1.5707963"/>
+      <origin xyz="-0.24806253647808882 -0.32361213536666295 0.400725659072994" rpy="0.4488207001408259 0.6793369339370994 -1.5707963267948966"/>
       <geometry><cylinder radius="0.045" length="1.1434"/></geometry>
       <material name="stay_blue"/>
     </visual>
   </link>
-
   <!-- Lock-link joint P on the upper side-stay: centre of link 2 + l24 at beta24 in the plane. -->
   <joint name="lock_joint" type="revolute">
     <parent link="side_stay_upper"/>
     <child link="lock_link_lower"/>
-    <origin xyz="-0.3087646 -0.5075157 0.4426277" rpy="0 0 0"/>
-    <axis xyz="0.8979357 -0.2080113 0.3878694"/>
+    <origin xyz="-0.30876460688297924 -0.5075157090072754 0.44262773593259874" rpy="0 0 0"/>
+    <axis xyz="0.8979357434377647 -0.2080113145704384 0.3878694286323002"/>
     <limit lower="-3.2" upper="3.2" effort="1e6" velocity="1"/>
   </joint>
-
   <!-- Link 4, lower lock link, l4 from P to the lock knee E. -->
   <link name="lock_link_lower">
     <inertial>
-      <origin xyz="0.0205106 -0.1143674 -0.1088304" rpy="0 0 0"/>
+      <origin xyz="0.02051056329381386 -0.11436740538350479 -0.10883038812397729" rpy="0 0 0"/>
       <mass value="10.492"/>
-      <inertia ixx="0.0871674" ixy="0.00820383" ixz="0.00780665" iyy="0.0428939" iyz="-0.0435301" izz="0.0472161"/>
+      <inertia ixx="0.08716738489201428" ixy="0.008203834367618438" ixz="0.007806651513504658" iyy="0.042893872086228864" iyz="-0.043530080843855776" izz="0.04721605160842354"/>
     </inertial>
     <visual>
-      <origin xyz="0.0205106 -0.1143674 -0.1088304" rpy="3.0123984 0.8102007 1.5707963"/>
+      <origin xyz="0.02051056329381386 -0.11436740538350479 -0.10883038812397729" rpy="3.012398356255025 0.8102007464656802 1.5707963267948966"/>
       <geometry><cylinder radius="0.03" length="0.3184"/></geometry>
       <material name="lock_orange"/>
     </visual>
   </link>
-
   <!-- Lock knee E.  Its axis, normal to the side-stay plane, orients theta_ov: it points along
        -(A x B), so that theta_ov is positive on the side the unlock actuator drives the links to
        and negative on the side the spring pulls them to (see docs/model.md, "sign of theta_ov"). -->
   <joint name="lock_knee" type="revolute">
     <parent link="lock_link_lower"/>
     <child link="lock_link_upper"/>
-    <origin xyz="0.0410211 -0.2287348 -0.2176608" rpy="0 0 0"/>
-    <axis xyz="-0.8979357 0.2080113 -0.3878694"/>
+    <origin xyz="0.04102112658762773 -0.22873481076700958 -0.21766077624795457" rpy="0 0 0"/>
+    <axis xyz="-0.8979357434377647 0.2080113145704384 -0.3878694286323002"/>
     <limit lower="-3.2" upper="3.2" effort="1e6" velocity="1"/>
   </joint>
-
   <!-- Link 5, upper lock link, l5 from E to H on the strut. -->
   <link name="lock_link_upper">
     <inertial>
-      <origin xyz="0.0007217 -0.2246747 -0.1221835" rpy="0 0 0"/>
+      <origin xyz="0.0007217401476757659 -0.2246747401128575 -0.1221834798423221" rpy="0 0 0"/>
       <mass value="7.788"/>
-      <inertia ixx="0.169798" ixy="0.000420959" ixz="0.000228928" iyy="0.0387565" iyz="-0.0712642" izz="0.131044"/>
+      <inertia ixx="0.16979797797064933" ixy="0.0004209590011605448" ixz="0.0002289275403496952" iyy="0.03875652420895092" iyz="-0.0712642019407929" izz="0.13104415832039973"/>
     </inertial>
     <visual>
-      <origin xyz="0.0007217 -0.2246747 -0.1221835" rpy="3.1387706 1.0727073 1.5707963"/>
+      <origin xyz="0.0007217401476757659 -0.2246747401128575 -0.1221834798423221" rpy="3.138770596480635 1.0727072525903103 1.5707963267948966"/>
       <geometry><cylinder radius="0.03" length="0.5115"/></geometry>
       <material name="lock_orange"/>
     </visual>
   </link>
-
   <!-- ===================== closed loops (Isaac Sim URDF importer convention) ===================== -->
   <!-- B: universal joint, lower side-stay to strut (closed as a point: 3 position equations). -->
   <loop_joint name="B" type="spherical">
-    <link1 link="side_stay_lower" xyz="-0.4961251 -0.6472243 0.8014513" rpy="0 0 0"/>
+    <link1 link="side_stay_lower" xyz="-0.49612507295617764 -0.6472242707333259 0.801451318145988" rpy="0 0 0"/>
     <link2 link="strut" xyz="-0.6717 0.1318 1.6257" rpy="0 0 0"/>
   </loop_joint>
   <!-- H: universal joint, upper lock link to strut.  Only its two in-plane components are kept:
        the component along the lock knee's axis is implied by B (H lies on OB, in the plane). -->
   <loop_joint name="H" type="spherical" mlg:redundant_axis_of="lock_knee">
-    <link1 link="lock_link_upper" xyz="0.0014435 -0.4493495 -0.2443670" rpy="0 0 0"/>
+    <link1 link="lock_link_upper" xyz="0.0014434802953515319 -0.449349480225715 -0.2443669596846442" rpy="0 0 0"/>
     <link2 link="strut" xyz="-0.1132 0.0222 0.2739" rpy="0 0 0"/>
   </loop_joint>
-
   <!-- ===================== mlg-pin extensions ===================== -->
   <mlg:gravity xyz="0 0 9.81"/>
-
   <!-- Named parameters (Table 1 unless noted).  Any of them can be overridden per evaluation. -->
   <mlg:parameter name="k" value="6000" unit="N/m" min="0" description="lock spring stiffness"/>
   <mlg:parameter name="l_u" value="0.34" unit="m" min="0" description="lock spring free (unstrained) length"/>
@@ -217,7 +216,6 @@
   <mlg:parameter name="M_act" value="0" unit="N*m" description="retraction actuator moment on the strut hinge (positive retracts)"/>
   <mlg:parameter name="stop_angle" value="-10" unit="deg" description="lock-link stop: lowest over-centre angle allowed (not in the paper: assumed)"/>
   <mlg:parameter name="theta1_retracted" value="60" unit="deg" description="strut angle at the up-lock, end of the retraction stage (not in the paper: assumed)"/>
-
   <!-- Lock spring between the upper side-stay and the lower lock link (paper eq. 7).
        Each end: point = from + distance * unit(toward - from), in the link's frame, where from/toward
        name a joint of that link (its own or a child), a loop_joint end on it, or "com". -->
@@ -225,7 +223,6 @@
     <mlg:end link="side_stay_upper" from="com" toward="side_stay_swing" distance="s_u"/>
     <mlg:end link="lock_link_lower" from="lock_joint" toward="lock_knee" distance="s_l"/>
   </mlg:spring>
-
   <!-- Unlock actuator between the same two links (paper eq. 8).  action="push": a positive force
        drives the two ends apart ("pull" draws them together).  Its ends sit close to the spring's,
        so only a push can oppose the spring and unlock (docs/model.md).  The reference points of
@@ -237,21 +234,16 @@
     <mlg:end link="side_stay_upper" from="com" toward="side_stay_knee" distance="u_u"/>
     <mlg:end link="lock_link_lower" from="lock_knee" toward="lock_joint" distance="u_l"/>
   </mlg:actuator>
-
   <!-- Retraction actuator: a moment about OX on the strut, conjugate to theta1 (paper eq. 9). -->
   <mlg:joint_moment name="retraction_actuator" joint="strut_hinge" moment="M_act"/>
-
   <!-- Up-lock: it catches the strut at theta1 = theta1_retracted, the end of the retraction stage. -->
   <mlg:uplock joint="strut_hinge" angle="theta1_retracted"/>
-
   <!-- Over-centre angle theta_ov = theta4 - theta5: the signed angle, about the lock knee's axis,
        from the upper lock link (H -> E) to the lower one (E -> P).  Zero when the lock links are
        straight; positive = above over-centre. -->
   <mlg:overcentre_angle lower_link="lock_link_lower" upper_link="lock_link_upper" knee="lock_knee"/>
-
   <!-- Lock-link stops: a unilateral limit on theta_ov, imposed after the equilibrium (paper Sec. II.C). -->
   <mlg:stop name="lock_link_stop" coordinate="overcentre_angle" lower="stop_angle"/>
-
   <!-- Inputs of the paper's own formulation (mlg_pin.paper_model): its local side-stay frame
        T'_g-l by the Euler angles of Table 1, X-Y'-Z'' order. -->
   <mlg:paper_frame euler="-10.35 25.01 7.75" unit="deg"/>

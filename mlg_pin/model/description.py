@@ -30,6 +30,7 @@ more; with several, ``role="unlock"`` (actuator), ``role="retraction"`` (joint m
 """
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import re
@@ -190,6 +191,11 @@ class GearDescription:
     parent_joint_of: dict[str, str] = field(default_factory=dict)
     uplock: Uplock | None = None
     roles: Roles | None = None
+    # provenance: the file read (a .xacro is expanded in memory), the xacro args set, and the
+    # SHA-256 of the source file's bytes (empty for a description parsed from a string)
+    source_path: str = ""
+    xacro_args: dict[str, str] = field(default_factory=dict)
+    sha256: str = ""
 
     def parameter_values(self) -> dict[str, float]:
         return {n: p.value for n, p in self.parameters.items()}
@@ -349,18 +355,31 @@ def _req(e: ET.Element, attr: str, what: str) -> str:
     return v.strip()
 
 
-def load_description(path: str | os.PathLike) -> GearDescription:
-    """Parse ``path`` (a gear URDF) with its extension elements; raise GearFileError on any problem."""
+def load_description(path: str | os.PathLike, xacro_args: dict[str, str] | None = None) -> GearDescription:
+    """Parse ``path`` (a gear URDF, or its ``.xacro`` source expanded with ``xacro_args``) with its
+    extension elements; raise GearFileError on any problem."""
+    from .xacro_source import expand, is_xacro
+
     path = os.fspath(path)
     try:
-        with open(path, encoding="utf-8") as f:
-            xml = f.read()
+        with open(path, "rb") as f:
+            raw = f.read()
     except OSError as exc:
         raise GearFileError(f"cannot read URDF '{path}': {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise GearFileError(f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); "
-                            f"save the URDF as UTF-8") from None
-    return parse_description(xml, path)
+    args = {str(k): str(v) for k, v in (xacro_args or {}).items()}
+    if is_xacro(path):
+        xml = expand(path, args)
+    elif args:
+        raise GearFileError(f"{path}: xacro args given ({', '.join(sorted(args))}) but the file is not a .xacro")
+    else:
+        try:
+            xml = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise GearFileError(f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
+                                f"{exc.start}); save the URDF as UTF-8") from None
+    desc = parse_description(xml, path)
+    desc.source_path, desc.xacro_args, desc.sha256 = path, args, hashlib.sha256(raw).hexdigest()
+    return desc
 
 
 def parse_description(xml: str, path: str = "<string>") -> GearDescription:

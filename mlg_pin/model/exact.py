@@ -209,8 +209,9 @@ class Gear(NamedParameters, BatchedPoints):
         self._check_planarity(q, "the file's zero pose")
 
     @classmethod
-    def load(cls, path: str | os.PathLike | None = None) -> "Gear":
-        return cls(load_description(bundled_urdf() if path is None else path))
+    def load(cls, path: str | os.PathLike | None = None,
+             xacro_args: dict[str, str] | None = None) -> "Gear":
+        return cls(load_description(bundled_urdf() if path is None else path, xacro_args))
 
     # ------------------------------------------------------------------ kinematics
     def q_index(self, joint: str) -> int:

@@ -196,9 +196,10 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         return {"elem": e, "ends": ends, "sign": sign}
 
     @classmethod
-    def load(cls, path: str | os.PathLike | None = None) -> PaperModel:
+    def load(cls, path: str | os.PathLike | None = None,
+             xacro_args: dict[str, str] | None = None) -> PaperModel:
         from .exact import bundled_urdf
-        return cls(load_description(bundled_urdf() if path is None else path))
+        return cls(load_description(bundled_urdf() if path is None else path, xacro_args))
 
     # ------------------------------------------------------------------ interface
     def _fast(self, x, p, jac):
