@@ -94,7 +94,11 @@ def build_parser() -> argparse.ArgumentParser:
         sp = sub.add_parser(cmd.name, help=cmd.help, description=cmd.description,
                             formatter_class=argparse.RawDescriptionHelpFormatter)
         sp.add_argument("--urdf", metavar="PATH", default=None,
-                        help="gear URDF (default: the bundled gear, mlg_pin.bundled_urdf())")
+                        help="gear URDF, or its xacro source (.xacro; default: the bundled gear, "
+                             "mlg_pin.bundled_urdf())")
+        sp.add_argument("--arg", metavar="NAME=VALUE", action="append", default=[], dest="xacro_arg",
+                        help="xacro argument of a .xacro --urdf (repeatable), e.g. --urdf "
+                             "urdf/mlg.urdf.xacro --arg l4=0.3284")
         for a in cmd.arguments:
             sp.add_argument(*a.flags, **a.kwargs)
         sp.set_defaults(_command=cmd)
@@ -181,10 +185,23 @@ def _si(gear, name, text):
     return parse_overrides([f"{name}={text}"], gear)[name]
 
 
+def xacro_args(args) -> dict[str, str] | None:
+    """``--arg name=value ...`` -> {name: value} (the xacro reader checks names and values)."""
+    out: dict[str, str] = {}
+    for item in getattr(args, "xacro_arg", None) or ():
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise CliError(f"--arg expects NAME=VALUE, got '{item}'")
+        if name.strip() in out:
+            raise CliError(f"--arg {name.strip()} is given twice")
+        out[name.strip()] = value.strip()
+    return out or None
+
+
 def load_gear(args):
-    """(gear, p) from ``--urdf`` and ``--set`` (if the command has it)."""
+    """(gear, p) from ``--urdf`` (and ``--arg``) and ``--set`` (if the command has it)."""
     from .model import Gear
-    gear = Gear.load(args.urdf)
+    gear = Gear.load(args.urdf, xacro_args=xacro_args(args))
     p = gear.parameter_vector(**parse_overrides(getattr(args, "set", None), gear))
     return gear, p
 
@@ -244,9 +261,10 @@ def cmd_analyze(args):
     DIR at the end as one unit: an interrupted run leaves the old outputs or the new ones, never
     a mix.  A second run writing to the same DIR is refused while one runs."""
     from .report.analyze import print_summary, run_analyze
+    xa = xacro_args(args)
     with _stop_signals():               # SIGTERM/SIGHUP unwind too: workers ended, staging removed
         s = run_analyze(args.out, urdf=args.urdf, progress=not args.quiet,
-                        with_paper_model=not args.no_paper_model, viewer=not args.no_viewer)
+                        with_paper_model=not args.no_paper_model, viewer=not args.no_viewer, xacro_args=xa)
     print_summary(s, args.out)
 
 
@@ -276,7 +294,7 @@ def cmd_trace(args):
     model = gear
     if args.model == "paper":
         from .model import PaperModel
-        model = PaperModel.load(args.urdf)
+        model = PaperModel.load(args.urdf, xacro_args=xacro_args(args))
         p = model.parameter_vector(**parse_overrides(args.set, gear))
     name = args.param
     gear.param_index(name)
@@ -296,21 +314,62 @@ def cmd_trace(args):
         print(f"wrote {args.out}.json and {args.out}.npz")
 
 
+def _bounds(items, gear) -> dict[str, tuple[float, float]]:
+    """``["name=LO:HI", ...]`` (values as for --set: SI or with a unit) -> {name: (lo, hi)} in SI;
+    one line naming the problem (unknown name, unit, not finite, lo >= hi, given twice)."""
+    out = {}
+    for item in items or ():
+        name, eq, text = item.partition("=")
+        lo_t, colon, hi_t = text.partition(":")
+        name = name.strip()
+        if not (eq and colon and name and lo_t.strip() and hi_t.strip()):
+            raise ParameterError(f"--bound expects NAME=LO:HI (e.g. k=2kN/m:8kN/m), got '{item}'")
+        gear.param_index(name)                           # unknown name -> one clear line
+        if name in out:
+            raise ParameterError(f"--bound: '{name}' is bounded twice")
+        si = gear.description.parameters[name].si_unit
+        try:
+            lo, hi = units.parse_quantity(lo_t, si), units.parse_quantity(hi_t, si)
+        except units.UnitError as exc:
+            raise ParameterError(f"--bound {item}: {exc} (SI, or with a unit: {units.WRITTEN})") from None
+        if not lo < hi:
+            raise ParameterError(f"--bound {item}: the low end must be below the high end (got {lo:g} and "
+                                 f"{hi:g} {si})")
+        out[name] = (lo, hi)
+    return out
+
+
 def cmd_optimize(args):
     """Optimize the lock spring (k, l_u, s_l) for the least critical unlock force at the same lock
     ability (theta_ov0 of the default design), paper Sec. V.C / Table 3.
 
-    Writes DIR/optimization.json and its figures.  If DIR holds a `mlg analyze` report, the result
-    is added to DIR/summary.json ("optimization") and to DIR/report.md."""
+    --vars chooses the design variables (any named parameters the balances depend on, not F_u or
+    M_act; default k,l_u,s_l) and --bound NAME=LO:HI their bounds (as --set: SI or with a unit).
+    Without --bound a variable gets the paper's bound (k, l_u, s_l) or else its file value +- 50 %,
+    clipped to the minimum the file declares.  Writes DIR/optimization.json and its figures.  If
+    DIR holds a `mlg analyze` report, the result is added to DIR/summary.json ("optimization") and
+    to DIR/report.md."""
+    from .design.evaluator import design_space
     from .files import OutputDir
+    from .model import Gear
     from .report.analyze import merge_optimization
     from .report.optimize import OPTIMIZE_FILES, print_optimization, run_optimize
     merged_files = ("summary.json", "report.md")
     od = OutputDir(args.out, files=OPTIMIZE_FILES + merged_files)     # checked before the work
+    variables, bounds = None, {}
+    if args.vars is not None or args.bound:        # (the default study has nothing to check here)
+        if args.vars is not None:
+            variables = [v.strip() for v in args.vars.split(",")]
+            if not all(variables):
+                raise CliError(f"--vars expects NAME,NAME,... (e.g. k,l_u,s_l,s_u), got '{args.vars}'")
+        gear = Gear.load(args.urdf, xacro_args=xacro_args(args))
+        bounds = _bounds(args.bound, gear)
+        design_space(gear, variables, bounds)        # every problem one line, before DIR is made
     # one lock and one commit for the study and its merge: a concurrent analyze is refused
     # instead of erasing the merge, and the folder never holds the study without its merge
     with _stop_signals(), od:
-        r = run_optimize(args.out, urdf=args.urdf, progress=not args.quiet, quick=args.quick, output=od)
+        r = run_optimize(args.out, urdf=args.urdf, progress=not args.quiet, quick=args.quick, output=od,
+                         variables=variables, bounds=bounds, xacro_args=xacro_args(args))
         merged = merge_optimization(args.out, r, output=od)
         od.commit("optimize", shared=merged_files)
     print_optimization(r)
@@ -347,6 +406,11 @@ def main(argv=None) -> int:
 register("optimize", cmd_optimize,
          arg("--out", metavar="DIR", default="out", help="output directory (default %(default)s)"),
          arg("--quick", action="store_true", help="a reduced study (fewer starts, coarser scan, small GA)"),
+         arg("--vars", metavar="NAME,...", default=None,
+             help="design variables (default k,l_u,s_l: the paper's); e.g. k,l_u,s_l,s_u"),
+         arg("--bound", metavar="NAME=LO:HI", action="append", default=[],
+             help="bounds of a design variable (repeatable; SI or with a unit, e.g. k=2kN/m:8kN/m; default: "
+                  "the paper's for k, l_u, s_l, else the file value +- 50 %%, clipped to its declared minimum)"),
          arg("--quiet", action="store_true", help="no progress bar"))
 register("analyze", cmd_analyze,
          arg("--out", metavar="DIR", default="out", help="output directory (default %(default)s)"),

@@ -2,7 +2,8 @@
 their exact gradients (paper Sec. V.C, Table 3).
 
 The design is X = the lock spring's (stiffness, free length, lower attachment) (N/m, m, m), the
-paper's (k, l_u, s_l), found by role (``model.roles.spring``).  For each design two numbers are
+paper's (k, l_u, s_l), found by role (``model.roles.spring``), or any list of named parameters the
+balances depend on (``variables``; e.g. the spring's upper attachment s_u as a fourth).  For each design two numbers are
 computed by direct solves, warm-started from earlier designs:
 
 * the critical unlock force F_uc(X): the cusp of the fold locus on the above branch, by Newton on
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,18 +28,120 @@ from ..analysis.unlock import critical_unlock
 from ..units import DEG
 
 
-def _design_bounds(bounds) -> np.ndarray:
-    """The design box (3 x 2, SI): finite, each low end below its high end (the scaled variables
-    divide by the width)."""
+#: a design variable with no bound given and no paper bound: its file value +- this fraction of
+#: |value|, clipped to the minimum the gear file declares (``default_bound``)
+DEFAULT_BOUND_FRACTION = 0.5
+
+#: the JSON keys of the paper's three variables (the lock spring's roles, in order); any other
+#: variable's key is its name and SI unit (``variable_key``)
+SPRING_KEYS = ("k_N_per_m", "free_length_m", "s_l_m")
+
+
+def unit_suffix(si: str) -> str:
+    """An SI unit as a key suffix: 'N/m' -> 'N_per_m', 'N*m' -> 'N_m', '1' -> '1'."""
+    return si.replace("/", "_per_").replace("*", "_")
+
+
+def variable_key(model, name: str) -> str:
+    """The key of a design variable in every design row: the paper's names for the spring's three
+    roles (k_N_per_m, free_length_m, s_l_m), else NAME_UNIT (e.g. s_u_m)."""
+    spring = [r.name for r in model.roles.spring]
+    if name in spring:
+        return SPRING_KEYS[spring.index(name)]
+    return f"{name}_{unit_suffix(model.description.parameters[name].si_unit)}"
+
+
+def check_variables(model, names) -> tuple:
+    """The design variables, validated in one line each: known parameter names, each once, not
+    the unlock force or the retraction moment (the two loads the cusp and the lock are solved in),
+    and entering the balances (their derivative at a probe state with a nonzero unlock force is
+    not exactly zero: else F_uc and theta_ov0 would not depend on them).  Cheap: one assembly."""
+    names = tuple(names)
+    if not names:
+        raise InputError("design variables: none given")
+    roles = model.roles
+    loads = (roles.unlock_force.name, roles.retraction_moment.name)
+    for n in names:
+        model.param_index(n)                    # unknown name -> one clear line
+        if n in loads:
+            raise InputError(f"design variable '{n}' is the "
+                             f"{'unlock force' if n == loads[0] else 'retraction moment'}: F_uc and "
+                             f"theta_ov0 are solved in it, it cannot be a design variable")
+        if names.count(n) > 1:
+            raise InputError(f"design variable '{n}' is given twice")
+    # the probe: the default parameters at a mid-stroke angle with an unlock force (so that the
+    # actuator's attachments count too: they enter the cusp, not the lock), M_act solved
+    p = model.parameter_vector(**{loads[0]: 1000.0})
+    try:
+        x, pp = model.static_state(-30.0 * DEG, p, free=loads[1])
+        _, Jp = model.jacobian(x, pp)
+    except (GearError, np.linalg.LinAlgError, ValueError):
+        return names                            # no probe state: the solves will tell
+    for n in names:
+        if not np.any(Jp[:, model.param_index(n)]):
+            raise InputError(f"design variable '{n}' does not enter the equilibrium (the derivative of the "
+                             f"balances in it is zero): F_uc and theta_ov0 do not depend on it")
+    return names
+
+
+def default_bound(model, name: str, base=None) -> tuple[float, float, str]:
+    """A design variable's bound when none is given (SI) and how it was chosen: the paper's bound
+    (``paper.SPRING_BOUNDS``) for the spring's three roles, else the value in ``base`` (default:
+    the file's) +- DEFAULT_BOUND_FRACTION x |value|, clipped to the file's declared minimum."""
+    spring = [r.name for r in model.roles.spring]
+    if name in spring:
+        lo, hi = paper.SPRING_BOUNDS[spring.index(name)]
+        return float(lo), float(hi), "the paper's bound"
+    v = float(model.parameter_vector(base=base)[model.param_index(name)])
+    lo, hi = v - DEFAULT_BOUND_FRACTION * abs(v), v + DEFAULT_BOUND_FRACTION * abs(v)
+    minimum = model.description.parameters[name].minimum
+    how = f"its value {v:g} +- {100 * DEFAULT_BOUND_FRACTION:g} %"
+    if minimum is not None and lo < minimum:
+        lo, how = float(minimum), how + f", clipped to its declared minimum {minimum:g}"
+    if not lo < hi:
+        raise InputError(f"design variable '{name}': no default bound ({how} is empty); give one, "
+                         f"--bound {name}=LO:HI")
+    return lo, hi, how
+
+
+def design_space(model, variables=None, bounds=None, base=None) -> tuple[tuple, np.ndarray, list]:
+    """The design variables (validated, ``check_variables``; default the paper's three by role),
+    their bounds (n x 2, SI) and how each bound was chosen.  ``bounds``: {name: (low, high)} in SI
+    for some of them; the others get ``default_bound``.  Every problem is one line, before any
+    solve."""
+    names = tuple(r.name for r in model.roles.spring) if variables is None else check_variables(model, variables)
+    bounds = dict(bounds or {})
+    for n in bounds:
+        if n not in names:
+            raise InputError(f"bound of '{n}': '{n}' is not a design variable (the variables: {', '.join(names)})")
+    rows, how = [], []
+    for n in names:
+        if n in bounds:
+            lo, hi = map(float, bounds[n])
+            rows.append((lo, hi))
+            how.append("given")
+        else:
+            lo, hi, h = default_bound(model, n, base)
+            rows.append((lo, hi))
+            how.append(h)
+    return names, _design_bounds(rows, names), how
+
+
+def _design_bounds(bounds, names) -> np.ndarray:
+    """The design box (n x 2, SI) of the variables ``names``: finite, each low end below its high
+    end (the scaled variables divide by the width)."""
+    n = len(names)
     try:
         b = np.array(bounds, float)
     except (TypeError, ValueError):
-        raise InputError("DesignEvaluator: bounds must be three (low, high) pairs of numbers") from None
-    if b.shape != (3, 2):
-        raise InputError(f"DesignEvaluator: bounds has shape {b.shape}, expected (3, 2): (low, high) of k, l_u, s_l")
+        raise InputError(f"DesignEvaluator: bounds must be {n} (low, high) pairs of numbers") from None
+    if b.shape != (n, 2):
+        raise InputError(f"DesignEvaluator: bounds has shape {b.shape}, expected ({n}, 2): (low, high) of "
+                         f"{', '.join(names)}")
     if not np.all(np.isfinite(b)) or not np.all(b[:, 0] < b[:, 1]):
         i = int(np.flatnonzero(~(np.isfinite(b).all(axis=1) & (b[:, 0] < b[:, 1])))[0])
-        raise InputError(f"DesignEvaluator: bounds[{i}] = ({b[i, 0]:g}, {b[i, 1]:g}) must be finite with low < high")
+        raise InputError(f"DesignEvaluator: bounds of {names[i]} = ({b[i, 0]:g}, {b[i, 1]:g}) must be finite "
+                         f"with low < high")
     return b
 
 
@@ -53,7 +156,8 @@ class DesignError(GearError):
 
 @dataclass
 class DesignEvaluation:
-    """F_uc and theta_ov0 of one design, with their exact gradients w.r.t. (k, l_u, s_l).
+    """F_uc and theta_ov0 of one design, with their exact gradients w.r.t. the design variables
+    (default the paper's (k, l_u, s_l); ``keys`` are the variables' JSON keys, ``SPRING_KEYS``).
 
     ``ok`` False means the design left the region where the quantities exist: ``reason`` says
     which (``"no_lock"``: no stable lock at F_u = 0, M_act = 0; ``"no_cusp"``: no cusp of the fold
@@ -68,13 +172,19 @@ class DesignEvaluation:
     critical_unlock_force: float = math.nan      # N
     critical_unlock_angle: float = math.nan      # rad
     initial_overcentre_angle: float = math.nan   # rad
-    grad_force: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))   # N per (N/m, m, m)
-    grad_angle: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))   # rad per (N/m, m, m)
-    grad_cusp_angle: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # rad per unit
+    grad_force: np.ndarray | None = None       # N per SI unit of each variable (NaN if not ok)
+    grad_angle: np.ndarray | None = None       # rad per SI unit
+    grad_cusp_angle: np.ndarray | None = None  # rad per SI unit
     lock_x: np.ndarray | None = None
-    lock_dx: np.ndarray | None = None        # d lock_x / d design (nx, 3)
+    lock_dx: np.ndarray | None = None        # d lock_x / d design (nx, n variables)
     cusp_x: np.ndarray | None = None
     cusp_p: np.ndarray | None = None
+    keys: tuple = SPRING_KEYS
+
+    def __post_init__(self):
+        for f in ("grad_force", "grad_angle", "grad_cusp_angle"):
+            if getattr(self, f) is None:
+                setattr(self, f, np.full(len(self.design), np.nan))
 
     def raise_if_failed(self) -> "DesignEvaluation":
         if not self.ok:
@@ -82,8 +192,7 @@ class DesignEvaluation:
         return self
 
     def as_dict(self) -> dict:
-        k, l_u, s_l = map(float, self.design)
-        d = dict(k_N_per_m=k, free_length_m=l_u, s_l_m=s_l, ok=bool(self.ok))
+        d = dict(zip(self.keys, map(float, self.design)), ok=bool(self.ok))
         if self.ok:
             d.update(initial_overcentre_angle_deg=math.degrees(self.initial_overcentre_angle),
                      critical_unlock_force_N=float(self.critical_unlock_force),
@@ -153,21 +262,33 @@ class DesignEvaluator:
     trade-off curve, scan rows); ``warm="nearest"`` from the nearest successful design evaluated so
     far, in scaled variables (for population methods).  A failed warm start is retried from a coarse
     scan (cold start) before the design is declared outside the region (``ok=False``).  Results are
-    cached per design; ``counts`` has the model evaluations."""
+    cached per design; ``counts`` has the model evaluations.
 
-    def __init__(self, model=None, base: np.ndarray | None = None, bounds=paper.SPRING_BOUNDS,
-                 warm: str = "previous", theta_s: float | None = None):
+    ``variables``: the design variables, any named parameters the balances depend on
+    (``check_variables``; default the paper's (k, l_u, s_l), by role); ``bounds`` their (low, high)
+    in SI (default ``default_bound`` of each: the paper's bounds for the paper's three)."""
+
+    def __init__(self, model=None, base: np.ndarray | None = None, bounds=None,
+                 warm: str = "previous", theta_s: float | None = None, variables=None):
         from ..model import Gear
         model = Gear.load() if model is None else model
         self.counts = Counts()
         self.model = _counting_model(model, self.counts)
         roles = self.model.roles
-        self.variables = tuple(r.name for r in roles.spring)
+        if variables is None:
+            self.variables = tuple(r.name for r in roles.spring)
+        else:
+            if isinstance(variables, str):
+                variables = [v.strip() for v in variables.split(",")]
+            self.variables = check_variables(self.model, variables)
         self.base = self.model.parameter_vector(base=base, **{roles.unlock_force.name: 0.0,
                                                               roles.retraction_moment.name: 0.0})
-        self.idx = [r.index for r in roles.spring]
+        self.idx = [self.model.param_index(n) for n in self.variables]
+        self.keys = tuple(variable_key(self.model, n) for n in self.variables)
         self.iF, self.iM = roles.unlock_force.index, roles.retraction_moment.index
-        self.bounds = _design_bounds(bounds)
+        if bounds is None:
+            bounds = [default_bound(self.model, n, self.base)[:2] for n in self.variables]
+        self.bounds = _design_bounds(bounds, self.variables)
         if warm not in ("previous", "nearest"):
             raise InputError(f"DesignEvaluator: warm = {str(warm)[:20]!r} must be 'previous' or 'nearest'")
         self.warm = warm
@@ -290,19 +411,24 @@ class DesignEvaluator:
                               f"branch", "no_cusp")
         return cu
 
+    @property
+    def n(self) -> int:
+        """The number of design variables."""
+        return len(self.variables)
+
     def lock_tangent(self, x, p) -> np.ndarray:
-        """d x / d(k, l_u, s_l) at the lock (x, p): implicit function theorem, -F_x^{-1} F_p."""
+        """d x / d(design variables) at the lock (x, p): implicit function theorem, -F_x^{-1} F_p."""
         Jx, Jp = self.model.jacobian(x, p)
         return -np.linalg.solve(Jx, Jp[:, self.idx])
 
     def angle_gradient(self, x, p) -> np.ndarray:
-        """d theta_ov0 / d(k, l_u, s_l) at the lock (x, p): grad theta_ov . d q / d p."""
+        """d theta_ov0 / d(design variables) at the lock (x, p): grad theta_ov . d q / d p."""
         return self._grad_theta @ self.lock_tangent(x, p)
 
     # ------------------------------------------------------------------ public
     def evaluate(self, design) -> DesignEvaluation:
         """The design's F_uc and theta_ov0 with gradients; ``ok=False`` (never garbage) outside."""
-        design = np.array(design, float).reshape(3)
+        design = np.array(design, float).reshape(self.n)
         key = design.tobytes()
         if key in self._cache:
             return self._cache[key]
@@ -310,7 +436,7 @@ class DesignEvaluator:
         try:
             p = self.model.parameter_vector(base=self.params(design))
         except GearError as exc:
-            ev = DesignEvaluation(design, False, "invalid_parameters", str(exc))
+            ev = DesignEvaluation(design, False, "invalid_parameters", str(exc), keys=self.keys)
             self.counts.failures += 1
             self._cache[key] = ev
             return ev
@@ -324,10 +450,11 @@ class DesignEvaluator:
                                   critical_unlock_angle=cu.critical_unlock_angle, initial_overcentre_angle=th0,
                                   grad_force=np.array([cu.sensitivity[n] for n in self.variables]),
                                   grad_angle=gth, lock_x=x, lock_dx=dx, cusp_x=cu.x, cusp_p=cu.p,
-                                  grad_cusp_angle=np.array([cu.angle_sensitivity.get(n, 0.0) for n in self.variables]))
+                                  grad_cusp_angle=np.array([cu.angle_sensitivity.get(n, 0.0) for n in self.variables]),
+                                  keys=self.keys)
             self._good.append(ev)
         except DesignError as exc:
-            ev = DesignEvaluation(design, False, exc.reason, str(exc))
+            ev = DesignEvaluation(design, False, exc.reason, str(exc), keys=self.keys)
             self.counts.failures += 1
         self._cache[key] = ev
         return ev
@@ -335,7 +462,7 @@ class DesignEvaluator:
     def cusp(self, design):
         """The cusp alone (``mlg_pin.analysis.folds.Cusp``) of a design, warm-started like ``evaluate``;
         raises DesignError(reason="no_cusp") where there is no cusp with a positive force."""
-        design = np.array(design, float).reshape(3)
+        design = np.array(design, float).reshape(self.n)
         return self._cusp(self.model.parameter_vector(base=self.params(design)), self._start(design))
 
     def __call__(self, design) -> DesignEvaluation:
@@ -343,7 +470,7 @@ class DesignEvaluator:
 
     def lock_angle(self, design) -> float:
         """theta_ov0 (rad) only: one equilibrium solve, no cusp (for constraint checks)."""
-        design = np.array(design, float).reshape(3)
+        design = np.array(design, float).reshape(self.n)
         key = design.tobytes()
         if key in self._cache:
             ev = self._cache[key]

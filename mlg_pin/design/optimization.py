@@ -19,11 +19,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import NonlinearConstraint, differential_evolution, minimize
 
-from .. import paper
 from ..errors import GearError
 from ..model import checks
 from ..units import DEG
-from .evaluator import Counts, DesignError, DesignEvaluation, DesignEvaluator
+from .evaluator import SPRING_KEYS, Counts, DesignError, DesignEvaluation, DesignEvaluator
 
 
 # ---------------------------------------------------------------------------- optimization
@@ -37,9 +36,10 @@ class OptimizationRun:
     iterations: int
     counts: Counts
     wall_time: float
+    keys: tuple = SPRING_KEYS       # the design variables' JSON keys
 
     def as_dict(self) -> dict:
-        d = dict(start=dict(zip(("k_N_per_m", "free_length_m", "s_l_m"), map(float, self.start))),
+        d = dict(start=dict(zip(self.keys, map(float, self.start))),
                  success=self.success, message=self.message, iterations=self.iterations,
                  wall_time_s=self.wall_time, **self.counts.as_dict())
         if self.evaluation is not None:
@@ -86,16 +86,16 @@ def _slsqp(ev: DesignEvaluator, start, target, tol, maxiter=50, ftol=1e-10) -> O
 
     try:
         get(z0)
-        res = minimize(f, z0, jac=df, method="SLSQP", bounds=[(0.0, 1.0)] * 3,
+        res = minimize(f, z0, jac=df, method="SLSQP", bounds=[(0.0, 1.0)] * ev.n,
                        constraints=[dict(type="eq", fun=c, jac=dc)],
                        options=dict(maxiter=maxiter, ftol=ftol))
         e = ev.evaluate(ev.unscale(np.clip(res.x, 0.0, 1.0)))
         ok = bool(e.ok and abs(e.initial_overcentre_angle - target) <= tol)
         run = OptimizationRun(np.asarray(start, float), e, ok, str(res.message), int(res.nit),
-                              ev.counts - c0, time.perf_counter() - t0)
+                              ev.counts - c0, time.perf_counter() - t0, ev.keys)
     except DesignError as exc:
         run = OptimizationRun(np.asarray(start, float), None, False, f"left the region: {exc}", 0,
-                              ev.counts - c0, time.perf_counter() - t0)
+                              ev.counts - c0, time.perf_counter() - t0, ev.keys)
     return run
 
 
@@ -104,7 +104,7 @@ def default_starts(ev: DesignEvaluator, n_starts: int, seed: int = 0) -> list:
     from scipy.stats import qmc
     starts = [np.clip(ev.default_design, ev.bounds[:, 0], ev.bounds[:, 1])]
     if n_starts > 1:
-        pts = qmc.Sobol(3, scramble=True, seed=seed).random(8)[: n_starts - 1]
+        pts = qmc.Sobol(ev.n, scramble=True, seed=seed).random(8)[: n_starts - 1]
         starts += [ev.unscale(0.15 + 0.7 * z) for z in pts]
     return starts
 
@@ -181,6 +181,8 @@ def k_on_constraint(ev: DesignEvaluator, l_u: float, s_l: float, target: float) 
     equilibrium is unstable or cannot be assembled.  Counts as one equilibrium solve."""
     m = ev.model
     ik = ev.idx[0]
+    if ev.variables != tuple(r.name for r in m.roles.spring):
+        raise GearError(f"k_on_constraint: needs the design variables (k, l_u, s_l), not {', '.join(ev.variables)}")
     ev.counts.equilibrium_solves += 1
     try:
         x, pk = m.static_state(target, ev.params([ev.base[ik], l_u, s_l]), free=ev.variables[0])
@@ -254,17 +256,17 @@ def at_target(e: DesignEvaluation, target: float, multiplier: float) -> float:
 
 
 def genetic_baseline(model=None, base=None, target: float | None = None, tol: float = 0.1 * DEG,
-                     popsize: int = 10, maxiter: int = 20, seed: int = 0, bounds=paper.SPRING_BOUNDS,
-                     progress=None) -> GAResult:
+                     popsize: int = 10, maxiter: int = 20, seed: int = 0, bounds=None,
+                     progress=None, variables=None) -> GAResult:
     """The paper's kind of optimizer on the same objective: scipy's differential evolution (an
     evolutionary, population-based global method, as the paper's multi-island GA), the constraint
     |theta_ov0 - target| <= tol as a NonlinearConstraint (Lampinen's feasibility rules: the cusp is
     solved only for designs that satisfy it), no gradient polish.  Its own evaluator warm-starts
-    each design from the nearest one evaluated so far.  Budget: popsize * 3 designs per generation,
-    ``maxiter`` generations."""
+    each design from the nearest one evaluated so far.  Budget: popsize * n designs per generation
+    (n design variables, ``variables`` as ``DesignEvaluator``'s), ``maxiter`` generations."""
     target = checks.optional_number(target, "genetic_baseline: target (rad)")
     tol = checks.positive(tol, "genetic_baseline: tol (rad)")
-    ev = DesignEvaluator(model, base, bounds=bounds, warm="nearest")
+    ev = DesignEvaluator(model, base, bounds=bounds, warm="nearest", variables=variables)
     c0, t0 = ev.counts.copy(), time.perf_counter()
     if target is None:
         target = ev.evaluate(ev.default_design).raise_if_failed().initial_overcentre_angle
@@ -291,12 +293,12 @@ def genetic_baseline(model=None, base=None, target: float | None = None, tol: fl
             progress()
         return False
 
-    res = differential_evolution(f, [(0.0, 1.0)] * 3, popsize=popsize, maxiter=maxiter, seed=seed, polish=False,
+    res = differential_evolution(f, [(0.0, 1.0)] * ev.n, popsize=popsize, maxiter=maxiter, seed=seed, polish=False,
                                  tol=1e-8, init="latinhypercube", callback=cb,
                                  constraints=NonlinearConstraint(g, -tol / DEG, tol / DEG), updating="immediate")
     e = ev.evaluate(ev.unscale(res.x))
     best = e if e.ok and abs(e.initial_overcentre_angle - target) <= tol else None
-    return GAResult(best, int(res.nit), popsize * 3, str(res.message), ev.counts - c0, time.perf_counter() - t0,
+    return GAResult(best, int(res.nit), popsize * ev.n, str(res.message), ev.counts - c0, time.perf_counter() - t0,
                     history, evals)
 
 
@@ -320,13 +322,24 @@ def tradeoff_curve(ev: DesignEvaluator, start: DesignEvaluation, angles_deg, tol
     return out
 
 
-def sensitivity_at(ev: DesignEvaluator, e: DesignEvaluation, tolerances=(100.0, 1e-3, 1e-3)) -> dict:
+#: the manufacturing tolerance ``sensitivity_at`` quotes per SI unit of a design variable
+TOLERANCES = {"N/m": 100.0, "m": 1e-3, "rad": 0.1 * DEG, "N": 10.0, "N*m": 10.0, "kg": 0.1, "1": 0.01}
+
+
+def sensitivity_at(ev: DesignEvaluator, e: DesignEvaluation, tolerances=None) -> dict:
     """How F_uc and theta_ov0 move with each variable at a design, and what a manufacturing
-    tolerance costs: a +/-tolerance (100 N/m, 1 mm, 1 mm by default) gives +/-|dF/dX| * tol."""
+    tolerance costs: a +/-tolerance (by the variable's unit, ``TOLERANCES``: 100 N/m, 1 mm, ...;
+    or one per variable) gives +/-|dF/dX| * tol."""
+    from .evaluator import unit_suffix
     out = {}
     # the variables' SI units as key suffixes (stiffness N/m, free length m, attachment m): every
     # number of the JSON says its unit in its key
-    var_units = ("N_per_m", "m", "m")
+    model = getattr(ev, "model", None)
+    si = ([model.description.parameters[n].si_unit for n in ev.variables] if model is not None
+          else ["N/m", "m", "m"][: len(ev.variables)])          # no model: the paper's three
+    var_units = [unit_suffix(u) for u in si]
+    if tolerances is None:
+        tolerances = [TOLERANCES.get(u, 1.0) for u in si]
     for i, n in enumerate(ev.variables):
         out[n] = dict(**{f"tolerance_{var_units[i]}": float(tolerances[i])},
                       **{f"dF_uc_d{n}_N_per_{var_units[i]}": float(e.grad_force[i])},

@@ -8,6 +8,7 @@ mix; the worker processes die with the run (``mlg_pin.workers``).  ``summary`` t
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -39,7 +40,9 @@ def gear_identity(model) -> dict:
     m = re.search(r"<robot\b[^>]*\bname\s*=\s*[\"']([^\"']*)[\"']", getattr(desc, "xml", "") or "")
     bundled = bool(path) and os.path.abspath(path) == os.path.abspath(bundled_urdf())
     return dict(robot_name=m.group(1) if m else "", urdf_file=os.path.basename(path),
-                urdf=("bundled urdf/mlg.urdf" if bundled else os.path.abspath(path)) if path else "", bundled=bundled)
+                urdf=("bundled urdf/mlg.urdf" if bundled else os.path.abspath(path)) if path else "", bundled=bundled,
+                # provenance: the model file's bytes and, for a .xacro source, the args it was expanded with
+                sha256=getattr(desc, "sha256", "") or "", xacro_args=dict(getattr(desc, "xacro_args", {}) or {}))
 
 
 def _hold_dict(h, model) -> dict:
@@ -322,7 +325,9 @@ def report_markdown(s: dict, sp: dict | None, figs: dict, figs_paper: dict | Non
     gear = s.get("gear") or {}
     name = gear.get("robot_name") or gear.get("urdf_file") or "the gear"
     src = ("the bundled `urdf/mlg.urdf`" if gear.get("bundled") else f"`{gear['urdf']}`") if gear.get("urdf") else ""
-    lines = [f"# mlg-pin analysis report: {name}" + (f" ({gear['urdf_file']})" if gear.get("urdf_file") else ""), "",
+    args = " ".join(f"{k}:={v}" for k, v in sorted((gear.get("xacro_args") or {}).items()))
+    file_label = " ".join(x for x in (gear.get("urdf_file", ""), f"with {args}" if args else "") if x)
+    lines = [f"# mlg-pin analysis report: {name}" + (f" ({file_label})" if file_label else ""), "",
              f"The paper's bifurcation analysis of the down-lock (Yin et al., J. Aircraft 2017, Secs. III-V) on "
              f"`{name}`{f' from {src}' if src else ''}, with the exact rigid-body model (URDF + Pinocchio)"
              + (" and the paper's own formulation (`mlg_pin.paper_model`)" if sp is not None else "")
@@ -384,13 +389,14 @@ def report_markdown(s: dict, sp: dict | None, figs: dict, figs_paper: dict | Non
     return "\n".join(lines) + "\n"
 
 
-def _model_job(name: str, urdf: str | None, staging: str, viewer: bool, tick=None) -> dict:
+def _model_job(name: str, urdf: str | None, staging: str, viewer: bool, tick=None,
+               xacro_args: dict[str, str] | None = None) -> dict:
     """Analyse one model and write its branches, figures (and the viewer page) into ``staging``.
     Runs in a worker process (``mlg_pin.workers``): it builds its own model and returns plain
     data (the summary); ``tick(step)`` reports progress to the parent."""
     from ..model import Gear, PaperModel
 
-    model = (Gear if name == "exact" else PaperModel).load(urdf)
+    model = (Gear if name == "exact" else PaperModel).load(urdf, xacro_args=xacro_args)
     tick = tick or (lambda step: None)
     a = analyze(model, name, progress=tick)
     st = Staging.attach(staging)
@@ -431,7 +437,7 @@ def _previous_files(out: str) -> list[str]:
 
 
 def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_paper_model: bool = True,
-                viewer: bool = True) -> dict:
+                viewer: bool = True, xacro_args: dict[str, str] | None = None) -> dict:
     """The README's main job.  Returns the summary written to ``out/summary.json``.
 
     ``out`` is checked first (``OutputDir``: a bad location is one line before any work), then
@@ -447,7 +453,7 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
     names = ["exact"] + (["paper"] if with_paper_model else [])
     bar = None
     with od:                            # locked: a second writer is refused here, before any work
-        Gear.load(urdf)                 # a bad URDF fails here, in one line, before any work
+        Gear.load(urdf, xacro_args=xacro_args)    # a bad URDF fails here, in one line, before any work
         st = od.staging
         try:
             if progress:
@@ -458,7 +464,8 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
                 if bar is not None:
                     bar.set_postfix_str(f"{name} model: {step}")
                     bar.update(1)
-            results = run_jobs({n: (_model_job, (n, urdf, st.tmp, viewer)) for n in names}, on_tick,
+            job = functools.partial(_model_job, xacro_args=xacro_args)
+            results = run_jobs({n: (job, (n, urdf, st.tmp, viewer)) for n in names}, on_tick,
                                close_fds=[od.lock_fd] if od.lock_fd >= 0 else [])
         finally:
             if bar is not None:

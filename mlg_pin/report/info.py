@@ -53,7 +53,9 @@ def model_summary(gear, p: np.ndarray) -> str:
         robot = ET.fromstring(desc.xml).get("name", "?")
     except ET.ParseError:
         robot = "?"
-    out = [f"gear '{robot}' from {desc.path}",
+    args = " ".join(f"{k}:={v}" for k, v in sorted(desc.xacro_args.items()))
+    source = f"{desc.path}" + (f" with {args}" if args else "") + (f" (sha256 {desc.sha256[:12]})" if desc.sha256 else "")
+    out = [f"gear '{robot}' from {source}",
            f"  Pinocchio model: nq = {gear.nq}, closure equations = {gear.nc}, state size = {gear.nx}"]
     masses = [li.mass for li in desc.links.values()]
     out.append(f"\nlinks ({len(desc.links)}, total mass {sum(masses):.3f} kg):")

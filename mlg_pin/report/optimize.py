@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from .. import paper
-from ..design.evaluator import DesignEvaluation, DesignEvaluator
+from ..design.evaluator import SPRING_KEYS, DesignEvaluation, DesignEvaluator, design_space, variable_key
 from ..design.optimization import (Scan, at_target, constraint_scan, genetic_baseline, k_on_constraint, kkt,
                                    optimize, sensitivity_at, tradeoff_curve)
 from ..files import OutputDir, json_value, save_figure, write_json, write_text
@@ -24,10 +24,17 @@ from ..units import DEG
 PAPER_TABLE3 = dict(default=paper.table3_row(paper.TABLE3_DEFAULT), optimum=paper.table3_row(paper.TABLE3_OPTIMUM),
                     reduction_percent=paper.TABLE3_CHANGE_PERCENT)
 
-def _row(e: DesignEvaluation) -> dict:
-    k, l_u, s_l = map(float, e.design)
-    return dict(k_N_per_m=k, free_length_m=l_u, s_l_m=s_l,
-                initial_overcentre_angle_deg=math.degrees(e.initial_overcentre_angle),
+def _row(e: DesignEvaluation, ev: DesignEvaluator | None = None) -> dict:
+    """A design's row: the lock spring's (k, l_u, s_l) always (the file's value where not a
+    variable), then any other design variable (NAME_UNIT keys), theta_ov0, F_uc and its angle."""
+    if ev is None:
+        k, l_u, s_l = map(float, e.design)
+        d = dict(k_N_per_m=k, free_length_m=l_u, s_l_m=s_l)
+    else:
+        p = ev.params(e.design)
+        d = dict(zip(SPRING_KEYS, (float(p[r.index]) for r in ev.model.roles.spring)))
+        d.update((key, float(v)) for key, v in zip(ev.keys, e.design) if key not in SPRING_KEYS)
+    return dict(**d, initial_overcentre_angle_deg=math.degrees(e.initial_overcentre_angle),
                 critical_unlock_force_N=float(e.critical_unlock_force),
                 critical_unlock_angle_deg=math.degrees(e.critical_unlock_angle))
 
@@ -76,13 +83,41 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
         a2.set_title(f"theta_ov0 = {result['target_initial_overcentre_angle_deg']:.2f} deg, k from the constraint\n"
                      "(white: k outside its bounds or no lock there)", fontsize=10)
         a2.legend(fontsize=8, loc="lower right")
+    else:
+        a2.axis("off")
+        a2.text(0.5, 0.5, "no constraint scan: it is in the paper's variables (k, l_u, s_l) only",
+                ha="center", va="center", transform=a2.transAxes, fontsize=10)
     fig.tight_layout()
     paths["figure"] = os.path.join(out_dir, "optimization.png")
     save_figure(fig, paths["figure"], dpi=130)
     plt.close(fig)
 
     pts = [t for t in result["tradeoff"]]
-    if pts:
+    if pts and not all(k in result["bounds"] for k in DESIGN_KEYS):
+        # other design variables (``--vars``): each along the curve as the fraction of its bound span
+        fig, (b1, b2) = plt.subplots(1, 2, figsize=(11, 4.2))
+        th = [t["initial_overcentre_angle_deg"] for t in pts]
+        b1.plot(th, [t["critical_unlock_force_N"] / 1e3 for t in pts], "o-")
+        b1.set_xlabel("lock ability theta_ov0 (deg)")
+        b1.set_ylabel("minimal critical unlock force F_uc* (kN)")
+        b1.invert_xaxis()
+        b1.set_title("Trade-off: lock angle vs unlock force")
+        for n, key, info in design_variables(result):
+            lo, hi = result["bounds"][key]
+            b2.plot(th, [(t[key] - lo) / (hi - lo) for t in pts], "o-", label=f"{n} ({lo * info[2][1]:g} to "
+                    f"{hi * info[2][1]:g} {info[2][0]})")
+        b2.axhline(0.0, color="0.3", ls=":", lw=1)
+        b2.axhline(1.0, color="0.3", ls=":", lw=1)
+        b2.set_xlabel("lock ability theta_ov0 (deg)")
+        b2.set_ylabel("position in its bounds (0 = lower, 1 = upper)")
+        b2.invert_xaxis()
+        b2.legend(fontsize=8)
+        b2.set_title("Optimal design along the curve")
+        fig.tight_layout()
+        paths["tradeoff_figure"] = os.path.join(out_dir, "optimization_tradeoff.png")
+        save_figure(fig, paths["tradeoff_figure"], dpi=130)
+        plt.close(fig)
+    elif pts:
         fig, (b1, b2, b3) = plt.subplots(1, 3, figsize=(15, 4.2))
         th = [t["initial_overcentre_angle_deg"] for t in pts]
         b1.plot(th, [t["critical_unlock_force_N"] / 1e3 for t in pts], "o-")
@@ -116,6 +151,10 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
                 b3.annotate(f"{name} {side} bound {v:g} m", (1.0, v), xycoords=("axes fraction", "data"),
                             xytext=(-4, 3 if side == "lower" else -10), textcoords="offset points", ha="right",
                             fontsize=7, color=c)
+        for j, (name, key, info) in enumerate(v for v in design_variables(result)
+                                              if v[1] not in DESIGN_KEYS and v[2][0] == "m"):
+            # another length among the variables (--vars, e.g. the upper attachment s_u): same axis
+            b3.plot(th, [t[key] for t in pts], "d-", color=f"C{3 + j}", label=name)
         b3.set_xlabel("lock ability theta_ov0 (deg)")
         b3.set_ylabel("length (m)")
         b3.invert_xaxis()
@@ -128,12 +167,42 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
     return paths
 
 
+def _suffix(model, name: str) -> str:
+    """A parameter's SI unit as a key suffix ('N/m' -> 'N_per_m')."""
+    from ..design.evaluator import unit_suffix
+    return unit_suffix(model.description.parameters[name].si_unit)
+
+
+def _upper_attachment_block(model, ev: DesignEvaluator, opt_ev: DesignEvaluator, best: DesignEvaluation,
+                            target: float, n_starts: int) -> dict:
+    """What freeing the spring's upper attachment (with the other variables) buys: the optimum of
+    the paper's three variables (paper bounds, the upper attachment at the file's value) at the
+    same lock ability, against this optimum; F_uc in N, the designs, the active bounds of each."""
+    three_ev = DesignEvaluator(model, theta_s=ev.theta_s)
+    three = optimize(three_ev, target / DEG, 0.1, n_starts=n_starts)
+    k3, kn = kkt(three_ev, three.best), kkt(opt_ev, best)
+    f3, fn = three.best.critical_unlock_force, best.critical_unlock_force
+    su = model.roles.spring_upper_attachment.name
+    return dict(
+        variable=su, variables=list(ev.variables),
+        upper_attachment_bounds_m=list(map(float, ev.bounds[list(ev.variables).index(su)])),
+        three_variable_optimum=dict(**_row(three.best, three_ev),
+                                    **{variable_key(model, su): float(three_ev.base[model.param_index(su)])},
+                                    active_lower=k3["active_lower"], active_upper=k3["active_upper"]),
+        optimum=dict(**_row(best, ev), active_lower=kn["active_lower"], active_upper=kn["active_upper"]),
+        # the one sign convention: (new / old - 1), negative = less force
+        change_vs_three_variables_percent=100.0 * (fn / f3 - 1.0),
+        force_saved_N=f3 - fn,
+        three_variable_model_evaluations=three.counts.model_evaluations)
+
+
 #: what ``mlg optimize`` writes in DIR (checked before the work: none may be a folder)
 OPTIMIZE_FILES = ("optimization.json", "optimization.png", "optimization_tradeoff.png")
 
 
 def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, quick: bool = False,
-                 output: OutputDir | None = None) -> dict:
+                 output: OutputDir | None = None, variables=None, bounds=None,
+                 xacro_args: dict[str, str] | None = None) -> dict:
     """The whole optimization study; writes ``out_dir/optimization.json`` and two PNGs, returns the dict.
 
     Full: SLSQP from 4 starts, a 10 x 10 constraint scan, the GA baseline (popsize 10, i.e. 30 designs
@@ -143,23 +212,36 @@ def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, q
     ``out_dir`` is checked before any work and locked for the run; the files are staged and
     committed as one unit (``mlg_pin.files.OutputDir``).  ``output``: an ``OutputDir`` of
     ``out_dir`` that the caller has entered and commits itself (``mlg optimize`` adds its merge
-    into summary.json/report.md to the same commit)."""
+    into summary.json/report.md to the same commit).
+
+    ``variables``: the design variables (names; default the paper's k, l_u, s_l) and ``bounds``
+    {name: (low, high)} in SI for some of them (the others: ``design.evaluator.default_bound``);
+    both checked (``design_space``) before any work.  The brute-force scan and the paper's designs
+    need the paper's three variables: with others they are left out (None).  With the spring's
+    upper attachment among the variables the result has ``upper_attachment``: this optimum vs the
+    three-variable one at the same lock ability."""
     if output is not None:
-        return _study(out_dir, urdf, progress, quick, output)
+        return _study(out_dir, urdf, progress, quick, output, variables, bounds, xacro_args)
     with OutputDir(out_dir, files=OPTIMIZE_FILES) as od:
-        result = _study(out_dir, urdf, progress, quick, od)
+        result = _study(out_dir, urdf, progress, quick, od, variables, bounds, xacro_args)
         od.commit("optimize")
     return result
 
 
-def _study(out_dir: str, urdf: str | None, progress: bool, quick: bool, od: OutputDir) -> dict:
+def _study(out_dir: str, urdf: str | None, progress: bool, quick: bool, od: OutputDir, variables=None,
+           bounds=None, xacro_args: dict[str, str] | None = None) -> dict:
     """``run_optimize``'s work; its files go into ``od``'s staging, their paths name ``out_dir``."""
     from tqdm.auto import tqdm
 
     from ..model import Gear
 
     t_all = time.perf_counter()
-    model = Gear.load(urdf)
+    model = Gear.load(urdf, xacro_args=xacro_args)
+    names, box, how = design_space(model, variables, bounds)          # one line per problem, no work yet
+    spring = tuple(r.name for r in model.roles.spring)
+    paper_vars = names == spring and all(h == "the paper's bound" for h in how)
+    # the scan (k from the constraint over (l_u, s_l)) and the paper's designs are in the paper's variables
+    three = names == spring
     cfg = dict(n_starts=2, scan=(5, 5), ga=(6, 8), angles=(-40.0, -45.0, -50.0)) if quick else \
         dict(n_starts=4, scan=(10, 10), ga=(10, 40), angles=tuple(np.arange(-30.0, -60.01, -5.0)))
     n_scan = cfg["scan"][0] * cfg["scan"][1]
@@ -171,57 +253,74 @@ def _study(out_dir: str, urdf: str | None, progress: bool, quick: bool, od: Outp
             bar.set_postfix_str(msg)
         bar.update(1)
 
-    ev = DesignEvaluator(model)
+    ev = DesignEvaluator(model, bounds=box, variables=names)
     bar.set_postfix_str("default design")
     default = ev.evaluate(ev.default_design).raise_if_failed()
     target = default.initial_overcentre_angle
     tol = 0.1 * DEG
     step("gradient optimizer (SLSQP)")
-    opt_ev = DesignEvaluator(model, theta_s=ev.theta_s)
+    opt_ev = DesignEvaluator(model, theta_s=ev.theta_s, bounds=box, variables=names)
     c0 = time.perf_counter()
     opt = optimize(opt_ev, target / DEG, 0.1, n_starts=cfg["n_starts"])
     opt_time = time.perf_counter() - c0
     first = opt.runs[0]
     step("constraint scan")
-    scan_ev = DesignEvaluator(model, theta_s=ev.theta_s)
-    scan = constraint_scan(scan_ev, target, cfg["scan"][0], cfg["scan"][1], tol, progress=lambda: bar.update(1))
+    scan = None
+    if three:
+        scan_ev = DesignEvaluator(model, theta_s=ev.theta_s, bounds=box, variables=names)
+        scan = constraint_scan(scan_ev, target, cfg["scan"][0], cfg["scan"][1], tol, progress=lambda: bar.update(1))
+    else:
+        bar.update(n_scan)
     bar.set_postfix_str("GA baseline")
     ga = genetic_baseline(model, None, target, tol, popsize=cfg["ga"][0], maxiter=cfg["ga"][1],
-                          progress=lambda: bar.update(1))
+                          progress=lambda: bar.update(1), bounds=box, variables=names)
     bar.set_postfix_str("trade-off curve")
-    tr_ev = DesignEvaluator(model, theta_s=ev.theta_s)
+    tr_ev = DesignEvaluator(model, theta_s=ev.theta_s, bounds=box, variables=names)
     tr_ev.evaluate(opt.best.design)
     curve = tradeoff_curve(tr_ev, opt.best, cfg["angles"], progress=lambda: bar.update(1))
     best = opt.best
     kk = kkt(opt_ev, best)
     # the paper's designs in this model: as given, and with the paper's (l_u, s_l) but k from the constraint
-    pe = DesignEvaluator(model, theta_s=ev.theta_s)
-    pd = PAPER_TABLE3["optimum"]
-    paper_opt = pe.evaluate([pd["k_N_per_m"], pd["free_length_m"], pd["s_l_m"]])
-    k_c = k_on_constraint(pe, pd["free_length_m"], pd["s_l_m"], target)
-    paper_on_c = pe.evaluate([k_c, pd["free_length_m"], pd["s_l_m"]]) if np.isfinite(k_c) else None
+    paper_opt = paper_on_c = None
+    if three:
+        pe = DesignEvaluator(model, theta_s=ev.theta_s, bounds=box, variables=names)
+        pd = PAPER_TABLE3["optimum"]
+        paper_opt = pe.evaluate([pd["k_N_per_m"], pd["free_length_m"], pd["s_l_m"]])
+        k_c = k_on_constraint(pe, pd["free_length_m"], pd["s_l_m"], target)
+        paper_on_c = pe.evaluate([k_c, pd["free_length_m"], pd["s_l_m"]]) if np.isfinite(k_c) else None
+    upper = None
+    su = model.roles.spring_upper_attachment.name
+    if su in names and not three:
+        bar.set_postfix_str("three-variable optimum")
+        upper = _upper_attachment_block(model, ev, opt_ev, best, target, cfg["n_starts"])
+    def row(e):                         # the spring's three always, then the other variables
+        return _row(e, ev)
     result = dict(
         model=os.path.abspath(urdf) if urdf else "bundled urdf/mlg.urdf",
         quick=bool(quick),
         variables=list(ev.variables),
-        bounds=dict(k_N_per_m=list(ev.bounds[0]), free_length_m=list(ev.bounds[1]), s_l_m=list(ev.bounds[2])),
+        variable_keys=list(ev.keys),
+        variable_units=[model.description.parameters[n].si_unit for n in names],
+        paper_variables_and_bounds=bool(paper_vars),
+        bounds=dict(zip(ev.keys, map(list, ev.bounds))),
+        bounds_source=dict(zip(ev.variables, how)),
         target_initial_overcentre_angle_deg=target / DEG,
         constraint_tolerance_deg=0.1,
-        default=_row(default),
-        optimum=_row(best),
+        default=row(default),
+        optimum=row(best),
         reduction_percent=100.0 * (best.critical_unlock_force / default.critical_unlock_force - 1.0),
         model_evaluations=opt.counts.model_evaluations,
         wall_time_s=opt_time,
         evaluations=opt.counts.as_dict(),
         gradient_single_start=dict(model_evaluations=first.counts.model_evaluations, wall_time_s=first.wall_time,
-                                   iterations=first.iterations, **(_row(first.evaluation) if first.evaluation else {})),
+                                   iterations=first.iterations, **(row(first.evaluation) if first.evaluation else {})),
         starts=[r.as_dict() for r in opt.runs],
         # multi-start confidence: how far the successful starts' optima are from the best
         starts_spread_percent=float(100.0 * (max(r.evaluation.critical_unlock_force for r in opt.runs if r.success)
                                              / best.critical_unlock_force - 1.0)),
         starts_succeeded=sum(r.success for r in opt.runs),
-        kkt=kkt_json(kk, ev.variables),        # units in the keys
-        baseline_ga=dict(**(_row(ga.best) if ga.best is not None else dict(critical_unlock_force_N=None)),
+        kkt=kkt_json(kk, ev.variables, [_suffix(model, n) for n in names]),   # units in the keys
+        baseline_ga=dict(**(row(ga.best) if ga.best is not None else dict(critical_unlock_force_N=None)),
                          model_evaluations=ga.counts.model_evaluations, wall_time_s=ga.wall_time,
                          generations=ga.generations, population=ga.population, message=ga.message,
                          evaluations=ga.counts.as_dict(), best_per_generation_N=ga.history,
@@ -234,22 +333,25 @@ def _study(out_dir: str, urdf: str | None, progress: bool, quick: bool, od: Outp
                          # compare at the same lock angle with the envelope theorem, F - mu (theta - target)
                          critical_unlock_force_at_target_N=(
                              at_target(ga.best, target, kk["multiplier"]) if ga.best is not None else None)),
-        scan_best_critical_unlock_force_N=float(scan.best.critical_unlock_force) if scan.best else None,
-        scan=dict(grid=[len(scan.l_u), len(scan.s_l)], best=_row(scan.best) if scan.best else None,
-                  feasible_nodes=int(np.isfinite(scan.force).sum()), model_evaluations=scan.counts.model_evaluations,
-                  wall_time_s=scan.wall_time,
-                  optimum_vs_scan_percent=(100.0 * (best.critical_unlock_force / scan.best.critical_unlock_force - 1)
-                                           if scan.best else None)),
-        tradeoff=[_row(e) for e in curve if e is not None],
+        scan_best_critical_unlock_force_N=float(scan.best.critical_unlock_force) if scan and scan.best else None,
+        scan=None if scan is None else dict(
+            grid=[len(scan.l_u), len(scan.s_l)], best=row(scan.best) if scan.best else None,
+            feasible_nodes=int(np.isfinite(scan.force).sum()), model_evaluations=scan.counts.model_evaluations,
+            wall_time_s=scan.wall_time,
+            optimum_vs_scan_percent=(100.0 * (best.critical_unlock_force / scan.best.critical_unlock_force - 1)
+                                     if scan.best else None)),
+        tradeoff=[row(e) for e in curve if e is not None],
         tradeoff_infeasible_deg=[float(a) for a, e in zip(cfg["angles"], curve) if e is None],
         # envelope theorem: d F_uc* / d target = the constraint's multiplier (N per degree)
         lagrange_multiplier_N_per_deg=float(kk["multiplier"]) * DEG,
         sensitivity=sensitivity_at(opt_ev, best),
         paper=PAPER_TABLE3,
-        paper_optimum_in_model=_row(paper_opt) if paper_opt.ok else paper_opt.as_dict(),
-        paper_lu_sl_with_k_from_constraint=(_row(paper_on_c) if paper_on_c is not None and paper_on_c.ok
+        paper_optimum_in_model=None if paper_opt is None else (row(paper_opt) if paper_opt.ok else paper_opt.as_dict()),
+        paper_lu_sl_with_k_from_constraint=(row(paper_on_c) if paper_on_c is not None and paper_on_c.ok
                                             else None),
     )
+    if upper is not None:
+        result["upper_attachment"] = upper
     figs = _figures(od.staging.tmp, result, scan, best, ga.best)
     result["figures"] = {k: os.path.join(out_dir, os.path.basename(v)) for k, v in figs.items()}
     result["total_wall_time_s"] = time.perf_counter() - t_all
@@ -271,6 +373,23 @@ VARIABLE_UNITS = (("N/m", "N_per_m", ("kN/m", 1e-3), ("kN/m", 1e3)),
 DESIGN_KEYS = ("k_N_per_m", "free_length_m", "s_l_m")
 #: a variable within this fraction of its bound span sits on the bound (as ``design.optimization.kkt``)
 ACTIVE_TOL = 1e-6
+#: as VARIABLE_UNITS, by SI unit, for any design variable (``--vars``)
+UNIT_INFO = {"N/m": VARIABLE_UNITS[0], "m": VARIABLE_UNITS[1],
+             "rad": ("rad", "rad", ("deg", 180.0 / math.pi), ("deg", math.pi / 180.0)),
+             "N": ("N", "N", ("kN", 1e-3), ("kN", 1e3)), "N*m": ("N*m", "N_m", ("kN*m", 1e-3), ("kN*m", 1e3))}
+
+
+def design_variables(result: dict) -> list[tuple]:
+    """(name, key in the rows and bounds, unit info as VARIABLE_UNITS) of each design variable of a
+    result; a result without ``variable_keys`` has the paper's three."""
+    keys = result.get("variable_keys") or DESIGN_KEYS
+    units = result.get("variable_units")
+    out = []
+    for i, name in enumerate(result["variables"]):
+        info = VARIABLE_UNITS[i] if units is None else UNIT_INFO.get(units[i], (units[i], units[i], (units[i], 1.0),
+                                                                                  (units[i], 1.0)))
+        out.append((name, keys[i], info))
+    return out
 
 
 def change_text(percent: float | None, of: str = "the default") -> str:
@@ -281,9 +400,10 @@ def change_text(percent: float | None, of: str = "the default") -> str:
     return f"{percent:+.1f} % vs {of} ({abs(percent):.1f} % {'less' if percent < 0 else 'more'} force)"
 
 
-def kkt_json(kk: dict, variables) -> dict:
-    """``design.optimization.kkt``'s result in the layout of optimization.json: units in the keys."""
-    sfx = [u[1] for u in VARIABLE_UNITS]
+def kkt_json(kk: dict, variables, suffixes=None) -> dict:
+    """``design.optimization.kkt``'s result in the layout of optimization.json: units in the keys
+    (``suffixes``: each variable's SI unit as a key suffix; default the paper's three's)."""
+    sfx = [u[1] for u in VARIABLE_UNITS] if suffixes is None else list(suffixes)
     return dict(multiplier_N_per_rad=kk["multiplier"], relative_residual=kk["relative_residual"],
                 active_lower=list(kk["active_lower"]), active_upper=list(kk["active_upper"]),
                 bound_signs_ok=kk["bound_signs_ok"],
@@ -300,15 +420,14 @@ def active_bounds(result: dict, tol: float = ACTIVE_TOL) -> list[dict]:
     KKT reduced gradient; None if the result has none)."""
     out = []
     opt, rg = result["optimum"], (result.get("kkt") or {}).get("reduced_gradient") or {}
-    for i, name in enumerate(result["variables"]):
-        key = DESIGN_KEYS[i]
+    for i, (name, key, info) in enumerate(design_variables(result)):
         lo, hi = result["bounds"][key]
         v = opt[key]
         z = (v - lo) / (hi - lo)
         for side, on, bound, outward in (("lower", z <= tol, lo, -1.0), ("upper", z >= 1.0 - tol, hi, 1.0)):
             if on:
-                g = rg.get(f"{name}_N_per_{VARIABLE_UNITS[i][1]}") if isinstance(rg, dict) else None
-                out.append(dict(variable=name, index=i, side=side, value=v, bound=bound,
+                g = rg.get(f"{name}_N_per_{info[1]}") if isinstance(rg, dict) else None
+                out.append(dict(variable=name, index=i, side=side, value=v, bound=bound, units=info,
                                 gain_N_per_SI=None if g is None else g * outward))
     return out
 
@@ -318,17 +437,16 @@ def bounds_text(result: dict) -> str:
     is what stops it when a freer bound would give a lower F_uc."""
     ab = active_bounds(result)
     if not ab:
-        rng = ", ".join(f"{n} {lo * VARIABLE_UNITS[i][2][1]:g}-{hi * VARIABLE_UNITS[i][2][1]:g} "
-                        f"{VARIABLE_UNITS[i][2][0]}" for i, n in enumerate(result["variables"])
-                        for lo, hi in [result["bounds"][DESIGN_KEYS[i]]])
+        rng = ", ".join(f"{n} {lo * info[2][1]:g}-{hi * info[2][1]:g} {info[2][0]}"
+                        for n, key, info in design_variables(result) for lo, hi in [result["bounds"][key]])
         return f"No design bound is active: the optimum is inside the bounds ({rng})."
-    on = " and ".join(f"{b['variable']} = {b['bound'] * VARIABLE_UNITS[b['index']][2][1]:g} "
-                      f"{VARIABLE_UNITS[b['index']][2][0]} (its {b['side']} bound)" for b in ab)
+    on = " and ".join(f"{b['variable']} = {b['bound'] * b['units'][2][1]:g} "
+                      f"{b['units'][2][0]} (its {b['side']} bound)" for b in ab)
     text = f"The optimum sits on {'a bound' if len(ab) == 1 else f'{len(ab)} bounds'}: {on}."
     gains = [b["gain_N_per_SI"] for b in ab]
     if all(g is not None for g in gains):
-        per = ", ".join(f"{b['gain_N_per_SI'] * VARIABLE_UNITS[b['index']][3][1]:+.3g} N per "
-                        f"{VARIABLE_UNITS[b['index']][3][0]} that the {b['variable']} bound is "
+        per = ", ".join(f"{b['gain_N_per_SI'] * b['units'][3][1]:+.3g} N per "
+                        f"{b['units'][3][0]} that the {b['variable']} bound is "
                         f"{'raised' if b['side'] == 'upper' else 'lowered'}" for b in ab)
         if all(g < 0 for g in gains):
             text += (f" {'This bound' if len(ab) == 1 else 'These bounds'}, not the lock, stop it: a freer bound "
@@ -340,16 +458,23 @@ def bounds_text(result: dict) -> str:
 
 def print_optimization(result: dict) -> None:
     """A short summary of ``run_optimize``'s result."""
+    others = [(n, key, info) for n, key, info in design_variables(result) if key not in DESIGN_KEYS]
+
     def line(name, r, extra=""):
         if r is None or r.get("critical_unlock_force_N") is None:
             print(f"  {name:<16} (none feasible){extra}")
             return
+        more = "".join(f"{n} {r[key] * info[2][1]:.4g} {info[2][0]}  " for n, key, info in others if key in r)
         print(f"  {name:<16} k {r['k_N_per_m'] / 1e3:6.3f} kN/m  l_u {r['free_length_m']:.4f} m  "
-              f"s_l {r['s_l_m']:.4f} m  theta_ov0 {r['initial_overcentre_angle_deg']:7.2f} deg  "
+              f"s_l {r['s_l_m']:.4f} m  {more}theta_ov0 {r['initial_overcentre_angle_deg']:7.2f} deg  "
               f"F_uc {r['critical_unlock_force_N'] / 1e3:6.3f} kN{extra}")
 
     print(f"Lock-spring optimization: min F_uc s.t. theta_ov0 = {result['target_initial_overcentre_angle_deg']:.2f} "
           f"+/- {result['constraint_tolerance_deg']} deg")
+    if not result.get("paper_variables_and_bounds", True):
+        print("  design variables: " + ", ".join(
+            f"{n} in [{lo * info[2][1]:g}, {hi * info[2][1]:g}] {info[2][0]} ({result['bounds_source'][n]})"
+            for n, key, info in design_variables(result) for lo, hi in [result["bounds"][key]]))
     line("default", result["default"])
     line("optimum (SLSQP)", result["optimum"], f"  ({change_text(result['reduction_percent'])})")
     print(f"  bounds: {bounds_text(result)}")
@@ -365,9 +490,19 @@ def print_optimization(result: dict) -> None:
     print(f"  evaluations: SLSQP {result['model_evaluations']} in {result['wall_time_s']:.1f} s "
           f"(single start {result['gradient_single_start']['model_evaluations']}); "
           f"GA {ga['model_evaluations']} in {ga['wall_time_s']:.1f} s")
-    s = result["sensitivity"]["s_l"]
-    print(f"  at the optimum: +/-1 mm of s_l moves F_uc by {s['force_change_for_tolerance_N']:.1f} N and "
-          f"theta_ov0 by {s['angle_change_for_tolerance_deg']:.2f} deg")
+    if "s_l" in result["sensitivity"]:
+        s = result["sensitivity"]["s_l"]
+        print(f"  at the optimum: +/-1 mm of s_l moves F_uc by {s['force_change_for_tolerance_N']:.1f} N and "
+              f"theta_ov0 by {s['angle_change_for_tolerance_deg']:.2f} deg")
+    ua = result.get("upper_attachment")
+    if ua:
+        t3 = ua["three_variable_optimum"]
+        print(f"  freeing {ua['variable']} (in [{ua['upper_attachment_bounds_m'][0]:g}, "
+              f"{ua['upper_attachment_bounds_m'][1]:g}] m): F_uc* {ua['optimum']['critical_unlock_force_N'] / 1e3:.3f} kN "
+              f"vs {t3['critical_unlock_force_N'] / 1e3:.3f} kN with (k, l_u, s_l) only "
+              f"({change_text(ua['change_vs_three_variables_percent'], 'the three-variable optimum')}); active "
+              f"bounds: lower {ua['optimum']['active_lower']}, upper {ua['optimum']['active_upper']} (three "
+              f"variables: lower {t3['active_lower']}, upper {t3['active_upper']})")
     if result["tradeoff"]:
         a = result["tradeoff"]
         print(f"  trade-off: F_uc* from {a[0]['critical_unlock_force_N'] / 1e3:.3f} kN at "
@@ -406,7 +541,8 @@ def markdown_report(result: dict) -> str:
           f"{ga['wall_time_s']:.1f} s, {ga['generations']} generations x {ga['population']}"),
         r("brute-force scan best", sc.get("best"),
           f"{sc['grid'][0]} x {sc['grid'][1]} grid in (l_u, s_l), k from the constraint, {sc['feasible_nodes']} "
-          f"nodes feasible; optimum {sc['optimum_vs_scan_percent']:+.2f} % vs the scan (optimum / scan - 1)"),
+          f"nodes feasible; optimum {sc['optimum_vs_scan_percent']:+.2f} % vs the scan (optimum / scan - 1)")
+        if sc else r("brute-force scan", None, "not run: it needs the paper's design variables (k, l_u, s_l)"),
         r("paper default (Table 3)", result["paper"]["default"]),
         r("paper optimum (Table 3)", result["paper"]["optimum"],
           change_text(result['paper']['reduction_percent'], "the paper default")),
@@ -425,14 +561,13 @@ def markdown_report(result: dict) -> str:
         "| variable | dF_uc/dX | dtheta_ov0/dX | tolerance | F_uc change | theta_ov0 change |",
         "|---|---|---|---|---|---|",
     ]
-    unit_list = (("N per N/m", "deg per N/m", "N/m"), ("N per m", "deg per m", "m"), ("N per m", "deg per m", "m"))
-    units = dict(zip(result["variables"], unit_list))
+    units = {n: (f"N per {info[0]}", f"deg per {info[0]}", info[0]) for n, key, info in design_variables(result)}
     for i, n in enumerate(result["variables"]):
         s = result["sensitivity"][n]
         dF = next(v for k_, v in s.items() if k_.startswith("dF_uc"))
         dT = next(v for k_, v in s.items() if k_.startswith("dtheta"))
         tol = next(v for k_, v in s.items() if k_.startswith("tolerance"))
-        tol_s = f"+/-{tol * 1e3:g} mm" if i > 0 else f"+/-{tol:g} N/m"
+        tol_s = f"+/-{tol * 1e3:g} mm" if units[n][2] == "m" else f"+/-{tol:g} {units[n][2]}"
         lines.append(f"| {n} | {dF:.4g} {units[n][0]} | {dT:.4g} {units[n][1]} | {tol_s} | "
                      f"+/-{s['force_change_for_tolerance_N']:.1f} N | +/-{s['angle_change_for_tolerance_deg']:.3f} deg |")
     lines += ["", "Trade-off (optimal F_uc for each lock angle, warm-started along the curve):", "",
