@@ -31,7 +31,8 @@ special-point indices are on the branch and names are unique; every failure
 is a `BranchFileError` ``"<path>: <problem>"``.  ``save`` runs the same checks
 first, so it never writes a file ``load`` refuses.
 
-Versions.  Format 3 adds ``json_sha256`` (required) and ``units``.  Versions 1
+Versions.  Format 3 adds ``json_sha256`` (required), ``units`` and ``metadata``
+(what made the branch: e.g. the model file, its hash, the parameter overrides).  Versions 1
 and 2 still load, fully validated; they carry the NPZ hash but no JSON hash (it
 did not exist), so an edit of an old JSON that keeps it well-formed is not
 detectable - re-save to get a checksummed file.  Version 2 added the stop
@@ -170,6 +171,7 @@ class Branch:
     status: StopStatus | None = None    # why it stopped at its last point (see StopStatus)
     backward_status: StopStatus | None = None   # joined branches: why it stopped at its first point
     units: dict = field(default_factory=dict)   # parameter/observable name -> unit, e.g. {"M_act": "N*m"}
+    metadata: dict = field(default_factory=dict)  # what made it (JSON values), e.g. the model file and its hash
 
     # ------------------------------------------------------------ accessors
     def param_values(self, name: str | None = None) -> np.ndarray:
@@ -198,6 +200,7 @@ class Branch:
         if self.backward_status is not None:
             self.backward_status = StopStatus(self.backward_status)
         self.units = _check_units(self.units, self.param_names, self.observables)
+        self.metadata = _check_metadata(self.metadata)
 
     @property
     def stable(self):
@@ -301,7 +304,8 @@ class Branch:
                 "n_failed_steps": int(self.n_failed_steps), "params": list(self.params),
                 "kind": self.kind, "status": self.status.value,
                 "backward_status": None if self.backward_status is None else self.backward_status.value,
-                "observable_names": obs_names, "special_points": sp_meta, "units": dict(self.units or {})}
+                "observable_names": obs_names, "special_points": sp_meta, "units": dict(self.units or {}),
+                "metadata": dict(self.metadata or {})}
         return arrays, meta
 
     @classmethod
@@ -350,7 +354,7 @@ class Branch:
                    params=tuple(meta["params"]), kind=meta["kind"],
                    # version 1 has no codes: None lets __post_init__ infer them from the reason
                    status=meta.get("status"), backward_status=meta.get("backward_status"),
-                   units=meta.get("units", {}))
+                   units=meta.get("units", {}), metadata=meta.get("metadata", {}))
 
     # ------------------------------------------------------------ utilities
     @classmethod
@@ -395,7 +399,8 @@ class Branch:
             params=forward.params, kind=forward.kind,
             status=forward.status, backward_status=backward.status,
             # a unit of a name only the backward trace has would name nothing on the result
-            units={k: u for k, u in units.items() if k in forward.param_names or k in forward.observables})
+            units={k: u for k, u in units.items() if k in forward.param_names or k in forward.observables},
+            metadata={**backward.metadata, **forward.metadata})
 
     def subset(self, indices, keep_special_points: bool = True) -> "Branch":
         """The points ``indices`` (in that order) as a branch of their own.
@@ -423,7 +428,7 @@ class Branch:
                       n_residual_evals=self.n_residual_evals, n_jacobian_evals=self.n_jacobian_evals,
                       n_steps=self.n_steps, n_failed_steps=self.n_failed_steps, params=self.params,
                       kind=self.kind, status=self.status, backward_status=self.backward_status,
-                      units=dict(self.units))
+                      units=dict(self.units), metadata=dict(self.metadata))
 
     def upto(self, last: int) -> "Branch":
         """The branch up to and including point ``last`` (with the special points on it)."""
@@ -656,6 +661,7 @@ _TOP_KEYS = {           # format version -> key -> (description, check)
 _TOP_KEYS[2] = {**_TOP_KEYS[1], "status": ("a stop status code", _is_status),
                 "backward_status": ("a stop status code or null", lambda v: v is None or _is_status(v))}
 _TOP_KEYS[3] = {**_TOP_KEYS[2], "units": ("an object of name -> unit string", lambda v: isinstance(v, dict)),
+                "metadata": ("an object", lambda v: isinstance(v, dict)),
                 "json_sha256": ("a SHA-256 hex digest", _is_hex64)}
 
 _SP_KEYS = {"label": (f"one of {list(LABELS)}", lambda v: isinstance(v, str) and v in LABELS),
@@ -698,6 +704,19 @@ def _units_problem(units: dict, param_names, observable_names) -> str | None:
             return (f"units: {k!r} is neither a parameter {list(param_names)} "
                     f"nor an observable {list(observable_names)}")
     return None
+
+
+def _check_metadata(metadata) -> dict:
+    """``Branch.metadata`` as a new dict: string keys, values that JSON writes back unchanged."""
+    metadata = {} if metadata is None else metadata
+    if not isinstance(metadata, dict) or not all(isinstance(k, str) for k in metadata):
+        raise InputError("metadata must be a dict with string keys")
+    try:
+        if json.loads(json.dumps(metadata, allow_nan=False)) != metadata:
+            raise ValueError
+    except (TypeError, ValueError):
+        raise InputError("metadata must hold JSON values only (strings, finite numbers, lists, dicts)") from None
+    return dict(metadata)
 
 
 def _check_units(units, param_names, observables) -> dict:

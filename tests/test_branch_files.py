@@ -413,3 +413,18 @@ def test_units_are_kept_by_join_subset_upto_and_printed():
 def test_bad_units_are_refused_when_the_branch_is_made(units, expected):
     with pytest.raises(cont.InputError, match=expected):
         tiny(units=units)
+
+
+def test_metadata_round_trips_and_only_json_values_are_accepted(tmp_path):
+    """``Branch.metadata`` (what made a branch: e.g. the model file and its hash) is saved,
+    checksummed and loaded; a value JSON would not write back unchanged is refused at once."""
+    import continuation
+    br = tiny()
+    br.metadata = {"model_file": "gear.urdf", "sha256": "ab" * 32, "xacro_args": {"l4": "0.3284"}, "n": [1, 2.5]}
+    br.save(str(tmp_path / "b"))
+    back = continuation.Branch.load(str(tmp_path / "b"))
+    assert back.metadata == br.metadata
+    for bad in ({"x": float("nan")}, {"x": object()}, {1: "a"}, {"x": (1, 2)}):
+        with pytest.raises(continuation.InputError):
+            br.metadata = bad
+            br.__post_init__()

@@ -48,9 +48,9 @@ def test_version_1_files_still_load_with_inferred_codes(tmp_path):
     joined.save(tmp_path / "j")
     meta = json.loads((tmp_path / "j.json").read_text())
     assert meta["format"] == "continuation.Branch/3" and meta["status"] == "bound"
-    # what version 1 wrote: no codes (nor the units and JSON checksum of version 3)
+    # what version 1 wrote: no codes (nor the units, metadata and JSON checksum of version 3)
     meta["format"] = "continuation.Branch/1"
-    del meta["status"], meta["backward_status"], meta["units"], meta["json_sha256"]
+    del meta["status"], meta["backward_status"], meta["units"], meta["metadata"], meta["json_sha256"]
     (tmp_path / "j.json").write_text(json.dumps(meta))
     old = cont.Branch.load(tmp_path / "j")
     assert old.stop_reason == joined.stop_reason

@@ -196,3 +196,14 @@ def test_tradeoff_is_monotone(quick):
     F = [t["critical_unlock_force_N"] for t in pts]
     assert all(a > b for a, b in zip(F, F[1:]))
     assert r["lagrange_multiplier_N_per_deg"] < 0
+
+
+def test_optimization_json_records_the_model_file_and_its_hash(quick):
+    import hashlib
+
+    from mlg_pin import bundled_urdf
+    out, _ = quick
+    with open(os.path.join(out, "optimization.json")) as f:
+        gear = json.load(f)["gear"]
+    assert gear["bundled"] and gear["xacro_args"] == {}
+    assert gear["sha256"] == hashlib.sha256(open(bundled_urdf(), "rb").read()).hexdigest()

@@ -147,3 +147,30 @@ def test_mlg_takes_the_xacro_source_and_its_args_from_the_command_line(capsys):
         assert cli.main(argv) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("mlg: error: "), (argv, err)
+
+
+def test_every_output_names_the_model_file_its_hash_and_args(tmp_path):
+    """Provenance: a traced branch, the viewer page and the summary's gear block record the model
+    file, the sha256 of its bytes (checked against the file) and the xacro args / overrides."""
+    import json
+
+    import continuation
+    from mlg_pin import cli
+    from mlg_pin.report.analyze import gear_identity
+    from mlg_pin.viewer.frames import theta_sweep_frames
+    from mlg_pin.viewer.page import build_static_html
+    src = bundled_urdf() + ".xacro"
+    digest = hashlib.sha256(open(src, "rb").read()).hexdigest()
+    stem = str(tmp_path / "b")
+    assert cli.main(["trace", "--urdf", src, "--arg", "l4=0.3284", "--param", "M_act", "--set", "k=5kN/m",
+                     "--max-steps", "3", "--out", stem]) == 0
+    meta = continuation.Branch.load(stem).metadata
+    assert meta["sha256"] == digest and meta["xacro_args"] == {"l4": "0.3284"}
+    assert meta["parameter_overrides_SI"] == {"k": 5000.0} and meta["model_file"].endswith("mlg.urdf.xacro")
+    gear = Gear.load(src, xacro_args={"l4": "0.3284"})
+    ident = gear_identity(gear)
+    assert ident["sha256"] == digest and ident["xacro_args"] == {"l4": "0.3284"}
+    page = build_static_html(gear, theta_sweep_frames(gear, n=2))
+    payload = json.loads(page.split("id='mlg-frames'>", 1)[1].split("</script>", 1)[0])
+    assert payload["provenance"]["sha256"] == digest
+    assert "mlg.urdf.xacro l4:=0.3284" in page

@@ -195,8 +195,10 @@ def trace(model, param: str, theta_ov: float, p: np.ndarray, free: str | None = 
     if check is not None:
         for k in range(len(br)):
             check(br.x[k], f"point {k} of the traced branch ({param} = {_show(model, param, br.p[k, i])})")
-    if hasattr(br, "units"):        # the branch file carries the SI unit of every number
-        br.units = {**{n: _unit(model, n) for n in model.param_names}, "theta_ov": "rad", "theta1": "rad"}
+    # the branch file carries the SI unit of every number, and what it was traced from
+    br.units = {**{n: _unit(model, n) for n in model.param_names}, "theta_ov": "rad", "theta1": "rad"}
+    br.metadata = {**model.provenance(p), "traced": dict(param=param, free=free, theta_ov_start_rad=float(theta_ov),
+                                                         bounds_SI=[float(lo), float(hi)])}
     return Trace(br, param, free, theta_ov, start, (lo, hi), bounds_from, obs_bounds, given)
 
 

@@ -127,6 +127,18 @@ class NamedParameters:
         names = {r.parameter for r in refs if r is not None and r.parameter is not None}
         return tuple(n for n in self.param_names if n in names)
 
+    def provenance(self, p: np.ndarray | None = None) -> dict:
+        """What a result was computed from: the model file, the sha256 of its bytes, the xacro args
+        it was expanded with, and the parameters ``p`` sets away from the file's values (SI)."""
+        d = self.description
+        out = dict(model_file=str(d.path), sha256=getattr(d, "sha256", "") or "",
+                   xacro_args=dict(getattr(d, "xacro_args", {}) or {}))
+        if p is not None:
+            p = np.asarray(p, float)
+            out["parameter_overrides_SI"] = {n: float(v) for n, v, v0 in zip(self.param_names, p, self.defaults)
+                                             if v != v0}
+        return out
+
     def parameter_vector(self, base: np.ndarray | None = None, **overrides: float) -> np.ndarray:
         """Parameters in ``param_names`` order: the file's defaults (or ``base``) with overrides, SI."""
         p = self.defaults.copy() if base is None else checks.parameters(self, base, "parameter_vector: base")

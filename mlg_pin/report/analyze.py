@@ -131,13 +131,16 @@ def _fold_position(f, name: str) -> dict:
                 retraction_moment_Nm=f.retraction_moment, unlock_force_N=f.unlock_force)
 
 
-def save_branches(st: Staging, a: Analysis, prefix: str) -> list[str]:
-    """Every traced branch as continuation's JSON + NPZ pair (``continuation.Branch.load``)."""
+def save_branches(st: Staging, a: Analysis, prefix: str, model=None) -> list[str]:
+    """Every traced branch as continuation's JSON + NPZ pair (``continuation.Branch.load``), with
+    the model's provenance (file, sha256, xacro args) in its metadata."""
     names = []
+    origin = {} if model is None else {**model.provenance(), "made_by": "mlg analyze"}
 
     def save(br, name):
         if br is None:
             return
+        br.metadata = {**br.metadata, **origin}
         br.save(st.path(os.path.join("branches", f"{prefix}{name}")))
         names.append(f"branches/{prefix}{name}")
 
@@ -402,7 +405,7 @@ def _model_job(name: str, urdf: str | None, staging: str, viewer: bool, tick=Non
     st = Staging.attach(staging)
     prefix, label = ("", "exact model") if name == "exact" else ("paper_model_", "paper model")
     s = summary(a, model)
-    s["branches"] = save_branches(st, a, prefix)
+    s["branches"] = save_branches(st, a, prefix, model)
     s["figures"] = write_figures(st, a, prefix, label)
     if viewer and name == "exact":
         from ..viewer.page import write_cycle_viewer

@@ -295,8 +295,10 @@ def _study(out_dir: str, urdf: str | None, progress: bool, quick: bool, od: Outp
         upper = _upper_attachment_block(model, ev, opt_ev, best, target, cfg["n_starts"])
     def row(e):                         # the spring's three always, then the other variables
         return _row(e, ev)
+    from .analyze import gear_identity
     result = dict(
         model=os.path.abspath(urdf) if urdf else "bundled urdf/mlg.urdf",
+        gear=gear_identity(model),          # provenance: file, sha256, xacro args
         quick=bool(quick),
         variables=list(ev.variables),
         variable_keys=list(ev.keys),

@@ -134,7 +134,8 @@ def build_static_html(gear, frames: list[ViewerFrame], fps: float = 30,
     scene.viewer.set_animation(anim, play=True, repetitions=repetitions)
 
     texts = [_frame_text(gear, f) for f in frames]
-    payload = json.dumps(dict(fps=fps, frames=texts, title=title)).replace("</", "<\\/")
+    prov = gear.provenance(p) if hasattr(gear, "provenance") else {}
+    payload = json.dumps(dict(fps=fps, frames=texts, title=title, provenance=prov)).replace("</", "<\\/")
     first = texts[0]
     with open(os.path.join(VIEWER_ROOT, "main.min.js"), encoding="utf-8") as f:
         js = f.read()
@@ -147,6 +148,7 @@ def build_static_html(gear, frames: list[ViewerFrame], fps: float = 30,
         f"F_u = <span id='mlg-unlock_force'>{esc(first['unlock_force'])}</span> kN</div>"
         f"<div>frame <span id='mlg-frame'>1/{len(frames)}</span> &nbsp; "
         f"<span id='mlg-label'>{esc(first['label'])}</span></div>"
+        f"<div id='mlg-source'>{esc(_source_text(prov))}</div>"
         f"<div id='mlg-legend'>lock spring<span style='background:#{SPRING_COLOUR:06x}'></span>"
         f"unlock actuator<span style='background:#{ACTUATOR_COLOUR:06x}'></span></div></div>")
     return ("<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>" + esc(title) + "</title>"
@@ -156,6 +158,17 @@ def build_static_html(gear, frames: list[ViewerFrame], fps: float = 30,
             + window.commands() + "</script>\n"
             "<script type='application/json' id='mlg-frames'>" + payload + "</script>\n"
             "<script>" + _OVERLAY_JS + "</script>\n</body></html>\n")
+
+
+def _source_text(prov: dict) -> str:
+    """'model: mlg.urdf.xacro l4:=0.3284 (sha256 9e4f1b240300)': which file the page shows."""
+    if not prov:
+        return ""
+    args = " ".join(f"{k}:={v}" for k, v in sorted(prov.get("xacro_args", {}).items()))
+    sets = " ".join(f"{k}={v:g}" for k, v in sorted(prov.get("parameter_overrides_SI", {}).items()))
+    parts = [os.path.basename(prov.get("model_file", "")), args, sets and f"set {sets} (SI)",
+             prov.get("sha256") and f"(sha256 {prov['sha256'][:12]})"]
+    return "model: " + " ".join(x for x in parts if x)
 
 
 def _keyframe(anim, viewer, frame: float, placements: dict[str, np.ndarray]) -> None:
