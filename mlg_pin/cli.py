@@ -377,6 +377,19 @@ def cmd_optimize(args):
         print(f"added the optimization to {args.out}/summary.json and {args.out}/report.md")
 
 
+def cmd_check(args):
+    """Check a gear edit in seconds, before any long run: PASS/FAIL with the measured numbers.
+
+    The link lengths as Pinocchio holds them; the loops' gaps in the file's zero pose; whether
+    the closure equations are independent (a planar loop needs mlg:redundant_axis_of); the
+    lock-knee axis against the over-centre convention; where the loops close (the stop angle
+    inside); the straight side-stay; the up-lock angle reachable; the lock at F_u = M_act = 0
+    (theta_ov0); the paper model (a WARN: the exact model runs without it).  Exit code 0 if all
+    pass, else 2 with the first failure's cause."""
+    from .report.check import check_gear
+    check_gear(lambda: load_gear(args), args.urdf, xacro_args(args))
+
+
 # ----------------------------------------------------------------------------- main
 def main(argv=None) -> int:
     parser = build_parser()
@@ -441,6 +454,7 @@ register("trace", cmd_trace, SET,
          arg("--model", choices=["exact", "paper"], default="exact", help="model (default %(default)s)"),
          arg("--out", metavar="PATH", default=None, help="write the branch to PATH.json + PATH.npz"))
 register("info", cmd_info, SET)
+register("check", cmd_check, SET)
 register("view", cmd_view, SET,
          arg("--theta-ov", metavar="DEG", type=angle_deg, default=None,
              help="over-centre angle to assemble and show first (deg; default: the stop angle)"),

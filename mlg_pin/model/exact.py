@@ -152,6 +152,7 @@ class Gear(NamedParameters, BatchedPoints):
         self._init_batch()
         self.theta_ov_ref = self._overcentre_from_points(np.zeros(self.nq))
         self._init_planarity()
+        self._check_one_degree_of_freedom()
         self._check_planar_at_load()
 
     def _init_planarity(self) -> None:
@@ -193,6 +194,28 @@ class Gear(NamedParameters, BatchedPoints):
             if not abs(got - want[j]) <= 1e-9 * max(1.0, want[j]):
                 raise GearFileError(f"{desc.path}: Pinocchio read {got:g} kg for link(s) {', '.join(on[j])} where "
                                     f"the URDF says {want[j]:g} kg: its parser dropped an <inertial>")
+
+    def _check_one_degree_of_freedom(self) -> None:
+        """The analyses follow a one-degree-of-freedom mechanism (theta_ov drives it): the joints
+        minus the closure equations must leave one.  A planar loop closed with all three
+        components (no mlg:redundant_axis_of) leaves none, and every assembly would be singular:
+        refused here, naming the loop whose three rows span only a plane at the zero pose."""
+        dof = self.nq - self.nc
+        if dof == 1:
+            return
+        hint = ""
+        oc = self.description.overcentre
+        if dof < 1 and oc is not None:
+            # the usual cause: the loop that closes the lock links (which move in the side-stay
+            # plane) written as a full point closure; its redundant axis is the lock knee's
+            lock_links = {oc.lower_link, oc.upper_link}
+            for cl in self.closures:
+                if cl.basis is None and {cl.link1, cl.link2} & lock_links:
+                    hint = (f"; if loop '{cl.name}' lies in the plane of the lock links, add "
+                            f"mlg:redundant_axis_of=\"{oc.knee}\" to its <loop_joint>")
+                    break
+        raise GearFileError(f"{self.description.path}: the loops leave {dof} degrees of freedom ({self.nq} joints, "
+                            f"{self.nc} closure equations); the analyses need exactly one{hint}")
 
     def _check_planar_at_load(self) -> None:
         """Refuse at once a file whose planar loops close in-plane but not out of it: close the
