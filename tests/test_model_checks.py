@@ -34,6 +34,16 @@ def _one_line(exc) -> str:
     return msg
 
 
+def _assert_refused(path, words) -> None:
+    """Loading ``path`` fails with one line that names the file first, then every one of ``words``."""
+    with pytest.raises(GearFileError) as e:
+        Gear.load(path)
+    msg = _one_line(e)
+    assert msg.startswith(path + ": ")
+    for w in words:
+        assert w in msg, (w, msg)
+
+
 def _write(tmp_path, xml, name="edited.urdf"):
     path = tmp_path / name
     path.write_text(xml, encoding="utf-8")
@@ -224,12 +234,7 @@ def test_inertials_pinocchio_would_drop_or_accept_wrongly_are_refused(edit, word
     strut = XML[XML.index('<link name="strut">'): XML.index("</link>", XML.index('<link name="strut">'))]
     assert edit[0] in strut
     path = _write(tmp_path, XML.replace(strut, strut.replace(edit[0], edit[1])))
-    with pytest.raises(GearFileError) as e:
-        Gear.load(path)
-    msg = _one_line(e)
-    assert msg.startswith(path + ": ")
-    for w in words:
-        assert w in msg, (w, msg)
+    _assert_refused(path, words)
 
 
 def test_the_bundled_inertias_pass_the_tensor_checks_and_match_pinocchios_masses():
@@ -268,12 +273,7 @@ def test_a_mass_pinocchio_dropped_is_caught_by_the_cross_check():
 def test_non_finite_numbers_in_mlg_elements_are_refused(edit, words, tmp_path):
     assert edit[0] in XML
     path = _write(tmp_path, XML.replace(edit[0], edit[1]))
-    with pytest.raises(GearFileError) as e:
-        Gear.load(path)
-    msg = _one_line(e)
-    assert msg.startswith(path + ": ")
-    for w in words:
-        assert w in msg, (w, msg)
+    _assert_refused(path, words)
 
 
 def test_a_non_utf8_urdf_is_refused_naming_the_file(tmp_path):

@@ -15,6 +15,7 @@ from mlg_pin.design.evaluator import DesignError, DesignEvaluation, DesignEvalua
 from mlg_pin.design.optimization import kkt, optimize
 from mlg_pin.paper import SPRING_BOUNDS as PAPER_BOUNDS
 from mlg_pin.report.optimize import print_optimization, run_optimize
+from design_differences import central_differences
 
 VARIABLES = ("k", "l_u", "s_l")        # the bundled gear's lock-spring parameters (its roles)
 
@@ -37,15 +38,6 @@ def opt(gear):
     return e, optimize(e, n_starts=1)
 
 
-def _central(ev, design, i, h):
-    xp, xm = np.array(design, float), np.array(design, float)
-    xp[i] += h
-    xm[i] -= h
-    ep, em = ev.evaluate(xp).raise_if_failed(), ev.evaluate(xm).raise_if_failed()
-    return ((ep.critical_unlock_force - em.critical_unlock_force) / (2 * h),
-            (ep.initial_overcentre_angle - em.initial_overcentre_angle) / (2 * h))
-
-
 @pytest.mark.parametrize("which", ["default", "paper_optimum"])
 def test_gradients_match_central_differences(ev, default, which):
     """d F_uc / dX (IFT on the cusp system) and d theta_ov0 / dX (IFT at the lock) vs central
@@ -54,7 +46,7 @@ def test_gradients_match_central_differences(ev, default, which):
     e = ev.evaluate(design).raise_if_failed()
     steps = (1.0, 1e-4, 1e-4)              # N/m, m, m
     for i, name in enumerate(VARIABLES):
-        dF, dT = _central(ev, design, i, steps[i])
+        dF, dT = central_differences(ev, design, i, steps[i])
         assert e.grad_force[i] == pytest.approx(dF, rel=1e-5), name
         assert e.grad_angle[i] == pytest.approx(dT, rel=1e-5), name
 

@@ -15,20 +15,11 @@ from mlg_pin.design.evaluator import DEFAULT_BOUND_FRACTION, DesignEvaluator, de
 from mlg_pin.design.optimization import optimize
 from mlg_pin.errors import GearError
 from mlg_pin.paper import SPRING_BOUNDS
+from design_differences import central_differences
 
 DEG = math.pi / 180
 #: the upper side-stay is 0.7575 m long with its CG at mid-length (urdf/mlg.urdf): s_u in +- half
 HALF = 0.37875
-
-
-def _fd(ev, design, i, h):
-    """Central differences of F_uc and theta_ov0 in variable i, each point re-solved."""
-    up, dn = np.array(design, float), np.array(design, float)
-    up[i] += h
-    dn[i] -= h
-    eu, ed = ev.evaluate(up).raise_if_failed(), ev.evaluate(dn).raise_if_failed()
-    return ((eu.critical_unlock_force - ed.critical_unlock_force) / (2 * h),
-            (eu.initial_overcentre_angle - ed.initial_overcentre_angle) / (2 * h))
 
 
 def test_exact_gradient_in_the_upper_attachment_matches_central_differences(gear):
@@ -36,7 +27,7 @@ def test_exact_gradient_in_the_upper_attachment_matches_central_differences(gear
     e = ev.evaluate(ev.default_design).raise_if_failed()
     assert ev.default_design[3] == gear.parameter_vector()[gear.param_index("s_u")]
     fd = DesignEvaluator(gear, variables=("k", "l_u", "s_l", "s_u"), bounds=list(SPRING_BOUNDS) + [(-HALF, HALF)])
-    dF, dth = _fd(fd, ev.default_design, 3, 1e-5)
+    dF, dth = central_differences(fd, ev.default_design, 3, 1e-5)
     assert abs(dF) > 1.0 and abs(dth) > 1e-3            # s_u does move both: not a vacuous check
     assert e.grad_force[3] == pytest.approx(dF, rel=1e-4)
     assert e.grad_angle[3] == pytest.approx(dth, rel=1e-4)

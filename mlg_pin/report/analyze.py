@@ -248,6 +248,10 @@ def _differences(s: dict, sp: dict | None) -> list[str]:
 
     def pm(key):
         return "" if sp is None else f" (paper model {sp[key]:.2f} deg)"
+
+    def add(fact: str, reason: str) -> None:
+        """One difference: the numbers always, the reason only where it was checked (bundled)."""
+        L.append(fact + (" " + reason if bundled else ""))
     L = ["## Where the paper differs, and why", "",
          "Explained and tested in `docs/paper-comparison.md` (mlg-pin's source tree)"
          + ("." if bundled else "; its explanations are for the bundled gear, not checked for this one."), ""]
@@ -272,24 +276,18 @@ def _differences(s: dict, sp: dict | None) -> list[str]:
                     f"point{'' if n_lp == 1 else 's'} here, two in the paper (Fig. 11).**")
             if fit:
                 item += f" A linear fit has R^2 = {fit['r_squared']:.3f}."
-            if bundled:
-                item += (" The curve rises monotonically over the paper's range; neither reference point for s_l "
-                         "(P or the lock knee) produces the limit points, in either model: left open.")
-            L.append(item)
+            add(item, "The curve rises monotonically over the paper's range; neither reference point for s_l "
+                      "(P or the lock knee) produces the limit points, in either model: left open.")
     th0, pth0 = s["initial_overcentre_angle_deg"], P["initial_overcentre_angle_deg"]
-    item = (f"- **Lock ability theta_ov0: {pth0:g} deg in the paper, {th0:.2f} deg here**"
-            f"{pm('initial_overcentre_angle_deg')}.")
-    if bundled:
-        item += (" Here s_l is measured from P, the only reading of the spring's attachment that locks near -45 deg "
-                 "at all; no reading reaches -45 +/- 3 deg (`docs/calibration.md`).")
-    L.append(item)
+    add(f"- **Lock ability theta_ov0: {pth0:g} deg in the paper, {th0:.2f} deg here**"
+        f"{pm('initial_overcentre_angle_deg')}.",
+        "Here s_l is measured from P, the only reading of the spring's attachment that locks near -45 deg "
+        "at all; no reading reaches -45 +/- 3 deg (`docs/calibration.md`).")
     F, pF = s["critical_unlock_force_N"], P["critical_unlock_force_N"]
-    item = (f"- **Critical unlock force: {pF / 1e3:.3f} kN in the paper, {F / 1e3:.3f} kN here** "
-            f"({100 * (F / pF - 1):+.1f} %, ours / paper - 1).")
-    if bundled:
-        item += (" This is the calibrated reading of the unlock actuator's attachment points; the appendix's literal "
-                 "reading gives 4.745 kN (`docs/calibration.md`).")
-    L.append(item)
+    add(f"- **Critical unlock force: {pF / 1e3:.3f} kN in the paper, {F / 1e3:.3f} kN here** "
+        f"({100 * (F / pF - 1):+.1f} %, ours / paper - 1).",
+        "This is the calibrated reading of the unlock actuator's attachment points; the appendix's literal "
+        "reading gives 4.745 kN (`docs/calibration.md`).")
     for i, c in enumerate(s["cases"]):
         f, pr = c["unlock_force_N"], paper.CASE_REGIONS.get(c["unlock_force_N"])
         cp = None if sp is None else sp["cases"][i]["region"]
