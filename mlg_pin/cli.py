@@ -257,9 +257,11 @@ def cmd_analyze(args):
 
     Writes DIR/summary.json, DIR/report.md, figures (PNG), the branches (JSON + NPZ, reloadable
     with continuation.Branch.load) and DIR/viewer.html (the animated cycle, works offline).
-    DIR (made if missing) is checked before any work; everything is staged and committed into
-    DIR at the end as one unit: an interrupted run leaves the old outputs or the new ones, never
-    a mix.  A second run writing to the same DIR is refused while one runs."""
+    DIR (made if missing) is checked before any work, then the gear (the checks of `mlg check`:
+    the first failure is refused in one line, nothing written); everything is staged and committed
+    into DIR at the end as one unit: an interrupted run leaves the old outputs or the new ones,
+    never a mix.  A second run writing to the same DIR is refused while one runs.  If the paper
+    model cannot be built or analysed for this gear, the exact model runs alone and says why."""
     from .report.analyze import print_summary, run_analyze
     xa = xacro_args(args)
     with _stop_signals():               # SIGTERM/SIGHUP unwind too: workers ended, staging removed

@@ -174,7 +174,10 @@ def test_paper_model_assumption_is_a_warning(tmp_path, capsys):
         m = re.search(r'<origin xyz="([^"]+)"', text[i:])
         xyz = [float(v) for v in m.group(1).split()]
         moved = " ".join(repr(v * 0.8) for v in xyz)
-        return text[:i] + text[i:].replace(m.group(0), f'<origin xyz="{moved}"', 1)
+        text = text[:i] + text[i:].replace(m.group(0), f'<origin xyz="{moved}"', 1)
+        # the link is no longer a slender rod: its length parameter keeps its mass properties
+        return text.replace('<mlg:length link="lock_link_lower" to="lock_knee" length="l4"/>',
+                            '<mlg:length link="lock_link_lower" to="lock_knee" length="l4" inertia="fixed"/>')
     path = _copy(tmp_path, "cg.urdf", move_cg)
     rc, out, err = run(capsys, "--urdf", path)
     assert status(out)["the paper model can be built"] == "WARN", out

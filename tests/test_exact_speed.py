@@ -54,8 +54,22 @@ def _random_states(gear, n, seed):
         lam = rng.normal(0.0, weight, gear.nc)
         p = gear.defaults * rng.uniform(0.5, 1.5, gear.defaults.size) + rng.normal(0.0, 0.02, gear.defaults.size)
         p[gear.roles.unlock_force.index] = rng.uniform(500.0, 6000.0)
+        # geometric parameters change the mechanism itself (tests/test_geometry_parameters.py): the
+        # evaluation compared here is the file's
+        geo = _geometric(gear)
+        p[geo] = gear.defaults[geo]
         out.append((np.concatenate([q, lam]), p))
     return out
+
+
+def _geometric(gear) -> list[int]:
+    return [gear.param_index(n) for n in gear.geometric_parameters]
+
+
+def _force_columns(gear, Jp):
+    """dF/dp without the geometric parameters' columns (NaN unless asked for: ``differentiating``)."""
+    keep = [i for i in range(Jp.shape[-1]) if i not in _geometric(gear)]
+    return Jp[..., keep]
 
 
 def _worst(new, old):
@@ -75,7 +89,8 @@ def _compare(gear, ref, states):
     worst = dict(
         F=float((np.abs(F1 - F0) / np.maximum(np.abs(F0), terms).max(axis=0)).max()),
         Jx=_worst(np.array([r[1] for r in got]), np.array([r[1] for r in want])),
-        Jp=_worst(np.array([r[2] for r in got]), np.array([r[2] for r in want])))
+        Jp=_worst(_force_columns(gear, np.array([r[2] for r in got])),
+                  _force_columns(gear, np.array([r[2] for r in want]))))
     # the residual alone is the residual of the full evaluation, to the bit
     assert all(np.array_equal(gear.residual(x, p), r[0]) for (x, p), r in zip(states, got))
     return worst
@@ -201,8 +216,9 @@ def test_jacobian_matches_central_differences_away_from_equilibrium(gears):
     closures' turning basis with its gap d != 0 included)."""
     gear, _ = gears
     worst_x = worst_p = 0.0
+    every = gear.differentiating(gear.geometric_parameters)      # the geometric columns too
     for x, p in _random_states(gear, 12, seed=21):
-        _, Jx, Jp = gear.residual_and_jacobian(x, p)
+        _, Jx, Jp = every.residual_and_jacobian(x, p)
         hx = 1e-6 * gear.state_scale()
         Jfd = np.column_stack([(gear.residual(x + h * e, p) - gear.residual(x - h * e, p)) / (2 * h)
                                for h, e in zip(hx, np.eye(x.size))])
@@ -227,17 +243,17 @@ def test_copied_placements_and_a_new_data_give_the_same_numbers(gears):
     fresh = Gear(gear.description)
     fresh._X_view = None                        # as if Pinocchio laid data.oMi out otherwise
     for a, b in zip(fresh.residual_and_jacobian(x, p), want):
-        assert np.array_equal(a, b)
+        assert np.array_equal(a, b, equal_nan=True)      # NaN: geometric columns not asked for
     fresh.data = fresh.model.createData()
     for a, b in zip(fresh.residual_and_jacobian(x, p), want):
-        assert np.array_equal(a, b)
+        assert np.array_equal(a, b, equal_nan=True)
     assert fresh._views_of is fresh.data
     # copies bind their views to their own Data: no stale placements after the original moves on
     x2 = x.copy()
     x2[0] += 0.1
     for other in (copy.copy(gear), copy.deepcopy(gear), pickle.loads(pickle.dumps(gear))):
         for a, b in zip(other.residual_and_jacobian(x, p), want):
-            assert np.array_equal(a, b)
+            assert np.array_equal(a, b, equal_nan=True)
         gear.residual(x, p)
         assert np.array_equal(other.residual(x2, p), Gear(gear.description).residual(x2, p))
 

@@ -109,13 +109,24 @@ def test_geometry_that_cannot_close_is_reported():
 
 
 def test_lock_links_too_short_to_reach_H_is_reported():
-    # the lower lock link at 60 % of its length (the lock knee's joint origin, in P's frame)
-    old = re.search(r'<joint name="lock_knee".*?<origin xyz="([^"]+)"', XML, re.S).group(1)
-    new = " ".join(repr(0.6 * float(v)) for v in old.split())
-    gear = _gear(XML.replace(f'<origin xyz="{old}"', f'<origin xyz="{new}"'))
+    # the lower lock link at 60 % of its length, through its length parameter l4 (the lock
+    # knee's joint origin, CG and inertia follow)
+    root = Gear.load()
+    gear = root.at(root.parameter_vector(l4=0.6 * root.defaults[root.param_index("l4")]))
     with pytest.raises(AssemblyError) as e:
         gear.assemble(theta1=0.0, mode="below")      # |PH| > l4 + l5 with the gear down
     assert "closure error" in _one_line(e)
+
+
+def test_a_length_changed_in_one_number_only_is_refused_at_load_naming_its_parameter():
+    # the lock knee's joint origin alone at 60 %: the file no longer agrees with its l4, and the
+    # CG, inertia and visual still say the old length (the issue's 'only the joint origin changed')
+    old = re.search(r'<joint name="lock_knee".*?<origin xyz="([^"]+)"', XML, re.S).group(1)
+    new = " ".join(repr(0.6 * float(v)) for v in old.split())
+    with pytest.raises(GearFileError) as e:
+        _gear(XML.replace(f'<origin xyz="{old}"', f'<origin xyz="{new}"'))
+    msg = _one_line(e)
+    assert "l4 = 0.3184 m" in msg and "0.19104 m" in msg and "lock_link_lower" in msg
 
 
 def test_residual_never_returns_nan_silently():

@@ -146,6 +146,8 @@ def test_jacobian_matches_central_differences(pm, theta_ov_deg, F_u):
         col = (pm.residual(x + e, p) - pm.residual(x - e, p)) / (2 * e[j])
         assert Jx[:, j] == pytest.approx(col, rel=1e-6, abs=1e-6 * (1 + np.abs(Jx).max()) * 1e-3)
     for j in range(len(p)):
+        if pm.param_names[j] in pm.geometric_parameters:
+            continue                # the paper model is written for the file's geometry: refused
         e = np.zeros(len(p))
         e[j] = 1e-6 * max(1.0, abs(p[j]))
         col = (pm.residual(x, p + e) - pm.residual(x, p - e)) / (2 * e[j])

@@ -101,6 +101,8 @@ def _random_states(model, n, seed):
         elif k % 11 == 0:
             xx[3] = rng.choice([1e-9, -1e-9])
         pp = p + rng.normal(size=p.size) * np.maximum(np.abs(p), 1.0) * 0.2
+        geo = [model.param_index(n) for n in model.geometric_parameters]
+        pp[geo] = p[geo]            # the paper model is written for the file's geometry (refuses others)
         out.append((xx, pp))
     return out
 
@@ -230,6 +232,8 @@ def test_jacobian_matches_central_differences(pm):
         for J, v, f in ((Jx, x, lambda v, p=p: pm.residual(v, p)), (Jp, p, lambda v, x=x: pm.residual(x, v))):
             scale = 1e-6 * (1.0 + np.abs(np.hstack([Jx, Jp])).max(axis=1))
             for j in range(v.size):
+                if J is Jp and pm.param_names[j] in pm.geometric_parameters:
+                    continue                    # written for the file's geometry: refused
                 e = np.zeros(v.size)
                 e[j] = 1e-6 * max(1.0, abs(v[j]) * 1e-3)
                 col = (f(v + e) - f(v - e)) / (2 * e[j])

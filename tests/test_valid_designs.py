@@ -140,9 +140,16 @@ def test_the_quasi_static_path_never_stops_short_of_its_target(gear):
 
 
 # ----------------------------------------------------------------------------- 3. brackets from the model
+def _longer_l4(factor):
+    """The bundled gear with the lower lock link ``factor`` times as long (parameter l4)."""
+    root = Gear.load()
+    return root.at(root.parameter_vector(l4=factor * root.defaults[root.param_index("l4")]))
+
+
 def test_structural_angle_past_the_old_bracket_is_the_straight_side_stay(tmp_path):
-    # the lower lock link 8 % longer (its knee moved along it): the side-stay straightens at 33 deg
-    g = Gear.load(perturbed(tmp_path / "l4.urdf", scale=("lock_knee", 1.08)))
+    # the lower lock link 8 % longer (its length parameter: the knee moved along it, its CG and
+    # inertia following): the side-stay straightens at 33 deg
+    g = _longer_l4(1.08)
     for side, sign in (("above", 1.0), ("below", -1.0)):
         th = branches.structural_angle(g, side)
         assert 30 * DEG < sign * th < 40 * DEG
@@ -159,7 +166,7 @@ def test_structural_angle_past_the_old_bracket_is_the_straight_side_stay(tmp_pat
 
 def test_side_stay_that_never_straightens_is_one_line(tmp_path):
     # the lower lock link 4 % shorter: the lock links hold the side-stay bent at every theta_ov
-    g = Gear.load(perturbed(tmp_path / "short.urdf", scale=("lock_knee", 0.96)))
+    g = _longer_l4(0.96)
     with pytest.raises(GearError) as e:
         branches.structural_angle(g)
     assert_one_line(e.value)

@@ -216,6 +216,24 @@
   <mlg:parameter name="M_act" value="0" unit="N*m" description="retraction actuator moment on the strut hinge (positive retracts)"/>
   <mlg:parameter name="stop_angle" value="-10" unit="deg" description="lock-link stop: lowest over-centre angle allowed (not in the paper: assumed)"/>
   <mlg:parameter name="theta1_retracted" value="60" unit="deg" description="strut angle at the up-lock, end of the retraction stage (not in the paper: assumed)"/>
+  <!-- Geometric parameters (mlg_pin.model.geometry): they change the mechanism itself, at run time,
+       through the joint placements and loop points below; 0 deflection is the gear as written.
+       A deflection of A moves the universal joint at A (its fold axis stays on the airframe line
+       O-A), one of B the strut's point B; both in the frame of the paper (X, Y, Z at theta1 = 0). -->
+  <mlg:parameter name="delta_A_x" value="0" unit="m" description="deflection of the airframe point A along X (the fold axis stays on the line O-A)"/>
+  <mlg:parameter name="delta_A_y" value="0" unit="m" description="deflection of the airframe point A along Y (the fold axis stays on the line O-A)"/>
+  <mlg:parameter name="delta_A_z" value="0" unit="m" description="deflection of the airframe point A along Z (the fold axis stays on the line O-A)"/>
+  <mlg:parameter name="delta_B_x" value="0" unit="m" description="deflection of the strut point B along X (theta1 = 0)"/>
+  <mlg:parameter name="delta_B_y" value="0" unit="m" description="deflection of the strut point B along Y (theta1 = 0)"/>
+  <mlg:parameter name="delta_B_z" value="0" unit="m" description="deflection of the strut point B along Z (theta1 = 0)"/>
+  <mlg:parameter name="l4" value="0.3184" unit="m" min="0" description="lower lock link length, P to the lock knee E (Table 1)"/>
+  <mlg:parameter name="l5" value="0.5115" unit="m" min="0" description="upper lock link length, the lock knee E to H (Table 1)"/>
+  <mlg:parameter name="side_stay_plane_angle" value="0" unit="deg" description="side-stay plane angle: B and H turned about OA (right-handed about O to A), so the plane OAB turns about OA"/>
+  <mlg:move joint="side_stay_fold" by="delta_A_x delta_A_y delta_A_z" axis_through="strut_hinge"/>
+  <mlg:move loop="B" link="strut" by="delta_B_x delta_B_y delta_B_z"/>
+  <mlg:length link="lock_link_lower" to="lock_knee" length="l4"/>
+  <mlg:length link="lock_link_upper" to="H" length="l5"/>
+  <mlg:turn link="strut" loops="B H" about="side_stay_fold" angle="side_stay_plane_angle"/>
   <!-- Lock spring between the upper side-stay and the lower lock link (paper eq. 7).
        Each end: point = from + distance * unit(toward - from), in the link's frame, where from/toward
        name a joint of that link (its own or a child), a loop_joint end on it, or "com". -->

@@ -87,12 +87,27 @@
   <xacro:arg name="stop_angle" default="-10"/>
   <xacro:arg name="theta1_retracted" default="60"/>
   <xacro:arg name="g" default="9.81"/>
+  <!-- not Table 1: the side-stay plane angle (deg), a turn of B and F about the line OA (right-handed
+       about O -> A), so that the side-stay plane OAB turns about OA; 0 is Table 1's gear -->
+  <xacro:arg name="side_stay_plane_angle" default="0"/>
 
   <!-- the args as numbers (xacro reads "$(arg x)" as a number literal) -->
   <xacro:property name="O" value="${[float(xacro.arg('O_x')), float(xacro.arg('O_y')), float(xacro.arg('O_z'))]}"/>
   <xacro:property name="A" value="${[float(xacro.arg('A_x')), float(xacro.arg('A_y')), float(xacro.arg('A_z'))]}"/>
-  <xacro:property name="B" value="${[float(xacro.arg('B_x')), float(xacro.arg('B_y')), float(xacro.arg('B_z'))]}"/>
-  <xacro:property name="F" value="${[float(xacro.arg('F_x')), float(xacro.arg('F_y')), float(xacro.arg('F_z'))]}"/>
+  <xacro:property name="B0" value="${[float(xacro.arg('B_x')), float(xacro.arg('B_y')), float(xacro.arg('B_z'))]}"/>
+  <xacro:property name="F0" value="${[float(xacro.arg('F_x')), float(xacro.arg('F_y')), float(xacro.arg('F_z'))]}"/>
+  <!-- B and F turned about the line OA by the side-stay plane angle (Rodrigues; none at 0) -->
+  <xacro:property name="phi" value="${radians(float(xacro.arg('side_stay_plane_angle')))}"/>
+  <xacro:property name="k0" value="${[A[0] - O[0], A[1] - O[1], A[2] - O[2]]}"/>
+  <xacro:property name="k" value="${[c / sqrt(k0[0]**2 + k0[1]**2 + k0[2]**2) for c in k0]}"/>
+  <xacro:macro name="turned" params="P0 name">
+    <xacro:property name="r" value="${[P0[0] - O[0], P0[1] - O[1], P0[2] - O[2]]}"/>
+    <xacro:property name="kr" value="${k[0]*r[0] + k[1]*r[1] + k[2]*r[2]}"/>
+    <xacro:property name="kxr" value="${[k[1]*r[2] - k[2]*r[1], k[2]*r[0] - k[0]*r[2], k[0]*r[1] - k[1]*r[0]]}"/>
+    <xacro:property name="${name}" scope="parent" value="${P0 if phi == 0 else [O[i] + r[i]*cos(phi) + kxr[i]*sin(phi) + k[i]*kr*(1 - cos(phi)) for i in python.range(3)]}"/>
+  </xacro:macro>
+  <xacro:turned P0="${B0}" name="B"/>
+  <xacro:turned P0="${F0}" name="F"/>
   <xacro:property name="C" value="$(arg C)"/>
   <xacro:property name="l1" value="$(arg l1)"/>
   <xacro:property name="l2" value="$(arg l2)"/>
@@ -336,6 +351,25 @@
   <mlg:parameter name="M_act" value="$(arg M_act)" unit="N*m" description="retraction actuator moment on the strut hinge (positive retracts)"/>
   <mlg:parameter name="stop_angle" value="$(arg stop_angle)" unit="deg" description="lock-link stop: lowest over-centre angle allowed (not in the paper: assumed)"/>
   <mlg:parameter name="theta1_retracted" value="$(arg theta1_retracted)" unit="deg" description="strut angle at the up-lock, end of the retraction stage (not in the paper: assumed)"/>
+
+  <!-- Geometric parameters (mlg_pin.model.geometry): they change the mechanism itself, at run time,
+       through the joint placements and loop points below; 0 deflection is the gear as written.
+       A deflection of A moves the universal joint at A (its fold axis stays on the airframe line
+       O-A), one of B the strut's point B; both in the frame of the paper (X, Y, Z at theta1 = 0). -->
+  <mlg:parameter name="delta_A_x" value="0" unit="m" description="deflection of the airframe point A along X (the fold axis stays on the line O-A)"/>
+  <mlg:parameter name="delta_A_y" value="0" unit="m" description="deflection of the airframe point A along Y (the fold axis stays on the line O-A)"/>
+  <mlg:parameter name="delta_A_z" value="0" unit="m" description="deflection of the airframe point A along Z (the fold axis stays on the line O-A)"/>
+  <mlg:parameter name="delta_B_x" value="0" unit="m" description="deflection of the strut point B along X (theta1 = 0)"/>
+  <mlg:parameter name="delta_B_y" value="0" unit="m" description="deflection of the strut point B along Y (theta1 = 0)"/>
+  <mlg:parameter name="delta_B_z" value="0" unit="m" description="deflection of the strut point B along Z (theta1 = 0)"/>
+  <mlg:parameter name="l4" value="$(arg l4)" unit="m" min="0" description="lower lock link length, P to the lock knee E (Table 1)"/>
+  <mlg:parameter name="l5" value="$(arg l5)" unit="m" min="0" description="upper lock link length, the lock knee E to H (Table 1)"/>
+  <mlg:parameter name="side_stay_plane_angle" value="$(arg side_stay_plane_angle)" unit="deg" description="side-stay plane angle: B and H turned about OA (right-handed about O to A), so the plane OAB turns about OA"/>
+  <mlg:move joint="side_stay_fold" by="delta_A_x delta_A_y delta_A_z" axis_through="strut_hinge"/>
+  <mlg:move loop="B" link="strut" by="delta_B_x delta_B_y delta_B_z"/>
+  <mlg:length link="lock_link_lower" to="lock_knee" length="l4"/>
+  <mlg:length link="lock_link_upper" to="H" length="l5"/>
+  <mlg:turn link="strut" loops="B H" about="side_stay_fold" angle="side_stay_plane_angle"/>
 
   <!-- Lock spring between the upper side-stay and the lower lock link (paper eq. 7).
        Each end: point = from + distance * unit(toward - from), in the link's frame, where from/toward

@@ -205,6 +205,7 @@ def lock(model, p: np.ndarray, theta_s: float) -> tuple[np.ndarray, np.ndarray]:
     locked band, where the links come to rest falling from it (theta_ov0 is its theta_ov).
     Returns (x, p); raises NoEquilibriumError if the spring does not lock the gear."""
     p = checks.parameters(model, p, "lock: p")
+    model = model.at(p)
     theta_s = checks.number(theta_s, "lock: theta_s (rad)")
     lo, hi = pieces(model, theta_s)["below"]
     try:

@@ -19,6 +19,7 @@ from ..errors import AssemblyError, GearError
 from ..model import statics
 from .branches import closing_range, lock as find_lock, overcentre_at_theta1, structural_angle
 from .cycle import Cycle, retraction_cycle
+from .geometry_study import default_study, geometry_study
 from .spring_study import hold_force_curve, table2_cases
 from .unlock import (critical_unlock, fold_locus, fold_locus_near_cusp, locked_region_edges, operating_angle,
                      unlock_case, unlock_curve)
@@ -45,10 +46,13 @@ class Analysis:
     hold_curves: list
     operating_angle: float | None = None
     timings: dict = field(default_factory=dict)
+    # the deflection study (``geometry_study``): parameter -> points; None for a model without
+    # geometric parameters, or one written for a single geometry (the paper's)
+    geometry: dict | None = None
 
 
 STEPS = ("structural angle and lock", "retraction cycle", "six unlock forces", "fold loci and cusps",
-         "Table 2 springs", "hold-force curves")
+         "Table 2 springs", "hold-force curves", "deflection study")
 
 
 def analyze(model, name: str = "exact", progress=None) -> Analysis:
@@ -126,6 +130,12 @@ def analyze(model, name: str = "exact", progress=None) -> Analysis:
     hold = [hold_force_curve(model, n, p) for n in names]
     lap("hold")
 
+    tick(STEPS[6])
+    geometry = None
+    if default_study(model) and getattr(model, "varies_geometry", True):
+        geometry = geometry_study(model, p=p)
+    lap("geometry")
+
     return Analysis(name, theta_s, theta_ov_down, lock[0], lock[1],
                     model.overcentre_angle(lock[0]), model.reduced_stiffness(*lock), stop, cycle, cases,
-                    loci, cusps, edges, boundaries, t2, t2_curves, hold, op, times)
+                    loci, cusps, edges, boundaries, t2, t2_curves, hold, op, times, geometry)

@@ -17,6 +17,7 @@ import continuation as cont
 
 from .. import units
 from ..errors import ConvergenceError, GearError, ParameterError
+from ..model import checks
 from .branches import DEG, THETA_OV_LIMIT, settings, trace_both_ways
 from .problems import equilibrium_problem, parameter_scale
 
@@ -129,6 +130,8 @@ def trace(model, param: str, theta_ov: float, p: np.ndarray, free: str | None = 
     in [THETA1_MIN, theta1_max] (rad) and |theta_ov| <= THETA_OV_LIMIT, both ways unless
     ``one_way``."""
     i = model.param_index(param)
+    # the gear at the start's geometry; a geometric param's dF/dp by central differences
+    model = model.at(checks.parameters(model, p, "trace: p")).differentiating([param])
     free = default_free(model, param) if free is None else free
     if not math.isfinite(theta_ov):
         raise ParameterError(f"theta_ov = {theta_ov} is not a finite angle")
@@ -191,10 +194,10 @@ def trace(model, param: str, theta_ov: float, p: np.ndarray, free: str | None = 
         raise
     # Continuation solves the kept equations only; every point handed back must also satisfy the
     # ones a planar closure drops (the out-of-plane gap), or the branch is not the gear's.
-    check = getattr(model, "check_solution", None)
-    if check is not None:
+    if getattr(model, "check_solution", None) is not None:
         for k in range(len(br)):
-            check(br.x[k], f"point {k} of the traced branch ({param} = {_show(model, param, br.p[k, i])})")
+            model.at(br.p[k]).check_solution(br.x[k], f"point {k} of the traced branch ({param} = "
+                                                       f"{_show(model, param, br.p[k, i])})")
     # the branch file carries the SI unit of every number, and what it was traced from
     br.units = {**{n: _unit(model, n) for n in model.param_names}, "theta_ov": "rad", "theta1": "rad"}
     br.metadata = {**model.provenance(p), "traced": dict(param=param, free=free, theta_ov_start_rad=float(theta_ov),

@@ -81,6 +81,7 @@ def unlock_case(model, unlock_force: float, p: np.ndarray | None = None, theta_s
     roles = model.roles
     F, M = roles.unlock_force.name, roles.retraction_moment.name
     p = _zero_loads(model, p)
+    model = model.at(p)                    # one geometry per analysis (geometric parameters)
     theta_s = structural_angle(model) if theta_s is None else theta_s
     t1max = retracted_angle(model, p)
     if lock is None:
@@ -159,6 +160,7 @@ def locked_region_edges(model, p: np.ndarray | None = None, theta_s: float | Non
     fold moment goes to infinity."""
     role = model.roles.unlock_force
     p = model.parameter_vector(base=p, **{model.roles.retraction_moment.name: 0.0})
+    model = model.at(p)
     theta_s = checks.optional_number(theta_s, "locked_region_edges: theta_s (rad)")
     theta_s = structural_angle(model) if theta_s is None else theta_s
     return {side: role.value(model.static_state(th, p, free=role.name)[1])
@@ -251,6 +253,7 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
     roles = model.roles
     M, F = roles.retraction_moment.name, roles.unlock_force.name
     p = model.parameter_vector(base=p)
+    model = model.at(p)
     if side not in ("above", "below"):
         raise GearError(f"critical_unlock: side = {str(side)[:20]!r} must be 'above' or 'below'")
     tol = checks.positive(tol, "critical_unlock: tol")
@@ -275,7 +278,9 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
     grad = model.overcentre_gradient()
     sens, asens = {}, {}
     for name in model.param_names:
-        if name in (M, F) or name not in cp.sensitivities or not np.any(Jp[:, model.param_index(name)]):
+        col = Jp[:, model.param_index(name)]
+        # no dependence: no sensitivity; a NaN column is a geometric parameter not differentiated
+        if name in (M, F) or name not in cp.sensitivities or not np.any(col) or not np.all(np.isfinite(col)):
             continue
         sens[name] = float(cp.sensitivity(name)[F])
         asens[name] = float(grad @ cp.dx(name)[: model.nq])

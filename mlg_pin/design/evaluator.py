@@ -273,14 +273,16 @@ class DesignEvaluator:
         from ..model import Gear
         model = Gear.load() if model is None else model
         self.counts = Counts()
-        self.model = _counting_model(model, self.counts)
-        roles = self.model.roles
+        roles = model.roles
         if variables is None:
-            self.variables = tuple(r.name for r in roles.spring)
-        else:
-            if isinstance(variables, str):
-                variables = [v.strip() for v in variables.split(",")]
-            self.variables = check_variables(self.model, variables)
+            variables = tuple(r.name for r in roles.spring)
+        elif isinstance(variables, str):
+            variables = [v.strip() for v in variables.split(",")]
+        # a geometric design variable changes the gear (``model.at``): its column of dF/dp by
+        # central differences, and the structural angle re-solved for each design
+        self._geometric = tuple(v for v in variables if v in model.geometric_parameters)
+        self.model = _counting_model(model.differentiating(self._geometric), self.counts)
+        self.variables = check_variables(self.model, variables)
         self.base = self.model.parameter_vector(base=base, **{roles.unlock_force.name: 0.0,
                                                               roles.retraction_moment.name: 0.0})
         self.idx = [self.model.param_index(n) for n in self.variables]
@@ -442,6 +444,11 @@ class DesignEvaluator:
             return ev
         start = self._start(design)
         try:
+            if self._geometric:
+                try:
+                    self.theta_s = structural_angle(self.model.at(p))
+                except GearError as exc:
+                    raise DesignError(f"the side-stay of this design never straightens ({exc})", "no_lock") from None
             x, dx = self._lock(p)
             th0 = self.model.overcentre_angle(x)
             gth = self._grad_theta @ dx

@@ -92,7 +92,9 @@ def parameters(model, p, what: str) -> np.ndarray:
         raise ParameterError(f"{what} is not a vector of numbers") from None
     if a.shape != (len(names),):
         raise ParameterError(f"{what} has shape {a.shape}, expected ({len(names)},): {', '.join(names)}")
-    if not math.isfinite(a @ a) and not np.all(np.isfinite(a)):
+    with np.errstate(over="ignore"):        # a huge finite value overflows the square: not an error
+        quick = math.isfinite(a @ a)
+    if not quick and not np.all(np.isfinite(a)):
         i = int(np.flatnonzero(~np.isfinite(a))[0])
         raise ParameterError(f"{what}: parameter '{names[i]}' = {a[i]} is not finite")
     return a

@@ -196,6 +196,10 @@ class GearDescription:
     source_path: str = ""
     xacro_args: dict[str, str] = field(default_factory=dict)
     sha256: str = ""
+    # geometric parameters (``mlg_pin.model.geometry``): the elements that move hard points or
+    # change lengths, in file order, and the parameters they use
+    geometry: tuple = ()
+    geometric_parameters: tuple[str, ...] = ()
 
     def parameter_values(self) -> dict[str, float]:
         return {n: p.value for n, p in self.parameters.items()}
@@ -467,7 +471,9 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
             raise GearFileError(f"{what}: defined twice")
         parameters[name] = Parameter(name, value, unit, minimum, pe.get("description", ""))
 
-    def ref(e: ET.Element, attr: str, what: str) -> ValueRef:
+    used_by_forces: dict[str, str] = {}      # parameter -> the element using it (not geometry)
+
+    def ref(e: ET.Element, attr: str, what: str, geometric: bool = False) -> ValueRef:
         text = _req(e, attr, what)
         try:
             value = float(text)
@@ -479,6 +485,8 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
             return ValueRef(None, value)
         if text not in parameters:
             raise GearFileError(f"{what}: '{attr}' names parameter '{text}' that the URDF does not define")
+        if not geometric:
+            used_by_forces.setdefault(text, what)
         return ValueRef(text)
 
     # --- loops ------------------------------------------------------------------------------
@@ -611,9 +619,19 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
         paper_euler = _vec(pf.get("euler"), 3, f"{path}: <mlg:paper_frame> euler") * UNITS[unit][0]
 
     roles = _roles(path, springs, actuators, joint_moments, stops, uplock)
-    return GearDescription(path, xml, links, joints, parameters, loops, springs, actuators,
+    from . import geometry
+    edits = geometry.parse(root, path, lambda e, a, w: ref(e, a, w, geometric=True), joints, links, loops)
+    geo_names = tuple(n for n in parameters if any(n in ed.parameters for ed in edits))
+    for n in geo_names:
+        if n in used_by_forces:
+            raise GearFileError(f"{used_by_forces[n]}: uses parameter '{n}', which is geometric (an "
+                                f"<mlg:{next(ed.kind for ed in edits if n in ed.parameters)}> changes the "
+                                f"mechanism with it): give the element its own parameter")
+    desc = GearDescription(path, xml, links, joints, parameters, loops, springs, actuators,
                            joint_moments, overcentre, stops, gravity, paper_euler, roots[0], parent_joint_of,
-                           uplock, roles)
+                           uplock, roles, geometry=edits, geometric_parameters=geo_names)
+    geometry.check(desc, edits)
+    return desc
 
 
 def _the_one(items, role: str, what: str, path: str):

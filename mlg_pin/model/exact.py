@@ -477,16 +477,29 @@ class Gear(NamedParameters, BatchedPoints):
 
     # ------------------------------------------------------------------ equilibrium equations
     def residual(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """F(x; p): generalized force balance (nq rows, N*m or N) and closures (nc rows, m)."""
+        """F(x; p): generalized force balance (nq rows, N*m or N) and closures (nc rows, m), of
+        the gear at p's geometry (``at``)."""
+        if self._geo_idx.size:
+            m = self.at(p)
+            if m is not self:
+                return m.residual(x, p)
         return self._evaluate(x, p, False)[0]
 
     def jacobian(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(dF/dx, dF/dp), analytic: Pinocchio's gravity derivatives, and the points' second
-        derivatives in closed form from the joint Jacobians (``_evaluate``)."""
-        _, Jx, Jp = self._evaluate(x, p, True)
+        derivatives in closed form from the joint Jacobians (``_evaluate``); a geometric
+        parameter's column by central differences if asked for (``differentiating``), else NaN."""
+        _, Jx, Jp = self.residual_and_jacobian(x, p)
         return Jx, Jp
 
     def residual_and_jacobian(self, x, p):
+        if self._geo_idx.size:
+            m = self.at(p)
+            if m is not self:
+                return m.residual_and_jacobian(x, p)
+            F, Jx, Jp = self._evaluate(x, p, True)
+            self._geometric_columns(x, np.asarray(p, float), Jp)
+            return F, Jx, Jp
         return self._evaluate(x, p, True)
 
     def _evaluate(self, x, p, jacobian: bool):

@@ -53,7 +53,7 @@ import os
 
 import numpy as np
 
-from ..errors import AssemblyError, GearFileError, InputError
+from ..errors import AssemblyError, GearFileError, InputError, ParameterError
 from . import checks
 from .description import GearDescription, load_description
 from .paper_equations import FORCE_NAMES, GEOMETRY_NAMES, euler_xyz  # noqa: F401  (the model's public names)
@@ -220,8 +220,24 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
             return None
         return np.array(F), Jx, Jp
 
+    #: the paper's formulation is written for the file's geometry (``_build_variant`` refuses others)
+    varies_geometry = False
+
+    def differentiating(self, names):
+        geo = [n for n in names if n in self.geometric_parameters]
+        if geo:
+            self._build_variant({n: math.nan for n in geo})
+        return self
+
+    def _build_variant(self, values):
+        changed = [n for n, v in values.items() if v != self.root_description.parameters[n].value]
+        raise ParameterError(f"the paper model is written for the file's geometry: geometric parameter "
+                             f"{', '.join(repr(n) for n in changed)} needs the exact model (mlg_pin.Gear)")
+
     def residual(self, x, p):
         """F(x; p): eq. 5 (19 rows, m and rad) then eq. 14 (14 rows, N and N*m)."""
+        if self._geo_idx.size:
+            self.at(p)                   # another geometry: refused (``_build_variant``)
         out = self._fast(x, p, False)
         if out is not None:
             return out[0]
@@ -239,6 +255,8 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         rounding).  The equations are analytic except at theta1 = 0, where the unsigned eta of
         eq. 3 has a corner: there the theta1 -> 0+ one-sided derivative is returned, as the
         complex step gives it."""
+        if self._geo_idx.size:
+            self.at(p)
         out = self._fast(x, p, True)
         if out is not None:
             return out[1], out[2]
@@ -264,6 +282,8 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
 
     def residual_and_jacobian(self, x, p):
         """(F, dF/dx, dF/dp) from one evaluation."""
+        if self._geo_idx.size:
+            self.at(p)
         out = self._fast(x, p, True)
         if out is not None:
             return out

@@ -19,7 +19,9 @@ spring's constants), never by the bundled gear's names.
 """
 from __future__ import annotations
 
+import copy
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -92,6 +94,14 @@ class NamedParameters:
         self.defaults = np.array([desc.parameters[n].value for n in self.param_names])
         self.roles = self._resolve_roles()
         self.affine_parameters = self._affine_parameters()
+        # geometric parameters (``mlg_pin.model.geometry``): a model has one geometry, theirs
+        # at ``defaults``; ``at(p)`` is the model at p's
+        self.geometric_parameters = tuple(desc.geometric_parameters)
+        self._geo_idx = np.array([self._pidx[n] for n in self.geometric_parameters], dtype=int)
+        self._geo_values = self.defaults[self._geo_idx].copy()
+        self._family: _Family | None = None
+        self._fd_idx: tuple[int, ...] = ()       # geometric columns of dF/dp to compute (see differentiating)
+        self.root_description = desc            # the file (a model at other geometry: its source)
 
     def _role(self, what: str, ref: ValueRef | None) -> Role:
         src = self.description.path
@@ -127,16 +137,80 @@ class NamedParameters:
         names = {r.parameter for r in refs if r is not None and r.parameter is not None}
         return tuple(n for n in self.param_names if n in names)
 
+    # --- geometric parameters ----------------------------------------------------------------
+    def at(self, p: np.ndarray):
+        """The model at the geometry of ``p`` (its geometric parameters' values): itself when they
+        are its own, else the same file with those values applied (``geometry.apply``: built once
+        per geometry and kept).  Analyses run on one geometry: give them ``model.at(p)``."""
+        if not self._geo_idx.size:
+            return self
+        try:
+            p = np.asarray(p, float)
+        except (TypeError, ValueError):
+            return self                  # not numbers: the model's own input checks say so
+        if p.shape != self.defaults.shape:
+            return self
+        g = p[self._geo_idx]
+        if np.array_equal(g, self._geo_values):
+            return self
+        self.check_parameters(p)         # a NaN or negative length: one line, naming it
+        if self._family is None:
+            self._family = _Family(self)
+        return self._family.get(g, self._fd_idx)
+
+    def differentiating(self, names) -> "NamedParameters":
+        """This model with dF/dp computed for the geometric parameters ``names`` too (by central
+        differences of the residual between the gears either side; other geometric columns of
+        dF/dp are NaN: not computed, as each costs two residuals of other gears)."""
+        idx = tuple(sorted({self.param_index(n) for n in names if n in self.geometric_parameters}))
+        if idx == self._fd_idx:
+            return self
+        m = copy.copy(self)
+        m._fd_idx = idx
+        if m._family is None:
+            m._family = self._family = _Family(self)
+        return m
+
+    def _build_variant(self, values: dict[str, float]):
+        """The model of this file with the geometric parameters at ``values`` (SI)."""
+        from . import geometry
+        from .description import parse_description
+        d = self.root_description
+        changed = ", ".join(f"{n} = {v:.6g}" for n, v in values.items() if v != d.parameters[n].value)
+        xml = geometry.apply(d, d.geometry, values)
+        desc = parse_description(xml, f"{d.path} (at {changed} SI)")
+        desc.source_path, desc.xacro_args, desc.sha256 = d.source_path, d.xacro_args, d.sha256
+        m = type(self)(desc)
+        m.root_description = d
+        # the values exactly as asked (a value in degrees goes through the file's unit)
+        for n, v in values.items():
+            m.defaults[m.param_index(n)] = v
+        m._geo_values = m.defaults[m._geo_idx].copy()
+        return m
+
+    def _geometric_columns(self, x: np.ndarray, p: np.ndarray, Jp: np.ndarray) -> None:
+        """Fill dF/dp's geometric columns: central differences for those asked for, NaN else."""
+        if not self._geo_idx.size:
+            return
+        Jp[:, self._geo_idx] = np.nan
+        for k in self._fd_idx:
+            h = 6e-6 * max(abs(float(p[k])), _GEOMETRY_SCALE.get(self.description.parameters[self.param_names[k]].si_unit, 1.0))
+            pp, pm = p.copy(), p.copy()
+            pp[k] += h
+            pm[k] -= h
+            Jp[:, k] = (self.at(pp).residual(x, pp) - self.at(pm).residual(x, pm)) / (2 * h)
+
     def provenance(self, p: np.ndarray | None = None) -> dict:
         """What a result was computed from: the model file, the sha256 of its bytes, the xacro args
         it was expanded with, and the parameters ``p`` sets away from the file's values (SI)."""
-        d = self.description
+        d = self.root_description
         out = dict(model_file=str(d.path), sha256=getattr(d, "sha256", "") or "",
                    xacro_args=dict(getattr(d, "xacro_args", {}) or {}))
         if p is not None:
             p = np.asarray(p, float)
-            out["parameter_overrides_SI"] = {n: float(v) for n, v, v0 in zip(self.param_names, p, self.defaults)
-                                             if v != v0}
+            file_values = d.parameter_values()
+            out["parameter_overrides_SI"] = {n: float(v) for n, v in zip(self.param_names, p)
+                                             if v != file_values[n]}
         return out
 
     def parameter_vector(self, base: np.ndarray | None = None, **overrides: float) -> np.ndarray:
@@ -202,6 +276,43 @@ class NamedParameters:
         """``statics.stop_state(self, ...)``: resting on the lock-link stop."""
         from . import statics
         return statics.stop_state(self, p, stop_angle)
+
+
+#: typical size of a geometric parameter by its SI unit: the central-difference step is 6e-6 of it
+_GEOMETRY_SCALE = {"m": 0.1, "rad": 0.1}
+
+
+class _Family:
+    """The models of one file at other values of its geometric parameters, built on demand and
+    kept (the last ``SIZE``): a continuation in a deflection asks for the same few again and again."""
+    SIZE = 64
+
+    def __init__(self, root):
+        self.root = root
+        self.cache: OrderedDict = OrderedDict()
+
+    def get(self, g: np.ndarray, fd: tuple[int, ...]):
+        key = (g.tobytes(), fd)
+        m = self.cache.get(key)
+        if m is None:
+            plain = self.cache.get((g.tobytes(), ()))
+            if plain is None:
+                plain = self.root._build_variant(dict(zip(self.root.geometric_parameters, map(float, g))))
+                plain._family = self
+                self._put((g.tobytes(), ()), plain)
+            m = plain
+            if fd:
+                m = copy.copy(plain)
+                m._fd_idx = fd
+                self._put(key, m)
+        else:
+            self.cache.move_to_end(key)
+        return m
+
+    def _put(self, key, m) -> None:
+        self.cache[key] = m
+        while len(self.cache) > self.SIZE:
+            self.cache.popitem(last=False)
 
 
 @runtime_checkable

@@ -68,6 +68,7 @@ def static_state(model, theta_ov: float, p: np.ndarray, free: str | None = None,
     moment; any of ``model.affine_parameters``).  Returns (x, p) with p[free] solved."""
     theta_ov = checks.number(theta_ov, "static_state: theta_ov (rad)")
     p = checks.parameters(model, p, "static_state: p")
+    model = model.at(p)               # the gear at p's geometry (geometric parameters)
     seed = checks.seed(model, seed, "static_state: seed")
     free = model.roles.retraction_moment.name if free is None else free
     idx = model.param_index(free)
@@ -106,6 +107,7 @@ def stop_state(model, p: np.ndarray, angle: float | None = None, seed: np.ndarra
     """The equilibrium resting on the stop (theta_ov = ``angle``, default the stop's), with the
     stop's reaction moment solved together with the internal forces."""
     p = checks.parameters(model, p, "stop_state: p")
+    model = model.at(p)
     seed = checks.seed(model, seed, "stop_state: seed")
     angle = stop_angle(model, p) if angle is None else checks.number(angle, "stop_state: angle (rad)")
     q = model.assemble(angle, seed=seed)
@@ -130,6 +132,7 @@ def holding_moment(model, theta_ov: float, p: np.ndarray, seed: np.ndarray | Non
     zero with theta_ov (dr/dtheta_ov is the reduced stiffness there)."""
     theta_ov = checks.number(theta_ov, "holding_moment: theta_ov (rad)")
     p = checks.parameters(model, p, "holding_moment: p")
+    model = model.at(p)
     q = model.assemble(theta_ov, seed=checks.seed(model, seed, "holding_moment: seed"))
     sol = _force_balance(model, q, p, None, "the holding moment")
     return float(sol[-1]), np.concatenate([q, sol[:-1]])
@@ -142,6 +145,7 @@ def solve_equilibrium(model, x0: np.ndarray, p: np.ndarray, tol: float = 1e-9, m
     relative to the largest internal force.  Raises ConvergenceError on failure."""
     x = checks.state(model, x0, "solve_equilibrium: x0")
     p = checks.parameters(model, p, "solve_equilibrium: p")
+    model = model.at(p)
     tol = checks.positive(tol, "solve_equilibrium: tol")
     max_iter = checks.count(max_iter, "solve_equilibrium: max_iter")
     nq, rows, geo = model.nq, model.force_rows, model.geometry_rows
@@ -249,6 +253,7 @@ def equilibria(model, p: np.ndarray, lo: float, hi: float, n: int = 60, xtol: fl
     holding moment on a grid of ``n`` angles, refined by brentq, in increasing theta_ov.  States
     with theta1 above ``theta1_max`` (rad) are left out (past the up-lock)."""
     p = checks.parameters(model, p, "equilibria: p")
+    model = model.at(p)
     lo, hi = checks.number(lo, "equilibria: lo (rad)"), checks.number(hi, "equilibria: hi (rad)")
     if not lo < hi:
         raise InputError(f"equilibria: the interval [lo, hi] = [{lo:g}, {hi:g}] rad is empty (needs lo < hi)")

@@ -122,7 +122,46 @@ def summary(a: Analysis, model) -> dict:
     )
     if a.stop is not None:
         out["down_locked"] = down_locked(model, a.stop)
+    if a.geometry is not None:
+        out["geometry_study"] = geometry_json(a.geometry, model)
     return out
+
+
+def geometry_json(study: dict, model) -> dict:
+    """The deflection study: per geometric parameter, its SI unit, what it is, and each point."""
+    out = {}
+    for name, pts in study.items():
+        unit = _si_unit(model, name)
+        out[name] = dict(unit=unit, description=model.description.parameters[name].description,
+                         points=[pt.as_dict(unit) for pt in pts])
+    return out
+
+
+def geometry_markdown(s: dict) -> list[str]:
+    """The deflection study's table: each parameter's values against the file's gear."""
+    study = s.get("geometry_study")
+    if not study:
+        return []
+    L = ["## The lock against the geometry (deflection study)", "",
+         "Beyond the paper, after Knowles et al. (Nonlinear Dynamics 2013): the lock re-solved on the gear "
+         "with the airframe point A deflected along each axis (its fold axis kept on the line O-A) and with "
+         "the side-stay plane turned about OA (`mlg_pin.analysis.geometry_study`; each row a converged solve "
+         "at that geometry). Band: the unlock force at the locked band's edges theta_ov = -theta_s / +theta_s.",
+         "", "| parameter | value | F_uc kN | cusp angle deg | theta_ov0 deg | band kN (below / above) | "
+         "theta_s deg |", "|---|---|---|---|---|---|---|"]
+    for name, block in study.items():
+        unit = block["unit"]
+        for pt in block["points"]:
+            v = pt[f"value_{unit}"]
+            shown = f"{math.degrees(v):+.2f} deg" if unit == "rad" else f"{v * 1e3:+.2f} mm" if unit == "m" else f"{v:g} {unit}"
+            if pt.get("failure"):          # no lock or no cusp at this geometry: why, not numbers
+                L.append(f"| {name} | {shown} | — | — | — | — | — ({pt['failure']}) |")
+                continue
+            L.append(f"| {name} | {shown} | {pt['critical_unlock_force_N'] / 1e3:.4f} | "
+                     f"{pt['critical_unlock_angle_deg']:.2f} | {pt['initial_overcentre_angle_deg']:.3f} | "
+                     f"{pt['locked_band_below_N'] / 1e3:.4f} / {pt['locked_band_above_N'] / 1e3:.4f} | "
+                     f"{pt['structural_angle_deg']:.3f} |")
+    return L + [""]
 
 
 def _fold_position(f, name: str) -> dict:
@@ -157,7 +196,7 @@ def save_branches(st: Staging, a: Analysis, prefix: str, model=None) -> list[str
     return names
 
 
-def write_figures(st: Staging, a: Analysis, prefix: str, label: str) -> dict:
+def write_figures(st: Staging, a: Analysis, prefix: str, label: str, model=None) -> dict:
     figs = {}
 
     def go(name, fn, *args):
@@ -172,6 +211,9 @@ def write_figures(st: Staging, a: Analysis, prefix: str, label: str) -> dict:
     go("regions", figures.region_map_figure, a.boundaries, a.cases)
     go("table2", figures.table2_figure, a.table2_curves)
     go("hold_force", figures.hold_force_figure, a.hold_curves)
+    if a.geometry is not None and model is not None:
+        go("geometry", figures.geometry_figure, a.geometry,
+           {n: _si_unit(model, n) for n in a.geometry})
     return figs
 
 
@@ -334,6 +376,9 @@ def report_markdown(s: dict, sp: dict | None, figs: dict, figs_paper: dict | Non
              + (" and the paper's own formulation (`mlg_pin.paper_model`)" if sp is not None else "")
              + ". Produced by `mlg analyze`. Signs: theta_ov > 0 above "
              "over-centre; a change in percent is new / old - 1 (negative: less).", ""]
+    if s.get(SKIPPED):
+        lines += [f"**The paper model was not run** on this gear, so every number below is the exact model's; "
+                  f"the paper's formulation of it fails: {s[SKIPPED].rstrip('.')}.", ""]
     lines += _answers(s, sp)
     lines += _differences(s, sp)
     lines += ["## Paper vs ours: every observable", "",
@@ -363,7 +408,8 @@ def report_markdown(s: dict, sp: dict | None, figs: dict, figs_paper: dict | Non
         lines.append(f"| F_u holding theta_ov = 0 at M_act = 0 vs {h['parameter']} | "
                      f"{'linear' if h['parameter'] != 's_l' else 'two limit points'} | {desc(h)} | "
                      f"{'—' if pm is None else desc(pm)} |")
-    lines += ["", "## Figures (exact model)", ""]
+    lines += [""] + geometry_markdown(s)
+    lines += ["## Figures (exact model)", ""]
     for name_, f in figs.items():
         lines.append(f"![{name_}]({f})")
     if figs_paper:
@@ -394,17 +440,27 @@ def _model_job(name: str, urdf: str | None, staging: str, viewer: bool, tick=Non
                xacro_args: dict[str, str] | None = None) -> dict:
     """Analyse one model and write its branches, figures (and the viewer page) into ``staging``.
     Runs in a worker process (``mlg_pin.workers``): it builds its own model and returns plain
-    data (the summary); ``tick(step)`` reports progress to the parent."""
+    data (the summary); ``tick(step)`` reports progress to the parent.  The paper model's
+    GearError (its build or its analysis) returns ``{SKIPPED: the one-line reason}`` instead."""
+    from ..errors import GearError
     from ..model import Gear, PaperModel
 
-    model = (Gear if name == "exact" else PaperModel).load(urdf, xacro_args=xacro_args)
     tick = tick or (lambda step: None)
-    a = analyze(model, name, progress=tick)
+    try:
+        model = (Gear if name == "exact" else PaperModel).load(urdf, xacro_args=xacro_args)
+        a = analyze(model, name, progress=tick)
+    except GearError as exc:
+        if name == "exact":
+            raise
+        # the paper's formulation can lack what the exact model has (e.g. a lock, l_u = 0.55 m):
+        # the exact model's run goes on (an error here would end it, ``run_jobs``), said as skipped
+        tick("done")
+        return {SKIPPED: " ".join(str(exc).split())}
     st = Staging.attach(staging)
     prefix, label = ("", "exact model") if name == "exact" else ("paper_model_", "paper model")
     s = summary(a, model)
     s["branches"] = save_branches(st, a, prefix, model)
-    s["figures"] = write_figures(st, a, prefix, label)
+    s["figures"] = write_figures(st, a, prefix, label, model)
     if viewer and name == "exact":
         from ..viewer.page import write_cycle_viewer
         write_cycle_viewer(st.path("viewer.html"), model, a.cycle)
@@ -412,6 +468,9 @@ def _model_job(name: str, urdf: str | None, staging: str, viewer: bool, tick=Non
     tick("done")
     return s
 
+
+#: the key of a paper-model job's result that says why it was not run (the one-line reason)
+SKIPPED = "paper_model_skipped"
 
 #: what ``mlg analyze`` writes in DIR as a folder / as files of a fixed name (checked before the work)
 ANALYZE_DIRS = ("branches",)
@@ -442,19 +501,25 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
     """The README's main job.  Returns the summary written to ``out/summary.json``.
 
     ``out`` is checked first (``OutputDir``: a bad location is one line before any work), then
-    locked for the run.  The exact and the paper model are analysed in two worker processes
+    locked for the run, and the gear checked (``mlg check``'s checks: the first failure is a
+    ``CheckFailed`` line, nothing written).  A paper model that cannot be built or analysed is
+    skipped: ``paper_model`` null, ``paper_model_skipped`` the reason.  The exact and the paper model are analysed in two worker processes
     (this machine has two cores; ``mlg_pin.workers``: they die with this process and end at once
     on an interrupt); each writes into the same staging folder, committed into ``out`` at the end
     as one unit (``mlg_pin.files``)."""
     from ..model import Gear
     from ..workers import run_jobs
+    from .check import preflight
 
     t0 = time.perf_counter()
     od = OutputDir(out, dirs=ANALYZE_DIRS, files=ANALYZE_FILES)
-    names = ["exact"] + (["paper"] if with_paper_model else [])
     bar = None
     with od:                            # locked: a second writer is refused here, before any work
-        Gear.load(urdf, xacro_args=xacro_args)    # a bad URDF fails here, in one line, before any work
+        gear = Gear.load(urdf, xacro_args=xacro_args)    # a bad URDF fails here, in one line, before any work
+        # ``mlg check`` (a fraction of a second): a broken edit is its one line now, not a failure
+        # minutes into a worker; a paper model that cannot be built is not started
+        paper_skipped = preflight(gear, gear.parameter_vector(), urdf, xacro_args)
+        names = ["exact"] + (["paper"] if with_paper_model and paper_skipped is None else [])
         st = od.staging
         try:
             if progress:
@@ -473,9 +538,13 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
                 bar.close()
         s = results["exact"]
         sp = results.get("paper")
+        if sp is not None and SKIPPED in sp:        # its build passed the check, its analysis failed
+            paper_skipped, sp = sp[SKIPPED], None
         s["paper"] = paper.summary_block()
         if sp is not None:
             s["paper_model"] = sp
+        elif with_paper_model:                     # asked for, not run: null, and why
+            s["paper_model"], s[SKIPPED] = None, paper_skipped
         extra = ""
         if viewer:
             extra = "Animated retraction/extension cycle: open `viewer.html` in a browser (works offline)."
@@ -570,7 +639,9 @@ def print_summary(s: dict, out: str) -> None:
     print(f"  critical unlock force {s['critical_unlock_force_N'] / 1e3:.3f} kN at theta_ov = "
           f"{s['critical_unlock_angle_deg']:.2f} deg (paper {paper.CRITICAL_UNLOCK_FORCE / 1e3:.3f} kN, "
           f"{math.degrees(paper.CRITICAL_UNLOCK_ANGLE):.1f} deg)")
-    if "paper_model" in s:
+    if s.get(SKIPPED):
+        print(f"  paper model: not run ({s[SKIPPED]})")
+    if s.get("paper_model"):
         pm = s["paper_model"]
         print(f"  paper model: critical unlock force {pm['critical_unlock_force_N'] / 1e3:.3f} kN at "
               f"{pm['critical_unlock_angle_deg']:.2f} deg, theta_ov0 {pm['initial_overcentre_angle_deg']:.2f} deg")

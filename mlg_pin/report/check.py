@@ -225,13 +225,17 @@ def _lock(gear, p, ctx):
     return Check("the spring locks (F_u = 0, M_act = 0)", "PASS", f"theta_ov0 = {_deg(gear.overcentre_angle(x))}")
 
 
+#: the cause's tail of the paper-model WARN, left off where the caller says it in its own words
+_PAPER_TAIL = " (the exact model still runs)"
+
+
 def _paper(gear, p, ctx):
     from ..model import PaperModel
     try:
         PaperModel.load(ctx["path"], xacro_args=ctx["xacro_args"])
     except GearError as exc:
         return Check("the paper model can be built", "WARN", "-",
-                     f"{' '.join(str(exc).split())} (the exact model still runs)")
+                     f"{' '.join(str(exc).split())}{_PAPER_TAIL}")
     return Check("the paper model can be built", "PASS", "built")
 
 
@@ -277,6 +281,18 @@ def format_checks(checks: list[Check]) -> str:
         lines.append(line)
         lines += [f"      {d}" for d in c.details or ()]
     return "\n".join(lines)
+
+
+def preflight(gear, p, path=None, xacro_args=None) -> str | None:
+    """``mlg check``'s checks without the printout, for a command about to start a long run
+    (``mlg analyze``): raise CheckFailed with the first failure's cause (the check named), and
+    return why the paper model cannot be built (its WARN), or None if it can."""
+    checks = run_checks(gear, p, path, xacro_args)
+    first = next((c for c in checks if c.status == "FAIL"), None)
+    if first is not None:
+        raise CheckFailed(f"the gear fails mlg check ({first.name}): {first.cause}")
+    paper = next((c for c in checks if c.name == _NAMES[_paper] and c.status == "WARN"), None)
+    return None if paper is None else paper.cause.removesuffix(_PAPER_TAIL)
 
 
 def check_gear(load, path=None, xacro_args=None) -> list[Check]:

@@ -402,3 +402,41 @@ def hold_force_figure(curves, path, title="", theta_ov: float = 0.0):
                                rf"({held}) at $M_{{act}}$ = 0 (Fig. 11)"))
     fig.tight_layout()
     _save(fig, path)
+
+
+def geometry_figure(study, units, path, title=""):
+    """The deflection study: F_uc, theta_ov0 and the locked band's edges against each geometric
+    parameter (``mlg_pin.analysis.geometry_study``; ``units`` their SI units): lengths in mm,
+    angles in deg, one column per unit, the file's gear marked."""
+    groups = {}
+    for name, pts in study.items():
+        unit = {"m": "mm", "rad": "deg"}.get(units[name], units[name])
+        groups.setdefault(unit, []).append((name, pts))
+    scale = {"mm": 1e3, "deg": 180.0 / math.pi}
+    rows = [("critical unlock force $F_{uc}$ (kN)", lambda pt: pt.critical_unlock_force / 1e3),
+            (r"lock ability $\theta_{ov0}$ (deg)", lambda pt: math.degrees(pt.initial_overcentre_angle)),
+            ("locked band: $F_u$ at its edges (kN)", None)]
+    fig, axes = plt.subplots(len(rows), len(groups), figsize=(5.0 * len(groups), 8.6), squeeze=False, sharex="col")
+    colours = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"]
+    for c, (unit, items) in enumerate(groups.items()):
+        for k, (name, pts) in enumerate(items):
+            v = np.array([pt.value for pt in pts]) * scale.get(unit, 1.0)
+            col = colours[k % len(colours)]
+            for r, (label, fn) in enumerate(rows):
+                ax = axes[r, c]
+                if fn is None:
+                    ax.plot(v, [pt.locked_band[1] / 1e3 for pt in pts], "o-", color=col, ms=3,
+                            label=f"{name}: above edge")
+                    ax.plot(v, [pt.locked_band[0] / 1e3 for pt in pts], "s--", color=col, ms=3,
+                            label=f"{name}: below edge")
+                else:
+                    ax.plot(v, [fn(pt) for pt in pts], "o-", color=col, ms=3, label=name)
+                ax.set_ylabel(label)
+                ax.grid(alpha=0.3)
+        for r in range(len(rows)):
+            axes[r, c].axvline(0.0, color="0.6", lw=0.8)
+            axes[r, c].legend(fontsize=7)
+        axes[-1, c].set_xlabel(f"geometric parameter ({unit})")
+    fig.suptitle(_title(title, "the down-lock against the geometry: deflection of A and the side-stay plane angle"))
+    fig.tight_layout()
+    _save(fig, path)

@@ -1,0 +1,402 @@
+"""Geometric parameters: ``<mlg:parameter>``s that move hard points and change link lengths.
+
+A force parameter (a spring constant, a load) enters the equations as a number; a geometric one
+changes the mechanism itself: Pinocchio's joint placements, the loop points, a link's mass
+properties.  Each is declared by an element that says what it does, applied in file order
+(namespace ``urn:mlg-pin``; every number attribute may name a parameter instead):
+
+``<mlg:move joint="J" by="X Y Z" [axis_through="J0"]/>``
+    Translate joint J's origin by (X, Y, Z) (J's parent frame): everything J carries moves with
+    it.  ``axis_through``: J's axis stays on the line through joint J0's origin (same parent):
+    J's placement turns by the smallest rotation that re-aims the axis there.  The bundled gear's
+    deflection of the airframe point A moves the side-stay's universal joint, and its fold axis
+    stays on the airframe line O-A.
+``<mlg:move loop="L" link="LINK" by="X Y Z"/>``
+    Translate loop L's end on LINK (LINK's frame): the deflection of a strut point such as B.
+``<mlg:length link="LINK" to="JOINT|LOOP" length="L" [inertia="rod|fixed"]/>``
+    The distance from LINK's frame origin to its child joint (or its end of a loop) becomes L,
+    along the same direction.  ``inertia="rod"`` (default): the link is a slender rod between the
+    two, its CG at the middle and I = m L^2/12 (1 - d d^T), as Table 1's links; the cylinder drawn
+    along it follows.  ``"fixed"`` keeps its mass properties as written.
+``<mlg:turn link="LINK" loops="L1 L2" about="J" angle="A"/>``
+    Turn the named loop ends on LINK about joint J's axis line (the zero pose; right-handed about
+    the axis as the file orients it): the side-stay plane angle turns the strut points B and H
+    about OA, so that the side-stay plane OAB turns about OA.
+
+A parameter's value in the file is the one its geometry is written at: a length is checked
+against the file's own distance at load (a hand edit of one number is refused, naming it), a
+deflection or angle is normally 0.  ``apply`` writes the gear at other values as URDF text: the
+same change an engineer would make by hand, so a model at those values is a model of that file
+(``NamedParameters.at``).
+"""
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import GearFileError
+
+NS = "urn:mlg-pin"
+_Q = "{%s}" % NS
+#: how far (m) a file's geometry may be from what its geometric parameters say (the file is
+#: written at full precision from its xacro source; 7-digit hand-written files leave ~1e-7)
+GEOMETRY_TOL = 1e-6
+
+KINDS = ("move", "length", "turn")
+
+
+@dataclass(frozen=True)
+class Edit:
+    """One geometric element: ``kind`` and its attributes; ``refs`` are the ValueRefs of its
+    numbers (``by``: three, ``length``/``angle``: one)."""
+    kind: str
+    what: str                 # the element, for messages
+    refs: tuple
+    joint: str | None = None        # move joint / turn about
+    loop: str | None = None         # move loop
+    loops: tuple = ()               # turn
+    link: str | None = None         # move loop / length / turn
+    to: str | None = None           # length
+    axis_through: str | None = None
+    inertia: str = "rod"
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        return tuple(r.parameter for r in self.refs if r.parameter is not None)
+
+
+def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation by ``angle`` about the unit vector ``axis`` (Rodrigues)."""
+    k = np.asarray(axis, float)
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+def _aim(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking the unit vector a to the unit vector b."""
+    k = np.cross(a, b)
+    s, c = float(np.linalg.norm(k)), float(a @ b)
+    if s < 1e-15:
+        return np.eye(3)
+    return _rot(k / s, math.atan2(s, c))
+
+
+def _rpy_matrix(rpy) -> np.ndarray:
+    from .description import _rpy_matrix as m
+    return m(rpy)
+
+
+def _matrix_rpy(R: np.ndarray) -> np.ndarray:
+    import pinocchio as pin
+    return np.asarray(pin.rpy.matrixToRpy(np.asarray(R, float)), float)
+
+
+def parse(root: ET.Element, path: str, ref, joints, links, loops) -> tuple[Edit, ...]:
+    """The file's geometric elements, checked against the tree (names exist, frames agree)."""
+    loop_by_name = {lp.name: lp for lp in loops}
+    edits = []
+    for kind in KINDS:
+        for e in root.findall(_Q + kind):
+            edits.append((kind, e))
+    # file order: the order elements appear in the document
+    order = {id(e): i for i, e in enumerate(root.iter())}
+    edits.sort(key=lambda ke: order[id(ke[1])])
+    out = []
+    for kind, e in edits:
+        what = f"{path}: <mlg:{kind}{' ' + e.get('joint', e.get('loop', e.get('link', '')))}>"
+
+        def refs(attr, n):
+            text = e.get(attr)
+            if text is None:
+                raise GearFileError(f"{what}: missing attribute '{attr}'")
+            parts = text.split()
+            if len(parts) != n:
+                raise GearFileError(f"{what}: '{attr}' = '{text}' needs {n} number(s) or parameter name(s)")
+            tmp = ET.Element("x")
+            got = []
+            for part in parts:
+                tmp.set(attr, part)
+                got.append(ref(tmp, attr, what))
+            return tuple(got)
+
+        def need(name, role, kind, known):
+            """The attribute ``role`` naming a ``kind`` (link or joint) of the URDF."""
+            if name is None:
+                raise GearFileError(f"{what}: missing attribute '{role}'")
+            if name not in known:
+                raise GearFileError(f"{what}: names {kind} '{name}' that the URDF does not have")
+            return name
+
+        def need_link(name, role="link"):
+            return need(name, role, "link", links)
+
+        def need_joint(name, role="joint"):
+            return need(name, role, "joint", joints)
+
+        def need_loop_end(name, link):
+            lp = loop_by_name.get(name)
+            if lp is None:
+                raise GearFileError(f"{what}: names loop '{name}' that the URDF does not have")
+            if link not in (lp.link1, lp.link2):
+                raise GearFileError(f"{what}: loop '{name}' has no end on link '{link}'")
+            return name
+
+        if kind == "move":
+            if (e.get("joint") is None) == (e.get("loop") is None):
+                raise GearFileError(f"{what}: give joint=\"...\" or loop=\"...\" link=\"...\"")
+            if e.get("joint") is not None:
+                j = need_joint(e.get("joint"))
+                through = e.get("axis_through")
+                if through is not None:
+                    need_joint(through, "axis_through")
+                    if joints[through].parent != joints[j].parent:
+                        raise GearFileError(f"{what}: axis_through joint '{through}' must have the same parent "
+                                            f"link as '{j}' ('{joints[j].parent}')")
+                    if joints[j].type not in ("revolute", "continuous", "prismatic"):
+                        raise GearFileError(f"{what}: axis_through needs a joint with an axis")
+                out.append(Edit(kind, what, refs("by", 3), joint=j, axis_through=through))
+            else:
+                link = need_link(e.get("link"))
+                out.append(Edit(kind, what, refs("by", 3), loop=need_loop_end(e.get("loop"), link), link=link))
+        elif kind == "length":
+            link = need_link(e.get("link"))
+            to = e.get("to")
+            if to is None:
+                raise GearFileError(f"{what}: missing attribute 'to'")
+            if not ((to in joints and joints[to].parent == link) or
+                    (to in loop_by_name and link in (loop_by_name[to].link1, loop_by_name[to].link2))):
+                raise GearFileError(f"{what}: to='{to}' is neither a child joint of '{link}' nor a loop end on it")
+            inertia = e.get("inertia", "rod")
+            if inertia not in ("rod", "fixed"):
+                raise GearFileError(f"{what}: inertia must be 'rod' or 'fixed', not '{inertia}'")
+            out.append(Edit(kind, what, refs("length", 1), link=link, to=to, inertia=inertia))
+        else:
+            link = need_link(e.get("link"))
+            names = tuple((e.get("loops") or "").split())
+            if not names:
+                raise GearFileError(f"{what}: missing attribute 'loops'")
+            for n in names:
+                need_loop_end(n, link)
+            about = need_joint(e.get("about"), "about")
+            if joints[about].type not in ("revolute", "continuous"):
+                raise GearFileError(f"{what}: about='{about}' is not a revolute joint")
+            out.append(Edit(kind, what, refs("angle", 1), loops=names, link=link, joint=about))
+    return tuple(out)
+
+
+# ------------------------------------------------------------------------ the working geometry
+class _Working:
+    """The file's geometry as numbers that ``apply`` edits: joint origins, loop ends, inertials."""
+
+    def __init__(self, desc):
+        self.desc = desc
+        self.joint_xyz = {n: j.xyz.copy() for n, j in desc.joints.items()}
+        self.joint_rpy = {n: j.rpy.copy() for n, j in desc.joints.items()}
+        self.loop_xyz = {}
+        for lp in desc.loops:
+            self.loop_xyz[(lp.name, lp.link1)] = lp.placement1[0].copy()
+            self.loop_xyz[(lp.name, lp.link2)] = lp.placement2[0].copy()
+        self.length_edits = {}            # link -> (new vector to 'to', old vector, inertia mode)
+
+    def placement_zero(self, link: str) -> tuple[np.ndarray, np.ndarray]:
+        """(R, p) of a link's frame in the world with every joint at 0, as edited so far."""
+        d = self.desc
+        chain = []
+        while link != d.root_link:
+            jn = d.parent_joint_of[link]
+            chain.append(jn)
+            link = d.joints[jn].parent
+        R, p = np.eye(3), np.zeros(3)
+        for jn in reversed(chain):
+            p = p + R @ self.joint_xyz[jn]
+            R = R @ _rpy_matrix(self.joint_rpy[jn])
+        return R, p
+
+    def vector_to(self, link: str, to: str) -> np.ndarray:
+        j = self.desc.joints.get(to)
+        if j is not None and j.parent == link:
+            return self.joint_xyz[to]
+        return self.loop_xyz[(to, link)]
+
+    def set_vector_to(self, link: str, to: str, v: np.ndarray) -> None:
+        j = self.desc.joints.get(to)
+        if j is not None and j.parent == link:
+            self.joint_xyz[to] = v
+        else:
+            self.loop_xyz[(to, link)] = v
+
+
+def _axis_in_parent(w: _Working, joint: str) -> np.ndarray:
+    j = w.desc.joints[joint]
+    return _rpy_matrix(w.joint_rpy[joint]) @ j.axis
+
+
+def check(desc, edits: tuple[Edit, ...]) -> None:
+    """The file's geometry agrees with its geometric parameters' values: a length element's
+    distance is its parameter's value, an ``axis_through`` axis passes through that point.
+    One GearFileError naming the element otherwise (a hand edit of one of the numbers)."""
+    w = _Working(desc)
+    values = desc.parameter_values()
+    for ed in edits:
+        if ed.kind == "length":
+            want = ed.refs[0].resolve(values)
+            v = w.vector_to(ed.link, ed.to)
+            have = float(np.linalg.norm(v))
+            if not want > 0.0:
+                raise GearFileError(f"{ed.what}: the length must be > 0 m, not {want:g}")
+            if abs(have - want) > GEOMETRY_TOL:
+                name = ed.refs[0].parameter or "length"
+                raise GearFileError(f"{ed.what}: '{ed.link}' reaches '{ed.to}' at {have:.7g} m but {name} = "
+                                    f"{want:.7g} m: the file's numbers disagree (edit the length through "
+                                    f"its parameter or the xacro source, not one number)")
+            if ed.inertia == "rod":
+                _check_rod(desc, ed, v)
+        elif ed.kind == "move" and ed.axis_through is not None:
+            a = _axis_in_parent(w, ed.joint)
+            r = w.joint_xyz[ed.joint] - w.joint_xyz[ed.axis_through]
+            off = float(np.linalg.norm(np.cross(a, r)))
+            if off > GEOMETRY_TOL:
+                raise GearFileError(f"{ed.what}: the axis of '{ed.joint}' passes {off:.3g} m from the origin of "
+                                    f"'{ed.axis_through}' (axis_through): the file's numbers disagree")
+
+
+def _inertial(desc, link: str):
+    root = ET.fromstring(desc.xml)
+    for le in root.findall("link"):
+        if le.get("name") == link:
+            return le, le.find("inertial")
+    return None, None
+
+
+def _rod_tensor(m: float, L: float, d: np.ndarray) -> np.ndarray:
+    return m * L * L / 12.0 * (np.eye(3) - np.outer(d, d))
+
+
+def _check_rod(desc, ed: Edit, v: np.ndarray) -> None:
+    _, ie = _inertial(desc, ed.link)
+    if ie is None:
+        return                     # massless: nothing to keep
+    li = desc.links[ed.link]
+    L = float(np.linalg.norm(v))
+    d = v / L
+    oe = ie.find("origin")
+    rpy = np.zeros(3) if oe is None else np.array([float(t) for t in (oe.get("rpy") or "0 0 0").split()])
+    c = ie.find("inertia")
+    I = np.array([[float(c.get("ixx")), float(c.get("ixy")), float(c.get("ixz"))],
+                  [float(c.get("ixy")), float(c.get("iyy")), float(c.get("iyz"))],
+                  [float(c.get("ixz")), float(c.get("iyz")), float(c.get("izz"))]])
+    want = _rod_tensor(li.mass, L, d)
+    if (np.linalg.norm(li.com - L / 2 * d) > GEOMETRY_TOL or np.any(np.abs(rpy) > 1e-12)
+            or np.linalg.norm(I - want) > 1e-5 * max(np.trace(want), 1e-300)):
+        raise GearFileError(f"{ed.what}: link '{ed.link}' is not a slender rod with its CG at its centre, so "
+                            f"inertia=\"rod\" cannot keep it one (write inertia=\"fixed\" to keep its mass "
+                            f"properties as they are)")
+
+
+# ------------------------------------------------------------------------ apply
+def _fmt(v: float) -> str:
+    return repr(float(v) + 0.0)          # full precision; -0.0 written as 0.0
+
+
+def _xyz(v) -> str:
+    return " ".join(_fmt(c) for c in v)
+
+
+def apply(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> str:
+    """URDF text of the gear ``desc`` with its geometric parameters at ``values`` (SI, name ->
+    value; the others keep the file's): each element applied, in file order, for the change
+    from the file's value (a move, a turn) or to the new value (a length)."""
+    file_values = desc.parameter_values()
+    new_values = {**file_values, **values}
+    w = _Working(desc)
+    for ed in edits:
+        if ed.kind == "move":
+            delta = np.array([r.resolve(new_values) - r.resolve(file_values) for r in ed.refs])
+            if ed.joint is not None:
+                t_old = w.joint_xyz[ed.joint]
+                t_new = t_old + delta
+                if ed.axis_through is not None:
+                    a = _axis_in_parent(w, ed.joint)
+                    r = t_new - w.joint_xyz[ed.axis_through]
+                    nr = float(np.linalg.norm(r))
+                    if nr < 1e-9:
+                        raise GearFileError(f"{ed.what}: the move puts '{ed.joint}' on '{ed.axis_through}': "
+                                            f"no axis through both")
+                    b = r / nr if a @ r >= 0 else -r / nr
+                    R0 = _aim(a, b)
+                    w.joint_rpy[ed.joint] = _matrix_rpy(R0 @ _rpy_matrix(w.joint_rpy[ed.joint]))
+                w.joint_xyz[ed.joint] = t_new
+            else:
+                w.loop_xyz[(ed.loop, ed.link)] = w.loop_xyz[(ed.loop, ed.link)] + delta
+        elif ed.kind == "length":
+            L = ed.refs[0].resolve(new_values)
+            if not (math.isfinite(L) and L > 0.0):
+                raise GearFileError(f"{ed.what}: the length must be > 0 m, not {L:g}")
+            v = w.vector_to(ed.link, ed.to)
+            nv = float(np.linalg.norm(v))
+            w.length_edits[ed.link] = (v / nv * L, v.copy(), ed.inertia)
+            w.set_vector_to(ed.link, ed.to, v / nv * L)
+        else:
+            dphi = ed.refs[0].resolve(new_values) - ed.refs[0].resolve(file_values)
+            Rp, pp = w.placement_zero(w.desc.joints[ed.joint].parent)
+            origin_w = pp + Rp @ w.joint_xyz[ed.joint]
+            axis_w = Rp @ _axis_in_parent(w, ed.joint)
+            Rl, pl = w.placement_zero(ed.link)
+            c = Rl.T @ (origin_w - pl)
+            R = _rot(Rl.T @ axis_w, dphi)
+            for lname in ed.loops:
+                w.loop_xyz[(lname, ed.link)] = c + R @ (w.loop_xyz[(lname, ed.link)] - c)
+    return _write(desc, w, new_values)
+
+
+def _write(desc, w: _Working, values: dict[str, float]) -> str:
+    from ..units import UNITS
+    ET.register_namespace("mlg", NS)
+    root = ET.fromstring(desc.xml)
+    for je in root.findall("joint"):
+        n = je.get("name")
+        if not (np.array_equal(w.joint_xyz[n], desc.joints[n].xyz) and np.array_equal(w.joint_rpy[n], desc.joints[n].rpy)):
+            oe = je.find("origin")
+            if oe is None:
+                oe = ET.SubElement(je, "origin")
+            oe.set("xyz", _xyz(w.joint_xyz[n]))
+            oe.set("rpy", _xyz(w.joint_rpy[n]))
+    for lj in root.findall("loop_joint"):
+        for tag in ("link1", "link2"):
+            e = lj.find(tag)
+            key = (lj.get("name"), e.get("link"))
+            e.set("xyz", _xyz(w.loop_xyz[key]))
+    for le in root.findall("link"):
+        edit = w.length_edits.get(le.get("name"))
+        if edit is None:
+            continue
+        v_new, v_old, inertia = edit
+        L, L0 = float(np.linalg.norm(v_new)), float(np.linalg.norm(v_old))
+        d = v_new / L
+        if inertia == "rod":
+            ie = le.find("inertial")
+            if ie is not None:
+                ie.find("origin").set("xyz", _xyz(L / 2 * d))
+                m = float(ie.find("mass").get("value"))
+                I = _rod_tensor(m, L, d)
+                ce = ie.find("inertia")
+                for attr, (i, j) in zip(("ixx", "ixy", "ixz", "iyy", "iyz", "izz"),
+                                        ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
+                    ce.set(attr, _fmt(I[i, j]))
+        # the cylinder drawn from the frame along the link follows its length
+        for ve in le.findall("visual"):
+            oe, cyl = ve.find("origin"), ve.find("geometry/cylinder")
+            if oe is None or cyl is None:
+                continue
+            o = np.array([float(t) for t in (oe.get("xyz") or "0 0 0").split()])
+            if np.linalg.norm(o - v_old / 2) < 1e-9 and abs(float(cyl.get("length")) - L0) < 1e-9:
+                oe.set("xyz", _xyz(L / 2 * d))
+                cyl.set("length", _fmt(L))
+    for pe in root.findall(_Q + "parameter"):
+        n = pe.get("name")
+        if n in values and values[n] != desc.parameters[n].value:
+            pe.set("value", _fmt(values[n] / UNITS[desc.parameters[n].unit][0]))
+    return ET.tostring(root, encoding="unicode")
