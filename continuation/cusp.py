@@ -129,11 +129,13 @@ def cusp_system(prob: Problem, x, p, ks, b, c, others=(), J=None) -> CuspSystem:
 
 
 def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 1e-10,
-                max_iter: int = 30, v_guess=None, w_guess=None) -> CuspPoint:
+                max_iter: int = 30, v_guess=None, w_guess=None, sensitivities: bool = True) -> CuspPoint:
     """Newton on the cusp defining system from a nearby guess (no tracing).
 
     ``params = (p1, p2)`` are the two parameters that move; ``tol`` bounds the
-    last scaled Newton update.  Returns a `CuspPoint` (never raises on failure).
+    last scaled Newton update.  ``sensitivities=False`` skips the implicit-function
+    derivatives in the other parameters (one evaluation of the system fewer: for many
+    solves that need only the point).  Returns a `CuspPoint` (never raises on failure).
     """
     if params is None or len(params) != 2:
         raise InputError("locate_cusp needs params=(p1, p2)")
@@ -174,10 +176,17 @@ def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 
         if float(np.max(np.abs(dyh))) <= tol:
             converged, msg = True, f"converged in {it} iterations"
             break
-    others = [j for j in range(m) if j not in ks]
-    cs = cusp_system(prob, x, p, ks, b, c, others)
-    H, d = cs.H, cs.fold
-    rn = float(np.max(np.abs(H[:n]))) if np.all(np.isfinite(H)) else float("inf")
+    others = [j for j in range(m) if j not in ks] if sensitivities else []
+    if sensitivities or not converged:
+        cs = cusp_system(prob, x, p, ks, b, c, others)
+        H, d = cs.H, cs.fold
+        rn = float(np.max(np.abs(H[:n]))) if np.all(np.isfinite(H)) else float("inf")
+    else:
+        # the point only: its equilibrium residual (one evaluation), the null vectors of the last
+        # iterate (a step of at most tol away)
+        d = cs.fold
+        F = prob.residual(x, p)
+        rn = float(np.max(np.abs(F))) if np.all(np.isfinite(F)) else float("inf")
     cp = CuspPoint(x=x.copy(), p=prob.p_dict(p), params=tuple(params),
                    v=d.v / np.linalg.norm(d.v), w=d.w / np.linalg.norm(d.w),
                    converged=converged and np.isfinite(rn), message=msg, iterations=it, residual_norm=rn)

@@ -237,18 +237,50 @@ def cmd_info(args):
 
 
 def cmd_view(args):
-    """Live 3-D viewer on localhost: the assembled gear, then a sweep of theta_ov.
+    """The viewer of equilibrium branches: bifurcation diagrams linked to the 3-D gear, on localhost.
 
-    Starts meshcat's server on 127.0.0.1 and prints its address; shows the gear assembled at
-    --theta-ov (default: the lock-link stop angle) and animates theta_ov from the stop (below
-    over-centre) to --sweep-to (above).  Blocks, replaying the sweep, until Ctrl-C unless
-    --no-block.  The server is killed on exit.
+    mlg view BRANCH [BRANCH ...] serves one page for branch files (the stem, or its .json/.npz,
+    of `mlg trace --out` or `mlg analyze`'s DIR/branches/): the diagrams of theta_ov against each
+    branch's parameter (stable solid, unstable dashed, folds and the stop marked) and of the fold
+    loci, beside the meshcat 3-D view; hover or click a point to put the gear there, scrub with
+    the slider or the arrow keys, play along a branch.  The gear is rebuilt from the files'
+    provenance (model file, xacro args) unless --urdf is given.  With no BRANCH, the six unlock
+    cases of the gear (--urdf, --arg, --set) are traced first.  The page is served on 127.0.0.1
+    only, from this process (no server process); its address is printed; Ctrl-C stops it
+    (--no-block: serve, print and exit; --save FILE: also write the page, which works offline).
+
+    --sweep: the former live meshcat viewer instead: the gear assembled at --theta-ov (default
+    the stop angle), then a kinematic sweep of theta_ov from the stop to --sweep-to, replayed
+    until Ctrl-C; its meshcat server is killed on exit.
     """
-    from .viewer.live import serve_sweep
-    gear, p = load_gear(args)
-    theta = None if args.theta_ov is None else math.radians(args.theta_ov)
+    if args.sweep:
+        from .viewer.live import serve_sweep
+        gear, p = load_gear(args)
+        theta = None if args.theta_ov is None else math.radians(args.theta_ov)
+        with _stop_signals():
+            serve_sweep(gear, p, theta, math.radians(args.sweep_to), args.frames, args.fps, block=not args.no_block)
+        return 0
+    from .files import write_text
+    from .viewer import branch_page
+    from .viewer.live import serve_branches
+    if args.branches:
+        if args.set:
+            raise CliError("--set applies when no BRANCH is given (the branch files fix their parameters)")
+        gear, views = branch_page.gear_for_branch_files(args.branches, args.urdf, xacro_args(args) or None)
+        title = "mlg-pin: " + ", ".join(v.id for v in views[:4]) + (" ..." if len(views) > 4 else "")
+    else:
+        from . import paper
+        from .analysis.unlock import unlock_case
+        gear, p = load_gear(args)
+        print(f"tracing the {len(paper.CASE_FORCES)} unlock cases ...", flush=True)
+        views = branch_page.views_from_cases([unlock_case(gear, F, p) for F in paper.CASE_FORCES])
+        title = "mlg-pin: the unlock cases"
+    text = branch_page.build_branch_page(gear, views, None, title=title)
+    if args.save:
+        write_text(args.save, text)
+        print(f"wrote {args.save}", flush=True)
     with _stop_signals():
-        serve_sweep(gear, p, theta, math.radians(args.sweep_to), args.frames, args.fps, block=not args.no_block)
+        serve_branches(text, block=not args.no_block, port=args.port)
     return 0
 
 
@@ -458,15 +490,115 @@ register("trace", cmd_trace, SET,
 register("info", cmd_info, SET)
 register("check", cmd_check, SET)
 register("view", cmd_view, SET,
+         arg("branches", nargs="*", metavar="BRANCH",
+             help="branch files (stem, .json or .npz) of `mlg trace --out` or DIR/branches/; none: trace the "
+                  "six unlock cases of the gear"),
+         arg("--port", type=count(0, 65535), default=0,
+             help="port on 127.0.0.1 (default %(default)s: a free one)"),
+         arg("--save", metavar="FILE", default=None, help="also write the page to FILE (works offline)"),
+         arg("--no-block", action="store_true", help="serve, print the address and exit (with --sweep: play once)"),
+         arg("--sweep", action="store_true",
+             help="the former kinematic sweep of theta_ov on meshcat's live viewer (the options below)"),
          arg("--theta-ov", metavar="DEG", type=angle_deg, default=None,
-             help="over-centre angle to assemble and show first (deg; default: the stop angle)"),
+             help="--sweep: over-centre angle to assemble and show first (deg; default: the stop angle)"),
          arg("--sweep-to", metavar="DEG", type=angle_deg, default=40.0,
-             help="end of the theta_ov sweep, above over-centre (deg, default %(default)s)"),
+             help="--sweep: end of the theta_ov sweep, above over-centre (deg, default %(default)s)"),
          arg("--frames", metavar="N", type=count(2, 10000), default=61,
-             help="frames in the sweep, 2..10000 (default %(default)s)"),
-         arg("--fps", type=positive, default=20.0, help="frames per second, > 0 (default %(default)s)"),
-         arg("--no-block", action="store_true", help="play the sweep once and exit"))
+             help="--sweep: frames in the sweep, 2..10000 (default %(default)s)"),
+         arg("--fps", type=positive, default=20.0, help="--sweep: frames per second, > 0 (default %(default)s)"))
 
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def cmd_tolerance(args):
+    """The distribution of the critical unlock force, its angle, theta_ov0 and the locked band
+    over toleranced gears, on a Dask cluster.
+
+    SPEC.toml names the toleranced parameters (any <mlg:parameter>, geometric ones included) with
+    a law about the nominal value (normal with a sigma, a drawing tolerance +-t read as +-3 sigma,
+    uniform within bounds; examples/tolerance_spec.toml) and the outputs.  --samples N points of a
+    scrambled Sobol (or Latin hypercube) sequence seeded by --seed, plus Saltelli's design of the
+    spec's sobol_samples for the Sobol indices (0 turns them off).  Runs on an embedded LocalCluster (one worker per
+    core, --workers to choose) or on --scheduler tcp://HOST:8786.  Chunks are kept in
+    DIR/.mlg-tolerance: the same command after an interruption resumes where it stopped.  Writes
+    DIR/tolerance.json (every number), tolerance_histograms.png and tolerance_tornado.png."""
+    import os
+    from .files import OutputDir
+    from .studies.report import STATE_DIR, TOLERANCE_FILES, print_tolerance, write_tolerance
+    from .studies.spec import load_spec
+    from .studies.tolerance import run_tolerance
+    if args.samples < 8:
+        raise CliError(f"--samples {args.samples}: at least 8")
+    if args.chunk is not None and args.chunk < 1:
+        raise CliError(f"--chunk {args.chunk}: at least 1")
+    if args.workers is not None and args.workers < 1:
+        raise CliError(f"--workers {args.workers}: at least 1")
+    od = OutputDir(args.out, files=TOLERANCE_FILES)          # checked before the work
+    gear, _ = load_gear(args)
+    spec = load_spec(args.spec, gear)                          # every spec mistake: one line, now
+    with _stop_signals(), od:
+        out, values = run_tolerance(gear, spec, args.samples, args.seed, os.path.join(od.out, STATE_DIR),
+                                    scheduler=args.scheduler, workers=args.workers, chunk=args.chunk,
+                                    progress=not args.quiet, label=str(args.urdf or "the bundled gear"))
+        out["gear"] = gear.provenance()
+        write_tolerance(od.staging, out, values)
+        od.commit("tolerance")
+    print_tolerance(out, args.out)
+
+
+register("tolerance", cmd_tolerance,
+         arg("--spec", required=True, metavar="SPEC.toml", help="the tolerances and outputs (TOML)"),
+         arg("--samples", type=int, default=1024, metavar="N", help="Monte Carlo samples (default %(default)s)"),
+         arg("--seed", type=int, default=0, metavar="S", help="sampling seed (default %(default)s)"),
+         arg("--out", metavar="DIR", default="out", help="output directory (default %(default)s)"),
+         arg("--scheduler", metavar="ADDRESS", default=None,
+             help="an existing Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: an embedded LocalCluster)"),
+         arg("--workers", type=int, default=None, metavar="N", help="LocalCluster workers (default: one per core)"),
+         arg("--chunk", type=int, default=None, metavar="N", help="samples per task (default 100)"),
+         arg("--quiet", action="store_true", help="no progress bar"))
+
+
+def cmd_map(args):
+    """The critical unlock force and theta_ov0 over a grid of two parameters (the paper's
+    optimization landscape), on the tolerance study's Dask engine.
+
+    --param NAME=LOW:HIGH:POINTS twice (values as for --set: SI or with a unit), the other
+    parameters at the file's values (or --set).  Draws F_uc with theta_ov0's contours, the file's
+    lock ability in red, and DIR/optimization.json's optimum if it has both parameters.  Chunks are
+    kept in DIR/.mlg-map (an interrupted map resumes).  Writes DIR/map.json and DIR/map.png."""
+    import os
+    from .files import OutputDir, write_json
+    from .studies.gridmap import (MAP_FILES, STATE_DIR, lock_ability, map_figure, optimum_in, parse_axis,
+                                  run_map)
+    if len(args.param) != 2:
+        raise CliError(f"--param must be given twice (two axes), got {len(args.param)}")
+    od = OutputDir(args.out, files=MAP_FILES)
+    gear, p = load_gear(args)
+    axes = [parse_axis(t, gear) for t in args.param]
+    with _stop_signals(), od:
+        out = run_map(gear, axes, p, os.path.join(od.out, STATE_DIR), scheduler=args.scheduler,
+                      workers=args.workers, progress=not args.quiet)
+        out["lock_ability_of_the_file_rad"] = lock_ability(gear, p)
+        out["gear"] = gear.provenance(p)
+        opt = optimum_in(od.out, out["parameters"])
+        if opt is not None:
+            out["optimum_SI"] = opt
+        write_json(od.staging.path("map.json"), out)
+        map_figure(out, od.staging.path("map.png"), opt)
+        od.commit("map")
+    F = [v for row in out["critical_unlock_force_N"] for v in row if v is not None and v == v]
+    print(f"mlg map: {len(F)} of {sum(len(r) for r in out['critical_unlock_force_N'])} gears solved "
+          f"(F_uc {min(F) / 1e3:.3f}-{max(F) / 1e3:.3f} kN) in {out['timings_s']['total']:.1f} s on "
+          f"{out['cluster']['workers']} worker(s); wrote {args.out}/map.json and {args.out}/map.png")
+
+
+register("map", cmd_map, SET,
+         arg("--param", action="append", default=[], metavar="NAME=LOW:HIGH:POINTS",
+             help="an axis of the grid (twice), e.g. k=2kN/m:8kN/m:41"),
+         arg("--out", metavar="DIR", default="out", help="output directory (default %(default)s)"),
+         arg("--scheduler", metavar="ADDRESS", default=None,
+             help="an existing Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: an embedded LocalCluster)"),
+         arg("--workers", type=int, default=None, metavar="N", help="LocalCluster workers (default: one per core)"),
+         arg("--quiet", action="store_true", help="no progress bar"))

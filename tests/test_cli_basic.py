@@ -84,7 +84,12 @@ def test_info_on_the_bundled_gear(gear):
 
 
 def test_info_follows_an_edited_copy_of_the_urdf(tmp_path, urdf_text):
-    edited = _set_parameter(_set_link_mass(urdf_text, "strut", 1400.5), "k", 7500)
+    # the strut's <mass> alone disagrees with its mass parameter m1 (<mlg:mass>): refused, naming it
+    alone = tmp_path / "mass_only.urdf"
+    alone.write_text(_set_link_mass(urdf_text, "strut", 1400.5))
+    r = run("info", "--urdf", str(alone))
+    assert r.returncode == 2 and "m1 = 1300.278 kg" in r.stderr and "1400.5 kg" in r.stderr
+    edited = _set_parameter(_set_parameter(_set_link_mass(urdf_text, "strut", 1400.5), "m1", 1400.5), "k", 7500)
     path = tmp_path / "edited.urdf"
     path.write_text(edited)
     r = run("info", "--urdf", str(path))
@@ -151,7 +156,7 @@ def test_bad_input_gives_one_line_and_a_non_zero_exit(case, tmp_path, urdf_text)
 
 
 def test_view_no_block_serves_on_localhost_and_stops_the_server():
-    r = run("view", "--no-block", "--frames", "5", "--fps", "50", "--sweep-to", "20", timeout=90)
+    r = run("view", "--sweep", "--no-block", "--frames", "5", "--fps", "50", "--sweep-to", "20", timeout=90)
     assert r.returncode == 0, r.stderr
     m = re.search(r"meshcat viewer: (http://127\.0\.0\.1:\d+/\S*)\s+\(server PID (\d+)\)", r.stdout)
     assert m, r.stdout
@@ -161,7 +166,7 @@ def test_view_no_block_serves_on_localhost_and_stops_the_server():
 
 
 def test_view_rejects_bad_input_before_starting_a_server():
-    line = one_line_error(run("view", "--no-block", "--sweep-to", "-30"))
+    line = one_line_error(run("view", "--sweep", "--no-block", "--sweep-to", "-30"))
     assert "--sweep-to -30 deg must be above the stop angle" in line
     line = one_line_error(run("view", "--no-block", "--set", "stop_angle=x"))
     assert "stop_angle=x" in line
@@ -188,7 +193,7 @@ def test_a_new_subcommand_is_a_function_and_one_registration_line(capsys):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_blocking_view_stopped_by_a_signal_kills_its_server(sig):
-    proc = subprocess.Popen(MLG + ["view", "--frames", "5", "--fps", "50"], cwd=ROOT,
+    proc = subprocess.Popen(MLG + ["view", "--sweep", "--frames", "5", "--fps", "50"], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         sel = selectors.DefaultSelector()

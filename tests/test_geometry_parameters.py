@@ -57,6 +57,8 @@ CASES = {
     "l4": (0.3284, {"l4": 0.3284}),
     "l5": (0.5165, {"l5": 0.5165}),
     "side_stay_plane_angle": (math.radians(1.5), {"side_stay_plane_angle": 1.5}),
+    "m1": (1300.278 * 1.02, {"m1": 1300.278 * 1.02}),          # a mass: its inertia scales with it
+    "m4": (10.492 * 0.9, {"m4": 10.492 * 0.9}),                # on a rod whose length is a parameter too
 }
 
 

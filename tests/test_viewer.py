@@ -94,8 +94,11 @@ def test_animation_has_a_track_per_link_visual_and_the_two_lines(gear, page, fra
                for f in frames]
     assert np.allclose(scale, lengths, rtol=1e-6)
     objects = {c["path"]: c["object"] for c in cmds if c["type"] == "set_object"}
-    assert objects["/meshcat/gear/elements/lock_spring"]["object"]["type"] == "Line"
-    assert objects["/meshcat/gear/elements/unlock_actuator"]["object"]["type"] == "Line"
+    # tubes with a radius, not 1-px lines (WebGL ignores a line's width)
+    for name in ("lock_spring", "unlock_actuator"):
+        obj = objects[f"/meshcat/gear/elements/{name}"]
+        assert obj["object"]["type"] == "Mesh"
+        assert obj["geometries"][0]["type"] == "CylinderGeometry" and obj["geometries"][0]["radiusTop"] >= 0.01
 
 
 def test_a_snap_is_not_interpolated(page, frames):
@@ -224,3 +227,144 @@ def test_unlock_sweep_snaps_at_the_fold_to_an_equilibrium_with_the_same_force(ge
     x, pp = gear.static_state(th_snap, params, free="F_u", seed=snap.q)
     assert pp[gear.param_index("F_u")] == pytest.approx(snap.unlock_force_N, rel=1e-6)
     assert all(f.retraction_moment_Nm == 20000.0 for f in frames)
+
+
+# ----------------------------------------------------------------------------- the branch page
+from mlg_pin.viewer import branch_page  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def case35(gear):
+    from mlg_pin.analysis.unlock import unlock_case
+    return unlock_case(gear, 3500.0)
+
+
+@pytest.fixture(scope="module")
+def branch_html(gear, case35):
+    return branch_page.build_branch_page(gear, branch_page.views_from_cases([case35]), None, title="probe")
+
+
+def _payload(page):
+    m = re.search(r"<script type='application/json' id='mlg-data'>(.*?)</script>", page, re.S)
+    assert m, "the page carries its branch table"
+    return json.loads(m.group(1).replace("<\\/", "</"))
+
+
+def _arr(s, dtype):
+    return np.frombuffer(base64.b64decode(s), dtype=dtype)
+
+
+def test_branch_page_payload_is_the_branches_and_their_forward_kinematics(gear, case35, branch_html):
+    d = _payload(branch_html)
+    by = {b["id"]: b for b in d["branches"]}
+    br = case35.branches["above"]
+    b = by["case_3.5kN_above"]
+    assert b["n"] == len(br) and b["parameter"] == "M_act" and b["group"] == "case"
+    assert [(s["label"], s["index"]) for s in b["special"]] == [(s.label, s.index) for s in br.special_points]
+    assert np.array_equal(_arr(b["data"]["M"], "<f8"), br.param_values("M_act"))
+    assert np.array_equal(_arr(b["data"]["stability"], "<f8"), br.stability)
+    assert np.allclose(_arr(b["data"]["theta_ov"], "<f8"), br.observables["theta_ov"], atol=1e-12)
+    # the poses: Pinocchio's forward kinematics of the fold's state, node by node (float32)
+    k = br.points("LP")[0].index
+    poses = _arr(b["data"]["poses"], "<f4").reshape(b["n"], -1)[k]
+    vm = pin.buildGeomFromUrdfString(gear.model, gear.description.xml, pin.GeometryType.VISUAL)
+    vd = pin.GeometryData(vm)
+    data = gear.model.createData()
+    q = br.x[k, : gear.nq]
+    pin.forwardKinematics(gear.model, data, q)
+    pin.updateGeometryPlacements(gear.model, data, vm, vd)
+    paths = ["/".join(n["path"][1:]) for n in d["nodes"]]
+    for go in vm.geometryObjects:
+        j = paths.index(f"gear/visuals/{gear.model.frames[go.parentFrame].name}/{go.name}")
+        M = vd.oMg[vm.getGeometryId(go.name)]
+        assert np.allclose(poses[7 * j:7 * j + 3], M.translation, atol=1e-6)
+        assert np.allclose(pin.Quaternion(*np.roll(poses[7 * j + 3:7 * j + 7].astype(float), 1)).normalized()
+                           .toRotationMatrix(), M.rotation, atol=1e-6)
+    # the spring's tension: k (l - l_u) from its end points
+    a, bb = gear.element_points(q, br.p[k])
+    ends = gear.element_points(q, gear.parameter_vector(F_u=3500.0, M_act=br.param_values("M_act")[k]))
+    L = np.linalg.norm(np.subtract(*ends["lock_spring"]))
+    pv = gear.parameter_vector()
+    t = _arr(b["data"]["tension"]["lock_spring"], "<f8")[k]
+    assert t == pytest.approx(pv[gear.param_index("k")] * (L - pv[gear.param_index("l_u")]), rel=1e-9)
+    assert d["stop_angle"] == pytest.approx(pv[gear.param_index("stop_angle")])
+
+
+def test_branch_page_is_self_contained_and_inlines_plotly(branch_html):
+    import plotly
+    markup = re.sub(r"<script\b[^>]*>.*?</script>", "<script></script>", branch_html, flags=re.S)
+    assert not re.search(r"<[^>]*\b(src|href)\s*=", markup, re.I), "an HTML tag loads an external file"
+    with open(os.path.join(os.path.dirname(plotly.__file__), "package_data", "plotly.min.js")) as f:
+        assert f.read() in branch_html
+    assert "MeshCat.Viewer" in branch_html and "window.mlg" in branch_html
+
+
+def test_stop_view_rests_on_the_stop_with_the_stop_state_reaction(gear):
+    from mlg_pin.analysis.unlock import unlock_case
+    from mlg_pin.model import statics
+    case = unlock_case(gear, 0.0)
+    views = branch_page._stop_views(gear, branch_page.views_from_cases([case]))
+    assert [v.id for v in views] == ["stop_0kN"]
+    t = views[0].table
+    stop = gear.parameter_vector()[gear.param_index("stop_angle")]
+    assert all(gear.overcentre_angle(q) == pytest.approx(stop, abs=1e-9) for q in t["q"])
+    assert np.all(t["stop_reaction"] >= 0)
+    p = t["p"][0]
+    assert t["stop_reaction"][0] == pytest.approx(statics.stop_state(gear, p).stop_reaction, rel=1e-9)
+
+
+def test_first_cycle_frame_is_a_state_the_stop_allows(gear):
+    from mlg_pin.analysis.cycle import retraction_cycle
+    cyc = retraction_cycle(gear, 6000.0)
+    frames = viewer.cycle_frames(gear, cyc, per_stage=8)
+    stop = gear.parameter_vector()[gear.param_index("stop_angle")]
+    th = np.array([gear.overcentre_angle(f.q) for f in frames])
+    assert th[0] >= stop - 1e-9 and th[0] == pytest.approx(stop, abs=1e-9)     # on the stop, not at D1
+    assert np.all(th >= stop - 1e-9)
+    assert any(f.snap for f in frames), "the extension's snap at FP_u is still there"
+
+
+def _children_of_this_process():
+    pid = os.getpid()
+    kids = set()
+    for task in os.listdir(f"/proc/{pid}/task"):
+        with open(f"/proc/{pid}/task/{task}/children") as f:
+            kids |= {int(x) for x in f.read().split()}
+    return kids
+
+
+def test_page_server_binds_localhost_only_and_leaves_nothing_behind():
+    import socket
+    import threading
+    from mlg_pin.viewer.live import PageServer
+    before_threads, before_kids = threading.active_count(), _children_of_this_process()
+    with PageServer("<!DOCTYPE html><p>probe</p>") as srv:
+        host, port = srv.address
+        assert host == "127.0.0.1" and srv.url == f"http://127.0.0.1:{port}/"
+        with urllib.request.urlopen(srv.url, timeout=10) as r:
+            assert r.status == 200 and b"probe" in r.read()
+        assert _children_of_this_process() == before_kids, "no server process"
+    assert not srv.running and threading.active_count() == before_threads
+    with pytest.raises(OSError):
+        socket.create_connection(("127.0.0.1", port), timeout=2).close()
+
+
+def test_mlg_view_of_a_branch_file_rebuilds_its_gear_and_refuses_an_edited_one(gear, case35, tmp_path):
+    import subprocess
+    import sys
+    br = case35.branches["above"]
+    br.metadata = {**br.metadata, **gear.provenance()}
+    stem = str(tmp_path / "case35")
+    br.save(stem)
+    g2, views = branch_page.gear_for_branch_files([stem + ".json"])
+    assert g2.description.sha256 == gear.description.sha256 and views[0].branch.param == "M_act"
+    # an edited gear: the recorded hash no longer matches the file
+    br.metadata = {**br.metadata, "sha256": "0" * 64}
+    br.save(str(tmp_path / "edited"))
+    with pytest.raises(branch_page.BranchFileMismatch, match="has changed since the branches were traced"):
+        branch_page.gear_for_branch_files([str(tmp_path / "edited")])
+    r = subprocess.run([sys.executable, "-m", "mlg_pin.cli", "view", stem, "--no-block"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    m = re.search(r"mlg viewer: http://127\.0\.0\.1:(\d+)/", r.stdout)
+    assert m, r.stdout

@@ -167,3 +167,130 @@ def test_browser_draws_the_gear_and_plays_the_snap(chromium, sweep, gear):
     grey = (abs(r - g) < 20) & (abs(g - b) < 25) & (r < 200) & diff  # strut, wheel, airframe
     assert orange.sum() > 150, "lock links (orange) not visible"
     assert grey.sum() > 3000, "strut (grey) not visible"
+
+
+# ----------------------------------------------------------------------------- the branch page
+@pytest.fixture(scope="module")
+def branch_page_file(gear):
+    from mlg_pin.analysis.cycle import retraction_cycle
+    from mlg_pin.analysis.unlock import unlock_case
+    from mlg_pin.viewer import branch_page
+    cases = [unlock_case(gear, F) for F in (0.0, 3500.0)]
+    cyc = retraction_cycle(gear, 6000.0)
+    views = branch_page.views_from_cases(cases)
+    os.makedirs(ARTIFACTS, exist_ok=True)
+    path = branch_page.write_branch_viewer(os.path.join(ARTIFACTS, "viewer_branches.html"), gear, views, cyc,
+                                           title="mlg-pin browser test: branches")
+    return path, cases, viewer.cycle_frames(gear, cyc)
+
+
+def _node_matrices_js():
+    # every visual node's local matrix under the root, column-major, after three.js updates it
+    return ("(() => { const out = {}; const v = " + TREE + ".visuals.children; "
+            "for (const link of Object.keys(v)) for (const g of Object.keys(v[link].children)) { "
+            "const o = v[link].children[g].object; o.updateMatrix(); out[link + '/' + g] = Array.from(o.matrix.elements); } "
+            "return out; })()")
+
+
+def test_branch_page_links_the_diagram_to_the_gear(chromium, branch_page_file, gear):
+    import pinocchio as pin
+    from PIL import Image
+    from playwright.sync_api import sync_playwright
+
+    from mlg_pin.model import statics
+    path, cases, frames = branch_page_file
+    br = cases[1].branches["above"]
+    fold = br.points("LP")[0].index
+    errors, requests = [], []
+    with _deadline(150), sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium, args=FLAGS, timeout=30_000)
+        try:
+            page = browser.new_page(viewport={"width": 1400, "height": 800})
+            page.set_default_timeout(30_000)
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.on("request", lambda r: requests.append(r.url))
+            page.goto("file://" + path, timeout=60_000)
+            page.wait_for_function("window.mlg && window.mlg.ready && viewer.animator.duration > 0", timeout=60_000)
+
+            # the API: the branches with their special points
+            listed = {b["id"]: b for b in page.evaluate("mlg.branches()")}
+            assert {"case_0kN_above", "case_3.5kN_above", "case_3.5kN_below", "stop_0kN"} <= set(listed)
+            b = listed["case_3.5kN_above"]
+            assert b["n"] == len(br) and b["parameter"] == "M_act"
+            assert [(s["label"], s["index"]) for s in b["special"]] == [(s.label, s.index) for s in br.special_points]
+
+            # the cycle plays by itself, its snap at FP_u drawn as a jump (no interpolation)
+            page.wait_for_function("viewer.animator.time > 0", timeout=20_000)
+            snap = next(i for i, f in enumerate(frames) if f.snap)
+            page.evaluate(_seek_js((snap - 1) / 30))
+            before = np.array(page.evaluate(_wheel_js()))
+            page.evaluate(_seek_js((snap - 0.5) / 30))
+            halfway = np.array(page.evaluate(_wheel_js()))
+            page.evaluate(_seek_js(snap / 30))
+            after = np.array(page.evaluate(_wheel_js()))
+            assert np.linalg.norm(halfway - before) < 1e-3, "the cycle's snap is interpolated"
+            assert np.linalg.norm(after - before) > 1e-2, "the cycle's snap does not move the gear"
+
+            # show() at the fold: every node's transform = Pinocchio's forward kinematics there
+            vals = page.evaluate(f"mlg.show('case_3.5kN_above', {fold})")
+            mats = page.evaluate(_node_matrices_js())
+            vm = pin.buildGeomFromUrdfString(gear.model, gear.description.xml, pin.GeometryType.VISUAL)
+            vd, data = pin.GeometryData(vm), gear.model.createData()
+            q = br.x[fold, : gear.nq]
+            pin.forwardKinematics(gear.model, data, q)
+            pin.updateGeometryPlacements(gear.model, data, vm, vd)
+            assert len(mats) == len(vm.geometryObjects)
+            for go in vm.geometryObjects:
+                T = vd.oMg[vm.getGeometryId(go.name)].homogeneous @ np.diag(list(go.meshScale) + [1.0])
+                M = np.array(mats[f"{gear.model.frames[go.parentFrame].name}/{go.name}"]).reshape(4, 4).T
+                assert np.abs(M[:3, 3] - T[:3, 3]).max() < 1e-6, go.name          # m
+                assert np.abs(M[:3, :3] - T[:3, :3]).max() < 1e-6, go.name
+            assert vals["theta_ov"]["unit"] == "deg" and vals["M_act"]["unit"] == "kN*m"
+            assert vals["theta_ov"]["value"] == pytest.approx(math.degrees(gear.overcentre_angle(q)), abs=1e-9)
+            assert vals["M_act"]["value"] == pytest.approx(br.param_values("M_act")[fold] / 1e3, rel=1e-12)
+            assert vals["F_u"]["value"] == pytest.approx(3.5) and vals["stability"] == "fold"
+            assert page.inner_text("#mlg-theta_ov") == viewer.format_value(math.degrees(gear.overcentre_angle(q)))
+            page.wait_for_timeout(300)
+            shot_fold = os.path.join(ARTIFACTS, "viewer_branches_fold.png")
+            page.screenshot(path=shot_fold)
+
+            # a click on the diagram selects the nearest point: aim at a point of another branch
+            target = ("case_3.5kN_below", 20)
+            xy = page.evaluate(
+                "(() => { const d = document.getElementById('mlg-diagram'), L = d._fullLayout; "
+                "const k = mlg.branches().findIndex(b => b.id === '%s'); "
+                "const t = d.data.findIndex(tr => tr.customdata && tr.customdata.some(c => c && c[0] === k && c[1] === %d)); "
+                "const tr = d.data[t], j = tr.customdata.findIndex(c => c && c[0] === k && c[1] === %d); "
+                "const r = d.getBoundingClientRect(); "
+                "return [r.left + L.xaxis._offset + L.xaxis.l2p(tr.x[j]), r.top + L.yaxis._offset + L.yaxis.l2p(tr.y[j])]; })()"
+                % (target[0], target[1], target[1]))
+            page.mouse.move(xy[0], xy[1])
+            page.mouse.click(xy[0], xy[1])
+            page.wait_for_function(f"mlg.current().id === '{target[0]}'", timeout=10_000)
+            assert page.evaluate("mlg.current()")["index"] == target[1]
+
+            # at the stop: the down-locked gear, F_u = 0, with the stop's reaction
+            vals = page.evaluate("mlg.show('stop_0kN', 20)")         # M_act = 0: the last of linspace(lo, 0, 21)
+            assert vals["theta_ov"]["value"] == pytest.approx(-10.0, abs=1e-9) and vals["M_act"]["value"] == 0
+            assert vals["stop_reaction"]["value"] == pytest.approx(
+                statics.stop_state(gear, gear.parameter_vector(F_u=0.0, M_act=0.0)).stop_reaction, rel=1e-9)
+            assert vals["stop_reaction"]["unit"] == "N*m"
+            page.mouse.move(5, 5)
+            page.wait_for_timeout(300)
+            shot_stop = os.path.join(ARTIFACTS, "viewer_branches_stop.png")
+            page.screenshot(path=shot_stop)
+        finally:
+            browser.close()
+
+    assert not [e for e in errors if "WebGL" in e or "Error" in e], errors
+    assert all(u.startswith(("file:", "data:", "blob:", "about:")) for u in requests), \
+        [u for u in requests if not u.startswith(("file:", "data:", "blob:", "about:"))]
+    for shot in (shot_fold, shot_stop):
+        img = Image.open(shot).convert("RGB")
+        colours = img.getcolors(1 << 20)
+        assert colours is not None and len(colours) > 50, "blank page (WebGL failed?)"
+    rgb = np.asarray(Image.open(shot_fold).convert("RGB")).astype(int)[:, : int(0.55 * 1400)]
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    green = (g > 120) & (r < 90) & (b < 90)        # the spring's tube (#1FA830)
+    assert green.sum() > 80, f"the spring is hardly visible ({green.sum()} px)"

@@ -365,11 +365,21 @@
   <mlg:parameter name="l4" value="$(arg l4)" unit="m" min="0" description="lower lock link length, P to the lock knee E (Table 1)"/>
   <mlg:parameter name="l5" value="$(arg l5)" unit="m" min="0" description="upper lock link length, the lock knee E to H (Table 1)"/>
   <mlg:parameter name="side_stay_plane_angle" value="$(arg side_stay_plane_angle)" unit="deg" description="side-stay plane angle: B and H turned about OA (right-handed about O to A), so the plane OAB turns about OA"/>
+  <mlg:parameter name="m1" value="$(arg m1)" unit="kg" min="0" description="mass of the main strut, link 1 (Table 1)"/>
+  <mlg:parameter name="m2" value="$(arg m2)" unit="kg" min="0" description="mass of the upper side-stay, link 2 (Table 1)"/>
+  <mlg:parameter name="m3" value="$(arg m3)" unit="kg" min="0" description="mass of the lower side-stay, link 3 (Table 1)"/>
+  <mlg:parameter name="m4" value="$(arg m4)" unit="kg" min="0" description="mass of the lower lock link, link 4 (Table 1)"/>
+  <mlg:parameter name="m5" value="$(arg m5)" unit="kg" min="0" description="mass of the upper lock link, link 5 (Table 1)"/>
   <mlg:move joint="side_stay_fold" by="delta_A_x delta_A_y delta_A_z" axis_through="strut_hinge"/>
   <mlg:move loop="B" link="strut" by="delta_B_x delta_B_y delta_B_z"/>
   <mlg:length link="lock_link_lower" to="lock_knee" length="l4"/>
   <mlg:length link="lock_link_upper" to="H" length="l5"/>
   <mlg:turn link="strut" loops="B H" about="side_stay_fold" angle="side_stay_plane_angle"/>
+  <mlg:mass link="strut" mass="m1"/>
+  <mlg:mass link="side_stay_upper" mass="m2"/>
+  <mlg:mass link="side_stay_lower" mass="m3"/>
+  <mlg:mass link="lock_link_lower" mass="m4"/>
+  <mlg:mass link="lock_link_upper" mass="m5"/>
 
   <!-- Lock spring between the upper side-stay and the lower lock link (paper eq. 7).
        Each end: point = from + distance * unit(toward - from), in the link's frame, where from/toward

@@ -18,6 +18,9 @@ properties.  Each is declared by an element that says what it does, applied in f
     along the same direction.  ``inertia="rod"`` (default): the link is a slender rod between the
     two, its CG at the middle and I = m L^2/12 (1 - d d^T), as Table 1's links; the cylinder drawn
     along it follows.  ``"fixed"`` keeps its mass properties as written.
+``<mlg:mass link="LINK" mass="M"/>``
+    The link's mass becomes M, its CG where it is and its inertia tensor scaled with it (a part
+    of the same shape, heavier or lighter: a mass tolerance).
 ``<mlg:turn link="LINK" loops="L1 L2" about="J" angle="A"/>``
     Turn the named loop ends on LINK about joint J's axis line (the zero pose; right-handed about
     the axis as the file orients it): the side-stay plane angle turns the strut points B and H
@@ -45,7 +48,7 @@ _Q = "{%s}" % NS
 #: written at full precision from its xacro source; 7-digit hand-written files leave ~1e-7)
 GEOMETRY_TOL = 1e-6
 
-KINDS = ("move", "length", "turn")
+KINDS = ("move", "length", "mass", "turn")
 
 
 @dataclass(frozen=True)
@@ -173,6 +176,9 @@ def parse(root: ET.Element, path: str, ref, joints, links, loops) -> tuple[Edit,
             if inertia not in ("rod", "fixed"):
                 raise GearFileError(f"{what}: inertia must be 'rod' or 'fixed', not '{inertia}'")
             out.append(Edit(kind, what, refs("length", 1), link=link, to=to, inertia=inertia))
+        elif kind == "mass":
+            link = need_link(e.get("link"))
+            out.append(Edit(kind, what, refs("mass", 1), link=link))
         else:
             link = need_link(e.get("link"))
             names = tuple((e.get("loops") or "").split())
@@ -200,6 +206,7 @@ class _Working:
             self.loop_xyz[(lp.name, lp.link1)] = lp.placement1[0].copy()
             self.loop_xyz[(lp.name, lp.link2)] = lp.placement2[0].copy()
         self.length_edits = {}            # link -> (new vector to 'to', old vector, inertia mode)
+        self.masses = {}                  # link -> new mass (kg)
 
     def placement_zero(self, link: str) -> tuple[np.ndarray, np.ndarray]:
         """(R, p) of a link's frame in the world with every joint at 0, as edited so far."""
@@ -254,6 +261,14 @@ def check(desc, edits: tuple[Edit, ...]) -> None:
                                     f"its parameter or the xacro source, not one number)")
             if ed.inertia == "rod":
                 _check_rod(desc, ed, v)
+        elif ed.kind == "mass":
+            want, have = ed.refs[0].resolve(values), desc.links[ed.link].mass
+            if not want > 0.0:
+                raise GearFileError(f"{ed.what}: the mass must be > 0 kg, not {want:g}")
+            if abs(have - want) > 1e-9 * max(1.0, want):
+                name = ed.refs[0].parameter or "mass"
+                raise GearFileError(f"{ed.what}: link '{ed.link}' weighs {have:.7g} kg in the file but {name} = "
+                                    f"{want:.7g} kg: the file's numbers disagree")
         elif ed.kind == "move" and ed.axis_through is not None:
             a = _axis_in_parent(w, ed.joint)
             r = w.joint_xyz[ed.joint] - w.joint_xyz[ed.axis_through]
@@ -339,6 +354,11 @@ def apply(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> str:
             nv = float(np.linalg.norm(v))
             w.length_edits[ed.link] = (v / nv * L, v.copy(), ed.inertia)
             w.set_vector_to(ed.link, ed.to, v / nv * L)
+        elif ed.kind == "mass":
+            mass = ed.refs[0].resolve(new_values)
+            if not (math.isfinite(mass) and mass > 0.0):
+                raise GearFileError(f"{ed.what}: the mass must be > 0 kg, not {mass:g}")
+            w.masses[ed.link] = mass
         else:
             dphi = ed.refs[0].resolve(new_values) - ed.refs[0].resolve(file_values)
             Rp, pp = w.placement_zero(w.desc.joints[ed.joint].parent)
@@ -369,8 +389,20 @@ def _write(desc, w: _Working, values: dict[str, float]) -> str:
             e = lj.find(tag)
             key = (lj.get("name"), e.get("link"))
             e.set("xyz", _xyz(w.loop_xyz[key]))
+    _inertia_attrs = (("ixx", (0, 0)), ("ixy", (0, 1)), ("ixz", (0, 2)), ("iyy", (1, 1)), ("iyz", (1, 2)),
+                      ("izz", (2, 2)))
     for le in root.findall("link"):
-        edit = w.length_edits.get(le.get("name"))
+        name = le.get("name")
+        ie = le.find("inertial")
+        if name in w.masses and ie is not None:
+            # the same shape heavier or lighter: the tensor scales with the mass (a length edit
+            # below recomputes it from the new mass anyway)
+            m_old = float(ie.find("mass").get("value"))
+            ie.find("mass").set("value", _fmt(w.masses[name]))
+            ce = ie.find("inertia")
+            for attr, _ in _inertia_attrs:
+                ce.set(attr, _fmt(float(ce.get(attr)) * w.masses[name] / m_old))
+        edit = w.length_edits.get(name)
         if edit is None:
             continue
         v_new, v_old, inertia = edit
@@ -383,8 +415,7 @@ def _write(desc, w: _Working, values: dict[str, float]) -> str:
                 m = float(ie.find("mass").get("value"))
                 I = _rod_tensor(m, L, d)
                 ce = ie.find("inertia")
-                for attr, (i, j) in zip(("ixx", "ixy", "ixz", "iyy", "iyz", "izz"),
-                                        ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
+                for attr, (i, j) in _inertia_attrs:
                     ce.set(attr, _fmt(I[i, j]))
         # the cylinder drawn from the frame along the link follows its length
         for ve in le.findall("visual"):

@@ -462,8 +462,8 @@ def _model_job(name: str, urdf: str | None, staging: str, viewer: bool, tick=Non
     s["branches"] = save_branches(st, a, prefix, model)
     s["figures"] = write_figures(st, a, prefix, label, model)
     if viewer and name == "exact":
-        from ..viewer.page import write_cycle_viewer
-        write_cycle_viewer(st.path("viewer.html"), model, a.cycle)
+        from ..viewer.branch_page import write_analysis_viewer
+        write_analysis_viewer(st.path("viewer.html"), model, a)
         s["viewer"] = "viewer.html"
     tick("done")
     return s
@@ -547,7 +547,8 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
             s["paper_model"], s[SKIPPED] = None, paper_skipped
         extra = ""
         if viewer:
-            extra = "Animated retraction/extension cycle: open `viewer.html` in a browser (works offline)."
+            extra = ("Equilibrium branches linked to the 3-D gear, and the animated retraction/extension cycle: "
+                     "open `viewer.html` in a browser (works offline).")
         s["wall_time_s"] = time.perf_counter() - t0
         write_text(st.path("report.md"), report_markdown(s, sp, s["figures"], None if sp is None else sp["figures"], extra))
         write_json(st.path("summary.json"), s)

@@ -159,7 +159,7 @@ def unlock_sweep_frames(gear, p: np.ndarray | None = None, n_before: int = 40, n
     return frames
 
 
-def _stage_frames(gear, br, label, n):
+def _stage_frames(gear, br, label, n, stop=None):
     th = br.observables["theta_ov"]
     roles = gear.roles
     M = br.param_values(roles.retraction_moment.name)
@@ -169,25 +169,34 @@ def _stage_frames(gear, br, label, n):
     for si in s:
         # geometry assembled at the interpolated angle, so every frame closes its loops
         t = np.interp(si, np.arange(len(th)), th)
+        lab = label
+        if stop is not None and t < stop:
+            # the branch runs on past the stop, the gear cannot: it rests on the stop there
+            t, lab = stop, label + " (on the stop)"
         q = gear.assemble(theta_ov=float(t), seed=seed)
         seed = q
         out.append(ViewerFrame(q, float(np.interp(si, np.arange(len(F)), F)),
-                               float(np.interp(si, np.arange(len(M)), M)), label))
+                               float(np.interp(si, np.arange(len(M)), M)), lab))
     return out
 
 
 def cycle_frames(gear, cycle, per_stage: int = 45) -> list[ViewerFrame]:
     """The stages of a ``Cycle`` as frames: each traced stage resampled to ``per_stage`` frames,
-    each snap a short jump drawn without interpolation, the end held on the stops."""
+    each snap a short jump drawn without interpolation, the end held on the stops.  No frame goes
+    below the stop angle: where a stage's branch does (the unlock starts from the lock D1, which
+    lies past the stop), the gear is drawn resting on the stop."""
     frames: list[ViewerFrame] = []
+    p0 = gear.parameter_vector()
+    stop = statics.stop_angle(gear, p0) if gear.roles.stop_angle.present else None
     names = {"unlock": "unlock: F_u rising", "retraction": "retraction: M_act rising",
              "release": "release: F_u falling", "extension": "extension: M_act falling"}
     for stage in cycle.stages:
         for br in stage.branches:
-            frames += _stage_frames(gear, br, names.get(stage.name, stage.name), per_stage)
+            frames += _stage_frames(gear, br, names.get(stage.name, stage.name), per_stage, stop)
         for before, after in stage.jumps:
             # the snap: a few frames along the configuration curve, drawn without interpolation
-            path = np.linspace(before.theta_ov, after.theta_ov, 6)[1:]
+            lo = -math.inf if stop is None else stop
+            path = np.maximum(np.linspace(before.theta_ov, after.theta_ov, 6)[1:], lo)
             seed = frames[-1].q if frames else None
             for i, t in enumerate(path):
                 q = gear.assemble(theta_ov=float(t), seed=seed)

@@ -265,3 +265,74 @@ def serve_sweep(gear, p: np.ndarray, theta_ov: float | None, sweep_to: float, n_
                 time.sleep(1.0)
         except KeyboardInterrupt:
             print("", flush=True)
+
+
+class PageServer:
+    """One page served over HTTP on 127.0.0.1 only, from a thread of this process (no
+    subprocess: nothing can outlive us).  ``url`` is its address; ``close()`` (also on ``with``
+    exit) stops the thread and closes the socket.  ``port=0`` picks a free port."""
+
+    HOST = "127.0.0.1"
+
+    def __init__(self, text: str, port: int = 0):
+        import http.server
+        import threading
+
+        body = text.encode("utf-8")
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def do_GET(self):
+                if self.path.split("?")[0] not in ("/", "/index.html", "/viewer.html"):
+                    self.send_error(404)
+                    return
+                self.send_response(200)
+                self.send_header("Content-Type", "text/html; charset=utf-8")
+                self.send_header("Content-Length", str(len(body)))
+                self.end_headers()
+                self.wfile.write(body)
+
+            def log_message(self, *a):          # no access log on stderr
+                pass
+
+        try:
+            self._httpd = http.server.ThreadingHTTPServer((self.HOST, port), Handler)
+        except OSError as exc:
+            raise ViewerError(f"cannot listen on {self.HOST}:{port}: {exc.strerror or exc}") from None
+        self._httpd.daemon_threads = True
+        self.address = self._httpd.server_address
+        self.url = f"http://{self.address[0]}:{self.address[1]}/"
+        self._thread = threading.Thread(target=self._httpd.serve_forever, name="mlg-viewer", daemon=True)
+        self._thread.start()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self) -> None:
+        httpd, self._httpd = getattr(self, "_httpd", None), None
+        if httpd is None:
+            return
+        httpd.shutdown()
+        httpd.server_close()
+        self._thread.join(timeout=10)
+
+    @property
+    def running(self) -> bool:
+        return self._httpd is not None and self._thread.is_alive()
+
+
+def serve_branches(text: str, block: bool = True, port: int = 0) -> None:
+    """``mlg view BRANCH ...``: serve the branch page (``branch_page``) on 127.0.0.1 and print its
+    address; with ``block``, until Ctrl-C.  The server is a thread of this process."""
+    with PageServer(text, port) as srv:
+        print(f"mlg viewer: {srv.url}", flush=True)
+        if not block:
+            return
+        print("open it in a browser; Ctrl-C to stop", flush=True)
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            print("", flush=True)

@@ -107,32 +107,9 @@ def build_static_html(gear, frames: list[ViewerFrame], fps: float = 30,
                       title: str = "mlg-pin: main landing gear", p: np.ndarray | None = None,
                       repetitions: int = 1) -> str:
     """The text of the static page (see ``write_static_html``)."""
-    import meshcat
-    import meshcat.animation
     from meshcat.servers.zmqserver import VIEWER_ROOT
 
-    if not frames:
-        raise ValueError("no frames to show")
-    if not fps > 0:
-        raise ValueError(f"fps must be positive, got {fps}")
-    window = _RecordingWindow()
-    scene = _Scene(gear, meshcat.Visualizer(window=window), p)
-    qs = [np.asarray(f.q, float)[: gear.nq] for f in frames]
-    scene.frame_scene(qs)
-    scene.display(qs[0])
-    anim = meshcat.animation.Animation(default_framerate=fps)
-    prev = None
-    for i, (fr, q) in enumerate(zip(frames, qs)):
-        cur = scene.placements(q)
-        if fr.snap and prev is not None and i > 0:
-            # hold the previous pose until just before this frame: the jump is instantaneous
-            _keyframe(anim, scene.viewer, i - SNAP_TRANSITION_FRAMES, prev)
-        _keyframe(anim, scene.viewer, i, cur)
-        prev = cur
-    if len(frames) == 1:
-        _keyframe(anim, scene.viewer, 1, prev)
-    scene.viewer.set_animation(anim, play=True, repetitions=repetitions)
-
+    window, _ = _record_scene(gear, frames, fps, p, repetitions)
     texts = [_frame_text(gear, f) for f in frames]
     prov = gear.provenance(p) if hasattr(gear, "provenance") else {}
     payload = json.dumps(dict(fps=fps, frames=texts, title=title, provenance=prov)).replace("</", "<\\/")
@@ -158,6 +135,40 @@ def build_static_html(gear, frames: list[ViewerFrame], fps: float = 30,
             + window.commands() + "</script>\n"
             "<script type='application/json' id='mlg-frames'>" + payload + "</script>\n"
             "<script>" + _OVERLAY_JS + "</script>\n</body></html>\n")
+
+
+def _record_scene(gear, frames: list[ViewerFrame] | None, fps: float = 30, p: np.ndarray | None = None,
+                  repetitions: int = 1, extra_qs=()):
+    """The gear's meshcat scene recorded in-process, framed on ``frames`` (and ``extra_qs``), with
+    ``frames`` as its animation (none if ``frames`` is None).  Returns (window, scene)."""
+    import meshcat
+    import meshcat.animation
+
+    if frames is not None and not frames:
+        raise ValueError("no frames to show")
+    if not fps > 0:
+        raise ValueError(f"fps must be positive, got {fps}")
+    window = _RecordingWindow()
+    scene = _Scene(gear, meshcat.Visualizer(window=window), p)
+    qs = [np.asarray(f.q, float)[: gear.nq] for f in frames or ()]
+    allq = qs + [np.asarray(q, float)[: gear.nq] for q in extra_qs]
+    scene.frame_scene(allq)
+    scene.display(allq[0])
+    if frames is None:
+        return window, scene
+    anim = meshcat.animation.Animation(default_framerate=fps)
+    prev = None
+    for i, (fr, q) in enumerate(zip(frames, qs)):
+        cur = scene.placements(q)
+        if fr.snap and prev is not None and i > 0:
+            # hold the previous pose until just before this frame: the jump is instantaneous
+            _keyframe(anim, scene.viewer, i - SNAP_TRANSITION_FRAMES, prev)
+        _keyframe(anim, scene.viewer, i, cur)
+        prev = cur
+    if len(frames) == 1:
+        _keyframe(anim, scene.viewer, 1, prev)
+    scene.viewer.set_animation(anim, play=True, repetitions=repetitions)
+    return window, scene
 
 
 def _source_text(prov: dict) -> str:
@@ -199,6 +210,7 @@ def write_static_html(path: str | os.PathLike, gear, frames: list[ViewerFrame], 
 
 
 def write_cycle_viewer(path: str, gear, cycle, fps: float = 30) -> str:
-    """The retraction/extension cycle (``analysis.cycle.Cycle``) as a page."""
+    """The retraction/extension cycle (``analysis.cycle.Cycle``) as a page (the 3-D view alone;
+    ``branch_page.write_branch_viewer`` adds the bifurcation diagrams)."""
     return write_static_html(path, gear, cycle_frames(gear, cycle), fps=fps,
                              title="mlg-pin: retraction and extension cycle")

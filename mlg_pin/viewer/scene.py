@@ -5,7 +5,7 @@ Scene (meshcat paths under ``/meshcat``)::
     gear                        root: paper frame turned 180 deg about X (Z down -> screen down),
                                 shifted so that the centre of the animation sits at the origin
     gear/visuals/<link>/<geom>  the URDF visuals, one node per link, one per geometry
-    gear/elements/<name>        the spring and actuators: unit line segments placed per frame
+    gear/elements/<name>        the spring and actuators: unit tubes (x from 0 to 1) placed per frame
 
 The same layout serves the static page (``page``) and the live viewer (``live``).
 """
@@ -24,6 +24,9 @@ SNAP_TRANSITION_FRAMES = 1e-3
 
 SPRING_COLOUR = 0x1FA830      # green
 ACTUATOR_COLOUR = 0xD62728    # red
+#: tube radii (m) of the spring and the actuator: visible at the scale of the whole gear
+SPRING_RADIUS = 0.012
+ACTUATOR_RADIUS = 0.018
 ROOT = "gear"
 
 
@@ -74,6 +77,24 @@ def _rotation_x_to(u: np.ndarray) -> np.ndarray:
         return np.eye(3) if c > 0 else np.diag([-1.0, -1.0, 1.0])
     K = pin.skew(v)
     return np.eye(3) + K + K @ K / (1.0 + c)
+
+
+def _UnitTube(radius):
+    """A cylinder of the given radius from (0,0,0) to (1,0,0): the element node's matrix
+    (``_segment_matrix``: rotation and a scale along x only) stretches it between the element's
+    ends without changing its radius."""
+    import meshcat.geometry as mg
+
+    class UnitTube(mg.Cylinder):
+        def intrinsic_transform(self):
+            # three.js's cylinder runs along +Y centred at 0: turn Y onto X, shift half a length
+            T = np.array([[0.0, -1.0, 0.0, 0.5], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0],
+                          [0.0, 0.0, 0.0, 1.0]])
+            return T.T            # meshcat flattens it row by row; three.js reads column-major
+
+    t = UnitTube(1.0, radius)
+    t.radialSegments = 16
+    return t
 
 
 def _plane_geometry_class():
@@ -129,10 +150,11 @@ class _Scene:
         self.elements = list(gear.element_points(np.zeros(gear.nq), self.p))
         actuator_names = {e.name for e in gear.description.actuators}
         for name in self.elements:
-            colour = ACTUATOR_COLOUR if name in actuator_names else SPRING_COLOUR
-            geom = mg.PointsGeometry(np.array([[0.0, 1.0], [0.0, 0.0], [0.0, 0.0]]))
+            # a tube, not a line: WebGL draws every line 1 px wide whatever its linewidth
+            act = name in actuator_names
             self.viewer[f"{ROOT}/elements/{name}"].set_object(
-                mg.Line(geom, mg.LineBasicMaterial(color=colour, linewidth=4)))
+                mg.Mesh(_UnitTube(ACTUATOR_RADIUS if act else SPRING_RADIUS),
+                        mg.MeshLambertMaterial(color=ACTUATOR_COLOUR if act else SPRING_COLOUR)))
 
     # --- geometry per configuration
     def placements(self, q) -> dict[str, np.ndarray]:
@@ -169,7 +191,7 @@ class _Scene:
         return np.array(pts)
 
     # --- root, ground, camera
-    def frame_scene(self, qs) -> None:
+    def frame_scene(self, qs, distance_factor: float = 1.0) -> None:
         """Turn the paper frame (Z down) so the gear hangs down, centre the view on the frames,
         put the grid under the wheel and aim the camera at the whole gear."""
         R = np.diag([1.0, -1.0, -1.0])           # 180 deg about X: paper +Z (down) -> screen -Z
@@ -189,7 +211,7 @@ class _Scene:
         radius = max(float(half[2]), float(np.hypot(half[0], half[1])) * 0.8, 0.5)
         dist = 1.05 * radius / math.tan(math.radians(37.5)) + 0.6 * float(np.max(half))
         self.half = half
-        pos = dist * self.cam_dir                  # front-right, a little above
+        pos = distance_factor * dist * self.cam_dir          # front-right, a little above
         # meshcat 0.3.2: pin's setCameraPosition is broken (no set_cam_pos); the camera object
         # sits in a Y-up "rotated" group, so a Z-up point (x, y, z) is given as (x, z, -y)
         self.viewer["/Cameras/default/rotated/<object>"].set_property(

@@ -1,0 +1,140 @@
+"""Tolerance studies on Dask: samples per second for 1 and 2 workers, the scaling efficiency, and
+the time per sample against one warm cusp solve (issue 13's target: 10,000 samples of the bundled
+gear's F_uc and theta_ov0 in <= 60 s on this 2-core machine with the default cluster).
+
+    .venv/bin/python benchmarks/tolerance.py                  # 10,000 samples; refreshes docs/benchmarks.md
+    .venv/bin/python benchmarks/tolerance.py --samples 2000 --no-doc
+
+The study is the spring and its attachments within their tolerances (k, l_u, s_l, s_u, u_u, u_l:
+parameters that do not move the geometry), outputs F_uc and theta_ov0, no Sobol indices; each
+run starts from an empty chunk folder and includes the cluster's start-up.  Also measured: the
+same study with the geometry toleranced (examples/tolerance_spec.toml's laws, without the Sobol
+rows: each sample builds its own gear), and, in one process, the median time of a warm single
+cusp solve (``critical_unlock`` from the previous cusp) and of one sample (``SampleEvaluator``).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _report import ROOT, machine_info, machine_line, update_doc_section, update_json  # noqa: E402
+
+SPRING_SPEC = """
+[study]
+outputs = ["critical_unlock_force", "initial_overcentre_angle"]
+sobol_samples = 0
+[parameters]
+k = { tolerance = "5%" }
+l_u = { tolerance = "1mm" }
+s_l = { tolerance = "0.2mm" }
+s_u = { tolerance = "0.2mm" }
+u_u = { tolerance = "0.2mm" }
+u_l = { tolerance = "0.2mm" }
+"""
+
+
+def _geometry_spec() -> str:
+    text = open(os.path.join(ROOT, "examples", "tolerance_spec.toml")).read()
+    text = text.replace("sobol_samples = 128", "sobol_samples = 0")
+    return text.replace('outputs = ["critical_unlock_force", "critical_unlock_angle", "initial_overcentre_angle", '
+                        '"locked_band"]', 'outputs = ["critical_unlock_force", "initial_overcentre_angle"]')
+
+
+def run_study(spec_text: str, n: int, workers: int, tmp: str) -> dict:
+    from mlg_pin import Gear
+    from mlg_pin.studies.spec import load_spec
+    from mlg_pin.studies.tolerance import run_tolerance
+    path = os.path.join(tmp, "spec.toml")
+    with open(path, "w") as f:
+        f.write(spec_text)
+    gear = Gear.load()
+    spec = load_spec(path, gear)
+    state = os.path.join(tmp, f"state-{workers}-{n}")
+    shutil.rmtree(state, ignore_errors=True)
+    t = time.perf_counter()
+    out, _ = run_tolerance(gear, spec, n, seed=0, state_dir=state, workers=workers, progress=False)
+    wall = time.perf_counter() - t
+    return dict(samples=n, workers=workers, wall_s=wall, evaluation_s=out["timings_s"]["evaluation"],
+                samples_per_s=n / wall, failures=out["failures"]["count"],
+                P999_kN=out["statistics"]["critical_unlock_force"]["percentiles"]["P99.9"]["value"] / 1e3)
+
+
+def single_process() -> dict:
+    from mlg_pin import Gear
+    from mlg_pin.analysis.unlock import critical_unlock
+    from mlg_pin.studies.evaluate import SampleEvaluator, make_job
+    gear = Gear.load()
+    p = gear.parameter_vector()
+    cu = critical_unlock(gear, p)
+    rng = np.random.default_rng(0)
+    warm = []
+    for _ in range(30):
+        q = gear.parameter_vector(k=6000.0 * (1 + 0.02 * rng.normal()))
+        gp = cu.p.copy()
+        gp[gear.param_index("k")] = q[gear.param_index("k")]
+        t = time.perf_counter()
+        critical_unlock(gear, q, guess=(cu.x, gp))
+        warm.append(time.perf_counter() - t)
+    ev = SampleEvaluator(make_job(gear, ["k", "l_u", "s_l"], ["critical_unlock_force", "initial_overcentre_angle"]))
+    per = []
+    v0 = np.array([6000.0, 0.34, 0.225])
+    for _ in range(200):
+        t = time.perf_counter()
+        ev.evaluate(v0 + rng.normal(size=3) * [100.0, 3e-4, 7e-5])
+        per.append(time.perf_counter() - t)
+    return dict(warm_cusp_solve_ms=1e3 * statistics.median(warm), sample_ms=1e3 * statistics.median(per))
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--samples", type=int, default=10_000)
+    ap.add_argument("--geometry-samples", type=int, default=2_000)
+    ap.add_argument("--no-doc", action="store_true")
+    args = ap.parse_args(argv)
+    res = dict(single_process=single_process())
+    with tempfile.TemporaryDirectory() as tmp:
+        res["spring_1_worker"] = run_study(SPRING_SPEC, args.samples, 1, tmp)
+        res["spring_2_workers"] = run_study(SPRING_SPEC, args.samples, 2, tmp)
+        res["geometry_2_workers"] = run_study(_geometry_spec(), args.geometry_samples, 2, tmp)
+    one, two = res["spring_1_worker"], res["spring_2_workers"]
+    res["scaling_efficiency"] = two["samples_per_s"] / (2 * one["samples_per_s"])
+    info = machine_info(("pin", "numpy", "dask", "distributed", "SALib"))
+    for k, v in res.items():
+        print(k, v)
+    update_json(os.path.join(ROOT, "benchmarks", "results_tolerance.json"), "tolerance", res)
+    sp = res["single_process"]
+    geo = res["geometry_2_workers"]
+    md = f"""## Tolerance studies on Dask (`benchmarks/tolerance.py`)
+
+{machine_line(info)}
+
+`.venv/bin/python benchmarks/tolerance.py`: the spring and its attachments toleranced (k, l_u, s_l,
+s_u, u_u, u_l), F_uc and theta_ov0 per sample, no Sobol rows, on the default embedded LocalCluster;
+wall time from an empty chunk folder, the cluster's start-up included (one run each).
+
+| study | samples | workers | wall time | samples/s |
+|---|---:|---:|---:|---:|
+| spring tolerances | {one['samples']} | 1 | {one['wall_s']:.1f} s | {one['samples_per_s']:.0f} |
+| spring tolerances | {two['samples']} | 2 | {two['wall_s']:.1f} s | {two['samples_per_s']:.0f} |
+| geometry toleranced too (example spec's laws) | {geo['samples']} | 2 | {geo['wall_s']:.1f} s | {geo['samples_per_s']:.0f} |
+
+Scaling efficiency from 1 to 2 workers: {100 * res['scaling_efficiency']:.0f} %. In one process, a sample
+(lock + cusp, warm from the nominal's first-order prediction) takes {sp['sample_ms']:.1f} ms (median of 200),
+against {sp['warm_cusp_solve_ms']:.1f} ms for one warm `critical_unlock` from the previous cusp (median of
+30): the sample's cusp Newton starts one order closer and skips the sensitivities. A sample that moves
+the geometry also builds its own gear (the file edited and parsed, ~10 ms) and re-solves theta_s.
+"""
+    if not args.no_doc:
+        update_doc_section("tolerance", md)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,194 @@
+"""One gear per sample: the critical unlock force and angle, theta_ov0 and the locked band.
+
+``SampleEvaluator`` is built once per worker process from a job (the gear's URDF text, the sampled
+parameters, the outputs wanted): it solves the nominal gear cold (lock, structural angle, cusp)
+with the implicit-function derivatives of each in the sampled parameters, then solves each sample
+by Newton from the nominal's first-order prediction (a tolerance is small: one or two iterations),
+falling back to the previous sample's solution and then to a cold solve.  Every returned number is
+a converged solve of the sample's own gear (``model.at(p)``): a sample that does not converge, or
+converges to another state (the other cusp, an unstable lock), is reported with its reason.
+
+Chunks are plain arrays in and out (``evaluate_chunk``), so that a Dask worker on another machine
+needs only the job: the URDF travels as text.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+
+import numpy as np
+
+import continuation as cont
+
+from ..errors import GearError
+from ..model import Gear
+from ..model.description import parse_description
+from ..analysis.branches import lock as find_lock, structural_angle
+from ..analysis.problems import equilibrium_problem
+from ..analysis.unlock import critical_unlock, locked_region_edges
+
+DEG = math.pi / 180.0
+#: the columns of a chunk's result (SI); NaN where a sample failed or an output was not asked for
+COLUMNS = ("critical_unlock_force", "critical_unlock_angle", "initial_overcentre_angle",
+           "locked_band_below", "locked_band_above", "structural_angle")
+#: a sample's cusp must lie this close to the nominal's (rad), its lock too: else it is another state
+SAME_STATE = 10 * DEG
+#: the cusp Newton's tolerance on the scaled update for samples (the nominal uses 1e-10)
+SAMPLE_TOL = 1e-9
+#: a structural angle's bracket about the nominal's (deg) for a sample that moves the geometry
+THETA_S_BRACKET = 3.0
+
+
+def make_job(model, names, outputs, p=None, label: str = "", same_state: float | None = SAME_STATE) -> dict:
+    """What a worker needs to evaluate samples of ``model`` in ``names``: the URDF text (a .xacro
+    travels expanded), the parameters at which the others stay (SI), the outputs.  ``same_state``:
+    how far (rad) a sample's cusp and lock may lie from the nominal's (None: anywhere on their
+    branches, for a map over wide ranges)."""
+    roles = model.roles
+    p = model.parameter_vector(base=p, **{roles.unlock_force.name: 0.0, roles.retraction_moment.name: 0.0})
+    d = model.root_description
+    job = dict(xml=d.xml, path=label or str(d.path), names=list(names), outputs=list(outputs),
+               p=[float(v) for v in p], same_state=same_state)
+    job["id"] = hashlib.sha256(repr(sorted((k, str(v)) for k, v in job.items())).encode()).hexdigest()[:16]
+    return job
+
+
+class SampleEvaluator:
+    """Samples of one job, solved warm (see the module docstring)."""
+
+    def __init__(self, job: dict):
+        self.job = job
+        self.model = Gear(parse_description(job["xml"], job["path"]))
+        m = self.model
+        self.names = list(job["names"])
+        self.idx = np.array([m.param_index(n) for n in self.names], int)
+        self.geometric = any(n in m.geometric_parameters for n in self.names)
+        self.want_band = "locked_band" in job["outputs"]
+        self.p0 = np.array(job["p"], float)
+        same = job.get("same_state", SAME_STATE)
+        self.same_state = math.inf if same is None else float(same)
+        roles = m.roles
+        self.M, self.F = roles.retraction_moment.name, roles.unlock_force.name
+        self.iM, self.iF = m.param_index(self.M), m.param_index(self.F)
+        # the nominal, cold, with its derivatives in the sampled parameters
+        md = m.differentiating(self.names)
+        self.theta_s0 = structural_angle(m)
+        self.lock0, _ = find_lock(m, self.p0, self.theta_s0)
+        Jx, Jp = md.jacobian(self.lock0, self.p0)
+        self.lock_dx = -np.linalg.solve(Jx, Jp[:, self.idx])
+        self.theta0 = m.overcentre_angle(self.lock0)
+        cu = critical_unlock(md, self.p0, theta_s=self.theta_s0)
+        prob = equilibrium_problem(md, cu.x, cu.p)
+        cp = cont.locate_cusp(prob, cu.x, prob.p_dict(cu.p), params=(self.M, self.F), tol=1e-10)
+        if not cp.converged:
+            raise GearError(f"the nominal cusp does not converge ({cp.message})")
+        self.cusp0 = cp
+        self.cusp_x0, self.cusp_p0 = cp.x.copy(), prob.p_vector(cp.p)
+        self.cusp_dx = np.column_stack([cp.dx(n) for n in self.names])
+        self.cusp_dM = np.array([cp.sensitivity(n)[self.M] for n in self.names])
+        self.cusp_dF = np.array([cp.sensitivity(n)[self.F] for n in self.names])
+        self.cusp_angle0 = m.overcentre_angle(cp.x)
+        self.v0, self.w0 = cp.v, cp.w
+        self._prev = None             # the last good sample: (dv, lock x, cusp x, cusp p)
+
+    # ------------------------------------------------------------------ one sample
+    def evaluate(self, values) -> tuple[np.ndarray, str]:
+        """(row of COLUMNS, "" or why it failed) for the sampled parameters at ``values`` (SI)."""
+        out = np.full(len(COLUMNS), np.nan)
+        p = self.p0.copy()
+        p[self.idx] = values
+        dv = np.asarray(values, float) - self.p0[self.idx]
+        try:
+            m = self.model.at(p)
+            theta_s = self.theta_s0
+            if self.geometric:
+                try:
+                    deg = math.degrees(self.theta_s0)
+                    theta_s = structural_angle(m, bracket_deg=(max(0.3, deg - THETA_S_BRACKET), deg + THETA_S_BRACKET))
+                except GearError:
+                    theta_s = structural_angle(m)
+            x_lock = self._lock(m, p, dv, theta_s)
+            x_cusp, p_cusp = self._cusp(m, p, dv, theta_s)
+        except (GearError, ValueError, np.linalg.LinAlgError) as exc:
+            return out, " ".join(str(exc).split()) or type(exc).__name__
+        out[0] = p_cusp[self.iF]
+        out[1] = m.overcentre_angle(x_cusp)
+        out[2] = m.overcentre_angle(x_lock)
+        out[5] = theta_s
+        if self.want_band:
+            try:
+                e = locked_region_edges(m, p, theta_s=theta_s)
+                out[3], out[4] = e["below"], e["above"]
+            except GearError as exc:
+                return out, "locked band: " + " ".join(str(exc).split())
+        self._prev = (dv, x_lock, x_cusp, p_cusp)
+        return out, ""
+
+    def _lock(self, m, p, dv, theta_s):
+        starts = [self.lock0 + self.lock_dx @ dv]
+        if self._prev is not None:
+            starts.append(self._prev[1])
+        for x0 in starts:
+            try:
+                x = m.solve_equilibrium(x0, p, tol=1e-11)
+            except (GearError, np.linalg.LinAlgError):
+                continue
+            th = m.overcentre_angle(x)
+            if th < -theta_s and abs(th - self.theta0) < self.same_state and m.reduced_stiffness(x, p) > 0:
+                return x
+        x, _ = find_lock(m, p, theta_s)            # cold: the search of the analyses
+        return m.solve_equilibrium(x, p, tol=1e-11)
+
+    def _cusp(self, m, p, dv, theta_s):
+        guesses = []
+        gp = p.copy()
+        gp[self.iM] = self.cusp_p0[self.iM] + self.cusp_dM @ dv
+        gp[self.iF] = self.cusp_p0[self.iF] + self.cusp_dF @ dv
+        guesses.append((self.cusp_x0 + self.cusp_dx @ dv, gp))
+        if self._prev is not None:
+            gq = p.copy()
+            gq[[self.iM, self.iF]] = self._prev[3][[self.iM, self.iF]]
+            guesses.append((self._prev[2], gq))
+        prob = equilibrium_problem(m, guesses[0][0], p)
+        for x0, pg in guesses:
+            cp = cont.locate_cusp(prob, x0, prob.p_dict(pg), params=(self.M, self.F), tol=SAMPLE_TOL,
+                                  max_iter=12, v_guess=self.v0, w_guess=self.w0, sensitivities=False)
+            if cp.converged:
+                pc = prob.p_vector(cp.p)
+                ang = m.overcentre_angle(cp.x)
+                if pc[self.iF] > 0 and ang > theta_s and abs(ang - self.cusp_angle0) < self.same_state:
+                    return cp.x, pc
+        cu = critical_unlock(m, p, theta_s=theta_s)    # cold: the fold-locus scan
+        if not (abs(cu.critical_unlock_angle - self.cusp_angle0) < self.same_state):
+            raise GearError(f"the cusp moved to theta_ov = {math.degrees(cu.critical_unlock_angle):.2f} deg, "
+                            f"not the nominal's ({math.degrees(self.cusp_angle0):.2f} deg)")
+        return cu.x, cu.p
+
+
+# ------------------------------------------------------------------------ chunks (worker side)
+_EVALUATORS: dict[str, SampleEvaluator] = {}
+
+
+def evaluator_for(job: dict) -> SampleEvaluator:
+    """This process's evaluator of ``job`` (built once: the nominal solve is the costly part)."""
+    ev = _EVALUATORS.get(job["id"])
+    if ev is None:
+        _EVALUATORS.clear()                       # one study at a time per worker
+        ev = _EVALUATORS[job["id"]] = SampleEvaluator(job)
+    return ev
+
+
+def evaluate_chunk(job: dict, values: np.ndarray) -> dict:
+    """Every row of ``values`` (samples x names, SI): ``{"values": rows of COLUMNS, "failures":
+    [(row, reason), ...]}``.  Runs in a worker; pure in its inputs (the same rows give the same
+    numbers wherever they run)."""
+    ev = evaluator_for(job)
+    ev._prev = None                               # a chunk's numbers do not depend on the worker's history
+    values = np.asarray(values, float)
+    res = np.full((values.shape[0], len(COLUMNS)), np.nan)
+    failures = []
+    for i, row in enumerate(values):
+        res[i], why = ev.evaluate(row)
+        if why:
+            failures.append((i, why))
+    return {"values": res, "failures": failures}

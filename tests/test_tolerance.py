@@ -1,0 +1,262 @@
+"""Tolerance studies on Dask (``mlg tolerance``): the spec, the design, the statistics against
+independent numbers (first order, a known Sobol answer), a real 2-worker LocalCluster, a run
+killed half-way and resumed, and an external scheduler and worker started here."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from mlg_pin import Gear
+from mlg_pin.studies.spec import SpecError, Tolerance, load_spec
+from mlg_pin.studies.tolerance import describe, design, run_tolerance, sobol_indices, unit_design
+
+MLG = os.path.join(os.path.dirname(sys.executable), "mlg")
+DASK = os.path.join(os.path.dirname(sys.executable), "dask")
+
+
+@pytest.fixture(scope="module")
+def gear():
+    return Gear.load()
+
+
+def write(tmp_path, text, name="spec.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+SPEC = """
+[study]
+sampler = "sobol"
+outputs = ["critical_unlock_force", "initial_overcentre_angle", "locked_band"]
+sobol_samples = 8
+
+[parameters]
+k = { normal = "3%" }
+l_u = { tolerance = "0.5mm" }
+s_l = { uniform = "0.3mm" }
+"""
+
+
+# ----------------------------------------------------------------------------- the spec
+@pytest.mark.parametrize("body, says", [
+    ("[parameters]\nkk = { normal = 1 }", "no parameter 'kk'"),
+    ("[parameters]\nk = { normal = '3mm' }", "not N/m"),
+    ("[parameters]\nk = { normal = -3 }", "must be > 0"),
+    ("[parameters]\nk = { gauss = 3 }", "write one of"),
+    ("[parameters]\nF_u = { normal = 3 }", "solved for"),
+    ("[study]\nsamplr = 'sobol'\n[parameters]\nk = { normal = 3 }", "unknown key"),
+    ("[study]\nsobol_samples = 3\n[parameters]\nk = { normal = 3 }", "sobol_samples"),
+    ("[parameters]\nl_u = { uniform = ['1mm', '-1mm'] }", "empty"),
+    ("[parameters\n", "not a TOML file"),
+    ("[parameters]\ndelta_A_x = { normal = '1%' }", "percentage of a nominal value of 0"),
+])
+def test_a_spec_mistake_is_one_line_naming_the_entry(gear, tmp_path, body, says):
+    with pytest.raises(SpecError) as e:
+        load_spec(write(tmp_path, body), gear)
+    assert says in str(e.value) and "\n" not in str(e.value) and "spec.toml" in str(e.value)
+
+
+def test_a_drawing_tolerance_is_three_sigma_and_percentages_are_of_the_nominal(gear, tmp_path):
+    spec = load_spec(write(tmp_path, SPEC), gear)
+    k, l_u, s_l = spec.tolerances
+    assert k.sigma == pytest.approx(0.03 * 6000.0) and k.kind == "normal"
+    assert l_u.sigma == pytest.approx(0.0005 / 3) and l_u.nominal == pytest.approx(0.34)
+    assert (s_l.low, s_l.high) == pytest.approx((-0.0003, 0.0003)) and s_l.std == pytest.approx(0.0006 / math.sqrt(12))
+
+
+# ----------------------------------------------------------------------------- the design
+def test_the_design_is_seeded_and_in_saltellis_layout(gear, tmp_path):
+    spec = load_spec(write(tmp_path, SPEC), gear)
+    X1, mc = design(spec, 16, seed=5)
+    X2, _ = design(spec, 16, seed=5)
+    X3, _ = design(spec, 16, seed=6)
+    assert np.array_equal(X1, X2) and not np.array_equal(X1, X3)
+    d = 3                                  # 16 Monte Carlo rows, then Saltelli's 8 (d + 2)
+    assert X1.shape == (16 + 8 * (d + 2), d) and np.array_equal(mc, np.arange(16))
+    blocks = X1[16:].reshape(8, d + 2, d)
+    A, B = blocks[:, 0], blocks[:, -1]
+    for i in range(d):                   # AB_i: A with column i from B
+        expect = A.copy()
+        expect[:, i] = B[:, i]
+        assert np.array_equal(blocks[:, 1 + i], expect)
+    U = unit_design(2, 1024, "lhs", 1, False)     # Latin hypercube: one point per stratum per axis
+    assert all(np.array_equal(np.sort(np.floor(U[:, j] * 1024)), np.arange(1024)) for j in range(2))
+
+
+def test_sobol_indices_of_a_case_with_a_known_answer(tmp_path):
+    """Y = X1 + 2 X2 + 0 X3 with independent standard normals: S1 = (0.2, 0.8, 0), ST the same."""
+    class S:
+        tolerances = [Tolerance(n, "normal", 0.0, sigma=1.0) for n in ("x1", "x2", "x3")]
+        names = ["x1", "x2", "x3"]
+        sampler, sobol_samples = "sobol", 4096
+    X, mc = design(S, 1024, seed=2)
+    Y = X[:, 0] + 2 * X[:, 1]
+    si = sobol_indices(S, {"y": Y[1024:]}, seed=2)["y"]
+    assert si["x1"]["S1"] == pytest.approx(0.2, abs=0.03) and si["x2"]["S1"] == pytest.approx(0.8, abs=0.03)
+    assert si["x1"]["ST"] == pytest.approx(0.2, abs=0.03) and si["x2"]["ST"] == pytest.approx(0.8, abs=0.03)
+    assert abs(si["x3"]["S1"]) < 0.02 and si["x3"]["ST"] < 0.01
+    # the Monte Carlo rows are a plain sample of the laws
+    st = describe(Y[mc])
+    assert st["mean_ci"][0] < 0.0 < st["mean_ci"][1] and st["std_ci"][0] < math.sqrt(5) < st["std_ci"][1]
+
+
+def test_percentile_intervals_are_distribution_free_order_statistics():
+    rng = np.random.default_rng(0)
+    hits = 0
+    for _ in range(200):             # a 95 % interval of the median of U(0, 1) covers 0.5 ~95 % of the time
+        ci = describe(rng.uniform(size=101))["percentiles"]["P50"]["ci"]
+        hits += ci[0] <= 0.5 <= ci[1]
+    assert 180 <= hits <= 200
+
+
+# ----------------------------------------------------------------------------- on a LocalCluster
+def test_monte_carlo_on_two_workers_agrees_with_first_order_on_a_small_linear_case(gear, tmp_path):
+    """Tight tolerances (the response is linear over them): the MC mean and standard deviation of
+    F_uc and theta_ov0 agree with the nominal gear's exact sensitivities; every gear solved."""
+    spec = load_spec(write(tmp_path, """
+[study]
+outputs = ["critical_unlock_force", "initial_overcentre_angle"]
+sobol_samples = 0
+[parameters]
+k = { normal = "0.5%" }
+s_l = { normal = "0.1mm" }
+"""), gear)
+    out, values = run_tolerance(gear, spec, 128, seed=1, state_dir=str(tmp_path / "state"), workers=2,
+                                chunk=32, progress=False)
+    assert out["cluster"]["workers"] == 2 and out["failures"]["count"] == 0
+    for k in ("critical_unlock_force", "initial_overcentre_angle"):
+        mc, fo = out["statistics"][k], out["first_order"][k]
+        assert mc["n"] == 128
+        assert fo["mean"] == pytest.approx(mc["mean"], abs=0.1 * fo["std"])   # QMC: the mean is very close
+        assert fo["std"] == pytest.approx(mc["std"], rel=0.05)
+        assert out["first_order_vs_monte_carlo"][k]["disagree"] == []
+    # each gear is its own solve: one sample re-solved here on the API agrees
+    from mlg_pin.analysis.unlock import critical_unlock
+    row = out["gears"]["values_SI"][7]
+    p = gear.parameter_vector(k=row[0], s_l=row[1])
+    assert critical_unlock(gear, p).critical_unlock_force == pytest.approx(
+        out["gears"]["results_SI"]["critical_unlock_force"][7], rel=1e-8)
+
+
+def _cli(args, **kw):
+    return subprocess.run([MLG, "tolerance", *args], capture_output=True, text=True, timeout=300, **kw)
+
+
+def _alive_children(pid):
+    out = subprocess.run(["ps", "-eo", "pid,ppid,cmd"], capture_output=True, text=True).stdout
+    return [line for line in out.splitlines()[1:] if line.split()[1] == str(pid)]
+
+
+def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path):
+    spec = write(tmp_path, SPEC)
+    args = ["--spec", spec, "--samples", "64", "--seed", "4", "--chunk", "8", "--quiet"]
+    ref = _cli(args + ["--out", str(tmp_path / "ref")])
+    assert ref.returncode == 0, ref.stderr
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([MLG, "tolerance", *args, "--out", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    state = out / ".mlg-tolerance"
+    t0 = time.time()
+    while time.time() - t0 < 120:
+        if len(list(state.glob("chunk_*.npz"))) >= 3 or proc.poll() is not None:
+            break
+        time.sleep(0.2)
+    assert proc.poll() is None, "the run ended before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)                 # a killed run: no cleanup of its own
+    proc.wait()
+    done = len(list(state.glob("chunk_*.npz")))
+    total = -(-(64 + 8 * 5) // 8)                     # Monte Carlo rows + Saltelli's 8 (d + 2), in chunks of 8
+    assert 3 <= done < total and not (out / "tolerance.json").exists()
+    t0 = time.time()                                  # its workers die with it
+    while _alive_children(proc.pid) and time.time() - t0 < 15:
+        time.sleep(0.3)
+    assert _alive_children(proc.pid) == []
+    again = _cli(args + ["--out", str(out)])
+    assert again.returncode == 0, again.stderr
+    a = json.loads((out / "tolerance.json").read_text())
+    b = json.loads((tmp_path / "ref" / "tolerance.json").read_text())
+    assert a["chunks"]["reused"] == done and a["chunks"]["total"] == total
+    assert a["gears"] == b["gears"]                   # every sample once, the same numbers
+    assert a["statistics"] == b["statistics"] and a["answer"] == b["answer"]
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_an_external_scheduler_and_worker_give_the_same_study(tmp_path):
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    sched = subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    worker = None
+    try:
+        worker = subprocess.Popen([DASK, "worker", addr, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
+                                   "--host", "127.0.0.1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                  start_new_session=True)
+        spec = write(tmp_path, SPEC)
+        args = ["--spec", spec, "--samples", "16", "--seed", "9", "--chunk", "16", "--quiet"]
+        ext = _cli(args + ["--out", str(tmp_path / "ext"), "--scheduler", addr])
+        assert ext.returncode == 0, ext.stderr
+        loc = _cli(args + ["--out", str(tmp_path / "loc"), "--workers", "1"])
+        assert loc.returncode == 0, loc.stderr
+        a = json.loads((tmp_path / "ext" / "tolerance.json").read_text())
+        b = json.loads((tmp_path / "loc" / "tolerance.json").read_text())
+        assert a["cluster"]["scheduler"] == addr and a["cluster"]["workers"] == 1
+        assert a["gears"] == b["gears"]
+    finally:
+        for p in (worker, sched):
+            if p is not None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in (worker, sched):
+            if p is not None:
+                try:
+                    p.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    os.killpg(p.pid, signal.SIGKILL)
+                    p.wait()
+    assert sched.poll() is not None and worker.poll() is not None
+
+
+def test_an_unreachable_scheduler_is_one_line(tmp_path):
+    spec = write(tmp_path, SPEC)
+    r = _cli(["--spec", spec, "--samples", "8", "--out", str(tmp_path / "o"), "--scheduler",
+              f"tcp://127.0.0.1:{_free_port()}", "--quiet"])
+    assert r.returncode == 2
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("mlg: error:") and "scheduler" in lines[0]
+
+
+def test_the_map_is_the_gears_solved_on_the_api_with_failures_kept(gear, tmp_path):
+    """`mlg map` on a 5 x 4 grid: a point equals the API's cusp and lock of that gear; a corner where
+    the spring does not lock is kept with its reason, not dropped or filled in."""
+    out = tmp_path / "m"
+    r = subprocess.run([MLG, "map", "--param", "k=2kN/m:8kN/m:5", "--param", "l_u=0.25:0.5:4", "--out", str(out),
+                        "--workers", "2", "--quiet"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    m = json.loads((out / "map.json").read_text())
+    assert (out / "map.png").stat().st_size > 10_000
+    F = np.array(m["critical_unlock_force_N"], dtype=float)
+    assert F.shape == (5, 4)
+    from mlg_pin.analysis.branches import lock, structural_angle
+    from mlg_pin.analysis.unlock import critical_unlock
+    i, j = 3, 1                                  # k = 6.5 kN/m, l_u = 1/3 m
+    p = gear.parameter_vector(k=m["values_SI"]["k"][i], l_u=m["values_SI"]["l_u"][j])
+    assert critical_unlock(gear, p).critical_unlock_force == pytest.approx(F[i, j], rel=1e-8)
+    x, _ = lock(gear, p, structural_angle(gear))
+    assert gear.overcentre_angle(x) == pytest.approx(m["initial_overcentre_angle_rad"][i][j], abs=1e-9)
+    # soft and long: no lock there; the map says why, at that point
+    assert np.isnan(F[0, 3]) and any("does not lock" in f["reason"] and f["at_SI"]["k"] == 2000.0 for f in m["failures"])
+    assert m["lock_ability_of_the_file_rad"] == pytest.approx(math.radians(-49.5437), abs=1e-5)
