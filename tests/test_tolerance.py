@@ -153,7 +153,7 @@ def _cli(args, **kw):
 
 
 def _alive_children(pid):
-    out = subprocess.run(["ps", "-eo", "pid,ppid,cmd"], capture_output=True, text=True).stdout
+    out = subprocess.run(["ps", "-ww", "-eo", "pid,ppid,args"], capture_output=True, text=True).stdout
     return [line for line in out.splitlines()[1:] if line.split()[1] == str(pid)]
 
 
@@ -188,6 +188,20 @@ def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path)
     assert a["chunks"]["reused"] == done and a["chunks"]["total"] == total
     assert a["gears"] == b["gears"]                   # every sample once, the same numbers
     assert a["statistics"] == b["statistics"] and a["answer"] == b["answer"]
+    # a worker killed mid-run: Dask reruns its chunk elsewhere, the run ends with the same numbers
+    out = tmp_path / "worker_killed"
+    proc = subprocess.Popen([MLG, "tolerance", *args, "--out", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    state = out / ".mlg-tolerance"
+    t0 = time.time()
+    while time.time() - t0 < 120 and proc.poll() is None and len(list(state.glob("chunk_*.npz"))) < 2:
+        time.sleep(0.2)
+    workers = [int(line.split()[0]) for line in _alive_children(proc.pid) if "spawn_main" in line]
+    assert workers and proc.poll() is None, (_alive_children(proc.pid), proc.poll(), list(state.glob("*")))
+    os.kill(workers[0], signal.SIGKILL)
+    assert proc.wait(timeout=240) == 0, proc.stderr.read()
+    c = json.loads((out / "tolerance.json").read_text())
+    assert c["gears"] == b["gears"] and c["chunks"]["reused"] == 0
 
 
 def _free_port():
