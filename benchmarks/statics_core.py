@@ -90,7 +90,14 @@ def measure(analyze: bool) -> dict:
     import mlg_pin
     from mlg_pin import Gear
     gear = Gear.load()
-    out = dict(source=os.path.dirname(os.path.dirname(os.path.abspath(mlg_pin.__file__))))
+    # the checkout measured, by its commit (a machine path would not mean anything elsewhere)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(mlg_pin.__file__)))
+    try:
+        rev = subprocess.run(["git", "-C", root, "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        rev = ""
+    out = dict(source=f"commit {rev}" if rev else "a checkout without git")
     out["exact"] = {**_evaluations(gear), **_cusp(gear)}
     try:
         from mlg_pin import PaperModel
