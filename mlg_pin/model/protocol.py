@@ -151,7 +151,7 @@ class NamedParameters:
         if p.shape != self.defaults.shape:
             return self
         g = p[self._geo_idx]
-        if np.array_equal(g, self._geo_values):
+        if (g == self._geo_values).all():        # (the hot path: array_equal costs 5x more)
             return self
         self.check_parameters(p)         # a NaN or negative length: one line, naming it
         if self._family is None:
