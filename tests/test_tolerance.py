@@ -158,6 +158,7 @@ def _alive_children(pid):
 
 
 def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path):
+    """A killed run, a killed worker and Ctrl-C: each ends with the uninterrupted run's numbers."""
     spec = write(tmp_path, SPEC)
     args = ["--spec", spec, "--samples", "64", "--seed", "4", "--chunk", "8", "--quiet"]
     ref = _cli(args + ["--out", str(tmp_path / "ref")])
@@ -202,6 +203,23 @@ def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path)
     assert proc.wait(timeout=240) == 0, proc.stderr.read()
     c = json.loads((out / "tolerance.json").read_text())
     assert c["gears"] == b["gears"] and c["chunks"]["reused"] == 0
+    # Ctrl-C: the run ends at once (exit 130, its workers gone, no tolerance.json), then resumes
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen([MLG, "tolerance", *args, "--out", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    state = out / ".mlg-tolerance"
+    t0 = time.time()
+    while time.time() - t0 < 120 and proc.poll() is None and len(list(state.glob("chunk_*.npz"))) < 2:
+        time.sleep(0.2)
+    os.kill(proc.pid, signal.SIGINT)
+    t0 = time.time()
+    assert proc.wait(timeout=30) == 130 and time.time() - t0 < 10
+    assert "mlg: interrupted" in proc.stderr.read() and _alive_children(proc.pid) == []
+    assert not (out / "tolerance.json").exists()
+    again = _cli(args + ["--out", str(out)])
+    assert again.returncode == 0, again.stderr
+    d = json.loads((out / "tolerance.json").read_text())
+    assert d["gears"] == b["gears"] and d["chunks"]["reused"] >= 2
 
 
 def _free_port():
