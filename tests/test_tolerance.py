@@ -157,12 +157,20 @@ def _alive_children(pid):
     return [line for line in out.splitlines()[1:] if line.split()[1] == str(pid)]
 
 
-def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path):
-    """A killed run, a killed worker and Ctrl-C: each ends with the uninterrupted run's numbers."""
-    spec = write(tmp_path, SPEC)
-    args = ["--spec", spec, "--samples", "64", "--seed", "4", "--chunk", "8", "--quiet"]
-    ref = _cli(args + ["--out", str(tmp_path / "ref")])
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """(args, tolerance.json) of one uninterrupted run on the default LocalCluster: what every
+    interrupted, resumed or externally scheduled run of the same study must give."""
+    d = tmp_path_factory.mktemp("reference")
+    args = ["--spec", write(d, SPEC), "--samples", "64", "--seed", "4", "--chunk", "8", "--quiet"]
+    ref = _cli(args + ["--out", str(d / "ref")])
     assert ref.returncode == 0, ref.stderr
+    return args, json.loads((d / "ref" / "tolerance.json").read_text())
+
+
+def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path, reference):
+    """A killed run, a killed worker and Ctrl-C: each ends with the uninterrupted run's numbers."""
+    args, b = reference
     out = tmp_path / "killed"
     proc = subprocess.Popen([MLG, "tolerance", *args, "--out", str(out)], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
@@ -185,7 +193,6 @@ def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path)
     again = _cli(args + ["--out", str(out)])
     assert again.returncode == 0, again.stderr
     a = json.loads((out / "tolerance.json").read_text())
-    b = json.loads((tmp_path / "ref" / "tolerance.json").read_text())
     assert a["chunks"]["reused"] == done and a["chunks"]["total"] == total
     assert a["gears"] == b["gears"]                   # every sample once, the same numbers
     assert a["statistics"] == b["statistics"] and a["answer"] == b["answer"]
@@ -228,7 +235,7 @@ def _free_port():
         return s.getsockname()[1]
 
 
-def test_an_external_scheduler_and_worker_give_the_same_study(tmp_path):
+def test_an_external_scheduler_and_worker_give_the_same_study(tmp_path, reference):
     port = _free_port()
     addr = f"tcp://127.0.0.1:{port}"
     sched = subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
@@ -238,16 +245,12 @@ def test_an_external_scheduler_and_worker_give_the_same_study(tmp_path):
         worker = subprocess.Popen([DASK, "worker", addr, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
                                    "--host", "127.0.0.1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                   start_new_session=True)
-        spec = write(tmp_path, SPEC)
-        args = ["--spec", spec, "--samples", "16", "--seed", "9", "--chunk", "16", "--quiet"]
+        args, b = reference
         ext = _cli(args + ["--out", str(tmp_path / "ext"), "--scheduler", addr])
         assert ext.returncode == 0, ext.stderr
-        loc = _cli(args + ["--out", str(tmp_path / "loc"), "--workers", "1"])
-        assert loc.returncode == 0, loc.stderr
         a = json.loads((tmp_path / "ext" / "tolerance.json").read_text())
-        b = json.loads((tmp_path / "loc" / "tolerance.json").read_text())
         assert a["cluster"]["scheduler"] == addr and a["cluster"]["workers"] == 1
-        assert a["gears"] == b["gears"]
+        assert a["gears"] == b["gears"]                 # one worker elsewhere, the LocalCluster's numbers
     finally:
         for p in (worker, sched):
             if p is not None:
