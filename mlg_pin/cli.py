@@ -513,15 +513,14 @@ if __name__ == "__main__":
 
 
 def cmd_tolerance(args):
-    """The distribution of the critical unlock force, its angle, theta_ov0 and the locked band
-    over toleranced gears, on a Dask cluster.
+    """Tolerance study: F_uc, its angle, theta_ov0 and the locked band over toleranced gears, on Dask.
 
     SPEC.toml names the toleranced parameters (any <mlg:parameter>, geometric ones included) with
     a law about the nominal value (normal with a sigma, a drawing tolerance +-t read as +-3 sigma,
     uniform within bounds; examples/tolerance_spec.toml) and the outputs.  --samples N points of a
     scrambled Sobol (or Latin hypercube) sequence seeded by --seed, plus Saltelli's design of the
-    spec's sobol_samples for the Sobol indices (0 turns them off).  Runs on an embedded LocalCluster (one worker per
-    core, --workers to choose) or on --scheduler tcp://HOST:8786.  Chunks are kept in
+    spec's sobol_samples for the Sobol indices (0 turns them off).  Runs on an embedded
+    LocalCluster (one worker per core, --workers to choose) or on --scheduler tcp://HOST:8786.  Chunks are kept in
     DIR/.mlg-tolerance: the same command after an interruption resumes where it stopped.  Writes
     DIR/tolerance.json (every number), tolerance_histograms.png and tolerance_tornado.png."""
     import os
@@ -561,8 +560,7 @@ register("tolerance", cmd_tolerance,
 
 
 def cmd_map(args):
-    """The critical unlock force and theta_ov0 over a grid of two parameters (the paper's
-    optimization landscape), on the tolerance study's Dask engine.
+    """Map F_uc and theta_ov0 over a grid of two parameters (the optimization landscape), on Dask.
 
     --param NAME=LOW:HIGH:POINTS twice (values as for --set: SI or with a unit), the other
     parameters at the file's values (or --set).  Draws F_uc with theta_ov0's contours, the file's
