@@ -168,18 +168,23 @@ def reference(tmp_path_factory):
     return args, json.loads((d / "ref" / "tolerance.json").read_text())
 
 
+def _start_until(args, out, chunks: int):
+    """`mlg tolerance ARGS --out OUT` started in the background, returned once ``chunks`` chunk
+    files are on disk (or it ended, or 120 s passed): (the process, its chunk folder)."""
+    proc = subprocess.Popen([MLG, "tolerance", *args, "--out", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    state = out / ".mlg-tolerance"
+    t0 = time.time()
+    while time.time() - t0 < 120 and proc.poll() is None and len(list(state.glob("chunk_*.npz"))) < chunks:
+        time.sleep(0.2)
+    return proc, state
+
+
 def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path, reference):
     """A killed run, a killed worker and Ctrl-C: each ends with the uninterrupted run's numbers."""
     args, b = reference
     out = tmp_path / "killed"
-    proc = subprocess.Popen([MLG, "tolerance", *args, "--out", str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    state = out / ".mlg-tolerance"
-    t0 = time.time()
-    while time.time() - t0 < 120:
-        if len(list(state.glob("chunk_*.npz"))) >= 3 or proc.poll() is not None:
-            break
-        time.sleep(0.2)
+    proc, state = _start_until(args, out, chunks=3)
     assert proc.poll() is None, "the run ended before it could be killed"
     os.kill(proc.pid, signal.SIGKILL)                 # a killed run: no cleanup of its own
     proc.wait()
@@ -198,12 +203,7 @@ def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path,
     assert a["statistics"] == b["statistics"] and a["answer"] == b["answer"]
     # a worker killed mid-run: Dask reruns its chunk elsewhere, the run ends with the same numbers
     out = tmp_path / "worker_killed"
-    proc = subprocess.Popen([MLG, "tolerance", *args, "--out", str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
-    state = out / ".mlg-tolerance"
-    t0 = time.time()
-    while time.time() - t0 < 120 and proc.poll() is None and len(list(state.glob("chunk_*.npz"))) < 2:
-        time.sleep(0.2)
+    proc, state = _start_until(args, out, chunks=2)
     workers = [int(line.split()[0]) for line in _alive_children(proc.pid) if "spawn_main" in line]
     assert workers and proc.poll() is None, (_alive_children(proc.pid), proc.poll(), list(state.glob("*")))
     os.kill(workers[0], signal.SIGKILL)
@@ -212,12 +212,7 @@ def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path,
     assert c["gears"] == b["gears"] and c["chunks"]["reused"] == 0
     # Ctrl-C: the run ends at once (exit 130, its workers gone, no tolerance.json), then resumes
     out = tmp_path / "interrupted"
-    proc = subprocess.Popen([MLG, "tolerance", *args, "--out", str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
-    state = out / ".mlg-tolerance"
-    t0 = time.time()
-    while time.time() - t0 < 120 and proc.poll() is None and len(list(state.glob("chunk_*.npz"))) < 2:
-        time.sleep(0.2)
+    proc, state = _start_until(args, out, chunks=2)
     os.kill(proc.pid, signal.SIGINT)
     t0 = time.time()
     assert proc.wait(timeout=30) == 130 and time.time() - t0 < 10
