@@ -107,15 +107,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: ``--set name=value`` (repeatable); pass to ``register`` for commands that take parameters
 SET = arg("--set", metavar="NAME=VALUE", action="append", default=[],
-          help="override a parameter (repeatable). Plain numbers are SI (m, N, N/m, N*m, rad); "
-               f"or add a unit: {units.WRITTEN}. Example: --set k=6kN/m --set stop_angle=-8deg")
+          help="override a parameter (repeatable). A bare number is in the unit the file declares for it "
+               f"(mlg info lists them: m, N, N/m, N*m, deg for the angles); or add a unit: {units.WRITTEN}. "
+               "Example: --set k=6kN/m --set stop_angle=-8deg")
 
 
 def parse_overrides(items, gear) -> dict[str, float]:
     """``["name=value", ...]`` -> ``{name: SI value}`` for ``gear.parameter_vector(**d)``.
 
-    A value is a plain SI number, or a number with a unit of ``mlg_pin.units`` that must fit the
-    parameter's unit.  Raises ``ParameterError`` with one line naming the problem."""
+    A bare number is in the unit the file declares for the parameter (``stop_angle=-8`` is -8 deg
+    where the file writes it in degrees), or a number with a unit of ``mlg_pin.units`` of its
+    dimension (``units.parse_in_unit``).  Raises ``ParameterError`` with one line naming the problem."""
     out: dict[str, float] = {}
     for item in items or ():
         if "=" not in item:
@@ -129,14 +131,16 @@ def parse_overrides(items, gear) -> dict[str, float]:
             raise ParameterError(f"parameter '{name}' is set twice")
         if not text.strip():
             raise ParameterError(f"--set {name}=: missing value")
-        si = gear.description.parameters[name].si_unit
+        unit = gear.description.parameters[name].unit
+        si = units.UNITS[unit][1]
         try:
-            value, unit = units.split_number(text)
-            if unit and units.si_unit(unit) != si:
-                raise ParameterError(f"--set {name}={text}: '{name}' is in {si}, not {units.si_unit(unit)}")
-            out[name] = units.parse_quantity(text, si)
+            written = units.split_number(text)[1]
+            if written and units.si_unit(written) != si:
+                raise ParameterError(f"--set {name}={text}: '{name}' is in {si}, not {units.si_unit(written)}")
+            out[name] = units.parse_in_unit(text, unit)
         except units.UnitError as exc:
-            raise ParameterError(f"--set {name}={text}: {exc} (SI, or with a unit: {units.WRITTEN})") from None
+            raise ParameterError(f"--set {name}={text}: {exc} (a bare number is in {unit}, the file's unit; "
+                                 f"or add a unit: {units.WRITTEN})") from None
     return out
 
 
@@ -199,10 +203,23 @@ def xacro_args(args) -> dict[str, str] | None:
 
 
 def load_gear(args):
-    """(gear, p) from ``--urdf`` (and ``--arg``) and ``--set`` (if the command has it)."""
+    """(gear, p) from ``--urdf`` (and ``--arg``) and ``--set`` (if the command has it); each value
+    given is echoed in its unit.  A ``--set`` of a geometric parameter that is an arg of the
+    gear's xacro source builds the gear from that source (the gear ``--arg`` builds)."""
     from .model import Gear
+    from .model.xacro_source import overrides_as_args
     gear = Gear.load(args.urdf, xacro_args=xacro_args(args))
-    p = gear.parameter_vector(**parse_overrides(getattr(args, "set", None), gear))
+    over = parse_overrides(getattr(args, "set", None), gear)
+    routed = overrides_as_args(gear.description, over)
+    if routed is not None:
+        path, xargs, rest = routed
+        gear = Gear.load(path, xacro_args=xargs)
+        over = {n: v for n, v in over.items() if n in rest}
+        echo = {n: v for n, v in parse_overrides(getattr(args, "set", None), gear).items()}
+    else:
+        echo = over
+    p = gear.parameter_vector(**over)
+    args.values_read = _echo_values(gear, echo, getattr(args, "xacro_arg", None))
     return gear, p
 
 
@@ -421,7 +438,13 @@ def cmd_check(args):
     (theta_ov0); the paper model (a WARN: the exact model runs without it).  Exit code 0 if all
     pass, else 2 with the first failure's cause."""
     from .report.check import check_gear
-    check_gear(lambda: load_gear(args), args.urdf, xacro_args(args))
+
+    def load():
+        gear, p = load_gear(args)
+        if args.values_read:                       # the values as read, in their units, first
+            print(args.values_read, flush=True)
+        return gear, p
+    check_gear(load, args.urdf, xacro_args(args))
 
 
 # ----------------------------------------------------------------------------- main
@@ -600,3 +623,19 @@ register("map", cmd_map, SET,
              help="an existing Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: an embedded LocalCluster)"),
          arg("--workers", type=int, default=None, metavar="N", help="LocalCluster workers (default: one per core)"),
          arg("--quiet", action="store_true", help="no progress bar"))
+
+
+# ----------------------------------------------------------------------------- units (echo of values)
+def _echo_values(gear, overrides, xacro_items) -> str:
+    """What each --set / --arg value was read as, in the unit a bare number means there
+    (``set: side_stay_plane_angle = 1 deg``), for the commands that echo it (``mlg check``)."""
+    from .model.xacro_source import echo_args
+    lines = []
+    parts = [f"{n} = {units.show_in_unit(v, gear.description.parameters[n].unit)}" for n, v in overrides.items()]
+    if parts:
+        lines.append("set: " + ", ".join(parts))
+    if xacro_items:
+        line = echo_args(gear.description)
+        if line:
+            lines.append("xacro args: " + line)
+    return "\n".join(lines)

@@ -3,6 +3,11 @@
 Inside mlg-pin everything is SI (m, N, N/m, N*m, rad).  A value written with a unit is converted
 once, at the edge (the URDF's ``unit="deg"``, the command line's ``--set stop_angle=-8deg``), with
 ``to_si``; reports convert back with ``DISPLAY`` (kN, kN*m, deg, mm).
+
+One convention at the edge (``parse_in_unit``): every value a user writes (``--set``, ``--arg``,
+bounds, grid axes, xacro args) takes a unit the same way, and a bare number means the unit the
+file declares for that quantity (a ``<mlg:parameter unit>``, a xacro ``<xacro:arg_unit>``): an
+angle declared in degrees takes degrees.
 """
 from __future__ import annotations
 
@@ -18,6 +23,7 @@ UNITS = {
     "kN*m": (1e3, "N*m"), "kNm": (1e3, "N*m"), "kN.m": (1e3, "N*m"),
     "rad": (1.0, "rad"), "deg": (math.pi / 180.0, "rad"),     # = DEG
     "kg": (1.0, "kg"),
+    "m/s^2": (1.0, "m/s^2"),
     "1": (1.0, "1"),
 }
 
@@ -31,7 +37,8 @@ WRITTEN = ", ".join(u for u in UNITS if u not in ("1", "Nm", "N.m", "kNm", "kN.m
 #: one degree in radians
 DEG = math.pi / 180.0
 
-_NUMBER = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(\S*)\s*$")
+# a unit starts with a letter: '0_3' or '1,5' is not a number followed by a unit '_3'
+_NUMBER = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*((?:[A-Za-z]\S*)?)\s*$")
 
 
 class UnitError(ValueError):
@@ -82,6 +89,27 @@ def parse_quantity(text: str, expected_si: str) -> float:
     if expected_si == "rad" and abs(value) > 2 * math.pi:
         raise UnitError(f"'{text.strip()}': plain numbers are SI (rad); write {text.strip()}deg for degrees")
     return value
+
+
+def parse_in_unit(text: str, unit: str) -> float:
+    """A value as a user writes one for a quantity the file declares in ``unit`` (``'deg'`` for an
+    angle written in degrees, ``'m'``, ``'N/m'``...), as SI: the one convention of the command
+    line and of xacro args.  A bare number is in ``unit`` (``side_stay_plane_angle=1`` is 1 deg
+    where the file declares degrees); a number with a unit is converted, and must be of the
+    same dimension.  ``UnitError`` naming the value otherwise."""
+    value, written = split_number(text)
+    want = si_unit(unit)
+    if written:
+        if si_unit(written) != want:
+            raise UnitError(f"'{text.strip()}' is in {si_unit(written)}, not {want}")
+        return to_si(value, written)
+    return to_si(value, unit)
+
+
+def show_in_unit(value_si: float, unit: str) -> str:
+    """An SI value in the unit the file declares, labelled: ``'1 deg'``, ``'6000 N/m'``."""
+    v = from_si(value_si, unit)
+    return f"{v:.6g}" if unit == "1" else f"{v:.6g} {unit}"
 
 
 def show_si(value: float, si: str) -> str:

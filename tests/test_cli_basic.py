@@ -120,11 +120,14 @@ def test_parse_overrides_units(gear):
                      ("k=abc", "'abc' is not a number"), ("k6000", "expects NAME=VALUE"),
                      ("k=", "missing value"), ("k=inf", "not a number"), ("k=nan", "not a number"),
                      ("k=3deg", "'k' is in N/m, not rad"), ("k=3furlongs", "unknown unit 'furlongs'"),
-                     ("stop_angle=-10", "write -10deg for degrees")]:
+                     ("k=1_000", "'1_000' is not a number")]:
         with pytest.raises(ParameterError, match=re.escape(msg)):
             cli.parse_overrides([bad], gear)
     with pytest.raises(ParameterError, match="set twice"):
         cli.parse_overrides(["k=1", "k=2"], gear)
+    # a bare number is in the file's unit: stop_angle is written in degrees (it was refused as
+    # "plain numbers are SI (rad)"; one convention now, issue 19 finding 5)
+    assert cli.parse_overrides(["stop_angle=-10"], gear)["stop_angle"] == pytest.approx(math.radians(-10))
 
 
 @pytest.mark.parametrize("case", ["malformed", "missing", "unknown_parameter", "not_a_number",

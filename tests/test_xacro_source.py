@@ -92,7 +92,9 @@ def test_h_on_ob_makes_the_lock_link_loop_exactly_planar():
     ({"l44": "0.3"}, "unknown xacro arg l44"),
     ({"l4": "abc"}, "l4:='abc' is not a number"),
     ({"H_on_OB": "maybe"}, "is not true or false"),
-    ({"l4": "2.0"}, "lock links cannot be assembled"),
+    # (l4 = 2.0, whose lock links cannot reach in the xacro's zero pose, is built with loop H open
+    # and refused by mlg check on both routes: tests/test_units.py)
+    ({"l4": "-2.0"}, "l4:='-2.0' is out of its range (> 0 m"),
 ])
 def test_bad_args_are_one_line_naming_the_file(args, words):
     for load in (lambda: expand(XACRO, args), lambda: Gear.load(XACRO, xacro_args=args)):
@@ -103,8 +105,11 @@ def test_bad_args_are_one_line_naming_the_file(args, words):
 
 
 def test_xacro_args_on_a_plain_urdf_are_refused():
-    with pytest.raises(GearFileError, match="not a .xacro"):
-        load_description(URDF, {"l4": "0.33"})
+    # (the bundled URDF is no longer "a plain URDF": its args apply to its xacro source, which
+    # tests/test_units.py checks; a URDF without a known source is still refused, saying what to do)
+    plain = os.path.join(os.path.dirname(URDF), "planar_overcentre.urdf")
+    with pytest.raises(GearFileError, match="not a .xacro: give its xacro source instead"):
+        load_description(plain, {"l4": "0.33"})
 
 
 def test_loading_the_xacro_equals_loading_the_urdf():
@@ -143,7 +148,8 @@ def test_mlg_takes_the_xacro_source_and_its_args_from_the_command_line(capsys):
     assert np.linalg.norm(placement.translation) == pytest.approx(0.3284, abs=1e-12)
     assert isinstance(placement, pin.SE3)
     for argv in (["info", "--urdf", src, "--arg", "l4"], ["info", "--urdf", src, "--arg", "l4=1", "--arg", "l4=2"],
-                 ["info", "--urdf", src, "--arg", "nope=1"], ["info", "--arg", "l4=0.3"]):
+                 ["info", "--urdf", src, "--arg", "nope=1"], ["info", "--urdf", os.path.join(os.path.dirname(URDF), "planar_overcentre.urdf"),
+                  "--arg", "l4=0.3"]):
         assert cli.main(argv) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("mlg: error: "), (argv, err)

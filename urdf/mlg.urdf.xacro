@@ -39,57 +39,63 @@
 -->
 <robot name="main_landing_gear" xmlns:mlg="urn:mlg-pin" xmlns:xacro="http://www.ros.org/wiki/xacro">
   <!-- xacro-only comments (those right above a xacro element) do not reach the generated URDF. -->
+  <!-- xacro:arg_unit declares, beside each numeric arg, the unit a bare number of it is in and
+       its physical range (low/high inclusive, above exclusive); mlg-pin reads it (a value with a
+       unit, such as l4:=328.4mm, is converted to it; a value outside the range is refused), and it
+       writes nothing into the URDF.  Hard points and offsets within 100 m of O; angles within
+       +-180 deg; lengths and masses > 0. -->
+  <xacro:macro name="arg_unit" params="arg unit low:=none high:=none above:=none"/>
   <!-- ===== Table 1 (Yin et al. 2017): SI units, beta24 and the paper-frame angles in degrees ===== -->
   <!-- O: where the three rotation axes cross (the world origin in the paper's frame). -->
-  <xacro:arg name="O_x" default="0"/>
-  <xacro:arg name="O_y" default="0"/>
-  <xacro:arg name="O_z" default="0"/>
-  <xacro:arg name="A_x" default="0.1531"/>
-  <xacro:arg name="A_y" default="1.2078"/>
-  <xacro:arg name="A_z" default="0.2933"/>
-  <xacro:arg name="B_x" default="-0.6717"/>
-  <xacro:arg name="B_y" default="0.1318"/>
-  <xacro:arg name="B_z" default="1.6257"/>
+  <xacro:arg name="O_x" default="0"/> <xacro:arg_unit arg="O_x" unit="m" low="-100" high="100"/>
+  <xacro:arg name="O_y" default="0"/> <xacro:arg_unit arg="O_y" unit="m" low="-100" high="100"/>
+  <xacro:arg name="O_z" default="0"/> <xacro:arg_unit arg="O_z" unit="m" low="-100" high="100"/>
+  <xacro:arg name="A_x" default="0.1531"/> <xacro:arg_unit arg="A_x" unit="m" low="-100" high="100"/>
+  <xacro:arg name="A_y" default="1.2078"/> <xacro:arg_unit arg="A_y" unit="m" low="-100" high="100"/>
+  <xacro:arg name="A_z" default="0.2933"/> <xacro:arg_unit arg="A_z" unit="m" low="-100" high="100"/>
+  <xacro:arg name="B_x" default="-0.6717"/> <xacro:arg_unit arg="B_x" unit="m" low="-100" high="100"/>
+  <xacro:arg name="B_y" default="0.1318"/> <xacro:arg_unit arg="B_y" unit="m" low="-100" high="100"/>
+  <xacro:arg name="B_z" default="1.6257"/> <xacro:arg_unit arg="B_z" unit="m" low="-100" high="100"/>
   <!-- F: Table 1's name for the lock-link point H on the strut (theta1 = 0). -->
-  <xacro:arg name="F_x" default="-0.1132"/>
-  <xacro:arg name="F_y" default="0.0222"/>
-  <xacro:arg name="F_z" default="0.2739"/>
+  <xacro:arg name="F_x" default="-0.1132"/> <xacro:arg_unit arg="F_x" unit="m" low="-100" high="100"/>
+  <xacro:arg name="F_y" default="0.0222"/> <xacro:arg_unit arg="F_y" unit="m" low="-100" high="100"/>
+  <xacro:arg name="F_z" default="0.2739"/> <xacro:arg_unit arg="F_z" unit="m" low="-100" high="100"/>
   <!-- H_on_OB: false uses F as printed, 2.7e-5 m off the plane OAB (the bundled gear's reading
        since before this source: its results are those of the 7-digit file); true puts H at the
        point of the line OB nearest to F, so that the planar H loop holds exactly (its dropped
        component is round-off instead of up to 5.6e-5 m; results move by up to 3e-4 relative) -->
   <xacro:arg name="H_on_OB" default="false"/>
-  <xacro:arg name="C" default="0.7971"/>
-  <xacro:arg name="l1" default="1.9224"/>
-  <xacro:arg name="l2" default="0.7575"/>
-  <xacro:arg name="l3" default="1.1434"/>
-  <xacro:arg name="l4" default="0.3184"/>
-  <xacro:arg name="l5" default="0.5115"/>
-  <xacro:arg name="l24" default="0.3717"/>
-  <xacro:arg name="beta24" default="18.37"/>
-  <xacro:arg name="m1" default="1300.278"/>
-  <xacro:arg name="m2" default="73.197"/>
-  <xacro:arg name="m3" default="69.296"/>
-  <xacro:arg name="m4" default="10.492"/>
-  <xacro:arg name="m5" default="7.788"/>
-  <xacro:arg name="k" default="6000"/>
-  <xacro:arg name="l_u" default="0.34"/>
-  <xacro:arg name="s_u" default="0.2"/>
-  <xacro:arg name="s_l" default="0.225"/>
-  <xacro:arg name="u_u" default="0.1"/>
-  <xacro:arg name="u_l" default="0.03"/>
-  <xacro:arg name="alpha_gl" default="-10.35"/>
-  <xacro:arg name="beta_gl" default="25.01"/>
-  <xacro:arg name="gamma_gl" default="7.75"/>
+  <xacro:arg name="C" default="0.7971"/> <xacro:arg_unit arg="C" unit="m" low="-100" high="100"/>
+  <xacro:arg name="l1" default="1.9224"/> <xacro:arg_unit arg="l1" unit="m" low="0" high="100"/>
+  <xacro:arg name="l2" default="0.7575"/> <xacro:arg_unit arg="l2" unit="m" above="0"/>
+  <xacro:arg name="l3" default="1.1434"/> <xacro:arg_unit arg="l3" unit="m" above="0"/>
+  <xacro:arg name="l4" default="0.3184"/> <xacro:arg_unit arg="l4" unit="m" above="0"/>
+  <xacro:arg name="l5" default="0.5115"/> <xacro:arg_unit arg="l5" unit="m" above="0"/>
+  <xacro:arg name="l24" default="0.3717"/> <xacro:arg_unit arg="l24" unit="m" above="0"/>
+  <xacro:arg name="beta24" default="18.37"/> <xacro:arg_unit arg="beta24" unit="deg" low="-180" high="180"/>
+  <xacro:arg name="m1" default="1300.278"/> <xacro:arg_unit arg="m1" unit="kg" above="0"/>
+  <xacro:arg name="m2" default="73.197"/> <xacro:arg_unit arg="m2" unit="kg" above="0"/>
+  <xacro:arg name="m3" default="69.296"/> <xacro:arg_unit arg="m3" unit="kg" above="0"/>
+  <xacro:arg name="m4" default="10.492"/> <xacro:arg_unit arg="m4" unit="kg" above="0"/>
+  <xacro:arg name="m5" default="7.788"/> <xacro:arg_unit arg="m5" unit="kg" above="0"/>
+  <xacro:arg name="k" default="6000"/> <xacro:arg_unit arg="k" unit="N/m" low="0"/>
+  <xacro:arg name="l_u" default="0.34"/> <xacro:arg_unit arg="l_u" unit="m" above="0"/>
+  <xacro:arg name="s_u" default="0.2"/> <xacro:arg_unit arg="s_u" unit="m" low="-100" high="100"/>
+  <xacro:arg name="s_l" default="0.225"/> <xacro:arg_unit arg="s_l" unit="m" low="-100" high="100"/>
+  <xacro:arg name="u_u" default="0.1"/> <xacro:arg_unit arg="u_u" unit="m" low="-100" high="100"/>
+  <xacro:arg name="u_l" default="0.03"/> <xacro:arg_unit arg="u_l" unit="m" low="-100" high="100"/>
+  <xacro:arg name="alpha_gl" default="-10.35"/> <xacro:arg_unit arg="alpha_gl" unit="deg" low="-180" high="180"/>
+  <xacro:arg name="beta_gl" default="25.01"/> <xacro:arg_unit arg="beta_gl" unit="deg" low="-180" high="180"/>
+  <xacro:arg name="gamma_gl" default="7.75"/> <xacro:arg_unit arg="gamma_gl" unit="deg" low="-180" high="180"/>
   <!-- not Table 1: the loads of an evaluation (overridable per run), the assumed stop and up-lock angles (deg), gravity -->
-  <xacro:arg name="F_u" default="0"/>
-  <xacro:arg name="M_act" default="0"/>
-  <xacro:arg name="stop_angle" default="-10"/>
-  <xacro:arg name="theta1_retracted" default="60"/>
-  <xacro:arg name="g" default="9.81"/>
+  <xacro:arg name="F_u" default="0"/> <xacro:arg_unit arg="F_u" unit="N"/>
+  <xacro:arg name="M_act" default="0"/> <xacro:arg_unit arg="M_act" unit="N*m"/>
+  <xacro:arg name="stop_angle" default="-10"/> <xacro:arg_unit arg="stop_angle" unit="deg" low="-180" high="180"/>
+  <xacro:arg name="theta1_retracted" default="60"/> <xacro:arg_unit arg="theta1_retracted" unit="deg" low="-180" high="180"/>
+  <xacro:arg name="g" default="9.81"/> <xacro:arg_unit arg="g" unit="m/s^2" low="0"/>
   <!-- not Table 1: the side-stay plane angle (deg), a turn of B and F about the line OA (right-handed
        about O -> A), so that the side-stay plane OAB turns about OA; 0 is Table 1's gear -->
-  <xacro:arg name="side_stay_plane_angle" default="0"/>
+  <xacro:arg name="side_stay_plane_angle" default="0"/> <xacro:arg_unit arg="side_stay_plane_angle" unit="deg" low="-180" high="180"/>
 
   <!-- the args as numbers (xacro reads "$(arg x)" as a number literal) -->
   <xacro:property name="O" value="${[float(xacro.arg('O_x')), float(xacro.arg('O_y')), float(xacro.arg('O_z'))]}"/>
@@ -152,12 +158,17 @@
   <xacro:property name="w" value="${[dph[0] / lph, dph[1] / lph, dph[2] / lph]}"/>
   <!-- lock knee E = P + aE w + hE unit(n x w): the circle-circle intersection in the plane, the
        "below over-centre" one of its two solutions (unit(): w is off the plane when H is) -->
-  <!-- the lock links must reach from P to H: refuse a geometry that cannot be assembled -->
-  <xacro:if value="${lph &gt; l4 + l5 or lph &lt; fabs(l4 - l5)}">
-    <assembly_check error="${xacro.fatal('the lock links cannot be assembled: |PH| = %.6f m, l4 = %s m, l5 = %s m (need |l4 - l5| &lt;= |PH| &lt;= l4 + l5)' % (lph, l4, l5))}"/>
-  </xacro:if>
-  <xacro:property name="aE" value="${(l4**2 - l5**2 + lph**2) / (2*lph)}"/>
-  <xacro:property name="hE" value="${sqrt(l4**2 - aE**2)}"/>
+  <!-- Lock links that cannot reach from P to H here (|PH| > l4 + l5, or < |l4 - l5|) are written
+       in the nearest pose: straight (or folded) along PH, with loop H open by the difference.
+       That is not "cannot be assembled": at theta1 = 0 the side-stay is 2e-5 m short of straight
+       (|AB| < l2 + l3), so a fraction of a degree of side-stay fold changes |PH| by millimetres,
+       and the loops may close away from this zero pose.  mlg-pin decides, as for the same gear
+       reached through a parameter override (the loop-closing checks of `mlg check`); the open loop's gap is
+       reported there. -->
+  <xacro:property name="closed" value="${fabs(l4 - l5) &lt;= lph &lt;= l4 + l5}"/>
+  <xacro:property name="aE0" value="${(l4**2 - l5**2 + lph**2) / (2*lph)}"/>
+  <xacro:property name="aE" value="${aE0 if closed else (l4 if aE0 &gt; 0 else -l4)}"/>
+  <xacro:property name="hE" value="${sqrt(l4**2 - aE**2) if closed else 0.0}"/>
   <xacro:property name="nw" value="${[n[1]*w[2] - n[2]*w[1], n[2]*w[0] - n[0]*w[2], n[0]*w[1] - n[1]*w[0]]}"/>
   <xacro:property name="lnw" value="${sqrt(nw[0]**2 + nw[1]**2 + nw[2]**2)}"/>
   <xacro:property name="nxw" value="${[nw[0] / lnw, nw[1] / lnw, nw[2] / lnw]}"/>
@@ -165,7 +176,10 @@
   <xacro:property name="pe" value="${[aE*w[0] + hE*nxw[0], aE*w[1] + hE*nxw[1], aE*w[2] + hE*nxw[2]]}"/>
   <xacro:property name="eh" value="${[dph[0] - pe[0], dph[1] - pe[1], dph[2] - pe[2]]}"/>
   <xacro:property name="e4" value="${[pe[0] / l4, pe[1] / l4, pe[2] / l4]}"/>
-  <xacro:property name="e5" value="${[eh[0] / l5, eh[1] / l5, eh[2] / l5]}"/>
+  <xacro:property name="leh" value="${l5 if closed else sqrt(eh[0]**2 + eh[1]**2 + eh[2]**2)}"/>
+  <xacro:property name="e5" value="${[eh[0] / leh, eh[1] / leh, eh[2] / leh]}"/>
+  <!-- the upper lock link's end at H: eh when the loop closes, else l5 along eh (loop H open) -->
+  <xacro:property name="h5" value="${eh if closed else [l5*e5[0], l5*e5[1], l5*e5[2]]}"/>
   <!-- strut brackets: from the strut axis (X = -C) to B and to H, horizontal -->
   <xacro:property name="bb" value="${[b[0] + C, b[1], 0.0]}"/>
   <xacro:property name="lbb" value="${sqrt(bb[0]**2 + bb[1]**2)}"/>
@@ -333,7 +347,7 @@
   <!-- H: universal joint, upper lock link to strut.  Only its two in-plane components are kept:
        the component along the lock knee's axis is implied by B (H lies on OB, in the plane). -->
   <loop_joint name="H" type="spherical" mlg:redundant_axis_of="lock_knee">
-    <link1 link="lock_link_upper" xyz="${eh[0]} ${eh[1]} ${eh[2]}" rpy="0 0 0"/>
+    <link1 link="lock_link_upper" xyz="${h5[0]} ${h5[1]} ${h5[2]}" rpy="0 0 0"/>
     <link2 link="strut" xyz="${h[0]} ${h[1]} ${h[2]}" rpy="0 0 0"/>
   </loop_joint>
 

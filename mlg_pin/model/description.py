@@ -362,20 +362,32 @@ def _req(e: ET.Element, attr: str, what: str) -> str:
 def load_description(path: str | os.PathLike, xacro_args: dict[str, str] | None = None) -> GearDescription:
     """Parse ``path`` (a gear URDF, or its ``.xacro`` source expanded with ``xacro_args``) with its
     extension elements; raise GearFileError on any problem."""
-    from .xacro_source import expand, is_xacro
+    from .xacro_source import bundled_xacro, expand, is_xacro, normalize_args
 
     path = os.fspath(path)
+    if xacro_args is not None and not isinstance(xacro_args, dict):
+        raise GearFileError(f"{path}: xacro_args must be a dict of name -> value (e.g. {{'l4': '0.3284'}}), "
+                            f"not a {type(xacro_args).__name__}")
+    if xacro_args and not is_xacro(path):
+        # the bundled URDF is generated from the bundled xacro: its args apply to that source
+        if _same_file(path, _bundled_urdf()) and os.path.exists(bundled_xacro()):
+            path = bundled_xacro()
+        else:
+            raise GearFileError(
+                f"{path}: xacro args given ({', '.join(sorted(map(str, xacro_args)))}) but the file is not a "
+                f".xacro: give its xacro source instead (--urdf SRC.xacro; the bundled gear's is "
+                f"{bundled_xacro()}), or set the URDF's parameters with --set NAME=VALUE "
+                f"(gear.parameter_vector(NAME=...))")
     try:
         with open(path, "rb") as f:
             raw = f.read()
     except OSError as exc:
         raise GearFileError(f"cannot read URDF '{path}': {exc.strerror}") from None
-    args = {str(k): str(v) for k, v in (xacro_args or {}).items()}
     if is_xacro(path):
+        args = normalize_args(path, xacro_args)          # what xacro gets is what provenance records
         xml = expand(path, args)
-    elif args:
-        raise GearFileError(f"{path}: xacro args given ({', '.join(sorted(args))}) but the file is not a .xacro")
     else:
+        args = {}
         try:
             xml = raw.decode("utf-8")
         except UnicodeDecodeError as exc:
@@ -384,6 +396,18 @@ def load_description(path: str | os.PathLike, xacro_args: dict[str, str] | None 
     desc = parse_description(xml, path)
     desc.source_path, desc.xacro_args, desc.sha256 = path, args, hashlib.sha256(raw).hexdigest()
     return desc
+
+
+def _bundled_urdf() -> str:
+    from .exact import bundled_urdf
+    return bundled_urdf()
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
 
 
 def parse_description(xml: str, path: str = "<string>") -> GearDescription:

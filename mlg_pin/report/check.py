@@ -232,7 +232,7 @@ _PAPER_TAIL = " (the exact model still runs)"
 def _paper(gear, p, ctx):
     from ..model import PaperModel
     try:
-        PaperModel.load(ctx["path"], xacro_args=ctx["xacro_args"])
+        PaperModel.load(ctx["path"], xacro_args=ctx["xacro_args"]).at(ctx["p"])
     except GearError as exc:
         return Check("the paper model can be built", "WARN", "-",
                      f"{' '.join(str(exc).split())}{_PAPER_TAIL}")
@@ -251,7 +251,13 @@ _NAMES = {_geometry: "hard points and lengths", _zero_pose: "loops close in the 
 def run_checks(gear, p, path=None, xacro_args=None) -> list[Check]:
     """Every check of ``mlg check`` on a loaded gear at the parameters p (SI).  A check whose
     preconditions failed is SKIP; a GearError inside a check is its FAIL, with that line."""
-    ctx = {"path": path, "xacro_args": xacro_args}
+    ctx = {"path": path, "xacro_args": xacro_args, "p": p}
+    # the gear at p's geometry: a geometric --set (l4, a deflection) is checked as the gear it
+    # builds, the same gear and the same checks as the xacro arg of the same quantity
+    try:
+        gear = gear.at(p)
+    except GearError as exc:
+        return [Check("the gear builds at the parameters set", "FAIL", "-", " ".join(str(exc).split()))]
     out = []
     failed = False
     for fn in CHECKS:
