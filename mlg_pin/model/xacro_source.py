@@ -149,7 +149,9 @@ def normalize_arg(decl: ArgDeclaration, text, path: str = "<xacro>") -> str:
     unit = decl.unit
     try:
         number, written = units.split_number(value)
-    except units.UnitError:
+    except units.UnitError as exc:
+        if "floating-point range" in str(exc):                   # 1e400
+            raise GearFileError(f"{what} is out of the floating-point range") from None
         raise GearFileError(f"{what} is not a number (default {decl.default}"
                             f"{' ' + unit if unit and unit != '1' else ''})") from None
     if written:

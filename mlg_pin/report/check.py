@@ -251,6 +251,11 @@ _NAMES = {_geometry: "hard points and lengths", _zero_pose: "loops close in the 
 def run_checks(gear, p, path=None, xacro_args=None) -> list[Check]:
     """Every check of ``mlg check`` on a loaded gear at the parameters p (SI).  A check whose
     preconditions failed is SKIP; a GearError inside a check is its FAIL, with that line."""
+    # the paper model is built from the file the gear was built from (a --set routed to the xacro
+    # source is an arg of it there), falling back on what the caller names
+    root = getattr(gear, "root_description", None)
+    if root is not None and root.source_path:
+        path, xacro_args = root.source_path, dict(root.xacro_args) or None
     ctx = {"path": path, "xacro_args": xacro_args, "p": p}
     # the gear at p's geometry: a geometric --set (l4, a deflection) is checked as the gear it
     # builds, the same gear and the same checks as the xacro arg of the same quantity

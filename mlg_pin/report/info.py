@@ -105,7 +105,8 @@ def model_summary(gear, p: np.ndarray) -> str:
         r = getattr(roles, field)
         shown = r.parameter if r.parameter else (f"{r.constant:g} (constant)" if r.constant is not None else "(none)")
         out.append(f"  {r.what:<46} {shown}")
-    out.append(f"\nparameters ({len(gear.param_names)}):")
+    out.append(f"\nparameters ({len(gear.param_names)}; --set NAME=VALUE, a bare number in the unit shown "
+               f"first, or with a unit):")
     w = max(len(n) for n in gear.param_names)
     for i, name in enumerate(gear.param_names):
         prm = desc.parameters[name]
@@ -118,4 +119,32 @@ def model_summary(gear, p: np.ndarray) -> str:
         mn = "" if prm.minimum is None else (f"min {math.degrees(prm.minimum):g} deg" if prm.unit == "deg"
                                              else f"min {prm.minimum:g} {prm.si_unit}")
         out.append(f"  {name:<{w}}  {shown:<28}  {mn:<12}  {prm.description}{changed}")
+    out += xacro_args_summary(desc)
     return "\n".join(out)
+
+
+def xacro_args_summary(desc) -> list[str]:
+    """The lines listing the xacro args of the gear's source (its own .xacro, or the bundled
+    gear's for the bundled URDF): name, value (the default, or as set), unit, range."""
+    from ..model.xacro_source import _read, arg_declarations, source_of
+    src = source_of(desc)
+    if src is None:
+        return ["\nxacro args: none (the gear has no xacro source; --arg needs --urdf SRC.xacro)"]
+    path, set_args = src
+    try:
+        decls = arg_declarations(_read(path), path)
+    except GearError as exc:
+        return [f"\nxacro args: {' '.join(str(exc).split())}"]
+    out = [f"\nxacro args of {path} ({len(decls)}; --arg NAME=VALUE, a bare number in the unit shown, "
+           f"or with a unit):"]
+    w = max((len(n) for n in decls), default=1)
+    for d in decls.values():
+        value = set_args.get(d.name, d.default)
+        unit = "" if d.unit in (None, "1") else d.unit
+        kind = {"bool": "true/false", "text": "text"}.get(d.kind, "" if unit else "(no unit declared)")
+        rng = d.range_text()
+        shown = f"{value} {unit}".strip() if d.kind == "number" else f"{value}"
+        changed = "  [set]" if d.name in set_args else ""
+        default = "" if d.name not in set_args else f"  (default {d.default})"
+        out.append(f"  {d.name:<{w}}  {shown:<18}  {kind:<10}  {rng}{default}{changed}")
+    return out
