@@ -21,7 +21,7 @@ import pytest
 from mlg_pin import cli
 from mlg_pin.errors import GearFileError
 from mlg_pin.model import Gear, bundled_urdf
-from mlg_pin.model.xacro_source import arg_declarations, expand
+from mlg_pin.model.xacro_source import declared_args, expand
 
 URDF = bundled_urdf()
 XACRO = URDF + ".xacro"
@@ -46,7 +46,7 @@ def one_line_error(rc, out, err):
 
 # ----------------------------------------------------------------------------- the hand closure
 def _table1():
-    d = {n: a.default for n, a in arg_declarations(open(XACRO, encoding="utf-8").read()).items()}
+    d = declared_args(open(XACRO, encoding="utf-8").read())
     f = {k: float(v) for k, v in d.items() if k != "H_on_OB"}
     return (np.array([f["A_x"], f["A_y"], f["A_z"]]), np.array([f["B_x"], f["B_y"], f["B_z"]]),
             np.array([f["F_x"], f["F_y"], f["F_z"]]), f)
@@ -206,7 +206,7 @@ def test_info_lists_the_xacro_args_with_units_and_defaults():
     assert rc == 0
     section = out.split("\nxacro args of ", 1)[1]
     rows = {ln.split()[0]: ln for ln in section.splitlines()[1:] if ln.strip()}
-    assert set(rows) == set(arg_declarations(open(XACRO, encoding="utf-8").read()))
+    assert set(rows) == set(declared_args(open(XACRO, encoding="utf-8").read()))
     assert "0.3284 m" in rows["l4"] and "(default 0.3184)" in rows["l4"] and "[set]" in rows["l4"]
     assert "0 deg" in rows["side_stay_plane_angle"] and "-180 deg to 180 deg" in rows["side_stay_plane_angle"]
     assert "18.37 deg" in rows["beta24"] and "6000 N/m" in rows["k"] and "true/false" in rows["H_on_OB"]
