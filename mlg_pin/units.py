@@ -118,3 +118,25 @@ def show_si(value: float, si: str) -> str:
     if si == "rad":
         return f"{math.degrees(value):.6g} deg"
     return f"{value:.6g}" if si in ("1", "") else f"{value:.6g} {si}"
+
+
+#: the SI unit of the observables a gear's branches carry
+OBSERVABLE_UNITS = {"theta_ov": "rad", "theta1": "rad"}
+
+
+def branch_units(model, branch) -> dict[str, str]:
+    """The SI unit of every parameter and observable of a branch traced on ``model`` (a gear's
+    ``<mlg:parameter>`` units; theta_ov and theta1 in rad), for ``Branch.units``: a branch file
+    says what its numbers are in, whichever command wrote it.  Names the model does not know
+    keep the branch's own unit, or none."""
+    params = getattr(model, "description", None)
+    params = getattr(params, "parameters", {}) or {}
+    out = dict(getattr(branch, "units", {}) or {})
+    for name in list(branch.param_names) + list(branch.observables):
+        if name in out:
+            continue
+        if name in params:
+            out[name] = UNITS[params[name].unit][1]
+        elif name in OBSERVABLE_UNITS:
+            out[name] = OBSERVABLE_UNITS[name]
+    return out

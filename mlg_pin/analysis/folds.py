@@ -19,6 +19,8 @@ import numpy as np
 
 import continuation as cont
 
+from ..errors import GearError
+
 
 #: the paper's five unlock regions (Fig. 8), from the most to the least unlocked
 REGIONS = ("above_unlocked", "above_incomplete", "locked", "below_incomplete", "below_unlocked")
@@ -33,6 +35,51 @@ def piece_of(theta_ov: float, theta_s: float) -> str:
     return "locked"
 
 
+def _rad(v: float) -> str:
+    return f"{v:.6g} rad ({math.degrees(v):.4g} deg)"
+
+
+def labelled_repr(obj, fields: dict[str, str]) -> str:
+    """``Type(name=value unit, ...)`` for the result types: every number with its unit (SI; angles
+    in rad with degrees beside), the arrays left out (they are in ``x``, ``p``)."""
+    parts = []
+    for name, unit in fields.items():
+        v = getattr(obj, name)
+        if isinstance(v, (float, int)) and not isinstance(v, bool) and unit:
+            parts.append(f"{name}={_rad(v)}" if unit == "rad" else f"{name}={v:.6g} {unit}")
+        else:
+            parts.append(f"{name}={v!r}")
+    return f"{type(obj).__name__}({', '.join(parts)})"
+
+
+class MissingSensitivity(KeyError, GearError):
+    """A sensitivity asked for that the result does not hold (a KeyError, and the package's error:
+    one line saying why, naming ``gear.differentiating`` for a geometric parameter)."""
+
+    def __str__(self):
+        return str(self.args[0]) if self.args else ""
+
+
+class Sensitivities(dict):
+    """d(result)/d(parameter), by parameter name (per SI unit of the parameter: N per m, rad per
+    N/m...).  A name it lacks says why, naming the cure: a geometric parameter's column of dF/dp
+    is computed only for a model made with ``gear.differentiating([...])``."""
+
+    def __init__(self, values=(), geometric=(), what: str = "sensitivity"):
+        super().__init__(values)
+        self.geometric = tuple(geometric)
+        self.what = what
+
+    def __missing__(self, name):
+        if name in self.geometric:
+            raise MissingSensitivity(
+                f"no {self.what} for the geometric parameter '{name}': its column of dF/dp is computed only "
+                f"when asked for: critical_unlock(gear.differentiating([{name!r}]), p)")
+        raise MissingSensitivity(f"no {self.what} for '{name}': the result depends on "
+                                 f"{', '.join(self) or 'no parameter'}"
+                                 f"{' (geometric ones need gear.differentiating([...]))' if self.geometric else ''}")
+
+
 @dataclass(frozen=True)
 class Fold:
     """A fold (limit point) of the equilibria in the retraction moment at a fixed unlock force,
@@ -41,11 +88,11 @@ class Fold:
     ``kind``: "max" or "min" of the folding parameter along increasing theta_ov (a rising moment
     snaps past a "max").  ``stable_below``: the stable equilibria are those just below theta_ov
     (the stiffness changes from + to - as theta_ov rises through the fold), None if not known.
-    SI: N*m, N, rad."""
-    retraction_moment: float
-    unlock_force: float
-    theta_ov: float
-    theta1: float
+    SI: N*m, N, rad (``str()`` and ``repr()`` say so; ``as_dict`` puts the unit in each key)."""
+    retraction_moment: float        # M_act at the fold, N*m
+    unlock_force: float             # F_u, N
+    theta_ov: float                 # over-centre angle, rad
+    theta1: float                   # strut angle, rad
     piece: str = ""
     kind: str = ""
     stable_below: bool | None = None
@@ -58,6 +105,10 @@ class Fold:
         d.update(unlock_force_N=self.unlock_force, kind=self.kind)
         return d
 
+    def __repr__(self) -> str:
+        return labelled_repr(self, dict(retraction_moment="N*m", unlock_force="N", theta_ov="rad", theta1="rad",
+                                        piece="", kind="", stable_below=""))
+
     def __str__(self) -> str:
         return (f"fold ({self.kind or '?'}, {self.piece or '?'} piece) at M_act = {self.retraction_moment / 1e3:.4f} kN*m, "
                 f"F_u = {self.unlock_force / 1e3:.4f} kN: theta_ov = {math.degrees(self.theta_ov):.3f} deg, "
@@ -68,9 +119,11 @@ class Fold:
 class Cusp:
     """The cusp of the fold locus (Fig. 9): two folds merge, the critical unlock force.
 
-    ``sensitivity``: d F_uc / d q and ``angle_sensitivity``: d theta_ov,c / d q (rad per unit) for
-    every other parameter q the equilibrium depends on (implicit-function theorem on the cusp's
-    defining system; empty where the cusp came from the sweep).  ``shape``: "smooth", or
+    ``sensitivity``: d F_uc / d q (N per SI unit of q) and ``angle_sensitivity``: d theta_ov,c / d q
+    (rad per SI unit of q) for every other parameter q the equilibrium depends on (implicit-function
+    theorem on the cusp's defining system; empty where the cusp came from the sweep); a geometric
+    parameter is among them for a model made with ``gear.differentiating([...])``, and asking for
+    one that is not says so.  SI throughout, angles in rad (``str()``/``repr()`` label them).  ``shape``: "smooth", or
     "corner" where a kink of a formulation makes the locus' extremum non-smooth (sweep only)."""
     critical_unlock_force: float                 # N
     critical_unlock_angle: float                 # rad: theta_ov at the cusp
@@ -84,6 +137,11 @@ class Cusp:
     evaluations: int = -1                        # model evaluations spent (residual + Jacobian)
     shape: str = "smooth"
     diagnostics: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __repr__(self) -> str:
+        return labelled_repr(self, dict(critical_unlock_force="N", critical_unlock_angle="rad",
+                                        retraction_moment="N*m", side="", shape="", iterations="",
+                                        evaluations="")) [:-1] + f", sensitivity={{{len(self.sensitivity)} parameters}})"
 
     def __str__(self) -> str:
         return (f"cusp ({self.side}): critical unlock force {self.critical_unlock_force / 1e3:.4f} kN at "

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -32,18 +33,52 @@ from ..model import checks
 from .branches import (DEG, MOMENT_BOUNDS, bracketed_root, closing_range, lock as find_lock, retracted_angle, settings,
                        structural_angle, trace_both_ways, trace_moment_branch)
 from .cycle import follow
-from .folds import Cusp, fold_from_branch, moment_line, piece_of
+from .folds import Cusp, Sensitivities, fold_from_branch, moment_line, piece_of
 from .problems import equilibrium_problem
+
+
+class UnlockSnap(NamedTuple):
+    """A snap of the lock links during the retraction: at the fold where the retraction moment
+    reaches ``retraction_moment`` (N*m), theta_ov jumps from ``theta_ov_from`` to ``theta_ov_to``
+    (rad).  A tuple, so ``moment, a, b = snap`` still reads it."""
+    retraction_moment: float        # N*m
+    theta_ov_from: float            # rad
+    theta_ov_to: float              # rad
+
+    def __repr__(self) -> str:
+        return (f"UnlockSnap(retraction_moment={self.retraction_moment:.6g} N*m, theta_ov_from="
+                f"{self.theta_ov_from:.6g} rad ({math.degrees(self.theta_ov_from):.4g} deg), theta_ov_to="
+                f"{self.theta_ov_to:.6g} rad ({math.degrees(self.theta_ov_to):.4g} deg))")
+
+    def __str__(self) -> str:
+        return (f"snap at M_act = {self.retraction_moment / 1e3:.4f} kN*m: theta_ov "
+                f"{math.degrees(self.theta_ov_from):.3f} deg -> {math.degrees(self.theta_ov_to):.3f} deg")
 
 
 @dataclass
 class UnlockCase:
-    unlock_force: float
+    """One unlock case (a panel of Fig. 7) at the unlock force ``unlock_force`` (N): its region
+    (``folds.REGIONS``), the folds on the above and below pieces (``Fold``, SI), the branches
+    traced in the retraction moment, ``start_theta_ov`` (rad: where the unlock stage leaves the
+    links at zero moment) and the ``snaps`` of the retraction (``UnlockSnap``: N*m, rad).  SI
+    throughout, angles in rad; ``str()``/``repr()`` label every number."""
+    unlock_force: float             # N
     region: str
     folds: list                     # Fold, on the above and below pieces
     branches: dict                  # piece -> continuation Branch (theta_ov vs the retraction moment)
-    start_theta_ov: float           # where the unlock stage leaves the links at zero moment
-    snaps: list = field(default_factory=list)   # (moment, theta_ov from, theta_ov to) during retraction
+    start_theta_ov: float           # rad: where the unlock stage leaves the links at zero moment
+    snaps: list = field(default_factory=list)   # UnlockSnap: (moment N*m, theta_ov from, to: rad)
+
+    def __repr__(self) -> str:
+        return (f"UnlockCase(unlock_force={self.unlock_force:.6g} N, region={self.region!r}, "
+                f"start_theta_ov={self.start_theta_ov:.6g} rad ({math.degrees(self.start_theta_ov):.4g} deg), "
+                f"folds={self.folds!r}, snaps={self.snaps!r}, branches={sorted(self.branches)})")
+
+    def __str__(self) -> str:
+        lines = [f"unlock case F_u = {self.unlock_force / 1e3:.4g} kN: region {self.region}, links at "
+                 f"theta_ov = {math.degrees(self.start_theta_ov):.3f} deg at zero moment"]
+        lines += [f"  {f}" for f in self.folds] + [f"  {s}" for s in self.snaps]
+        return "\n".join(lines)
 
     def as_dict(self):
         return dict(unlock_force_N=self.unlock_force, region=self.region,
@@ -101,7 +136,7 @@ def unlock_case(model, unlock_force: float, p: np.ndarray | None = None, theta_s
         x2, pr, brs, jumps, _ = follow(model, x, pu, M, math.inf, theta_s, t1max)
         retracted = model.retraction_angle(x2) > 0.9 * t1max
         region = f"{side}_{'incomplete' if jumps else 'unlocked'}" if retracted else "locked"
-    snaps = [(a.retraction_moment, a.theta_ov, b.theta_ov) for a, b in jumps]
+    snaps = [UnlockSnap(a.retraction_moment, a.theta_ov, b.theta_ov) for a, b in jumps]
     # the traced branches show every fold the retraction met
     window = max([MOMENT_BOUNDS[1]] + [1.5 * abs(m) for m, _, _ in snaps])
 
@@ -284,5 +319,9 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
             continue
         sens[name] = float(cp.sensitivity(name)[F])
         asens[name] = float(grad @ cp.dx(name)[: model.nq])
+    # a geometric parameter left out (its dF/dp column NaN: not differentiated) says so when asked for
+    missing = [n for n in getattr(model, "geometric_parameters", ()) if n not in sens]
+    sens = Sensitivities(sens, missing, "sensitivity of F_uc")
+    asens = Sensitivities(asens, missing, "angle sensitivity")
     return Cusp(float(cp.p[F]), float(model.overcentre_angle(cp.x)), float(cp.p[M]), side, cp.x, pv,
                 sens, asens, cp.iterations, sum(prob.counts()) - n0 + 1)

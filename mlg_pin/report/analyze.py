@@ -173,6 +173,7 @@ def _fold_position(f, name: str) -> dict:
 def save_branches(st: Staging, a: Analysis, prefix: str, model=None) -> list[str]:
     """Every traced branch as continuation's JSON + NPZ pair (``continuation.Branch.load``), with
     the model's provenance (file, sha256, xacro args) in its metadata."""
+    from ..units import branch_units
     names = []
     origin = {} if model is None else {**model.provenance(), "made_by": "mlg analyze"}
 
@@ -180,6 +181,8 @@ def save_branches(st: Staging, a: Analysis, prefix: str, model=None) -> list[str
         if br is None:
             return
         br.metadata = {**br.metadata, **origin}
+        if model is not None:                    # units: every number of the file labelled (as mlg trace's)
+            br.units = branch_units(model, br)
         br.save(st.path(os.path.join("branches", f"{prefix}{name}")))
         names.append(f"branches/{prefix}{name}")
 
