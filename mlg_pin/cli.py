@@ -219,7 +219,7 @@ def load_gear(args):
     else:
         echo = over
     p = gear.parameter_vector(**over)
-    args.values_read = _echo_values(gear, echo, getattr(args, "xacro_arg", None))
+    args.values_read = units.echo_values(gear, echo, bool(getattr(args, "xacro_arg", None)))
     return gear, p
 
 
@@ -623,19 +623,3 @@ register("map", cmd_map, SET,
              help="an existing Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: an embedded LocalCluster)"),
          arg("--workers", type=int, default=None, metavar="N", help="LocalCluster workers (default: one per core)"),
          arg("--quiet", action="store_true", help="no progress bar"))
-
-
-# ----------------------------------------------------------------------------- units (echo of values)
-def _echo_values(gear, overrides, xacro_items) -> str:
-    """What each --set / --arg value was read as, in the unit a bare number means there
-    (``set: side_stay_plane_angle = 1 deg``), for the commands that echo it (``mlg check``)."""
-    from .model.xacro_source import echo_args
-    lines = []
-    parts = [f"{n} = {units.show_in_unit(v, gear.description.parameters[n].unit)}" for n, v in overrides.items()]
-    if parts:
-        lines.append("set: " + ", ".join(parts))
-    if xacro_items:
-        line = echo_args(gear.description)
-        if line:
-            lines.append("xacro args: " + line)
-    return "\n".join(lines)

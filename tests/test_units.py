@@ -289,3 +289,110 @@ def test_set_angle_bare_number_is_the_files_degrees_and_is_echoed():
     assert p[gear.param_index("side_stay_plane_angle")] == pytest.approx(phi, abs=1e-15)
     assert cli.parse_overrides(["stop_angle=-8"], gear)["stop_angle"] == pytest.approx(math.radians(-8))
     assert cli.parse_overrides(["stop_angle=-0.1rad"], gear)["stop_angle"] == pytest.approx(-0.1)
+
+
+def test_result_types_print_with_units_and_snaps_are_named(gear):
+    """UnlockCase, Fold, Cusp printed bare floats (radians without a word) and UnlockCase.snaps was
+    an unlabelled tuple.  The numbers printed are the fields' (checked against them)."""
+    from mlg_pin.analysis.folds import Cusp, Fold
+    from mlg_pin.analysis.unlock import UnlockCase, UnlockSnap
+    f = Fold(3101.9, 3500.0, math.radians(77.22), math.radians(2.128), "above", "min", False)
+    r = repr(f)
+    assert "retraction_moment=3101.9 N*m" in r and "unlock_force=3500 N" in r
+    assert f"theta_ov={math.radians(77.22):.6g} rad (77.22 deg)" in r and "theta1=" in r and "(2.128 deg)" in r
+    c = Cusp(4318.142, math.radians(64.29), 3078.57)
+    assert "critical_unlock_force=4318.14 N" in repr(c) and "(64.29 deg)" in repr(c)
+    assert "retraction_moment=3078.57 N*m" in repr(c)
+    s = UnlockSnap(5494.49, math.radians(36.61), math.radians(108.7))
+    m, a, b = s                                           # still a tuple
+    assert (m, a, b) == (s.retraction_moment, s.theta_ov_from, s.theta_ov_to)
+    assert "retraction_moment=5494.49 N*m" in repr(s) and "(36.61 deg)" in repr(s) and "(108.7 deg)" in repr(s)
+    case = UnlockCase(3500.0, "above_incomplete", [f], {}, math.radians(26.05), [s])
+    text, rr = str(case), repr(case)
+    assert "F_u = 3.5 kN" in text and "26.050 deg" in text and "snap at M_act = 5.4945 kN*m" in text
+    assert "unlock_force=3500 N" in rr and "start_theta_ov=" in rr and "(26.05 deg)" in rr
+    for cls in (UnlockCase, Fold, Cusp, UnlockSnap):
+        assert "rad" in cls.__doc__, cls
+
+
+def test_unlock_case_snaps_are_unlock_snaps(gear):
+    from mlg_pin.analysis.unlock import UnlockSnap, unlock_case
+    case = unlock_case(gear, 3500.0)
+    assert case.snaps and all(isinstance(s, UnlockSnap) for s in case.snaps)
+    above = [f for f in case.folds if f.piece == "above" and f.kind == "max"]
+    assert case.snaps[0].retraction_moment == pytest.approx(above[0].retraction_moment, rel=1e-9)
+    assert case.snaps[0].theta_ov_from == pytest.approx(above[0].theta_ov, abs=1e-9)
+
+
+def test_a_geometric_sensitivity_not_computed_names_gear_differentiating(gear):
+    """critical_unlock(gear).sensitivity["l4"] was a bare KeyError('l4')."""
+    from mlg_pin.analysis.unlock import critical_unlock
+    from mlg_pin.errors import GearError
+    c = critical_unlock(gear)
+    with pytest.raises(KeyError) as exc:
+        c.sensitivity["l4"]
+    assert isinstance(exc.value, GearError) and "gear.differentiating(['l4'])" in str(exc.value)
+    with pytest.raises(KeyError, match="gear.differentiating"):
+        c.angle_sensitivity["side_stay_plane_angle"]
+    # with it, the number is there, and it is d F_uc / d l4: central differences of two cold solves
+    p = gear.parameter_vector()
+    d = critical_unlock(gear.differentiating(["l4"]), p).sensitivity["l4"]
+    h = 1e-4
+    fd = (critical_unlock(gear, gear.parameter_vector(l4=0.3184 + h)).critical_unlock_force
+          - critical_unlock(gear, gear.parameter_vector(l4=0.3184 - h)).critical_unlock_force) / (2 * h)
+    assert d == pytest.approx(fd, rel=2e-3)
+
+
+def test_branch_units_label_every_number_of_an_analysis_branch(gear, tmp_path):
+    """Branch files written by mlg analyze carried units: {} (those of mlg trace had them): the
+    analysis' save_branches now labels them as trace does."""
+    import types
+
+    import continuation
+    from mlg_pin.analysis.unlock import unlock_case
+    from mlg_pin.files import Staging
+    from mlg_pin.report.analyze import save_branches
+    case = unlock_case(gear, 3500.0)
+    empty = types.SimpleNamespace(above_branch=None, below_branch=None, extension_branch=None)
+    a = types.SimpleNamespace(cycle=empty, cases=[case], loci={}, hold_curves=[])
+    st = Staging(str(tmp_path))
+    names = save_branches(st, a, "", gear)
+    assert names
+    for n in names:
+        br = continuation.Branch.load(st.path(n))
+        assert br.units["M_act"] == "N*m" and br.units["F_u"] == "N" and br.units["k"] == "N/m"
+        assert br.units["theta_ov"] == "rad" and br.units["theta1"] == "rad" and br.units["stop_angle"] == "rad"
+        assert set(br.units) == set(br.param_names) | set(br.observables)
+
+
+# ----------------------------------------------------------------------------- item 5: small API errors
+def test_small_api_misuses_are_one_line_errors_of_the_package(gear):
+    from mlg_pin.errors import GearError
+    from mlg_pin.studies.spec import load_spec
+    cases = [(lambda: Gear.load(123), "a gear file must be a path"),
+             (lambda: Gear.load(xacro_args=["l4=0.3"]), "xacro_args must be a dict"),
+             (lambda: Gear.load(XACRO, xacro_args="l4=0.3"), "xacro_args must be a dict"),
+             (lambda: Gear.load(XACRO, xacro_args={"l4": [0.3]}), "is not a value"),
+             (lambda: gear.differentiating(None), "is not a list of parameter names"),
+             (lambda: gear.differentiating("l4"), "is not a list of parameter names"),
+             (lambda: gear.differentiating(["l44"]), "unknown parameter 'l44'"),
+             (lambda: load_spec(None, gear), "a spec must be the path of a TOML file")]
+    for call, words in cases:
+        with pytest.raises(GearError) as exc:
+            call()
+        assert words in str(exc.value) and "\n" not in str(exc.value), (words, exc.value)
+
+
+def test_duplicate_link_names_are_one_line_without_urdfdom_noise(tmp_path):
+    """urdfdom printed two C++ lines on stderr before the mlg: error: line."""
+    import subprocess
+    import sys
+    text = open(URDF, encoding="utf-8").read()
+    bad = tmp_path / "dup.urdf"
+    bad.write_text(text.replace('<link name="side_stay_plane"/>',
+                                '<link name="side_stay_plane"/>\n  <link name="side_stay_plane"/>', 1))
+    r = subprocess.run([os.path.join(os.path.dirname(sys.executable), "mlg"), "info", "--urdf", str(bad)],
+                       capture_output=True, text=True, timeout=120)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert "two <link>s are named 'side_stay_plane'" in lines[0]

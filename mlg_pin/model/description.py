@@ -364,7 +364,12 @@ def load_description(path: str | os.PathLike, xacro_args: dict[str, str] | None 
     extension elements; raise GearFileError on any problem."""
     from .xacro_source import bundled_xacro, expand, is_xacro, normalize_args
 
+    if not isinstance(path, (str, os.PathLike)):
+        raise GearFileError(f"a gear file must be a path (str or os.PathLike; None for the bundled gear), "
+                            f"not {type(path).__name__} {str(path)[:40]!r}")
     path = os.fspath(path)
+    if isinstance(path, bytes):
+        path = os.fsdecode(path)
     if xacro_args is not None and not isinstance(xacro_args, dict):
         raise GearFileError(f"{path}: xacro_args must be a dict of name -> value (e.g. {{'l4': '0.3284'}}), "
                             f"not a {type(xacro_args).__name__}")
@@ -431,6 +436,8 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
             if oe is not None:
                 com = _vec(oe.get("xyz"), 3, f"{path}: link '{name}' inertial origin", "0 0 0")
                 _vec(oe.get("rpy"), 3, f"{path}: link '{name}' inertial origin rpy", "0 0 0")
+        if name in links:        # urdfdom would print its own two lines on stderr before refusing it
+            raise GearFileError(f"{path}: two <link>s are named '{name}' (link names must be unique)")
         links[name] = LinkInfo(name, mass, com)
     if not links:
         raise GearFileError(f"{path}: the URDF has no <link>")
@@ -461,6 +468,8 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
             if na < 1e-12:
                 raise GearFileError(f"{what}: zero axis")
             axis = axis / na
+        if name in joints:
+            raise GearFileError(f"{path}: two <joint>s are named '{name}' (joint names must be unique)")
         joints[name] = JointInfo(name, jtype, parent, child, xyz, rpy, axis)
         parent_joint_of[child] = name
     roots = [ln for ln in links if ln not in parent_joint_of]

@@ -162,6 +162,12 @@ class NamedParameters:
         """This model with dF/dp computed for the geometric parameters ``names`` too (by central
         differences of the residual between the gears either side; other geometric columns of
         dF/dp are NaN: not computed, as each costs two residuals of other gears)."""
+        if isinstance(names, (str, bytes)) or not hasattr(names, "__iter__"):
+            raise ParameterError(f"differentiating: names = {str(names)[:40]!r} is not a list of parameter names "
+                                 f"(e.g. gear.differentiating(['l4']))")
+        names = list(names)
+        for n in names:
+            self.param_index(n)                 # an unknown name: one line naming it (not ignored)
         idx = tuple(sorted({self.param_index(n) for n in names if n in self.geometric_parameters}))
         if idx == self._fd_idx:
             return self

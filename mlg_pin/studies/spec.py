@@ -23,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import tomllib
 from dataclasses import dataclass, field
 
@@ -123,6 +124,8 @@ def _quantity(text, si: str, nominal: float, what: str) -> float:
 
 def load_spec(path: str, model) -> Spec:
     """Read and check the spec at ``path`` against ``model`` (its parameters, units, nominal values)."""
+    if not isinstance(path, (str, os.PathLike)):          # open(None) / open(3) would be a raw TypeError or an fd
+        raise SpecError(f"a spec must be the path of a TOML file, not {type(path).__name__} {str(path)[:40]!r}")
     try:
         with open(path, "rb") as f:
             raw_bytes = f.read()
