@@ -37,8 +37,9 @@ WRITTEN = ", ".join(u for u in UNITS if u not in ("1", "Nm", "N.m", "kNm", "kN.m
 #: one degree in radians
 DEG = math.pi / 180.0
 
-# a unit starts with a letter: '0_3' or '1,5' is not a number followed by a unit '_3'
-_NUMBER = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*((?:[A-Za-z]\S*)?)\s*$")
+# ASCII digits only (float() also reads "١٢"), and a unit starts with a letter: "0_3" or "1,5" is
+# not a number followed by a unit "_3"
+_NUMBER = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*((?:[A-Za-z]\S*)?)\s*$", re.ASCII)
 
 
 class UnitError(ValueError):

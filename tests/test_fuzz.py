@@ -438,3 +438,103 @@ def assert_equilibrium_closures(gear, kin, q, what) -> None:
     assert np.all(np.isfinite(q)), f"{what}: non-finite configuration"
     for loop, (gap, tol) in kin.closure_gaps(gear, q).items():
         assert gap <= tol, f"{what}: loop {loop} open by {gap:.3g} m in 3-D (> {tol:g} m)"
+
+
+# --- xacro args and --set values (units) ---
+# Every value a user writes for a xacro arg (--arg) or a parameter (--set) is read by one
+# convention: a finite decimal number (no '_', no nan/inf), in the unit the file declares for it
+# unless it carries a unit of the same dimension; booleans true/false in any case; the declared
+# range.  The oracle below is this test's own reading of that convention (its own unit table
+# and the ranges the xacro declares); a value it reads must build the gear with exactly that
+# value, a value it refuses must be one line `mlg: error:`; a refusal of a value it reads is
+# allowed only as one line too (e.g. a gear that cannot be built), never a traceback.
+N_XACRO, N_SET = 24 * SCALE, 24 * SCALE
+_U = {"m": ("m", 1.0), "mm": ("m", 1e-3), "kg": ("kg", 1.0), "N/m": ("N/m", 1.0), "kN/m": ("N/m", 1e3),
+      "N": ("N", 1.0), "kN": ("N", 1e3), "deg": ("rad", math.pi / 180), "rad": ("rad", 1.0)}
+# arg -> (declared unit, low, high, strictly above); the parameter of the same name reads it
+_ARGS = {"l4": ("m", None, None, 0.0), "l5": ("m", None, None, 0.0), "l_u": ("m", None, None, 0.0),
+         "m4": ("kg", None, None, 0.0), "k": ("N/m", 0.0, None, None),
+         "side_stay_plane_angle": ("deg", -180.0, 180.0, None), "stop_angle": ("deg", -180.0, 180.0, None),
+         "beta24": ("deg", -180.0, 180.0, None), "H_on_OB": ("bool", None, None, None)}
+# parameter -> its unit in the file (a bare --set number is in it)
+_PARAMS = {"l4": "m", "l5": "m", "l_u": "m", "m4": "kg", "k": "N/m", "side_stay_plane_angle": "deg",
+           "stop_angle": "deg", "F_u": "N", "delta_A_y": "m", "theta1_retracted": "deg"}
+_VALUES = ["0.3184", "0.3284", "328.4mm", "0.3284 m", "3.1e-1", "0_3", "6_000", "1e308", "-1e308", "1e400",
+           "nan", "inf", "-0.2", "0", "1", "-8", "-8deg", "-0.1rad", "5", "5deg", "90", "200", "181",
+           "6kN/m", "6000", "5000N/m", "12", "12kg", "3kN", "1,5", "0x10", "", " ", "abc", "TRUE", "False",
+           "fAlSe", "true", "yes", "0.5furlong", "١٢", "+-3", "1e", ".5", "5.", "31 cm", "3mm", "-3mm"]
+_NUM = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*((?:[A-Za-z][^\s]*)?)\s*$", re.ASCII)
+
+
+def _oracle(text: str, unit: str, low=None, high=None, above=None):
+    """The SI value ``text`` means for a quantity declared in ``unit`` (None if it is not valid):
+    this test's own reading, independent of mlg_pin.units."""
+    m = _NUM.match(text)
+    if m is None:
+        return None
+    v = float(m.group(1))
+    if not math.isfinite(v):
+        return None
+    written = m.group(2)
+    if written:
+        if written not in _U or _U[written][0] != _U[unit][0]:
+            return None
+        in_unit = v * _U[written][1] / _U[unit][1]
+    else:
+        in_unit = v
+    if (low is not None and in_unit < low) or (high is not None and in_unit > high) or \
+            (above is not None and not in_unit > above):
+        return None
+    return in_unit * _U[unit][1]
+
+
+def _value_cases(n: int, seed: int, names) -> list[tuple[str, str]]:
+    rng = np.random.default_rng(seed)
+    return [(str(rng.choice(names)), str(rng.choice(_VALUES))) for _ in range(n)]
+
+
+XACRO_CASES = _value_cases(N_XACRO, SEED + 23, sorted(_ARGS))
+SET_CASES = _value_cases(N_SET, SEED + 19, sorted(_PARAMS))
+
+
+def _load(argv):
+    ns = cli.build_parser().parse_args(argv)
+    return cli.load_gear(ns)
+
+
+@pytest.mark.parametrize("i", range(len(XACRO_CASES)), ids=[f"xacro{i}_{n}" for i, (n, _) in enumerate(XACRO_CASES)])
+def test_fuzz_xacro_arg_values(i):
+    name, text = XACRO_CASES[i]
+    argv = ["info", "--arg", f"{name}={text}"]
+    unit, low, high, above = _ARGS[name]
+    if unit == "bool":
+        want = text.strip().lower() if text.strip().lower() in ("true", "false") else None
+    else:
+        want = _oracle(text, unit, low, high, above)
+    try:
+        gear, p = _load(argv)
+    except GearError:
+        rc, out, err = run_mlg(argv)
+        assert_one_line_error(rc, out, err, argv)
+        return
+    assert want is not None, f"{argv}: accepted a value the convention refuses"
+    if unit == "bool":
+        assert gear.description.xacro_args[name] == want, argv      # what xacro got, and provenance
+        assert gear.provenance()["xacro_args"][name] == want, argv
+    elif name in gear.param_names:
+        assert p[gear.param_index(name)] == pytest.approx(want, rel=1e-12, abs=1e-15), argv
+
+
+@pytest.mark.parametrize("i", range(len(SET_CASES)), ids=[f"set{i}_{n}" for i, (n, _) in enumerate(SET_CASES)])
+def test_fuzz_set_values(i):
+    name, text = SET_CASES[i]
+    argv = ["info", "--set", f"{name}={text}"]
+    want = _oracle(text, _PARAMS[name])
+    try:
+        gear, p = _load(argv)
+    except GearError:
+        rc, out, err = run_mlg(argv)
+        assert_one_line_error(rc, out, err, argv)
+        return
+    assert want is not None, f"{argv}: accepted a value the convention refuses"
+    assert p[gear.param_index(name)] == pytest.approx(want, rel=1e-12, abs=1e-15), argv

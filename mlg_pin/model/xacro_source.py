@@ -22,7 +22,7 @@ _ARG = re.compile(r"<xacro:arg\s[^>]*>")
 _ARG_UNIT = re.compile(r"<xacro:arg_unit\s[^>]*>")
 _BOOLS = ("true", "false")
 #: a number as xacro's args are written: decimal, no underscores, no nan/inf
-_PLAIN_NUMBER = re.compile(r"^\s*[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\s*$")
+_PLAIN_NUMBER = re.compile(r"^\s*[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\s*$", re.ASCII)
 _ATTR = re.compile(r"""(\w+)\s*=\s*(?:"([^"]*)"|'([^']*)')""")
 
 
