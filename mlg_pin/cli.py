@@ -150,11 +150,14 @@ MAX_ANGLE_DEG = 180.0
 
 
 def angle_deg(text: str) -> float:
-    """argparse type: a finite angle in degrees within +-MAX_ANGLE_DEG."""
+    """argparse type: a finite angle in degrees within +-MAX_ANGLE_DEG; a bare number is in deg,
+    or with a unit (``0.5rad``), as every value of the command line (``units.parse_in_unit``)."""
     try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number (degrees)") from None
+        value, written = units.split_number(text)
+        # degrees exactly as written (no round trip through rad), else converted
+        v = value if written in ("", "deg") else math.degrees(units.parse_in_unit(text, "deg"))
+    except units.UnitError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not an angle (a number in deg, or with a unit: deg, rad)") from None
     if not (math.isfinite(v) and abs(v) <= MAX_ANGLE_DEG):
         raise argparse.ArgumentTypeError(f"'{text}' is not an angle in [-{MAX_ANGLE_DEG:g}, {MAX_ANGLE_DEG:g}] deg")
     return v
@@ -378,11 +381,12 @@ def _bounds(items, gear) -> dict[str, tuple[float, float]]:
         gear.param_index(name)                           # unknown name -> one clear line
         if name in out:
             raise ParameterError(f"--bound: '{name}' is bounded twice")
-        si = gear.description.parameters[name].si_unit
-        try:
-            lo, hi = units.parse_quantity(lo_t, si), units.parse_quantity(hi_t, si)
+        si, unit = gear.description.parameters[name].si_unit, gear.description.parameters[name].unit
+        try:             # one convention (units.parse_in_unit): a bare number in the file's unit
+            lo, hi = units.parse_in_unit(lo_t, unit), units.parse_in_unit(hi_t, unit)
         except units.UnitError as exc:
-            raise ParameterError(f"--bound {item}: {exc} (SI, or with a unit: {units.WRITTEN})") from None
+            raise ParameterError(f"--bound {item}: {exc} (a bare number is in {unit}, the file's unit; or with "
+                                 f"a unit: {units.WRITTEN})") from None
         if not lo < hi:
             raise ParameterError(f"--bound {item}: the low end must be below the high end (got {lo:g} and "
                                  f"{hi:g} {si})")

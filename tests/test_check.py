@@ -137,13 +137,17 @@ def test_missing_redundant_axis_attribute_is_named(tmp_path, capsys):
 
 
 def test_lock_links_60_mm_short_are_named(capsys):
-    """l4 - 60 mm: the lock links no longer reach from P to H (|PH| > l4 + l5), which the
-    xacro source refuses as it expands."""
+    """l4 - 60 mm: the lock links no longer reach from P to H (|PH| > l4 + l5) with the side-stay
+    straight.  The xacro refused it as it expanded ("the lock links cannot be assembled"); it now
+    writes them open at H (as --set l4=0.2584 builds them; issue 19 finding 4, tests/test_units.py)
+    and the check that fails names the lock links and where they are straight."""
     rc, out, err = run(capsys, "--urdf", XACRO, "--arg", "l4=0.2584")
     assert rc == 2
     line = one_error_line(err)
-    assert "the lock links cannot be assembled" in line and "l4 = 0.2584 m" in line
-    assert status(out) == {"the gear loads": "FAIL"}
+    assert "the lock links cannot let the side-stay straighten" in line and "lock links straight" in line
+    st = status(out)
+    assert st["the side-stay straightens (structural angle)"] == "FAIL"
+    assert st["loops close over the analysed range"] == "PASS"
 
 
 def test_side_stay_too_short_to_reach_b_cannot_close(capsys):

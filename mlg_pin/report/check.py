@@ -182,8 +182,16 @@ def _structural(gear, p, ctx):
     try:
         ts = branches.structural_angle(gear)
     except NoEquilibriumError as exc:
+        # where the lock links are straight: the strut's angle there says how far from down-locked
+        # (the side-stay straight) they hold the gear
+        where = ""
+        try:
+            q = gear.assemble(theta_ov=0.0)
+            where = f"; with the lock links straight (theta_ov = 0) the strut is at theta1 = {_deg(gear.retraction_angle(q))}"
+        except GearError:
+            pass
         return Check("the side-stay straightens (structural angle)", "FAIL", "-",
-                     f"the lock links cannot let the side-stay straighten ({exc})")
+                     f"the lock links cannot let the side-stay straighten ({exc}){where}")
     ctx["theta_s"] = ts
     lo, hi = ctx.get("range", (-math.inf, math.inf))
     value = f"theta_s = {_deg(ts)}"

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import GearError
 from ..files import save_figure
-from ..units import UnitError, parse_quantity
+from ..units import UnitError, parse_in_unit
 from .engine import Cluster, prepare_state, run_chunks, state_identity
 from .evaluate import COLUMNS, make_job
 
@@ -33,9 +33,9 @@ def parse_axis(text: str, model) -> tuple[str, np.ndarray]:
         raise GearError(f"--param {text!r}: write NAME=LOW:HIGH:POINTS, e.g. k=2kN/m:8kN/m:41")
     name = name.strip()
     model.param_index(name)
-    si = model.description.parameters[name].si_unit
-    try:
-        lo, hi = (parse_quantity(v, si) for v in parts[:2])
+    unit = model.description.parameters[name].unit
+    try:                 # one convention (units.parse_in_unit): a bare number in the file's unit
+        lo, hi = (parse_in_unit(v, unit) for v in parts[:2])
     except UnitError as exc:
         raise GearError(f"--param {text!r}: {exc}") from None
     try:
