@@ -97,8 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="gear URDF, or its xacro source (.xacro; default: the bundled gear, "
                              "mlg_pin.bundled_urdf())")
         sp.add_argument("--arg", metavar="NAME=VALUE", action="append", default=[], dest="xacro_arg",
-                        help="xacro argument of a .xacro --urdf (repeatable), e.g. --urdf "
-                             "urdf/mlg.urdf.xacro --arg l4=0.3284")
+                        help="xacro argument of the gear's source (repeatable): of a .xacro --urdf, or "
+                             "without --urdf of the bundled gear's; a bare number in the unit the source "
+                             "declares (mlg info lists them), or with a unit: --arg l4=328.4mm")
         for a in cmd.arguments:
             sp.add_argument(*a.flags, **a.kwargs)
         sp.set_defaults(_command=cmd)
@@ -253,6 +254,8 @@ def cmd_info(args):
     """Model summary: links, joints, loops, force elements, roles and parameters of the gear."""
     from .report.info import model_summary
     gear, p = load_gear(args)
+    if args.values_read:                           # the values as read, in their units, first
+        print(args.values_read)
     print(model_summary(gear, p))
 
 
