@@ -106,8 +106,12 @@ def _zero_pose(gear, p, ctx):
         return Check(name, "FAIL", text,
                      f"loop '{worst[0].name}' cannot close: its gap is {worst[1]:.4g} m in the file's zero pose "
                      f"and the loops do not close at theta_ov = 0 ({' '.join(str(exc).split())})")
+    # a gear at parameters set (gear.at(p)) keeps the file's zero pose with its links' lengths
+    # changed: its gaps there are the edit's, not the file's
+    whose = ("the parameters set leave the file's zero pose open" if gear.description is not
+             getattr(gear, "root_description", gear.description) else "the file is not written assembled")
     return Check(name, "WARN", text,
-                 f"the file is not written assembled (loop '{worst[0].name}' gap {worst[1]:.4g} m > "
+                 f"{whose} (loop '{worst[0].name}' gap {worst[1]:.4g} m > "
                  f"{ZERO_POSE_TOL:g} m); the loops close at theta_ov = 0")
 
 
