@@ -262,6 +262,8 @@ def test_arg_values_take_units_like_set():
     declares (l4 in m, angles in deg) and a number with a unit is converted to it."""
     assert expand(XACRO, {"l4": "328.4mm"}).replace("l4:=0.3284", "") == \
         expand(XACRO, {"l4": "0.3284"}).replace("l4:=0.3284", "")
+    # a number from the API is the same value, recorded as text at full precision
+    assert Gear.load(XACRO, xacro_args={"l4": np.float64(0.3284)}).description.xacro_args == {"l4": "0.3284"}
     a = expand(XACRO, {"side_stay_plane_angle": f"{math.radians(1.0)!r}rad"})
     b = expand(XACRO, {"side_stay_plane_angle": "1"})
     assert a.split("\n", 2)[2] == b.split("\n", 2)[2]

@@ -133,12 +133,15 @@ def normalize_arg(decl: ArgDeclaration, text, path: str = "<xacro>") -> str:
     - a text arg takes any text.
     Raises GearFileError, one line naming the file, the arg and the value."""
     from .. import units
-    if not isinstance(text, (str, int, float)) or isinstance(text, bool) and decl.kind != "bool":
+    import numbers
+    if not isinstance(text, (str, numbers.Real)) or isinstance(text, bool) and decl.kind != "bool":
         raise GearFileError(f"{path}: xacro arg {decl.name}: {type(text).__name__} {str(text)[:40]!r} is not "
                             f"a value (give text, e.g. '{decl.default}')")
     if isinstance(text, bool):
         text = "true" if text else "false"
-    value = str(text).strip()
+    elif not isinstance(text, str):
+        text = repr(float(text))             # a number from the API (numpy's too), at full precision
+    value = text.strip()
     what = f"{path}: xacro arg {decl.name}:={value!r}"
     if decl.kind == "bool":
         if value.lower() not in _BOOLS:
