@@ -317,9 +317,16 @@ def test_result_types_print_with_units_and_snaps_are_named(gear):
         assert "rad" in cls.__doc__, cls
 
 
-def test_unlock_case_snaps_are_unlock_snaps(gear):
-    from mlg_pin.analysis.unlock import UnlockSnap, unlock_case
-    case = unlock_case(gear, 3500.0)
+@pytest.fixture(scope="module")
+def case_3500(gear):
+    """Fig. 7c's case (F_u = 3.5 kN: one snap), shared by the tests below."""
+    from mlg_pin.analysis.unlock import unlock_case
+    return unlock_case(gear, 3500.0)
+
+
+def test_unlock_case_snaps_are_unlock_snaps(case_3500):
+    from mlg_pin.analysis.unlock import UnlockSnap
+    case = case_3500
     assert case.snaps and all(isinstance(s, UnlockSnap) for s in case.snaps)
     above = [f for f in case.folds if f.piece == "above" and f.kind == "max"]
     assert case.snaps[0].retraction_moment == pytest.approx(above[0].retraction_moment, rel=1e-9)
@@ -345,16 +352,15 @@ def test_a_geometric_sensitivity_not_computed_names_gear_differentiating(gear):
     assert d == pytest.approx(fd, rel=2e-3)
 
 
-def test_branch_units_label_every_number_of_an_analysis_branch(gear, tmp_path):
+def test_branch_units_label_every_number_of_an_analysis_branch(gear, case_3500, tmp_path):
     """Branch files written by mlg analyze carried units: {} (those of mlg trace had them): the
     analysis' save_branches now labels them as trace does."""
     import types
 
     import continuation
-    from mlg_pin.analysis.unlock import unlock_case
     from mlg_pin.files import Staging
     from mlg_pin.report.analyze import save_branches
-    case = unlock_case(gear, 3500.0)
+    case = case_3500
     empty = types.SimpleNamespace(above_branch=None, below_branch=None, extension_branch=None)
     a = types.SimpleNamespace(cycle=empty, cases=[case], loci={}, hold_curves=[])
     st = Staging(str(tmp_path))
