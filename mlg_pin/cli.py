@@ -180,6 +180,15 @@ def positive(text: str) -> float:
     return v
 
 
+def actuator_force(text: str) -> float:
+    """argparse type of ``mlg analyze --actuator``: a force with its unit, in N (report.actuator)."""
+    from .report.actuator import parse_actuator_force
+    try:
+        return parse_actuator_force(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _si(gear, name, text):
     """A value for parameter ``name`` written like --set (SI, or with a unit)."""
     return parse_overrides([f"{name}={text}"], gear)[name]
@@ -298,7 +307,8 @@ def cmd_analyze(args):
     xa = xacro_args(args)
     with _stop_signals():               # SIGTERM/SIGHUP unwind too: workers ended, staging removed
         s = run_analyze(args.out, urdf=args.urdf, progress=not args.quiet,
-                        with_paper_model=not args.no_paper_model, viewer=not args.no_viewer, xacro_args=xa)
+                        with_paper_model=not args.no_paper_model, viewer=not args.no_viewer, xacro_args=xa,
+                        actuators=args.actuator)
     print_summary(s, args.out)
 
 
@@ -463,6 +473,9 @@ register("analyze", cmd_analyze,
          arg("--out", metavar="DIR", default="out", help="output directory (default %(default)s)"),
          arg("--no-paper-model", action="store_true", help="analyse the exact model only"),
          arg("--no-viewer", action="store_true", help="do not write viewer.html"),
+         arg("--actuator", metavar="FORCE", action="append", default=[], type=actuator_force,
+             help="an unlock actuator force with its unit (N or kN, repeatable), e.g. --actuator 4kN: the "
+                  "report opens with what it does (region, snap, margin to the critical unlock force)"),
          arg("--quiet", action="store_true", help="no progress bar"))
 register("trace", cmd_trace, SET,
          arg("--param", required=True, metavar="NAME", help="continuation parameter (e.g. M_act, F_u, k, s_l)"),

@@ -282,6 +282,40 @@ def _answers(s: dict, sp: dict | None) -> list[str]:
     return L
 
 
+def glossary(s: dict) -> list[str]:
+    """The report's terms, one line each, with the paper's definitions (Yin et al. 2017, Secs. II-IV)."""
+    ts = s.get("structural_angle_deg")
+    band = "" if ts is None else f" (|theta_ov| < theta_s = {ts:.2f} deg here)"
+    return ["## Terms", "",
+            "- **F_u**: the unlock actuator's force (N, shown in kN), pushing between the upper side-stay and the "
+            "lower lock link; it drives the lock links up, past over-centre, to unlock the gear.",
+            "- **F_uc**: the critical unlock force, the least F_u with which the retraction unlocks without a snap "
+            "(the cusp where the two folds above over-centre merge): the unlock actuator's sizing.",
+            "- **M_act**: the retraction actuator's moment (N·m, shown in kN·m) about the strut's hinge axis OX; "
+            "positive retracts the gear.",
+            "- **theta_ov**: the over-centre angle between the two lock links (deg); 0 with the links in line, "
+            "< 0 below over-centre (towards the stops: locked side), > 0 above (unlocked side).",
+            "- **theta1**: the main strut's retraction angle about OX (deg); 0 deployed, positive retracting, "
+            + (f"{s['cycle']['U4']['theta1_deg']:.0f} deg" if "U4" in s.get("cycle", {}) else "its angle")
+            + " at the up-lock (retracted).",
+            "- **theta_s**: theta_ov where the side-stay is straight; **theta_ov0**: where the spring alone holds "
+            "the links (F_u = 0, M_act = 0, no stops): the lock ability.",
+            "- **FP** (fold point): where an equilibrium branch turns back and a stable state meets an unstable one; "
+            "a load moving past it makes the lock links snap. FP_u^1 / FP_u^2: the two folds above over-centre "
+            "(a rising M_act snaps at FP_u^1, a falling one at FP_u^2; FP_u of the cycle at F_u = 0); FP_d below.",
+            "- **D1-D4, U1-U4**: the cycle's positions (paper Fig. 6), lock links below (D) or above (U) "
+            "over-centre; D2 is where the extension's snap from FP_u would land without the stops.",
+            "- **above over-centre, completely unlocked**: F_u >= F_uc; the gear retracts smoothly, links folding up.",
+            "- **above over-centre, incompletely unlocked**: the links are above over-centre, but the retraction "
+            "moves the gear little until M_act passes FP_u^1, where the links snap up; then it retracts.",
+            f"- **completely locked**: F_u leaves the lock links in the band where the side-stay is near straight"
+            f"{band}; the moment needed to retract grows without bound: the gear never retracts.",
+            "- **below over-centre, incompletely unlocked**: as the above one but the links fold downwards after a "
+            "snap: not possible in the real gear, the stops prevent it.",
+            "- **below over-centre, completely unlocked**: the links fold downwards without a snap: not possible in "
+            "the real gear either (the stops).", ""]
+
+
 def _differences(s: dict, sp: dict | None) -> list[str]:
     """Where the paper's numbers differ from ours, with the reasons docs/paper-comparison.md found
     for the bundled gear (for another gear only the numbers: the reasons were not checked there)."""
@@ -354,6 +388,59 @@ def _differences(s: dict, sp: dict | None) -> list[str]:
     return L + [""]
 
 
+#: what each position of the cycle is (paper Figs. 5-6), for the report's table
+CYCLE_WHAT = {
+    "D1": "the lock without stops: F_u = 0, M_act = 0 (theta_ov0)",
+    "U1": "unlocked: F_u raised at M_act = 0",
+    "U2": "retracting: theta1 at 1/3 of the up-lock's",
+    "U3": "retracting: theta1 at 2/3 of the up-lock's",
+    "U4": "retracted, at the up-lock",
+    "U4_released": "F_u released to 0 at the up-lock",
+    "FP_u": "extension (M_act falling): the fold where the lock links snap down",
+    "stop": "where that snap ends in the real gear: on the stops, still at FP_u's M_act",
+    "D1_on_stops": "down-locked on the stops, M_act back to 0",
+    "D2": "where the snap from FP_u would land without the stops: same M_act, below over-centre",
+    "D3": "below over-centre (no stops): theta1 at 1/2 of the up-lock's",
+    "D4": "below over-centre (no stops), at the up-lock",
+}
+
+
+def cycle_markdown(s: dict) -> list[str]:
+    """The retraction cycle's positions in the order the gear meets them, FP_u and the stop state of
+    the extension's snap among them, and how FP_u and D2 relate (two ends of one snap)."""
+    cyc, fu, stp = dict(s["cycle"]), s["cycle_fold_up"], s["cycle_stop"]
+    rows = [(k, cyc.pop(k)) for k in ("D1", "U1", "U2", "U3", "U4", "U4_released") if k in cyc]
+    rows += [("FP_u", dict(fu, name="FP_u")), ("stop", dict(stp, name="stop"))]
+    rows += [(k, cyc.pop(k)) for k in ("D1_on_stops", "D2", "D3", "D4") if k in cyc] + list(cyc.items())
+    L = ["## Retraction cycle positions (exact model)", "",
+         "In the order of the cycle (paper Figs. 4-6): unlock, retraction, release, extension. One sign convention "
+         "throughout: theta_ov > 0 above over-centre, < 0 below.", "",
+         "| position | what it is | theta1 deg | theta_ov deg | M_act kN·m | F_u kN | stop reaction N·m |",
+         "|---|---|---|---|---|---|---|"]
+    for k, v in rows:
+        L.append(f"| {v['name']} | {CYCLE_WHAT.get(k, '')} | {v['theta1_deg']:.3f} | {v['overcentre_angle_deg']:.2f} | "
+                 f"{v['retraction_moment_Nm'] / 1e3:.3f} | {v['unlock_force_N'] / 1e3:.3f} | "
+                 f"{_fmt(v.get('stop_reaction_Nm'), 1)} |")
+    d2 = s["cycle"].get("D2")
+    snap = (f"Extension: the lock links snap at FP_u (M_act = {fu['retraction_moment_Nm'] / 1e3:.3f} kN·m, "
+            f"theta_ov = {fu['overcentre_angle_deg']:.2f} deg, above over-centre), where the stable branch the gear "
+            "follows ends.")
+    if d2 is not None:
+        snap += (f" FP_u and D2 (theta_ov = {d2['overcentre_angle_deg']:.2f} deg, below over-centre) are the two ends "
+                 f"of that one snap, at the same M_act = {d2['retraction_moment_Nm'] / 1e3:.3f} kN·m and in the same "
+                 "angle convention: the fold it starts from, and the stable state on the below branch where it would "
+                 "land without the stops (the paper's Fig. 5). The real gear meets the stops first:")
+    else:
+        snap += " The real gear lands on the stops:"
+    L += ["", snap + f" it ends on them at theta_ov = {stp['overcentre_angle_deg']:.2f} deg. That stop state is still "
+          f"at FP_u's moment: M_act = {stp['retraction_moment_Nm'] / 1e3:.3f} kN·m, "
+          f"F_u = {stp['unlock_force_N'] / 1e3:.3f} kN, "
+          f"theta1 = {stp['theta1_deg']:.3f} deg, theta_ov = {stp['overcentre_angle_deg']:.2f} deg, stop reaction "
+          f"{_fmt(stp.get('stop_reaction_Nm'), 1)} N·m; the down-locked state of the answers (M_act = 0) is "
+          "another state, with its own reaction."]
+    return L
+
+
 def report_markdown(s: dict, sp: dict | None, figs: dict, figs_paper: dict | None, extra: str = "") -> str:
     """report.md: the answers first (in units), then where the paper differs and why, then every
     observable against the paper, the figures and the cycle."""
@@ -379,7 +466,10 @@ def report_markdown(s: dict, sp: dict | None, figs: dict, figs_paper: dict | Non
     if s.get(SKIPPED):
         lines += [f"**The paper model was not run** on this gear, so every number below is the exact model's; "
                   f"the paper's formulation of it fails: {s[SKIPPED].rstrip('.')}.", ""]
+    from .actuator import markdown as actuator_markdown
+    lines += actuator_markdown(s.get("actuators") or [])       # the engineer's question first, if asked
     lines += _answers(s, sp)
+    lines += glossary(s)
     lines += _differences(s, sp)
     lines += ["## Paper vs ours: every observable", "",
               "| observable | paper | exact model | paper model |", "|---|---|---|---|"]
@@ -416,28 +506,14 @@ def report_markdown(s: dict, sp: dict | None, figs: dict, figs_paper: dict | Non
         lines += ["", "## Figures (paper model)", ""]
         for name_, f in figs_paper.items():
             lines.append(f"![{name_}]({f})")
-    lines += ["", "## Retraction cycle positions (exact model)", "",
-              "| position | theta1 deg | theta_ov deg | M_act kN·m | F_u kN | stop reaction N·m |",
-              "|---|---|---|---|---|---|"]
-    for k, v in s["cycle"].items():
-        lines.append(f"| {v['name']} | {v['theta1_deg']:.3f} | {v['overcentre_angle_deg']:.2f} | "
-                     f"{v['retraction_moment_Nm'] / 1e3:.3f} | {v['unlock_force_N'] / 1e3:.3f} | "
-                     f"{_fmt(v.get('stop_reaction_Nm'), 1)} |")
-    fu, stp = s["cycle_fold_up"], s["cycle_stop"]
-    lines += ["", f"Extension: the lock links snap at FP_u (M_act = {fu['retraction_moment_Nm'] / 1e3:.3f} kN·m, "
-              f"theta_ov = {fu['overcentre_angle_deg']:.2f} deg) onto the stops. That stop state is still at FP_u's "
-              f"moment: M_act = {stp['retraction_moment_Nm'] / 1e3:.3f} kN·m, "
-              f"F_u = {stp['unlock_force_N'] / 1e3:.3f} kN, "
-              f"theta1 = {stp['theta1_deg']:.3f} deg, theta_ov = {stp['overcentre_angle_deg']:.2f} deg, stop reaction "
-              f"{_fmt(stp.get('stop_reaction_Nm'), 1)} N·m; the down-locked state of the answers (M_act = 0) is "
-              "another state, with its own reaction."]
+    lines += [""] + cycle_markdown(s)
     if extra:
         lines += ["", extra]
     return "\n".join(lines) + "\n"
 
 
 def _model_job(name: str, urdf: str | None, staging: str, viewer: bool, tick=None,
-               xacro_args: dict[str, str] | None = None) -> dict:
+               xacro_args: dict[str, str] | None = None, actuators: tuple = ()) -> dict:
     """Analyse one model and write its branches, figures (and the viewer page) into ``staging``.
     Runs in a worker process (``mlg_pin.workers``): it builds its own model and returns plain
     data (the summary); ``tick(step)`` reports progress to the parent.  The paper model's
@@ -459,6 +535,11 @@ def _model_job(name: str, urdf: str | None, staging: str, viewer: bool, tick=Non
     st = Staging.attach(staging)
     prefix, label = ("", "exact model") if name == "exact" else ("paper_model_", "paper model")
     s = summary(a, model)
+    if actuators and name == "exact":
+        # ``--actuator``: each force's unlock case traced on this model (an added key: the rest of
+        # the summary is the same with or without it)
+        from .actuator import answers_for
+        s["actuators"] = answers_for(model, a, actuators)
     s["branches"] = save_branches(st, a, prefix, model)
     s["figures"] = write_figures(st, a, prefix, label, model)
     if viewer and name == "exact":
@@ -497,7 +578,7 @@ def _previous_files(out: str) -> list[str]:
 
 
 def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_paper_model: bool = True,
-                viewer: bool = True, xacro_args: dict[str, str] | None = None) -> dict:
+                viewer: bool = True, xacro_args: dict[str, str] | None = None, actuators=()) -> dict:
     """The README's main job.  Returns the summary written to ``out/summary.json``.
 
     ``out`` is checked first (``OutputDir``: a bad location is one line before any work), then
@@ -506,7 +587,8 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
     skipped: ``paper_model`` null, ``paper_model_skipped`` the reason.  The exact and the paper model are analysed in two worker processes
     (this machine has two cores; ``mlg_pin.workers``: they die with this process and end at once
     on an interrupt); each writes into the same staging folder, committed into ``out`` at the end
-    as one unit (``mlg_pin.files``)."""
+    as one unit (``mlg_pin.files``).  ``actuators``: unlock actuator forces (N) whose effect opens
+    the report (``report.actuator``; the summary's ``actuators``)."""
     from ..model import Gear
     from ..workers import run_jobs
     from .check import preflight
@@ -530,7 +612,8 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
                 if bar is not None:
                     bar.set_postfix_str(f"{name} model: {step}")
                     bar.update(1)
-            job = functools.partial(_model_job, xacro_args=xacro_args)
+            job = functools.partial(_model_job, xacro_args=xacro_args,
+                                    actuators=tuple(dict.fromkeys(float(f) for f in actuators or ())))
             results = run_jobs({n: (job, (n, urdf, st.tmp, viewer)) for n in names}, on_tick,
                                close_fds=[od.lock_fd] if od.lock_fd >= 0 else [])
         finally:
@@ -628,6 +711,8 @@ def print_summary(s: dict, out: str) -> None:
     """``mlg analyze``'s few lines: the answers, each number with its unit and the state it is of."""
     d = s.get("down_locked")
     print(f"mlg analyze: wrote {out}/summary.json, report.md, figures and branches ({s['wall_time_s']:.1f} s)")
+    for act in s.get("actuators") or []:
+        print(f"  actuator F_u = {act['unlock_force_N'] / 1e3:g} kN: {act['verdict']}")
     if d:
         res = (f"residual {d['force_residual_norm_Nm_or_N']:.1e} N*m or N (force balances), "
                f"{d['closure_residual_norm_m_or_rad']:.1e} m or rad (closures)" if "force_residual_norm_Nm_or_N" in d
