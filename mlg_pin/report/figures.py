@@ -15,16 +15,58 @@ import numpy as np  # noqa: E402
 from ..files import save_figure  # noqa: E402
 
 
-ABOVE, BELOW, UNLOCK = "black", "0.45", "0.72"
+#: one colour per kind of branch, the same in every figure: above over-centre (the retraction's,
+#: under F_u), below over-centre, above at F_u = 0 (the extension's), the unlock force alone
+ABOVE, BELOW, EXTENSION, UNLOCK = "#1f5fa8", "#b35806", "#2a9d4b", "0.7"
+#: the key of the line styles, in plain words
+STABLE_TEXT, UNSTABLE_TEXT = "solid: stable equilibria", "dashed: unstable equilibria"
+FOLD_TEXT = "FP, fold point: the branch turns back; a load pushed past it makes the lock links snap"
 REGION_COLOURS = {"above_unlocked": "#d8ecd0", "above_incomplete": "#f5e7c0", "locked": "#f2c9c4",
                   "below_incomplete": "#dcd6ee", "below_unlocked": "#cfe0ef"}
 
 
 def _save(fig, path):
+    """Write the figure and close it; with ``path`` None, return it open (for inspection: tests)."""
+    if path is None:
+        return fig
     try:
         save_figure(fig, path, dpi=110, bbox_inches="tight")
     finally:
         plt.close(fig)
+    return None
+
+
+def _overlaps(fig) -> list[tuple]:
+    """Pairs of visible texts of the figure (axes texts and annotations, titles, tick labels
+    excluded) whose drawn boxes overlap, per axes."""
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    bad = []
+    for ax in fig.axes:
+        boxes = [(tx, tx.get_window_extent(r)) for tx in ax.texts if tx.get_visible() and tx.get_text().strip()]
+        for i in range(len(boxes)):
+            for j in range(i + 1, len(boxes)):
+                if boxes[i][1].overlaps(boxes[j][1]):
+                    bad.append((boxes[i][0], boxes[j][0]))
+    return bad
+
+
+def declutter(fig, step: float = 9.0, tries: int = 40) -> None:
+    """Move overlapping annotations (offset points) apart: the later one of a pair steps away
+    from the other, vertically, until no two texts of an axes overlap (or ``tries`` runs out)."""
+    for _ in range(tries):
+        bad = _overlaps(fig)
+        if not bad:
+            return
+        r = fig.canvas.get_renderer()
+        for a, b in bad:
+            mover = b if hasattr(b, "xyann") else a if hasattr(a, "xyann") else None
+            if mover is None:
+                continue
+            other = a if mover is b else b
+            up = mover.get_window_extent(r).y0 >= other.get_window_extent(r).y0
+            x, y = mover.xyann
+            mover.xyann = (x, y + (step if up else -step))
 
 
 def _title(label: str, what: str) -> str:
@@ -152,10 +194,27 @@ def _end_points(br):
     return [sp for sp in br.special_points if sp.label == "EP"]
 
 
+def oriented_dense(br, *values):
+    """``dense_branch`` of a branch drawn in one direction for every branch: from its deployed end
+    (the smaller theta1) to its retracted end (continuation traces some branches the other way)."""
+    t1 = br.observables["theta1"]
+    out = dense_branch(br, *values, t1)
+    *vals, t1d, st = out
+    if t1d[0] > t1d[-1]:
+        vals = [v[::-1] for v in vals]
+        t1d = t1d[::-1]
+        st = None if st is None else st[::-1]
+    return (*vals, t1d, st)
+
+
 def _moment_branch(ax, br, color, label=None, ends=True):
-    """An equilibrium branch in (M_act kN*m, theta_ov deg), densely drawn; its ends marked x."""
-    xs, ys, st = dense_branch(br, br.param_values(str(br.param)) / 1e3, np.degrees(br.observables["theta_ov"]))
-    _draw_dense(ax, xs, ys, st, color, label)
+    """An equilibrium branch in (M_act kN*m, theta_ov deg), densely drawn from its deployed end; its
+    ends marked x.  The legend names a branch by its colour (``label`` on a solid proxy line), so
+    that an entry never shows a dashed unstable stretch as if it were the branch's style."""
+    xs, ys, _, st = oriented_dense(br, br.param_values(str(br.param)) / 1e3, np.degrees(br.observables["theta_ov"]))
+    _draw_dense(ax, xs, ys, st, color)
+    if label:
+        ax.plot([], [], "-", color=color, lw=1.6, label=label)
     if ends:
         for sp in _end_points(br):
             ax.plot(sp.p[str(br.param)] / 1e3, math.degrees(sp.observables["theta_ov"]), "x", color="gray", ms=7)
@@ -166,15 +225,51 @@ def _end_label(branches, xlim) -> str:
     """Legend text for the x markers: where the visible branch ends are (the trace's limit)."""
     t1 = sorted({round(math.degrees(sp.observables["theta1"]), 1) for br in branches for sp in _end_points(br)
                  if "theta1" in sp.observables and xlim[0] <= sp.p[str(br.param)] / 1e3 <= xlim[1]})
-    where = f" at $\\theta_1$ = {', '.join(f'{v:g}' for v in t1)} deg" if t1 else ""
-    return f"end of the traced branch{where} (the trace's limit)"
+    where = f" at strut angle $\\theta_1$ = {', '.join(f'{v:g}' for v in t1)} deg" if t1 else ""
+    return f"branch drawn up to here{where} (past the up-lock)"
 
 
-def _mark_folds(ax, br, name="FP"):
-    for sp in br.points("LP"):
-        ax.plot(sp.p[str(br.param)] / 1e3, math.degrees(sp.observables["theta_ov"]), "o", color="tab:red", ms=6)
-        ax.annotate(name, (sp.p[str(br.param)] / 1e3, math.degrees(sp.observables["theta_ov"])),
-                    textcoords="offset points", xytext=(5, 3), fontsize=8, color="tab:red")
+def moment_limits(branches, points=()) -> tuple[float, float]:
+    """The M_act axis (kN*m) for the data that matters: M_act = 0, the folds, the given points
+    ((M_act N*m, ...) pairs) and the branches' ends where the strut is retracted, with a margin;
+    not the far unstable tails the continuation window reaches."""
+    ms = [0.0] + [sp.p[str(br.param)] for br in branches for sp in br.points("LP")]
+    ms += [sp.p[str(br.param)] for br in branches for sp in _end_points(br)
+           if "theta1" in sp.observables and sp.observables["theta1"] > 0.5 * math.pi / 3]
+    ms += [float(m) for m, *_ in points]
+    hi = max(ms) / 1e3
+    lo = min(ms) / 1e3
+    span = max(hi - lo, 1.0)
+    return lo - 0.06 * span, hi + 0.08 * span
+
+
+def fold_names(br, piece: str) -> list[str]:
+    """The paper's names of a branch's folds (``report.actuator.fold_name``): on the above piece
+    FP_u^1 where a rising M_act snaps (a maximum of M_act along theta_ov), FP_u^2 where a falling
+    one does (a minimum; FP_u alone when it is the only fold, as in the cycle), FP_d below."""
+    side = "u" if piece == "above" else "d"
+    lps = br.points("LP")
+    if len(lps) <= 1:
+        return [f"FP$_{side}$"] * len(lps)
+    M = br.param_values(str(br.param))
+    names = []
+    for sp in lps:
+        i = sp.index
+        nb = [M[k] for k in (i - 1, i + 1) if 0 <= k < len(M)]
+        # a maximum of M_act along the branch is one along theta_ov (monotone through a fold)
+        is_max = all(M[i] >= m for m in nb)
+        names.append(f"FP$_{side}^{1 if is_max else 2}$")
+    return names
+
+
+def _mark_folds(ax, br, piece="above", names=None):
+    lps = br.points("LP")
+    names = names or fold_names(br, piece)
+    for sp, name in zip(lps, names):
+        xy = (sp.p[str(br.param)] / 1e3, math.degrees(sp.observables["theta_ov"]))
+        ax.plot(*xy, "o", color="tab:red", ms=6)
+        # to the right of the fold: the branch comes in from the left (lower M_act) around it
+        ax.annotate(name, xy, textcoords="offset points", xytext=(7, -3), fontsize=8, color="tab:red")
 
 
 def _moment_axes(ax):
@@ -184,53 +279,98 @@ def _moment_axes(ax):
     ax.grid(alpha=0.3)
 
 
+def _arrow(ax, xs, ys, at: float, color, reverse=False):
+    """An arrowhead on a drawn path (x, y arrays) at fraction ``at`` of its points: the direction
+    the gear moves along it (the paper's single arrows, Fig. 5)."""
+    n = len(xs)
+    if n < 3:
+        return
+    i = min(max(int(at * (n - 1)), 1), n - 2)
+    a, b = (i + 1, i - 1) if reverse else (i - 1, i + 1)
+    ax.annotate("", xy=(xs[b], ys[b]), xytext=(xs[a], ys[a]),
+                arrowprops=dict(arrowstyle="-|>", color=color, lw=0, mutation_scale=14))
+
+
 def cycle_figure(cycle, path, title=""):
-    """Fig. 5: the retraction and extension cycle."""
-    fig, ax = plt.subplots(figsize=(7.5, 5.2))
+    """Fig. 5: the retraction and extension cycle (``path`` None: the open figure is returned)."""
+    from matplotlib.lines import Line2D
+
+    fig, ax = plt.subplots(figsize=(8.5, 5.6))
     moment = str(cycle.above_branch.param)          # the branches are traced in the retraction moment
     branches = (cycle.above_branch, cycle.below_branch, cycle.extension_branch)
-    _moment_branch(ax, cycle.above_branch, ABOVE, "above over-centre, $F_u$ = 6 kN")
-    _moment_branch(ax, cycle.below_branch, BELOW, "below over-centre, $F_u$ = 0")
-    _moment_branch(ax, cycle.extension_branch, "0.25", "above over-centre, $F_u$ = 0 (extension)")
-    _mark_folds(ax, cycle.extension_branch, "FP$_u$")
-    _mark_folds(ax, cycle.above_branch, "FP")
-    _mark_folds(ax, cycle.below_branch, "FP$_d$")
+    F_open = cycle.positions["U1"].unlock_force / 1e3 if "U1" in cycle.positions else None
+    for br, colour in zip(branches, (ABOVE, BELOW, EXTENSION)):
+        _moment_branch(ax, br, colour)
+    _mark_folds(ax, cycle.extension_branch, "above")
+    _mark_folds(ax, cycle.above_branch, "above")
+    _mark_folds(ax, cycle.below_branch, "below")
     for st in cycle.stages:
         if st.name in ("unlock", "release"):
             for br in st.branches:
                 xs, ys, _ = dense_branch(br, br.param_values(moment) / 1e3, np.degrees(br.observables["theta_ov"]))
-                ax.plot(xs, ys, "-", color=UNLOCK, lw=3, alpha=0.8,
-                        label="unlock force alone ($M_{act}$ held)" if st.name == "unlock" else None)
+                ax.plot(xs, ys, "-", color=UNLOCK, lw=3, alpha=0.8, zorder=1)
+                if st.name == "unlock":
+                    _arrow(ax, xs, ys, 0.5, "0.45")
+    # the direction of the motion: retraction up the above branch, extension down its F_u = 0 twin
+    pos = cycle.positions
+    for br, colour, start, end, reverse in ((cycle.above_branch, ABOVE, "U1", "U4", False),
+                                            (cycle.extension_branch, EXTENSION, "U4_released", None, True)):
+        xs, ys, _, st = oriented_dense(br, br.param_values(moment) / 1e3, np.degrees(br.observables["theta_ov"]))
+        keep = st if st is not None else np.ones(len(xs), bool)
+        m0 = pos[start].retraction_moment / 1e3 if start in pos else -np.inf
+        m1 = pos[end].retraction_moment / 1e3 if end in pos else np.inf
+        lo, hi = (m0, m1) if not reverse else (cycle.fold_up.retraction_moment / 1e3, m0)
+        sel = keep & (xs >= lo) & (xs <= hi)
+        if np.count_nonzero(sel) > 4:
+            _arrow(ax, xs[sel], ys[sel], 0.5, colour, reverse=reverse)
     fu, stp = cycle.fold_up, cycle.stop
-    ax.annotate("", xy=(stp.retraction_moment / 1e3, math.degrees(stp.theta_ov)),
-                xytext=(fu.retraction_moment / 1e3, math.degrees(fu.theta_ov)),
-                arrowprops=dict(arrowstyle="->", color="tab:red", lw=1.2, ls=":"))
-    # the stop state reached by the snap at FP_u, still at FP_u's moment: not the down-locked
-    # state at M_act = 0 (same theta1 and theta_ov, another stop reaction)
-    stop_label = (f"on the stops after the snap at FP$_u$ ($M_{{act}}$ = {stp.retraction_moment / 1e3:.2f} kN·m"
-                  + (f", stop reaction {stp.stop_reaction:.1f} N·m)" if stp.stop_reaction is not None else ")"))
-    ax.plot(stp.retraction_moment / 1e3, math.degrees(stp.theta_ov), "s", color="tab:blue", ms=6, ls="none",
-            label=stop_label)
-    ax.plot([], [], ":", color="tab:red", label="snap (saddle-node jump)")
-    for name, pos in cycle.positions.items():
+    fu_xy = (fu.retraction_moment / 1e3, math.degrees(fu.theta_ov))
+    # the snap at FP_u: where the real gear goes (the stops), and where it would go without them (D2)
+    ax.annotate("", xy=(stp.retraction_moment / 1e3, math.degrees(stp.theta_ov)), xytext=fu_xy,
+                arrowprops=dict(arrowstyle="->", color="tab:red", lw=1.4, ls=":"))
+    d2 = pos.get("D2")
+    if d2 is not None:
+        ax.annotate("", xy=(d2.retraction_moment / 1e3 + 0.15, math.degrees(d2.theta_ov)),
+                    xytext=(fu_xy[0] + 0.15, fu_xy[1]),
+                    arrowprops=dict(arrowstyle="->", color="0.55", lw=1.0, ls=":"))
+    ax.plot(stp.retraction_moment / 1e3, math.degrees(stp.theta_ov), "s", color="tab:red", ms=6, ls="none")
+    ax.annotate("on the stops", (stp.retraction_moment / 1e3, math.degrees(stp.theta_ov)),
+                textcoords="offset points", xytext=(8, -4), fontsize=8, color="tab:red")
+    for name, p in pos.items():
         if name[:1] in "UD" and len(name) == 2:
-            ax.plot(pos.retraction_moment / 1e3, math.degrees(pos.theta_ov), "k.", ms=7)
-            ax.annotate(name, (pos.retraction_moment / 1e3, math.degrees(pos.theta_ov)),
-                        textcoords="offset points", xytext=(-14, 5), fontsize=8)
+            ax.plot(p.retraction_moment / 1e3, math.degrees(p.theta_ov), "k.", ms=7)
+            ax.annotate(name, (p.retraction_moment / 1e3, math.degrees(p.theta_ov)),
+                        textcoords="offset points", xytext=(-16, 4), fontsize=8)
     _moment_axes(ax)
-    ax.set_xlim(-5, 30)
-    _style_legend_entries(ax, _end_label(branches, ax.get_xlim()))
+    pts = [(p.retraction_moment,) for p in pos.values()]
+    ax.set_xlim(*moment_limits(branches, pts))
+    stop_text = (f"snap at FP$_u$ onto the stops, still at its $M_{{act}}$ = {stp.retraction_moment / 1e3:.2f} kN·m"
+                 + (f" (stop reaction {stp.stop_reaction:.1f} N·m)" if stp.stop_reaction is not None else ""))
+    handles = [Line2D([], [], color=ABOVE, lw=1.6,
+                      label="above over-centre" + (f", $F_u$ = {F_open:g} kN: retraction" if F_open else "")),
+               Line2D([], [], color=EXTENSION, lw=1.6, label="above over-centre, $F_u$ = 0: extension"),
+               Line2D([], [], color=BELOW, lw=1.6, label="below over-centre, $F_u$ = 0 (without stops)"),
+               Line2D([], [], color=UNLOCK, lw=3, label="unlock force alone, then its release ($M_{act}$ held)"),
+               Line2D([], [], color="0.3", lw=1.6, ls="-", label=STABLE_TEXT),
+               Line2D([], [], color="0.3", lw=1.6, ls="--", label=UNSTABLE_TEXT),
+               Line2D([], [], marker="o", color="tab:red", ls="none", ms=6, label=FOLD_TEXT),
+               Line2D([], [], marker="s", color="tab:red", ls=":", ms=6, label=stop_text),
+               Line2D([], [], color="0.55", ls=":", label="the same snap without the stops: lands at D2"),
+               Line2D([], [], marker=r"$\rightarrow$", color="0.3", ls="none", ms=10,
+                      label="arrows: the direction the gear moves"),
+               Line2D([], [], marker="x", color="gray", ls="none", ms=7, label=_end_label(branches, ax.get_xlim()))]
     # below the axes: inside, it hid D4
-    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)
-    ax.set_title(_title(title, "retraction and extension cycle"))
-    _save(fig, path)
+    ax.legend(handles=handles, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)
+    ax.set_title(_title(title, "retraction and extension cycle (Fig. 5)"))
+    declutter(fig)
+    return _save(fig, path)
 
 
 def _style_legend_entries(ax, end_label: str):
     """Legend entries for what every branch figure draws: the line styles and the markers."""
-    ax.plot([], [], "-", color="0.5", label="stable equilibria (solid)")
-    ax.plot([], [], "--", color="0.5", label="unstable equilibria (dashed)")
-    ax.plot([], [], "o", color="tab:red", ms=6, ls="none", label="FP: fold (limit point)")
+    ax.plot([], [], "-", color="0.3", label=STABLE_TEXT)
+    ax.plot([], [], "--", color="0.3", label=UNSTABLE_TEXT)
+    ax.plot([], [], "o", color="tab:red", ms=6, ls="none", label=FOLD_TEXT)
     ax.plot([], [], "x", color="gray", ms=7, ls="none", label=end_label)
 
 
@@ -244,40 +384,47 @@ def cases_figure(cases, path, title="", theta_s: float | None = None):
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5), sharey=True)
-    xlim = (-10, 30)
+    from .actuator import REGION_WORDS
+
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7.8), sharey=True)
+    branches = [br for c in cases for br in c.branches.values()]
+    # one M_act axis for the six panels, over the data that matters (folds, the retracted ends)
+    xlim = moment_limits(branches)
     for ax, case in zip(axes.flat, cases):
         for piece, br in case.branches.items():
             _moment_branch(ax, br, ABOVE if piece == "above" else BELOW if piece == "below" else UNLOCK)
-            _mark_folds(ax, br)
+            if piece in ("above", "below"):
+                _mark_folds(ax, br, piece)
         ax.set_facecolor(REGION_COLOURS[case.region])
-        ax.set_title(f"$F_u$ = {case.unlock_force / 1e3:g} kN: {_region_name(case.region)}", fontsize=10)
+        ax.set_title(f"$F_u$ = {case.unlock_force / 1e3:g} kN: {REGION_WORDS.get(case.region, case.region)}",
+                     fontsize=9.5)
         _moment_axes(ax)
         ax.set_xlim(*xlim)
-    branches = [br for c in cases for br in c.branches.values()]
+    declutter(fig)
     handles = [Line2D([], [], color=ABOVE, lw=1.6, label=r"equilibria above over-centre ($\theta_{ov}$ > 0)"),
                Line2D([], [], color=BELOW, lw=1.6, label=r"equilibria below over-centre ($\theta_{ov}$ < 0)"),
-               Line2D([], [], color="0.3", lw=1.6, ls="-", label="stable (solid)"),
-               Line2D([], [], color="0.3", lw=1.6, ls="--", label="unstable (dashed)"),
-               Line2D([], [], marker="o", color="tab:red", ls="none", ms=6, label="FP: fold (limit point)"),
+               Line2D([], [], color="0.3", lw=1.6, ls="-", label=STABLE_TEXT),
+               Line2D([], [], color="0.3", lw=1.6, ls="--", label=UNSTABLE_TEXT),
+               Line2D([], [], marker="o", color="tab:red", ls="none", ms=6,
+                      label="FP$_u^1$ / FP$_u^2$: the folds where a rising / falling $M_{act}$ snaps the links"),
                Line2D([], [], marker="x", color="gray", ls="none", ms=7, label=_end_label(branches, xlim))]
     if any("locked" in c.branches for c in cases):
         band = "" if theta_s is None else f" ($|\\theta_{{ov}}|$ < {math.degrees(theta_s):.1f} deg)"
         t1 = max(float(np.degrees(np.abs(c.branches["locked"].observables["theta1"])).max())
                  for c in cases if "locked" in c.branches)
         handles.append(Line2D([], [], color=UNLOCK, lw=1.6,
-                              label=f"locked branch: $F_u$ leaves the links near straight{band}; "
-                                    f"$\\theta_1$ stays below {t1:.2g} deg for every $M_{{act}}$ traced"))
+                              label=f"locked: $F_u$ leaves the links near straight{band};\n"
+                                    f"the strut stays below $\\theta_1$ = {t1:.2g} deg whatever $M_{{act}}$"))
     regions = []
     for c in cases:
         if c.region not in regions:
             regions.append(c.region)
     handles += [Patch(facecolor=REGION_COLOURS[r], edgecolor="0.6",
-                      label=f"region {_region_name(r)} (panel background)") for r in REGION_COLOURS if r in regions]
+                      label=f"panel background: {REGION_WORDS.get(r, r)}") for r in REGION_COLOURS if r in regions]
     fig.suptitle(_title(title, "equilibria for six unlock forces $F_u$ (Fig. 7)"))
-    fig.tight_layout(rect=(0, 0.13, 1, 1))
+    fig.tight_layout(rect=(0, 0.15, 1, 1))
     fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False, bbox_to_anchor=(0.5, 0.0))
-    _save(fig, path)
+    return _save(fig, path)
 
 
 def fold_loci_figure(loci, cusps, edges, path, title=""):
@@ -328,27 +475,38 @@ def fold_loci_figure(loci, cusps, edges, path, title=""):
 
 
 def region_map_figure(boundaries, cases, path, title=""):
-    """Fig. 8: the five regions over F_u, their boundaries and the six cases."""
-    fig, ax = plt.subplots(figsize=(8, 3.2))
+    """Fig. 8: the five regions over F_u, their boundaries and the six cases: region names in the
+    middle row, the boundary forces on the top edge, the cases below; F_u from a little below 0 so
+    the F_u = 0 case is whole (``path`` None: the open figure is returned)."""
+    fig, ax = plt.subplots(figsize=(10, 3.6))
     order = ["below_unlocked", "below_incomplete", "locked", "above_incomplete", "above_unlocked"]
-    edges = [0.0] + [boundaries[k] / 1e3 for k in ("below_cusp", "below_edge", "above_edge", "above_cusp")] + [8.0]
+    inner = [boundaries[k] / 1e3 for k in ("below_cusp", "below_edge", "above_edge", "above_cusp")]
+    top = max(8.0, 1.25 * max(inner + [c.unlock_force / 1e3 for c in cases]))
+    lo_x = -0.04 * top
+    edges = [lo_x] + inner + [top]
+    words = {"below_unlocked": "below,\ncompletely\nunlocked", "below_incomplete": "below,\nincompletely\nunlocked",
+             "locked": "completely\nlocked", "above_incomplete": "above,\nincompletely\nunlocked",
+             "above_unlocked": "above over-centre,\ncompletely unlocked"}
     for name, lo, hi in zip(order, edges[:-1], edges[1:]):
         ax.axvspan(lo, hi, color=REGION_COLOURS[name])
-        ax.text((lo + hi) / 2, 0.75, name.replace("_", "\n"), ha="center", va="center", fontsize=8)
-    for e in edges[1:-1]:
+        ax.text((max(lo, 0.0) + hi) / 2, 0.6, words[name], ha="center", va="center", fontsize=8)
+    for e in inner:
         ax.axvline(e, color="k", lw=0.8)
-        ax.text(e, 0.05, f"{e:.3f} kN", ha="center", fontsize=7, rotation=90)
+        ax.annotate(f"{e:.3f}", (e, 1.0), textcoords="offset points", xytext=(0, 3), ha="center", va="bottom",
+                    fontsize=7.5, annotation_clip=False)
     for i, c in enumerate(cases):
-        ax.plot(c.unlock_force / 1e3, 0.35, "v", color="k", ls="none", label="the six cases (kN)" if i == 0 else None)
-        ax.annotate(f"{c.unlock_force / 1e3:g}", (c.unlock_force / 1e3, 0.35), textcoords="offset points",
-                    xytext=(0, -12), ha="center", fontsize=8)
-    ax.set_xlim(0, 8)
+        ax.plot(c.unlock_force / 1e3, 0.25, "v", color="k", ls="none", clip_on=False,
+                label="the paper's six cases ($F_u$ in kN)" if i == 0 else None)
+        ax.annotate(f"{c.unlock_force / 1e3:g}", (c.unlock_force / 1e3, 0.25), textcoords="offset points",
+                    xytext=(0, -13), ha="center", fontsize=8)
+    ax.set_xlim(lo_x, top)
     ax.set_ylim(0, 1)
     ax.set_yticks([])
-    ax.set_xlabel("unlock force $F_u$ (kN)")
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.22), frameon=False)
-    ax.set_title(_title(title, "unlock regions over $F_u$ (Fig. 8)"))
-    _save(fig, path)
+    ax.set_xlabel("unlock force $F_u$ (kN); the boundaries' values (kN) on the top edge")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.25), frameon=False)
+    ax.set_title(_title(title, "unlock regions over $F_u$ (Fig. 8)"), pad=16)
+    declutter(fig)
+    return _save(fig, path)
 
 
 def table2_figure(rows, path, title=""):
