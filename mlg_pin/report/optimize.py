@@ -39,6 +39,32 @@ def _row(e: DesignEvaluation, ev: DesignEvaluator | None = None) -> dict:
                 critical_unlock_angle_deg=math.degrees(e.critical_unlock_angle))
 
 
+def paper_optimum_note(result: dict) -> str:
+    """Why the paper's optimum sits where this model's scan has no design (the white "no lock" area of
+    optimization.png): what its (l_u, s_l) needs here, and what its k gives; '' without the numbers."""
+    pc, po = result.get("paper_lu_sl_with_k_from_constraint"), result.get("paper_optimum_in_model")
+    target = result.get("target_initial_overcentre_angle_deg")
+    bounds = (result.get("bounds") or {}).get("k_N_per_m")
+    parts = []
+    if pc and pc.get("k_N_per_m") is not None and target is not None:
+        k = pc["k_N_per_m"] / 1e3
+        where = ""
+        if bounds:
+            lo, hi = bounds[0] / 1e3, bounds[1] / 1e3
+            where = (f", above the {hi:g} kN/m bound" if k > hi else f", below the {lo:g} kN/m bound" if k < lo
+                     else ", within the bounds")
+        parts.append(f"here the paper's optimum (l_u, s_l) needs k = {k:.2f} kN/m to lock at theta_ov0 = "
+                     f"{target:.2f} deg{where}")
+    if po and po.get("initial_overcentre_angle_deg") is not None:
+        parts.append(f"with the paper's k = {po['k_N_per_m'] / 1e3:.2f} kN/m it locks at only "
+                     f"{po['initial_overcentre_angle_deg']:.1f} deg (F_uc {po['critical_unlock_force_N'] / 1e3:.3f} kN)")
+    if not parts:
+        return ""
+    return ("Paper optimum (x): " + "; ".join(parts) + ". Its model locks at -45 deg where ours locks at "
+            f"{target:.2f} deg (the spring's attachment reading, docs/paper-comparison.md), so its optimum is not "
+            "a design of this gear at this lock ability.")
+
+
 def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: DesignEvaluation | None) -> dict:
     import matplotlib
     matplotlib.use("Agg")
@@ -73,7 +99,7 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
             a2.plot(scan.best.design[1], scan.best.design[2], "s", mfc="none", mec="magenta", ms=12, mew=2,
                     ls="none", label="scan best")
         a2.plot(PAPER_TABLE3["optimum"]["free_length_m"], PAPER_TABLE3["optimum"]["s_l_m"], "kx", ms=10,
-                label="paper optimum")
+                label="paper optimum (its model; note below)" if paper_optimum_note(result) else "paper optimum")
         a2.plot(result["default"]["free_length_m"], result["default"]["s_l_m"], "b^", ms=10, label="default")
         (lu0, lu1), (sl0, sl1) = result["bounds"]["free_length_m"], result["bounds"]["s_l_m"]
         a2.plot([lu0, lu1, lu1, lu0, lu0], [sl0, sl0, sl1, sl1, sl0], "--", color="0.3", lw=1,
@@ -83,11 +109,15 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
         a2.set_title(f"theta_ov0 = {result['target_initial_overcentre_angle_deg']:.2f} deg, k from the constraint\n"
                      "(white: k outside its bounds or no lock there)", fontsize=10)
         a2.legend(fontsize=8, loc="lower right")
+        note = paper_optimum_note(result)
+        if note:
+            import textwrap
+            fig.text(0.5, 0.005, "\n".join(textwrap.wrap(note, 150)), ha="center", va="bottom", fontsize=8.5)
     else:
         a2.axis("off")
         a2.text(0.5, 0.5, "no constraint scan: it is in the paper's variables (k, l_u, s_l) only",
                 ha="center", va="center", transform=a2.transAxes, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.08 if scan is not None and paper_optimum_note(result) else 0, 1, 1))
     paths["figure"] = os.path.join(out_dir, "optimization.png")
     save_figure(fig, paths["figure"], dpi=130)
     plt.close(fig)
