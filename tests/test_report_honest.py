@@ -364,8 +364,11 @@ def test_cases_figure_explains_lines_markers_backgrounds(gear, captured):
     assert "locked" in case.branches
     FIG.cases_figure([case], "x.png", "exact model", theta_s=th_s)
     texts = [t.get_text() for lg in captured[0].legends for t in lg.get_texts()]
-    for needle in ("stable (solid)", "unstable (dashed)", "FP: fold", "end of the traced branch",
-                   "locked branch", f"region {case.region.replace('_', ', ')} (panel background)"):
+    from mlg_pin.report.actuator import REGION_WORDS
+    # plain words (issue 19 finding 7): was "stable (solid)", "FP: fold", "end of the traced branch",
+    # "locked branch", "region locked (panel background)"
+    for needle in ("solid: stable", "dashed: unstable", "FP$_u^1$ / FP$_u^2$: the folds", "branch drawn up to here",
+                   "locked: $F_u$ leaves the links", f"panel background: {REGION_WORDS[case.region]}"):
         assert any(needle in t for t in texts), needle
     t1 = [math.degrees(sp.observables["theta1"]) for sp in case.branches["above"].points("EP")]
     assert any(f"{round(v, 1):g} deg" in " ".join(texts) for v in t1)
@@ -381,7 +384,7 @@ def test_cycle_legend_leaves_the_data_visible(gear, captured):
     legend = ax.get_legend().get_window_extent()
     assert legend.y1 < ax.get_window_extent().y0          # wholly below the axes: D4 is no longer hidden
     labels = " ".join(t.get_text() for t in ax.get_legend().get_texts())
-    assert f"stop reaction {cyc.stop.stop_reaction:.1f} N·m" in labels and "after the snap" in labels
+    assert f"stop reaction {cyc.stop.stop_reaction:.1f} N·m" in labels and "snap at FP$_u$ onto the stops" in labels
 
 
 def test_locked_region_edge_labels_are_not_struck_through(gear, captured):
