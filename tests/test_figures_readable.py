@@ -37,6 +37,16 @@ def cases(gear):
 BOUNDARIES = dict(above_cusp=4318.1, above_edge=3005.6, below_edge=1599.1, below_cusp=733.7)
 
 
+@pytest.fixture(scope="module")
+def figs(cycle, cases):
+    """The three figures, drawn once (the tests only read them)."""
+    out = dict(cycle=F.cycle_figure(cycle, None), cases=F.cases_figure(cases, None),
+               regions=F.region_map_figure(BOUNDARIES, cases, None))
+    yield out
+    for f in out.values():
+        plt.close(f)
+
+
 def _texts(fig):
     """Every visible text of a figure with its box: axes texts, annotations, legend texts."""
     fig.canvas.draw()
@@ -62,31 +72,27 @@ def _all_words(fig):
     return [t.get_text() for _, t, _ in _texts(fig)] + _legend_texts(fig) + [ax.get_title() for ax in fig.axes]
 
 
-def test_the_moment_axis_spans_the_data_that_matters(cycle, cases):
-    fig = F.cycle_figure(cycle, None)
+def test_the_moment_axis_spans_the_data_that_matters(cycle, cases, figs):
+    fig = figs["cycle"]
     lo, hi = fig.axes[0].get_xlim()
     ms = [p.retraction_moment / 1e3 for p in cycle.positions.values()] + [cycle.fold_up.retraction_moment / 1e3]
     assert lo <= min(ms) and hi >= max(ms)                 # every position and FP_u on the axis
     assert lo > -0.1 * max(ms) and hi < 1.2 * max(ms)      # and not much more (was -5..30, the issue's -60..60)
-    plt.close(fig)
-    fig = F.cases_figure(cases, None)
+    fig = figs["cases"]
     folds = [f.retraction_moment / 1e3 for c in cases for f in c.folds]
     for ax in fig.axes:
         lo, hi = ax.get_xlim()
         assert lo <= 0.0 <= hi and lo <= min(folds) and hi >= max(folds)
         assert lo > -3 and hi < 30                         # the retracted ends are at ~23 kN*m
-    plt.close(fig)
 
 
-def test_no_two_texts_overlap(cycle, cases):
-    for fig in (F.cycle_figure(cycle, None), F.cases_figure(cases, None),
-                F.region_map_figure(BOUNDARIES, cases, None)):
+def test_no_two_texts_overlap(figs):
+    for fig in figs.values():
         assert _overlapping(fig) == []
-        plt.close(fig)
 
 
-def test_the_cycle_branches_have_distinct_colours_and_solid_legend_lines(cycle):
-    fig = F.cycle_figure(cycle, None)
+def test_the_cycle_branches_have_distinct_colours_and_solid_legend_lines(figs):
+    fig = figs["cycle"]
     ax = fig.axes[0]
     drawn = {to_rgb(ln.get_color()) for ln in ax.get_lines() if len(ln.get_xdata()) > 50}
     grey = {c for c in drawn if max(c) - min(c) < 0.05}
@@ -99,22 +105,19 @@ def test_the_cycle_branches_have_distinct_colours_and_solid_legend_lines(cycle):
     assert all(h.get_linestyle() == "-" for h in branch_entries)   # the extension was drawn dashed
     styles = {h.get_linestyle(): t for t, h in entries.items() if "equilibria" in t}
     assert "stable" in styles["-"] and "unstable" in styles["--"]
-    plt.close(fig)
 
 
-def test_the_fold_labels_name_the_paper_folds(cases):
+def test_the_fold_labels_name_the_paper_folds(cases, figs):
     """3.5 kN (Fig. 7c): FP_u^1 is the fold a rising moment snaps at (the larger M_act of the two
     above over-centre), FP_u^2 the other; the labels sit at those folds."""
     i = paper.CASE_FORCES.index(3500.0)
     case = cases[i]
     above = sorted((f for f in case.folds if f.piece == "above"), key=lambda f: f.retraction_moment)
     assert len(above) == 2
-    fig = F.cases_figure(cases, None)
-    ax = fig.axes[i]
+    ax = figs["cases"].axes[i]
     labels = {t.get_text(): t.xy for t in ax.texts if t.get_text().startswith("FP")}
     assert labels["FP$_u^1$"][0] == pytest.approx(above[1].retraction_moment / 1e3, rel=1e-6)
     assert labels["FP$_u^2$"][0] == pytest.approx(above[0].retraction_moment / 1e3, rel=1e-6)
-    plt.close(fig)
 
 
 def test_every_branch_is_drawn_from_its_deployed_end(cycle, cases):
@@ -129,8 +132,8 @@ def test_every_branch_is_drawn_from_its_deployed_end(cycle, cases):
     assert flipped > 0          # some branches are traced from the retracted end: the drawing turns them
 
 
-def test_the_region_map_shows_the_zero_case_whole(cases):
-    fig = F.region_map_figure(BOUNDARIES, cases, None)
+def test_the_region_map_shows_the_zero_case_whole(figs):
+    fig = figs["regions"]
     ax = fig.axes[0]
     lo, _ = ax.get_xlim()
     fig.canvas.draw()
@@ -138,20 +141,15 @@ def test_the_region_map_shows_the_zero_case_whole(cases):
     axbox = ax.get_window_extent(r)
     zero = next(t for t in ax.texts if t.get_text() == "0")
     assert lo < 0 and zero.get_window_extent(r).x0 >= axbox.x0      # the "0" is not cut at the edge
-    plt.close(fig)
 
 
-def test_plain_words_no_jargon(cycle, cases):
-    for fig in (F.cycle_figure(cycle, None), F.cases_figure(cases, None),
-                F.region_map_figure(BOUNDARIES, cases, None)):
+def test_plain_words_no_jargon(figs):
+    for fig in figs.values():
         words = " ".join(_all_words(fig))
         for j in JARGON:
             assert j not in words, j
-        plt.close(fig)
-    fig = F.cycle_figure(cycle, None)
-    words = " ".join(_all_words(fig))
+    words = " ".join(_all_words(figs["cycle"]))
     assert "solid: stable" in words and "dashed: unstable" in words and "D2" in words
-    plt.close(fig)
 
 
 def test_the_optimization_figure_explains_the_paper_optimum():

@@ -103,17 +103,25 @@ def test_the_region_of_an_actuator_is_that_of_the_fold_and_cusp_structure(gear, 
     assert a.enough == (force >= structure["above_cusp"])
 
 
-def test_bad_actuator_values_are_one_line_before_any_work(tmp_path):
+def test_bad_actuator_values_are_one_line_before_any_work(tmp_path, capsys):
+    """In-process (``cli.main``: the parser refuses it, exit 2, one stderr line), plus one real
+    process for the exit code a shell sees."""
+    from mlg_pin.cli import main
     for bad, needle in (("4", "has no unit"), ("4kN/m", "not a force"), ("nan", "not a number"),
                         ("=-3kN", "negative"), ("4lbf", "unknown unit"), ("1e12N", "beyond")):
         out = tmp_path / "out"
         argv = ["analyze", "--out", str(out), "--quiet"]
         argv += [f"--actuator{bad}"] if bad.startswith("=") else ["--actuator", bad]
-        r = subprocess.run(MLG + argv, capture_output=True, text=True, timeout=60)
-        lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-        assert r.returncode == 2 and len(lines) == 1, (bad, r.stderr)
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+        assert exc.value.code == 2 and len(lines) == 1, (bad, lines)
         assert lines[0].startswith("mlg: error: argument --actuator") and needle in lines[0], (bad, lines)
         assert not out.exists()                    # refused before any work
+    r = subprocess.run(MLG + ["analyze", "--out", str(tmp_path / "o2"), "--actuator", "4"], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "has no unit" in r.stderr
+    assert not (tmp_path / "o2").exists()
     assert parse_actuator_force("4kN") == 4000.0 and parse_actuator_force("3500N") == 3500.0
 
 
