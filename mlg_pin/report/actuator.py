@@ -57,9 +57,12 @@ def parse_actuator_force(text: str) -> float:
     return force
 
 
-def fold_name(fold) -> str:
-    """The paper's name of a fold of an unlock case (module docstring): FP_u^1, FP_u^2, FP_d^1, FP_d^2."""
+def fold_name(fold, folds=None) -> str:
+    """The paper's name of a fold of an unlock case (module docstring): FP_u^1, FP_u^2, FP_d^1, FP_d^2;
+    FP_u / FP_d when ``folds`` (the case's) has no other fold on that piece (as in the figures)."""
     side = "u" if fold.piece == "above" else "d"
+    if folds is not None and sum(f.piece == fold.piece for f in folds) == 1:
+        return f"FP_{side}"
     return f"FP_{side}^{1 if fold.kind == 'max' else 2}"
 
 
@@ -129,7 +132,7 @@ def _snap(case, moment: float, th_from: float, th_to: float) -> dict:
     moment and angle)."""
     fold = min(case.folds, key=lambda f: abs(f.retraction_moment - moment) / max(1.0, abs(moment))
                + abs(f.theta_ov - th_from))
-    return dict(fold=fold_name(fold), retraction_moment_Nm=float(moment), from_overcentre_angle_deg=math.degrees(th_from),
+    return dict(fold=fold_name(fold, case.folds), retraction_moment_Nm=float(moment), from_overcentre_angle_deg=math.degrees(th_from),
                 to_overcentre_angle_deg=math.degrees(th_to), theta1_deg=math.degrees(fold.theta1))
 
 
