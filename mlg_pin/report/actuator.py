@@ -132,8 +132,9 @@ def _snap(case, moment: float, th_from: float, th_to: float) -> dict:
     moment and angle)."""
     fold = min(case.folds, key=lambda f: abs(f.retraction_moment - moment) / max(1.0, abs(moment))
                + abs(f.theta_ov - th_from))
-    return dict(fold=fold_name(fold, case.folds), retraction_moment_Nm=float(moment), from_overcentre_angle_deg=math.degrees(th_from),
-                to_overcentre_angle_deg=math.degrees(th_to), theta1_deg=math.degrees(fold.theta1))
+    return dict(fold=fold_name(fold, case.folds), retraction_moment_Nm=float(moment),
+                from_overcentre_angle_deg=math.degrees(th_from), to_overcentre_angle_deg=math.degrees(th_to),
+                theta1_deg=math.degrees(fold.theta1))
 
 
 def actuator_answer(model, unlock_force: float, critical_unlock_force: float, locked_band: tuple,
@@ -170,8 +171,9 @@ def markdown(answers: list[dict]) -> list[str]:
                     f"{s['from_overcentre_angle_deg']:.2f} -> {s['to_overcentre_angle_deg']:.2f} deg")
         else:
             snap = "no" if a["region"] != "locked" else "no: it never moves"
+        margin = a["margin_to_critical_unlock_force_N"] / 1e3, a["margin_to_critical_unlock_force_percent"]
         L.append(f"| {a['unlock_force_N'] / 1e3:g} | **{a['region_words']}** | {snap} | "
-                 f"{a['margin_to_critical_unlock_force_N'] / 1e3:+.3f} / {a['margin_to_critical_unlock_force_percent']:+.1f} |")
+                 f"{margin[0]:+.3f} / {margin[1]:+.1f} |")
     L.append("")
     for a in answers:
         L.append(f"- **{a['unlock_force_N'] / 1e3:g} kN: {a['verdict']}.**")

@@ -305,15 +305,17 @@ def glossary(s: dict) -> list[str]:
             "(a rising M_act snaps at FP_u^1, a falling one at FP_u^2; FP_u of the cycle at F_u = 0); FP_d below.",
             "- **D1-D4, U1-U4**: the cycle's positions (paper Fig. 6), lock links below (D) or above (U) "
             "over-centre; D2 is where the extension's snap from FP_u would land without the stops.",
-            "- **above over-centre, completely unlocked** (short: above, unlocked; `above_unlocked`): F_u >= F_uc; the gear retracts smoothly, links folding up.",
-            "- **above over-centre, incompletely unlocked** (above, incomplete; `above_incomplete`): the links are above over-centre, but the retraction "
-            "moves the gear little until M_act passes FP_u^1, where the links snap up; then it retracts.",
-            f"- **completely locked** (locked; `locked`): F_u leaves the lock links in the band where the side-stay is near straight"
-            f"{band}; the moment needed to retract grows without bound: the gear never retracts.",
-            "- **below over-centre, incompletely unlocked** (below, incomplete; `below_incomplete`): as the above one but the links fold downwards after a "
-            "snap: not possible in the real gear, the stops prevent it.",
-            "- **below over-centre, completely unlocked** (below, unlocked; `below_unlocked`): the links fold downwards without a snap: not possible in "
-            "the real gear either (the stops).", ""]
+            "- **above over-centre, completely unlocked** (short: above, unlocked; `above_unlocked`): F_u >= F_uc; "
+            "the gear retracts smoothly, links folding up.",
+            "- **above over-centre, incompletely unlocked** (above, incomplete; `above_incomplete`): the links are "
+            "above over-centre, but the retraction moves the gear little until M_act passes FP_u^1, where the links "
+            "snap up; then it retracts.",
+            "- **completely locked** (locked; `locked`): F_u leaves the lock links in the band where the side-stay is "
+            f"near straight{band}; the moment needed to retract grows without bound: the gear never retracts.",
+            "- **below over-centre, incompletely unlocked** (below, incomplete; `below_incomplete`): as the above one "
+            "but the links fold downwards after a snap: not possible in the real gear, the stops prevent it.",
+            "- **below over-centre, completely unlocked** (below, unlocked; `below_unlocked`): the links fold "
+            "downwards without a snap: not possible in the real gear either (the stops).", ""]
 
 
 def _differences(s: dict, sp: dict | None) -> list[str]:
