@@ -438,3 +438,22 @@ def assert_equilibrium_closures(gear, kin, q, what) -> None:
     assert np.all(np.isfinite(q)), f"{what}: non-finite configuration"
     for loop, (gap, tol) in kin.closure_gaps(gear, q).items():
         assert gap <= tol, f"{what}: loop {loop} open by {gap:.3g} m in 3-D (> {tol:g} m)"
+
+
+# ----------------------------------------------------------------------------- report area: --actuator
+def test_fuzz_analyze_actuator_values_are_refused_before_any_work(tmp_path):
+    """``mlg analyze --actuator`` with generated bad values (numbers without a unit, bad numbers,
+    wrong units, negatives, huge forces): exit 2, one line naming --actuator, nothing written."""
+    rng = np.random.default_rng(SEED + 19)
+    values = [str(v) for v in BAD_NUMBERS + EDGE_NUMBERS if v != "3 kN"]      # no unit: refused ("3 kN" is a force)
+    # not a number, with a force unit ("1e-320", "١٢" are numbers: 1e-320 N and 12 kN are forces)
+    bad = [v for v in BAD_NUMBERS if v not in ("3 kN", "1e-320", "١٢", "1e300", "-1e300")]
+    values += [f"{rng.choice(bad)}{rng.choice(['kN', 'N'])}" for _ in range(8)]
+    values += [f"{rng.choice(EDGE_NUMBERS[:5])}{u}" for u in UNITS if u not in ("kN", "N")]
+    values += [f"-{abs(float(rng.uniform(0.1, 9))):.2f}kN", "2e3kN", "1e9N"]
+    for v in values:
+        out = tmp_path / "out"
+        rc, _, err = run_mlg(["analyze", "--quiet", "--out", str(out), f"--actuator={v}"])
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        assert rc == 2 and len(lines) == 1 and "--actuator" in lines[0], (v, err)
+        assert not out.exists(), v

@@ -57,6 +57,20 @@ def parse_actuator_force(text: str) -> float:
     return force
 
 
+def checked_forces(forces) -> tuple:
+    """Actuator forces (N) for ``run_analyze``, once each in the given order; anything that is not a
+    finite number in [0, MAX_ACTUATOR_FORCE] is a ``ValueError`` naming it (argparse hands
+    ``--actuator=--`` over as an empty list, never calling the type check)."""
+    out = []
+    for f in forces or ():
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) \
+                or not 0.0 <= f <= MAX_ACTUATOR_FORCE:
+            raise ValueError(f"--actuator: {str(f)[:40]!r} is not an unlock actuator force: write it with its unit, "
+                             "e.g. --actuator 4kN")
+        out.append(float(f))
+    return tuple(dict.fromkeys(out))
+
+
 def fold_name(fold, folds=None) -> str:
     """The paper's name of a fold of an unlock case (module docstring): FP_u^1, FP_u^2, FP_d^1, FP_d^2;
     FP_u / FP_d when ``folds`` (the case's) has no other fold on that piece (as in the figures)."""

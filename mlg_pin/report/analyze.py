@@ -595,7 +595,9 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
     from ..workers import run_jobs
     from .check import preflight
 
+    from .actuator import checked_forces
     t0 = time.perf_counter()
+    actuators = checked_forces(actuators)          # before any work, the output folder included
     od = OutputDir(out, dirs=ANALYZE_DIRS, files=ANALYZE_FILES)
     bar = None
     with od:                            # locked: a second writer is refused here, before any work
@@ -614,8 +616,7 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
                 if bar is not None:
                     bar.set_postfix_str(f"{name} model: {step}")
                     bar.update(1)
-            job = functools.partial(_model_job, xacro_args=xacro_args,
-                                    actuators=tuple(dict.fromkeys(float(f) for f in actuators or ())))
+            job = functools.partial(_model_job, xacro_args=xacro_args, actuators=actuators)
             results = run_jobs({n: (job, (n, urdf, st.tmp, viewer)) for n in names}, on_tick,
                                close_fds=[od.lock_fd] if od.lock_fd >= 0 else [])
         finally:
