@@ -366,18 +366,6 @@ def cycle_figure(cycle, path, title=""):
     return _save(fig, path)
 
 
-def _style_legend_entries(ax, end_label: str):
-    """Legend entries for what every branch figure draws: the line styles and the markers."""
-    ax.plot([], [], "-", color="0.3", label=STABLE_TEXT)
-    ax.plot([], [], "--", color="0.3", label=UNSTABLE_TEXT)
-    ax.plot([], [], "o", color="tab:red", ms=6, ls="none", label=FOLD_TEXT)
-    ax.plot([], [], "x", color="gray", ms=7, ls="none", label=end_label)
-
-
-def _region_name(region: str) -> str:
-    return region.replace("_", ", ")
-
-
 def cases_figure(cases, path, title="", theta_s: float | None = None):
     """Fig. 7: the branches for six unlock forces; ``theta_s`` (rad) the structural angle, for
     the legend of the locked branch."""
@@ -551,7 +539,8 @@ def hold_force_figure(curves, path, title="", theta_ov: float = 0.0):
         ax.plot(V, F, "k-")
         for v, fu in cv.limit_points:
             ax.plot(v * f, fu / 1e3, "o", color="tab:red")
-            ax.annotate("LP", (v * f, fu / 1e3), textcoords="offset points", xytext=(4, 4), fontsize=8)
+            # plain words: where F_u turns back as the parameter grows (the paper's "limit point")
+            ax.annotate("turning point", (v * f, fu / 1e3), textcoords="offset points", xytext=(4, 4), fontsize=8)
         ax.set_xlabel(lab)
         ax.set_ylabel("unlock force $F_u$ (kN)")
         ax.grid(alpha=0.3)
