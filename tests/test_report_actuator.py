@@ -201,3 +201,30 @@ def test_mlg_analyze_actuator_end_to_end(tmp_path):
     text = open(out / "report.md").read()
     assert text.split("\n## ")[1].startswith("Your actuator")
     assert "actuator F_u = 4 kN: not enough" in r.stdout and "actuator F_u = 5 kN: enough" in r.stdout
+
+
+def test_a_force_that_cannot_be_traced_is_said_not_a_lost_report(gear, monkeypatch, capsys):
+    """An actuator force whose unlock case fails (an edited gear with no quasi-static path) is a
+    row with the reason; the other forces and the report stand."""
+    from types import SimpleNamespace
+
+    from mlg_pin.errors import NoEquilibriumError
+    from mlg_pin.report import actuator as ACT
+
+    real = ACT.actuator_answer
+
+    def flaky(model, force, *a, **k):
+        if force == 1234.0:
+            raise NoEquilibriumError("no stable equilibrium to snap to (test)")
+        return real(model, force, *a, **k)
+    monkeypatch.setattr(ACT, "actuator_answer", flaky)
+    from mlg_pin.analysis.branches import lock
+    p0 = gear.parameter_vector(F_u=0.0, M_act=0.0)
+    ts = structural_angle(gear)
+    an = SimpleNamespace(cusps={"above": SimpleNamespace(critical_unlock_force=4318.1)},   # an Analysis' fields
+                         edges={"below": 1599.1, "above": 3005.6}, lock_p=p0, structural_angle=ts,
+                         lock_x=lock(gear, p0, ts)[0])
+    answers = ACT.answers_for(gear, an, (1234.0, 5000.0))
+    assert "no stable equilibrium" in answers[0]["failure"] and answers[1]["region"] == "above_unlocked"
+    text = "\n".join(ACT.markdown(answers))
+    assert "not traced: no stable equilibrium" in text and "5 kN: enough" in text

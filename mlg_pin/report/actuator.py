@@ -164,10 +164,21 @@ def actuator_answer(model, unlock_force: float, critical_unlock_force: float, lo
 
 def answers_for(model, analysis, forces) -> list[dict]:
     """``actuator_answer`` for each force against an ``analysis.study.Analysis`` of the same model."""
+    from ..errors import GearError
     cu = analysis.cusps["above"].critical_unlock_force
     band = (analysis.edges["below"], analysis.edges["above"])
-    return [actuator_answer(model, F, cu, band, analysis.lock_p, analysis.structural_angle,
-                            lock=(analysis.lock_x, analysis.lock_p)).as_dict() for F in forces]
+    out = []
+    for F in forces:
+        try:
+            out.append(actuator_answer(model, F, cu, band, analysis.lock_p, analysis.structural_angle,
+                                       lock=(analysis.lock_x, analysis.lock_p)).as_dict())
+        except GearError as exc:
+            # one force that cannot be played (no quasi-static path on an edited gear) is said, not
+            # a lost report: the rest of the analysis stands
+            out.append(dict(unlock_force_N=float(F), failure=" ".join(str(exc).split()),
+                            critical_unlock_force_N=cu, margin_to_critical_unlock_force_N=F - cu,
+                            margin_to_critical_unlock_force_percent=100.0 * (F / cu - 1.0)))
+    return out
 
 
 def markdown(answers: list[dict]) -> list[str]:
@@ -179,6 +190,11 @@ def markdown(answers: list[dict]) -> list[str]:
          "until the gear is retracted, the links snapping at any fold on the way; terms below).", "",
          "| F_u (kN) | region | retraction snaps? | margin to F_uc (kN / %) |", "|---|---|---|---|"]
     for a in answers:
+        if a.get("failure"):
+            L.append(f"| {a['unlock_force_N'] / 1e3:g} | — (not traced: {a['failure']}) | — | "
+                     f"{a['margin_to_critical_unlock_force_N'] / 1e3:+.3f} / "
+                     f"{a['margin_to_critical_unlock_force_percent']:+.1f} |")
+            continue
         if a["snaps"]:
             s = a["snaps"][0]
             snap = (f"yes, at {s['fold']}: M_act = {s['retraction_moment_Nm'] / 1e3:.3f} kN·m, theta_ov "
@@ -190,5 +206,6 @@ def markdown(answers: list[dict]) -> list[str]:
                  f"{margin[0]:+.3f} / {margin[1]:+.1f} |")
     L.append("")
     for a in answers:
-        L.append(f"- **{a['unlock_force_N'] / 1e3:g} kN: {a['verdict']}.**")
+        if not a.get("failure"):
+            L.append(f"- **{a['unlock_force_N'] / 1e3:g} kN: {a['verdict']}.**")
     return L + [""]

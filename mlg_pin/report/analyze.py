@@ -715,7 +715,8 @@ def print_summary(s: dict, out: str) -> None:
     d = s.get("down_locked")
     print(f"mlg analyze: wrote {out}/summary.json, report.md, figures and branches ({s['wall_time_s']:.1f} s)")
     for act in s.get("actuators") or []:
-        print(f"  actuator F_u = {act['unlock_force_N'] / 1e3:g} kN: {act['verdict']}")
+        print(f"  actuator F_u = {act['unlock_force_N'] / 1e3:g} kN: "
+              + (f"not traced ({act['failure']})" if act.get("failure") else act["verdict"]))
     if d:
         res = (f"residual {d['force_residual_norm_Nm_or_N']:.1e} N*m or N (force balances), "
                f"{d['closure_residual_norm_m_or_rad']:.1e} m or rad (closures)" if "force_residual_norm_Nm_or_N" in d
