@@ -143,6 +143,26 @@ def test_the_region_map_shows_the_zero_case_whole(figs):
     assert lo < 0 and zero.get_window_extent(r).x0 >= axbox.x0      # the "0" is not cut at the edge
 
 
+def test_each_region_name_fits_its_band(cases):
+    """The paper model's below-incomplete band is 0.73 kN wide: its name was cut by the lines."""
+    narrow = dict(above_cusp=4309.0, above_edge=3138.0, below_edge=1463.0, below_cusp=730.0)
+    for bounds in (BOUNDARIES, narrow):
+        fig = F.region_map_figure(bounds, cases, None)
+        ax = fig.axes[0]
+        fig.canvas.draw()
+        r = fig.canvas.get_renderer()
+        lo_x = ax.get_xlim()[0]
+        edges = [lo_x] + [bounds[k] / 1e3 for k in ("below_cusp", "below_edge", "above_edge", "above_cusp")]
+        edges.append(ax.get_xlim()[1])
+        names = [t for t in ax.texts if "\n" in t.get_text()]
+        assert len(names) == 5
+        for t, lo, hi in zip(sorted(names, key=lambda t: t.get_position()[0]), edges[:-1], edges[1:]):
+            bb = t.get_window_extent(r)
+            x0, x1 = ax.transData.transform((lo, 0))[0], ax.transData.transform((hi, 0))[0]
+            assert x0 <= bb.x0 and bb.x1 <= x1, t.get_text()
+        plt.close(fig)
+
+
 def test_plain_words_no_jargon(figs):
     for fig in figs.values():
         words = " ".join(_all_words(fig))

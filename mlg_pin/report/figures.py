@@ -475,9 +475,11 @@ def region_map_figure(boundaries, cases, path, title=""):
     words = {"below_unlocked": "below,\ncompletely\nunlocked", "below_incomplete": "below,\nincompletely\nunlocked",
              "locked": "completely\nlocked", "above_incomplete": "above,\nincompletely\nunlocked",
              "above_unlocked": "above over-centre,\ncompletely unlocked"}
+    names = []
     for name, lo, hi in zip(order, edges[:-1], edges[1:]):
         ax.axvspan(lo, hi, color=REGION_COLOURS[name])
-        ax.text((max(lo, 0.0) + hi) / 2, 0.6, words[name], ha="center", va="center", fontsize=8)
+        names.append((ax.text((max(lo, 0.0) + hi) / 2, 0.6, words[name], ha="center", va="center", fontsize=8),
+                      lo, hi))
     for e in inner:
         ax.axvline(e, color="k", lw=0.8)
         ax.annotate(f"{e:.3f}", (e, 1.0), textcoords="offset points", xytext=(0, 3), ha="center", va="bottom",
@@ -493,6 +495,15 @@ def region_map_figure(boundaries, cases, path, title=""):
     ax.set_xlabel("unlock force $F_u$ (kN); the boundaries' values (kN) on the top edge")
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.25), frameon=False)
     ax.set_title(_title(title, "unlock regions over $F_u$ (Fig. 8)"), pad=16)
+    # a region name fits its band: smaller type, then upright, where a band is narrow
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    for txt, lo, hi in names:
+        width = abs(ax.transData.transform((hi, 0))[0] - ax.transData.transform((lo, 0))[0]) - 4
+        while txt.get_window_extent(r).width > width and txt.get_fontsize() > 6.5:
+            txt.set_fontsize(txt.get_fontsize() - 0.5)
+        if txt.get_window_extent(r).width > width:
+            txt.set_rotation(90)
     declutter(fig)
     return _save(fig, path)
 
