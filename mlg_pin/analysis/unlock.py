@@ -28,7 +28,7 @@ import numpy as np
 import continuation as cont
 
 from ..errors import AssemblyError, ConvergenceError, GearError, InputError, NoEquilibriumError
-from ..model import checks
+from ..model import checks, statics
 from .branches import (DEG, MOMENT_BOUNDS, bracketed_root, closing_range, lock as find_lock, retracted_angle, settings,
                        structural_angle, trace_both_ways, trace_moment_branch)
 from .cycle import follow
@@ -70,9 +70,35 @@ def _piece_start(model, piece: str, theta_s: float) -> float:
     return th if a + 1 * DEG < th < b - 1 * DEG else 0.5 * (a + b)
 
 
+#: a seeded lock is the seed's lock if it lies this close to it (rad); else the search decides
+SAME_LOCK = 10 * DEG
+
+
+def _lock_at(model, p: np.ndarray, lock, theta_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The lock at p (zero loads) from a given lock (x, p') that may be another design's: a seed
+    only.  Newton at p from its state; kept if it is a stable state below over-centre near the
+    seed's, else the search of ``branches.lock``."""
+    try:
+        lx, lp = lock
+    except (TypeError, ValueError):
+        raise InputError("unlock_case: lock must be (x, p), the state at the lock and its parameters") from None
+    lx = checks.state(model, lx, "unlock_case: lock x")
+    checks.parameters(model, lp, "unlock_case: lock p")
+    try:
+        x = model.solve_equilibrium(lx, p, tol=1e-11)
+        th = model.overcentre_angle(x)
+        if (th < -theta_s and abs(th - model.overcentre_angle(lx)) < SAME_LOCK
+                and model.reduced_stiffness(x, p) > 0):
+            return x, p.copy()
+    except (GearError, np.linalg.LinAlgError):
+        pass
+    return find_lock(model, p, theta_s)
+
+
 def unlock_case(model, unlock_force: float, p: np.ndarray | None = None, theta_s: float | None = None,
                 lock=None) -> UnlockCase:
-    """One of Fig. 7's panels: branches at this unlock force with their folds, and the region."""
+    """One of Fig. 7's panels: branches at this unlock force with their folds, and the region.
+    ``lock`` = (x, p) of the lock found already (or a nearby design's): a seed only, re-solved at p."""
     unlock_force = checks.number(unlock_force, "unlock_case: unlock_force (N)")
     if unlock_force < 0:            # positive unlocks (the role's sign): a negative one locks harder
         raise InputError(f"unlock_case: unlock_force = {unlock_force:g} N must be >= 0 (a positive unlock force "
@@ -84,8 +110,7 @@ def unlock_case(model, unlock_force: float, p: np.ndarray | None = None, theta_s
     model = model.at(p)                    # one geometry per analysis (geometric parameters)
     theta_s = structural_angle(model) if theta_s is None else theta_s
     t1max = retracted_angle(model, p)
-    if lock is None:
-        lock = find_lock(model, p, theta_s)
+    lock = find_lock(model, p, theta_s) if lock is None else _lock_at(model, p, lock, theta_s)
     x, pu, _, _, _ = follow(model, lock[0], lock[1], F, unlock_force, theta_s, t1max)
     start = model.overcentre_angle(x)
     side = piece_of(start, theta_s)
@@ -242,14 +267,76 @@ def _fold_locus_guess(model, p, theta_s, side="above"):
                               free=roles.retraction_moment.name)
 
 
+def _guess_at(model, p: np.ndarray, guess) -> tuple[np.ndarray, np.ndarray]:
+    """A cusp guess moved to the design p: a guess only seeds.  It supplies the state and the two
+    loads the cusp solve frees (retraction moment, unlock force); every other parameter is p's.
+    A guess from another design (other parameters or geometry) has its state moved onto p's static
+    states at its theta_ov (``statics.seed_state``), and a ``Cusp`` with sensitivities first has
+    its force and angle predicted to first order in the parameters that changed."""
+    roles = model.roles
+    iF, iM = roles.unlock_force.index, roles.retraction_moment.index
+    if isinstance(guess, Cusp):
+        gx, gp = guess.x, guess.p
+    else:
+        try:
+            gx, gp = guess
+        except (TypeError, ValueError):
+            raise InputError("critical_unlock: guess must be (x, p) or a Cusp") from None
+    gx = checks.state(model, gx, "critical_unlock: guess x")
+    gp = checks.parameters(model, gp, "critical_unlock: guess p")
+    p0 = p.copy()
+    p0[[iF, iM]] = gp[[iF, iM]]
+    dp = p - gp
+    dp[[iF, iM]] = 0.0
+    if not np.any(dp):
+        return gx, p0                   # the guess is of this design already
+    theta = model.overcentre_angle(gx)
+    if isinstance(guess, Cusp) and guess.sensitivity:
+        # first order: F_uc and theta_ov,c of the guess's design moved along their sensitivities
+        changed = [model.param_names[j] for j in np.flatnonzero(dp)]
+        if all(n in guess.sensitivity and n in guess.angle_sensitivity for n in changed):
+            fu = gp[iF] + sum(guess.sensitivity[n] * dp[model.param_index(n)] for n in changed)
+            th = theta + sum(guess.angle_sensitivity[n] * dp[model.param_index(n)] for n in changed)
+            if math.isfinite(fu) and math.isfinite(th) and fu > 0:
+                p0[iF], theta = fu, th
+    try:
+        x, pm = model.static_state(theta, p0, free=roles.retraction_moment.name, seed=gx[: model.nq])
+    except (GearError, np.linalg.LinAlgError):
+        try:                            # the prediction does not assemble: the guess's own angle
+            p0[iF] = gp[iF]
+            x, pm = statics.seed_state(model, gx, p0, free=roles.retraction_moment.name)
+        except (GearError, np.linalg.LinAlgError):
+            return gx, p0               # Newton at p from the raw state
+    return x, pm
+
+
+def _check_asked(model, x: np.ndarray, p_solved: np.ndarray, p: np.ndarray, free, what: str) -> None:
+    """A solve seeded by a guess answers the question asked: the solved parameters equal the asked
+    ones except the ``free`` ones, and x satisfies the equations there."""
+    keep = np.ones(len(p), bool)
+    keep[[model.param_index(n) for n in free]] = False
+    if not np.array_equal(p_solved[keep], p[keep]):
+        j = int(np.flatnonzero(keep & (p_solved != p))[0])
+        raise ConvergenceError(f"{what} was solved at {model.param_names[j]} = {p_solved[j]:.9g}, not at the "
+                               f"asked {p[j]:.9g}")
+    r = model.residual(x, p_solved)
+    rows, geo = model.force_rows, model.geometry_rows
+    fq = np.linalg.norm(r[rows]) / max(1.0, float(np.abs(x[model.nq:]).max()))
+    if not (fq < 1e-6 and np.linalg.norm(r[geo]) < 1e-6):
+        raise ConvergenceError(f"{what} does not satisfy the equilibrium at the asked parameters (force "
+                               f"residual {fq:.3g}, closure {np.linalg.norm(r[geo]):.3g})")
+    model.check_solution(x, what)
+
+
 def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: float | None = None,
                     side: str = "above", tol: float = 1e-10) -> Cusp:
     """The cusp of the fold locus on the above branch, by a direct Newton solve of the cusp's
     defining system (no tracing): the critical unlock force and angle, with the derivatives of
     both with respect to every other parameter (implicit function theorem).
 
-    ``guess`` = (x, p) of a nearby state (e.g. the previous design's cusp); if None a coarse
-    fold-locus scan supplies one."""
+    ``guess`` = (x, p) of a nearby state, or a ``Cusp`` (e.g. the previous design's cusp), only
+    seeds the solve: the cusp is solved at ``p``, the guess's state moved to p's design
+    (``_guess_at``); if None a coarse fold-locus scan supplies one."""
     roles = model.roles
     M, F = roles.retraction_moment.name, roles.unlock_force.name
     p = model.parameter_vector(base=p)
@@ -258,8 +345,7 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
         raise GearError(f"critical_unlock: side = {str(side)[:20]!r} must be 'above' or 'below'")
     tol = checks.positive(tol, "critical_unlock: tol")
     if guess is not None:
-        guess = (checks.state(model, guess[0], "critical_unlock: guess x"),
-                 checks.parameters(model, guess[1], "critical_unlock: guess p"))
+        guess = _guess_at(model, p, guess)
     if guess is None:
         theta_s = checks.optional_number(theta_s, "critical_unlock: theta_s (rad)")
         theta_s = structural_angle(model) if theta_s is None else theta_s
@@ -272,6 +358,7 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
         raise ConvergenceError(f"the cusp solve did not converge ({cp.message}): no cusp near the guess "
                                f"at {F} = {p0[roles.unlock_force.index]:.1f} N")
     pv = prob.p_vector(cp.p)
+    _check_asked(model, cp.x, pv, p, (M, F), "the cusp")
     # the equilibrium's dependence on each parameter, from one Jacobian: those it does not
     # depend on have no sensitivity
     _, Jp = model.jacobian(cp.x, pv)

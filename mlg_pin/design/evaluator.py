@@ -25,6 +25,7 @@ from .. import paper
 from ..errors import GearError, InputError
 from ..analysis.branches import lock as find_lock, structural_angle
 from ..analysis.unlock import critical_unlock
+from ..model import statics
 from ..units import DEG
 
 
@@ -420,8 +421,7 @@ class DesignEvaluator:
 
     def lock_tangent(self, x, p) -> np.ndarray:
         """d x / d(design variables) at the lock (x, p): implicit function theorem, -F_x^{-1} F_p."""
-        Jx, Jp = self.model.jacobian(x, p)
-        return -np.linalg.solve(Jx, Jp[:, self.idx])
+        return statics.parameter_tangent(self.model, x, p, self.variables)
 
     def angle_gradient(self, x, p) -> np.ndarray:
         """d theta_ov0 / d(design variables) at the lock (x, p): grad theta_ov . d q / d p."""

@@ -170,6 +170,37 @@ def solve_equilibrium(model, x0: np.ndarray, p: np.ndarray, tol: float = 1e-9, m
                            f"(force residual {fq:.3g}, closure {fc:.3g})")
 
 
+# ----------------------------------------------------------------------------- seeds
+def parameter_tangent(model, x: np.ndarray, p: np.ndarray, names, jac=None) -> np.ndarray:
+    """dx/dp (nx x len(names)) of the equilibrium x at p in the parameters ``names``, the others
+    fixed: the implicit-function theorem on F(x; p) = 0, dx/dp = -F_x^{-1} F_p.  The first-order
+    prediction of the equilibrium of a nearby design is x + dx/dp dp.  F_x is singular at a fold
+    (and a cusp): there use ``seed_state``.  A geometric parameter's column needs
+    ``model.differentiating``.  ``jac``: (Jx, Jp) at (x, p) if already evaluated."""
+    x = checks.state(model, x, "parameter_tangent: x")
+    p = checks.parameters(model, p, "parameter_tangent: p")
+    idx = [model.param_index(n) for n in names]
+    Jx, Jp = model.jacobian(x, p) if jac is None else jac
+    cols = Jp[:, idx]
+    if not np.all(np.isfinite(cols)):
+        bad = [n for n, c in zip(names, cols.T) if not np.all(np.isfinite(c))]
+        raise InputError(f"parameter_tangent: no derivative in {', '.join(bad)} (a geometric parameter: "
+                         f"use model.differentiating({bad!r}))")
+    return -np.linalg.solve(Jx, cols)
+
+
+def seed_state(model, x: np.ndarray, p: np.ndarray, free: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A state ``x`` of another design (other parameters, another geometry) moved onto the static
+    states of the design ``p`` at x's theta_ov: the loops closed at p's geometry by Newton from x's
+    configuration, the internal forces and ``free`` (default the retraction moment) from p's
+    force balance.  At a fixed theta_ov this is regular where the first-order prediction at fixed
+    loads (``parameter_tangent``) is singular, at a fold or a cusp, and it is exact rather than
+    first order, for one assembly and one linear solve.  A seed for a solve at p; raises
+    GearError where x's theta_ov does not assemble at p or the balance is singular there."""
+    x = checks.state(model, x, "seed_state: x")
+    return static_state(model, model.overcentre_angle(x), p, free=free, seed=x[: model.nq])
+
+
 # ----------------------------------------------------------------------------- tangents
 def _overcentre_row(model) -> np.ndarray:
     row = np.zeros(model.nx)

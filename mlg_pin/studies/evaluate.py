@@ -21,7 +21,7 @@ import numpy as np
 import continuation as cont
 
 from ..errors import GearError
-from ..model import Gear
+from ..model import Gear, statics
 from ..model.description import parse_description
 from ..analysis.branches import lock as find_lock, structural_angle
 from ..analysis.problems import equilibrium_problem
@@ -74,8 +74,7 @@ class SampleEvaluator:
         md = m.differentiating(self.names)
         self.theta_s0 = structural_angle(m)
         self.lock0, _ = find_lock(m, self.p0, self.theta_s0)
-        Jx, Jp = md.jacobian(self.lock0, self.p0)
-        self.lock_dx = -np.linalg.solve(Jx, Jp[:, self.idx])
+        self.lock_dx = statics.parameter_tangent(md, self.lock0, self.p0, self.names)
         self.theta0 = m.overcentre_angle(self.lock0)
         cu = critical_unlock(md, self.p0, theta_s=self.theta_s0)
         prob = equilibrium_problem(md, cu.x, cu.p)
