@@ -125,7 +125,74 @@ def design_space(model, variables=None, bounds=None, base=None) -> tuple[tuple, 
             lo, hi, h = default_bound(model, n, base)
             rows.append((lo, hi))
             how.append(h)
-    return names, _design_bounds(rows, names), how
+    box = _design_bounds(rows, names)
+    box, how = straightening_region(model, names, box, how, base)
+    return names, box, how
+
+
+#: the structural-angle check finds the edge of the region where the side-stay straightens to this
+#: fraction of a geometric variable's bound width (bisection; each check is one walk of the
+#: configuration curve)
+REGION_TOL = 1e-4
+
+
+def side_stay_straightens(model, p) -> bool:
+    """Whether the side-stay of the design p straightens (``branches.structural_angle`` finds the
+    straight side-stay of ``model.at(p)``): the region where F_uc and theta_ov0 exist."""
+    try:
+        structural_angle(model.at(p))
+        return True
+    except (GearError, np.linalg.LinAlgError):
+        return False
+
+
+def straightening_region(model, names, box: np.ndarray, how: list, base=None) -> tuple[np.ndarray, list]:
+    """The design box clipped, along each geometric variable (the others at ``base``), to the
+    region where the side-stay straightens: the spring's parameters do not move that region, so
+    with one geometric variable the clipped box lies inside it.  A bound outside it moves to the
+    edge found by bisection on ``side_stay_straightens`` (the last design that passes, within
+    REGION_TOL of the bound width) and ``how`` says so; a variable whose whole bound range is
+    outside it is one line, before any solve."""
+    geometric = [i for i, n in enumerate(names) if n in model.geometric_parameters]
+    if not geometric:
+        return box, how
+    box, how = box.copy(), list(how)
+    p0 = model.parameter_vector(base=base)
+    for i in geometric:
+        n = names[i]
+        j = model.param_index(n)
+        lo, hi = box[i]
+
+        def ok(v):
+            q = p0.copy()
+            q[j] = v
+            return side_stay_straightens(model, q)
+        ends = ok(lo), ok(hi)
+        if all(ends):
+            continue
+        v0 = float(p0[j])
+        inside = v0 if lo < v0 < hi and ok(v0) else None
+        if inside is None:                 # the file's value is outside the bounds: look inside them
+            inside = next((float(v) for v in np.linspace(lo, hi, 11)[1:-1] if ok(v)), None)
+        if inside is None:
+            raise InputError(f"design variable '{n}': the side-stay never straightens for {n} in "
+                             f"[{lo:g}, {hi:g}] (checked at 11 values, the others at the file's): no design "
+                             f"there locks; widen or move --bound {n}=LO:HI")
+        new = [lo, hi]
+        for k, end in ((0, lo), (1, hi)):
+            if ends[k]:
+                continue
+            good, bad = inside, end
+            while abs(bad - good) > REGION_TOL * (hi - lo):
+                mid = 0.5 * (good + bad)
+                good, bad = (mid, bad) if ok(mid) else (good, mid)
+            new[k] = good
+        box[i] = new
+        unit = model.description.parameters[n].si_unit
+        edges = [f"{'raised' if k == 0 else 'lowered'} to {new[k]:.6g} {unit}" for k in (0, 1) if not ends[k]]
+        how[i] = (f"{how[i]}, {' and '.join(edges)}: the side-stay straightens only inside (beyond it "
+                  f"F_uc and theta_ov0 do not exist)")
+    return box, how
 
 
 def _design_bounds(bounds, names) -> np.ndarray:

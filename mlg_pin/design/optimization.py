@@ -22,7 +22,7 @@ from scipy.optimize import NonlinearConstraint, differential_evolution, minimize
 from ..errors import GearError
 from ..model import checks
 from ..units import DEG
-from .evaluator import SPRING_KEYS, Counts, DesignError, DesignEvaluation, DesignEvaluator
+from .evaluator import SPRING_KEYS, Counts, DesignError, DesignEvaluation, DesignEvaluator, side_stay_straightens
 
 
 # ---------------------------------------------------------------------------- optimization
@@ -60,6 +60,7 @@ class OptimizationResult:
 
 def _slsqp(ev: DesignEvaluator, start, target, tol, maxiter=50, ftol=1e-10) -> OptimizationRun:
     c0, t0 = ev.counts.copy(), time.perf_counter()
+    start = into_region(ev, start)      # a start outside the region is moved in (its cost counted here)
     span = ev.bounds[:, 1] - ev.bounds[:, 0]
     z0 = np.clip(ev.scale(start), 0.0, 1.0)
     fscale = [None]
@@ -109,6 +110,61 @@ def default_starts(ev: DesignEvaluator, n_starts: int, seed: int = 0) -> list:
     return starts
 
 
+def into_region(ev: DesignEvaluator, start) -> np.ndarray:
+    """A start moved into the region where the design has F_uc and theta_ov0: kept if it has them;
+    else moved along the segment towards the default design (or, for a geometric variable whose
+    default is outside the box, the box's centre) to the last design on it that has them
+    (bisection: first the cheap structural-angle check, ``evaluator.side_stay_straightens``, for
+    the geometric variables, then the evaluation itself).  Unchanged if the anchor has them not
+    either (the run then says why)."""
+    start = np.asarray(start, float)
+    d = ev.unscale(np.clip(ev.scale(start), 0.0, 1.0))     # the design the run's first evaluation solves
+
+    def bisect(anchor, end, ok, steps):
+        good, bad = 0.0, 1.0            # fractions of the way from the anchor to the end
+        for _ in range(steps):
+            mid = 0.5 * (good + bad)
+            good, bad = (mid, bad) if ok(anchor + mid * (end - anchor)) else (good, mid)
+        return anchor + good * (end - anchor)
+
+    anchors = [np.clip(ev.default_design, ev.bounds[:, 0], ev.bounds[:, 1]), ev.bounds.mean(axis=1)]
+    moved = False
+    if ev._geometric:
+        straight = lambda x: side_stay_straightens(ev.model, ev.params(x))  # noqa: E731
+        if not straight(d):
+            anchor = next((a for a in anchors if straight(a)), None)
+            if anchor is None:
+                return start
+            d, moved = bisect(anchor, d, straight, 12), True
+    if ev.evaluate(d).ok:
+        return d if moved else start
+    anchor = next((a for a in anchors if ev.evaluate(a).ok), None)
+    if anchor is None:
+        return start
+    return bisect(anchor, d, lambda x: ev.evaluate(x).ok, 8)
+
+
+def no_optimum_message(runs, target: float, tol: float) -> str:
+    """One line for an optimization where no start reached a feasible optimum: how many starts,
+    and the reason of the closest one (the run that ended nearest the lock-ability target; a run
+    that left the region has no end point and comes after those that have one)."""
+    def distance(r):
+        e = r.evaluation
+        return abs(e.initial_overcentre_angle - target) if e is not None and e.ok else math.inf
+    best = min(runs, key=distance)
+    e = best.evaluation
+    where = ""
+    if e is not None and e.ok:
+        where = (f", ended at theta_ov0 = {math.degrees(e.initial_overcentre_angle):.3f} deg for the target "
+                 f"{math.degrees(target):.3f} +- {math.degrees(tol):.2g} deg")
+    start = ", ".join(f"{k} = {v:.6g}" for k, v in zip(best.keys, best.start))
+    reasons = sorted({r.message for r in runs})
+    more = f" ({len(reasons) - 1} other reason{'s' if len(reasons) > 2 else ''})" if len(reasons) > 1 else \
+        (" (the same for every start)" if len(runs) > 1 else "")
+    return (f"no start reached a feasible optimum ({len(runs)} start{'s' if len(runs) > 1 else ''}); the closest, "
+            f"from {start}{where}: {best.message}{more}")
+
+
 def optimize(evaluator: DesignEvaluator | None = None, target_deg: float | None = None, tol_deg: float = 0.1,
              starts=None, n_starts: int = 4, maxiter: int = 50, seed: int = 0) -> OptimizationResult:
     """min F_uc s.t. |theta_ov0 - target| <= tol and the bounds, SLSQP with exact gradients on
@@ -128,8 +184,7 @@ def optimize(evaluator: DesignEvaluator | None = None, target_deg: float | None 
     runs = [_slsqp(ev, s, target, tol, maxiter) for s in starts]
     good = [r for r in runs if r.success]
     if not good:
-        raise DesignError("no start reached a feasible optimum: " + "; ".join(r.message for r in runs),
-                          "no_cusp")
+        raise DesignError(no_optimum_message(runs, target, tol), "no_cusp")
     best = min(good, key=lambda r: r.evaluation.critical_unlock_force).evaluation
     out = OptimizationResult(best, runs, target, tol, ev.counts - c0, time.perf_counter() - t0)
     out.multiplier = kkt(ev, best)["multiplier"]

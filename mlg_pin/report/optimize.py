@@ -16,6 +16,7 @@ from .. import paper
 from ..design.evaluator import SPRING_KEYS, DesignEvaluation, DesignEvaluator, design_space, variable_key
 from ..design.optimization import (Scan, at_target, constraint_scan, genetic_baseline, k_on_constraint, kkt,
                                    optimize, sensitivity_at, tradeoff_curve)
+from ..errors import GearError
 from ..files import OutputDir, json_value, save_figure, write_json, write_text
 from ..units import DEG
 
@@ -261,7 +262,11 @@ def _study(out_dir: str, urdf: str | None, progress: bool, quick: bool, od: Outp
     step("gradient optimizer (SLSQP)")
     opt_ev = DesignEvaluator(model, theta_s=ev.theta_s, bounds=box, variables=names)
     c0 = time.perf_counter()
-    opt = optimize(opt_ev, target / DEG, 0.1, n_starts=cfg["n_starts"])
+    try:
+        opt = optimize(opt_ev, target / DEG, 0.1, n_starts=cfg["n_starts"])
+    except GearError:
+        bar.close()          # the failure's one line then starts on a line of its own, not on the bar's
+        raise
     opt_time = time.perf_counter() - c0
     first = opt.runs[0]
     step("constraint scan")
