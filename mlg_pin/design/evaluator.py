@@ -350,6 +350,10 @@ class DesignEvaluator:
         # central differences, and the structural angle re-solved for each design
         self._geometric = tuple(v for v in variables if v in model.geometric_parameters)
         self.model = _counting_model(model.differentiating(self._geometric), self.counts)
+        # the same equations without the geometric columns of dF/dp (each costs two residuals per
+        # geometric variable): for the solves that need only F and dF/dx (the straight side-stay,
+        # the lock's search and Newton), which a design outside the region spends most on
+        self._plain = _counting_model(model, self.counts) if self._geometric else self.model
         self.variables = check_variables(self.model, variables)
         self.base = self.model.parameter_vector(base=base, **{roles.unlock_force.name: 0.0,
                                                               roles.retraction_moment.name: 0.0})
@@ -403,7 +407,7 @@ class DesignEvaluator:
         """The lock at F_u = 0, M_act = 0: Newton from the nearest (or previous) lock solved so far,
         predicted to first order with its IFT tangent, else the search of ``branches.lock``.
         Returns (x, dx/d design)."""
-        m = self.model
+        m = self._plain
         design = p[self.idx]
         near = None
         if self._locks:
@@ -513,7 +517,7 @@ class DesignEvaluator:
         try:
             if self._geometric:
                 try:
-                    self.theta_s = structural_angle(self.model.at(p))
+                    self.theta_s = structural_angle(self._plain.at(p))
                 except GearError as exc:
                     raise DesignError(f"the side-stay of this design never straightens ({exc})", "no_lock") from None
             x, dx = self._lock(p)

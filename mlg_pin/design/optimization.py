@@ -130,7 +130,7 @@ def into_region(ev: DesignEvaluator, start) -> np.ndarray:
     anchors = [np.clip(ev.default_design, ev.bounds[:, 0], ev.bounds[:, 1]), ev.bounds.mean(axis=1)]
     moved = False
     if ev._geometric:
-        straight = lambda x: side_stay_straightens(ev.model, ev.params(x))  # noqa: E731
+        straight = lambda x: side_stay_straightens(ev._plain, ev.params(x))  # noqa: E731
         if not straight(d):
             anchor = next((a for a in anchors if straight(a)), None)
             if anchor is None:
