@@ -310,21 +310,21 @@ def _guess_at(model, p: np.ndarray, guess) -> tuple[np.ndarray, np.ndarray]:
     return x, pm
 
 
-def _check_asked(model, x: np.ndarray, p_solved: np.ndarray, p: np.ndarray, free, what: str) -> None:
+def _check_asked(model, x: np.ndarray, p_solved: np.ndarray, p: np.ndarray, free, residual_norm: float,
+                 what: str) -> None:
     """A solve seeded by a guess answers the question asked: the solved parameters equal the asked
-    ones except the ``free`` ones, and x satisfies the equations there."""
+    ones except the ``free`` ones, and x satisfies the equations there (``residual_norm``: the
+    largest |F(x; p_solved)|, which the solver evaluated at its last point)."""
     keep = np.ones(len(p), bool)
     keep[[model.param_index(n) for n in free]] = False
     if not np.array_equal(p_solved[keep], p[keep]):
         j = int(np.flatnonzero(keep & (p_solved != p))[0])
         raise ConvergenceError(f"{what} was solved at {model.param_names[j]} = {p_solved[j]:.9g}, not at the "
                                f"asked {p[j]:.9g}")
-    r = model.residual(x, p_solved)
-    rows, geo = model.force_rows, model.geometry_rows
-    fq = np.linalg.norm(r[rows]) / max(1.0, float(np.abs(x[model.nq:]).max()))
-    if not (fq < 1e-6 and np.linalg.norm(r[geo]) < 1e-6):
-        raise ConvergenceError(f"{what} does not satisfy the equilibrium at the asked parameters (force "
-                               f"residual {fq:.3g}, closure {np.linalg.norm(r[geo]):.3g})")
+    scale = max(1.0, float(np.abs(x[model.nq:]).max()))
+    if not residual_norm <= 1e-6 * scale:
+        raise ConvergenceError(f"{what} does not satisfy the equilibrium at the asked parameters (largest "
+                               f"residual {residual_norm:.3g} for internal forces up to {scale:.3g} N)")
     model.check_solution(x, what)
 
 
@@ -358,7 +358,7 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
         raise ConvergenceError(f"the cusp solve did not converge ({cp.message}): no cusp near the guess "
                                f"at {F} = {p0[roles.unlock_force.index]:.1f} N")
     pv = prob.p_vector(cp.p)
-    _check_asked(model, cp.x, pv, p, (M, F), "the cusp")
+    _check_asked(model, cp.x, pv, p, (M, F), cp.residual_norm, "the cusp")
     # the equilibrium's dependence on each parameter, from one Jacobian: those it does not
     # depend on have no sensitivity
     _, Jp = model.jacobian(cp.x, pv)
