@@ -146,3 +146,17 @@ def test_cli_bound_range_without_a_straight_side_stay_is_one_line_before_any_wor
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("mlg: error: design variable 'l4': the side-stay never straightens")
     assert not out.exists()
+
+
+def test_lock_angle_of_a_design_outside_the_region_agrees_with_its_evaluation(gear):
+    """The GA's constraint (``lock_angle``) and its objective (``evaluate``) judge a design by its
+    own straight side-stay, not by the last design's: outside the region both say no_lock."""
+    from mlg_pin.design.evaluator import DesignError
+    ev = DesignEvaluator(gear, bounds=[(2000.0, 8000.0), (0.2, 0.5), (0.05, 0.4), (0.29, 0.33)], variables=VARS)
+    ev.evaluate(ev.default_design).raise_if_failed()
+    outside = [6000.0, 0.34, 0.225, 0.305]
+    with pytest.raises(DesignError) as err:
+        ev.lock_angle(outside)
+    assert err.value.reason == "no_lock" and "never straightens" in str(err.value)
+    e = ev.evaluate(outside)
+    assert not e.ok and e.reason == "no_lock"

@@ -557,5 +557,10 @@ class DesignEvaluator:
             if ev.reason != "no_cusp":
                 raise DesignError(ev.message, ev.reason)
         p = self.model.parameter_vector(base=self.params(design))
+        if self._geometric:             # this design's straight side-stay, not the last design's
+            try:
+                self.theta_s = structural_angle(self._plain.at(p))
+            except GearError as exc:
+                raise DesignError(f"the side-stay of this design never straightens ({exc})", "no_lock") from None
         x, _ = self._lock(p)
         return self.model.overcentre_angle(x)
