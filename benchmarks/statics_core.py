@@ -8,8 +8,9 @@
 
 Only the README's Python API is used (``Gear.load``, ``gear.residual``, ``gear.residual_and_jacobian``,
 ``gear.static_state``, ``mlg_pin.unlock.critical_unlock``), so the script runs on older checkouts
-too.  Figures are medians: 15 x 200 calls for an evaluation, 20 solves for the warm cusp (the
-previous cusp as the guess), 3 for a cold one.  Model evaluations are counted by wrapping the
+too.  Figures are medians: 15 x 200 calls for an evaluation, 20 solves for the warm cusp (a new
+design, k + 50 N/m, with the previous design's cusp as the guess; checked against a cold solve of
+it to 1e-9), 3 for a cold one.  Model evaluations are counted by wrapping the
 model's residual / Jacobian methods.  ``--analyze`` also times ``mlg analyze`` end to end (one
 process, 3 runs).
 """
@@ -47,22 +48,36 @@ def _counting(model):
     return m
 
 
+#: the warm cusp solve is of a NEW design: the spring stiffer by this much (N/m), seeded by the
+#: previous design's cusp (a guess of the same design would measure a no-op)
+WARM_STEP_K = 50.0
+
+
 def _cusp(model, repeats=20, cold_repeats=3):
     from mlg_pin.unlock import critical_unlock
     p = model.parameter_vector()
+    k = model.roles.spring[0].name if hasattr(model, "roles") else "k"
+    p_new = model.parameter_vector(base=p, **{k: float(p[model.param_index(k)]) + WARM_STEP_K})
     cold = []
     for _ in range(cold_repeats):
         t = time.perf_counter()
         cusp = critical_unlock(model, p)
         cold.append(time.perf_counter() - t)
+    reference = critical_unlock(model, p_new)          # the new design, cold: what the warm solve must give
     warm, calls = [], []
     for _ in range(repeats):
         m = _counting(model)
         t = time.perf_counter()
-        c = critical_unlock(m, p, guess=(cusp.x, cusp.p))
+        c = critical_unlock(m, p_new, guess=(cusp.x, cusp.p))
         warm.append(time.perf_counter() - t)
         calls.append(m.calls)
-    return dict(critical_unlock_force_N=c.critical_unlock_force, cusp_warm_ms=1e3 * statistics.median(warm),
+    err = abs(c.critical_unlock_force - reference.critical_unlock_force) / reference.critical_unlock_force
+    if not err < 1e-9:
+        raise SystemExit(f"the warm cusp solve of k + {WARM_STEP_K:g} N/m gave {c.critical_unlock_force:.6f} N, "
+                         f"the cold solve {reference.critical_unlock_force:.6f} N: not the asked design")
+    return dict(critical_unlock_force_N=cusp.critical_unlock_force,
+                warm_design_critical_unlock_force_N=c.critical_unlock_force, warm_design_relative_error=err,
+                cusp_warm_ms=1e3 * statistics.median(warm),
                 cusp_warm_evaluations=int(statistics.median(calls)), cusp_cold_ms=1e3 * statistics.median(cold))
 
 
@@ -113,13 +128,13 @@ def measure(analyze: bool) -> dict:
 ROWS = [("exact", "residual_us", "residual F(x; p)", "us"),
         ("exact", "residual_jacobian_us", "residual + analytic Jacobian", "us"),
         ("exact", "static_state_seeded_us", "static state at a prescribed theta_ov (seeded)", "us"),
-        ("exact", "cusp_warm_ms", "critical unlock force, warm cusp solve with all sensitivities", "ms"),
+        ("exact", "cusp_warm_ms", "critical unlock force of a new design (k + 50 N/m), warm cusp solve from the previous cusp, with all sensitivities", "ms"),
         ("exact", "cusp_warm_evaluations", "  its model evaluations (residual + Jacobian calls)", ""),
         ("exact", "cusp_cold_ms", "critical unlock force, cold (coarse guess scan + solve)", "ms"),
         ("paper", "residual_us", "paper model: residual", "us"),
         ("paper", "residual_jacobian_us", "paper model: residual + Jacobian", "us"),
         ("paper", "static_state_seeded_us", "paper model: static state (seeded)", "us"),
-        ("paper", "cusp_warm_ms", "paper model: warm cusp solve", "ms"),
+        ("paper", "cusp_warm_ms", "paper model: warm cusp solve (k + 50 N/m)", "ms"),
         ("paper", "cusp_warm_evaluations", "  its model evaluations", ""),
         (None, "analyze_s", "`mlg analyze` end to end (exact + paper model, two processes)", "s")]
 
