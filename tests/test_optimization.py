@@ -80,10 +80,14 @@ def test_typed_failure_outside_the_region(ev):
     assert exc.value.reason == "no_cusp"
     with pytest.raises(DesignError):
         ev.lock_angle([6000.0, 1.0, 0.225])
-    # an optimizer started there reports a failed run, it does not return garbage
+    # an optimizer started there does not return garbage: the start is moved into the region
+    # (towards the default design, issue 19 finding 3) and the run ends at a checked optimum
     fresh = DesignEvaluator(ev.model.__class__.load())
-    with pytest.raises(DesignError):
-        optimize(fresh, target_deg=-45.0, starts=[[2000.0, 0.5, 0.05]])
+    res = optimize(fresh, target_deg=-45.0, starts=[[2000.0, 0.5, 0.05]])
+    run = res.runs[0]
+    assert run.success and not np.allclose(run.start, [2000.0, 0.5, 0.05])
+    assert fresh.evaluate(run.start).ok                   # the start it solved from has a lock and a cusp
+    assert abs(res.best.initial_overcentre_angle + 45.0 * DEG) <= 0.1 * DEG
 
 
 def test_optimum_meets_constraint_and_beats_default(opt, default):
