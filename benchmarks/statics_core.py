@@ -128,7 +128,8 @@ def measure(analyze: bool) -> dict:
 ROWS = [("exact", "residual_us", "residual F(x; p)", "us"),
         ("exact", "residual_jacobian_us", "residual + analytic Jacobian", "us"),
         ("exact", "static_state_seeded_us", "static state at a prescribed theta_ov (seeded)", "us"),
-        ("exact", "cusp_warm_ms", "critical unlock force of a new design (k + 50 N/m), warm cusp solve from the previous cusp, with all sensitivities", "ms"),
+        ("exact", "cusp_warm_ms", "critical unlock force of a new design (k + 50 N/m), warm cusp solve from the "
+         "previous cusp, with all sensitivities", "ms"),
         ("exact", "cusp_warm_evaluations", "  its model evaluations (residual + Jacobian calls)", ""),
         ("exact", "cusp_cold_ms", "critical unlock force, cold (coarse guess scan + solve)", "ms"),
         ("paper", "residual_us", "paper model: residual", "us"),
