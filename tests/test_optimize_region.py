@@ -160,3 +160,15 @@ def test_lock_angle_of_a_design_outside_the_region_agrees_with_its_evaluation(ge
     assert err.value.reason == "no_lock" and "never straightens" in str(err.value)
     e = ev.evaluate(outside)
     assert not e.ok and e.reason == "no_lock"
+
+
+def test_cli_no_feasible_start_is_one_line_of_its_own_printed_once(tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "mlg_pin.cli", "optimize", "--vars", "k", "--bound", "k=2000:3000",
+                           "--quick", "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2
+    # the progress bar's line is closed first: the error is a line of its own, at the end
+    last = proc.stderr.replace("\r", "\n").strip().splitlines()[-1]
+    assert last.startswith("mlg: error: no start reached a feasible optimum (2 starts); the closest, from ")
+    assert proc.stderr.count("no start reached") == 1 and proc.stderr.count("Positive directional") == 1
+    assert not out.exists()
