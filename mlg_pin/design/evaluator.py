@@ -108,8 +108,9 @@ def default_bound(model, name: str, base=None) -> tuple[float, float, str]:
 def design_space(model, variables=None, bounds=None, base=None) -> tuple[tuple, np.ndarray, list]:
     """The design variables (validated, ``check_variables``; default the paper's three by role),
     their bounds (n x 2, SI) and how each bound was chosen.  ``bounds``: {name: (low, high)} in SI
-    for some of them; the others get ``default_bound``.  Every problem is one line, before any
-    solve."""
+    for some of them; the others get ``default_bound``.  A geometric variable's bound is clipped to
+    where the side-stay straightens (``straightening_region``: structural-angle checks only, no
+    equilibrium or cusp solve).  Every problem is one line, before any solve."""
     names = tuple(r.name for r in model.roles.spring) if variables is None else check_variables(model, variables)
     bounds = dict(bounds or {})
     for n in bounds:
