@@ -83,7 +83,8 @@ def _lock_at(model, p: np.ndarray, lock, theta_s: float) -> tuple[np.ndarray, np
     except (TypeError, ValueError):
         raise InputError("unlock_case: lock must be (x, p), the state at the lock and its parameters") from None
     lx = checks.state(model, lx, "unlock_case: lock x")
-    checks.parameters(model, lp, "unlock_case: lock p")
+    if np.array_equal(checks.parameters(model, lp, "unlock_case: lock p"), p):
+        return lx, p.copy()             # this design's lock already (as the analysis passes it)
     try:
         x = model.solve_equilibrium(lx, p, tol=1e-11)
         th = model.overcentre_angle(x)
