@@ -25,6 +25,7 @@ from .. import paper
 from ..errors import GearError, InputError
 from ..analysis.branches import lock as find_lock, structural_angle
 from ..analysis.unlock import critical_unlock
+from ..model import statics
 from ..units import DEG
 
 
@@ -107,8 +108,9 @@ def default_bound(model, name: str, base=None) -> tuple[float, float, str]:
 def design_space(model, variables=None, bounds=None, base=None) -> tuple[tuple, np.ndarray, list]:
     """The design variables (validated, ``check_variables``; default the paper's three by role),
     their bounds (n x 2, SI) and how each bound was chosen.  ``bounds``: {name: (low, high)} in SI
-    for some of them; the others get ``default_bound``.  Every problem is one line, before any
-    solve."""
+    for some of them; the others get ``default_bound``.  A geometric variable's bound is clipped to
+    where the side-stay straightens (``straightening_region``: structural-angle checks only, no
+    equilibrium or cusp solve).  Every problem is one line, before any solve."""
     names = tuple(r.name for r in model.roles.spring) if variables is None else check_variables(model, variables)
     bounds = dict(bounds or {})
     for n in bounds:
@@ -124,7 +126,74 @@ def design_space(model, variables=None, bounds=None, base=None) -> tuple[tuple, 
             lo, hi, h = default_bound(model, n, base)
             rows.append((lo, hi))
             how.append(h)
-    return names, _design_bounds(rows, names), how
+    box = _design_bounds(rows, names)
+    box, how = straightening_region(model, names, box, how, base)
+    return names, box, how
+
+
+#: the structural-angle check finds the edge of the region where the side-stay straightens to this
+#: fraction of a geometric variable's bound width (bisection; each check is one walk of the
+#: configuration curve)
+REGION_TOL = 1e-4
+
+
+def side_stay_straightens(model, p) -> bool:
+    """Whether the side-stay of the design p straightens (``branches.structural_angle`` finds the
+    straight side-stay of ``model.at(p)``): the region where F_uc and theta_ov0 exist."""
+    try:
+        structural_angle(model.at(p))
+        return True
+    except (GearError, np.linalg.LinAlgError):
+        return False
+
+
+def straightening_region(model, names, box: np.ndarray, how: list, base=None) -> tuple[np.ndarray, list]:
+    """The design box clipped, along each geometric variable (the others at ``base``), to the
+    region where the side-stay straightens: the spring's parameters do not move that region, so
+    with one geometric variable the clipped box lies inside it.  A bound outside it moves to the
+    edge found by bisection on ``side_stay_straightens`` (the last design that passes, within
+    REGION_TOL of the bound width) and ``how`` says so; a variable whose whole bound range is
+    outside it is one line, before any solve."""
+    geometric = [i for i, n in enumerate(names) if n in model.geometric_parameters]
+    if not geometric:
+        return box, how
+    box, how = box.copy(), list(how)
+    p0 = model.parameter_vector(base=base)
+    for i in geometric:
+        n = names[i]
+        j = model.param_index(n)
+        lo, hi = box[i]
+
+        def ok(v):
+            q = p0.copy()
+            q[j] = v
+            return side_stay_straightens(model, q)
+        ends = ok(lo), ok(hi)
+        if all(ends):
+            continue
+        v0 = float(p0[j])
+        inside = v0 if lo < v0 < hi and ok(v0) else None
+        if inside is None:                 # the file's value is outside the bounds: look inside them
+            inside = next((float(v) for v in np.linspace(lo, hi, 11)[1:-1] if ok(v)), None)
+        if inside is None:
+            raise InputError(f"design variable '{n}': the side-stay never straightens for {n} in "
+                             f"[{lo:g}, {hi:g}] (checked at 11 values, the others at the file's): no design "
+                             f"there locks; widen or move --bound {n}=LO:HI")
+        new = [lo, hi]
+        for k, end in ((0, lo), (1, hi)):
+            if ends[k]:
+                continue
+            good, bad = inside, end
+            while abs(bad - good) > REGION_TOL * (hi - lo):
+                mid = 0.5 * (good + bad)
+                good, bad = (mid, bad) if ok(mid) else (good, mid)
+            new[k] = good
+        box[i] = new
+        unit = model.description.parameters[n].si_unit
+        edges = [f"{'raised' if k == 0 else 'lowered'} to {new[k]:.6g} {unit}" for k in (0, 1) if not ends[k]]
+        how[i] = (f"{how[i]}, {' and '.join(edges)}: the side-stay straightens only inside (beyond it "
+                  f"F_uc and theta_ov0 do not exist)")
+    return box, how
 
 
 def _design_bounds(bounds, names) -> np.ndarray:
@@ -282,6 +351,10 @@ class DesignEvaluator:
         # central differences, and the structural angle re-solved for each design
         self._geometric = tuple(v for v in variables if v in model.geometric_parameters)
         self.model = _counting_model(model.differentiating(self._geometric), self.counts)
+        # the same equations without the geometric columns of dF/dp (each costs two residuals per
+        # geometric variable): for the solves that need only F and dF/dx (the straight side-stay,
+        # the lock's search and Newton), which a design outside the region spends most on
+        self._plain = _counting_model(model, self.counts) if self._geometric else self.model
         self.variables = check_variables(self.model, variables)
         self.base = self.model.parameter_vector(base=base, **{roles.unlock_force.name: 0.0,
                                                               roles.retraction_moment.name: 0.0})
@@ -335,7 +408,7 @@ class DesignEvaluator:
         """The lock at F_u = 0, M_act = 0: Newton from the nearest (or previous) lock solved so far,
         predicted to first order with its IFT tangent, else the search of ``branches.lock``.
         Returns (x, dx/d design)."""
-        m = self.model
+        m = self._plain
         design = p[self.idx]
         near = None
         if self._locks:
@@ -420,8 +493,7 @@ class DesignEvaluator:
 
     def lock_tangent(self, x, p) -> np.ndarray:
         """d x / d(design variables) at the lock (x, p): implicit function theorem, -F_x^{-1} F_p."""
-        Jx, Jp = self.model.jacobian(x, p)
-        return -np.linalg.solve(Jx, Jp[:, self.idx])
+        return statics.parameter_tangent(self.model, x, p, self.variables)
 
     def angle_gradient(self, x, p) -> np.ndarray:
         """d theta_ov0 / d(design variables) at the lock (x, p): grad theta_ov . d q / d p."""
@@ -446,7 +518,7 @@ class DesignEvaluator:
         try:
             if self._geometric:
                 try:
-                    self.theta_s = structural_angle(self.model.at(p))
+                    self.theta_s = structural_angle(self._plain.at(p))
                 except GearError as exc:
                     raise DesignError(f"the side-stay of this design never straightens ({exc})", "no_lock") from None
             x, dx = self._lock(p)
@@ -486,5 +558,10 @@ class DesignEvaluator:
             if ev.reason != "no_cusp":
                 raise DesignError(ev.message, ev.reason)
         p = self.model.parameter_vector(base=self.params(design))
+        if self._geometric:             # this design's straight side-stay, not the last design's
+            try:
+                self.theta_s = structural_angle(self._plain.at(p))
+            except GearError as exc:
+                raise DesignError(f"the side-stay of this design never straightens ({exc})", "no_lock") from None
         x, _ = self._lock(p)
         return self.model.overcentre_angle(x)
