@@ -29,8 +29,11 @@ test: test-deps
 
 # urdf/mlg.urdf is generated from urdf/mlg.urdf.xacro (Table 1's numbers as xacro args);
 # tests/test_xacro_source.py checks that the committed file is a fresh generation.
+# urdf/ is a symlink to mlg_pin/data/, where the bundled gears live (they ship in the package):
+# the real paths are written so that the generated file lands there whatever urdf/ is.
+DATA := mlg_pin/data
 urdf: venv
-	$(BIN)/python -m mlg_pin.model.xacro_source urdf/mlg.urdf.xacro urdf/mlg.urdf
+	$(BIN)/python -m mlg_pin.model.xacro_source $(DATA)/mlg.urdf.xacro $(DATA)/mlg.urdf
 
 bench: venv
 	$(BIN)/pip install -q -e ".[bench]"

@@ -12,8 +12,16 @@ folds and cusps, the cycle, spring studies, dynamics), ``design`` (optimization)
 (outputs of ``mlg analyze`` / ``mlg optimize``), ``viewer`` (meshcat), ``cli`` (the ``mlg`` command),
 ``paper`` (the paper's numbers), ``units``.
 """
-from .errors import AssemblyError, ConvergenceError, GearError, GearFileError, NoEquilibriumError, ParameterError
-from .model import Gear, PaperModel, bundled_urdf, load_description
+from importlib import metadata as _metadata
 
-__all__ = ["Gear", "PaperModel", "bundled_urdf", "load_description", "GearError", "GearFileError",
-           "ParameterError", "AssemblyError", "ConvergenceError", "NoEquilibriumError"]
+from .errors import AssemblyError, ConvergenceError, GearError, GearFileError, NoEquilibriumError, ParameterError
+from .model import Gear, PaperModel, bundled_file, bundled_urdf, load_description
+
+try:
+    # one version, the installed distribution's (pyproject.toml's), never a second copy here
+    __version__ = _metadata.version("mlg-pin")
+except _metadata.PackageNotFoundError:  # imported from a source tree that was never installed
+    __version__ = "0+unknown"
+
+__all__ = ["__version__", "Gear", "PaperModel", "bundled_file", "bundled_urdf", "load_description", "GearError",
+           "GearFileError", "ParameterError", "AssemblyError", "ConvergenceError", "NoEquilibriumError"]

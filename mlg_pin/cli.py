@@ -88,6 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog=PROG, description="Quasi-static bifurcation analysis of an aircraft main landing "
                                "gear's down-lock (Pinocchio model read from a URDF).",
         epilog="Run 'mlg COMMAND --help' for the options of a command.")
+    # packaging: the installed distribution's version (mlg_pin.__version__, from its metadata)
+    from . import __version__
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
     sub.required = True
     for cmd in COMMANDS.values():

@@ -7,13 +7,13 @@ models behind one protocol (``protocol.Model``); ``statics`` holds the algorithm
 any model; ``reactions`` the joint forces of an equilibrium.
 """
 from .description import GearDescription, load_description, parse_description
-from .exact import BodyPoint, Closure, Gear, bundled_urdf
+from .exact import BUNDLED_FILES, BodyPoint, Closure, Gear, bundled_file, bundled_urdf, is_bundled
 from .paper_model import PaperModel
 from .protocol import Model, ParameterRoles, Role
 from .statics import (Equilibrium, StopState, equilibria, holding_moment, reduced_stiffness, solve_equilibrium,
                       stable_equilibrium, static_state, stop_state, tangent)
 
 __all__ = ["GearDescription", "load_description", "parse_description", "Gear", "PaperModel", "BodyPoint",
-           "Closure", "bundled_urdf", "Model", "ParameterRoles", "Role", "Equilibrium", "StopState",
+           "Closure", "bundled_urdf", "bundled_file", "is_bundled", "BUNDLED_FILES", "Model", "ParameterRoles", "Role", "Equilibrium", "StopState",
            "equilibria", "holding_moment", "reduced_stiffness", "solve_equilibrium", "stable_equilibrium",
            "static_state", "stop_state", "tangent"]

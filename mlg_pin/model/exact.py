@@ -61,13 +61,32 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _I3 = np.eye(3)
 
 
+#: the gears shipped inside the package (mlg_pin/data/; ``urdf/`` of a clone is a symlink to it)
+BUNDLED_FILES = ("mlg.urdf", "mlg.urdf.xacro", "planar_overcentre.urdf")
+
+
+def bundled_file(name: str = "mlg.urdf") -> str:
+    """Path of one of the gears shipped with the package (``BUNDLED_FILES``), from any folder.
+
+    Found through ``importlib.resources``, so it is the same file for a wheel, an sdist and an
+    editable install: the package's own ``data/`` folder, never a path relative to the caller."""
+    if name not in BUNDLED_FILES:
+        raise ValueError(f"no bundled file {name!r} (the package ships {', '.join(BUNDLED_FILES)})")
+    return os.fspath(resources.files("mlg_pin") / "data" / name)
+
+
 def bundled_urdf() -> str:
-    """Path of the bundled gear (``urdf/mlg.urdf`` of the source tree, or the installed copy)."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    src = os.path.join(os.path.dirname(os.path.dirname(here)), "urdf", "mlg.urdf")
-    if os.path.exists(src):
-        return src
-    return str(resources.files("mlg_pin") / "data" / "mlg.urdf")
+    """Path of the bundled gear, ``mlg_pin/data/mlg.urdf`` (``urdf/mlg.urdf`` of a clone)."""
+    return bundled_file("mlg.urdf")
+
+
+def is_bundled(path: str | os.PathLike, name: str = "mlg.urdf") -> bool:
+    """Whether ``path`` is the bundled file ``name``, by whatever route (``urdf/mlg.urdf`` of a
+    clone is a symlink to the package's copy)."""
+    try:
+        return os.path.samefile(path, bundled_file(name))
+    except (OSError, TypeError, ValueError):
+        return False
 
 
 class Gear(NamedParameters, BatchedPoints):

@@ -34,11 +34,11 @@ def _si_unit(model, name: str) -> str:
 def gear_identity(model) -> dict:
     """Which gear was analysed: the URDF's robot name and file (``bundled`` for urdf/mlg.urdf)."""
     import re
-    from ..model.exact import bundled_urdf
+    from ..model.exact import is_bundled
     desc = getattr(model, "description", None)
     path = "" if desc is None else str(desc.path)
     m = re.search(r"<robot\b[^>]*\bname\s*=\s*[\"']([^\"']*)[\"']", getattr(desc, "xml", "") or "")
-    bundled = bool(path) and os.path.abspath(path) == os.path.abspath(bundled_urdf())
+    bundled = bool(path) and is_bundled(path)
     return dict(robot_name=m.group(1) if m else "", urdf_file=os.path.basename(path),
                 urdf=("bundled urdf/mlg.urdf" if bundled else os.path.abspath(path)) if path else "", bundled=bundled,
                 # provenance: the model file's bytes and, for a .xacro source, the args it was expanded with
