@@ -141,7 +141,8 @@ def installed(tmp_path_factory):
                 "print(b.build_sdist(sys.argv[1]))", str(sdist_dir)], cwd=src)
     (sdist,) = os.listdir(sdist_dir)
     with tarfile.open(sdist_dir / sdist) as tar:
-        tar.extractall(work / "unpacked", filter="data")
+        # the "data" filter (refuses links out of the tree) where this Python has it (3.11.4+)
+        tar.extractall(work / "unpacked", **({"filter": "data"} if hasattr(tarfile, "data_filter") else {}))
         sdist_names = tar.getnames()
     (unpacked,) = os.listdir(work / "unpacked")
     # the wheel from the sdist, as `python -m build` or `pip install mlg-pin-X.tar.gz` makes it
