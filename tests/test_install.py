@@ -110,6 +110,15 @@ def test_bundled_gears_live_in_the_package_once():
         bundled_file("nope.urdf")
 
 
+def test_the_bundled_gear_by_its_clone_path_is_still_the_bundled_gear():
+    # summary.json says "bundled" (and the report explains the paper's differences) for urdf/mlg.urdf
+    # of a clone too, although the package's own path is mlg_pin/data/mlg.urdf
+    from mlg_pin import Gear
+    from mlg_pin.report.analyze import gear_identity
+    assert gear_identity(Gear.load(os.path.join(ROOT, "urdf", "mlg.urdf")))["bundled"] is True
+    assert gear_identity(Gear.load(os.path.join(ROOT, "urdf", "planar_overcentre.urdf")))["bundled"] is False
+
+
 def test_version_is_the_distributions(capsys):
     from mlg_pin.cli import main
     with pytest.raises(SystemExit) as e:
