@@ -50,16 +50,21 @@ def _xacro_includes(path: str) -> list[str]:
     return re.findall(r"<xacro:include\b[^>]*\bfilename\s*=\s*[\"']([^\"']+)[\"']", text)
 
 
+def _git_files(*args: str) -> set[str]:
+    out = subprocess.run(["git", "-C", ROOT, "ls-files", "-z", *args], capture_output=True, check=True).stdout
+    return {p.decode() for p in out.split(b"\0") if p}
+
+
 def _copy_sources(dst: str) -> None:
-    """The working tree as git sees it (tracked and new files, not ignored ones), symlinks kept;
-    a tree without git (an unpacked sdist) is copied minus build junk."""
+    """The working tree as git sees it (tracked files, and new ones not yet added inside the
+    packages; not a user's output folders), symlinks kept; without git, the tree minus build junk."""
     try:
-        out = subprocess.run(["git", "-C", ROOT, "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
-                             capture_output=True, check=True).stdout
+        files = _git_files("--cached") | {p for p in _git_files("--others", "--exclude-standard")
+                                          if p.startswith(("mlg_pin/", "continuation/"))}
     except (OSError, subprocess.CalledProcessError):
         shutil.copytree(ROOT, dst, symlinks=True, ignore=shutil.ignore_patterns(*JUNK), dirs_exist_ok=True)
         return
-    for rel in sorted({p.decode() for p in out.split(b"\0") if p}):
+    for rel in sorted(files):
         src, to = os.path.join(ROOT, rel), os.path.join(dst, rel)
         if not os.path.lexists(src):  # deleted in the working tree, not yet in the index
             continue
