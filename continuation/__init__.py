@@ -8,7 +8,7 @@ application package.  Plotting lives in `continuation.plotting`.
 """
 from .branch import LABELS, Branch, SpecialPoint, StopStatus
 from .cusp import CuspPoint, locate_cusp
-from .errors import BranchFileError, ContinuationError, ConvergenceError, InputError
+from .errors import BranchFileError, ContinuationError, ConvergenceError, DomainError, InputError
 from .fold_curve import fold_continuation
 from .folds import FoldPoint, locate_fold
 from .problem import Problem
@@ -16,5 +16,5 @@ from .pseudo_arclength import ContinuationSettings, continuation
 
 __all__ = ["Problem", "ContinuationSettings", "continuation", "Branch", "SpecialPoint", "LABELS",
            "StopStatus", "FoldPoint", "locate_fold", "fold_continuation", "CuspPoint", "locate_cusp",
-           "ContinuationError", "ConvergenceError", "InputError", "BranchFileError"]
+           "ContinuationError", "ConvergenceError", "InputError", "BranchFileError", "DomainError"]
 __version__ = "0.2.0"

@@ -6,6 +6,11 @@
 * `BranchFileError` - an `InputError` for a branch file pair (``Branch.load``/
   ``save``) that is unreadable, damaged, inconsistent or of an unknown format;
   one line ``"<path>: <problem>"``, the path also in ``.path``.
+* `DomainError` - raised by a problem's residual or Jacobian at a point outside
+  the model's domain (a length below zero, say).  The stepper and the Newton
+  solvers treat it like a non-finite residual: the step is rejected and shrunk,
+  so a branch that runs into the edge of the domain ends there with a stop
+  status instead of an exception.  Also a ``ValueError``.
 * `ConvergenceError` - a Newton solve that had to succeed did not (the start
   of a continuation, ``raise_if_failed()`` of a direct solver).  Also a
   ``RuntimeError``, as before.
@@ -17,7 +22,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["ContinuationError", "InputError", "ConvergenceError", "BranchFileError"]
+__all__ = ["ContinuationError", "InputError", "ConvergenceError", "BranchFileError", "DomainError"]
 
 
 class ContinuationError(Exception):
@@ -39,6 +44,10 @@ class BranchFileError(InputError):
 
     def __reduce__(self):               # picklable although __init__ takes two arguments
         return (type(self), (self.path, self.problem))
+
+
+class DomainError(ContinuationError, ValueError):
+    """The point asked about lies outside the problem's domain (raised by the problem's callbacks)."""
 
 
 class ConvergenceError(ContinuationError, RuntimeError):

@@ -13,6 +13,8 @@ import math
 import numpy as np
 from scipy.linalg.lapack import dgetrf, dgetrs
 
+from .errors import DomainError
+
 __all__ = ["newton_fixed", "BorderedCorrector", "BorderedSystem", "lu_sign_logdet", "lu_factor", "lu_solve"]
 
 
@@ -101,7 +103,10 @@ def newton_fixed(prob, x, p, tol=1e-10, max_iter=20, step_tol=1e-12):
     xs = prob.x_scale
     rnorm = math.inf
     for it in range(max_iter + 1):
-        f = prob.residual(x, p)
+        try:
+            f = prob.residual(x, p)
+        except DomainError as e:            # outside the model's domain: a failed solve, not a crash
+            return x, False, it, math.inf, f"outside the domain ({e})"
         if not np.all(np.isfinite(f)):
             return x, False, it, math.inf, "non-finite residual"
         rnorm = float(np.max(np.abs(f))) if f.size else 0.0
@@ -109,7 +114,10 @@ def newton_fixed(prob, x, p, tol=1e-10, max_iter=20, step_tol=1e-12):
             return x, True, it, rnorm, "converged"
         if it == max_iter:
             break
-        J = prob.jac_x(x, p)
+        try:
+            J = prob.jac_x(x, p)
+        except DomainError as e:
+            return x, False, it, rnorm, f"outside the domain ({e})"
         if not np.all(np.isfinite(J)):
             return x, False, it, rnorm, "non-finite Jacobian"
         try:
@@ -151,13 +159,20 @@ class BorderedCorrector:
         self.lu = None
         self.iterations = 0
         self.message = ""
+        self.assemble_failure = ""
 
     def assemble(self, x, p, t):
-        """Fill the bordered matrix at (x, p) with last row from tangent t; LU it."""
+        """Fill the bordered matrix at (x, p) with last row from tangent t; LU it.  False (no
+        matrix) where the Jacobian is not finite or (x, p) is outside the problem's domain."""
         n = self.n
-        J = self.prob.jac_x(x, p)
-        Jp = self.prob.jac_p_col(x, p, self.k)
+        try:
+            J = self.prob.jac_x(x, p)
+            Jp = self.prob.jac_p_col(x, p, self.k)
+        except DomainError as e:            # e.g. a difference quotient reaching past the domain
+            self.assemble_failure = f"outside the domain ({e})"
+            return False
         if not (finite(J) and finite(Jp)):
+            self.assemble_failure = "non-finite Jacobian"
             return False
         A = self.A
         A[:n, :n] = J
@@ -170,8 +185,18 @@ class BorderedCorrector:
     def correct(self, z_pred, z_base, t, ds, p):
         """Newton from the predictor.  ``p`` is a work parameter vector (modified).
 
-        Returns ``(z, converged)``; ``self.iterations``/``self.message`` explain.
+        Returns ``(z, converged)``; ``self.iterations``/``self.message`` explain.  A point
+        outside the problem's domain (its callbacks raise `DomainError`) fails the step, so the
+        stepper shrinks it, as for a non-finite residual.
         """
+        try:
+            return self._correct(z_pred, z_base, t, ds, p)
+        except DomainError as e:
+            self.lu = None
+            self.iterations, self.message = 0, f"outside the domain ({e})"
+            return z_pred, False
+
+    def _correct(self, z_pred, z_base, t, ds, p):
         n, k = self.n, self.k
         z = z_pred.copy()
         Wt = self.W * t
@@ -197,7 +222,7 @@ class BorderedCorrector:
                 return z, False
             prev = rnorm
             if not self.assemble(x, p, t):
-                self.iterations, self.message = it, "non-finite Jacobian"
+                self.iterations, self.message = it, self.assemble_failure
                 return z, False
             self.rhs[:n] = -f
             self.rhs[n] = ds - Wt @ (z - z_base)

@@ -20,6 +20,12 @@ class ParameterError(GearError):
     """An unknown parameter name, or a value the model cannot accept (negative stiffness, ...)."""
 
 
+class ParameterRangeError(ParameterError, continuation.DomainError):
+    """A parameter value outside its declared range (a length below zero, ...).  Also
+    continuation's ``DomainError``, so a branch that runs into the edge of the range ends there
+    (the step is rejected and shrunk) instead of aborting the trace."""
+
+
 class AssemblyError(GearError):
     """The loop closures cannot be satisfied: the geometry does not close at the requested state."""
 

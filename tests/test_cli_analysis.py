@@ -88,3 +88,23 @@ def test_analyze_of_the_exact_model_writes_summary_report_figures_and_branches(t
     assert len(br) > 10
     # nothing staged is left behind
     assert not [n for n in os.listdir(out) if n.startswith(".mlg-partial")]
+
+
+def test_the_readmes_trace_in_l4_runs_to_the_edge_of_the_parameters_range(tmp_path):
+    # `mlg trace --param l4` (README): the default bounds reach down to l4's declared minimum 0,
+    # where the difference quotients of dF/dl4 reach past it; the branch must end there with
+    # a stop reason (the model's range error is continuation's DomainError), not abort.
+    import numpy as np
+    import mlg_pin
+
+    stem = str(tmp_path / "l4")
+    r = run("trace", "--param", "l4", "--out", stem)
+    assert r.returncode == 0, r.stderr
+    assert "outside" in r.stdout or "corrector failed" in r.stdout or "bound" in r.stdout
+    br = Branch.load(stem)
+    gear = mlg_pin.Gear.load()
+    k = br.param_names.index("l4")
+    assert br.p[:, k].min() < 0.05 and br.p[:, k].max() > 0.5       # both ways from 0.3184 m
+    for i in np.linspace(0, len(br.p) - 1, 7).astype(int):           # the points solve F = 0
+        p = np.asarray(br.p[i], float)
+        assert np.max(np.abs(gear.at(p).residual(br.x[i], p))) < 1e-6

@@ -151,3 +151,30 @@ def test_a_start_on_a_bound_moving_out_of_it_stops_at_once():
     br = cont.continuation(prob, "p", cont.ContinuationSettings(direction=1, bounds={"p": (0.0, 1.0)}, ds_max=0.5))
     assert br.param_values("p")[-1] == pytest.approx(1.0) and "upper bound" in br.stop_reason
     assert br.status is cont.StopStatus.BOUND
+
+
+def test_a_callback_that_raises_domain_error_ends_the_branch_at_the_domain_edge():
+    # x = sqrt(p) is defined for p >= 0 only; the callbacks raise DomainError below (as a model
+    # refusing a negative length does) and the Jacobian in p is a central difference that
+    # reaches past the edge: the branch must end near p = 0, not abort with the exception.
+    def check(p):
+        if p[0] < 0:
+            raise cont.DomainError(f"p = {p[0]:g} < 0")
+
+    def F(x, p):
+        check(p)
+        return np.array([x[0] - np.sqrt(p[0])])
+
+    def Jp(x, p):
+        h = 1e-6
+        check(p - h)
+        return np.array([[-(np.sqrt(p[0] + h) - np.sqrt(p[0] - h)) / (2 * h)]])
+
+    prob = cont.Problem(F, np.array([1.0]), {"p": 1.0}, jac_x=lambda x, p: np.eye(1), jac_p=Jp)
+    opts = cont.ContinuationSettings(ds=0.1, ds_max=0.2, ds_min=1e-8, max_steps=500, bounds={"p": (-1.0, 2.0)},
+                                     direction=-1)
+    br = cont.continuation(prob, "p", opts)
+    assert br.p[:, 0].min() < 1e-3 and br.p[:, 0].min() >= 0.0       # it reached the edge
+    assert br.status is cont.StopStatus.CORRECTOR_FAILED and "outside the domain" in br.stop_reason
+    assert np.max(np.abs(br.x[:, 0] - np.sqrt(br.p[:, 0]))) <= 1e-8   # every point solves F = 0
+    assert issubclass(cont.DomainError, cont.ContinuationError) and issubclass(cont.DomainError, ValueError)

@@ -27,7 +27,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import GearFileError, ParameterError
+from ..errors import GearFileError, ParameterError, ParameterRangeError
 from . import checks
 from .description import GearDescription, ValueRef
 
@@ -246,7 +246,7 @@ class NamedParameters:
                 raise ParameterError(f"parameter '{name}' is not finite ({v})")
             mn = self.description.parameters[name].minimum
             if mn is not None and v < mn:
-                raise ParameterError(f"parameter '{name}' = {v:g} is below its minimum {mn:g}")
+                raise ParameterRangeError(f"parameter '{name}' = {v:g} is below its minimum {mn:g}")
 
     def param_index(self, name: str) -> int:
         try:
