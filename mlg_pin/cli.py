@@ -512,6 +512,43 @@ if __name__ == "__main__":
     sys.exit(main())
 
 
+def _studies_interrupted(func):
+    """A study's command ended by Ctrl-C: once its ``finally`` blocks have run (cluster killed,
+    staging removed, lock released) nothing is left to do, and the exit handlers and the
+    interpreter's teardown of a Dask cluster's objects took 1-12 s more (multiprocessing joins
+    the nannies' queues): the one line, then exit 130 at once.  (The resource tracker, a process
+    of its own, still unlinks the semaphores of those queues.)"""
+    import functools
+    import os
+
+    @functools.wraps(func)
+    def run(args):
+        try:
+            return func(args)
+        except KeyboardInterrupt:
+            print(f"{PROG}: interrupted", file=sys.stderr)
+            sys.stderr.flush()
+            sys.stdout.flush()
+            os._exit(130)
+    return run
+
+
+def _study_cluster(args):
+    """(scheduler address, security) of --scheduler and the --tls-* files, checked before any work;
+    (None, None) for the embedded LocalCluster (TLS with credentials made for the run)."""
+    from .studies.engine import check_scheduler, probe_scheduler, scheduler_security
+    tls = (args.tls_ca_file, args.tls_cert, args.tls_key)
+    if args.scheduler is None:
+        if any(tls):
+            raise CliError("--tls-ca-file, --tls-cert and --tls-key are for --scheduler tls://... (the embedded "
+                           "cluster makes its own credentials)")
+        return None, None
+    address = check_scheduler(args.scheduler)
+    security = scheduler_security(address, *tls)
+    probe_scheduler(address, security)      # a scheduler answers there: within seconds, before the work
+    return address, security
+
+
 def cmd_tolerance(args):
     """Tolerance study: F_uc, its angle, theta_ov0 and the locked band over toleranced gears, on Dask.
 
@@ -519,42 +556,62 @@ def cmd_tolerance(args):
     a law about the nominal value (normal with a sigma, a drawing tolerance +-t read as +-3 sigma,
     uniform within bounds; examples/tolerance_spec.toml) and the outputs.  --samples N points of a
     scrambled Sobol (or Latin hypercube) sequence seeded by --seed, plus Saltelli's design of the
-    spec's sobol_samples for the Sobol indices (0 turns them off).  Runs on an embedded
-    LocalCluster (one worker per core, --workers to choose) or on --scheduler tcp://HOST:8786.  Chunks are kept in
-    DIR/.mlg-tolerance: the same command after an interruption resumes where it stopped.  Writes
-    DIR/tolerance.json (every number), tolerance_histograms.png and tolerance_tornado.png."""
+    spec's sobol_samples for the Sobol indices (0 turns them off).  The number of gears and an
+    estimated time are printed first; above 50,000 gears the study needs --large, above 1,000,000
+    it is refused.  Runs on an embedded LocalCluster (one worker per core, --workers to choose; TLS
+    with credentials made for the run: no other local process can use it) or on --scheduler
+    tcp://HOST:8786 or tls://HOST:8786 (with --tls-ca-file/--tls-cert/--tls-key or Dask's TLS
+    configuration).  Chunks are kept in DIR/.mlg-tolerance: the same command after an
+    interruption resumes where it stopped.  Writes DIR/tolerance.json (every number),
+    tolerance_histograms.png and tolerance_tornado.png."""
     import os
     from .files import OutputDir
+    from .studies.engine import MAX_GEARS
     from .studies.report import STATE_DIR, TOLERANCE_FILES, print_tolerance, write_tolerance
     from .studies.spec import load_spec
-    from .studies.tolerance import run_tolerance
+    from .studies.tolerance import gears_of, run_tolerance
     if args.samples < 8:
         raise CliError(f"--samples {args.samples}: at least 8")
+    if args.samples > MAX_GEARS:
+        raise CliError(f"--samples {args.samples}: at most {MAX_GEARS:,} (docs/tolerance.md)")
     if args.chunk is not None and args.chunk < 1:
         raise CliError(f"--chunk {args.chunk}: at least 1")
-    if args.workers is not None and args.workers < 1:
-        raise CliError(f"--workers {args.workers}: at least 1")
+    scheduler, security = _study_cluster(args)
     od = OutputDir(args.out, files=TOLERANCE_FILES)          # checked before the work
     gear, _ = load_gear(args)
     spec = load_spec(args.spec, gear)                          # every spec mistake: one line, now
+    from .studies.engine import check_size
+    check_size(gears_of(spec, args.samples), args.large, "tolerance study")
     with _stop_signals(), od:
         out, values = run_tolerance(gear, spec, args.samples, args.seed, os.path.join(od.out, STATE_DIR),
-                                    scheduler=args.scheduler, workers=args.workers, chunk=args.chunk,
-                                    progress=not args.quiet, label=str(args.urdf or "the bundled gear"))
+                                    scheduler=scheduler, workers=args.workers, chunk=args.chunk,
+                                    progress=not args.quiet, label=str(args.urdf or "the bundled gear"),
+                                    security=security, large=args.large)
         out["gear"] = gear.provenance()
         write_tolerance(od.staging, out, values)
         od.commit("tolerance")
     print_tolerance(out, args.out)
 
 
-register("tolerance", cmd_tolerance,
+#: the options of a study's cluster (tolerance and map: one rule for both)
+STUDY_CLUSTER = (
+    arg("--scheduler", metavar="ADDRESS", default=None,
+        help="an existing Dask scheduler, tcp://HOST:PORT or tls://HOST:PORT (default: an embedded LocalCluster "
+             "on 127.0.0.1, TLS with credentials made for the run)"),
+    arg("--tls-ca-file", metavar="PEM", default=None, help="tls:// scheduler: the CA certificate that signed it"),
+    arg("--tls-cert", metavar="PEM", default=None, help="tls:// scheduler: this client's certificate"),
+    arg("--tls-key", metavar="PEM", default=None, help="tls:// scheduler: this client's private key"),
+    arg("--workers", type=count(1, 1024), default=None, metavar="N",
+        help="LocalCluster workers, 1..1024 (default: one per core)"),
+    arg("--large", action="store_true", help="confirm a study of more than 50,000 gears (hours)"),
+)
+
+register("tolerance", _studies_interrupted(cmd_tolerance),
          arg("--spec", required=True, metavar="SPEC.toml", help="the tolerances and outputs (TOML)"),
          arg("--samples", type=int, default=1024, metavar="N", help="Monte Carlo samples (default %(default)s)"),
-         arg("--seed", type=int, default=0, metavar="S", help="sampling seed (default %(default)s)"),
+         arg("--seed", type=count(0, 2**32 - 1), default=0, metavar="S", help="sampling seed (default %(default)s)"),
          arg("--out", metavar="DIR", default="out", help="output directory (default %(default)s)"),
-         arg("--scheduler", metavar="ADDRESS", default=None,
-             help="an existing Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: an embedded LocalCluster)"),
-         arg("--workers", type=int, default=None, metavar="N", help="LocalCluster workers (default: one per core)"),
+         *STUDY_CLUSTER,
          arg("--chunk", type=int, default=None, metavar="N", help="samples per task (default 100)"),
          arg("--quiet", action="store_true", help="no progress bar"))
 
@@ -562,25 +619,30 @@ register("tolerance", cmd_tolerance,
 def cmd_map(args):
     """Map F_uc and theta_ov0 over a grid of two parameters (the optimization landscape), on Dask.
 
-    --param NAME=LOW:HIGH:POINTS twice (values as for --set: SI or with a unit), the other
-    parameters at the file's values (or --set).  Draws F_uc with theta_ov0's contours, the file's
-    lock ability in red, and DIR/optimization.json's optimum if it has both parameters.  Chunks are
-    kept in DIR/.mlg-map (an interrupted map resumes).  Writes DIR/map.json and DIR/map.png."""
+    --param NAME=LOW:HIGH:POINTS twice (values as for --set: SI or with a unit; at most 1000
+    points per axis, LOW not below the file's minimum), the other parameters at the file's values
+    (or --set).  The number of gears and an estimated time are printed first; above 50,000 gears
+    the map needs --large.  Draws F_uc with theta_ov0's contours, the file's lock ability in red,
+    and DIR/optimization.json's optimum if it has both parameters (hollow if it lies in another
+    slice).  Chunks are kept in DIR/.mlg-map (an interrupted map resumes, and says so).  Cluster
+    options as for `mlg tolerance`.  Writes DIR/map.json and DIR/map.png."""
     import os
     from .files import OutputDir, write_json
-    from .studies.gridmap import (MAP_FILES, STATE_DIR, lock_ability, map_figure, optimum_in, parse_axis,
-                                  run_map)
+    from .studies.gridmap import (MAP_FILES, STATE_DIR, check_map, lock_ability, map_figure, optimum_in,
+                                  parse_axis, run_map)
     if len(args.param) != 2:
         raise CliError(f"--param must be given twice (two axes), got {len(args.param)}")
+    scheduler, security = _study_cluster(args)
     od = OutputDir(args.out, files=MAP_FILES)
     gear, p = load_gear(args)
     axes = [parse_axis(t, gear) for t in args.param]
+    check_map(axes, args.large)                                # the grid's size: before any work
     with _stop_signals(), od:
-        out = run_map(gear, axes, p, os.path.join(od.out, STATE_DIR), scheduler=args.scheduler,
-                      workers=args.workers, progress=not args.quiet)
+        out = run_map(gear, axes, p, os.path.join(od.out, STATE_DIR), scheduler=scheduler,
+                      workers=args.workers, progress=not args.quiet, security=security, large=args.large)
         out["lock_ability_of_the_file_rad"] = lock_ability(gear, p)
         out["gear"] = gear.provenance(p)
-        opt = optimum_in(od.out, out["parameters"])
+        opt = optimum_in(od.out, out["parameters"], gear, p)
         if opt is not None:
             out["optimum_SI"] = opt
         write_json(od.staging.path("map.json"), out)
@@ -592,11 +654,9 @@ def cmd_map(args):
           f"{out['cluster']['workers']} worker(s); wrote {args.out}/map.json and {args.out}/map.png")
 
 
-register("map", cmd_map, SET,
+register("map", _studies_interrupted(cmd_map), SET,
          arg("--param", action="append", default=[], metavar="NAME=LOW:HIGH:POINTS",
              help="an axis of the grid (twice), e.g. k=2kN/m:8kN/m:41"),
          arg("--out", metavar="DIR", default="out", help="output directory (default %(default)s)"),
-         arg("--scheduler", metavar="ADDRESS", default=None,
-             help="an existing Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: an embedded LocalCluster)"),
-         arg("--workers", type=int, default=None, metavar="N", help="LocalCluster workers (default: one per core)"),
+         *STUDY_CLUSTER,
          arg("--quiet", action="store_true", help="no progress bar"))

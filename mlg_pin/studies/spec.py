@@ -16,7 +16,12 @@ distribution about the file's (nominal) value, and what to compute::
 
 Every number may carry a unit (``units.parse_quantity``) or be a percentage of the nominal value.
 A mistake (an unknown parameter, a unit of the wrong kind, a negative sigma, an unknown key) is one
-``SpecError`` line naming the file and the entry, before any gear is solved.
+``SpecError`` line naming the file and the entry, before any gear is solved.  So is a law that can
+draw a value below the minimum the gear file declares for its parameter (a mass, a length, the
+spring's stiffness: ``min`` in its ``<mlg:parameter>``): a normal law's lowest sample is
+``nominal - Z_LOWEST sigma`` (the sampler's inverse CDF is clipped at ``U_CLIP``), a uniform law's
+its low bound.  A spec file is at most ``MAX_SPEC_BYTES`` (read no further) and its values nest at
+most ``MAX_DEPTH`` deep; ``sobol_samples`` is at most ``engine.MAX_GEARS`` (docs/tolerance.md).
 """
 from __future__ import annotations
 
@@ -34,6 +39,14 @@ SAMPLERS = ("sobol", "lhs")
 OUTPUTS = ("critical_unlock_force", "critical_unlock_angle", "initial_overcentre_angle", "locked_band")
 DEFAULT_OUTPUTS = OUTPUTS
 KINDS = ("normal", "tolerance", "uniform")
+#: a spec is a few lines: a larger file (or /dev/zero) is refused before it is parsed
+MAX_SPEC_BYTES = 256 * 1024
+#: tables and arrays nest at most this deep in a spec (a law is a table in [parameters]: 3)
+MAX_DEPTH = 4
+#: the unit-cube coordinates are clipped to [U_CLIP, 1 - U_CLIP] (the inverse CDF stays finite)
+U_CLIP = 1e-12
+#: a normal law's lowest sample is this many sigma below its nominal value (-norm.ppf(U_CLIP))
+Z_LOWEST = 7.035          # rounded up
 
 
 class SpecError(GearError):
@@ -121,17 +134,49 @@ def _quantity(text, si: str, nominal: float, what: str) -> float:
     return v
 
 
-def load_spec(path: str, model) -> Spec:
-    """Read and check the spec at ``path`` against ``model`` (its parameters, units, nominal values)."""
+def _depth(v) -> int:
+    if isinstance(v, dict):
+        return 1 + max(map(_depth, v.values()), default=0)
+    if isinstance(v, list):
+        return 1 + max(map(_depth, v), default=0)
+    return 0
+
+
+def read_spec_bytes(path) -> bytes:
+    """The spec file's bytes, at most MAX_SPEC_BYTES of them: a larger file, a device or a FIFO
+    that never ends (``/dev/zero``) is refused without reading it all."""
+    if not isinstance(path, (str, bytes, __import__("os").PathLike)):
+        raise SpecError(f"a spec is a path to a TOML file, not {type(path).__name__} {path!r}")
     try:
         with open(path, "rb") as f:
-            raw_bytes = f.read()
+            data = f.read(MAX_SPEC_BYTES + 1)
     except OSError as exc:
         raise SpecError(f"cannot read spec '{path}': {exc.strerror}") from None
+    if len(data) > MAX_SPEC_BYTES:
+        raise SpecError(f"{path}: larger than {MAX_SPEC_BYTES // 1024} KiB, not a tolerance spec")
+    return data
+
+
+def _within_minimum(t: Tolerance, lowest: float, model, what: str, how: str) -> None:
+    """A law must not draw a value at or below the minimum the file declares (a negative mass)."""
+    minimum = model.description.parameters[t.name].minimum
+    if minimum is not None and not lowest > minimum:
+        si = model.description.parameters[t.name].si_unit
+        raise SpecError(f"{what}: {t.written} reaches {lowest:.6g} {si} ({how}), not above the file's minimum "
+                        f"{minimum:g} {si}: a narrower law, or a uniform one within the range")
+
+
+def load_spec(path: str, model) -> Spec:
+    """Read and check the spec at ``path`` against ``model`` (its parameters, units, nominal values)."""
+    raw_bytes = read_spec_bytes(path)
     try:
         raw = tomllib.loads(raw_bytes.decode("utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise SpecError(f"{path}: not a TOML file ({' '.join(str(exc).split())})") from None
+    except RecursionError:
+        raise SpecError(f"{path}: values nested too deeply (a spec nests at most {MAX_DEPTH} deep)") from None
+    if _depth(raw) > MAX_DEPTH:
+        raise SpecError(f"{path}: values nested {_depth(raw)} deep (a spec nests at most {MAX_DEPTH} deep)")
     unknown = sorted(set(raw) - {"study", "parameters"})
     if unknown:
         raise SpecError(f"{path}: unknown table(s) {', '.join(unknown)} (a spec has [study] and [parameters])")
@@ -148,8 +193,10 @@ def load_spec(path: str, model) -> Spec:
     if not isinstance(outputs, list) or not outputs or any(o not in OUTPUTS for o in outputs):
         raise SpecError(f"{path}: [study] outputs = {outputs!r}: a list of {', '.join(OUTPUTS)}")
     sobol = study.get("sobol_samples", 256)
-    if isinstance(sobol, bool) or not isinstance(sobol, int) or not (sobol == 0 or sobol >= 8):
-        raise SpecError(f"{path}: [study] sobol_samples = {sobol!r}: a whole number, 0 (no Sobol indices) or >= 8")
+    from .engine import MAX_GEARS
+    if isinstance(sobol, bool) or not isinstance(sobol, int) or not (sobol == 0 or 8 <= sobol <= MAX_GEARS):
+        raise SpecError(f"{path}: [study] sobol_samples = {sobol!r}: a whole number, 0 (no Sobol indices) or "
+                        f"8 to {MAX_GEARS:,}")
     params = raw.get("parameters")
     if not isinstance(params, dict) or not params:
         raise SpecError(f"{path}: needs a [parameters] table naming at least one parameter")
@@ -172,8 +219,11 @@ def load_spec(path: str, model) -> Spec:
             s = _quantity(val, si, nominal, f"{what} {kind}")
             if not s > 0.0:
                 raise SpecError(f"{what}: {kind} = {val!r} must be > 0")
-            tols.append(Tolerance(name, "normal", nominal, sigma=s / 3.0 if kind == "tolerance" else s,
-                                  written=f"{kind} {val}"))
+            t = Tolerance(name, "normal", nominal, sigma=s / 3.0 if kind == "tolerance" else s,
+                          written=f"{kind} {val}")
+            _within_minimum(t, t.nominal - Z_LOWEST * t.sigma, model, what,
+                            f"its lowest sample, nominal - {Z_LOWEST:g} sigma")
+            tols.append(t)
         else:
             if isinstance(val, list):
                 if len(val) != 2:
@@ -184,6 +234,8 @@ def load_spec(path: str, model) -> Spec:
                 lo, hi = -abs(h), abs(h)
             if not lo < hi:
                 raise SpecError(f"{what}: uniform bounds {val!r} are empty (LOW must be below HIGH)")
-            tols.append(Tolerance(name, "uniform", nominal, low=lo, high=hi, written=f"uniform {val}"))
+            t = Tolerance(name, "uniform", nominal, low=lo, high=hi, written=f"uniform {val}")
+            _within_minimum(t, nominal + lo, model, what, "its low bound")
+            tols.append(t)
     spec = Spec(str(path), tols, tuple(outputs), sampler, sobol, hashlib.sha256(raw_bytes).hexdigest(), raw)
     return spec

@@ -22,8 +22,9 @@ import warnings
 
 import numpy as np
 
-from .engine import Cluster, run_chunks, state_identity
+from .engine import Cluster, EngineError, check_size, estimate, run_chunks, state_identity
 from .evaluate import COLUMNS, SampleEvaluator, make_job
+from .spec import U_CLIP
 
 #: the percentiles reported (percent)
 PERCENTILES = (1.0, 50.0, 99.0, 99.9)
@@ -70,7 +71,7 @@ def design(spec, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     if spec.sobol_samples:
         U = np.vstack([U, unit_design(d, spec.sobol_samples, spec.sampler, seed + 1, True)])
     # keep the inverse CDF finite: a scrambled point can sit at 0 exactly
-    U = np.clip(U, 1e-12, 1 - 1e-12)
+    U = np.clip(U, U_CLIP, 1 - U_CLIP)
     X = np.column_stack([t.ppf(U[:, i]) for i, t in enumerate(spec.tolerances)])
     return X, np.arange(n)
 
@@ -191,13 +192,32 @@ def tornado(ev: SampleEvaluator, spec) -> dict:
 
 
 # ------------------------------------------------------------------------ the study
+def gears_of(spec, n: int) -> int:
+    """The gears a study solves: n Monte Carlo samples and Saltelli's sobol_samples (d + 2) rows."""
+    return int(n) + int(spec.sobol_samples) * (len(spec.tolerances) + 2)
+
+
+def plan(spec, n: int, workers: int | None) -> str:
+    """The line printed before the study starts: how many gears, and how long it should take."""
+    g = gears_of(spec, n)
+    w = workers or __import__("os").cpu_count() or 1
+    sal = f" + Saltelli's {spec.sobol_samples} x {len(spec.tolerances) + 2} rows" if spec.sobol_samples else ""
+    return f"mlg tolerance: {g:,} gears to solve ({n:,} samples{sal}), {estimate(g, w, 'tolerance')} on {w} worker(s)"
+
+
 def run_tolerance(model, spec, n: int, seed: int, state_dir: str, scheduler=None, workers=None, chunk=None,
-                  progress=True, label: str = "") -> dict:
+                  progress=True, label: str = "", security=None, large: bool = False) -> dict:
     """The whole study (module docstring); returns (the tolerance.json content (SI, labelled), the
-    Monte Carlo rows' results per output column)."""
+    Monte Carlo rows' results per output column).  Refused before any work beyond the size limits
+    (``engine.check_size``: ``large`` confirms a very large study)."""
+    import sys
     from .engine import DEFAULT_CHUNK
     t0 = time.perf_counter()
     chunk = chunk or DEFAULT_CHUNK
+    check_size(gears_of(spec, n), large, "tolerance study")
+    if progress:
+        print(plan(spec, n, workers if not scheduler else 1) + ("" if not scheduler else " (estimate for one worker)"),
+              file=sys.stderr, flush=True)
     job = make_job(model, spec.names, spec.outputs, label=label)
     X, mc_rows = design(spec, n, seed)
     ident = state_identity(job, X, chunk, dict(spec=spec.identity(), seed=int(seed), samples=int(n)))
@@ -205,14 +225,11 @@ def run_tolerance(model, spec, n: int, seed: int, state_dir: str, scheduler=None
     resumed, how = prepare_state(state_dir, ident)
     ev = SampleEvaluator(job)          # the nominal, here: sensitivities, first order, tornado
     bar = None
-    with Cluster(scheduler, workers) as cl:
-        info = dict(scheduler=scheduler or "embedded LocalCluster", workers=cl.workers, dashboard=cl.dashboard)
+    with Cluster(scheduler, workers, security) as cl:
+        info = dict(scheduler=scheduler or "embedded LocalCluster (TLS)", workers=cl.workers, dashboard=cl.dashboard)
         if progress:
-            import sys
-            print(f"mlg tolerance: {X.shape[0]} gears ({n} samples"
-                  f"{f' + Saltelli rows of {spec.sobol_samples}' if spec.sobol_samples else ''}) "
-                  f"on {info['workers']} Dask worker(s); dashboard {info['dashboard'] or '(none)'}; "
-                  f"chunks: {how}", file=sys.stderr)
+            print(f"mlg tolerance: {X.shape[0]} gears on {info['workers']} Dask worker(s); dashboard "
+                  f"{info['dashboard'] or '(none)'}; chunks: {how}", file=sys.stderr)
             from tqdm import tqdm
             bar = tqdm(total=-(-X.shape[0] // chunk), desc="mlg tolerance", unit="chunk")
 
@@ -231,6 +248,11 @@ def run_tolerance(model, spec, n: int, seed: int, state_dir: str, scheduler=None
     V = res["values"]
     cols = {c: V[:, j] for j, c in enumerate(COLUMNS)}
     wanted = columns_of(spec.outputs)
+    solved = np.isfinite(V[mc_rows][:, [COLUMNS.index(c) for c in wanted]]).all(axis=1)
+    if not solved.any():              # nothing to report: one line, nothing written
+        first = res["failures"][0][1] if res["failures"] else "no result"
+        raise EngineError(f"no gear of the study solved ({len(res['failures'])} failed; the first: {first}); "
+                          f"nothing written")
     stats = {c: describe(cols[c][mc_rows]) for c in wanted}
     fo = first_order(ev, spec)
     fo = {k: v for k, v in fo.items() if k in wanted}
