@@ -303,6 +303,27 @@ def drivers(out: dict, k: str = "critical_unlock_force", n: int = 3) -> list[tup
     return [(name, v / tot, "first-order variance share") for name, v in ranked[:n]]
 
 
+#: a tolerance whose share of the variance (Sobol index or first-order share) is below this is
+#: "negligible" in the sentence: two decimals of 0.003 read "0.00", which ranks nothing
+NEGLIGIBLE = 0.01
+
+
+def driven_by(out: dict, k: str = "critical_unlock_force") -> str:
+    """"it is driven by k (0.97, total Sobol index); the other 16 tolerances are negligible (each
+    below 0.01)": the tolerances that matter with two significant digits, the rest counted."""
+    ranked = drivers(out, k, n=len(out["spec"]["tolerances"]))
+    if not ranked:
+        return ""
+    shown = [r for r in ranked if r[1] >= NEGLIGIBLE][:3] or ranked[:1]
+    words = "it is driven by " + ", ".join(f"{name} ({v:.2g})" for name, v, _ in shown) + f" ({ranked[0][2]})"
+    rest = ranked[len(shown):]
+    if rest:
+        n = len(rest)
+        words += (f"; the other {n} tolerance{'s are' if n > 1 else ' is'} negligible (each below {NEGLIGIBLE:g})"
+                  if all(v < NEGLIGIBLE for _, v, _ in rest) else f"; {n} more in tolerance.json")
+    return words
+
+
 def answer(out: dict) -> str:
     """The study's sentence: the force that unlocks 99.9 % of gears."""
     s = out["statistics"].get("critical_unlock_force") or {}
@@ -313,12 +334,10 @@ def answer(out: dict) -> str:
     ci = (f"95 % confidence {lo / 1e3:.3f}-{hi / 1e3:.3f} kN" if lo is not None and hi is not None else
           "too few samples for its upper confidence bound: run more")
     nominal = out["first_order"]["critical_unlock_force"]["nominal"] if "critical_unlock_force" in out["first_order"] else None
-    d = drivers(out)
-    drive = ", ".join(f"{name} ({v:.2f})" for name, v, _ in d)
-    how = d[0][2] if d else ""
+    drive = driven_by(out)
     fails = out["failures"]["monte_carlo"]
     return (f"The unlock actuator must deliver {p['value'] / 1e3:.3f} kN ({ci}) to unlock 99.9 % of gears "
             f"(P99.9 of the critical unlock force over {s['n']} solved gears"
             + (f", {fails} failed and kept in failures" if fails else "") + ")"
             + (f"; the nominal gear needs {nominal / 1e3:.3f} kN" if nominal is not None else "")
-            + (f"; it is driven by {drive} ({how})." if drive else "."))
+            + (f"; {drive}." if drive else "."))
