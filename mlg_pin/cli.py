@@ -24,6 +24,7 @@ import contextlib
 import math
 import signal
 import sys
+import threading
 from dataclasses import dataclass, field
 
 import continuation
@@ -512,6 +513,67 @@ if __name__ == "__main__":
     sys.exit(main())
 
 
+class _StudyInterrupt:
+    """Ctrl-C during a study ends it within 2 s whatever the main thread is doing.
+
+    The first SIGINT raises KeyboardInterrupt as usual (the ``finally`` blocks kill the cluster and
+    remove the staging), but where it lands is chance: inside a Dask object's ``__del__`` Python
+    prints it as an "Exception ignored" traceback and carries on, and the study went on to write
+    its outputs.  So the handler also records it (``check`` refuses the commit afterwards), keeps
+    such tracebacks off the terminal, and arms a watchdog: if the process is still alive
+    ``GRACE`` s later, it kills its children and exits 130 (a staging left behind is removed by
+    the next run of the folder)."""
+    GRACE = 1.2
+
+    def __init__(self):
+        self.hit = False
+        self._once = threading.Lock()
+
+    def _end(self, code: int) -> None:
+        if self._once.acquire(blocking=False):
+            import os
+            print(f"{PROG}: interrupted", file=sys.stderr)
+            sys.stderr.flush()
+            sys.stdout.flush()
+            os._exit(code)
+
+    def _watchdog(self) -> None:
+        from .studies.engine import kill_children
+        kill_children()
+        self._end(130)
+
+    def _handler(self, signum, frame):
+        if not self.hit:
+            self.hit = True
+            t = threading.Timer(self.GRACE, self._watchdog)
+            t.daemon = True
+            t.start()
+        raise KeyboardInterrupt
+
+    def _unraisable(self, u):
+        if not (self.hit and isinstance(u.exc_value, KeyboardInterrupt)):
+            self._hook(u)
+
+    def check(self) -> None:
+        """Before the commit: a Ctrl-C that something swallowed still stops the study."""
+        if self.hit:
+            raise KeyboardInterrupt
+
+    def __enter__(self):
+        self._hook = sys.unraisablehook
+        sys.unraisablehook = self._unraisable
+        try:
+            self._old = signal.signal(signal.SIGINT, self._handler)
+        except ValueError:                  # not the main thread: no handler of ours
+            self._old = None
+        return self
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        sys.unraisablehook = self._hook
+
+
 def _studies_interrupted(func):
     """A study's command ended by Ctrl-C: once its ``finally`` blocks have run (cluster killed,
     staging removed, lock released) nothing is left to do, and the exit handlers and the
@@ -519,17 +581,14 @@ def _studies_interrupted(func):
     the nannies' queues): the one line, then exit 130 at once.  (The resource tracker, a process
     of its own, still unlinks the semaphores of those queues.)"""
     import functools
-    import os
 
     @functools.wraps(func)
     def run(args):
+        guard = _StudyInterrupt()
         try:
-            return func(args)
+            return func(args, guard)
         except KeyboardInterrupt:
-            print(f"{PROG}: interrupted", file=sys.stderr)
-            sys.stderr.flush()
-            sys.stdout.flush()
-            os._exit(130)
+            guard._end(130)
     return run
 
 
@@ -549,7 +608,7 @@ def _study_cluster(args):
     return address, security
 
 
-def cmd_tolerance(args):
+def cmd_tolerance(args, interrupt=None):
     """Tolerance study: F_uc, its angle, theta_ov0 and the locked band over toleranced gears, on Dask.
 
     SPEC.toml names the toleranced parameters (any <mlg:parameter>, geometric ones included) with
@@ -582,13 +641,15 @@ def cmd_tolerance(args):
     spec = load_spec(args.spec, gear)                          # every spec mistake: one line, now
     from .studies.engine import check_size
     check_size(gears_of(spec, args.samples), args.large, "tolerance study")
-    with _stop_signals(), od:
+    interrupt = interrupt or _StudyInterrupt()
+    with _stop_signals(), interrupt, od:
         out, values = run_tolerance(gear, spec, args.samples, args.seed, os.path.join(od.out, STATE_DIR),
                                     scheduler=scheduler, workers=args.workers, chunk=args.chunk,
                                     progress=not args.quiet, label=str(args.urdf or "the bundled gear"),
                                     security=security, large=args.large)
         out["gear"] = gear.provenance()
         write_tolerance(od.staging, out, values)
+        interrupt.check()
         od.commit("tolerance")
     print_tolerance(out, args.out)
 
@@ -616,7 +677,7 @@ register("tolerance", _studies_interrupted(cmd_tolerance),
          arg("--quiet", action="store_true", help="no progress bar"))
 
 
-def cmd_map(args):
+def cmd_map(args, interrupt=None):
     """Map F_uc and theta_ov0 over a grid of two parameters (the optimization landscape), on Dask.
 
     --param NAME=LOW:HIGH:POINTS twice (values as for --set: SI or with a unit; at most 1000
@@ -637,7 +698,8 @@ def cmd_map(args):
     gear, p = load_gear(args)
     axes = [parse_axis(t, gear) for t in args.param]
     check_map(axes, args.large)                                # the grid's size: before any work
-    with _stop_signals(), od:
+    interrupt = interrupt or _StudyInterrupt()
+    with _stop_signals(), interrupt, od:
         out = run_map(gear, axes, p, os.path.join(od.out, STATE_DIR), scheduler=scheduler,
                       workers=args.workers, progress=not args.quiet, security=security, large=args.large)
         out["lock_ability_of_the_file_rad"] = lock_ability(gear, p)
@@ -647,6 +709,7 @@ def cmd_map(args):
             out["optimum_SI"] = opt
         write_json(od.staging.path("map.json"), out)
         map_figure(out, od.staging.path("map.png"), opt)
+        interrupt.check()
         od.commit("map")
     F = [v for row in out["critical_unlock_force_N"] for v in row if v is not None and v == v]
     print(f"mlg map: {len(F)} of {sum(len(r) for r in out['critical_unlock_force_N'])} gears solved "

@@ -290,3 +290,108 @@ def test_the_map_is_the_gears_solved_on_the_api_with_failures_kept(gear, tmp_pat
     # soft and long: no lock there; the map says why, at that point
     assert np.isnan(F[0, 3]) and any("does not lock" in f["reason"] and f["at_SI"]["k"] == 2000.0 for f in m["failures"])
     assert m["lock_ability_of_the_file_rad"] == pytest.approx(math.radians(-49.5437), abs=1e-5)
+
+
+# ----------------------------------------------------------------------------- an authenticated cluster
+_FOREIGN = """
+import sys
+from distributed import Client
+kw = {}
+if sys.argv[2] == "own-credentials":         # TLS, but with credentials of its own making
+    from distributed.security import Security
+    kw["security"] = Security.temporary()
+try:
+    c = Client(sys.argv[1], timeout="3s", **kw)
+    print("RAN ON", c.run(lambda: __import__("os").getpid()))
+except BaseException as exc:
+    print("REFUSED", type(exc).__name__)
+"""
+
+
+def test_the_embedded_cluster_refuses_a_foreign_local_client(tmp_path):
+    """Issue 23 finding 3: another local process connects to the embedded scheduler's port and
+    tries to run code on its workers: without this run's credentials (none, a guessed tcp://, or
+    TLS credentials of its own) it is refused; the run's own client works."""
+    from mlg_pin.studies.engine import Cluster
+    with Cluster(None, 1) as cl:
+        addr = cl.address
+        assert addr.startswith("tls://127.0.0.1:")
+        assert cl.client.run(os.getpid)                 # the run itself reaches its workers
+        for address, how in ((addr, "none"), (addr.replace("tls://", "tcp://"), "none"), (addr, "own-credentials")):
+            r = subprocess.run([sys.executable, "-c", _FOREIGN, address, how], capture_output=True, text=True,
+                               timeout=60)
+            assert "RAN ON" not in r.stdout and "REFUSED" in r.stdout, (address, how, r.stdout, r.stderr[-500:])
+
+
+@pytest.fixture(scope="module")
+def tls_files(tmp_path_factory):
+    """A CA, certificate and key for a TLS scheduler and its clients (the test's own)."""
+    from distributed.security import Security
+    sec = Security.temporary()
+    d = tmp_path_factory.mktemp("tls")
+    files = {}
+    for name, pem in (("ca", sec.tls_ca_file), ("cert", sec.tls_scheduler_cert), ("key", sec.tls_scheduler_key)):
+        (d / f"{name}.pem").write_text(pem)
+        files[name] = str(d / f"{name}.pem")
+    return files
+
+
+def test_a_tls_scheduler_given_its_files_gives_the_same_study(tmp_path, reference, tls_files):
+    """`--scheduler tls://...` with --tls-ca-file/--tls-cert/--tls-key on a real TLS scheduler and
+    worker started here: the LocalCluster's numbers; without the files, one line before any work."""
+    port = _free_port()
+    addr = f"tls://127.0.0.1:{port}"
+    tls = ["--tls-ca-file", tls_files["ca"], "--tls-cert", tls_files["cert"], "--tls-key", tls_files["key"]]
+    sched = subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard",
+                              "--protocol", "tls", *tls], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             start_new_session=True)
+    worker = None
+    try:
+        worker = subprocess.Popen([DASK, "worker", addr, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
+                                   "--host", "127.0.0.1", *tls], stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL, start_new_session=True)
+        args, b = reference
+        bare = _cli(args + ["--out", str(tmp_path / "bare"), "--scheduler", addr])
+        lines = [ln for ln in bare.stderr.splitlines() if ln.strip()]
+        assert bare.returncode == 2 and len(lines) == 1 and "--tls-ca-file" in lines[0], bare.stderr
+        t0 = time.time()
+        while time.time() - t0 < 60:                    # the worker has joined when the study can run
+            ext = _cli(args + ["--out", str(tmp_path / "ext"), "--scheduler", addr, *tls])
+            if ext.returncode == 0 or "no worker" not in ext.stderr:
+                break
+        assert ext.returncode == 0, ext.stderr
+        a = json.loads((tmp_path / "ext" / "tolerance.json").read_text())
+        assert a["cluster"]["scheduler"] == addr and a["cluster"]["workers"] == 1
+        assert a["gears"] == b["gears"]
+    finally:
+        for p in (worker, sched):
+            if p is not None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in (worker, sched):
+            if p is not None:
+                try:
+                    p.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    os.killpg(p.pid, signal.SIGKILL)
+                    p.wait()
+
+
+def test_a_server_that_is_not_a_dask_scheduler_is_one_line_within_10_s(tmp_path):
+    """Issue 23 finding 5: a web server on the port (it never answers Dask's handshake) hung the
+    run for minutes."""
+    import http.server
+    import threading
+    srv = http.server.ThreadingHTTPServer(("127.0.0.1", 0), http.server.SimpleHTTPRequestHandler)
+    threading.Thread(target=srv.serve_forever, daemon=True).start()
+    try:
+        t0 = time.time()
+        r = subprocess.run([MLG, "tolerance", "--spec", write(tmp_path, SPEC), "--samples", "8", "--quiet",
+                            "--out", str(tmp_path / "o"), "--scheduler", f"tcp://127.0.0.1:{srv.server_port}"],
+                           capture_output=True, text=True, timeout=60)
+        took = time.time() - t0
+    finally:
+        srv.shutdown()
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("mlg: error:"), r.stderr
+    assert "scheduler" in lines[0] and took < 10, (took, lines)
+    assert not (tmp_path / "o" / "tolerance.json").exists()

@@ -295,6 +295,11 @@ def _children() -> dict:
         return {}
 
 
+def kill_children() -> None:
+    """SIGKILL every process this one started (a study ending on Ctrl-C: its cluster's workers)."""
+    _kill_children({})
+
+
 def _kill_children(before: dict) -> None:
     """SIGKILL the processes started since ``before`` (after an interrupt: the cluster's workers)."""
     for pid, k in _children().items():

@@ -55,7 +55,8 @@ def histograms(out: dict, values: dict, path: str) -> None:
         fo = out["first_order"].get(k)
         if fo:
             ax.axvline(fo["nominal"] * f, color="k", lw=1, label=f"nominal = {fo['nominal'] * f:.4g} {unit}")
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     n = out["statistics"][keys[0]].get("n", 0) if keys else 0
     fig.suptitle(f"tolerance study: {n} gears ({out['sampler']}, seed {out['seed']})")
     fig.tight_layout()

@@ -1,0 +1,219 @@
+"""Ctrl-C as a terminal sends it (SIGINT to the whole process group) ends every command within
+2 s, in every phase, with one line ("mlg: interrupted") and no traceback (the Dask workers'
+included), no process left behind, and the previous outputs intact (issue 19 finding 8, issue 23
+finding 8).
+
+Each command is started in a session of its own (``start_new_session``: its pid is its process
+group) and signalled with ``os.killpg`` once it is in the phase tested: its progress printed, its
+first chunks on disk, or enough CPU used to be past the imports and into the work."""
+from __future__ import annotations
+
+import glob
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+MLG = os.path.join(os.path.dirname(sys.executable), "mlg")
+BAR = re.compile(r"[\w ]+:\s+\d+%\|[^|]*\|[^\]\n]*\]")
+LIMIT = 2.0                        # seconds from Ctrl-C to the end of the command
+PREVIOUS = {"previous": "run", "value": 1.0}
+
+SPEC = """
+[study]
+outputs = ["critical_unlock_force", "initial_overcentre_angle"]
+sobol_samples = 8
+[parameters]
+k = { normal = "3%" }
+s_l = { uniform = "0.3mm" }
+"""
+
+
+def _cpu_seconds(pid: int) -> float:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+def _group(pgid: int) -> list[str]:
+    """The live (not zombie) processes of the process group."""
+    out = subprocess.run(["ps", "-o", "pid=,stat=,args=", "-g", str(pgid)], capture_output=True, text=True).stdout
+    return [ln for ln in out.splitlines() if ln.split() and not ln.split()[1].startswith("Z")]
+
+
+class Run:
+    """``mlg ARGV`` in its own session, stderr collected as it comes."""
+
+    def __init__(self, argv, cwd):
+        self.p = subprocess.Popen([MLG, *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=cwd,
+                                  start_new_session=True)
+        self.err = bytearray()
+        self.out = bytearray()
+        self.t0 = time.time()
+        for stream, buf in ((self.p.stderr, self.err), (self.p.stdout, self.out)):
+            threading.Thread(target=self._pump, args=(stream, buf), daemon=True).start()
+
+    @staticmethod
+    def _pump(stream, buf):
+        for chunk in iter(lambda: stream.read1(4096), b""):
+            buf.extend(chunk)
+
+    def wait_for(self, ready, timeout=240.0):
+        while time.time() - self.t0 < timeout:
+            assert self.p.poll() is None, f"ended before the phase tested: {self.err.decode(errors='replace')[-2000:]}"
+            if ready(self):
+                return
+            time.sleep(0.05)
+        raise AssertionError(f"phase not reached in {timeout} s: {self.err.decode(errors='replace')[-2000:]}")
+
+    def interrupt(self):
+        """Ctrl-C to the group; (seconds to the end, stderr lines without the progress bar's)."""
+        t = time.time()
+        os.killpg(self.p.pid, signal.SIGINT)
+        try:
+            self.p.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.p.pid, signal.SIGKILL)
+            self.p.wait()
+        took = time.time() - t
+        time.sleep(0.3)                       # the pipes' last bytes
+        # tqdm's bars ("optimize:  3%|...| 1/39 [00:04<02:53, ..., step]") may share a line with a message
+        text = BAR.sub("", self.err.decode(errors="replace")).replace("\r", "\n")
+        lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+        return took, lines
+
+
+def check_interrupted(run: Run, server: bool = False):
+    """Ended within LIMIT, exit 130 and the one line "mlg: interrupted" last (a server stopped by
+    Ctrl-C, its documented way to stop, may also end quietly with 0), no traceback or error."""
+    took, lines = run.interrupt()
+    text = run.err.decode(errors="replace")
+    assert took < LIMIT, f"took {took:.2f} s after Ctrl-C: {lines[-10:]}"
+    assert "Traceback" not in text and "Error" not in text.replace("mlg: error", ""), lines[-15:]
+    if server and run.p.returncode == 0:
+        assert "mlg: interrupted" not in text
+    else:
+        assert run.p.returncode == 130, (run.p.returncode, lines[-10:])
+        assert lines and lines[-1] == "mlg: interrupted" and text.count("mlg: interrupted") == 1, lines[-10:]
+    t0 = time.time()
+    while _group(run.p.pid) and time.time() - t0 < 1.0:
+        time.sleep(0.05)
+    assert _group(run.p.pid) == [], _group(run.p.pid)
+
+
+def previous(folder, *names):
+    os.makedirs(folder, exist_ok=True)
+    for n in names:
+        with open(os.path.join(folder, n), "w") as f:
+            json.dump(PREVIOUS, f)
+
+
+def intact(folder, *names):
+    for n in names:
+        with open(os.path.join(folder, n)) as f:
+            assert json.load(f) == PREVIOUS, n
+    assert not glob.glob(os.path.join(folder, ".mlg-partial-*")), os.listdir(folder)
+
+
+def _stderr_has(text):
+    return lambda r: text.encode() in r.err
+
+
+def _progress_for(seconds):
+    """The progress bar shown for ``seconds`` (the work runs in worker processes)."""
+    seen = {}
+
+    def ready(r):
+        if b"%|" in r.err and "t" not in seen:
+            seen["t"] = time.time()
+        return "t" in seen and time.time() - seen["t"] > seconds
+    return ready
+
+
+def _cpu_past(seconds):
+    return lambda r: _cpu_seconds(r.p.pid) > seconds
+
+
+def _chunks(folder, n):
+    return lambda r: len(glob.glob(os.path.join(folder, "chunk_*.npz"))) >= n
+
+
+# ----------------------------------------------------------------------------- the studies
+@pytest.mark.parametrize("phase", ["cluster starting", "chunks running", "after the last chunk"])
+def test_tolerance(tmp_path, phase):
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SPEC)
+    out = str(tmp_path / "out")
+    previous(out, "tolerance.json")
+    samples = "56" if phase == "after the last chunk" else "400"
+    run = Run(["tolerance", "--spec", str(spec), "--samples", samples, "--chunk", "8", "--workers", "2",
+               "--out", out], tmp_path)
+    state = os.path.join(out, ".mlg-tolerance")
+    if phase == "cluster starting":
+        run.wait_for(_stderr_has("gears to solve"))
+        run.wait_for(lambda r: os.path.exists(os.path.join(state, "manifest.json")))
+    elif phase == "chunks running":
+        run.wait_for(_chunks(state, 2))
+    else:                                    # the bar at 100 %: the tornado and the figures follow
+        run.wait_for(_chunks(state, -(-(56 + 8 * 4) // 8)))
+    check_interrupted(run)
+    intact(out, "tolerance.json")
+    assert b"gears to solve" in run.err       # the gear count, printed first
+
+
+def test_map(tmp_path):
+    out = str(tmp_path / "out")
+    previous(out, "map.json")
+    run = Run(["map", "--param", "k=3kN/m:8kN/m:30", "--param", "l_u=0.3:0.4:20", "--workers", "2",
+               "--out", out], tmp_path)
+    run.wait_for(_chunks(os.path.join(out, ".mlg-map"), 1))
+    check_interrupted(run)
+    intact(out, "map.json")
+
+
+# ----------------------------------------------------------------------------- the other commands
+def test_analyze(tmp_path):
+    out = str(tmp_path / "out")
+    previous(out, "summary.json")
+    run = Run(["analyze", "--out", out], tmp_path)
+    run.wait_for(_progress_for(2.0))
+    check_interrupted(run)
+    intact(out, "summary.json")
+
+
+def test_optimize(tmp_path):
+    out = str(tmp_path / "out")
+    previous(out, "optimization.json")
+    run = Run(["optimize", "--quick", "--out", out], tmp_path)
+    run.wait_for(_progress_for(2.0))
+    check_interrupted(run)
+    intact(out, "optimization.json")
+
+
+def test_trace(tmp_path):
+    stem = str(tmp_path / "b")
+    previous(str(tmp_path), "b.json")
+    run = Run(["trace", "--param", "M_act", "--max-steps", "100000", "--min=-1e7", "--max", "1e7", "--out", stem],
+              tmp_path)
+    run.wait_for(_cpu_past(5.0))
+    check_interrupted(run)
+    intact(str(tmp_path), "b.json")
+
+
+@pytest.mark.parametrize("phase", ["tracing the cases", "serving"])
+def test_view(tmp_path, phase):
+    run = Run(["view", "--port", "0"], tmp_path)
+    if phase == "serving":
+        run.wait_for(lambda r: b"http://127.0.0.1:" in r.out or b"http://127.0.0.1:" in r.err, timeout=300)
+    else:
+        run.wait_for(lambda r: b"tracing the" in r.out and _cpu_seconds(r.p.pid) > 5.0)
+    check_interrupted(run, server=True)
