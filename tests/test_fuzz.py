@@ -438,3 +438,161 @@ def assert_equilibrium_closures(gear, kin, q, what) -> None:
     assert np.all(np.isfinite(q)), f"{what}: non-finite configuration"
     for loop, (gap, tol) in kin.closure_gaps(gear, q).items():
         assert gap <= tol, f"{what}: loop {loop} open by {gap:.3g} m in 3-D (> {tol:g} m)"
+
+
+# --- tolerance specs, map grids, scheduler addresses (studies) ---
+# Checked where they are read (no cluster, no solve): each generated input is either refused with
+# one line (SpecError / GearError / EngineError) or accepted as something a study can run: every
+# law finite, its lowest sample above the minimum the file declares, a grid of finite, increasing
+# values within the limits, an address Dask's tcp/tls comms take.
+N_SPEC, N_GRID, N_ADDR = 60 * SCALE, 60 * SCALE, 60 * SCALE
+
+_SPREADS = ["3%", "200%", "-1%", "0%", "1e308%", "nan%", "%", "0.5mm", "2 mm", "1m", "-1mm", "250N/m", "5deg",
+            "1e-300mm", "inf", "abc", 0, -3, 1e308, 3, 0.001, True, [], ["1mm"], ["-1mm", "1mm"], ["1mm", "-1mm"],
+            ["-0.5", "0.5"], ["-200%", "1%"], {"a": 1}]
+_LAWS = ["normal", "tolerance", "uniform", "gauss", ""]
+_PARAMS = ["k", "l_u", "s_l", "m1", "m5", "l4", "delta_A_y", "side_stay_plane_angle", "F_u", "M_act", "kk", "stop_angle"]
+
+
+def _toml_value(v) -> str:
+    import json as _json
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    if isinstance(v, float) and not math.isfinite(v):
+        return "inf" if v > 0 else "-inf"
+    return _json.dumps(v) if isinstance(v, str) else repr(v)
+
+
+def spec_cases(n: int, seed: int) -> list[str]:
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        lines = []
+        plausible = rng.random() < 0.5            # half of the specs: laws a user could write
+        if not plausible and rng.random() < 0.6:
+            lines.append("[study]")
+            if rng.random() < 0.5:
+                lines.append(f"sampler = {_toml_value(str(rng.choice(['sobol', 'lhs', 'grid', ''])))}")
+            if rng.random() < 0.5:
+                lines.append(f"sobol_samples = {rng.choice(['0', '8', '7', '-1', '1000000000', '2.5', 'true', '256'])}")
+            if rng.random() < 0.3:
+                outputs = ['[]', '["critical_unlock_force"]', '"locked_band"', '["x"]']
+                lines.append("outputs = " + str(rng.choice(outputs)))
+        lines.append("[parameters]")
+        for name in rng.choice(_PARAMS[:8], size=int(rng.integers(1, 4)), replace=False) if plausible else \
+                [str(rng.choice(_PARAMS)) for _ in range(int(rng.integers(0, 4)))]:
+            if plausible:
+                law = str(rng.choice(_LAWS[:3]))
+                val = str(rng.choice(["1%", "3%", "0.2mm", "0.5mm", "1e-4", "10%", "30%"]))
+            else:
+                law = str(rng.choice(_LAWS))
+                val = _SPREADS[int(rng.integers(len(_SPREADS)))]
+            lines.append(f"{name} = {{ {law or 'x'} = {_toml_value(val)} }}")
+        text = "\n".join(lines) + "\n"
+        r = rng.random() if not plausible else 1.0
+        if r < 0.05:
+            text = text[: int(rng.integers(1, len(text)))]             # truncated
+        elif r < 0.08:
+            text = "[parameters]\nk = { normal = " + "[" * 3000 + "]" * 3000 + " }\n"
+        out.append(text)
+    return out
+
+
+SPEC_CASES = spec_cases(N_SPEC, SEED + 23)
+
+
+@pytest.fixture(scope="module")
+def study_gear():
+    from mlg_pin import Gear
+    return Gear.load()
+
+
+@pytest.mark.parametrize("i", range(len(SPEC_CASES)), ids=[f"spec{i}" for i in range(len(SPEC_CASES))])
+def test_fuzz_tolerance_spec(i, study_gear, tmp_path):
+    from mlg_pin.studies.engine import MAX_GEARS
+    from mlg_pin.studies.spec import U_CLIP, SpecError, load_spec
+    path = tmp_path / "spec.toml"
+    path.write_text(SPEC_CASES[i])
+    try:
+        spec = load_spec(str(path), study_gear)
+    except SpecError as exc:
+        assert "\n" not in str(exc) and str(exc).strip(), repr(exc)
+        return
+    params = study_gear.description.parameters
+    assert spec.tolerances and 0 <= spec.sobol_samples <= MAX_GEARS
+    for t in spec.tolerances:
+        lo, hi = float(t.ppf(U_CLIP)), float(t.ppf(1 - U_CLIP))
+        assert math.isfinite(lo) and math.isfinite(hi) and lo < hi and t.std > 0, (SPEC_CASES[i], t)
+        if params[t.name].minimum is not None:
+            assert lo > params[t.name].minimum, (SPEC_CASES[i], t)     # no negative mass is ever drawn
+
+
+def grid_cases(n: int, seed: int) -> list[str]:
+    rng = np.random.default_rng(seed)
+    names = ["k", "l_u", "m1", "s_l", "F_u", "kk", "", "stop_angle"]
+    ends = ["2000", "8000", "-8000", "2kN/m", "8kN/m", "0", "1e308", "-1e308", "nan", "inf", "0.3", "0.4", "3mm",
+            "5deg", "", "abc", "1_0"]
+    points = ["2", "3", "41", "1", "0", "-3", "1000", "1001", "1000000000000", "2.5", "", "x", "1_000", "٣"]
+    out = []
+    for _ in range(n):
+        if rng.random() < 0.4:                    # a grid a user could write
+            name, lo, hi, pts = [("k", "2kN/m", "8kN/m"), ("l_u", "0.3", "0.4"), ("m1", "1000", "1500"),
+                                 ("s_l", "200mm", "250mm")][int(rng.integers(4))] + (str(int(rng.integers(2, 1001))),)
+            out.append(f"{name}={lo}:{hi}:{pts}")
+            continue
+        parts = [str(rng.choice(ends)), str(rng.choice(ends)), str(rng.choice(points))]
+        k = int(rng.integers(1, 5))                # sometimes too few or too many ':'
+        out.append(f"{rng.choice(names)}={':'.join((parts + parts)[:k])}" if rng.random() > 0.05 else "k2000:8000:3")
+    return out
+
+
+GRID_CASES = grid_cases(N_GRID, SEED + 24)
+
+
+@pytest.mark.parametrize("i", range(len(GRID_CASES)), ids=[f"grid{i}" for i in range(len(GRID_CASES))])
+def test_fuzz_map_grid(i, study_gear):
+    from mlg_pin.studies.gridmap import MAX_AXIS_POINTS, parse_axis
+    try:
+        name, values = parse_axis(GRID_CASES[i], study_gear)
+    except GearError as exc:
+        assert "\n" not in str(exc) and str(exc).strip(), repr(exc)
+        return
+    minimum = study_gear.description.parameters[name].minimum
+    assert 2 <= values.size <= MAX_AXIS_POINTS and np.all(np.isfinite(values)) and np.all(np.diff(values) > 0)
+    assert minimum is None or values[0] >= minimum, GRID_CASES[i]
+
+
+def address_cases(n: int, seed: int) -> list[str]:
+    rng = np.random.default_rng(seed)
+    schemes = ["tcp://", "tls://", "TCP://", "ucx://", "ws://", "inproc://", "", "tcp:/", "://", "tcp://tcp://"]
+    hosts = ["127.0.0.1", "localhost", "[::1]", "::1", "", "a b", "host.example", "127.0.0.1:1", "é", "*"]
+    ports = ["8786", "1", "65535", "0", "65536", "-1", "notaport", "", "99999999999999999999", " 8786", "8786/x"]
+    out = []
+    for _ in range(n):
+        if rng.random() < 0.3:                    # well formed
+            out.append(f"{rng.choice(['tcp://', 'tls://', ''])}{rng.choice(hosts[:3])}:{int(rng.integers(1, 65536))}")
+            continue
+        host, port = str(rng.choice(hosts)), str(rng.choice(ports))
+        out.append(f"{rng.choice(schemes)}{host}{':' + port if rng.random() < 0.9 else ''}")
+    return out
+
+
+ADDR_CASES = address_cases(N_ADDR, SEED + 25)
+
+
+@pytest.mark.parametrize("i", range(len(ADDR_CASES)), ids=[f"addr{i}" for i in range(len(ADDR_CASES))])
+def test_fuzz_scheduler_address(i):
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from mlg_pin.studies.engine import EngineError, check_scheduler
+    try:
+        address = check_scheduler(ADDR_CASES[i])
+    except EngineError as exc:
+        assert "\n" not in str(exc) and str(exc).startswith("--scheduler"), repr(exc)
+        return
+    scheme, loc = parse_address(address)           # what Dask itself will make of it
+    host, port = parse_host_port(loc)
+    assert scheme in ("tcp", "tls") and host and 1 <= int(port) <= 65535, (ADDR_CASES[i], address)
