@@ -173,6 +173,8 @@ def test_a_map_grid_is_checked_before_any_work(gear, tmp_path, capsys):
     ("m1 = { normal = '200%' }", "not above the file's minimum 0 kg"),       # before: the whole study, then
     ("k = { normal = '1000N/m' }", "not above the file's minimum 0 N/m"),    # "Too many bins for data range"
     ("l4 = { uniform = ['-0.4m', '0.01m'] }", "its low bound"),
+    ("delta_A_y = { tolerance = 1e308 }", "not finite"),                 # found by the fuzz: -inf drawn
+    ("side_stay_plane_angle = { normal = '30deg' }", "beyond +-180 deg"),
 ])
 def test_a_law_that_can_draw_below_the_declared_minimum_is_refused(gear, tmp_path, law, says):
     with pytest.raises(SpecError) as e:

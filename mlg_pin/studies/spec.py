@@ -31,6 +31,8 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ..errors import GearError
 from ..units import UnitError, parse_quantity
 
@@ -158,10 +160,19 @@ def read_spec_bytes(path) -> bytes:
 
 
 def _within_minimum(t: Tolerance, lowest: float, model, what: str, how: str) -> None:
-    """A law must not draw a value at or below the minimum the file declares (a negative mass)."""
+    """A law must not draw a value at or below the minimum the file declares (a negative mass),
+    nor one that is not finite (a sigma of 1e307 overflows), nor an angle beyond +-180 deg."""
+    highest = 2 * t.nominal - lowest if t.kind == "normal" else t.nominal + t.high
+    si = model.description.parameters[t.name].si_unit
+    with np.errstate(over="ignore", invalid="ignore"):
+        extremes = (float(t.ppf(U_CLIP)), float(t.ppf(1 - U_CLIP)))
+    if not all(math.isfinite(v) for v in extremes + (lowest, highest)):
+        raise SpecError(f"{what}: {t.written} draws values that are not finite numbers")
+    if si == "rad" and max(abs(lowest), abs(highest)) > math.pi:
+        raise SpecError(f"{what}: {t.written} reaches {math.degrees(max(abs(lowest), abs(highest))):.6g} deg ({how}), "
+                        f"beyond +-180 deg")
     minimum = model.description.parameters[t.name].minimum
     if minimum is not None and not lowest > minimum:
-        si = model.description.parameters[t.name].si_unit
         raise SpecError(f"{what}: {t.written} reaches {lowest:.6g} {si} ({how}), not above the file's minimum "
                         f"{minimum:g} {si}: a narrower law, or a uniform one within the range")
 
