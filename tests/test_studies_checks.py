@@ -309,3 +309,11 @@ def test_a_map_where_no_point_solves_is_one_line_with_nothing_written(tmp_path):
     g = Gear.load()
     with pytest.raises(GearError, match="does not lock"):    # independent: the API finds no lock there
         lock(g, g.parameter_vector(k=1.0, l_u=0.31), structural_angle(g))
+    # the same map again (issue 19 finding 8): the gear count and its time first, then "resuming"
+    # (its chunks were kept), then the same one line
+    rc, stdout, err = mlg("map", "--param", "k=0:1:2", "--param", "l_u=0.3:0.31:2", "--out", str(out),
+                          "--workers", "1", timeout=240)
+    assert err[0].startswith("mlg map: 4 gears to solve (2 x 2), about ") and "on 1 worker(s)" in err[0], err
+    assert any(ln.startswith("mlg map: resuming") for ln in err[1:3]), err
+    assert rc == 2 and err[-1].startswith("mlg: error: no point of the map solved"), err
+    assert not (out / "map.json").exists()
