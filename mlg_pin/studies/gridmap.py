@@ -169,7 +169,8 @@ def map_figure(out: dict, path: str, optimum: dict | None = None, title: str = "
     fig, ax = plt.subplots(figsize=(7.0, 5.2))
     f_ok = F[np.isfinite(F)]
     if f_ok.size >= 4 and np.ptp(f_ok) > 1e-9 * max(1.0, float(np.abs(f_ok).max())):
-        cs = ax.contourf(A, B, F.T, levels=np.linspace(f_ok.min(), f_ok.max(), 21), cmap="viridis")
+        from matplotlib.ticker import MaxNLocator     # round levels: the colour bar reads 1.5, 2.0, ...
+        cs = ax.contourf(A, B, F.T, levels=MaxNLocator(20).tick_values(f_ok.min(), f_ok.max()), cmap="viridis")
     else:                                  # too few points or a constant force: a mesh draws it
         cs = ax.pcolormesh(A, B, np.ma.masked_invalid(F.T), cmap="viridis", shading="nearest")
     fig.colorbar(cs, ax=ax, label="critical unlock force $F_{uc}$ (kN)")
