@@ -32,6 +32,8 @@ sobol_samples = 8
 [parameters]
 k = { normal = "3%" }
 s_l = { uniform = "0.3mm" }
+l_u = { tolerance = "0.5mm" }
+m1 = { tolerance = "2%" }
 """
 
 
@@ -128,15 +130,21 @@ def _stderr_has(text):
     return lambda r: text.encode() in r.err
 
 
-def _progress_for(seconds):
-    """The progress bar shown for ``seconds`` (the work runs in worker processes)."""
+def _seen_for(text: bytes, seconds: float):
+    """``text`` printed (stdout or stderr) ``seconds`` ago: the work it announces is under way
+    (it may run in worker processes: the command's own CPU time says nothing)."""
     seen = {}
 
     def ready(r):
-        if b"%|" in r.err and "t" not in seen:
+        if "t" not in seen and (text in r.err or text in r.out):
             seen["t"] = time.time()
         return "t" in seen and time.time() - seen["t"] > seconds
     return ready
+
+
+def _progress_for(seconds):
+    """The progress bar shown for ``seconds``."""
+    return _seen_for(b"%|", seconds)
 
 
 def _cpu_past(seconds):
@@ -164,10 +172,13 @@ def test_tolerance(tmp_path, phase):
     elif phase == "chunks running":
         run.wait_for(_chunks(state, 2))
     else:                                    # the bar at 100 %: the tornado and the figures follow
-        run.wait_for(_chunks(state, -(-(56 + 8 * 4) // 8)))
+        run.wait_for(_chunks(state, -(-(56 + 8 * 6) // 8)))
     check_interrupted(run)
     intact(out, "tolerance.json")
-    assert b"gears to solve" in run.err       # the gear count, printed first
+    # the gear count (Monte Carlo samples + Saltelli's 8 x (4 + 2) rows) and its time, printed first
+    first = run.err.decode().splitlines()[0]
+    assert first.startswith(f"mlg tolerance: {int(samples) + 8 * 6:,} gears to solve ({samples} samples + "
+                            f"Saltelli's 8 x 6 rows), about "), first
 
 
 def test_map(tmp_path):
@@ -204,7 +215,7 @@ def test_trace(tmp_path):
     previous(str(tmp_path), "b.json")
     run = Run(["trace", "--param", "M_act", "--max-steps", "100000", "--min=-1e7", "--max", "1e7", "--out", stem],
               tmp_path)
-    run.wait_for(_cpu_past(5.0))
+    run.wait_for(_cpu_past(3.5))             # the imports and the gear: 1.5 s of CPU; the trace: 7 s
     check_interrupted(run)
     intact(str(tmp_path), "b.json")
 
@@ -215,5 +226,5 @@ def test_view(tmp_path, phase):
     if phase == "serving":
         run.wait_for(lambda r: b"http://127.0.0.1:" in r.out or b"http://127.0.0.1:" in r.err, timeout=300)
     else:
-        run.wait_for(lambda r: b"tracing the" in r.out and _cpu_seconds(r.p.pid) > 5.0)
+        run.wait_for(_seen_for(b"tracing the", 1.5))
     check_interrupted(run, server=True)

@@ -301,9 +301,15 @@ def kill_children() -> None:
 
 
 def _kill_children(before: dict) -> None:
-    """SIGKILL the processes started since ``before`` (after an interrupt: the cluster's workers)."""
+    """SIGKILL the processes started since ``before`` (after an interrupt: the cluster's workers),
+    not multiprocessing's resource tracker (it unlinks their semaphores once we are gone)."""
+    try:
+        from multiprocessing import resource_tracker
+        tracker = resource_tracker._resource_tracker._pid
+    except Exception:
+        tracker = None
     for pid, k in _children().items():
-        if pid not in before:
+        if pid not in before and pid != tracker:
             try:
                 k.kill()
             except Exception:
