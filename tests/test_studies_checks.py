@@ -92,6 +92,9 @@ def test_tls_needs_its_three_files_or_a_dask_configuration(tmp_path):
     sec = scheduler_security("tls://127.0.0.1:8786", *files)
     assert (sec.tls_ca_file, sec.tls_client_cert, sec.tls_client_key) == tuple(files) and sec.require_encryption
     import dask                                                      # or Dask's configuration
+    with dask.config.set({"distributed.comm.tls.ca-file": files[0]}):   # ... all of it
+        with pytest.raises(EngineError, match="needs --tls-ca-file"):
+            scheduler_security("tls://127.0.0.1:8786")
     with dask.config.set({"distributed.comm.tls.ca-file": files[0], "distributed.comm.tls.client.cert": files[1],
                           "distributed.comm.tls.client.key": files[2]}):
         sec = scheduler_security("tls://127.0.0.1:8786")

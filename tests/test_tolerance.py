@@ -215,7 +215,7 @@ def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path,
     proc, state = _start_until(args, out, chunks=2)
     os.kill(proc.pid, signal.SIGINT)
     t0 = time.time()
-    assert proc.wait(timeout=30) == 130 and time.time() - t0 < 10
+    assert proc.wait(timeout=30) == 130 and time.time() - t0 < 2.0     # issue 19 finding 8: within 2 s
     assert "mlg: interrupted" in proc.stderr.read() and _alive_children(proc.pid) == []
     assert not (out / "tolerance.json").exists()
     again = _cli(args + ["--out", str(out)])

@@ -166,7 +166,7 @@ def scheduler_security(address: str, tls_ca_file=None, tls_cert=None, tls_key=No
                         tls_client_cert=_tls_file(tls_cert, "--tls-cert"),
                         tls_client_key=_tls_file(tls_key, "--tls-key"), require_encryption=True)
     sec = Security()                 # Dask's configuration (distributed.comm.tls.*)
-    if not (sec.tls_ca_file and (sec.tls_client_cert or sec.tls_cert)):
+    if not (sec.tls_ca_file and sec.tls_client_cert):
         raise EngineError(f"--scheduler {address}: a tls:// scheduler needs --tls-ca-file, --tls-cert and "
                           f"--tls-key, or distributed.comm.tls (ca-file, client.cert, client.key) in the "
                           f"Dask configuration")
