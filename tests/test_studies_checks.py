@@ -320,3 +320,16 @@ def test_a_map_where_no_point_solves_is_one_line_with_nothing_written(tmp_path):
     assert any(ln.startswith("mlg map: resuming") for ln in err[1:3]), err
     assert rc == 2 and err[-1].startswith("mlg: error: no point of the map solved"), err
     assert not (out / "map.json").exists()
+
+
+def test_a_tolerance_study_where_no_gear_solves_is_one_line_with_nothing_written(tmp_path):
+    """Issue 23 finding 7: a spring of 0.1-1 N/m (a legal law: above k's minimum) locks no gear;
+    the study says so in one line and writes nothing (no tolerance.json of NaNs)."""
+    spec = write(tmp_path, "[study]\nsobol_samples = 0\noutputs = ['critical_unlock_force']\n"
+                           "[parameters]\nk = { uniform = ['-5999.9N/m', '-5999N/m'] }\n")
+    out = tmp_path / "o"
+    rc, stdout, err = mlg("tolerance", "--spec", spec, "--samples", "8", "--chunk", "8", "--workers", "1",
+                          "--quiet", "--out", str(out), timeout=240)
+    one_line(rc, err, "no gear of the study solved (8 failed; the first: ")
+    assert "does not lock" in err[0] and "nothing written" in err[0]
+    assert not (out / "tolerance.json").exists() and not (out / "tolerance_histograms.png").exists()
