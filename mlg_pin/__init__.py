@@ -13,9 +13,7 @@ folds and cusps, the cycle, spring studies, dynamics), ``design`` (optimization)
 ``paper`` (the paper's numbers), ``units``.
 """
 from importlib import metadata as _metadata
-
-from .errors import AssemblyError, ConvergenceError, GearError, GearFileError, NoEquilibriumError, ParameterError
-from .model import Gear, PaperModel, bundled_file, bundled_urdf, load_description
+from importlib import import_module as _import_module
 
 try:
     # one version, the installed distribution's (pyproject.toml's), never a second copy here
@@ -23,5 +21,25 @@ try:
 except _metadata.PackageNotFoundError:  # imported from a source tree that was never installed
     __version__ = "0+unknown"
 
-__all__ = ["__version__", "Gear", "PaperModel", "bundled_file", "bundled_urdf", "load_description", "GearError",
-           "GearFileError", "ParameterError", "AssemblyError", "ConvergenceError", "NoEquilibriumError"]
+# The public names are imported on first use (PEP 562): ``import mlg_pin.entry`` must not pull in
+# Pinocchio and scipy, so that the ``mlg`` command can take Ctrl-C quietly while they load.
+_PUBLIC = {
+    "Gear": ".model", "PaperModel": ".model", "bundled_file": ".model", "bundled_urdf": ".model",
+    "load_description": ".model",
+    "GearError": ".errors", "GearFileError": ".errors", "ParameterError": ".errors",
+    "AssemblyError": ".errors", "ConvergenceError": ".errors", "NoEquilibriumError": ".errors",
+}
+
+__all__ = ["__version__", *_PUBLIC]
+
+
+def __getattr__(name):
+    if name in _PUBLIC:
+        value = getattr(_import_module(_PUBLIC[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_PUBLIC))

@@ -25,6 +25,10 @@ import math
 import signal
 import sys
 import threading
+
+if __name__ == "__main__":          # python -m mlg_pin.cli: Ctrl-C quiet during the imports below too
+    from mlg_pin.entry import quiet_interrupts
+    quiet_interrupts()
 from dataclasses import dataclass, field
 
 import continuation
@@ -470,6 +474,14 @@ def cmd_check(args):
 
 # ----------------------------------------------------------------------------- main
 def main(argv=None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:           # in the parsing and the imports before a command runs
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     from .viewer.live import ViewerError
@@ -553,10 +565,6 @@ register("view", cmd_view, SET,
          arg("--frames", metavar="N", type=count(2, 10000), default=61,
              help="--sweep: frames in the sweep, 2..10000 (default %(default)s)"),
          arg("--fps", type=positive, default=20.0, help="--sweep: frames per second, > 0 (default %(default)s)"))
-
-
-if __name__ == "__main__":
-    sys.exit(main())
 
 
 class _StudyInterrupt:
@@ -769,3 +777,9 @@ register("map", _studies_interrupted(cmd_map), SET,
          arg("--out", metavar="DIR", default="out", help="output directory (default %(default)s)"),
          *STUDY_CLUSTER,
          arg("--quiet", action="store_true", help="no progress bar"))
+
+
+if __name__ == "__main__":      # after every registration: `python -m mlg_pin.cli tolerance` works
+    from mlg_pin.entry import hand_over
+    hand_over()
+    sys.exit(main())

@@ -228,3 +228,14 @@ def test_view(tmp_path, phase):
     else:
         run.wait_for(_seen_for(b"tracing the", 1.5))
     check_interrupted(run, server=True)
+
+
+@pytest.mark.parametrize("delay", [0.15, 0.5, 0.8, 1.1])
+def test_while_the_command_line_imports(tmp_path, delay):
+    """Ctrl-C in the first second, while Pinocchio, scipy and matplotlib load (before any
+    command's own handling runs), is one line too: the console script installs its handler
+    with nothing but the standard library loaded (mlg_pin.entry)."""
+    run = Run(["analyze", "--out", str(tmp_path / "out")], cwd=str(tmp_path))
+    time.sleep(delay)
+    assert run.p.poll() is None
+    check_interrupted(run)
