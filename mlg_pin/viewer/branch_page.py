@@ -353,6 +353,11 @@ body{margin:0;font-family:sans-serif;overflow:hidden}
  box-shadow:0 1px 4px rgba(0,0,0,.3)}
 #mlg-overlay .title{font-weight:bold;margin-bottom:2px}
 #mlg-label{color:#b00;font-weight:bold}
+.mlg-box{position:relative}
+/* the shown point: an element over the plot, not a plotly trace - a restyle from a hover handler
+   makes plotly re-run the hover (its "rehover"), which called the handler again without end */
+.mlg-cursor{position:absolute;width:12px;height:12px;margin:-8px 0 0 -8px;border-radius:50%;
+ background:rgba(220,0,0,.6);border:2px solid #900;pointer-events:none;display:none;z-index:5}
 #mlg-legend span{display:inline-block;width:14px;height:5px;vertical-align:middle;margin:0 4px 0 10px}
 """
 
@@ -422,7 +427,9 @@ def build_branch_page(gear, views, cycle=None, title: str = "mlg-pin: equilibriu
     return ("<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>" + esc(title) + "</title>"
             "<style>" + _CSS + "</style></head><body>"
             "<div id='mlg-view3d'>" + overlay + "<div id='meshcat-pane'></div></div>"
-            "<div id='mlg-side'>" + controls + "<div id='mlg-diagram'></div><div id='mlg-loci'></div></div>\n"
+            "<div id='mlg-side'>" + controls + "<div class='mlg-box'><div id='mlg-diagram'></div><div class='mlg-cursor' id='mlg-cursor-diagram'></div></div>"
+            "<div class='mlg-box'><div id='mlg-loci'></div><div class='mlg-cursor' id='mlg-cursor-loci-x'></div>"
+            "<div class='mlg-cursor' id='mlg-cursor-loci-x2'></div></div></div>\n"
             "<script>" + meshcat_js + "</script>\n"
             "<script>var viewer = new MeshCat.Viewer(document.getElementById('meshcat-pane'));\n"
             + window.commands() + "</script>\n"
@@ -462,7 +469,7 @@ var B = D.branches.map(function(b){
 });
 var byId = {}; B.forEach(function(b, k){ byId[b.meta.id] = k; });
 var W = 7 * D.nodes.length + 8 * D.elements.length;
-var cur = {b: 0, i: 0}, mode = 'branch', timer = null;
+var cur = {b: 0, i: 0}, mode = 'branch', timer = null, shownPoint = null;
 function node(path){ var n = viewer.scene_tree; for (var k = 0; k < path.length; k++){ n = n.children[path[k]]; if (!n) return null; } return n; }
 var nodes = D.nodes.map(function(n){ return node(n.path); });
 var elems = D.elements.map(function(p){ return node(p); });
@@ -525,6 +532,7 @@ function show(id, index, keep){
   var v = values(b, i);
   overlay(v, b, i);
   cursor(b, i);
+  shownPoint = {b: k, i: i};
   if (!keep){ cur = {b: k, i: i}; syncControls(); }
   return v;
 }
@@ -609,15 +617,13 @@ function drawDiagram(param){
     shapes.push({type: 'line', xref: 'paper', x0: 0, x1: 1, y0: D.stop_angle * R2D, y1: D.stop_angle * R2D, line: {color: '#555', width: 1, dash: 'dot'}});
     ann.push({xref: 'paper', x: 0.01, y: D.stop_angle * R2D, text: 'stop', showarrow: false, yshift: -9, font: {size: 11, color: '#555'}, xanchor: 'left'});
   }
-  traces.push({x: [null], y: [null], type: 'scatter', mode: 'markers', marker: {size: 14, color: 'rgba(220,0,0,0.6)', line: {color: '#900', width: 2}},
-    name: 'shown', showlegend: false, hoverinfo: 'skip'});
   var unit = members.length ? B[members[0]].meta.parameter_unit : '';
   diagLayout = {margin: {l: 55, r: 10, t: 28, b: 40}, hovermode: 'closest', hoverdistance: -1, dragmode: 'zoom',
     title: {text: 'equilibria: theta_ov vs ' + param, font: {size: 13}},
     xaxis: {title: {text: param + ' (' + unit + ')'}, zeroline: true}, yaxis: {title: {text: 'theta_ov (deg)'}},
     legend: {font: {size: 10}, orientation: 'v'}, shapes: shapes, annotations: ann, showlegend: true};
   Plotly.react(diag, traces, diagLayout, {displaylogo: false, responsive: true});
-  diag._mlgCursor = traces.length - 1;
+  placeCursors();
 }
 var lociMembers = B.map(function(b, k){ return k; }).filter(function(k){ return B[k].meta.kind === 'folds'; });
 function drawLoci(){
@@ -638,28 +644,43 @@ function drawLoci(){
       });
     });
   });
-  ['x', 'x2'].forEach(function(ax){ traces.push({x: [null], y: [null], xaxis: ax, yaxis: 'y', type: 'scatter', mode: 'markers', showlegend: false, hoverinfo: 'skip',
-    marker: {size: 13, color: 'rgba(220,0,0,0.6)', line: {color: '#900', width: 2}}}); });
   Plotly.react(loci, traces, {margin: {l: 55, r: 10, t: 28, b: 40}, hovermode: 'closest', hoverdistance: -1,
     title: {text: 'fold loci (F_u against M_act and theta_ov)', font: {size: 13}}, showlegend: true, legend: {font: {size: 10}},
     xaxis: {domain: [0, 0.47], title: {text: 'M_act (kN·m)'}}, xaxis2: {domain: [0.53, 1], title: {text: 'theta_ov (deg)'}, anchor: 'y'},
     yaxis: {title: {text: 'F_u (kN)'}}}, {displaylogo: false, responsive: true});
-  loci._mlgCursor = [traces.length - 2, traces.length - 1];
+  placeCursors();
+}
+// ---- the shown point's marker: positioned over the plots, never a redraw (see .mlg-cursor)
+var cursorAt = {diagram: null, x: null, x2: null};
+var cursorEl = {diagram: document.getElementById('mlg-cursor-diagram'), x: document.getElementById('mlg-cursor-loci-x'),
+                x2: document.getElementById('mlg-cursor-loci-x2')};
+function placeOne(div, key, xname, at){
+  var c = cursorEl[key], L = div._fullLayout;
+  if (!c) return;
+  if (!at || !L || !L[xname] || !L.yaxis){ c.style.display = 'none'; return; }
+  var xa = L[xname], ya = L.yaxis, px = xa.l2p(at[0]), py = ya.l2p(at[1]);
+  if (!isFinite(px) || !isFinite(py) || px < 0 || px > xa._length || py < 0 || py > ya._length){ c.style.display = 'none'; return; }
+  c.style.left = (xa._offset + px) + 'px'; c.style.top = (ya._offset + py) + 'px'; c.style.display = 'block';
+}
+function placeCursors(){
+  placeOne(diag, 'diagram', 'xaxis', cursorAt.diagram);
+  placeOne(loci, 'x', 'xaxis', cursorAt.x);
+  placeOne(loci, 'x2', 'xaxis2', cursorAt.x2);
 }
 function cursor(b, i){
-  if (diag._mlgCursor !== undefined && diag.data){
-    var on = b.meta.kind !== 'folds' && b.meta.parameter === drawnParam;
-    Plotly.restyle(diag, {x: [[on ? xOf(b, i) : null]], y: [[on ? b.th[i] * R2D : null]]}, [diag._mlgCursor]);
-  }
-  if (loci._mlgCursor && loci.data){
-    var lo = b.meta.kind === 'folds';
-    Plotly.restyle(loci, {x: [[lo ? b.M[i] / 1e3 : null], [lo ? b.th[i] * R2D : null]], y: [[lo ? b.F[i] / 1e3 : null], [lo ? b.F[i] / 1e3 : null]]}, loci._mlgCursor);
-  }
+  var on = b.meta.kind !== 'folds' && b.meta.parameter === drawnParam, lo = b.meta.kind === 'folds';
+  cursorAt.diagram = on ? [xOf(b, i), b.th[i] * R2D] : null;
+  cursorAt.x = lo ? [b.M[i] / 1e3, b.F[i] / 1e3] : null;
+  cursorAt.x2 = lo ? [b.th[i] * R2D, b.F[i] / 1e3] : null;
+  placeCursors();
 }
 function hook(div){
   div.on('plotly_click', function(ev){ var p = ev.points && ev.points[0]; if (p && p.customdata){ stopPlay(); show(p.customdata[0], p.customdata[1]); } });
-  div.on('plotly_hover', function(ev){ var p = ev.points && ev.points[0]; if (p && p.customdata && !timer && mode === 'branch') show(p.customdata[0], p.customdata[1], true); });
+  // hover shows the point (and pauses the cycle, which the "cycle" button plays again);
+  // leaving it shows the selected point again.  Nothing here redraws a plot.
+  div.on('plotly_hover', function(ev){ var p = ev.points && ev.points[0]; if (p && p.customdata && !timer) show(p.customdata[0], p.customdata[1], true); });
   div.on('plotly_unhover', function(){ if (!timer && mode === 'branch') show(cur.b, cur.i); });
+  div.on('plotly_relayout', placeCursors); div.on('plotly_afterplot', placeCursors);
 }
 var first = B.findIndex(function(b){ return b.meta.kind !== 'folds'; }); if (first < 0) first = 0;
 drawDiagram(B[first].meta.kind === 'folds' ? D.names.M : B[first].meta.parameter);
@@ -674,8 +695,9 @@ function showFrame(i){
   el['stability'].textContent = 'n/a (cycle)'; el['tension'].textContent = 'n/a'; el['stop_reaction'].textContent = 'n/a';
   el['frame'].textContent = 'cycle frame ' + (i + 1) + '/' + D.frames.length; el['branch-label'].textContent = 'retraction/extension cycle';
   shownFrame = i;
-  if (drawnParam === D.names.M && diag._mlgCursor !== undefined)
-    Plotly.restyle(diag, {x: [[f.M / 1e3]], y: [[f.theta_ov_rad * R2D]]}, [diag._mlgCursor]);
+  cursorAt.diagram = drawnParam === D.names.M ? [f.M / 1e3, f.theta_ov_rad * R2D] : null;
+  cursorAt.x = cursorAt.x2 = null;
+  placeCursors();
 }
 function tick(){
   if (mode === 'cycle' && viewer.animator){ var i = frameAt(viewer.animator.time || 0); if (i !== shownFrame) showFrame(i); }
@@ -686,6 +708,8 @@ window.mlg = {
     group: b.meta.group, special: b.meta.special.map(function(s){ return {label: s.label, index: s.index}; })}; }); },
   show: function(id, index){ stopPlay(); return show(id, index); },
   current: function(){ return {id: B[cur.b].meta.id, index: cur.i, mode: mode}; },
+  // the point the gear is in now (the hovered one while hovering; null while the cycle plays)
+  shown: function(){ return mode === 'cycle' || !shownPoint ? null : {id: B[shownPoint.b].meta.id, index: shownPoint.i}; },
   playCycle: playCycle, play: play, stop: function(){ stopPlay(); stopCycle(); },
   frames: function(){ return D.frames; }, shownFrame: function(){ return shownFrame; },
   ready: false

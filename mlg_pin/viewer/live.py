@@ -282,6 +282,11 @@ class PageServer:
 
         class Handler(http.server.BaseHTTPRequestHandler):
             def do_GET(self):
+                if self.path.split("?")[0] == "/favicon.ico":
+                    # every browser asks for it: "no icon" without a 404 in the page's console
+                    self.send_response(204)
+                    self.end_headers()
+                    return
                 if self.path.split("?")[0] not in ("/", "/index.html", "/viewer.html"):
                     self.send_error(404)
                     return
