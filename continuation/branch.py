@@ -31,6 +31,14 @@ special-point indices are on the branch and names are unique; every failure
 is a `BranchFileError` ``"<path>: <problem>"``.  ``save`` runs the same checks
 first, so it never writes a file ``load`` refuses.
 
+Bounded reading.  Every file is checked before it is read or decompressed: it must be a regular
+file (``/dev/zero``, a FIFO or a folder is refused unread), the JSON at most ``MAX_JSON_BYTES``
+and nested at most ``MAX_JSON_DEPTH`` deep, the NPZ at most ``MAX_NPZ_BYTES`` on disk; before any
+array is decompressed, the sizes its ZIP directory declares add up to at most
+``MAX_ARRAY_BYTES`` and each array's ``.npy`` header (dtype, shape) fits in its member's declared
+size, so a small "zip bomb" is refused without inflating it.  ``load`` of a path that is not a
+``str``/``os.PathLike`` is an `InputError`.
+
 Versions.  Format 3 adds ``json_sha256`` (required), ``units`` and ``metadata``
 (what made the branch: e.g. the model file, its hash, the parameter overrides).  Versions 1
 and 2 still load, fully validated; they carry the NPZ hash but no JSON hash (it
@@ -59,6 +67,13 @@ from .problem import fmt
 __all__ = ["SpecialPoint", "Branch", "LABELS", "StopStatus"]
 
 FORMAT = "continuation.Branch/3"
+
+# Limits of what `Branch.load` reads (see "Bounded reading" above).  A branch of 10^5 points of a
+# 30-dimensional state is about 50 MB of arrays, far below them.
+MAX_JSON_BYTES = 16 * 2**20         # the JSON file
+MAX_JSON_DEPTH = 32                 # nesting of lists/objects in the JSON (a branch file needs 5)
+MAX_NPZ_BYTES = 160 * 2**20         # the NPZ file on disk
+MAX_ARRAY_BYTES = 160 * 2**20       # all arrays of the NPZ, decompressed
 _READABLE_FORMATS = ("continuation.Branch/1", "continuation.Branch/2", FORMAT)
 
 LABELS = {
@@ -316,6 +331,9 @@ class Branch:
         damaged, edited or inconsistent file, an unknown format - is a `BranchFileError`
         ``"<path>: <problem>"``.
         """
+        if not isinstance(path, (str, os.PathLike)):
+            raise InputError(f"Branch.load: the path must be a str or os.PathLike, not {type(path).__name__} "
+                             f"{_short(path)}")
         stem = _stem(path)
         json_path, npz_path = stem + ".json", stem + ".npz"
         meta = _read_meta(json_path)
@@ -325,9 +343,13 @@ class Branch:
             raise BranchFileError(json_path, str(e)) from None
         data, npz_used = _read_npz(npz_path, meta["npz_sha256"], json_path)
         try:
+            _check_npz_sizes(data)
+        except _Problem as e:
+            raise BranchFileError(npz_used, str(e)) from None
+        try:
             with np.load(io.BytesIO(data), allow_pickle=False) as z:
                 arr = {k: z[k] for k in z.files}
-        except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile) as e:
+        except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile, NotImplementedError) as e:
             # the checksum matched: what the writer recorded is not an NPZ (allow_pickle=False
             # refuses object arrays with a ValueError)
             raise BranchFileError(npz_used, f"not a readable NPZ archive ({type(e).__name__}: {e})") from None
@@ -529,15 +551,56 @@ def _json_digest(meta: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def _read_bounded(path: str, limit: int, what: str) -> bytes | None:
+    """The bytes of the regular file ``path`` if it holds at most ``limit`` of them (None if it
+    does not exist).  Checked before reading: a device (``/dev/zero``), FIFO or folder is never
+    read (opened non-blocking, so a FIFO cannot hang us), nor a file larger than the limit; the
+    read itself stops at ``limit + 1`` bytes (a file growing meanwhile, or a size fstat cannot tell)."""
+    import stat
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    except FileNotFoundError:
+        return None
+    except OSError as e:
+        raise BranchFileError(path, f"cannot be read ({e.strerror or e})") from None
+    with os.fdopen(fd, "rb") as fh:
+        st = os.fstat(fh.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            raise BranchFileError(path, f"not a regular file (a device, FIFO or folder), not a branch {what}; "
+                                        "not read")
+        if st.st_size > limit:
+            raise BranchFileError(path, f"{st.st_size} bytes, more than a branch {what} may have "
+                                        f"({limit} bytes); not read")
+        try:
+            raw = fh.read(limit + 1)
+        except OSError as e:
+            raise BranchFileError(path, f"cannot be read ({e.strerror or e})") from None
+    if len(raw) > limit:
+        raise BranchFileError(path, f"more than {limit} bytes, more than a branch {what} may have; not read")
+    return raw
+
+
+def _json_depth_problem(text: str) -> str | None:
+    """Whether the JSON text nests lists/objects deeper than ``MAX_JSON_DEPTH`` (brackets in strings
+    do not count), found before parsing: json's recursive parser is never fed a deep document."""
+    # strings removed first (escapes included), so only structural brackets remain
+    bare = re.sub(r'"(?:[^"\\]|\\.)*"', '""', text)
+    depth = 0
+    for m in re.finditer(r"[\[\]{}]", bare):
+        if m.group() in "[{":
+            depth += 1
+            if depth > MAX_JSON_DEPTH:
+                return f"not a branch file (JSON nested deeper than {MAX_JSON_DEPTH} levels)"
+        else:
+            depth -= 1
+    return None
+
+
 def _read_meta(json_path: str) -> dict:
     """The branch JSON as a dict of a readable format, its own checksum verified (format 3)."""
-    try:
-        with open(json_path, "rb") as fh:
-            raw = fh.read()
-    except FileNotFoundError:
-        raise BranchFileError(json_path, "no such file") from None
-    except OSError as e:
-        raise BranchFileError(json_path, f"cannot be read ({e.strerror or e})") from None
+    raw = _read_bounded(json_path, MAX_JSON_BYTES, "JSON")
+    if raw is None:
+        raise BranchFileError(json_path, "no such file")
     if not raw.strip():
         raise BranchFileError(json_path, "empty file, not a branch file")
     try:
@@ -545,6 +608,9 @@ def _read_meta(json_path: str) -> dict:
     except UnicodeDecodeError as e:
         raise BranchFileError(json_path, f"not UTF-8 text (byte 0x{raw[e.start]:02x} at offset {e.start}), "
                                          "not a branch file") from None
+    problem = _json_depth_problem(text)
+    if problem:
+        raise BranchFileError(json_path, problem)
     try:
         meta = json.loads(text)
     except ValueError as e:             # JSONDecodeError
@@ -572,13 +638,7 @@ def _read_npz(npz_path: str, sha256: str, json_path: str) -> tuple[bytes, str]:
     """The NPZ bytes whose hash the JSON records (and the file they came from): ``<stem>.npz``,
     or the pending file a save interrupted after its commit point left."""
     def read(p):
-        try:
-            with open(p, "rb") as fh:
-                return fh.read()
-        except FileNotFoundError:
-            return None
-        except OSError as e:
-            raise BranchFileError(p, f"cannot be read ({e.strerror or e})") from None
+        return _read_bounded(p, MAX_NPZ_BYTES, "NPZ")
 
     data = read(npz_path)
     if data is not None and hashlib.sha256(data).hexdigest() == sha256:
@@ -592,6 +652,41 @@ def _read_npz(npz_path: str, sha256: str, json_path: str) -> tuple[bytes, str]:
         raise BranchFileError(npz_path, f"no such file, and {js} needs it: the pair is incomplete")
     raise BranchFileError(npz_path, f"its checksum (SHA-256) differs from the one {js} records: the pair "
                                     "is inconsistent (a damaged file, or the NPZ of another save); not loaded")
+
+
+def _check_npz_sizes(data: bytes) -> None:
+    """Before anything is decompressed: the ZIP directory's declared sizes add up to at most
+    ``MAX_ARRAY_BYTES``, and each ``.npy`` member's header (read alone, a few hundred bytes)
+    describes an array that fits in the member's declared size - so numpy never allocates more
+    than the directory declares, and zipfile never inflates a member beyond its declared size."""
+    try:
+        zf = zipfile.ZipFile(io.BytesIO(data))
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError, NotImplementedError) as e:
+        raise _Problem(f"not a readable NPZ archive ({type(e).__name__}: {e})", in_json=False) from None
+    with zf:
+        infos = zf.infolist()
+        total = sum(i.file_size for i in infos)
+        if total > MAX_ARRAY_BYTES:
+            raise _Problem(f"its arrays would take {total} bytes decompressed, more than a branch file may "
+                           f"hold ({MAX_ARRAY_BYTES} bytes); not decompressed", in_json=False)
+        for info in infos:
+            try:
+                with zf.open(info) as fh:
+                    version = np.lib.format.read_magic(fh)
+                    if version == (1, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+                    elif version == (2, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+                    else:
+                        raise ValueError(f"unsupported .npy version {version}")
+            except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile, NotImplementedError,
+                    RuntimeError) as e:
+                raise _Problem(f"member {info.filename!r} is not a readable .npy array "
+                               f"({type(e).__name__}: {e})", in_json=False) from None
+            need = int(np.prod(shape, dtype=object)) * dtype.itemsize
+            if need > info.file_size:
+                raise _Problem(f"member {info.filename!r} declares an array of {need} bytes ({dtype} {shape}) "
+                               f"in {info.file_size} bytes; not decompressed", in_json=False)
 
 
 # ------------------------------------------------------------- validation

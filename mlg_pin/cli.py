@@ -243,8 +243,10 @@ def cmd_view(args):
     of `mlg trace --out` or `mlg analyze`'s DIR/branches/): the diagrams of theta_ov against each
     branch's parameter (stable solid, unstable dashed, folds and the stop marked) and of the fold
     loci, beside the meshcat 3-D view; hover or click a point to put the gear there, scrub with
-    the slider or the arrow keys, play along a branch.  The gear is rebuilt from the files'
-    provenance (model file, xacro args) unless --urdf is given.  With no BRANCH, the six unlock
+    the slider or the arrow keys, play along a branch.  The branches are drawn on the gear of
+    --urdf/--arg (default the bundled gear), never on a model file a branch file names; each file
+    must belong to that gear (its recorded sha256 and xacro args, its parameter names, every point
+    an equilibrium of it), else it is refused in one line.  With no BRANCH, the six unlock
     cases of the gear (--urdf, --arg, --set) are traced first.  The page is served on 127.0.0.1
     only, from this process (no server process); its address is printed; Ctrl-C stops it
     (--no-block: serve, print and exit; --save FILE: also write the page, which works offline).

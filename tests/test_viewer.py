@@ -349,7 +349,7 @@ def test_page_server_binds_localhost_only_and_leaves_nothing_behind():
         socket.create_connection(("127.0.0.1", port), timeout=2).close()
 
 
-def test_mlg_view_of_a_branch_file_rebuilds_its_gear_and_refuses_an_edited_one(gear, case35, tmp_path):
+def test_mlg_view_of_a_branch_file_draws_on_the_bundled_gear_and_refuses_another_ones(gear, case35, tmp_path):
     import subprocess
     import sys
     br = case35.branches["above"]
@@ -358,10 +358,10 @@ def test_mlg_view_of_a_branch_file_rebuilds_its_gear_and_refuses_an_edited_one(g
     br.save(stem)
     g2, views = branch_page.gear_for_branch_files([stem + ".json"])
     assert g2.description.sha256 == gear.description.sha256 and views[0].branch.param == "M_act"
-    # an edited gear: the recorded hash no longer matches the file
+    # another (or an edited) gear: the recorded hash is not the gear's (the file it names is never read)
     br.metadata = {**br.metadata, "sha256": "0" * 64}
     br.save(str(tmp_path / "edited"))
-    with pytest.raises(branch_page.BranchFileMismatch, match="has changed since the branches were traced"):
+    with pytest.raises(branch_page.BranchFileMismatch, match="was traced on another model file .* give its gear with --urdf"):
         branch_page.gear_for_branch_files([str(tmp_path / "edited")])
     r = subprocess.run([sys.executable, "-m", "mlg_pin.cli", "view", stem, "--no-block"],
                        capture_output=True, text=True, timeout=120)
