@@ -392,7 +392,11 @@ def branch_payload(gear, views, poser) -> list[dict]:
             react = np.where(th >= stop - 1e-9, 0.0, np.nan) if stop is not None else np.zeros(n)
         pi = gear.param_index(param) if param in gear.param_names else None
         scale, unit = _unit_of(gear, br, param)
+        # every branch of equilibria runs the same way on the page (slider, play, arrow keys):
+        # theta_ov increasing, from down-locked towards over-centre; its points keep their indices
+        backwards = bool(kind == "equilibria" and n > 1 and th[-1] < th[0])
         d = dict(id=v.id, label=v.label, group=v.group, region=v.region, kind=kind, parameter=param,
+                 reversed=backwards,
                  parameter_scale=scale, parameter_unit=unit, n=n, special=special,
                  jumps=[[float(a), float(b), float(c)] for a, b, c in v.jumps],
                  unlock_force_N=float(P[0, r.unlock_force.index]) if r.unlock_force.present else 0.0,
@@ -500,6 +504,7 @@ def build_branch_page(gear, views, cycle=None, title: str = "mlg-pin: equilibriu
         "<input type='range' id='mlg-slider' min='0' max='0' value='0' title='point along the branch'>"
         "<button id='mlg-next' title='next point (Right)'>&#9654;</button>"
         "<button id='mlg-play' title='run along the branch (Space)'>play</button>"
+        "<button id='mlg-range' title='the whole traced branches, or the part around the folds'>whole branches</button>"
         + ("<button id='mlg-cycle' title='play the retraction/extension cycle'>cycle</button>" if frames else "")
         + "</div>")
     plotly_js = _plotly_js()
@@ -567,12 +572,17 @@ function values(b, i){
     v[b.meta.parameter] = {value: b.par[i] * b.meta.parameter_scale, unit: b.meta.parameter_unit};
   return v;
 }
+var WORDS = {LP: 'fold: the gear snaps here', CP: 'cusp: where two folds meet', BP: 'branch point',
+             EP: 'end of the traced branch', UZ: 'event', SC: 'stability changes'};
 function label(b, i){
-  var sp = b.meta.special.filter(function(s){ return s.index === i; }).map(function(s){ return s.label === 'LP' ? 'fold (LP)' : (s.label === 'CP' ? 'cusp (CP)' : s.label); });
+  var sp = b.meta.special.filter(function(s){ return s.index === i; }).map(function(s){ return WORDS[s.label] || s.label; });
   if (b.meta.kind === 'stop') sp.push('resting on the stop');
-  if (!isFinite(b.react[i])) sp.push('past the stop: not allowed');
+  if (!isFinite(b.react[i])) sp.push('beyond the stop: the stop does not let the gear get here');
   return sp.join(', ');
 }
+function plain(region){ return region ? region.replace(/_/g, ' ') : ''; }
+// position of point i along the page's direction (theta_ov increasing); its own inverse
+function pos(b, i){ return b.meta.reversed ? b.meta.n - 1 - i : i; }
 function place(b, i){
   var o = i * W, k, n;
   for (k = 0; k < nodes.length; k++, o += 7){
@@ -597,9 +607,9 @@ function overlay(v, b, i){
   el['stability'].textContent = v.stability + (v.stiffness.value !== null ? ' (K = ' + fix(v.stiffness.value, 1) + ' kN·m/rad)' : '');
   el['tension'].textContent = D.springs.map(function(sp){ return fix(v['tension_' + sp].value, 3); }).join(', ');
   el['stop_reaction'].textContent = fix(v.stop_reaction.value, 1);
-  el['frame'].textContent = (i + 1) + '/' + b.meta.n;
+  el['frame'].textContent = (pos(b, i) + 1) + '/' + b.meta.n;
   el['label'].textContent = label(b, i);
-  el['branch-label'].textContent = b.meta.label + (b.meta.region ? ' [' + b.meta.region + ']' : '');
+  el['branch-label'].textContent = b.meta.label + (b.meta.region ? ' [' + plain(b.meta.region) + ']' : '');
 }
 function stopCycle(){ if (viewer.animator && viewer.animator.playing) viewer.animator.pause(); mode = 'branch'; }
 function show(id, index, keep){
@@ -620,17 +630,19 @@ var sel = document.getElementById('mlg-branch'), slider = document.getElementByI
 B.forEach(function(b, k){ var o = document.createElement('option'); o.value = k; o.textContent = b.meta.label; sel.appendChild(o); });
 var drawnParam = null;
 function syncControls(){
-  sel.value = cur.b; slider.max = B[cur.b].meta.n - 1; slider.value = cur.i;
+  sel.value = cur.b; slider.max = B[cur.b].meta.n - 1; slider.value = pos(B[cur.b], cur.i);
   if (B[cur.b].meta.kind !== 'folds' && B[cur.b].meta.parameter !== drawnParam) drawDiagram(B[cur.b].meta.parameter);
 }
-sel.addEventListener('change', function(){ stopPlay(); show(+sel.value, 0); });
-slider.addEventListener('input', function(){ stopPlay(); show(cur.b, +slider.value); });
-document.getElementById('mlg-prev').onclick = function(){ stopPlay(); show(cur.b, cur.i - 1); };
-document.getElementById('mlg-next').onclick = function(){ stopPlay(); show(cur.b, cur.i + 1); };
+function stepBy(d){ var b = B[cur.b]; show(cur.b, pos(b, Math.max(0, Math.min(b.meta.n - 1, pos(b, cur.i) + d)))); }
+function toEnd(k, last){ var b = B[k]; show(k, pos(b, last ? b.meta.n - 1 : 0)); }
+sel.addEventListener('change', function(){ stopPlay(); toEnd(+sel.value, false); });
+slider.addEventListener('input', function(){ stopPlay(); show(cur.b, pos(B[cur.b], +slider.value)); });
+document.getElementById('mlg-prev').onclick = function(){ stopPlay(); stepBy(-1); };
+document.getElementById('mlg-next').onclick = function(){ stopPlay(); stepBy(1); };
 function stopPlay(){ if (timer){ clearInterval(timer); timer = null; } }
 function play(){
-  stopPlay(); if (cur.i >= B[cur.b].meta.n - 1) show(cur.b, 0);
-  timer = setInterval(function(){ if (cur.i >= B[cur.b].meta.n - 1){ stopPlay(); return; } show(cur.b, cur.i + 1); }, 1000 / 20);
+  stopPlay(); if (pos(B[cur.b], cur.i) >= B[cur.b].meta.n - 1) toEnd(cur.b, false);
+  timer = setInterval(function(){ if (pos(B[cur.b], cur.i) >= B[cur.b].meta.n - 1){ stopPlay(); return; } stepBy(1); }, 1000 / 20);
 }
 document.getElementById('mlg-play').onclick = function(){ timer ? stopPlay() : play(); };
 var cycleBtn = document.getElementById('mlg-cycle');
@@ -641,19 +653,22 @@ function playCycle(){
 if (cycleBtn) cycleBtn.onclick = playCycle;
 document.addEventListener('keydown', function(e){
   if (e.target && e.target.tagName === 'SELECT') return;
-  if (e.key === 'ArrowRight'){ stopPlay(); show(cur.b, cur.i + (e.shiftKey ? 10 : 1)); e.preventDefault(); }
-  else if (e.key === 'ArrowLeft'){ stopPlay(); show(cur.b, cur.i - (e.shiftKey ? 10 : 1)); e.preventDefault(); }
-  else if (e.key === 'Home'){ stopPlay(); show(cur.b, 0); e.preventDefault(); }
-  else if (e.key === 'End'){ stopPlay(); show(cur.b, B[cur.b].meta.n - 1); e.preventDefault(); }
+  if (e.key === 'ArrowRight'){ stopPlay(); stepBy(e.shiftKey ? 10 : 1); e.preventDefault(); }
+  else if (e.key === 'ArrowLeft'){ stopPlay(); stepBy(e.shiftKey ? -10 : -1); e.preventDefault(); }
+  else if (e.key === 'Home'){ stopPlay(); toEnd(cur.b, false); e.preventDefault(); }
+  else if (e.key === 'End'){ stopPlay(); toEnd(cur.b, true); e.preventDefault(); }
   else if (e.key === ' '){ timer ? stopPlay() : play(); e.preventDefault(); }
 });
 // ---- diagrams (plotly.js)
 var PAL = ['#1f77b4','#ff7f0e','#2ca02c','#d62728','#9467bd','#8c564b','#e377c2','#7f7f7f','#bcbd22','#17becf'];
+var CYCLE_PAL = ['#000000', '#17becf', '#bcbd22'];
 function colourOf(b){
   if (b.meta.group === 'stop') return '#555';
   var Fs = B.filter(function(c){ return c.meta.group === 'case' || c.meta.group === 'branch'; }).map(function(c){ return c.meta.unlock_force_N; })
     .filter(function(v, i, a){ return a.indexOf(v) === i; }).sort(function(x, y){ return x - y; });
-  if (b.meta.group === 'cycle') return '#000';
+  // the cycle's three branches: their own colours, none a case's (the cases take PAL in order)
+  if (b.meta.group === 'cycle'){ var c = B.filter(function(x){ return x.meta.group === 'cycle'; }).indexOf(b);
+    return CYCLE_PAL[c % CYCLE_PAL.length]; }
   var j = Fs.indexOf(b.meta.unlock_force_N); return PAL[(j < 0 ? 0 : j) % PAL.length];
 }
 function diagramMembers(param){ return B.map(function(b, k){ return k; }).filter(function(k){ return B[k].meta.kind !== 'folds' && B[k].meta.parameter === param; }); }
@@ -662,9 +677,9 @@ var diagLayout = null;
 function xOf(b, i){ return b.par[i] * b.meta.parameter_scale; }
 function drawDiagram(param){
   drawnParam = param;
-  var traces = [], shapes = [], ann = [], members = diagramMembers(param), seen = {};
+  var traces = [], shapes = [], ann = [], members = diagramMembers(param), seen = {}, interesting = [];
   members.forEach(function(k){
-    var b = B[k], col = colourOf(b), grp = b.meta.group === 'case' ? 'F_u = ' + (b.meta.unlock_force_N / 1e3) + ' kN' + (b.meta.region ? ' (' + b.meta.region + ')' : '') : b.meta.label;
+    var b = B[k], col = colourOf(b), grp = b.meta.group === 'case' ? 'F_u = ' + (b.meta.unlock_force_N / 1e3) + ' kN' + (b.meta.region ? ' (' + plain(b.meta.region) + ')' : '') : b.meta.label;
     [true, false].forEach(function(stable){
       var x = [], y = [], cd = [], any = false;
       for (var i = 0; i < b.meta.n; i++){
@@ -681,12 +696,16 @@ function drawDiagram(param){
     });
     b.meta.special.forEach(function(sp){
       if (sp.label !== 'LP' && sp.label !== 'CP' && sp.label !== 'BP') return;
-      traces.push({x: [xOf(b, sp.index)], y: [b.th[sp.index] * R2D], customdata: [[k, sp.index]], type: 'scatter', mode: 'markers+text',
+      // no text beside the marker (folds of several branches sit close: the labels stacked up);
+      // the legend's key names the marker once
+      traces.push({x: [xOf(b, sp.index)], y: [b.th[sp.index] * R2D], customdata: [[k, sp.index]], type: 'scatter', mode: 'markers',
         marker: {symbol: sp.label === 'LP' ? 'diamond' : 'star', size: 10, color: col, line: {color: '#000', width: 1}},
-        text: [sp.label === 'LP' ? 'fold' : sp.label], textposition: 'top right', showlegend: false, legendgroup: 'folds',
-        hovertemplate: sp.label + ' of ' + b.meta.label + '<br>%{x:.3f}, %{y:.2f} deg<extra></extra>'});
+        showlegend: false, legendgroup: 'folds',
+        hovertemplate: (WORDS[sp.label] || sp.label) + '<br>' + b.meta.label + '<br>%{x:.3f} ' + b.meta.parameter_unit + ', %{y:.2f} deg<extra></extra>'});
+      interesting.push([xOf(b, sp.index), b.th[sp.index] * R2D]);
     });
     b.meta.jumps.forEach(function(j){
+      interesting.push([j[0] * b.meta.parameter_scale, j[1] * R2D], [j[0] * b.meta.parameter_scale, j[2] * R2D]);
       ann.push({x: j[0] * b.meta.parameter_scale, y: j[2] * R2D, ax: j[0] * b.meta.parameter_scale, ay: j[1] * R2D, xref: 'x', yref: 'y', axref: 'x', ayref: 'y',
         showarrow: true, arrowhead: 2, arrowwidth: 1.5, arrowcolor: col, text: ''});
       shapes.push({type: 'line', x0: j[0] * b.meta.parameter_scale, x1: j[0] * b.meta.parameter_scale, y0: j[1] * R2D, y1: j[2] * R2D, line: {color: col, width: 1, dash: 'dot'}});
@@ -696,17 +715,55 @@ function drawDiagram(param){
     shapes.push({type: 'line', xref: 'paper', x0: 0, x1: 1, y0: D.stop_angle * R2D, y1: D.stop_angle * R2D, line: {color: '#555', width: 1, dash: 'dot'}});
     ann.push({xref: 'paper', x: 0.01, y: D.stop_angle * R2D, text: 'stop', showarrow: false, yshift: -9, font: {size: 11, color: '#555'}, xanchor: 'left'});
   }
+  // the key: what solid, dashed and the markers mean
+  [['stable (solid)', 'solid', null], ['unstable (dashed)', 'dash', null], ['fold: the gear snaps', null, 'diamond']].forEach(function(e){
+    traces.push({x: [null], y: [null], type: 'scatter', mode: e[1] ? 'lines' : 'markers', name: e[0], legendgroup: 'key: ' + e[0],
+      line: {color: '#333', width: 2, dash: e[1] || 'solid'}, marker: {symbol: e[2] || 'circle', size: 10, color: '#fff', line: {color: '#000', width: 1}},
+      hoverinfo: 'skip', showlegend: true});
+  });
   var unit = members.length ? B[members[0]].meta.parameter_unit : '';
+  var all = [];
+  members.forEach(function(k){ var b = B[k]; for (var i = 0; i < b.meta.n; i++) all.push([xOf(b, i), b.th[i] * R2D]); });
+  ranges.whole = box(all, null);
+  // the part that matters: the folds and jumps (and zero load), where the branches turn; the
+  // rest of a trace runs on to its bounds (+-60 kN*m) and is one click away ("whole branches")
+  if (interesting.length && param === D.names.M) interesting.push([0, null]);
+  ranges.folds = interesting.length ? box(all, zoomX(interesting, ranges.whole.x)) : ranges.whole;
+  var r = ranges[rangeMode] || ranges.whole;
   diagLayout = {margin: {l: 55, r: 10, t: 28, b: 40}, hovermode: 'closest', hoverdistance: -1, dragmode: 'zoom',
     title: {text: 'equilibria: theta_ov vs ' + param, font: {size: 13}},
-    xaxis: {title: {text: param + ' (' + unit + ')'}, zeroline: true}, yaxis: {title: {text: 'theta_ov (deg)'}},
+    xaxis: {title: {text: param + ' (' + unit + ')'}, zeroline: true, range: r.x}, yaxis: {title: {text: 'theta_ov (deg)'}, range: r.y},
     legend: {font: {size: 10}, orientation: 'v'}, shapes: shapes, annotations: ann, showlegend: true};
   Plotly.react(diag, traces, diagLayout, {displaylogo: false, responsive: true});
   placeCursors();
 }
+// axis ranges: [lo, hi] padded so that no point sits on a plot's edge (plotly's autorange of
+// lines pads nothing, and a point on the edge cannot be hovered)
+var ranges = {}, rangeMode = 'folds';
+function pad(lo, hi, f){ var d = hi - lo; if (!(d > 0)) d = Math.max(Math.abs(lo), 1) * 0.1; return [lo - f * d, hi + f * d]; }
+function zoomX(pts, whole){
+  var xs = pts.map(function(p){ return p[0]; }), lo = Math.min.apply(null, xs), hi = Math.max.apply(null, xs);
+  var r = pad(lo, hi, 0.15);
+  return [Math.max(r[0], whole[0]), Math.min(r[1], whole[1])];
+}
+function box(pts, xr){
+  var xs = [], ys = [];
+  pts.forEach(function(p){ if (!xr || (p[0] >= xr[0] && p[0] <= xr[1])){ xs.push(p[0]); ys.push(p[1]); } });
+  if (D.stop_angle !== null) ys.push(D.stop_angle * R2D);
+  if (!xs.length) return {x: null, y: null};
+  return {x: xr || pad(Math.min.apply(null, xs), Math.max.apply(null, xs), 0.04),
+          y: pad(Math.min.apply(null, ys), Math.max.apply(null, ys), 0.05)};
+}
+var rangeBtn = document.getElementById('mlg-range');
+function setRange(m){
+  rangeMode = m; var r = ranges[m] || ranges.whole;
+  if (rangeBtn) rangeBtn.textContent = m === 'folds' ? 'whole branches' : 'zoom to the folds';
+  if (r && r.x) Plotly.relayout(diag, {'xaxis.range': r.x, 'yaxis.range': r.y});
+}
+if (rangeBtn) rangeBtn.onclick = function(){ setRange(rangeMode === 'folds' ? 'whole' : 'folds'); };
 var lociMembers = B.map(function(b, k){ return k; }).filter(function(k){ return B[k].meta.kind === 'folds'; });
 function drawLoci(){
-  if (!lociMembers.length){ loci.style.display = 'none'; return; }
+  if (!lociMembers.length) return;
   var traces = [];
   lociMembers.forEach(function(k, j){
     var b = B[k], col = PAL[(j + 3) % PAL.length], x1 = [], x2 = [], y = [], cd = [];
@@ -723,10 +780,14 @@ function drawLoci(){
       });
     });
   });
+  var ext = function(key){ var v = []; traces.forEach(function(t){ if ((t.xaxis || 'x') === key) v = v.concat(t.x.filter(isFinite)); }); return v; };
+  var ys = [].concat.apply([], traces.map(function(t){ return t.y.filter(isFinite); }));
+  var rx = ext('x'), rx2 = ext('x2');
   Plotly.react(loci, traces, {margin: {l: 55, r: 10, t: 28, b: 40}, hovermode: 'closest', hoverdistance: -1,
     title: {text: 'fold loci (F_u against M_act and theta_ov)', font: {size: 13}}, showlegend: true, legend: {font: {size: 10}},
-    xaxis: {domain: [0, 0.47], title: {text: 'M_act (kN·m)'}}, xaxis2: {domain: [0.53, 1], title: {text: 'theta_ov (deg)'}, anchor: 'y'},
-    yaxis: {title: {text: 'F_u (kN)'}}}, {displaylogo: false, responsive: true});
+    xaxis: {domain: [0, 0.47], title: {text: 'M_act (kN·m)'}, range: pad(Math.min.apply(null, rx), Math.max.apply(null, rx), 0.05)},
+    xaxis2: {domain: [0.53, 1], title: {text: 'theta_ov (deg)'}, anchor: 'y', range: pad(Math.min.apply(null, rx2), Math.max.apply(null, rx2), 0.05)},
+    yaxis: {title: {text: 'F_u (kN)'}, range: pad(Math.min.apply(null, ys), Math.max.apply(null, ys), 0.08)}}, {displaylogo: false, responsive: true});
   placeCursors();
 }
 // ---- the shown point's marker: positioned over the plots, never a redraw (see .mlg-cursor)
@@ -762,6 +823,8 @@ function hook(div){
   div.on('plotly_relayout', placeCursors); div.on('plotly_afterplot', placeCursors);
 }
 var first = B.findIndex(function(b){ return b.meta.kind !== 'folds'; }); if (first < 0) first = 0;
+// no fold loci: the diagram takes the whole side panel (it left half of it empty)
+if (!lociMembers.length){ loci.parentNode.style.display = 'none'; diag.style.height = 'calc(100vh - 48px)'; }
 drawDiagram(B[first].meta.kind === 'folds' ? D.names.M : B[first].meta.parameter);
 drawLoci();
 hook(diag); if (lociMembers.length) hook(loci);
@@ -793,8 +856,9 @@ window.mlg = {
   frames: function(){ return D.frames; }, shownFrame: function(){ return shownFrame; },
   ready: false
 };
-if (D.frames.length){ mode = 'cycle'; cur = {b: first, i: 0}; sel.value = first; slider.max = B[first].meta.n - 1; showFrame(0); }
-else show(first, 0);
+if (D.frames.length){ mode = 'cycle'; cur = {b: first, i: pos(B[first], 0)}; sel.value = first; slider.max = B[first].meta.n - 1;
+  slider.value = 0; showFrame(0); }
+else toEnd(first, false);
 tick();
 window.mlg.ready = true;
 })();
