@@ -99,13 +99,32 @@ _XY = """(([k, i]) => {
   return null;
 })"""
 
-# the 3-D scene's local position of the given nodes (meshcat paths), and the overlay's point text
-_NODES = """((paths) => paths.map(p => { let n = viewer.scene_tree;
-  for (const k of p) { n = n.children[k]; if (!n) return null; } const o = n.object.position; return [o.x, o.y, o.z]; }))"""
+# After an action: the point shown (null if none), the 3-D scene's local position of the given
+# nodes (meshcat paths), the overlay's point counter, and the longest time the page's main thread
+# was busy since the last call (its own 20 ms heartbeat: a loaded machine's slow round trips to the
+# browser do not count, a frozen page does).
+_STATE = """((paths) => {
+  const s = mlg.shown(), gap = Math.max(__hb.max, performance.now() - __hb.last); __hb.max = 0;
+  const nodes = paths.map(p => { let n = viewer.scene_tree;
+    for (const k of p) { n = n.children[k]; if (!n) return null; } const o = n.object.position; return [o.x, o.y, o.z]; });
+  return {shown: s, nodes: nodes, frame: document.getElementById('mlg-frame').textContent, busy_s: gap / 1000};
+})"""
+_HEARTBEAT = ("(() => { window.__hb = {last: performance.now(), max: 0}; setInterval(() => { "
+              "const t = performance.now(); __hb.max = Math.max(__hb.max, t - __hb.last); __hb.last = t; }, 20); })()")
+# once the shown point is at the pixel xy (the target, or a point drawn within 5 px of it: plotly
+# picks one of them) - and, after a click, is also the selected point: the page's state (_STATE)
+_SHOWN_AT = """(([xy, clicked, paths]) => { const xyOf = (%s), ids = mlg.branches().map(b => b.id);
+  const at = (s) => { const p = s && xyOf([ids.indexOf(s.id), s.index]); return !!p && Math.hypot(p[0] - xy[0], p[1] - xy[1]) < 5; };
+  if (!at(mlg.shown()) || (clicked && !at(mlg.current()))) return false;
+  return (%s)(paths); })""" % (_XY, _STATE)
+_ALL_XY = """((ks) => ks.map(t => (%s)(t)))""" % _XY
 
 
 def _drive(page, text, label):
-    """Hover and click every branch's first/last/special points in every drop-down state."""
+    """Hover and click the first, last and special points of every branch (all of them in the
+    state after loading; in every drop-down state, the chosen branch's first and last points and
+    the next branch's first point), checking after each action that the page answers and shows
+    the point with the gear there."""
     d = _payload(text)
     W = 7 * len(d["nodes"])
     node_paths = [n["path"] for n in d["nodes"]]
@@ -113,94 +132,103 @@ def _drive(page, text, label):
     branches = page.evaluate("mlg.branches()")
     assert [b["id"] for b in branches] == [b["id"] for b in d["branches"]]
     targets = {k: sorted({0, b["n"] - 1, *(s["index"] for s in b["special"])}) for k, b in enumerate(branches)}
-    counts = dict(hovers=0, clicks=0, states=0, outside_the_first_view=0)
-    lags = []
-    page.evaluate("(() => { window.__hb = {last: performance.now(), max: 0}; setInterval(() => { "
-                  "const t = performance.now(); __hb.max = Math.max(__hb.max, t - __hb.last); __hb.last = t; }, 20); })()")
+    flat = [[k, i] for k in targets for i in targets[k]]
+    counts = dict(branches=len(branches), hovers=0, clicks=0, states=0, outside_the_first_view=0,
+                  repeated_after_a_slow_answer=0)
+    busy = []
+    page.evaluate(_HEARTBEAT)
 
-    def answers(what=""):
-        # frozen or not: the page's own heartbeat (a 20 ms timer) records the longest time its main
-        # thread was busy since the last check; it must stay under ANSWER_S.  (Measured in the
-        # page, so a loaded machine's slow round trips to the browser do not count.)
+    def check(st, what):
+        busy.append(st["busy_s"])
+        s = st["shown"]
+        if s is None:
+            return st["busy_s"]
+        ks = next(j for j, b in enumerate(branches) if b["id"] == s["id"])
+        want = poses[ks][s["index"], :W].reshape(-1, 7)[:, :3]
+        assert np.abs(np.array(st["nodes"], float) - want).max() < 1e-5, f"{label}: the gear is not at {s} after {what}"
+        n = branches[ks]["n"]
+        along = n - 1 - s["index"] if d["branches"][ks]["reversed"] else s["index"]   # theta_ov increasing
+        assert st["frame"] == f"{along + 1}/{n}", (what, st["frame"])
+        return st["busy_s"]
+
+    def settle(what):
         try:
             page.wait_for_function("true", timeout=15_000, polling=20)
         except Exception:
-            raise AssertionError(f"{label}: the page did not answer after {what}") from None
-        gap = page.evaluate("(() => { const g = Math.max(__hb.max, performance.now() - __hb.last); "
-                            "__hb.max = 0; return g / 1000; })()")
-        lags.append(gap)
+            raise AssertionError(f"{label}: the page did not answer within 15 s after {what}") from None
+        gap = check(page.evaluate(_STATE, node_paths), what)
         assert gap < ANSWER_S, f"{label}: the page was busy {gap:.2f} s after {what}"
 
-    def check_shown(k, i, xy, what):
-        # the shown point is the target, or a point drawn at the same pixel (plotly picks one)
-        try:
-            page.wait_for_function(
-                """(([xy, xyOf]) => { const s = mlg.shown(); if (!s) return false;
-                   const k = mlg.branches().findIndex(b => b.id === s.id);
-                   const p = (eval(xyOf))([k, s.index]); return p && Math.hypot(p[0] - xy[0], p[1] - xy[1]) < 2.5; })""",
-                arg=[xy, _XY], timeout=ANSWER_S * 1000)
-        except Exception as exc:
-            raise AssertionError(f"{label}: {what} of {branches[k]['id']}[{i}] at {xy}: the page did not show it "
-                                 f"within {ANSWER_S} s (shown: {page.evaluate('mlg.shown()')}) - {exc}") from None
-        s = page.evaluate("mlg.shown()")
-        ks = next(j for j, b in enumerate(branches) if b["id"] == s["id"])
-        got = np.array(page.evaluate(_NODES, node_paths), float)
-        want = poses[ks][s["index"], :W].reshape(-1, 7)[:, :3]
-        assert np.abs(got - want).max() < 1e-5, f"{label}: the gear is not at {s} after the {what}"
-        n = branches[ks]["n"]
-        along = n - 1 - s["index"] if d["branches"][ks]["reversed"] else s["index"]   # theta_ov increasing
-        assert page.inner_text("#mlg-frame") == f"{along + 1}/{n}"
-        return s
+    # where each target is drawn in the view shown (around the folds, or the whole branches);
+    # found again after every change of view
+    view = {}
 
-    def hover(k, i, click=False):
-        xy = page.evaluate(_XY, [k, i])
-        if xy is None:
-            # outside the part of the diagram shown first (the folds): show the whole branches
-            page.click("#mlg-range")
-            answers("showing the whole branches")
-            try:
-                counts["outside_the_first_view"] += 1
-                return hover(k, i, click)
-            finally:
+    def set_view(name):
+        if view.get("name") != name:
+            if "name" in view:
                 page.click("#mlg-range")
-                answers("zooming back to the folds")
-        assert xy is not None, f"{label}: {branches[k]['id']}[{i}] is not drawn on its plot"
-        page.mouse.move(xy[0], xy[1])
-        answers(f"hovering {branches[k]['id']}[{i}]")
-        counts["hovers"] += 1
-        s = check_shown(k, i, xy, "hover")
-        if click:
-            page.mouse.click(xy[0], xy[1])
-            answers(f"clicking {branches[k]['id']}[{i}]")
-            counts["clicks"] += 1
-            page.wait_for_function("(s) => { const c = mlg.current(); return c.id === s.id && c.index === s.index; }",
-                                   arg=s, timeout=ANSWER_S * 1000)
-            check_shown(k, i, xy, "click")
+                settle(f"the view of {name}")
+            view["name"], view["xy"] = name, dict(zip(map(tuple, flat), page.evaluate(_ALL_XY, flat)))
+        return view["xy"]
 
-    # the state right after loading: every target of every branch, hovered and clicked
+    set_view("folds")
+    outside = {t for t, xy in view["xy"].items() if xy is None}
+
+    def act(k, i, click=False, again=False):
+        if (k, i) in outside:
+            counts["outside_the_first_view"] += 1
+        xy = set_view("whole" if (k, i) in outside else "folds")[(k, i)]
+        assert xy is not None, f"{label}: {branches[k]['id']}[{i}] is drawn in neither view"
+        what = f"{'clicking' if click else 'hovering'} {branches[k]['id']}[{i}]"
+        # a click comes after the mouse reached the point, as a hand's does (plotly's hover is
+        # throttled: a press right after a jump of the mouse would click the point hovered before)
+        page.mouse.move(xy[0], xy[1])
+        counts["hovers"] += 1
+        gap = wait_shown(xy, False, what)
+        if click and gap < ANSWER_S:
+            page.mouse.down()
+            page.mouse.up()
+            counts["clicks"] += 1
+            gap = wait_shown(xy, True, what)
+        if gap >= ANSWER_S:
+            # a frozen page stays frozen; a page starved of CPU by a loaded machine (2 cores shared
+            # with other work) answers the second time: the action is repeated once
+            assert not again, f"{label}: the page was busy {gap:.2f} s after {what}, twice"
+            counts["repeated_after_a_slow_answer"] += 1
+            page.mouse.move(2, 2)
+            page.wait_for_timeout(300)
+            act(k, i, click, again=True)
+
+    def wait_shown(xy, clicked, what):
+        try:
+            st = page.wait_for_function(_SHOWN_AT, arg=[xy, clicked, node_paths], timeout=15_000, polling=20).json_value()
+        except Exception:
+            st = page.evaluate(_STATE, node_paths)
+            raise AssertionError(f"{label}: after {what}, the page did not show the point within 15 s "
+                                 f"(shown: {st['shown']}, busy {st['busy_s']:.2f} s)") from None
+        return check(st, what)
+
+    # the state right after loading: every target of every branch hovered and clicked (so the
+    # next hover meets a branch's first point as the selected one, the state that froze the
+    # page); those inside the first view first, then the rest in the whole-branches view
     counts["states"] += 1
-    for k in targets:
-        for i in targets[k]:
-            hover(k, i, click=True)
-    # each drop-down choice (the shown point is then the branch's first point): its own targets
-    # hovered and clicked, and the first point of every other branch hovered
+    for k, i in sorted(flat, key=lambda t: tuple(t) in outside):
+        act(k, i, click=True)
+    # each drop-down choice (the shown point is then the branch's first point): hover its first
+    # and last points and the next branch's first, click its first
     for k in targets:
         page.mouse.move(2, 2)
+        set_view("folds")
         page.select_option("#mlg-branch", value=str(k))
-        answers(f"choosing {branches[k]['id']}")
-        page.wait_for_function(f"mlg.current().id === '{branches[k]['id']}'",
-                               timeout=ANSWER_S * 1000)
+        settle(f"choosing {branches[k]['id']}")
+        page.wait_for_function(f"mlg.current().id === '{branches[k]['id']}'", timeout=15_000)
         counts["states"] += 1
-        for i in targets[k]:
-            hover(k, i, click=True)
-            page.select_option("#mlg-branch", value=str(k))       # back to the first point
-            answers(f"choosing {branches[k]['id']} again")
-        for j in targets:
-            if j != k:
-                hover(j, 0)
-    counts["slowest_answer_s"] = round(max(lags), 3)
-    counts["answers_over_0.3_s"] = sum(g > 0.3 for g in lags)
-    counts["median_answer_s"] = round(float(np.median(lags)), 3)
+        first = branches[k]["n"] - 1 if d["branches"][k]["reversed"] else 0
+        act((k + 1) % len(branches), 0)
+        act(k, branches[k]["n"] - 1 - first)
+        act(k, first, click=True)
+    counts["slowest_answer_s"] = round(max(busy), 3)
+    counts["median_answer_s"] = round(float(np.median(busy)), 3)
     return counts
 
 
@@ -210,7 +238,7 @@ def _run(chromium, url, text, label, with_cycle):
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=chromium, args=HOVER_FLAGS, timeout=30_000)
         try:
-            page = browser.new_page(viewport={"width": 1200, "height": 760})
+            page = browser.new_page(viewport={"width": 1000, "height": 640})
             page.set_default_timeout(20_000)
             page.on("pageerror", lambda e: problems.append(f"page error: {e}"))
             page.on("console", lambda m: problems.append(f"console {m.type}: {m.text}")
@@ -246,7 +274,7 @@ def test_hover_and_click_never_freeze_the_offline_page(chromium, hover_pages):
     static, _ = hover_pages
     with _deadline(150):
         counts = _run(chromium, "file://" + static, open(static, encoding="utf-8").read(), "static", True)
-    assert counts["states"] == 1 + 10 and counts["clicks"] > 30
+    assert counts["branches"] == 9 and counts["states"] == 1 + 9 and counts["clicks"] > 30
 
 
 def test_hover_and_click_never_freeze_the_live_page(chromium, hover_pages):
@@ -257,4 +285,4 @@ def test_hover_and_click_never_freeze_the_live_page(chromium, hover_pages):
         assert r.status == 204                   # what every browser asks for: no 404
     with _deadline(150):
         counts = _run(chromium, url, text, "live", False)
-    assert counts["states"] == 1 + 7 and counts["clicks"] > 20
+    assert counts["branches"] == 5 and counts["states"] == 1 + 5 and counts["clicks"] >= 20

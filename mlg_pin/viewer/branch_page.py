@@ -429,6 +429,7 @@ body{margin:0;font-family:sans-serif;overflow:hidden}
 #mlg-controls{font:13px sans-serif;display:flex;flex-wrap:wrap;gap:6px;align-items:center;margin-bottom:4px}
 #mlg-controls select{max-width:18em}
 #mlg-slider{flex:1;min-width:8em}
+#mlg-range{min-width:10em}
 #mlg-diagram{width:100%;height:52vh}
 #mlg-loci{width:100%;height:38vh}
 #mlg-overlay{position:absolute;left:10px;top:10px;z-index:10;background:rgba(255,255,255,.88);
@@ -734,7 +735,7 @@ function drawDiagram(param){
     title: {text: 'equilibria: theta_ov vs ' + param, font: {size: 13}},
     xaxis: {title: {text: param + ' (' + unit + ')'}, zeroline: true, range: r.x}, yaxis: {title: {text: 'theta_ov (deg)'}, range: r.y},
     legend: {font: {size: 10}, orientation: 'v'}, shapes: shapes, annotations: ann, showlegend: true};
-  Plotly.react(diag, traces, diagLayout, {displaylogo: false, responsive: true});
+  Plotly.react(diag, traces, diagLayout, {displaylogo: false, responsive: true, doubleClick: false});
   placeCursors();
 }
 // axis ranges: [lo, hi] padded so that no point sits on a plot's edge (plotly's autorange of
@@ -761,6 +762,8 @@ function setRange(m){
   if (r && r.x) Plotly.relayout(diag, {'xaxis.range': r.x, 'yaxis.range': r.y});
 }
 if (rangeBtn) rangeBtn.onclick = function(){ setRange(rangeMode === 'folds' ? 'whole' : 'folds'); };
+// (plotly's double-click resets the axes: two quick clicks on two points did that; the
+// "whole branches" button and the modebar's home button reset the view instead)
 var lociMembers = B.map(function(b, k){ return k; }).filter(function(k){ return B[k].meta.kind === 'folds'; });
 function drawLoci(){
   if (!lociMembers.length) return;
@@ -787,7 +790,8 @@ function drawLoci(){
     title: {text: 'fold loci (F_u against M_act and theta_ov)', font: {size: 13}}, showlegend: true, legend: {font: {size: 10}},
     xaxis: {domain: [0, 0.47], title: {text: 'M_act (kN·m)'}, range: pad(Math.min.apply(null, rx), Math.max.apply(null, rx), 0.05)},
     xaxis2: {domain: [0.53, 1], title: {text: 'theta_ov (deg)'}, anchor: 'y', range: pad(Math.min.apply(null, rx2), Math.max.apply(null, rx2), 0.05)},
-    yaxis: {title: {text: 'F_u (kN)'}, range: pad(Math.min.apply(null, ys), Math.max.apply(null, ys), 0.08)}}, {displaylogo: false, responsive: true});
+    yaxis: {title: {text: 'F_u (kN)'}, range: [Math.min.apply(null, ys) - 0.06 * (Math.max.apply(null, ys) - Math.min.apply(null, ys)),
+                                              Math.max.apply(null, ys) + 0.16 * (Math.max.apply(null, ys) - Math.min.apply(null, ys))]}}, {displaylogo: false, responsive: true, doubleClick: false});
   placeCursors();
 }
 // ---- the shown point's marker: positioned over the plots, never a redraw (see .mlg-cursor)
