@@ -58,6 +58,9 @@ def hover_pages(gear, tmp_path_factory):
         a = SimpleNamespace(cases=cases, cycle=cyc, loci={"above": locus})
         os.makedirs(ARTIFACTS, exist_ok=True)
         static = branch_page.write_analysis_viewer(os.path.join(ARTIFACTS, "viewer_hover.html"), gear, a)
+        # what `mlg view` without BRANCH serves: unlock cases, no fold loci
+        branch_page.write_branch_viewer(os.path.join(ARTIFACTS, "viewer_hover_cases.html"), gear,
+                                        branch_page.views_from_cases(cases), title="mlg-pin: the unlock cases")
         url, deadline = None, time.monotonic() + 120
         while url is None and time.monotonic() < deadline:
             line = proc.stdout.readline()
@@ -286,3 +289,88 @@ def test_hover_and_click_never_freeze_the_live_page(chromium, hover_pages):
     with _deadline(150):
         counts = _run(chromium, url, text, "live", False)
     assert counts["branches"] == 5 and counts["states"] == 1 + 5 and counts["clicks"] >= 20
+
+
+# ----------------------------------------------------------------------------- the diagrams (finding 7)
+_LAYOUT = """(() => {
+  const d = document.getElementById('mlg-diagram'), L = d._fullLayout;
+  const rects = [...d.querySelectorAll('.textpoint text, .annotation-text')].filter(t => t.textContent.trim())
+    .map(t => { const r = t.getBoundingClientRect(); return [t.textContent, r.left, r.top, r.right, r.bottom]; });
+  const legend = [...d.querySelectorAll('.legendtext')].map(t => t.textContent);
+  const colours = {}; d.data.forEach(t => { if (t.mode === 'lines' && t.name && t.line) colours[t.name] = t.line.color; });
+  const side = document.getElementById('mlg-side').getBoundingClientRect();
+  const bottoms = ['mlg-diagram', 'mlg-loci'].map(id => document.getElementById(id)).filter(e => e.offsetParent !== null)
+    .map(e => e.getBoundingClientRect().bottom);
+  return {x: L.xaxis.range, y: L.yaxis.range, texts: rects, legend: legend, colours: colours,
+          plots_bottom: Math.max(...bottoms), side_bottom: side.bottom, side_top: side.top};
+})()"""
+
+
+def _overlaps(rects):
+    return [(a[0], b[0]) for n, a in enumerate(rects) for b in rects[n + 1:]
+            if a[1] < b[3] and b[1] < a[3] and a[2] < b[4] and b[2] < a[4]]
+
+
+def test_the_diagrams_read_at_a_glance(chromium, hover_pages, gear):
+    from playwright.sync_api import sync_playwright
+    static, url = hover_pages
+    text = open(static, encoding="utf-8").read()
+    d = _payload(text)
+    folds_M = [np.frombuffer(base64.b64decode(b["data"]["M"]), "<f8")[s["index"]] / 1e3
+               for b in d["branches"] if b["kind"] == "equilibria" for s in b["special"] if s["label"] == "LP"]
+    assert folds_M
+    with _deadline(120), sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium, args=HOVER_FLAGS, timeout=30_000)
+        try:
+            out = {}
+            for name, address in (("static", "file://" + static), ("live", url),
+                                  ("cases", "file://" + os.path.join(ARTIFACTS, "viewer_hover_cases.html"))):
+                page = browser.new_page(viewport={"width": 1200, "height": 760})
+                page.goto(address, timeout=60_000)
+                page.wait_for_function("window.mlg && window.mlg.ready", timeout=60_000)
+                page.evaluate("mlg.stop()")
+                page.wait_for_timeout(300)
+                out[name] = page.evaluate(_LAYOUT)
+                page.screenshot(path=os.path.join(ARTIFACTS, f"viewer_diagram_{name}.png"))
+                if name == "static":
+                    # words, not codes, for every special point and for the states past the stop
+                    words = set()
+                    for b in page.evaluate("mlg.branches()"):
+                        for s in b["special"] + [{"index": 0}, {"index": b["n"] - 1}]:
+                            page.evaluate(f"mlg.show('{b['id']}', {s['index']})")
+                            words.add(page.inner_text("#mlg-label"))
+                    # every branch of equilibria runs with theta_ov increasing (Home -> End)
+                    ends = {}
+                    for k, b in enumerate(page.evaluate("mlg.branches()")):
+                        if b["group"] in ("case", "cycle"):
+                            page.select_option("#mlg-branch", value=str(k))
+                            page.keyboard.press("Home")
+                            lo = float(page.inner_text("#mlg-theta_ov"))
+                            page.keyboard.press("End")
+                            ends[b["id"]] = (lo, float(page.inner_text("#mlg-theta_ov")))
+                page.close()
+        finally:
+            browser.close()
+    s, live = out["static"], out["live"]
+    # the axis opens on the part that matters: every fold (and zero load) inside, the +-60 kN*m
+    # of the traces' bounds not
+    assert s["x"][0] <= min(folds_M + [0.0]) and s["x"][1] >= max(folds_M), (s["x"], folds_M)
+    assert s["x"][1] - s["x"][0] < 0.5 * 120.0, s["x"]
+    # a key says what solid, dashed and the diamond mean
+    assert {"stable (solid)", "unstable (dashed)", "fold: the gear snaps"} <= set(s["legend"]), s["legend"]
+    # the cycle's three branches in three colours, none a case's
+    cyc = {n: c for n, c in s["colours"].items() if n.startswith("cycle")}
+    assert len(cyc) == 3 and len(set(cyc.values())) == 3, s["colours"]
+    cases = {c for n, c in s["colours"].items() if n.startswith("F_u =") and "stop" not in n}
+    assert not set(cyc.values()) & cases, s["colours"]
+    # no text on the diagram overlaps another
+    assert not _overlaps(s["texts"]) and not _overlaps(live["texts"]), (_overlaps(s["texts"]), _overlaps(live["texts"]))
+    # plain words
+    assert all(w not in t for t in words for w in ("EP", "LP", "CP", "not allowed")), words
+    assert any("fold" in t for t in words) and any("end of the traced branch" in t for t in words)
+    # one direction
+    assert ends and all(lo < hi for lo, hi in ends.values()), ends
+    # the plots fill the side panel, with fold loci or without (the cases alone left half of it empty)
+    for o in out.values():
+        assert o["plots_bottom"] > o["side_top"] + 0.9 * (o["side_bottom"] - o["side_top"]), o
+    assert not _overlaps(out["cases"]["texts"])

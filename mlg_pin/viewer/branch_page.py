@@ -828,7 +828,7 @@ function hook(div){
 }
 var first = B.findIndex(function(b){ return b.meta.kind !== 'folds'; }); if (first < 0) first = 0;
 // no fold loci: the diagram takes the whole side panel (it left half of it empty)
-if (!lociMembers.length){ loci.parentNode.style.display = 'none'; diag.style.height = 'calc(100vh - 48px)'; }
+if (!lociMembers.length){ loci.parentNode.style.display = 'none'; diag.style.height = 'calc(100vh - 76px)'; }
 drawDiagram(B[first].meta.kind === 'folds' ? D.names.M : B[first].meta.parameter);
 drawLoci();
 hook(diag); if (lociMembers.length) hook(loci);
