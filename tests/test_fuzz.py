@@ -438,3 +438,122 @@ def assert_equilibrium_closures(gear, kin, q, what) -> None:
     assert np.all(np.isfinite(q)), f"{what}: non-finite configuration"
     for loop, (gap, tol) in kin.closure_gaps(gear, q).items():
         assert gap <= tol, f"{what}: loop {loop} open by {gap:.3g} m in 3-D (> {tol:g} m)"
+
+
+# --- crafted branch files (viewer) ---
+# A real branch of the bundled gear, saved with its provenance, then one mutation: a JSON field
+# deleted, retyped or replaced (garbage, huge, deeply nested, another gear's hash, a model file
+# that is a program or a device), an array made non-finite, reshaped, reordered or inflated; the
+# pair's checksums recomputed (a consistent forgery) or not.  Outcome of `mlg view STEM`: refused
+# in one line (exit 2), or drawn - and then every point is an equilibrium of the bundled gear,
+# checked here from the residual.
+N_BRANCH = 24 * SCALE
+
+
+@pytest.fixture(scope="module")
+def fuzz_branch(gear):
+    from mlg_pin.analysis.unlock import unlock_case
+    br = unlock_case(gear, 3500.0).branches["below"]
+    br.metadata = {**br.metadata, **gear.provenance()}
+    return br
+
+
+def _mutate_branch(rng, br, stem):
+    import hashlib
+    import json as _json
+    import zipfile
+    from continuation.branch import _json_digest
+    br.save(stem)
+    meta = _json.loads(open(stem + ".json").read())
+    arrays = dict(np.load(stem + ".npz"))
+    kind = rng.integers(0, 10)
+    if kind == 0:                                   # a JSON field deleted or retyped
+        key = str(rng.choice(sorted(meta)))
+        if rng.random() < 0.5:
+            del meta[key]
+        else:
+            meta[key] = [None, 1e308, "x" * 1000, {"a": [[[[1]]]]}, -1, True][rng.integers(0, 6)]
+    elif kind == 1:                                 # provenance pointing at code or devices
+        meta["metadata"]["model_file"] = str(rng.choice(["/dev/zero", "evil.urdf.xacro", "../../x.xacro",
+                                                         "/proc/self/mem", "", "mlg.urdf"]))
+        if rng.random() < 0.5:
+            meta["metadata"]["sha256"] = hashlib.sha256(rng.bytes(8)).hexdigest()
+    elif kind == 2:
+        meta["metadata"]["xacro_args"] = [{"l4": "0.3"}, {"H_on_OB": "FALSE"}, ["l4"], "l4=1"][rng.integers(0, 4)]
+    elif kind == 3:                                 # parameter names reordered or renamed
+        names = list(meta["param_names"])
+        j, k = rng.choice(len(names), 2, replace=False)
+        names[j], names[k] = names[k], names[j]
+        meta["param_names"], meta["units"] = names, {}
+        for sp in meta["special_points"]:
+            sp["p"] = {names[i]: v for i, v in enumerate(sp["p"].values())}
+    elif kind == 4:                                 # a non-finite number in an array
+        a = str(rng.choice(["x", "p", "obs_0", "obs_1", "tangent", "arclength"]))
+        arrays[a] = arrays[a].astype(float)
+        arrays[a].flat[rng.integers(0, arrays[a].size)] = [np.nan, np.inf, -np.inf, 1e300][rng.integers(0, 4)]
+    elif kind == 5:                                 # a point moved
+        arrays["x"] = arrays["x"].copy()
+        arrays["x"][rng.integers(0, len(arrays["x"])), rng.integers(0, arrays["x"].shape[1])] += \
+            float(rng.choice([1e-3, 1.0, 100.0]))
+    elif kind == 6:                                 # observables swapped
+        arrays["obs_0"], arrays["obs_1"] = arrays["obs_1"], arrays["obs_0"]
+    elif kind == 7:                                 # a column of parameters scaled
+        arrays["p"] = arrays["p"].copy()
+        arrays["p"][:, rng.integers(0, arrays["p"].shape[1])] *= float(rng.choice([0.5, 1.01, -1.0, 10.0]))
+    elif kind == 8:                                 # format 2: no JSON checksum, no provenance
+        meta["format"] = "continuation.Branch/2"
+        for k in ("json_sha256", "units", "metadata"):
+            meta.pop(k, None)
+    else:                                           # deep nesting, or a bomb header
+        if rng.random() < 0.5:
+            meta["metadata"]["deep"] = _json.loads("[" * 200 + "]" * 200)
+        else:
+            arrays["x"] = np.zeros((1, arrays["x"].shape[1]))
+    consistent = rng.random() < 0.8
+    import io as _io
+    buf = _io.BytesIO()
+    if kind == 9 and "deep" not in meta.get("metadata", {}):
+        with zipfile.ZipFile(buf, "w") as zf:
+            for k, v in arrays.items():
+                b = _io.BytesIO()
+                if k == "x":
+                    np.lib.format.write_array_header_1_0(b, {"descr": "<f8", "fortran_order": False,
+                                                             "shape": (10**9, v.shape[1])})
+                else:
+                    np.lib.format.write_array(b, v)
+                zf.writestr(k + ".npy", b.getvalue())
+    else:
+        np.savez(buf, **arrays)
+    data = buf.getvalue()
+    with open(stem + ".npz", "wb") as f:
+        f.write(data)
+    if consistent:
+        meta["npz_sha256"] = hashlib.sha256(data).hexdigest()
+        if str(meta.get("format", "")).endswith("/3"):
+            meta["json_sha256"] = _json_digest(meta)
+    with open(stem + ".json", "w") as f:
+        f.write(_json.dumps(meta))
+    return f"mutation {kind}, {'consistent' if consistent else 'checksums stale'}"
+
+
+@pytest.mark.parametrize("i", range(N_BRANCH))
+def test_fuzz_crafted_branch_file(i, gear, fuzz_branch, tmp_path, monkeypatch):
+    from mlg_pin.viewer import branch_page
+    rng = np.random.default_rng([SEED, 23, i])
+    stem = str(tmp_path / "b")
+    what = _mutate_branch(rng, fuzz_branch, stem)
+    monkeypatch.chdir(tmp_path)
+    try:
+        _, views = branch_page.gear_for_branch_files([stem], gear=gear)
+    except GearError as exc:
+        msg = str(exc)
+        assert msg and "\n" not in msg and len(msg) < 600, f"{what}: {msg!r}"
+        # the command says the same in one line, before building anything
+        rc, out, err = run_mlg(["view", stem, "--no-block"])
+        assert_one_line_error(rc, out, err, f"{what}: view")
+    else:
+        b = views[0].branch
+        for k in range(len(b)):
+            r = np.abs(gear.at(b.p[k]).residual(b.x[k], b.p[k])).max()
+            assert r <= 1e-6, f"{what}: point {k} drawn with residual {r:g}"
+    assert not os.path.exists(tmp_path / "MARKER")
