@@ -256,7 +256,8 @@ def test_branch_page_links_the_diagram_to_the_gear(chromium, branch_page_file, g
             page.screenshot(path=shot_fold)
 
             # a click on the diagram selects the nearest point: aim at a point of another branch
-            target = ("case_3.5kN_below", 20)
+            # (its fold: a point inside the view the page opens on, around the folds)
+            target = ("case_3.5kN_below", cases[1].branches["below"].points("LP")[0].index)
             xy = page.evaluate(
                 "(() => { const d = document.getElementById('mlg-diagram'), L = d._fullLayout; "
                 "const k = mlg.branches().findIndex(b => b.id === '%s'); "
@@ -266,6 +267,7 @@ def test_branch_page_links_the_diagram_to_the_gear(chromium, branch_page_file, g
                 "return [r.left + L.xaxis._offset + L.xaxis.l2p(tr.x[j]), r.top + L.yaxis._offset + L.yaxis.l2p(tr.y[j])]; })()"
                 % (target[0], target[1], target[1]))
             page.mouse.move(xy[0], xy[1])
+            page.wait_for_timeout(200)          # plotly's hover is throttled: click what is hovered
             page.mouse.click(xy[0], xy[1])
             page.wait_for_function(f"mlg.current().id === '{target[0]}'", timeout=10_000)
             assert page.evaluate("mlg.current()")["index"] == target[1]

@@ -5,8 +5,11 @@ the ``plotly`` wheel ships, inlined): theta_ov against the continuation paramete
 branches (stable solid, unstable dashed, folds and the stop marked, jumps as arrows, the unlock
 region in the legend) and, where the page has fold loci, F_u against M_act and theta_ov with the
 cusp.  Hovering a point of a diagram puts the gear in that equilibrium, a click selects it, the
-slider and the arrow keys scrub along the branch, "play" runs along it and "cycle" plays the
-retraction/extension cycle (meshcat's animation, its snap drawn without interpolation).
+slider and the arrow keys scrub along the branch (theta_ov increasing on every branch), "play"
+runs along it and "cycle" plays the retraction/extension cycle (meshcat's animation, its snap
+drawn without interpolation).  The diagram opens on the part around the folds ("whole branches"
+shows the traces whole) with a key for solid = stable, dashed = unstable and the fold marker.
+See docs/viewer.md, also for which gear branch files are drawn on (`gear_for_branch_files`).
 
 Python computes everything the page shows: per branch point the pose of every scene node
 (Pinocchio's forward kinematics of that point, at its own geometry ``gear.at(p)``), the loads,
