@@ -333,21 +333,20 @@ def test_the_diagrams_read_at_a_glance(chromium, hover_pages, gear):
                 out[name] = page.evaluate(_LAYOUT)
                 page.screenshot(path=os.path.join(ARTIFACTS, f"viewer_diagram_{name}.png"))
                 if name == "static":
-                    # words, not codes, for every special point and for the states past the stop
-                    words = set()
-                    for b in page.evaluate("mlg.branches()"):
-                        for s in b["special"] + [{"index": 0}, {"index": b["n"] - 1}]:
-                            page.evaluate(f"mlg.show('{b['id']}', {s['index']})")
-                            words.add(page.inner_text("#mlg-label"))
-                    # every branch of equilibria runs with theta_ov increasing (Home -> End)
-                    ends = {}
-                    for k, b in enumerate(page.evaluate("mlg.branches()")):
-                        if b["group"] in ("case", "cycle"):
-                            page.select_option("#mlg-branch", value=str(k))
-                            page.keyboard.press("Home")
-                            lo = float(page.inner_text("#mlg-theta_ov"))
-                            page.keyboard.press("End")
-                            ends[b["id"]] = (lo, float(page.inner_text("#mlg-theta_ov")))
+                    # words, not codes, for every special point and the ends; and every branch of
+                    # equilibria runs with theta_ov increasing (the Home and End keys)
+                    words, ends = page.evaluate("""(() => { const words = [], ends = {};
+                      const key = (k) => document.dispatchEvent(new KeyboardEvent('keydown', {key: k, bubbles: true}));
+                      const th = () => parseFloat(document.getElementById('mlg-theta_ov').textContent);
+                      mlg.branches().forEach((b, k) => {
+                        b.special.concat([{index: 0}, {index: b.n - 1}]).forEach(s => {
+                          mlg.show(b.id, s.index); words.push(document.getElementById('mlg-label').textContent); });
+                        if (b.group === 'case' || b.group === 'cycle') {
+                          const sel = document.getElementById('mlg-branch'); sel.value = k; sel.dispatchEvent(new Event('change'));
+                          key('Home'); const lo = th(); key('End'); ends[b.id] = [lo, th()]; }
+                      });
+                      return [words, ends]; })()""")
+                    words, ends = set(words), {k: tuple(v) for k, v in ends.items()}
                 page.close()
         finally:
             browser.close()
