@@ -5,8 +5,11 @@ the ``plotly`` wheel ships, inlined): theta_ov against the continuation paramete
 branches (stable solid, unstable dashed, folds and the stop marked, jumps as arrows, the unlock
 region in the legend) and, where the page has fold loci, F_u against M_act and theta_ov with the
 cusp.  Hovering a point of a diagram puts the gear in that equilibrium, a click selects it, the
-slider and the arrow keys scrub along the branch, "play" runs along it and "cycle" plays the
-retraction/extension cycle (meshcat's animation, its snap drawn without interpolation).
+slider and the arrow keys scrub along the branch (theta_ov increasing on every branch), "play"
+runs along it and "cycle" plays the retraction/extension cycle (meshcat's animation, its snap
+drawn without interpolation).  The diagram opens on the part around the folds ("whole branches"
+shows the traces whole) with a key for solid = stable, dashed = unstable and the fold marker.
+See docs/viewer.md, also for which gear branch files are drawn on (`gear_for_branch_files`).
 
 Python computes everything the page shows: per branch point the pose of every scene node
 (Pinocchio's forward kinematics of that point, at its own geometry ``gear.at(p)``), the loads,
@@ -84,52 +87,131 @@ def views_from_cases(cases) -> list[BranchView]:
     return views_from_analysis(a)
 
 
-def gear_for_branch_files(paths, urdf=None, xacro_args=None):
-    """(gear, views) for branch files of ``mlg trace --out`` or ``out/branches/``: the gear is
-    rebuilt from the files' provenance (model file, xacro args) unless ``urdf`` is given; files
-    of two different gears, or of a model file that changed since, are refused in one line."""
+# The largest residual |F(x, p)| (SI: m, N, N*m) a drawn point may have on the gear it is drawn
+# on.  Points of a real trace are at 1e-8 or below (2.1e-9 for the bundled gear's 3.5 kN case
+# on the exact model, 7.6e-9 on the paper model); a point of another gear, or with its
+# parameters or state edited, is off by far more.
+RESIDUAL_TOL = 1e-6
+# theta_ov / theta1 recorded with a point against the ones its state gives (rad)
+ANGLE_TOL = 1e-8
+
+
+def gear_for_branch_files(paths, urdf=None, xacro_args=None, gear=None):
+    """(gear, views) for branch files of ``mlg trace --out`` or ``out/branches/``.
+
+    The branches are drawn on the gear the user names - ``urdf`` with ``xacro_args``, the
+    bundled gear without it, or ``gear`` itself - never on a gear a file names: a data file's
+    ``model_file`` is never opened (a ``.xacro`` is a program; its expression sandbox can be
+    escaped).  The file's provenance only serves to check that the branch belongs to that gear
+    (`check_branch_on_gear`: the model's sha256 and xacro args, the parameter names, every
+    point finite with a residual on the gear within ``RESIDUAL_TOL``); anything else is a
+    ``BranchFileMismatch`` in one line."""
     import continuation
 
     from ..model import Gear
 
     brs = []
     for path in paths:
+        path = os.fspath(path)
         stem = path[:-5] if path.endswith(".json") else path[:-4] if path.endswith(".npz") else path
         try:
             brs.append((stem, continuation.Branch.load(stem)))
         except (OSError, continuation.ContinuationError) as exc:
             raise BranchFileMismatch(f"cannot read branch file {path}: {' '.join(str(exc).split())}") from None
-    if urdf is not None:
+    if gear is None:                # after the files: a file refused costs no gear
         gear = Gear.load(urdf, xacro_args=xacro_args)
-    else:
-        origins = {(b.metadata.get("model_file"), json.dumps(b.metadata.get("xacro_args", {}), sort_keys=True),
-                    b.metadata.get("sha256")) for _, b in brs if b.metadata.get("model_file")}
-        if len(origins) > 1:
-            raise BranchFileMismatch("the branch files come from different gears ("
-                                     + "; ".join(sorted(os.path.basename(o[0]) + " " + o[1] for o in origins))
-                                     + "): show one gear's files at a time, or give --urdf")
-        if origins:
-            model_file, xa, sha = next(iter(origins))
-            if not os.path.exists(model_file):
-                raise BranchFileMismatch(f"the branches were traced on {model_file}, which no longer exists: "
-                                         f"give the gear with --urdf")
-            gear = Gear.load(model_file, xacro_args=json.loads(xa) or None)
-            now = getattr(gear.description, "sha256", "") or ""
-            if sha and now and now != sha:
-                raise BranchFileMismatch(f"{model_file} has changed since the branches were traced (sha256 "
-                                         f"{sha[:12]}, now {now[:12]}): re-trace them, or give --urdf")
-        else:
-            gear = Gear.load(None)
+    paper = [None]
     views = []
     for stem, b in brs:
+        check_branch_on_gear(b, gear, os.path.basename(stem), paper)
         name = os.path.basename(stem)
         group = "locus" if b.kind == "folds" else "branch"
         label = name
         tr = b.metadata.get("traced", {})
-        if tr:
+        if isinstance(tr, dict) and tr:
             label = f"{name} ({tr.get('param', b.param)})"
         views.append(BranchView(b, name, label, group))
     return gear, views
+
+
+def _shown(v, n: int = 60) -> str:
+    r = repr(v)
+    return r if len(r) <= n else r[: n - 3] + "..."
+
+
+def check_branch_on_gear(b, gear, name: str, paper_cache=None):
+    """Refuse (``BranchFileMismatch``, one line) a branch that is not one of ``gear``'s:
+    a file without provenance (format 1/2, or saved without ``metadata``), another model
+    file (sha256) or other xacro args, other parameter names, a state of neither the exact
+    nor the paper formulation of this gear, a non-finite number, a point whose residual on the
+    gear exceeds ``RESIDUAL_TOL``, or recorded theta_ov/theta1 that its state does not give.
+    Returns the model the residuals were checked on (the gear, or its paper model)."""
+    md = b.metadata if isinstance(b.metadata, dict) else {}
+    where = f"branch file {name}"
+    sha = md.get("sha256")
+    if not isinstance(sha, str) or not sha:
+        raise BranchFileMismatch(f"{where} records no model sha256 (a file of format 1 or 2, or saved without "
+                                 "provenance): mlg view draws only branches of mlg trace --out or mlg analyze; "
+                                 "re-trace it")
+    now = getattr(gear.description, "sha256", "") or ""
+    if sha != now:
+        named = md.get("model_file")
+        raise BranchFileMismatch(f"{where} was traced on another model file (sha256 {sha[:12]}"
+                                 + (f", named {_shown(os.path.basename(str(named)))}" if named else "")
+                                 + f") than the gear shown ({os.path.basename(gear.description.path)}, sha256 "
+                                 f"{now[:12]}): give its gear with --urdf (and --arg)")
+    xa = md.get("xacro_args", {})
+    mine = {str(k): str(v) for k, v in (getattr(gear.description, "xacro_args", {}) or {}).items()}
+    if not isinstance(xa, dict) or {str(k): str(v) for k, v in xa.items()} != mine:
+        raise BranchFileMismatch(f"{where} was traced with xacro args {_shown(xa)}, the gear shown has {mine}: "
+                                 "give the same --arg values")
+    if b.kind not in ("equilibria", "folds"):
+        raise BranchFileMismatch(f"{where}: unknown kind {_shown(b.kind)}")
+    model = gear
+    if b.x.shape[1] != gear.nx:
+        if paper_cache is not None and paper_cache[0] is not None:
+            model = paper_cache[0]
+        else:
+            from ..model.paper_model import PaperModel
+            try:
+                model = PaperModel(gear.description)
+            except GearError:
+                model = None
+            if paper_cache is not None:
+                paper_cache[0] = model
+        nx = getattr(model, "nx", None)
+        if model is None or b.x.shape[1] != nx:
+            raise BranchFileMismatch(f"{where}: its state has {b.x.shape[1]} values, this gear's "
+                                     f"{gear.nx} (exact model)" + (f" or {nx} (paper model)" if nx else "")
+                                     + ": not a branch of this gear")
+    if list(map(str, b.param_names)) != list(model.param_names):
+        raise BranchFileMismatch(f"{where}: its parameters {_shown(list(b.param_names))} are not this gear's "
+                                 f"{_shown(list(model.param_names))} (same names, same order)")
+    arrays = {"x": b.x, "p": b.p, **{f"observable {k!r}": v for k, v in b.observables.items()}}
+    for what, a in arrays.items():
+        a = np.asarray(a)
+        if a.dtype.kind not in "biuf" or not np.all(np.isfinite(a)):
+            raise BranchFileMismatch(f"{where}: {what} holds a value that is not a finite number")
+    # a fold curve's points are folds of the equilibria: their states solve the equilibrium too
+    with np.errstate(all="ignore"):
+        for k in range(len(b)):
+            p = np.asarray(b.p[k], float)
+            try:
+                m = model.at(p)
+                r = float(np.max(np.abs(m.residual(np.asarray(b.x[k], float), p))))
+            except (GearError, ArithmeticError, ValueError) as exc:
+                raise BranchFileMismatch(f"{where}: point {k} is not a state of this gear "
+                                         f"({' '.join(str(exc).split())})") from None
+            if not r <= RESIDUAL_TOL:
+                raise BranchFileMismatch(f"{where}: point {k} is not an equilibrium of this gear (residual "
+                                         f"{r:.3g} > {RESIDUAL_TOL:g}): another gear's branch, or an edited file")
+            for obs, f in (("theta_ov", m.overcentre_angle), ("theta1", m.retraction_angle)):
+                if obs in b.observables:
+                    want, got = float(f(b.x[k])), float(b.observables[obs][k])
+                    if not abs(want - got) <= ANGLE_TOL:
+                        raise BranchFileMismatch(f"{where}: point {k} records {obs} = {got:.6g} rad where its "
+                                                 f"state gives {want:.6g} rad: an edited file")
+    return model
 
 
 # ----------------------------------------------------------------------------- the data
@@ -313,7 +395,11 @@ def branch_payload(gear, views, poser) -> list[dict]:
             react = np.where(th >= stop - 1e-9, 0.0, np.nan) if stop is not None else np.zeros(n)
         pi = gear.param_index(param) if param in gear.param_names else None
         scale, unit = _unit_of(gear, br, param)
+        # every branch of equilibria runs the same way on the page (slider, play, arrow keys):
+        # theta_ov increasing, from down-locked towards over-centre; its points keep their indices
+        backwards = bool(kind == "equilibria" and n > 1 and th[-1] < th[0])
         d = dict(id=v.id, label=v.label, group=v.group, region=v.region, kind=kind, parameter=param,
+                 reversed=backwards,
                  parameter_scale=scale, parameter_unit=unit, n=n, special=special,
                  jumps=[[float(a), float(b), float(c)] for a, b, c in v.jumps],
                  unlock_force_N=float(P[0, r.unlock_force.index]) if r.unlock_force.present else 0.0,
@@ -346,6 +432,7 @@ body{margin:0;font-family:sans-serif;overflow:hidden}
 #mlg-controls{font:13px sans-serif;display:flex;flex-wrap:wrap;gap:6px;align-items:center;margin-bottom:4px}
 #mlg-controls select{max-width:18em}
 #mlg-slider{flex:1;min-width:8em}
+#mlg-range{min-width:10em}
 #mlg-diagram{width:100%;height:52vh}
 #mlg-loci{width:100%;height:38vh}
 #mlg-overlay{position:absolute;left:10px;top:10px;z-index:10;background:rgba(255,255,255,.88);
@@ -353,6 +440,11 @@ body{margin:0;font-family:sans-serif;overflow:hidden}
  box-shadow:0 1px 4px rgba(0,0,0,.3)}
 #mlg-overlay .title{font-weight:bold;margin-bottom:2px}
 #mlg-label{color:#b00;font-weight:bold}
+.mlg-box{position:relative}
+/* the shown point: an element over the plot, not a plotly trace - a restyle from a hover handler
+   makes plotly re-run the hover (its "rehover"), which called the handler again without end */
+.mlg-cursor{position:absolute;width:12px;height:12px;margin:-8px 0 0 -8px;border-radius:50%;
+ background:rgba(220,0,0,.6);border:2px solid #900;pointer-events:none;display:none;z-index:5}
 #mlg-legend span{display:inline-block;width:14px;height:5px;vertical-align:middle;margin:0 4px 0 10px}
 """
 
@@ -416,13 +508,16 @@ def build_branch_page(gear, views, cycle=None, title: str = "mlg-pin: equilibriu
         "<input type='range' id='mlg-slider' min='0' max='0' value='0' title='point along the branch'>"
         "<button id='mlg-next' title='next point (Right)'>&#9654;</button>"
         "<button id='mlg-play' title='run along the branch (Space)'>play</button>"
+        "<button id='mlg-range' title='the whole traced branches, or the part around the folds'>whole branches</button>"
         + ("<button id='mlg-cycle' title='play the retraction/extension cycle'>cycle</button>" if frames else "")
         + "</div>")
     plotly_js = _plotly_js()
     return ("<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>" + esc(title) + "</title>"
             "<style>" + _CSS + "</style></head><body>"
             "<div id='mlg-view3d'>" + overlay + "<div id='meshcat-pane'></div></div>"
-            "<div id='mlg-side'>" + controls + "<div id='mlg-diagram'></div><div id='mlg-loci'></div></div>\n"
+            "<div id='mlg-side'>" + controls + "<div class='mlg-box'><div id='mlg-diagram'></div><div class='mlg-cursor' id='mlg-cursor-diagram'></div></div>"
+            "<div class='mlg-box'><div id='mlg-loci'></div><div class='mlg-cursor' id='mlg-cursor-loci-x'></div>"
+            "<div class='mlg-cursor' id='mlg-cursor-loci-x2'></div></div></div>\n"
             "<script>" + meshcat_js + "</script>\n"
             "<script>var viewer = new MeshCat.Viewer(document.getElementById('meshcat-pane'));\n"
             + window.commands() + "</script>\n"
@@ -462,7 +557,7 @@ var B = D.branches.map(function(b){
 });
 var byId = {}; B.forEach(function(b, k){ byId[b.meta.id] = k; });
 var W = 7 * D.nodes.length + 8 * D.elements.length;
-var cur = {b: 0, i: 0}, mode = 'branch', timer = null;
+var cur = {b: 0, i: 0}, mode = 'branch', timer = null, shownPoint = null;
 function node(path){ var n = viewer.scene_tree; for (var k = 0; k < path.length; k++){ n = n.children[path[k]]; if (!n) return null; } return n; }
 var nodes = D.nodes.map(function(n){ return node(n.path); });
 var elems = D.elements.map(function(p){ return node(p); });
@@ -481,12 +576,17 @@ function values(b, i){
     v[b.meta.parameter] = {value: b.par[i] * b.meta.parameter_scale, unit: b.meta.parameter_unit};
   return v;
 }
+var WORDS = {LP: 'fold: the gear snaps here', CP: 'cusp: where two folds meet', BP: 'branch point',
+             EP: 'end of the traced branch', UZ: 'event', SC: 'stability changes'};
 function label(b, i){
-  var sp = b.meta.special.filter(function(s){ return s.index === i; }).map(function(s){ return s.label === 'LP' ? 'fold (LP)' : (s.label === 'CP' ? 'cusp (CP)' : s.label); });
+  var sp = b.meta.special.filter(function(s){ return s.index === i; }).map(function(s){ return WORDS[s.label] || s.label; });
   if (b.meta.kind === 'stop') sp.push('resting on the stop');
-  if (!isFinite(b.react[i])) sp.push('past the stop: not allowed');
+  if (!isFinite(b.react[i])) sp.push('beyond the stop: the stop does not let the gear get here');
   return sp.join(', ');
 }
+function plain(region){ return region ? region.replace(/_/g, ' ') : ''; }
+// position of point i along the page's direction (theta_ov increasing); its own inverse
+function pos(b, i){ return b.meta.reversed ? b.meta.n - 1 - i : i; }
 function place(b, i){
   var o = i * W, k, n;
   for (k = 0; k < nodes.length; k++, o += 7){
@@ -511,9 +611,9 @@ function overlay(v, b, i){
   el['stability'].textContent = v.stability + (v.stiffness.value !== null ? ' (K = ' + fix(v.stiffness.value, 1) + ' kN·m/rad)' : '');
   el['tension'].textContent = D.springs.map(function(sp){ return fix(v['tension_' + sp].value, 3); }).join(', ');
   el['stop_reaction'].textContent = fix(v.stop_reaction.value, 1);
-  el['frame'].textContent = (i + 1) + '/' + b.meta.n;
+  el['frame'].textContent = (pos(b, i) + 1) + '/' + b.meta.n;
   el['label'].textContent = label(b, i);
-  el['branch-label'].textContent = b.meta.label + (b.meta.region ? ' [' + b.meta.region + ']' : '');
+  el['branch-label'].textContent = b.meta.label + (b.meta.region ? ' [' + plain(b.meta.region) + ']' : '');
 }
 function stopCycle(){ if (viewer.animator && viewer.animator.playing) viewer.animator.pause(); mode = 'branch'; }
 function show(id, index, keep){
@@ -525,6 +625,7 @@ function show(id, index, keep){
   var v = values(b, i);
   overlay(v, b, i);
   cursor(b, i);
+  shownPoint = {b: k, i: i};
   if (!keep){ cur = {b: k, i: i}; syncControls(); }
   return v;
 }
@@ -533,17 +634,19 @@ var sel = document.getElementById('mlg-branch'), slider = document.getElementByI
 B.forEach(function(b, k){ var o = document.createElement('option'); o.value = k; o.textContent = b.meta.label; sel.appendChild(o); });
 var drawnParam = null;
 function syncControls(){
-  sel.value = cur.b; slider.max = B[cur.b].meta.n - 1; slider.value = cur.i;
+  sel.value = cur.b; slider.max = B[cur.b].meta.n - 1; slider.value = pos(B[cur.b], cur.i);
   if (B[cur.b].meta.kind !== 'folds' && B[cur.b].meta.parameter !== drawnParam) drawDiagram(B[cur.b].meta.parameter);
 }
-sel.addEventListener('change', function(){ stopPlay(); show(+sel.value, 0); });
-slider.addEventListener('input', function(){ stopPlay(); show(cur.b, +slider.value); });
-document.getElementById('mlg-prev').onclick = function(){ stopPlay(); show(cur.b, cur.i - 1); };
-document.getElementById('mlg-next').onclick = function(){ stopPlay(); show(cur.b, cur.i + 1); };
+function stepBy(d){ var b = B[cur.b]; show(cur.b, pos(b, Math.max(0, Math.min(b.meta.n - 1, pos(b, cur.i) + d)))); }
+function toEnd(k, last){ var b = B[k]; show(k, pos(b, last ? b.meta.n - 1 : 0)); }
+sel.addEventListener('change', function(){ stopPlay(); toEnd(+sel.value, false); });
+slider.addEventListener('input', function(){ stopPlay(); show(cur.b, pos(B[cur.b], +slider.value)); });
+document.getElementById('mlg-prev').onclick = function(){ stopPlay(); stepBy(-1); };
+document.getElementById('mlg-next').onclick = function(){ stopPlay(); stepBy(1); };
 function stopPlay(){ if (timer){ clearInterval(timer); timer = null; } }
 function play(){
-  stopPlay(); if (cur.i >= B[cur.b].meta.n - 1) show(cur.b, 0);
-  timer = setInterval(function(){ if (cur.i >= B[cur.b].meta.n - 1){ stopPlay(); return; } show(cur.b, cur.i + 1); }, 1000 / 20);
+  stopPlay(); if (pos(B[cur.b], cur.i) >= B[cur.b].meta.n - 1) toEnd(cur.b, false);
+  timer = setInterval(function(){ if (pos(B[cur.b], cur.i) >= B[cur.b].meta.n - 1){ stopPlay(); return; } stepBy(1); }, 1000 / 20);
 }
 document.getElementById('mlg-play').onclick = function(){ timer ? stopPlay() : play(); };
 var cycleBtn = document.getElementById('mlg-cycle');
@@ -554,19 +657,22 @@ function playCycle(){
 if (cycleBtn) cycleBtn.onclick = playCycle;
 document.addEventListener('keydown', function(e){
   if (e.target && e.target.tagName === 'SELECT') return;
-  if (e.key === 'ArrowRight'){ stopPlay(); show(cur.b, cur.i + (e.shiftKey ? 10 : 1)); e.preventDefault(); }
-  else if (e.key === 'ArrowLeft'){ stopPlay(); show(cur.b, cur.i - (e.shiftKey ? 10 : 1)); e.preventDefault(); }
-  else if (e.key === 'Home'){ stopPlay(); show(cur.b, 0); e.preventDefault(); }
-  else if (e.key === 'End'){ stopPlay(); show(cur.b, B[cur.b].meta.n - 1); e.preventDefault(); }
+  if (e.key === 'ArrowRight'){ stopPlay(); stepBy(e.shiftKey ? 10 : 1); e.preventDefault(); }
+  else if (e.key === 'ArrowLeft'){ stopPlay(); stepBy(e.shiftKey ? -10 : -1); e.preventDefault(); }
+  else if (e.key === 'Home'){ stopPlay(); toEnd(cur.b, false); e.preventDefault(); }
+  else if (e.key === 'End'){ stopPlay(); toEnd(cur.b, true); e.preventDefault(); }
   else if (e.key === ' '){ timer ? stopPlay() : play(); e.preventDefault(); }
 });
 // ---- diagrams (plotly.js)
 var PAL = ['#1f77b4','#ff7f0e','#2ca02c','#d62728','#9467bd','#8c564b','#e377c2','#7f7f7f','#bcbd22','#17becf'];
+var CYCLE_PAL = ['#000000', '#17becf', '#bcbd22'];
 function colourOf(b){
   if (b.meta.group === 'stop') return '#555';
   var Fs = B.filter(function(c){ return c.meta.group === 'case' || c.meta.group === 'branch'; }).map(function(c){ return c.meta.unlock_force_N; })
     .filter(function(v, i, a){ return a.indexOf(v) === i; }).sort(function(x, y){ return x - y; });
-  if (b.meta.group === 'cycle') return '#000';
+  // the cycle's three branches: their own colours, none a case's (the cases take PAL in order)
+  if (b.meta.group === 'cycle'){ var c = B.filter(function(x){ return x.meta.group === 'cycle'; }).indexOf(b);
+    return CYCLE_PAL[c % CYCLE_PAL.length]; }
   var j = Fs.indexOf(b.meta.unlock_force_N); return PAL[(j < 0 ? 0 : j) % PAL.length];
 }
 function diagramMembers(param){ return B.map(function(b, k){ return k; }).filter(function(k){ return B[k].meta.kind !== 'folds' && B[k].meta.parameter === param; }); }
@@ -575,9 +681,9 @@ var diagLayout = null;
 function xOf(b, i){ return b.par[i] * b.meta.parameter_scale; }
 function drawDiagram(param){
   drawnParam = param;
-  var traces = [], shapes = [], ann = [], members = diagramMembers(param), seen = {};
+  var traces = [], shapes = [], ann = [], members = diagramMembers(param), seen = {}, interesting = [];
   members.forEach(function(k){
-    var b = B[k], col = colourOf(b), grp = b.meta.group === 'case' ? 'F_u = ' + (b.meta.unlock_force_N / 1e3) + ' kN' + (b.meta.region ? ' (' + b.meta.region + ')' : '') : b.meta.label;
+    var b = B[k], col = colourOf(b), grp = b.meta.group === 'case' ? 'F_u = ' + (b.meta.unlock_force_N / 1e3) + ' kN' + (b.meta.region ? ' (' + plain(b.meta.region) + ')' : '') : b.meta.label;
     [true, false].forEach(function(stable){
       var x = [], y = [], cd = [], any = false;
       for (var i = 0; i < b.meta.n; i++){
@@ -594,12 +700,16 @@ function drawDiagram(param){
     });
     b.meta.special.forEach(function(sp){
       if (sp.label !== 'LP' && sp.label !== 'CP' && sp.label !== 'BP') return;
-      traces.push({x: [xOf(b, sp.index)], y: [b.th[sp.index] * R2D], customdata: [[k, sp.index]], type: 'scatter', mode: 'markers+text',
+      // no text beside the marker (folds of several branches sit close: the labels stacked up);
+      // the legend's key names the marker once
+      traces.push({x: [xOf(b, sp.index)], y: [b.th[sp.index] * R2D], customdata: [[k, sp.index]], type: 'scatter', mode: 'markers',
         marker: {symbol: sp.label === 'LP' ? 'diamond' : 'star', size: 10, color: col, line: {color: '#000', width: 1}},
-        text: [sp.label === 'LP' ? 'fold' : sp.label], textposition: 'top right', showlegend: false, legendgroup: 'folds',
-        hovertemplate: sp.label + ' of ' + b.meta.label + '<br>%{x:.3f}, %{y:.2f} deg<extra></extra>'});
+        showlegend: false, legendgroup: 'folds',
+        hovertemplate: (WORDS[sp.label] || sp.label) + '<br>' + b.meta.label + '<br>%{x:.3f} ' + b.meta.parameter_unit + ', %{y:.2f} deg<extra></extra>'});
+      interesting.push([xOf(b, sp.index), b.th[sp.index] * R2D]);
     });
     b.meta.jumps.forEach(function(j){
+      interesting.push([j[0] * b.meta.parameter_scale, j[1] * R2D], [j[0] * b.meta.parameter_scale, j[2] * R2D]);
       ann.push({x: j[0] * b.meta.parameter_scale, y: j[2] * R2D, ax: j[0] * b.meta.parameter_scale, ay: j[1] * R2D, xref: 'x', yref: 'y', axref: 'x', ayref: 'y',
         showarrow: true, arrowhead: 2, arrowwidth: 1.5, arrowcolor: col, text: ''});
       shapes.push({type: 'line', x0: j[0] * b.meta.parameter_scale, x1: j[0] * b.meta.parameter_scale, y0: j[1] * R2D, y1: j[2] * R2D, line: {color: col, width: 1, dash: 'dot'}});
@@ -609,19 +719,57 @@ function drawDiagram(param){
     shapes.push({type: 'line', xref: 'paper', x0: 0, x1: 1, y0: D.stop_angle * R2D, y1: D.stop_angle * R2D, line: {color: '#555', width: 1, dash: 'dot'}});
     ann.push({xref: 'paper', x: 0.01, y: D.stop_angle * R2D, text: 'stop', showarrow: false, yshift: -9, font: {size: 11, color: '#555'}, xanchor: 'left'});
   }
-  traces.push({x: [null], y: [null], type: 'scatter', mode: 'markers', marker: {size: 14, color: 'rgba(220,0,0,0.6)', line: {color: '#900', width: 2}},
-    name: 'shown', showlegend: false, hoverinfo: 'skip'});
+  // the key: what solid, dashed and the markers mean
+  [['stable (solid)', 'solid', null], ['unstable (dashed)', 'dash', null], ['fold: the gear snaps', null, 'diamond']].forEach(function(e){
+    traces.push({x: [null], y: [null], type: 'scatter', mode: e[1] ? 'lines' : 'markers', name: e[0], legendgroup: 'key: ' + e[0],
+      line: {color: '#333', width: 2, dash: e[1] || 'solid'}, marker: {symbol: e[2] || 'circle', size: 10, color: '#fff', line: {color: '#000', width: 1}},
+      hoverinfo: 'skip', showlegend: true});
+  });
   var unit = members.length ? B[members[0]].meta.parameter_unit : '';
+  var all = [];
+  members.forEach(function(k){ var b = B[k]; for (var i = 0; i < b.meta.n; i++) all.push([xOf(b, i), b.th[i] * R2D]); });
+  ranges.whole = box(all, null);
+  // the part that matters: the folds and jumps (and zero load), where the branches turn; the
+  // rest of a trace runs on to its bounds (+-60 kN*m) and is one click away ("whole branches")
+  if (interesting.length && param === D.names.M) interesting.push([0, null]);
+  ranges.folds = interesting.length ? box(all, zoomX(interesting, ranges.whole.x)) : ranges.whole;
+  var r = ranges[rangeMode] || ranges.whole;
   diagLayout = {margin: {l: 55, r: 10, t: 28, b: 40}, hovermode: 'closest', hoverdistance: -1, dragmode: 'zoom',
     title: {text: 'equilibria: theta_ov vs ' + param, font: {size: 13}},
-    xaxis: {title: {text: param + ' (' + unit + ')'}, zeroline: true}, yaxis: {title: {text: 'theta_ov (deg)'}},
+    xaxis: {title: {text: param + ' (' + unit + ')'}, zeroline: true, range: r.x}, yaxis: {title: {text: 'theta_ov (deg)'}, range: r.y},
     legend: {font: {size: 10}, orientation: 'v'}, shapes: shapes, annotations: ann, showlegend: true};
-  Plotly.react(diag, traces, diagLayout, {displaylogo: false, responsive: true});
-  diag._mlgCursor = traces.length - 1;
+  Plotly.react(diag, traces, diagLayout, {displaylogo: false, responsive: true, doubleClick: false});
+  placeCursors();
 }
+// axis ranges: [lo, hi] padded so that no point sits on a plot's edge (plotly's autorange of
+// lines pads nothing, and a point on the edge cannot be hovered)
+var ranges = {}, rangeMode = 'folds';
+function pad(lo, hi, f){ var d = hi - lo; if (!(d > 0)) d = Math.max(Math.abs(lo), 1) * 0.1; return [lo - f * d, hi + f * d]; }
+function zoomX(pts, whole){
+  var xs = pts.map(function(p){ return p[0]; }), lo = Math.min.apply(null, xs), hi = Math.max.apply(null, xs);
+  var r = pad(lo, hi, 0.15);
+  return [Math.max(r[0], whole[0]), Math.min(r[1], whole[1])];
+}
+function box(pts, xr){
+  var xs = [], ys = [];
+  pts.forEach(function(p){ if (!xr || (p[0] >= xr[0] && p[0] <= xr[1])){ xs.push(p[0]); ys.push(p[1]); } });
+  if (D.stop_angle !== null) ys.push(D.stop_angle * R2D);
+  if (!xs.length) return {x: null, y: null};
+  return {x: xr || pad(Math.min.apply(null, xs), Math.max.apply(null, xs), 0.04),
+          y: pad(Math.min.apply(null, ys), Math.max.apply(null, ys), 0.05)};
+}
+var rangeBtn = document.getElementById('mlg-range');
+function setRange(m){
+  rangeMode = m; var r = ranges[m] || ranges.whole;
+  if (rangeBtn) rangeBtn.textContent = m === 'folds' ? 'whole branches' : 'zoom to the folds';
+  if (r && r.x) Plotly.relayout(diag, {'xaxis.range': r.x, 'yaxis.range': r.y});
+}
+if (rangeBtn) rangeBtn.onclick = function(){ setRange(rangeMode === 'folds' ? 'whole' : 'folds'); };
+// (plotly's double-click resets the axes: two quick clicks on two points did that; the
+// "whole branches" button and the modebar's home button reset the view instead)
 var lociMembers = B.map(function(b, k){ return k; }).filter(function(k){ return B[k].meta.kind === 'folds'; });
 function drawLoci(){
-  if (!lociMembers.length){ loci.style.display = 'none'; return; }
+  if (!lociMembers.length) return;
   var traces = [];
   lociMembers.forEach(function(k, j){
     var b = B[k], col = PAL[(j + 3) % PAL.length], x1 = [], x2 = [], y = [], cd = [];
@@ -638,30 +786,52 @@ function drawLoci(){
       });
     });
   });
-  ['x', 'x2'].forEach(function(ax){ traces.push({x: [null], y: [null], xaxis: ax, yaxis: 'y', type: 'scatter', mode: 'markers', showlegend: false, hoverinfo: 'skip',
-    marker: {size: 13, color: 'rgba(220,0,0,0.6)', line: {color: '#900', width: 2}}}); });
+  var ext = function(key){ var v = []; traces.forEach(function(t){ if ((t.xaxis || 'x') === key) v = v.concat(t.x.filter(isFinite)); }); return v; };
+  var ys = [].concat.apply([], traces.map(function(t){ return t.y.filter(isFinite); }));
+  var rx = ext('x'), rx2 = ext('x2');
   Plotly.react(loci, traces, {margin: {l: 55, r: 10, t: 28, b: 40}, hovermode: 'closest', hoverdistance: -1,
     title: {text: 'fold loci (F_u against M_act and theta_ov)', font: {size: 13}}, showlegend: true, legend: {font: {size: 10}},
-    xaxis: {domain: [0, 0.47], title: {text: 'M_act (kN·m)'}}, xaxis2: {domain: [0.53, 1], title: {text: 'theta_ov (deg)'}, anchor: 'y'},
-    yaxis: {title: {text: 'F_u (kN)'}}}, {displaylogo: false, responsive: true});
-  loci._mlgCursor = [traces.length - 2, traces.length - 1];
+    xaxis: {domain: [0, 0.47], title: {text: 'M_act (kN·m)'}, range: pad(Math.min.apply(null, rx), Math.max.apply(null, rx), 0.05)},
+    xaxis2: {domain: [0.53, 1], title: {text: 'theta_ov (deg)'}, anchor: 'y', range: pad(Math.min.apply(null, rx2), Math.max.apply(null, rx2), 0.05)},
+    yaxis: {title: {text: 'F_u (kN)'}, range: [Math.min.apply(null, ys) - 0.06 * (Math.max.apply(null, ys) - Math.min.apply(null, ys)),
+                                              Math.max.apply(null, ys) + 0.16 * (Math.max.apply(null, ys) - Math.min.apply(null, ys))]}}, {displaylogo: false, responsive: true, doubleClick: false});
+  placeCursors();
+}
+// ---- the shown point's marker: positioned over the plots, never a redraw (see .mlg-cursor)
+var cursorAt = {diagram: null, x: null, x2: null};
+var cursorEl = {diagram: document.getElementById('mlg-cursor-diagram'), x: document.getElementById('mlg-cursor-loci-x'),
+                x2: document.getElementById('mlg-cursor-loci-x2')};
+function placeOne(div, key, xname, at){
+  var c = cursorEl[key], L = div._fullLayout;
+  if (!c) return;
+  if (!at || !L || !L[xname] || !L.yaxis){ c.style.display = 'none'; return; }
+  var xa = L[xname], ya = L.yaxis, px = xa.l2p(at[0]), py = ya.l2p(at[1]);
+  if (!isFinite(px) || !isFinite(py) || px < 0 || px > xa._length || py < 0 || py > ya._length){ c.style.display = 'none'; return; }
+  c.style.left = (xa._offset + px) + 'px'; c.style.top = (ya._offset + py) + 'px'; c.style.display = 'block';
+}
+function placeCursors(){
+  placeOne(diag, 'diagram', 'xaxis', cursorAt.diagram);
+  placeOne(loci, 'x', 'xaxis', cursorAt.x);
+  placeOne(loci, 'x2', 'xaxis2', cursorAt.x2);
 }
 function cursor(b, i){
-  if (diag._mlgCursor !== undefined && diag.data){
-    var on = b.meta.kind !== 'folds' && b.meta.parameter === drawnParam;
-    Plotly.restyle(diag, {x: [[on ? xOf(b, i) : null]], y: [[on ? b.th[i] * R2D : null]]}, [diag._mlgCursor]);
-  }
-  if (loci._mlgCursor && loci.data){
-    var lo = b.meta.kind === 'folds';
-    Plotly.restyle(loci, {x: [[lo ? b.M[i] / 1e3 : null], [lo ? b.th[i] * R2D : null]], y: [[lo ? b.F[i] / 1e3 : null], [lo ? b.F[i] / 1e3 : null]]}, loci._mlgCursor);
-  }
+  var on = b.meta.kind !== 'folds' && b.meta.parameter === drawnParam, lo = b.meta.kind === 'folds';
+  cursorAt.diagram = on ? [xOf(b, i), b.th[i] * R2D] : null;
+  cursorAt.x = lo ? [b.M[i] / 1e3, b.F[i] / 1e3] : null;
+  cursorAt.x2 = lo ? [b.th[i] * R2D, b.F[i] / 1e3] : null;
+  placeCursors();
 }
 function hook(div){
   div.on('plotly_click', function(ev){ var p = ev.points && ev.points[0]; if (p && p.customdata){ stopPlay(); show(p.customdata[0], p.customdata[1]); } });
-  div.on('plotly_hover', function(ev){ var p = ev.points && ev.points[0]; if (p && p.customdata && !timer && mode === 'branch') show(p.customdata[0], p.customdata[1], true); });
+  // hover shows the point (and pauses the cycle, which the "cycle" button plays again);
+  // leaving it shows the selected point again.  Nothing here redraws a plot.
+  div.on('plotly_hover', function(ev){ var p = ev.points && ev.points[0]; if (p && p.customdata && !timer) show(p.customdata[0], p.customdata[1], true); });
   div.on('plotly_unhover', function(){ if (!timer && mode === 'branch') show(cur.b, cur.i); });
+  div.on('plotly_relayout', placeCursors); div.on('plotly_afterplot', placeCursors);
 }
 var first = B.findIndex(function(b){ return b.meta.kind !== 'folds'; }); if (first < 0) first = 0;
+// no fold loci: the diagram takes the whole side panel (it left half of it empty)
+if (!lociMembers.length){ loci.parentNode.style.display = 'none'; diag.style.height = 'calc(100vh - 76px)'; }
 drawDiagram(B[first].meta.kind === 'folds' ? D.names.M : B[first].meta.parameter);
 drawLoci();
 hook(diag); if (lociMembers.length) hook(loci);
@@ -674,8 +844,9 @@ function showFrame(i){
   el['stability'].textContent = 'n/a (cycle)'; el['tension'].textContent = 'n/a'; el['stop_reaction'].textContent = 'n/a';
   el['frame'].textContent = 'cycle frame ' + (i + 1) + '/' + D.frames.length; el['branch-label'].textContent = 'retraction/extension cycle';
   shownFrame = i;
-  if (drawnParam === D.names.M && diag._mlgCursor !== undefined)
-    Plotly.restyle(diag, {x: [[f.M / 1e3]], y: [[f.theta_ov_rad * R2D]]}, [diag._mlgCursor]);
+  cursorAt.diagram = drawnParam === D.names.M ? [f.M / 1e3, f.theta_ov_rad * R2D] : null;
+  cursorAt.x = cursorAt.x2 = null;
+  placeCursors();
 }
 function tick(){
   if (mode === 'cycle' && viewer.animator){ var i = frameAt(viewer.animator.time || 0); if (i !== shownFrame) showFrame(i); }
@@ -686,12 +857,15 @@ window.mlg = {
     group: b.meta.group, special: b.meta.special.map(function(s){ return {label: s.label, index: s.index}; })}; }); },
   show: function(id, index){ stopPlay(); return show(id, index); },
   current: function(){ return {id: B[cur.b].meta.id, index: cur.i, mode: mode}; },
+  // the point the gear is in now (the hovered one while hovering; null while the cycle plays)
+  shown: function(){ return mode === 'cycle' || !shownPoint ? null : {id: B[shownPoint.b].meta.id, index: shownPoint.i}; },
   playCycle: playCycle, play: play, stop: function(){ stopPlay(); stopCycle(); },
   frames: function(){ return D.frames; }, shownFrame: function(){ return shownFrame; },
   ready: false
 };
-if (D.frames.length){ mode = 'cycle'; cur = {b: first, i: 0}; sel.value = first; slider.max = B[first].meta.n - 1; showFrame(0); }
-else show(first, 0);
+if (D.frames.length){ mode = 'cycle'; cur = {b: first, i: pos(B[first], 0)}; sel.value = first; slider.max = B[first].meta.n - 1;
+  slider.value = 0; showFrame(0); }
+else toEnd(first, false);
 tick();
 window.mlg.ready = true;
 })();
