@@ -570,7 +570,7 @@ _SPREADS = ["3%", "200%", "-1%", "0%", "1e308%", "nan%", "%", "0.5mm", "2 mm", "
             "1e-300mm", "inf", "abc", 0, -3, 1e308, 3, 0.001, True, [], ["1mm"], ["-1mm", "1mm"], ["1mm", "-1mm"],
             ["-0.5", "0.5"], ["-200%", "1%"], {"a": 1}]
 _LAWS = ["normal", "tolerance", "uniform", "gauss", ""]
-_PARAMS = ["k", "l_u", "s_l", "m1", "m5", "l4", "delta_A_y", "side_stay_plane_angle", "F_u", "M_act", "kk", "stop_angle"]
+_SPEC_PARAMS = ["k", "l_u", "s_l", "m1", "m5", "l4", "delta_A_y", "side_stay_plane_angle", "F_u", "M_act", "kk", "stop_angle"]
 
 
 def _toml_value(v) -> str:
@@ -602,8 +602,8 @@ def spec_cases(n: int, seed: int) -> list[str]:
                 outputs = ['[]', '["critical_unlock_force"]', '"locked_band"', '["x"]']
                 lines.append("outputs = " + str(rng.choice(outputs)))
         lines.append("[parameters]")
-        for name in rng.choice(_PARAMS[:8], size=int(rng.integers(1, 4)), replace=False) if plausible else \
-                [str(rng.choice(_PARAMS)) for _ in range(int(rng.integers(0, 4)))]:
+        for name in rng.choice(_SPEC_PARAMS[:8], size=int(rng.integers(1, 4)), replace=False) if plausible else \
+                [str(rng.choice(_SPEC_PARAMS)) for _ in range(int(rng.integers(0, 4)))]:
             if plausible:
                 law = str(rng.choice(_LAWS[:3]))
                 val = str(rng.choice(["1%", "3%", "0.2mm", "0.5mm", "1e-4", "10%", "30%"]))

@@ -420,8 +420,8 @@ def test_mlg_info_lists_the_lock_and_its_parameters():
     assert "joint moment leg_drive on leg_pivot: hinge_moment (= 0 N*m)" in out
     assert "stop knee_stop: overcentre_angle >= stop_knee_angle (= -6 deg)" in out
     section = out.split("\nparameters (")[1]
-    assert section.startswith("5):")
-    rows = dict(re.findall(r"^\s+(\w+)\s+(\S+ \S+)", section.split(":", 1)[1], re.M))
+    assert re.match(r"5[);]", section)              # "parameters (5; --set ... units):"
+    rows = dict(re.findall(r"^\s+(\w+)\s+(\S+ \S+)", section.split("\n\n")[0].split(":", 1)[1], re.M))
     assert rows == {"spring_rate": "2000 N/m", "spring_free_length": "0.15 m", RELEASE: "0 N",
                     MOMENT: "0 N*m", "stop_knee_angle": "-6 deg"}
     assert re.search(r"^\s+stop_knee_angle\s+-6 deg \(-0\.10472 rad\)", out, re.M)

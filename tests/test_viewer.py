@@ -328,8 +328,11 @@ def _children_of_this_process():
     pid = os.getpid()
     kids = set()
     for task in os.listdir(f"/proc/{pid}/task"):
-        with open(f"/proc/{pid}/task/{task}/children") as f:
-            kids |= {int(x) for x in f.read().split()}
+        try:
+            with open(f"/proc/{pid}/task/{task}/children") as f:
+                kids |= {int(x) for x in f.read().split()}
+        except FileNotFoundError:       # a thread that ended after the listing has no children
+            pass
     return kids
 
 

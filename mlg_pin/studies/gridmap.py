@@ -56,6 +56,7 @@ def parse_axis(text: str, model) -> tuple[str, np.ndarray]:
     if name in (roles.unlock_force.name, roles.retraction_moment.name):
         raise GearError(f"--param {name}: the unlock force and the retraction moment are solved for, not mapped")
     minimum = model.description.parameters[name].minimum
+    si = model.description.parameters[name].si_unit
     if minimum is not None and lo < minimum:
         raise GearError(f"--param {text!r}: LOW {lo:g} {si} is below the minimum {minimum:g} {si} the gear file "
                         f"declares for {name}")

@@ -149,7 +149,7 @@ def read_spec_bytes(path) -> bytes:
     """The spec file's bytes, at most MAX_SPEC_BYTES of them: a larger file, a device or a FIFO
     that never ends (``/dev/zero``) is refused without reading it all."""
     if not isinstance(path, (str, bytes, os.PathLike)):
-        raise SpecError(f"a spec is a path to a TOML file, not {type(path).__name__} {path!r}")
+        raise SpecError(f"a spec must be the path of a TOML file, not {type(path).__name__} {path!r}")
     try:
         with open(path, "rb") as f:
             data = f.read(MAX_SPEC_BYTES + 1)
