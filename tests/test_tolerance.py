@@ -47,7 +47,22 @@ s_l = { uniform = "0.3mm" }
 """
 
 
+def _stop(*procs):
+    """End the external scheduler/worker process groups a test started (SIGTERM, then SIGKILL)."""
+    for p in procs:
+        if p is not None:
+            os.killpg(p.pid, signal.SIGTERM)
+    for p in procs:
+        if p is not None:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+
+
 # ----------------------------------------------------------------------------- the spec
+
 @pytest.mark.parametrize("body, says", [
     ("[parameters]\nkk = { normal = 1 }", "no parameter 'kk'"),
     ("[parameters]\nk = { normal = '3mm' }", "not N/m"),
@@ -60,6 +75,8 @@ s_l = { uniform = "0.3mm" }
     ("[parameters\n", "not a TOML file"),
     ("[parameters]\ndelta_A_x = { normal = '1%' }", "percentage of a nominal value of 0"),
 ])
+
+
 def test_a_spec_mistake_is_one_line_naming_the_entry(gear, tmp_path, body, says):
     with pytest.raises(SpecError) as e:
         load_spec(write(tmp_path, body), gear)
@@ -247,16 +264,7 @@ def test_an_external_scheduler_and_worker_give_the_same_study(tmp_path, referenc
         assert a["cluster"]["scheduler"] == addr and a["cluster"]["workers"] == 1
         assert a["gears"] == b["gears"]                 # one worker elsewhere, the LocalCluster's numbers
     finally:
-        for p in (worker, sched):
-            if p is not None:
-                os.killpg(p.pid, signal.SIGTERM)
-        for p in (worker, sched):
-            if p is not None:
-                try:
-                    p.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    os.killpg(p.pid, signal.SIGKILL)
-                    p.wait()
+        _stop(worker, sched)
     assert sched.poll() is not None and worker.poll() is not None
 
 
@@ -364,16 +372,7 @@ def test_a_tls_scheduler_given_its_files_gives_the_same_study(tmp_path, referenc
         assert a["cluster"]["scheduler"] == addr and a["cluster"]["workers"] == 1
         assert a["gears"] == b["gears"]
     finally:
-        for p in (worker, sched):
-            if p is not None:
-                os.killpg(p.pid, signal.SIGTERM)
-        for p in (worker, sched):
-            if p is not None:
-                try:
-                    p.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    os.killpg(p.pid, signal.SIGKILL)
-                    p.wait()
+        _stop(worker, sched)
 
 
 def test_a_server_that_is_not_a_dask_scheduler_is_one_line_within_10_s(tmp_path):
