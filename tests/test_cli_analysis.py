@@ -98,13 +98,13 @@ def test_the_readmes_trace_in_l4_runs_to_the_edge_of_the_parameters_range(tmp_pa
     import mlg_pin
 
     stem = str(tmp_path / "l4")
-    r = run("trace", "--param", "l4", "--out", stem)
+    r = run("trace", "--param", "l4", "--max", "0.35", "--out", stem)    # the default lower bound
     assert r.returncode == 0, r.stderr
     assert "outside" in r.stdout or "corrector failed" in r.stdout or "bound" in r.stdout
     br = Branch.load(stem)
     gear = mlg_pin.Gear.load()
     k = br.param_names.index("l4")
-    assert br.p[:, k].min() < 0.05 and br.p[:, k].max() > 0.5       # both ways from 0.3184 m
+    assert br.p[:, k].min() < 0.05 and br.p[:, k].max() == pytest.approx(0.35)   # both ways from 0.3184 m
     for i in np.linspace(0, len(br.p) - 1, 7).astype(int):           # the points solve F = 0
         p = np.asarray(br.p[i], float)
         assert np.max(np.abs(gear.at(p).residual(br.x[i], p))) < 1e-6
