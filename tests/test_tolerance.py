@@ -122,6 +122,10 @@ def test_sobol_indices_of_a_case_with_a_known_answer(tmp_path):
     assert si["x1"]["S1"] == pytest.approx(0.2, abs=0.03) and si["x2"]["S1"] == pytest.approx(0.8, abs=0.03)
     assert si["x1"]["ST"] == pytest.approx(0.2, abs=0.03) and si["x2"]["ST"] == pytest.approx(0.8, abs=0.03)
     assert abs(si["x3"]["S1"]) < 0.02 and si["x3"]["ST"] < 0.01
+    # the bootstrap confidence intervals are the seed's, seed 0 (the default) included
+    for seed in (0, 2):
+        a, b = (sobol_indices(S, {"y": Y[1024:]}, seed=seed)["y"] for _ in range(2))
+        assert a == b, seed
     # the Monte Carlo rows are a plain sample of the laws
     st = describe(Y[mc])
     assert st["mean_ci"][0] < 0.0 < st["mean_ci"][1] and st["std_ci"][0] < math.sqrt(5) < st["std_ci"][1]

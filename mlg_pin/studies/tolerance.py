@@ -148,6 +148,13 @@ def compare(mc: dict, fo: dict) -> dict:
     return out
 
 
+def _salib_seed(seed: int) -> int:
+    """SALib seeds its bootstrap only ``if seed:``, so seed 0 (the default --seed) would give other
+    confidence intervals on every run; 0 is mapped to a fixed nonzero seed, every other seed is
+    passed as it is (their outputs stay what they were)."""
+    return seed if seed else 2**31 - 1
+
+
 def sobol_indices(spec, Y: np.ndarray, seed: int) -> dict:
     """First-order and total Sobol indices (SALib) of each output from the Saltelli rows ``Y``
     (n (d + 2) x outputs); base samples with a failed row are left out (and counted)."""
@@ -164,7 +171,7 @@ def sobol_indices(spec, Y: np.ndarray, seed: int) -> dict:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             Si = sobol.analyze(problem, blocks[ok].ravel(), calc_second_order=False, conf_level=CONFIDENCE,
-                               seed=seed, print_to_console=False)
+                               seed=_salib_seed(seed), print_to_console=False)
         out[k] = {n: dict(S1=float(Si["S1"][i]), S1_conf=float(Si["S1_conf"][i]), ST=float(Si["ST"][i]),
                           ST_conf=float(Si["ST_conf"][i])) for i, n in enumerate(spec.names)}
         out[k]["base_samples_used"] = int(ok.sum())
