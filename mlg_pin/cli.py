@@ -25,11 +25,11 @@ import math
 import signal
 import sys
 import threading
+from dataclasses import dataclass, field
 
 if __name__ == "__main__":          # python -m mlg_pin.cli: Ctrl-C quiet during the imports below too
     from mlg_pin.entry import quiet_interrupts
     quiet_interrupts()
-from dataclasses import dataclass, field
 
 import continuation
 
