@@ -24,8 +24,10 @@ test-deps: $(BIN)/python
 	  echo "installing Debian chromium for the browser test"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }
 
+# Two workers, one test file each at a time (--dist loadfile keeps a file's shared fixtures in one
+# process): on 2 cores the suite takes about 6.5 min instead of 10.
 test: test-deps
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 # urdf/mlg.urdf is generated from urdf/mlg.urdf.xacro (Table 1's numbers as xacro args);
 # tests/test_xacro_source.py checks that the committed file is a fresh generation.
