@@ -502,6 +502,19 @@ def _load(argv):
     return cli.load_gear(ns)
 
 
+def _accepted(argv, want):
+    """(gear, p) if the API accepts argv's value, which the convention must accept too (want not
+    None); None once the API has refused it and ``mlg`` has said so in one line."""
+    try:
+        gear, p = _load(argv)
+    except GearError:
+        rc, out, err = run_mlg(argv)
+        assert_one_line_error(rc, out, err, argv)
+        return None
+    assert want is not None, f"{argv}: accepted a value the convention refuses"
+    return gear, p
+
+
 @pytest.mark.parametrize("i", range(len(XACRO_CASES)), ids=[f"xacro{i}_{n}" for i, (n, _) in enumerate(XACRO_CASES)])
 def test_fuzz_xacro_arg_values(i):
     name, text = XACRO_CASES[i]
@@ -511,13 +524,10 @@ def test_fuzz_xacro_arg_values(i):
         want = text.strip().lower() if text.strip().lower() in ("true", "false") else None
     else:
         want = _oracle(text, unit, low, high, above)
-    try:
-        gear, p = _load(argv)
-    except GearError:
-        rc, out, err = run_mlg(argv)
-        assert_one_line_error(rc, out, err, argv)
+    loaded = _accepted(argv, want)
+    if loaded is None:
         return
-    assert want is not None, f"{argv}: accepted a value the convention refuses"
+    gear, p = loaded
     if unit == "bool":
         assert gear.description.xacro_args[name] == want, argv      # what xacro got, and provenance
         assert gear.provenance()["xacro_args"][name] == want, argv
@@ -530,13 +540,10 @@ def test_fuzz_set_values(i):
     name, text = SET_CASES[i]
     argv = ["info", "--set", f"{name}={text}"]
     want = _oracle(text, _PARAMS[name])
-    try:
-        gear, p = _load(argv)
-    except GearError:
-        rc, out, err = run_mlg(argv)
-        assert_one_line_error(rc, out, err, argv)
+    loaded = _accepted(argv, want)
+    if loaded is None:
         return
-    assert want is not None, f"{argv}: accepted a value the convention refuses"
+    gear, p = loaded
     assert p[gear.param_index(name)] == pytest.approx(want, rel=1e-12, abs=1e-15), argv
 
 
