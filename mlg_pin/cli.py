@@ -34,7 +34,7 @@ if __name__ == "__main__":          # python -m mlg_pin.cli: Ctrl-C quiet during
 import continuation
 
 from . import units
-from .errors import GearError, ParameterError
+from .errors import GearError, MlgError, ParameterError
 
 PROG = "mlg"
 
@@ -84,7 +84,7 @@ class _OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{PROG}: error: {message} ({hint})\n")
 
 
-class CliError(Exception):
+class CliError(MlgError):
     """A problem with the command line itself, reported as one line."""
 
 
@@ -486,10 +486,9 @@ def main(argv=None) -> int:
 def _main(argv) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from .viewer.live import ViewerError
     try:
         rc = args._command.func(args)
-    except (GearError, continuation.ContinuationError, ValueError, CliError, ViewerError) as exc:
+    except (MlgError, continuation.ContinuationError, ValueError) as exc:
         msg = " ".join(str(exc).split()) or type(exc).__name__
         print(f"{PROG}: error: {msg}", file=sys.stderr)
         return 2

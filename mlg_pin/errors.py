@@ -1,15 +1,21 @@
 """Errors that reach the user as one clear line.
 
-One hierarchy: every error mlg-pin raises on purpose is a ``GearError``; the ``mlg`` command
-catches it (and continuation's ``ContinuationError``) in one place and prints one line.  A failed
+One hierarchy: every error mlg-pin raises on purpose is an ``MlgError``; the ``mlg`` command
+catches it (and continuation's ``ContinuationError``, the other package's base) in one place and
+prints one line with exit code 2.  It is not a ``ValueError``: a ``ValueError`` (or any other
+exception) that escapes is a bug, and the command line shows its traceback and exits 1.  A failed
 solve inside mlg-pin is a ``ConvergenceError``, which is also continuation's, so a caller can catch
 either package's convergence failures with one ``except continuation.ConvergenceError``.
 """
 import continuation
 
 
-class GearError(ValueError):
-    """Base class: a problem with the gear, its file or its inputs, stated in one line."""
+class MlgError(Exception):
+    """Base class of every error mlg-pin raises on purpose: a user's mistake, stated in one line."""
+
+
+class GearError(MlgError):
+    """A problem with the gear, its file or its inputs, stated in one line."""
 
 
 class GearFileError(GearError):
@@ -54,3 +60,9 @@ class PlanarityError(GearFileError):
     """A planar loop (``mlg:redundant_axis_of``) whose geometry is no longer planar: the closure
     component its equations drop exceeds the tolerance at a returned solution.  Not an
     ``AssemblyError``: a search that skips states that do not assemble must not skip this."""
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception's message as one line (its whitespace folded), or its class name if it has
+    none: how every error and every recorded failure is shown to the user."""
+    return " ".join(str(exc).split()) or type(exc).__name__

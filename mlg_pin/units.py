@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 import re
 
+from .errors import MlgError
+
 #: unit -> (factor to SI, the SI unit it belongs to)
 UNITS = {
     "m": (1.0, "m"), "mm": (1e-3, "m"),
@@ -42,7 +44,7 @@ DEG = math.pi / 180.0
 _NUMBER = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*((?:[A-Za-z]\S*)?)\s*$", re.ASCII)
 
 
-class UnitError(ValueError):
+class UnitError(MlgError):
     """A value or a unit that cannot be read; the message names it."""
 
 
@@ -156,3 +158,27 @@ def echo_values(gear, overrides: dict[str, float], xacro_given: bool) -> str:
     if line:
         lines.append("xacro args: " + line)
     return "\n".join(lines)
+
+
+# The one convention of the JSON outputs (summary.json, optimization.json, tolerance.json,
+# map.json): a number's key ends with its unit, angles are in degrees, every other quantity is SI.
+# Degrees because an engineer reads the file; SI elsewhere so that no factor is ever guessed.
+
+def key_suffix(si: str) -> str:
+    """The key suffix of a quantity of SI unit ``si`` in the JSON outputs: 'N/m' -> 'N_per_m',
+    'N*m' -> 'Nm', 'rad' -> 'deg' (angles are written in degrees), '1' or '' -> ''."""
+    if si == "rad":
+        return "deg"
+    return {"N*m": "Nm", "1": "", "": ""}.get(si, si.replace("/", "_per_").replace("*", ""))
+
+
+def json_key(name: str, si: str) -> str:
+    """``name`` with its unit, as a JSON key: ``json_key('k', 'N/m') == 'k_N_per_m'``,
+    ``json_key('stop_angle', 'rad') == 'stop_angle_deg'``, ``json_key('n', '1') == 'n'``."""
+    suffix = key_suffix(si)
+    return f"{name}_{suffix}" if suffix else name
+
+
+def json_number(value: float, si: str) -> float:
+    """An SI value as the JSON outputs write it: radians as degrees, everything else unchanged."""
+    return math.degrees(value) if si == "rad" else value

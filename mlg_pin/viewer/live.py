@@ -13,9 +13,10 @@ import numpy as np
 
 from .frames import ViewerFrame
 from .scene import _frame_text, _PlaneGeometry, _Scene, _text_line
+from ..errors import MlgError
 
 
-class ViewerError(RuntimeError):
+class ViewerError(MlgError):
     """The viewer could not be started (e.g. meshcat's server did not come up)."""
 
 
