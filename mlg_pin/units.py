@@ -148,13 +148,14 @@ def branch_units(model, branch) -> dict[str, str]:
 def echo_values(gear, overrides: dict[str, float], xacro_given: bool) -> str:
     """What each --set / --arg value was read as, in the unit a bare number means there
     (``set: side_stay_plane_angle = 1 deg``; ``xacro args: l4 = 0.3284 m``), for the commands
-    that echo it (``mlg check``); '' if none was given."""
-    from .model.xacro_source import echo_args
+    that echo it (``mlg check``); '' if none was given.  The xacro args' declared units are the
+    gear description's to read (``GearDescription.xacro_args_text``): this table sits below the
+    model and imports none of it."""
     lines = []
     parts = [f"{n} = {show_in_unit(v, gear.description.parameters[n].unit)}" for n, v in overrides.items()]
     if parts:
         lines.append("set: " + ", ".join(parts))
-    line = echo_args(gear.description) if xacro_given else ""
+    line = gear.description.xacro_args_text() if xacro_given else ""
     if line:
         lines.append("xacro args: " + line)
     return "\n".join(lines)

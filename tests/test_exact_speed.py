@@ -26,7 +26,7 @@ from test_exact_speed_reference import Gear as ReferenceGear
 
 from mlg_pin import AssemblyError, Gear, bundled_urdf
 from mlg_pin.model.description import load_description, parse_description
-from mlg_pin.model.points import _hessian
+from mlg_pin.model.points import kinematic_hessian
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 DEG = math.pi / 180
@@ -197,7 +197,7 @@ def test_batched_points_are_pinocchios_frame_jacobians_and_hessians(gears):
             assert np.abs(P1[k, :3] - (d.oMi[j] * M).translation).max() < 1e-14
             assert P1[k, 3] == 1.0
             assert np.abs(Jp[k] - pin.getFrameJacobian(m, d, j, M, LWA)[:3]).max() < 1e-14
-            H = _hessian(pin.getFrameKinematicHessian(m, d, j, M, LWA))[:3]
+            H = kinematic_hessian(pin.getFrameKinematicHessian(m, d, j, M, LWA))[:3]
             closed = np.zeros_like(H)
             for a in range(gear.nq):
                 for b in range(gear.nq):

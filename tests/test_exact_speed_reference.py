@@ -18,7 +18,7 @@ import pinocchio as pin
 
 from mlg_pin.errors import AssemblyError
 from mlg_pin.model import exact
-from mlg_pin.model.points import BodyPoint, Closure, _TwoPoint  # noqa: F401  (the annotations below)
+from mlg_pin.model.points import BodyPoint, Closure, ElementEnds  # noqa: F401  (the annotations below)
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _I3 = np.eye(3)

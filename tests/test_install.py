@@ -111,7 +111,7 @@ def test_bundled_gears_live_in_the_package_once():
         assert os.path.isfile(os.path.join(DATA, inc)), f"the xacro includes {inc}, not in mlg_pin/data/"
     assert mlg_pin.bundled_urdf() == bundled_file("mlg.urdf")
     assert is_bundled(os.path.join(ROOT, "urdf", "mlg.urdf")) and not is_bundled(bundled_file("mlg.urdf.xacro"))
-    with pytest.raises(ValueError, match="ships"):
+    with pytest.raises(mlg_pin.GearFileError, match="ships"):
         bundled_file("nope.urdf")
 
 

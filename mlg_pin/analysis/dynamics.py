@@ -69,7 +69,7 @@ from scipy.optimize import brentq
 
 from ..errors import AssemblyError, GearError, InputError
 from ..model import checks, statics
-from ..model.points import _cross
+from ..model.frames import cross
 from ..units import DEG
 from .branches import closing_range
 
@@ -228,8 +228,8 @@ class GearDynamics:
         Mj = d.oMi[spec.joint]
         vj, aj = d.v[spec.joint], d.a[spec.joint]       # spatial, local joint frame
         r = spec.body.translation
-        v_lin = vj.linear + _cross(vj.angular, r)
-        a_lin = aj.linear + _cross(aj.angular, r) + _cross(vj.angular, v_lin)
+        v_lin = vj.linear + cross(vj.angular, r)
+        a_lin = aj.linear + cross(aj.angular, r) + cross(vj.angular, v_lin)
         return Mj.rotation @ a_lin
 
     def terms(self, theta: float, theta_dot: float, p: np.ndarray) -> dict:

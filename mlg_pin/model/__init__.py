@@ -6,8 +6,9 @@ transcription, and ``paper_fast``: the same equations with hand-written derivati
 models behind one protocol (``protocol.Model``); ``statics`` holds the algorithms written once for
 any model; ``reactions`` the joint forces of an equilibrium.
 """
+from .bundled import BUNDLED_FILES, bundled_file, bundled_urdf, is_bundled
 from .description import GearDescription, load_description, parse_description
-from .exact import BUNDLED_FILES, BodyPoint, Closure, Gear, bundled_file, bundled_urdf, is_bundled
+from .exact import BodyPoint, Closure, Gear
 from .paper_model import PaperModel
 from .protocol import Model, ParameterRoles, Role
 from .statics import (Equilibrium, StopState, equilibria, holding_moment, reduced_stiffness, solve_equilibrium,

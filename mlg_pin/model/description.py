@@ -41,6 +41,10 @@ import numpy as np
 
 from ..errors import GearFileError
 from ..units import UNITS, WRITTEN
+from . import geometry
+from .bundled import is_bundled
+from .frames import rpy_matrix
+from .xacro_source import bundled_xacro, echo_args, expand, is_xacro, normalize_args
 
 NS = "urn:mlg-pin"
 _Q = "{%s}" % NS
@@ -204,6 +208,11 @@ class GearDescription:
     def parameter_values(self) -> dict[str, float]:
         return {n: p.value for n, p in self.parameters.items()}
 
+    def xacro_args_text(self) -> str:
+        """The xacro args the gear was built with, each in its declared unit (``l4 = 0.3284 m,
+        H_on_OB = false``), for the command line's echo; '' if none."""
+        return echo_args(self)
+
     # --- zero-pose geometry, for reports and for the paper's formulation -------------------
     def link_placement_zero(self, link: str) -> tuple[np.ndarray, np.ndarray]:
         """(R, p) of a link frame in the world with every joint at 0."""
@@ -214,7 +223,7 @@ class GearDescription:
             link = j.parent
         R, p = np.eye(3), np.zeros(3)
         for j in reversed(chain):
-            Rj = _rpy_matrix(j.rpy)
+            Rj = rpy_matrix(j.rpy)
             p = p + R @ j.xyz
             R = R @ Rj
         return R, p
@@ -222,16 +231,6 @@ class GearDescription:
     def point_zero(self, link: str, local: np.ndarray) -> np.ndarray:
         R, p = self.link_placement_zero(link)
         return p + R @ np.asarray(local, float)
-
-
-def _rpy_matrix(rpy) -> np.ndarray:
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
 
 
 def _vec(text: str | None, n: int, what: str, default: str | None = None) -> np.ndarray:
@@ -362,8 +361,6 @@ def _req(e: ET.Element, attr: str, what: str) -> str:
 def load_description(path: str | os.PathLike, xacro_args: dict[str, str] | None = None) -> GearDescription:
     """Parse ``path`` (a gear URDF, or its ``.xacro`` source expanded with ``xacro_args``) with its
     extension elements; raise GearFileError on any problem."""
-    from .xacro_source import bundled_xacro, expand, is_xacro, normalize_args
-
     if not isinstance(path, (str, os.PathLike)):
         raise GearFileError(f"a gear file must be a path (str or os.PathLike; None for the bundled gear), "
                             f"not {type(path).__name__} {str(path)[:40]!r}")
@@ -375,7 +372,7 @@ def load_description(path: str | os.PathLike, xacro_args: dict[str, str] | None 
                             f"not a {type(xacro_args).__name__}")
     if xacro_args and not is_xacro(path):
         # the bundled URDF is generated from the bundled xacro: its args apply to that source
-        if _same_file(path, _bundled_urdf()) and os.path.exists(bundled_xacro()):
+        if is_bundled(path) and os.path.exists(bundled_xacro()):
             path = bundled_xacro()
         else:
             raise GearFileError(
@@ -401,18 +398,6 @@ def load_description(path: str | os.PathLike, xacro_args: dict[str, str] | None 
     desc = parse_description(xml, path)
     desc.source_path, desc.xacro_args, desc.sha256 = path, args, hashlib.sha256(raw).hexdigest()
     return desc
-
-
-def _bundled_urdf() -> str:
-    from .exact import bundled_urdf
-    return bundled_urdf()
-
-
-def _same_file(a: str, b: str) -> bool:
-    try:
-        return os.path.samefile(a, b)
-    except OSError:
-        return False
 
 
 def parse_description(xml: str, path: str = "<string>") -> GearDescription:
@@ -652,7 +637,6 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
         paper_euler = _vec(pf.get("euler"), 3, f"{path}: <mlg:paper_frame> euler") * UNITS[unit][0]
 
     roles = _roles(path, springs, actuators, joint_moments, stops, uplock)
-    from . import geometry
     edits = geometry.parse(root, path, lambda e, a, w: ref(e, a, w, geometric=True), joints, links, loops)
     geo_names = tuple(n for n in parameters if any(n in ed.parameters for ed in edits))
     for n in geo_names:

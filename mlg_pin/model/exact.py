@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import math
 import os
-from importlib import resources
 
 import numpy as np
 import pinocchio as pin
@@ -52,41 +51,16 @@ from scipy.linalg.lapack import dgesv as _dgesv
 
 from ..errors import AssemblyError, GearFileError, InputError, PlanarityError
 from . import checks
+# the bundled files' lookup is ``bundled``'s; importable from here as before (mlg_pin.model.exact)
+from .bundled import BUNDLED_FILES, bundled_file, bundled_urdf, is_bundled  # noqa: F401
 from .description import GearDescription, TwoPointElement, load_description
-from .points import (_POINT_VELOCITY, _SKEW, PLANAR_GAP_TOL, BatchedPoints, BodyPoint, Closure, _cross, _hessian,
-                     _skew, _TwoPoint)
+from .frames import cross
+from .points import (CROSS_MATRIX, PLANAR_GAP_TOL, POINT_VELOCITY, BatchedPoints, BodyPoint, Closure, ElementEnds,
+                     cross_matrix, kinematic_hessian)
 from .protocol import NamedParameters
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _I3 = np.eye(3)
-
-
-#: the gears shipped inside the package (mlg_pin/data/; ``urdf/`` of a clone is a symlink to it)
-BUNDLED_FILES = ("mlg.urdf", "mlg.urdf.xacro", "planar_overcentre.urdf")
-
-
-def bundled_file(name: str = "mlg.urdf") -> str:
-    """Path of one of the gears shipped with the package (``BUNDLED_FILES``), from any folder.
-
-    Found through ``importlib.resources``, so it is the same file for a wheel, an sdist and an
-    editable install: the package's own ``data/`` folder, never a path relative to the caller."""
-    if name not in BUNDLED_FILES:
-        raise ValueError(f"no bundled file {name!r} (the package ships {', '.join(BUNDLED_FILES)})")
-    return os.fspath(resources.files("mlg_pin") / "data" / name)
-
-
-def bundled_urdf() -> str:
-    """Path of the bundled gear, ``mlg_pin/data/mlg.urdf`` (``urdf/mlg.urdf`` of a clone)."""
-    return bundled_file("mlg.urdf")
-
-
-def is_bundled(path: str | os.PathLike, name: str = "mlg.urdf") -> bool:
-    """Whether ``path`` is the bundled file ``name``, by whatever route (``urdf/mlg.urdf`` of a
-    clone is a symlink to the package's copy)."""
-    try:
-        return os.path.samefile(path, bundled_file(name))
-    except (OSError, TypeError, ValueError):
-        return False
 
 
 class Gear(NamedParameters, BatchedPoints):
@@ -147,9 +121,9 @@ class Gear(NamedParameters, BatchedPoints):
 
         self._init_parameters()
 
-        def two_point(e: TwoPointElement) -> _TwoPoint:
+        def two_point(e: TwoPointElement) -> ElementEnds:
             ends = tuple(link_spec(a.link) for a in e.ends)
-            return _TwoPoint(e, ends, 1.0 if e.action == "push" else -1.0)
+            return ElementEnds(e, ends, 1.0 if e.action == "push" else -1.0)
 
         self._springs = [two_point(e) for e in desc.springs]
         self._actuators = [two_point(e) for e in desc.actuators]
@@ -295,7 +269,7 @@ class Gear(NamedParameters, BatchedPoints):
         return pin.getFrameJacobian(self.model, self.data, s.joint, self._placement(s, r), LWA)[:3]
 
     def _hess(self, s: BodyPoint, r=None) -> np.ndarray:
-        return _hessian(pin.getFrameKinematicHessian(self.model, self.data, s.joint, self._placement(s, r), LWA))[:3]
+        return kinematic_hessian(pin.getFrameKinematicHessian(self.model, self.data, s.joint, self._placement(s, r), LWA))[:3]
 
     def _points_jacobian(self, P1: np.ndarray) -> np.ndarray:
         """Position Jacobians (n, 3, nq) of the first n evaluation points, at P1 (n, 4: their
@@ -304,7 +278,7 @@ class Gear(NamedParameters, BatchedPoints):
         # column (v_i at the world origin): one 2-D product for all points, then zero where
         # q_i does not move the point
         n = len(P1)
-        return (((P1 @ _POINT_VELOCITY).reshape(3 * n, 6) @ self.data.J)
+        return (((P1 @ POINT_VELOCITY).reshape(3 * n, 6) @ self.data.J)
                 * self._pt_support_rows[: 3 * n]).reshape(n, 3, -1)
 
     def _overcentre_from_points(self, q: np.ndarray) -> float:
@@ -314,7 +288,7 @@ class Gear(NamedParameters, BatchedPoints):
         H = self._pos(self._upper_far)
         axis = self.data.oMi[self._knee_jid].rotation @ self.description.joints[self.description.overcentre.knee].axis
         v5, v4 = E - H, P - E
-        return math.atan2(float(np.dot(_cross(v5, v4), axis)), float(np.dot(v5, v4)))
+        return math.atan2(float(np.dot(cross(v5, v4), axis)), float(np.dot(v5, v4)))
 
     def overcentre_angle(self, x: np.ndarray) -> float:
         """theta_ov (rad) of a state or configuration; positive above over-centre."""
@@ -460,7 +434,7 @@ class Gear(NamedParameters, BatchedPoints):
                     Jc[rows] = WbT @ (Jd[i] + Jd[v])
 
     # ------------------------------------------------------------------ force elements
-    def _element_geometry(self, tp: _TwoPoint, vals, need_hess: bool = False):
+    def _element_geometry(self, tp: ElementEnds, vals, need_hess: bool = False):
         """One element's geometry from per-point Pinocchio calls, for reports (``reactions``):
         end offsets ra, rb (link frames), world ends pa, pb, d = pa - pb, length l, unit u, and
         with the joint Jacobians current Jd, Jl = dl/dq (and Hl = d2l/dq2 if ``need_hess``,
@@ -619,13 +593,13 @@ class Gear(NamedParameters, BatchedPoints):
             mu = lam[rows] @ Y[b].reshape(2, 3)
             pw[i] = -mu
             pw[npair + r] = D[i]
-            Jmu = -((mu @ _SKEW).reshape(3, 3) @ WE) * Sb
+            Jmu = -((mu @ CROSS_MATRIX).reshape(3, 3) @ WE) * Sb
             Jh.append(Jmu[None])
             A += [-Jmu, -Jd[i]]
             B += [Jd[i], Jmu]
         w = self._w_map @ pw
         A.append(-(WE * self._hess_support3).reshape(-1, nqe))
-        B.append((_skew(w) @ (np.concatenate(Jh) if len(Jh) > 1 else JpE)).reshape(-1, nqe))
+        B.append((cross_matrix(w) @ (np.concatenate(Jh) if len(Jh) > 1 else JpE)).reshape(-1, nqe))
         G = np.concatenate(A).T @ np.concatenate(B)
         Jx = np.zeros((self.nx, self.nx))
         # the point terms are in G's upper triangle (a <= b); the other terms are symmetric

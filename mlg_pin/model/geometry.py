@@ -41,6 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import GearFileError
+from ..units import UNITS
+from .frames import rpy_matrix
 
 NS = "urn:mlg-pin"
 _Q = "{%s}" % NS
@@ -85,11 +87,6 @@ def _aim(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if s < 1e-15:
         return np.eye(3)
     return _rot(k / s, math.atan2(s, c))
-
-
-def _rpy_matrix(rpy) -> np.ndarray:
-    from .description import _rpy_matrix as m
-    return m(rpy)
 
 
 def _matrix_rpy(R: np.ndarray) -> np.ndarray:
@@ -219,7 +216,7 @@ class _Working:
         R, p = np.eye(3), np.zeros(3)
         for jn in reversed(chain):
             p = p + R @ self.joint_xyz[jn]
-            R = R @ _rpy_matrix(self.joint_rpy[jn])
+            R = R @ rpy_matrix(self.joint_rpy[jn])
         return R, p
 
     def vector_to(self, link: str, to: str) -> np.ndarray:
@@ -238,7 +235,7 @@ class _Working:
 
 def _axis_in_parent(w: _Working, joint: str) -> np.ndarray:
     j = w.desc.joints[joint]
-    return _rpy_matrix(w.joint_rpy[joint]) @ j.axis
+    return rpy_matrix(w.joint_rpy[joint]) @ j.axis
 
 
 def check(desc, edits: tuple[Edit, ...]) -> None:
@@ -342,7 +339,7 @@ def apply(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> str:
                                             f"no axis through both")
                     b = r / nr if a @ r >= 0 else -r / nr
                     R0 = _aim(a, b)
-                    w.joint_rpy[ed.joint] = _matrix_rpy(R0 @ _rpy_matrix(w.joint_rpy[ed.joint]))
+                    w.joint_rpy[ed.joint] = _matrix_rpy(R0 @ rpy_matrix(w.joint_rpy[ed.joint]))
                 w.joint_xyz[ed.joint] = t_new
             else:
                 w.loop_xyz[(ed.loop, ed.link)] = w.loop_xyz[(ed.loop, ed.link)] + delta
@@ -373,7 +370,6 @@ def apply(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> str:
 
 
 def _write(desc, w: _Working, values: dict[str, float]) -> str:
-    from ..units import UNITS
     ET.register_namespace("mlg", NS)
     root = ET.fromstring(desc.xml)
     for je in root.findall("joint"):

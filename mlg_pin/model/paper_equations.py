@@ -13,22 +13,26 @@ import math
 
 import numpy as np
 
+from .frames import cross
+
 GEOMETRY_NAMES = ("X1", "Y1", "Z1", "theta1", "x2", "y2", "z2", "theta2", "x3", "y3", "z3", "theta3",
                   "x4", "y4", "z4", "theta4", "x5", "y5", "z5", "theta5")
 FORCE_NAMES = ("F2RA_x", "F24_y", "F24_z", "F23_y", "F23_z", "F31_x", "F31_y", "F31_z",
                "F45_y", "F45_z", "F51_x", "F51_y", "F51_z")
-_NG, _NF = len(GEOMETRY_NAMES), len(FORCE_NAMES)
-_TH = {1: 3, 2: 7, 3: 11, 4: 15, 5: 19}          # index of theta_i in x
-_CG = {i: slice(4 * (i - 1), 4 * (i - 1) + 3) for i in range(1, 6)}
-_CS_H = 1e-30                                    # complex-step size (no cancellation error)
+#: the state's sizes: the 20 coordinates of eq. 5 (x[:N_GEOMETRY]), then the 13 internal forces
+N_GEOMETRY, N_FORCE = len(GEOMETRY_NAMES), len(FORCE_NAMES)
+#: index in x of each body's angle theta_i (i = 1..5: the strut, then the four links)
+THETA_INDEX = {1: 3, 2: 7, 3: 11, 4: 15, 5: 19}
 
 
-def _e(th):
+def in_plane_direction(th):
+    """e(theta): the unit vector at angle ``th`` in a link's (local y, z) plane, the paper's
+    (cos theta, sin theta) along which a link of that angle lies."""
     return np.array([np.cos(th), np.sin(th)])
 
 
-def _eperp(th):
-    # e rotated by +90 deg about the local x axis
+def in_plane_normal(th):
+    """e(theta) turned by +90 deg about the local x axis: (-sin theta, cos theta)."""
     return np.array([-np.sin(th), np.cos(th)])
 
 
@@ -40,10 +44,6 @@ def _mv(M, v):
 
 def _mm(M, N):
     return np.einsum("ik...,kj...->ij...", M, N)
-
-
-def _cross3(a, b):
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _dot(a, b):
@@ -87,9 +87,9 @@ class PaperEquations:
         normalised dot product, without arccos' loss of precision near 1 (eta ~ 1e-4 rad here).
         Not smooth at theta1 = 0, where eta has a |theta1| corner: that is the paper's formulation."""
         B, _ = self.strut_points(theta1)
-        n0 = _cross3(self.A, self.B0)
-        n = _cross3(self.A, B)
-        c = _cross3(n0, n)
+        n0 = cross(self.A, self.B0)
+        n = cross(self.A, B)
+        c = cross(n0, n)
         return np.arctan(np.sqrt(_dot(c, c)) / _dot(n0, n))
 
     def frame(self, theta1):
@@ -119,7 +119,7 @@ class PaperEquations:
         y5, z5, t5 = g[17], g[18], g[19]
         l2, l3, l4, l5, l24, b24 = self.l2, self.l3, self.l4, self.l5, self.l24, self.beta24
         c2, c3, c4, c5 = (np.array([y2, z2]), np.array([y3, z3]), np.array([y4, z4]), np.array([y5, z5]))
-        e2, e3, e4, e5 = _e(t2), _e(t3), _e(t4), _e(t5)
+        e2, e3, e4, e5 = (in_plane_direction(t) for t in (t2, t3, t4, t5))
         r = [
             X1 + self.C,                                   # row 1
             Y1 - self.l1 * np.sin(th1),                    # row 2
@@ -132,7 +132,7 @@ class PaperEquations:
             g[12],                                         # row 12: x4 = 0
             # rows 13-14: P.  OCR typos: row 13 starts with "x4" (it is y4) and both rows write
             # l24/2; the appendix C1, C2 use l24, the only reading that assembles (MODEL-NOTES).
-            *(c4 + l4 / 2 * e4 - (c2 + l24 * _e(b24 + t2))),
+            *(c4 + l4 / 2 * e4 - (c2 + l24 * in_plane_direction(b24 + t2))),
             g[16],                                         # row 15: x5 = 0
             *(c5 + l5 / 2 * e5 - (c4 - l4 / 2 * e4)),      # rows 16-17: lock knee E
             # rows 18-19: link 5 ends at H.  OCR typo: row 19 reads "z3" (it is z5).
@@ -150,8 +150,8 @@ class PaperEquations:
                 dist = dref.resolve(vals)
                 a, b = ab0[0] + dist * dab[0], ab0[1] + dist * dab[1]
                 c = np.array([g[4 * (i - 1) + 1], g[4 * (i - 1) + 2]])
-                th = g[_TH[i]]
-                pts.append((i, c + a * _e(th) + b * _eperp(th)))
+                th = g[THETA_INDEX[i]]
+                pts.append((i, c + a * in_plane_direction(th) + b * in_plane_normal(th)))
             (i1, p1), (i2, p2) = pts
             d = p2 - p1
             L = np.sqrt(_dot(d, d))
@@ -169,7 +169,7 @@ class PaperEquations:
 
     def force_residual(self, x, p):
         """The 14 balances of eq. 14, A F - B = 0, in the order of the appendix rows."""
-        g, f = x[:_NG], x[_NG:]
+        g, f = x[:N_GEOMETRY], x[N_GEOMETRY:]
         vals = self._values(p)
         th1 = g[3]
         _, Bl, _, T = self.local_points(th1)
@@ -178,17 +178,17 @@ class PaperEquations:
         m = self.masses
         l2, l3, l4, l5 = self.l2, self.l3, self.l4, self.l5
         c = {i: np.array([g[4 * (i - 1) + 1], g[4 * (i - 1) + 2]]) for i in range(2, 6)}
-        t = {i: g[_TH[i]] for i in range(2, 6)}
+        t = {i: g[THETA_INDEX[i]] for i in range(2, 6)}
         F2RAx, F24, F23 = f[0], f[1:3], f[3:5]
         F31x, F31 = f[5], f[6:8]
         F45 = f[8:10]
         F51x, F51 = f[10], f[11:13]
-        A = c[2] - l2 / 2 * _e(t[2])
-        K = c[2] + l2 / 2 * _e(t[2])
-        P = c[2] + self.l24 * _e(self.beta24 + t[2])
-        E = c[4] - l4 / 2 * _e(t[4])
-        B = c[3] + l3 / 2 * _e(t[3])
-        H = c[5] - l5 / 2 * _e(t[5])
+        A = c[2] - l2 / 2 * in_plane_direction(t[2])
+        K = c[2] + l2 / 2 * in_plane_direction(t[2])
+        P = c[2] + self.l24 * in_plane_direction(self.beta24 + t[2])
+        E = c[4] - l4 / 2 * in_plane_direction(t[4])
+        B = c[3] + l3 / 2 * in_plane_direction(t[3])
+        H = c[5] - l5 / 2 * in_plane_direction(t[5])
         # external in-plane loads per link: gravity at the CG, elements at their ends
         Fext = {i: m[i] * gyz for i in range(2, 6)}
         pivot = {2: A, 3: K, 4: P, 5: E}            # moment centres of the appendix rows

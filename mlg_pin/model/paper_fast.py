@@ -12,7 +12,8 @@ from array import array
 
 import numpy as np
 
-from .paper_equations import _NG, _cross3
+from .frames import cross
+from .paper_equations import N_GEOMETRY
 
 
 class PaperFastEvaluation:
@@ -38,7 +39,7 @@ class PaperFastEvaluation:
             return tuple(float(a) for a in v)
 
         self._fA, self._fB0, self._fH0 = tup(self.A), tup(self.B0), tup(self.H0)
-        self._fn0 = tup(_cross3(self.A, self.B0))             # eq. 3's normal of OAB at theta1 = 0
+        self._fn0 = tup(cross(self.A, self.B0))             # eq. 3's normal of OAB at theta1 = 0
         self._fTp = tuple(tup(row) for row in self.T_prime)
         self._fgrav = tup(self.gravity)
         # row 1 of T_g-l is that of T' (eq. 2 turns about the local y axis): A and gravity's local y
@@ -158,7 +159,7 @@ class PaperFastEvaluation:
         """F(x; p) (list of 33 floats) and, with ``jac``, (dF/dx, dF/dp) as arrays: the expressions of
         ``geometric_residual`` and ``force_residual`` on Python floats (x, p: sequences of floats).
         With p None, x may be the geometry alone: eq. 5's 19 rows only."""
-        X1, Y1, Z1, th1, x2, y2, z2, t2, x3, y3, z3, t3, x4, y4, z4, t4, x5, y5, z5, t5 = x[:_NG]
+        X1, Y1, Z1, th1, x2, y2, z2, t2, x3, y3, z3, t3, x4, y4, z4, t4, x5, y5, z5, t5 = x[:N_GEOMETRY]
         (T0, T1, T2, dT0, dT2, Bg, dBg, Hg, dHg, (Aly, Alz), (dAly, dAlz), (Bly, Blz), (dBly, dBlz),
          (Hly, Hlz), (dHly, dHlz), (gx, gy, gz), (dgx, dgy, dgz)) = self._frame_at(th1)
         cos, sin = math.cos, math.sin
@@ -177,7 +178,7 @@ class PaperFastEvaluation:
              y5 - h5 * ct5 - Hly, z5 - h5 * st5 - Hlz]
         if p is None:
             return F, None, None
-        F2RAx, F24y, F24z, F23y, F23z, F31x, F31y, F31z, F45y, F45z, F51x, F51y, F51z = x[_NG:]
+        F2RAx, F24y, F24z, F23y, F23z, F31x, F31y, F31z, F45y, F45z, F51x, F51y, F51z = x[N_GEOMETRY:]
         # ---- eq. 14 (rows as in force_residual); link ends, local (y, z)
         m = self._fmass
         Ay, Az = y2 - h2 * ct2, z2 - h2 * st2

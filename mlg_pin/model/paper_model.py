@@ -55,11 +55,15 @@ import numpy as np
 
 from ..errors import AssemblyError, GearFileError, InputError, ParameterError
 from . import checks
+from .bundled import bundled_urdf
 from .description import GearDescription, load_description
 from .paper_equations import FORCE_NAMES, GEOMETRY_NAMES, euler_xyz  # noqa: F401  (the model's public names)
-from .paper_equations import _CS_H, _NF, _NG, _TH, PaperEquations, _e, _eperp
+from .paper_equations import (N_FORCE, N_GEOMETRY, THETA_INDEX, PaperEquations, in_plane_direction,
+                              in_plane_normal)
 from .paper_fast import PaperFastEvaluation
 from .protocol import NamedParameters
+
+_COMPLEX_STEP = 1e-30          # the complex step's size: no cancellation error, so it can be tiny
 
 
 class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
@@ -164,8 +168,8 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         knee = desc.joints[oc.knee]
         axis = desc.link_placement_zero(knee.parent)[0] @ knee.axis
         self.ov_sign = 1.0 if axis @ self.T_prime[0] > 0 else -1.0
-        self.nq = _NG
-        self.nx = _NG + _NF
+        self.nq = N_GEOMETRY
+        self.nx = N_GEOMETRY + N_FORCE
         self._prepare_evaluation()
 
     def _link_number(self, link: str) -> int:
@@ -198,7 +202,6 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
     @classmethod
     def load(cls, path: str | os.PathLike | None = None,
              xacro_args: dict[str, str] | None = None) -> PaperModel:
-        from .exact import bundled_urdf
         return cls(load_description(bundled_urdf() if path is None else path, xacro_args))
 
     # ------------------------------------------------------------------ interface
@@ -243,7 +246,7 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
             return out[0]
         checks.lengths(self, x, p, "the paper's equations")     # (off the hot path: _fast declined)
         x = np.asarray(x)
-        F = np.concatenate([self.geometric_residual(x[:_NG]), self.force_residual(x, p)])
+        F = np.concatenate([self.geometric_residual(x[:N_GEOMETRY]), self.force_residual(x, p)])
         if not np.all(np.isfinite(F)):
             bad = checks.not_finite(x, p, self.param_names)
             raise AssemblyError("the paper's equations are not finite at this state"
@@ -272,13 +275,13 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         # all n + npar perturbed copies at once (columns of a batch)
         X = np.repeat(x[:, None], n + npar, axis=1).astype(complex)
         Pm = np.repeat(p[:, None], n + npar, axis=1).astype(complex)
-        X[np.arange(n), np.arange(n)] += 1j * _CS_H
-        Pm[np.arange(npar), n + np.arange(npar)] += 1j * _CS_H
-        J = self._residual_c(X, Pm).imag / _CS_H
+        X[np.arange(n), np.arange(n)] += 1j * _COMPLEX_STEP
+        Pm[np.arange(npar), n + np.arange(npar)] += 1j * _COMPLEX_STEP
+        J = self._residual_c(X, Pm).imag / _COMPLEX_STEP
         return J[:, :n], J[:, n:]
 
     def _residual_c(self, x, p):
-        return np.concatenate([self.geometric_residual(x[:_NG]), self.force_residual(x, p)])
+        return np.concatenate([self.geometric_residual(x[:N_GEOMETRY]), self.force_residual(x, p)])
 
     def residual_and_jacobian(self, x, p):
         """(F, dF/dx, dF/dp) from one evaluation."""
@@ -295,17 +298,17 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         """theta_ov (rad), wrapped to (-pi, pi]: the paper's theta4 - theta5 times ``ov_sign``, so that
         it is measured about the lock knee's axis like ``Gear.overcentre_angle`` (positive above)."""
         try:
-            d = self.ov_sign * float(np.real(x[_TH[4]] - x[_TH[5]]))
+            d = self.ov_sign * float(np.real(x[THETA_INDEX[4]] - x[THETA_INDEX[5]]))
         except (IndexError, TypeError, ValueError):
-            raise InputError(f"overcentre_angle: x must be a configuration or a state (at least {_NG} numbers)") from None
+            raise InputError(f"overcentre_angle: x must be a configuration or a state (at least {N_GEOMETRY} numbers)") from None
         if not math.isfinite(d):
             raise InputError("overcentre_angle: x holds a non-finite angle")
         return math.atan2(math.sin(d), math.cos(d))
 
     def overcentre_gradient(self) -> np.ndarray:
         """d theta_ov / d(geometry) (constant)."""
-        g = np.zeros(_NG)
-        g[_TH[4]], g[_TH[5]] = self.ov_sign, -self.ov_sign
+        g = np.zeros(N_GEOMETRY)
+        g[THETA_INDEX[4]], g[THETA_INDEX[5]] = self.ov_sign, -self.ov_sign
         return g
 
     def retraction_angle(self, x) -> float:
@@ -313,14 +316,14 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         try:
             v = float(np.real(x[3]))
         except (IndexError, TypeError, ValueError):
-            raise InputError(f"retraction_angle: x must be a configuration or a state (at least {_NG} numbers)") from None
+            raise InputError(f"retraction_angle: x must be a configuration or a state (at least {N_GEOMETRY} numbers)") from None
         if not math.isfinite(v):
             raise InputError(f"retraction_angle: x[3] = {v} is not finite")
         return v
 
     def retraction_gradient(self) -> np.ndarray:
         """d theta1 / d(geometry) (constant)."""
-        g = np.zeros(_NG)
+        g = np.zeros(N_GEOMETRY)
         g[3] = 1.0
         return g
 
@@ -337,7 +340,7 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
     def state_scale(self) -> np.ndarray:
         """Typical magnitudes of the state components (m, rad, N)."""
         weight = sum(self.masses.values()) * float(np.linalg.norm(self.gravity))
-        return np.concatenate([np.ones(_NG), np.full(_NF, max(weight, 1.0))])
+        return np.concatenate([np.ones(N_GEOMETRY), np.full(N_FORCE, max(weight, 1.0))])
 
     # ------------------------------------------------------------------ assembly (geometry only)
     def _geometry_from_angles(self, th):
@@ -345,11 +348,11 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         th1, t2, t3, t4, t5 = th
         Al, _, _, _ = self.local_points(th1)
         A = Al[1:]
-        c2 = A + self.l2 / 2 * _e(t2)
-        c3 = c2 + self.l2 / 2 * _e(t2) + self.l3 / 2 * _e(t3)
-        P = c2 + self.l24 * _e(self.beta24 + t2)
-        c4 = P - self.l4 / 2 * _e(t4)
-        c5 = c4 - self.l4 / 2 * _e(t4) - self.l5 / 2 * _e(t5)
+        c2 = A + self.l2 / 2 * in_plane_direction(t2)
+        c3 = c2 + self.l2 / 2 * in_plane_direction(t2) + self.l3 / 2 * in_plane_direction(t3)
+        P = c2 + self.l24 * in_plane_direction(self.beta24 + t2)
+        c4 = P - self.l4 / 2 * in_plane_direction(t4)
+        c5 = c4 - self.l4 / 2 * in_plane_direction(t4) - self.l5 / 2 * in_plane_direction(t5)
         z = 0.0 * th1
         return np.array([z - self.C, self.l1 * np.sin(th1), self.l1 * np.cos(th1), th1,
                          z, c2[0], c2[1], t2, z, c3[0], c3[1], t3,
@@ -446,8 +449,8 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         A, B, H = Al[1:], Bl[1:], Hl[1:]
         d = B - A
         t2 = t3 = math.atan2(d[1], d[0])
-        c2 = A + self.l2 / 2 * _e(t2)
-        P = c2 + self.l24 * _e(self.beta24 + t2)
+        c2 = A + self.l2 / 2 * in_plane_direction(t2)
+        P = c2 + self.l24 * in_plane_direction(self.beta24 + t2)
         w = H - P
         L = float(np.hypot(*w))
         if L >= self.l4 + self.l5:
@@ -457,7 +460,7 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         h = math.sqrt(max(self.l5 ** 2 - a ** 2, 0.0))
         u = (P - H) / L
         for side in (1.0, -1.0):
-            E = H + a * u + side * h * _eperp(math.atan2(u[1], u[0]))
+            E = H + a * u + side * h * in_plane_normal(math.atan2(u[1], u[0]))
             t5 = math.atan2(*(E - H)[::-1])
             t4 = math.atan2(*(P - E)[::-1])
             ov = self.ov_sign * math.atan2(math.sin(t4 - t5), math.cos(t4 - t5))
@@ -466,7 +469,7 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         raise AssemblyError("no lock-link assembly on the requested side")
 
     def _angles(self, g):
-        return np.array([g[_TH[i]] for i in range(1, 6)], float)
+        return np.array([g[THETA_INDEX[i]] for i in range(1, 6)], float)
 
     def assemble(self, theta_ov: float | None = None, seed=None, tol: float = 1e-13,
                  max_iter: int = 60) -> np.ndarray:

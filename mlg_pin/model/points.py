@@ -15,33 +15,29 @@ import pinocchio as pin
 from .description import TwoPointElement
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b for 3-vectors, or for the columns of a 3 x n matrix b (np.cross is slow on tiny arrays)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+#: [v]x as a linear map of v: (v @ CROSS_MATRIX).reshape(3, 3) @ w = v x w.  One matrix product
+#: gives the cross-product matrices of a whole stack of vectors.
+CROSS_MATRIX = np.zeros((3, 9))
+CROSS_MATRIX[2, 1], CROSS_MATRIX[1, 2] = -1.0, 1.0
+CROSS_MATRIX[2, 3], CROSS_MATRIX[0, 5] = 1.0, -1.0
+CROSS_MATRIX[1, 6], CROSS_MATRIX[0, 7] = -1.0, 1.0
 
-
-# [v]x as a linear map of v: (v @ _SKEW).reshape(3, 3) @ w = v x w.  One matrix product gives the
-# cross-product matrices of a whole stack of vectors.
-_SKEW = np.zeros((3, 9))
-_SKEW[2, 1], _SKEW[1, 2] = -1.0, 1.0
-_SKEW[2, 3], _SKEW[0, 5] = 1.0, -1.0
-_SKEW[1, 6], _SKEW[0, 7] = -1.0, 1.0
-
-# [I | -[p]x] (3 x 6, flattened) = (p, 1) @ _POINT_VELOCITY: maps a joint's world-frame Jacobian
-# column (v; w) to the velocity v + w x p of the point p
-_POINT_VELOCITY = np.zeros((4, 18))
+#: [I | -[p]x] (3 x 6, flattened) = (p, 1) @ POINT_VELOCITY: maps a joint's world-frame Jacobian
+#: column (v; w) to the velocity v + w x p of the point p
+POINT_VELOCITY = np.zeros((4, 18))
 for _a in range(3):
-    _POINT_VELOCITY[3, 7 * _a] = 1.0
-    _POINT_VELOCITY[:3, 6 * _a + 3: 6 * _a + 6] = -_SKEW[:, 3 * _a: 3 * _a + 3]
+    POINT_VELOCITY[3, 7 * _a] = 1.0
+    POINT_VELOCITY[:3, 6 * _a + 3: 6 * _a + 6] = -CROSS_MATRIX[:, 3 * _a: 3 * _a + 3]
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
+def cross_matrix(v: np.ndarray) -> np.ndarray:
     """[v]x for a 3-vector (3 x 3) or for a stack of them (n, 3) -> (n, 3, 3)."""
-    return (v @ _SKEW).reshape(v.shape[:-1] + (3, 3))
+    return (v @ CROSS_MATRIX).reshape(v.shape[:-1] + (3, 3))
 
 
-def _hessian(h) -> np.ndarray:
-    # Pinocchio hands back Eigen column-major data labelled C-contiguous (PINOCCHIO-NOTES 3).
+def kinematic_hessian(h) -> np.ndarray:
+    """A kinematic Hessian as Pinocchio's ``get*KinematicHessian`` returns it, read right: it hands
+    back Eigen column-major data labelled C-contiguous (PINOCCHIO-NOTES 3)."""
     h = np.asarray(h)
     return h.reshape(-1).reshape(h.shape, order="F")
 
@@ -91,7 +87,9 @@ class Closure:
 
 
 @dataclass(frozen=True)
-class _TwoPoint:
+class ElementEnds:
+    """A spring or actuator of the description with its two ends as points on the model's bodies
+    (``ends[i]`` on the link of ``elem.ends[i]``; the attachment distance is applied on top)."""
     elem: TwoPointElement
     ends: tuple[BodyPoint, BodyPoint]
     sign: float         # actuators: +1 push, -1 pull

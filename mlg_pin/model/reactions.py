@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import GearFileError
-from .points import _cross
+from .frames import cross
 
 
 def joint_reactions(gear, x: np.ndarray, p: np.ndarray) -> dict[str, dict]:
@@ -30,7 +30,7 @@ def joint_reactions(gear, x: np.ndarray, p: np.ndarray) -> dict[str, dict]:
 
     def add(spec, r, f_world):
         pw = gear.position(spec, r)
-        fext[spec.joint] += d.oMi[spec.joint].actInv(pin.Force(f_world, _cross(pw, f_world)))
+        fext[spec.joint] += d.oMi[spec.joint].actInv(pin.Force(f_world, cross(pw, f_world)))
 
     out = {}
     for cl in gear.closures:
@@ -55,7 +55,7 @@ def joint_reactions(gear, x: np.ndarray, p: np.ndarray) -> dict[str, dict]:
         fw = d.oMi[jid].act(d.f[jid])          # spatial force about the world origin
         centre = d.oMi[jid].translation.copy()
         force = fw.linear.copy()
-        moment = fw.angular - _cross(centre, force)
+        moment = fw.angular - cross(centre, force)
         axis = d.oMi[jid].rotation @ gear.description.joints[name].axis
         out[name] = dict(force=force, magnitude=float(np.linalg.norm(force)), moment=moment,
                          axial_moment=float(moment @ axis))
@@ -92,7 +92,7 @@ def side_stay_knee_angle(gear, q: np.ndarray) -> float:
     Bp = gear.position(gear.body_point(j.child, *_loop_end_on(desc, j.child)))
     axis = gear.data.oMi[gear.joint_id(knee)].rotation @ j.axis
     v2, v3 = K - A, Bp - K
-    return math.atan2(float(np.dot(_cross(v2, v3), axis)), float(np.dot(v2, v3)))
+    return math.atan2(float(np.dot(cross(v2, v3), axis)), float(np.dot(v2, v3)))
 
 
 def _side_stay_knee_joint(desc) -> str:

@@ -9,13 +9,16 @@ the same text byte for byte.
 from __future__ import annotations
 
 import math
+import numbers
 import os
 import re
 import xml.dom.minidom
 import xml.parsers.expat
 from dataclasses import dataclass
 
-from ..errors import GearFileError
+from .. import units
+from ..errors import GearFileError, one_line
+from .bundled import bundled_file, is_bundled
 
 XACRO_SUFFIX = ".xacro"
 _ARG = re.compile(r"<xacro:arg\s[^>]*>")
@@ -77,14 +80,13 @@ def arg_declarations(text: str, path: str = "<xacro>") -> dict[str, ArgDeclarati
     """Every ``<xacro:arg>`` of the source ``text`` with its kind, declared unit and range, in
     file order.  A declaration naming an undeclared arg, an unknown unit or a range that is not
     a number is the file's error (GearFileError naming it)."""
-    from ..units import UNITS, UnitError, split_number
-    units = {}
+    declared = {}
     for m in _ARG_UNIT.finditer(text):
         a = _attrs(m.group(0))
         name, unit = a.get("arg"), a.get("unit")
         if not name or not unit:
             raise GearFileError(f"{path}: <xacro:arg_unit> needs arg=\"NAME\" and unit=\"UNIT\": {m.group(0)}")
-        if unit not in UNITS:
+        if unit not in units.UNITS:
             raise GearFileError(f"{path}: <xacro:arg_unit arg=\"{name}\">: unknown unit '{unit}'")
         bounds = {}
         for key in ("low", "high", "above"):
@@ -92,25 +94,25 @@ def arg_declarations(text: str, path: str = "<xacro>") -> dict[str, ArgDeclarati
             if t is None or t == "none":
                 continue
             try:
-                v, u = split_number(t)
-            except UnitError:
+                v, u = units.split_number(t)
+            except units.UnitError:
                 v, u = None, "?"
             if v is None or u:
                 raise GearFileError(f"{path}: <xacro:arg_unit arg=\"{name}\">: {key}=\"{t}\" is not a number "
                                     f"(in {unit})")
             bounds[key] = v
-        units[name] = (unit, bounds)
+        declared[name] = (unit, bounds)
     out = {}
     for name, default in declared_args(text).items():
         kind = ("bool" if (default or "").lower() in _BOOLS else
                 "number" if _is_number(default) else "text")
-        unit, bounds = units.pop(name, (None, {}))
+        unit, bounds = declared.pop(name, (None, {}))
         if unit is not None and kind != "number":
             raise GearFileError(f"{path}: <xacro:arg_unit arg=\"{name}\">: the arg's default "
                                 f"'{default}' is not a number")
         out[name] = ArgDeclaration(name, default, kind, unit, **bounds)
-    if units:
-        raise GearFileError(f"{path}: <xacro:arg_unit> for undeclared arg(s) {', '.join(sorted(units))}")
+    if declared:
+        raise GearFileError(f"{path}: <xacro:arg_unit> for undeclared arg(s) {', '.join(sorted(declared))}")
     return out
 
 
@@ -132,8 +134,6 @@ def normalize_arg(decl: ArgDeclaration, text, path: str = "<xacro>") -> str:
       arg without a declared unit takes bare numbers only; the declared range is enforced;
     - a text arg takes any text.
     Raises GearFileError, one line naming the file, the arg and the value."""
-    from .. import units
-    import numbers
     if not isinstance(text, (str, numbers.Real)) or isinstance(text, bool) and decl.kind != "bool":
         raise GearFileError(f"{path}: xacro arg {decl.name}: {type(text).__name__} {str(text)[:40]!r} is not "
                             f"a value (give text, e.g. '{decl.default}')")
@@ -187,7 +187,7 @@ def normalize_args(path: str | os.PathLike, args) -> dict[str, str]:
     if not isinstance(args, dict):
         raise GearFileError(f"{path}: xacro_args must be a dict of name -> value (e.g. {{'l4': '0.3284'}}), "
                             f"not a {type(args).__name__}")
-    known = arg_declarations(_read(path), path)
+    known = arg_declarations(read_source(path), path)
     out = {}
     for k, v in args.items():
         if not isinstance(k, str):
@@ -200,7 +200,9 @@ def normalize_args(path: str | os.PathLike, args) -> dict[str, str]:
     return {name: normalize_arg(known[name], value, path) for name, value in out.items()}
 
 
-def _read(path: str) -> str:
+def read_source(path: str) -> str:
+    """The text of the xacro file ``path``; GearFileError (one line naming it) if it cannot be
+    read or is not UTF-8."""
     try:
         with open(path, encoding="utf-8") as f:
             return f.read()
@@ -212,8 +214,7 @@ def _read(path: str) -> str:
 
 def bundled_xacro() -> str:
     """Path of the bundled gear's xacro source: beside the bundled URDF it generates."""
-    from .exact import bundled_urdf
-    return bundled_urdf() + XACRO_SUFFIX
+    return bundled_file("mlg.urdf" + XACRO_SUFFIX)
 
 
 def expand(path: str | os.PathLike, args: dict[str, str] | None = None) -> str:
@@ -233,7 +234,7 @@ def expand(path: str | os.PathLike, args: dict[str, str] | None = None) -> str:
     except xml.parsers.expat.ExpatError as exc:
         raise GearFileError(f"{path}: malformed XML ({exc})") from None
     except Exception as exc:  # xacro raises XacroException, and lets eval errors through it
-        msg = " ".join(str(exc).split()) or type(exc).__name__
+        msg = one_line(exc)
         # xacro appends every enclosing expression; the innermost one (the first) is the cause
         head, sep, rest = msg.partition(" when evaluating expression ")
         inner = rest.split(" when evaluating expression ")[0]
@@ -261,11 +262,10 @@ def parameter_args(text: str) -> dict[str, str]:
 def source_of(description) -> tuple[str, dict[str, str]] | None:
     """(xacro path, args) a gear description was generated from: its own .xacro, or the bundled
     xacro for the bundled URDF; None for a URDF without a known source."""
-    from .description import _bundled_urdf, _same_file
     path = description.source_path
     if path and is_xacro(path):
         return path, dict(description.xacro_args)
-    if path and _same_file(path, _bundled_urdf()) and os.path.exists(bundled_xacro()):
+    if path and is_bundled(path) and os.path.exists(bundled_xacro()):
         return bundled_xacro(), {}
     return None
 
@@ -276,7 +276,6 @@ def overrides_as_args(description, overrides: dict[str, float]) -> tuple[str, di
     if there is none (or the gear has no xacro source).  ``--set l4=0.3284`` then builds the very
     gear ``--arg l4=0.3284`` builds, and is checked as it (``Gear.at`` builds the same mechanism
     from the file by moving its joint frames, with another zero pose: tests/test_units.py)."""
-    from ..units import UNITS
     geometric = set(getattr(description, "geometric_parameters", ()) or ())
     wanted = {n: v for n, v in overrides.items() if n in geometric}
     if not wanted:
@@ -285,7 +284,7 @@ def overrides_as_args(description, overrides: dict[str, float]) -> tuple[str, di
     if src is None:
         return None
     path, args = src
-    text = _read(path)
+    text = read_source(path)
     mapping, decls = parameter_args(text), arg_declarations(text, path)
     moved = {}
     for name, value in wanted.items():
@@ -293,9 +292,9 @@ def overrides_as_args(description, overrides: dict[str, float]) -> tuple[str, di
         if arg is None or arg in args:
             continue
         unit = decls[arg].unit or description.parameters[name].unit
-        if UNITS[unit][1] != description.parameters[name].si_unit:
+        if units.UNITS[unit][1] != description.parameters[name].si_unit:
             continue                           # the arg is not the same quantity in another unit
-        moved[arg] = f"{value / UNITS[unit][0]:.15g}"
+        moved[arg] = f"{value / units.UNITS[unit][0]:.15g}"
     if not moved:
         return None
     return path, {**args, **moved}, {n: v for n, v in overrides.items() if n not in mapping or mapping[n] not in moved}
@@ -307,7 +306,7 @@ def echo_args(description) -> str:
     path, args = description.source_path, description.xacro_args
     if not args or not path or not is_xacro(path):
         return ""
-    decls = arg_declarations(_read(path), path)
+    decls = arg_declarations(read_source(path), path)
     out = []
     for name, value in args.items():
         d = decls.get(name)

@@ -126,13 +126,13 @@ def model_summary(gear, p: np.ndarray) -> str:
 def xacro_args_summary(desc) -> list[str]:
     """The lines listing the xacro args of the gear's source (its own .xacro, or the bundled
     gear's for the bundled URDF): name, value (the default, or as set), unit, range."""
-    from ..model.xacro_source import _read, arg_declarations, source_of
+    from ..model.xacro_source import arg_declarations, read_source, source_of
     src = source_of(desc)
     if src is None:
         return ["\nxacro args: none (the gear has no xacro source; --arg needs --urdf SRC.xacro)"]
     path, set_args = src
     try:
-        decls = arg_declarations(_read(path), path)
+        decls = arg_declarations(read_source(path), path)
     except GearError as exc:
         return [f"\nxacro args: {' '.join(str(exc).split())}"]
     out = [f"\nxacro args of {path} ({len(decls)}; --arg NAME=VALUE, a bare number in the unit shown, "
