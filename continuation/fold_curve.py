@@ -17,7 +17,7 @@ from .errors import InputError
 from .folds import fold_system, null_guess
 from .newton import BorderedSystem
 from .problem import Problem
-from .pseudo_arclength import ContinuationSettings, _Stepper
+from .pseudo_arclength import ContinuationSettings, continuation
 
 __all__ = ["FoldCurveProblem", "fold_continuation"]
 
@@ -183,9 +183,10 @@ def fold_continuation(prob: Problem, start, params=None, opts=None):
         # p1 is part of the state here: expose it as an observable so its bound applies.
         fprob.observables[f"__{p1}"] = lambda y, p: float(y[-1])
         obounds[f"__{p1}"] = tuple(b1)
-    o2 = replace(opts, bounds=bounds, observable_bounds=obounds, detect_stability_changes=False)
-    st = _Stepper(fprob, p2, o2, np.append(x, pv[k1]), pv, detect_folds=False)
-    br = st.run()
+    # a fold curve has no folds of its own to detect (its cusps are the special tests' job)
+    o2 = replace(opts, bounds=bounds, observable_bounds=obounds, detect_stability_changes=False,
+                 detect_folds=False)
+    br = continuation(fprob, p2, o2, np.append(x, pv[k1]), pv)
     # Unpack y = (x, p1) into the original state and parameter arrays.
     n = prob.n
     br.p[:, k1] = br.x[:, n]

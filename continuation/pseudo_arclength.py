@@ -18,11 +18,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import LinAlgWarning
 
-from .branch import Branch, SpecialPoint, StopStatus
+from .branch import Branch, SpecialPoint
 from .errors import ConvergenceError, InputError
 from .newton import BorderedCorrector, finite, lu_sign_logdet, newton_fixed
 from .problem import fmt
 from .special_points import cos_angle, detect_and_locate, illinois
+from .status import StopStatus
 
 __all__ = ["ContinuationSettings", "continuation"]
 
@@ -90,7 +91,7 @@ class _Pt:
 class _Stepper:
     """Runs one continuation; also the context used by special-point location."""
 
-    def __init__(self, prob, param, opts, x0, p0, detect_folds=True):
+    def __init__(self, prob, param, opts, x0, p0):
         opts.validate()
         self.prob, self.opts, self.param = prob, opts, str(param)
         self.k = prob.param_index(self.param)
@@ -104,7 +105,7 @@ class _Stepper:
         for name in opts.observable_bounds:
             if name not in prob.observables:
                 raise InputError(f"unknown observable {name!r} in observable_bounds; known: {list(prob.observables)}")
-        self.detect_folds = opts.detect_folds and detect_folds
+        self.detect_folds = opts.detect_folds
         self.S = np.concatenate([prob.x_scale, [prob.p_scale[self.k]]])
         self.omega = np.concatenate([np.full(n, (1.0 - opts.theta) / n), [opts.theta]])
         self.W = self.omega / self.S**2

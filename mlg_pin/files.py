@@ -43,6 +43,7 @@ import tempfile
 import threading
 
 import numpy as np
+from continuation.branch_io import fsync_folder
 
 from .errors import OutputError
 
@@ -310,19 +311,6 @@ def _read_manifest(out: str, producer: str):
     return [r for r in files if _safe_rel(r)] if isinstance(files, list) else None
 
 
-def _fsync_dir(d: str) -> None:
-    try:
-        fd = os.open(d, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
 def _apply(out: str, j: dict) -> None:
     """Carry out a commit journal; every step may be done twice (the roll-forward after a kill)."""
     st = os.path.join(out, j["staging"])
@@ -342,7 +330,7 @@ def _apply(out: str, j: dict) -> None:
     if j.get("producer"):
         write_bytes(os.path.join(out, MANIFEST.format(j["producer"])),
                     json_text(dict(files=j["owned"])).encode(), _prefix=_TMP)
-    _fsync_dir(out)
+    fsync_folder(out)
     os.unlink(os.path.join(out, JOURNAL))
     shutil.rmtree(st, ignore_errors=True)
 

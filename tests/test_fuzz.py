@@ -746,7 +746,7 @@ def _mutate_branch(rng, br, stem):
     import hashlib
     import json as _json
     import zipfile
-    from continuation.branch import _json_digest
+    from continuation.branch_io import _json_digest
     br.save(stem)
     meta = _json.loads(open(stem + ".json").read())
     arrays = dict(np.load(stem + ".npz"))

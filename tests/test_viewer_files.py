@@ -230,7 +230,7 @@ def _bomb(br, tmp_path, n_bytes):
     with open(stem + ".npz", "wb") as f:
         f.write(data)
     meta["npz_sha256"] = hashlib.sha256(data).hexdigest()
-    from continuation.branch import _json_digest
+    from continuation.branch_io import _json_digest
     meta["json_sha256"] = _json_digest(meta)
     with open(stem + ".json", "w") as f:
         json.dump(meta, f)
@@ -279,7 +279,7 @@ def test_an_npy_header_larger_than_its_member_is_refused(case_branch, tmp_path):
     data = buf.getvalue()
     open(stem + ".npz", "wb").write(data)
     meta["npz_sha256"] = hashlib.sha256(data).hexdigest()
-    from continuation.branch import _json_digest
+    from continuation.branch_io import _json_digest
     meta["json_sha256"] = _json_digest(meta)
     open(stem + ".json", "w").write(json.dumps(meta))
     with pytest.raises(BranchFileError, match="declares an array of 8800000000 bytes"):
@@ -300,13 +300,13 @@ def test_a_device_or_fifo_as_a_branch_file_is_never_read(case_branch, tmp_path, 
 
 
 def test_json_size_and_depth_are_bounded_before_parsing(tmp_path, monkeypatch):
-    from continuation import branch
+    from continuation import branch_io
     (tmp_path / "deep.json").write_text('{"format": "continuation.Branch/3", "x": ' + "[" * 100000 + "]" * 100000 + "}")
     with pytest.raises(BranchFileError, match="nested deeper than 32 levels"):
         Branch.load(str(tmp_path / "deep"))
     # brackets inside strings are no nesting
-    assert branch._json_depth_problem('{"a": "[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[\\"[[[["}') is None
-    monkeypatch.setattr(branch, "MAX_JSON_BYTES", 1000)
+    assert branch_io._json_depth_problem('{"a": "[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[\\"[[[["}') is None
+    monkeypatch.setattr(branch_io, "MAX_JSON_BYTES", 1000)
     (tmp_path / "big.json").write_text("{" + " " * 2000 + "}")
     with pytest.raises(BranchFileError, match="2002 bytes, more than a branch JSON may have"):
         Branch.load(str(tmp_path / "big"))
