@@ -1,10 +1,13 @@
 """Models of a closed-loop mechanism and the statics built on them.
 
-``description`` reads the URDF and its ``mlg:`` elements; ``exact`` (``Gear``, with ``points``: the
+``description`` reads the URDF (its tree checked by ``urdf_tree``, a .xacro expanded by
+``xacro_source``, geometric parameters by ``geometry``) and its ``mlg:`` elements; ``exact``
+(``Gear``, with ``exact_equations``: its equations and analytic Jacobian, and ``points``: the
 batched point kinematics) and ``paper_model`` (``PaperModel``, with ``paper_equations``: the
 transcription, and ``paper_fast``: the same equations with hand-written derivatives) are the two
 models behind one protocol (``protocol.Model``); ``statics`` holds the algorithms written once for
-any model; ``reactions`` the joint forces of an equilibrium.
+any model; ``reactions`` the joint forces of an equilibrium.  At the bottom, importing none of the
+others: ``bundled`` (where the shipped gears are) and ``frames`` (rotations, cross products).
 """
 from .bundled import BUNDLED_FILES, bundled_file, bundled_urdf, is_bundled
 from .description import GearDescription, load_description, parse_description
