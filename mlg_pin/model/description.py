@@ -273,8 +273,8 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
     links = read_links(root, path)
     joints, parent_joint_of, root_link = read_joints(root, path, links)
     el = _Elements(root, path, links, joints)
-    springs = [el.two_point(e, "spring") for e in root.findall(_Q + "spring")]
-    actuators = [el.two_point(e, "actuator") for e in root.findall(_Q + "actuator")]
+    springs = el.two_points("spring")
+    actuators = el.two_points("actuator")
     joint_moments = el.joint_moments()
     overcentre = el.overcentre()
     stops = el.stops()
@@ -314,12 +314,16 @@ class _Elements:
             self.loop_points[(lp.link1, lp.name)] = lp.placement1[0]
             self.loop_points[(lp.link2, lp.name)] = lp.placement2[0]
 
+    def _named(self, kind: str):
+        """Each ``<mlg:KIND name=...>`` of the file, in file order: (element, its name, how
+        messages name it)."""
+        for e in self.root.findall(_Q + kind):
+            name = required(e, "name", f"{self.path}: <mlg:{kind}>")
+            yield e, name, f"{self.path}: <mlg:{kind} {name}>"
+
     def _parameters(self) -> dict[str, Parameter]:
-        path = self.path
         parameters: dict[str, Parameter] = {}
-        for pe in self.root.findall(_Q + "parameter"):
-            name = required(pe, "name", f"{path}: <mlg:parameter>")
-            what = f"{path}: <mlg:parameter {name}>"
+        for pe, name, what in self._named("parameter"):
             unit = pe.get("unit", "1")
             if unit not in UNITS:
                 raise GearFileError(f"{what}: unknown unit '{unit}' (known: {WRITTEN})")
@@ -412,10 +416,11 @@ class _Elements:
             raise GearFileError(f"{what}: 'from' and 'toward' are the same point")
         return Attachment(ln, o, d / nd, self.ref(e, "distance", what), fr, to)
 
-    def two_point(self, e: ET.Element, kind: str) -> TwoPointElement:
-        """An ``<mlg:spring>`` or ``<mlg:actuator>`` (``kind``) and its two ends."""
-        name = required(e, "name", f"{self.path}: <mlg:{kind}>")
-        what = f"{self.path}: <mlg:{kind} {name}>"
+    def two_points(self, kind: str) -> list[TwoPointElement]:
+        """Every ``<mlg:spring>`` or ``<mlg:actuator>`` (``kind``), with its two ends."""
+        return [self._two_point(e, name, what, kind) for e, name, what in self._named(kind)]
+
+    def _two_point(self, e: ET.Element, name: str, what: str, kind: str) -> TwoPointElement:
         ends = e.findall(_Q + "end")
         if len(ends) != 2:
             raise GearFileError(f"{what}: needs exactly two <mlg:end>")
@@ -442,9 +447,7 @@ class _Elements:
 
     def joint_moments(self) -> list[JointMoment]:
         out = []
-        for e in self.root.findall(_Q + "joint_moment"):
-            name = required(e, "name", f"{self.path}: <mlg:joint_moment>")
-            what = f"{self.path}: <mlg:joint_moment {name}>"
+        for e, name, what in self._named("joint_moment"):
             jn = self._revolute(e, what)
             role = e.get("role", "")
             if role not in ("", "retraction"):
@@ -470,9 +473,7 @@ class _Elements:
 
     def stops(self) -> list[Stop]:
         out = []
-        for e in self.root.findall(_Q + "stop"):
-            name = required(e, "name", f"{self.path}: <mlg:stop>")
-            what = f"{self.path}: <mlg:stop {name}>"
+        for e, name, what in self._named("stop"):
             if e.get("coordinate") != "overcentre_angle":
                 raise GearFileError(f"{what}: coordinate must be 'overcentre_angle'")
             out.append(Stop(name, "overcentre_angle", self.ref(e, "lower", what)))

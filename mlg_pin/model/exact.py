@@ -49,7 +49,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dgesv as _dgesv
 
-from ..errors import AssemblyError, GearFileError, InputError, PlanarityError
+from ..errors import AssemblyError, GearFileError, InputError, PlanarityError, one_line
 from . import checks
 # the bundled files' lookup is ``bundled``'s; importable from here as before (mlg_pin.model.exact)
 from .bundled import BUNDLED_FILES, bundled_file, bundled_urdf, is_bundled  # noqa: F401
@@ -78,7 +78,7 @@ class Gear(NamedParameters, BatchedPoints, ExactEquations):
         try:
             self.model = pin.buildModelFromXML(desc.xml)
         except Exception as exc:  # Pinocchio's own message, on one line
-            raise GearFileError(f"{desc.path}: Pinocchio cannot build the model ({str(exc).strip()})") from None
+            raise GearFileError(f"{desc.path}: Pinocchio cannot build the model ({one_line(exc)})") from None
         self.model.gravity = pin.Motion(np.asarray(desc.gravity, float), np.zeros(3))
         self.data = self.model.createData()
         self._check_masses()
