@@ -28,8 +28,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ..errors import GearFileError, ParameterError, ParameterRangeError
-from . import checks
-from .description import GearDescription, ValueRef
+from . import checks, geometry
+from .description import GearDescription, ValueRef, parse_description
 
 
 @dataclass(frozen=True)
@@ -179,8 +179,6 @@ class NamedParameters:
 
     def _build_variant(self, values: dict[str, float]):
         """The model of this file with the geometric parameters at ``values`` (SI)."""
-        from . import geometry
-        from .description import parse_description
         d = self.root_description
         changed = ", ".join(f"{n} = {v:.6g}" for n, v in values.items() if v != d.parameters[n].value)
         xml = geometry.apply(d, d.geometry, values)
