@@ -18,6 +18,7 @@ from .statics import (Equilibrium, StopState, equilibria, holding_moment, reduce
                       stable_equilibrium, static_state, stop_state, tangent)
 
 __all__ = ["GearDescription", "load_description", "parse_description", "Gear", "PaperModel", "BodyPoint",
-           "Closure", "bundled_urdf", "bundled_file", "is_bundled", "BUNDLED_FILES", "Model", "ParameterRoles", "Role", "Equilibrium", "StopState",
+           "Closure", "bundled_urdf", "bundled_file", "is_bundled", "BUNDLED_FILES", "Model", "ParameterRoles", "Role",
+           "Equilibrium", "StopState",
            "equilibria", "holding_moment", "reduced_stiffness", "solve_equilibrium", "stable_equilibrium",
            "static_state", "stop_state", "tangent"]

@@ -1,8 +1,9 @@
 """The exact model: the gear as a Pinocchio model with loop closures and force elements.
 
 It implements ``mlg_pin.model.protocol.Model``: the equations and their analytic Jacobian
-(``exact_equations``, a mixin of ``Gear``), the assembly of the loops and the observables.  The statics built on them (static states, the stop,
-stiffness, tangents) are in ``mlg_pin.model.statics``; joint reactions in ``reactions``.
+(``exact_equations``, a mixin of ``Gear``), the assembly of the loops and the observables.  The
+statics built on them (static states, the stop, stiffness, tangents) are in
+``mlg_pin.model.statics``; joint reactions in ``reactions``.
 
 State and equations (the "exact model")
 ---------------------------------------
@@ -269,7 +270,8 @@ class Gear(NamedParameters, BatchedPoints, ExactEquations):
         return pin.getFrameJacobian(self.model, self.data, s.joint, self._placement(s, r), LWA)[:3]
 
     def _hess(self, s: BodyPoint, r=None) -> np.ndarray:
-        return kinematic_hessian(pin.getFrameKinematicHessian(self.model, self.data, s.joint, self._placement(s, r), LWA))[:3]
+        H = pin.getFrameKinematicHessian(self.model, self.data, s.joint, self._placement(s, r), LWA)
+        return kinematic_hessian(H)[:3]
 
     def _overcentre_from_points(self, q: np.ndarray) -> float:
         pin.forwardKinematics(self.model, self.data, q)

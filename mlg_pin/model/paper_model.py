@@ -300,7 +300,8 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         try:
             d = self.ov_sign * float(np.real(x[THETA_INDEX[4]] - x[THETA_INDEX[5]]))
         except (IndexError, TypeError, ValueError):
-            raise InputError(f"overcentre_angle: x must be a configuration or a state (at least {N_GEOMETRY} numbers)") from None
+            raise InputError(f"overcentre_angle: x must be a configuration or a state (at least {N_GEOMETRY} "
+                             f"numbers)") from None
         if not math.isfinite(d):
             raise InputError("overcentre_angle: x holds a non-finite angle")
         return math.atan2(math.sin(d), math.cos(d))
@@ -316,7 +317,8 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         try:
             v = float(np.real(x[3]))
         except (IndexError, TypeError, ValueError):
-            raise InputError(f"retraction_angle: x must be a configuration or a state (at least {N_GEOMETRY} numbers)") from None
+            raise InputError(f"retraction_angle: x must be a configuration or a state (at least {N_GEOMETRY} "
+                             f"numbers)") from None
         if not math.isfinite(v):
             raise InputError(f"retraction_angle: x[3] = {v} is not finite")
         return v
