@@ -20,11 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import GearError
-from .branches import lock as find_lock, structural_angle
-from .unlock import critical_unlock, locked_region_edges
-
-DEG = math.pi / 180.0
+from ..errors import GearError, NoEquilibriumError, one_line
+from ..units import DEG
+from .branches import structural_angle
+from .nearby import Known, nearby_cusp, nearby_lock
+from .unlock import locked_region_edges
 
 #: the default study's half-ranges (after Knowles 2013): an airframe attachment point's
 #: deflection (m, each component) and a turn of the side-stay plane (rad)
@@ -75,6 +75,9 @@ def default_study(model) -> dict[str, tuple[float, float]]:
 
 
 def _point(model, name: str, value: float, p: np.ndarray, guess) -> GeometryPoint:
+    """The numbers at one geometry, each solve started from the neighbour's (``guess``: its
+    GeometryPoint, None for the file's geometry) as a nearby gear (``nearby``: no tangent in a
+    geometric parameter here, so the neighbour's states themselves), else cold."""
     roles = model.roles
     q = p.copy()
     q[model.param_index(name)] = value
@@ -82,34 +85,23 @@ def _point(model, name: str, value: float, p: np.ndarray, guess) -> GeometryPoin
     theta_s = structural_angle(m)
     edges = locked_region_edges(m, q, theta_s=theta_s)
     lock_p = m.parameter_vector(base=q, **{roles.unlock_force.name: 0.0, roles.retraction_moment.name: 0.0})
-    x0 = None
-    if guess is not None:            # Newton from the neighbour's lock: the same stable state?
-        try:
-            x = m.solve_equilibrium(guess.lock_x, lock_p, tol=1e-11)
-            th = m.overcentre_angle(x)
-            if (th < -theta_s and m.reduced_stiffness(x, lock_p) > 0
-                    and abs(th - guess.initial_overcentre_angle) < 10 * DEG):
-                x0 = x
-        except (GearError, np.linalg.LinAlgError):
-            x0 = None
-    if x0 is None:
-        x0, _ = find_lock(m, lock_p, theta_s)
-    cu = None
-    if guess is not None:            # the neighbour's cusp, moved to this geometry
-        gp = guess.cusp.p.copy()
-        gp[m._geo_idx] = q[m._geo_idx]
-        try:
-            cu = critical_unlock(m, q, guess=(guess.cusp.x, gp), theta_s=theta_s)
-            if not (cu.critical_unlock_force > 0
-                    and abs(cu.critical_unlock_angle - guess.critical_unlock_angle) < 10 * DEG):
-                cu = None
-        except (GearError, ValueError, np.linalg.LinAlgError):
-            cu = None
-    if cu is None:
-        cu = critical_unlock(m, q, theta_s=theta_s)
+    known = None if guess is None else Known(guess.lock_x, guess.initial_overcentre_angle)
+    lock = nearby_lock(m, lock_p, theta_s, known)
+    if not lock.success:
+        raise NoEquilibriumError(lock.message)
+    starts, reference = (), None
+    if guess is not None:            # the neighbour's cusp, its loads at this geometry
+        gp = q.copy()
+        loads = [roles.unlock_force.index, roles.retraction_moment.index]
+        gp[loads] = guess.cusp.p[loads]
+        starts, reference = [("previous", (guess.cusp.x, gp))], guess.critical_unlock_angle
+    cusp = nearby_cusp(m, q, theta_s, starts, reference)
+    if not cusp.success:
+        raise NoEquilibriumError(cusp.message)
+    cu = cusp.cusp
     return GeometryPoint(name, float(value), cu.critical_unlock_force, cu.critical_unlock_angle,
-                         float(m.overcentre_angle(x0)), (float(edges["below"]), float(edges["above"])),
-                         float(theta_s), cu, x0)
+                         float(lock.angle), (float(edges["below"]), float(edges["above"])),
+                         float(theta_s), cu, lock.x)
 
 
 def geometry_study(model, study: dict[str, tuple[float, float]] | None = None, n: int = DEFAULT_POINTS,
@@ -148,7 +140,7 @@ def geometry_study(model, study: dict[str, tuple[float, float]] | None = None, n
                     # this geometry: a result of the study, said as such (NaN, and why)
                     nan = math.nan
                     pt = GeometryPoint(name, float(v), nan, nan, nan, (nan, nan), nan,
-                                       failure=" ".join(str(exc).split()))
+                                       failure=one_line(exc))
                 pts[v] = pt
         out[name] = [pts[v] for v in sorted(pts)]
         if progress is not None:

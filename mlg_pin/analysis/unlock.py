@@ -365,14 +365,17 @@ def _check_asked(model, x: np.ndarray, p_solved: np.ndarray, p: np.ndarray, free
 
 
 def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: float | None = None,
-                    side: str = "above", tol: float = 1e-10) -> Cusp:
+                    side: str = "above", tol: float = 1e-10, max_iter: int = 30, null_vectors=None,
+                    sensitivities: bool = True) -> Cusp:
     """The cusp of the fold locus on the above branch, by a direct Newton solve of the cusp's
     defining system (no tracing): the critical unlock force and angle, with the derivatives of
     both with respect to every other parameter (implicit function theorem).
 
     ``guess`` = (x, p) of a nearby state, or a ``Cusp`` (e.g. the previous design's cusp), only
     seeds the solve: the cusp is solved at ``p``, the guess's state moved to p's design
-    (``_guess_at``); if None a coarse fold-locus scan supplies one."""
+    (``_guess_at``); if None a coarse fold-locus scan supplies one.  ``max_iter``, ``null_vectors``
+    = (v, w) of a nearby cusp and ``sensitivities=False`` (no derivatives: the Cusp's
+    sensitivities are empty) are ``continuation.locate_cusp``'s, for many solves of nearby gears."""
     roles = model.roles
     M, F = roles.retraction_moment.name, roles.unlock_force.name
     p = model.parameter_vector(base=p)
@@ -389,12 +392,17 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
     x0, p0 = guess
     prob = equilibrium_problem(model, x0, p0)
     n0 = sum(prob.counts())
-    cp = cont.locate_cusp(prob, x0, prob.p_dict(p0), params=(M, F), tol=tol)
+    v, w = (None, None) if null_vectors is None else null_vectors
+    cp = cont.locate_cusp(prob, x0, prob.p_dict(p0), params=(M, F), tol=tol, max_iter=max_iter, v_guess=v,
+                          w_guess=w, sensitivities=sensitivities)
     if not cp.converged:
         raise ConvergenceError(f"the cusp solve did not converge ({cp.message}): no cusp near the guess "
                                f"at {F} = {p0[roles.unlock_force.index]:.1f} N")
     pv = prob.p_vector(cp.p)
     _check_asked(model, cp.x, pv, p, (M, F), cp.residual_norm, "the cusp")
+    if not sensitivities:
+        return Cusp(float(cp.p[F]), float(model.overcentre_angle(cp.x)), float(cp.p[M]), side, cp.x, pv,
+                    iterations=cp.iterations, evaluations=sum(prob.counts()) - n0 + 1)
     # the equilibrium's dependence on each parameter, from one Jacobian: those it does not
     # depend on have no sensitivity
     _, Jp = model.jacobian(cp.x, pv)

@@ -23,8 +23,8 @@ import numpy as np
 
 from .. import paper
 from ..errors import GearError, InputError
-from ..analysis.branches import lock as find_lock, structural_angle
-from ..analysis.unlock import critical_unlock
+from ..analysis.branches import structural_angle
+from ..analysis.nearby import Known, nearby_cusp, nearby_lock
 from ..model import statics
 from ..units import DEG
 
@@ -76,7 +76,7 @@ def check_variables(model, names) -> tuple:
     try:
         x, pp = model.static_state(-30.0 * DEG, p, free=loads[1])
         _, Jp = model.jacobian(x, pp)
-    except (GearError, np.linalg.LinAlgError, ValueError):
+    except (GearError, np.linalg.LinAlgError):
         return names                            # no probe state: the solves will tell
     for n in names:
         if not np.any(Jp[:, model.param_index(n)]):
@@ -370,7 +370,7 @@ class DesignEvaluator:
         self.theta_s = structural_angle(self.model) if theta_s is None else theta_s
         self._cache: dict[bytes, DesignEvaluation] = {}
         self._good: list[DesignEvaluation] = []
-        self._locks: list = []          # (design, lock x, dx/d design, theta_ov0) of every lock solved
+        self._locks: list = []          # every lock solved (``nearby.Known``: x, theta_ov0, p, dx/d design)
         self._grad_theta = np.concatenate([self.model.overcentre_gradient(),
                                            np.zeros(self.model.nx - self.model.nq)])
 
@@ -404,87 +404,61 @@ class DesignEvaluator:
         return self._good[int(np.argmin(np.linalg.norm(zs - z, axis=1)))]
 
     # ------------------------------------------------------------------ the two solves
-    def _lock(self, p, start=None):
-        """The lock at F_u = 0, M_act = 0: Newton from the nearest (or previous) lock solved so far,
-        predicted to first order with its IFT tangent, else the search of ``branches.lock``.
-        Returns (x, dx/d design)."""
-        m = self._plain
+    def _lock(self, p):
+        """The lock at F_u = 0, M_act = 0 as a nearby gear (``analysis.nearby``) of the nearest (or
+        previous) lock solved so far, predicted to first order with its IFT tangent, else the
+        search of ``branches.lock``.  Returns (x, dx/d design)."""
         design = p[self.idx]
-        near = None
+        known = None
         if self._locks:
             if self.warm == "previous":
-                near = self._locks[-1]
+                known = self._locks[-1]
             else:
-                zs = np.array([self.scale(d) for d, *_ in self._locks])
-                near = self._locks[int(np.argmin(np.linalg.norm(zs - self.scale(design), axis=1)))]
-        x = None
-        if near is not None:
-            d0, x0, dx0, th0 = near
-            self.counts.equilibrium_solves += 1
-            try:
-                xg = m.solve_equilibrium(x0 + dx0 @ (design - d0), p, tol=1e-11)
-                th = m.overcentre_angle(xg)
-                if th < -self.theta_s and m.reduced_stiffness(xg, p) > 0 and abs(th - th0) < 30 * DEG:
-                    x = xg
-            except (GearError, np.linalg.LinAlgError):
-                pass
-        if x is None:
-            self.counts.equilibrium_solves += 1
-            self.counts.cold_starts += 1
-            try:
-                x, _ = find_lock(m, p, self.theta_s)
-                x = m.solve_equilibrium(x, p, tol=1e-11)
-            except (ValueError, np.linalg.LinAlgError) as exc:      # GearError or scipy's bracket errors
-                raise DesignError(f"the spring no longer locks the gear ({exc})", "no_lock") from None
-        dx = self.lock_tangent(x, p)
-        self._locks.append((design.copy(), x, dx, m.overcentre_angle(x)))
+                zs = np.array([self.scale(k.p[self.idx]) for k in self._locks])
+                known = self._locks[int(np.argmin(np.linalg.norm(zs - self.scale(design), axis=1)))]
+        r = nearby_lock(self._plain, p, self.theta_s, known)
+        self.counts.equilibrium_solves += r.warm + r.cold
+        self.counts.cold_starts += r.cold
+        if not r.success:
+            raise DesignError(r.message, "no_lock")
+        dx = self.lock_tangent(r.x, p)
+        self._locks.append(Known(r.x, r.angle, p.copy(), dx, self.idx))
         if len(self._locks) > 4000:
             del self._locks[: 1000]
-        return x, dx
+        return r.x, dx
 
-    def _valid_cusp(self, cu, start) -> bool:
-        ok = (np.isfinite(cu.critical_unlock_force) and cu.critical_unlock_force > 0
-              and cu.critical_unlock_angle > self.theta_s and all(n in cu.sensitivity for n in self.variables))
-        if ok and start is not None:       # the same cusp as the start's, not another one
-            ok = abs(cu.critical_unlock_angle - start.critical_unlock_angle) < 20 * DEG
-        return bool(ok)
+    def _cusp_prediction(self, p, start):
+        """The first-order prediction of the cusp from an earlier design ``start`` (its IFT
+        sensitivities), put on the equilibrium manifold of p at the predicted force and angle (or
+        the start's state and loads where that does not assemble); None if the prediction is no
+        force or its balance is singular."""
+        m = self.model
+        dd = p[self.idx] - start.design
+        Fp = start.critical_unlock_force + float(start.grad_force @ dd)
+        thp = start.critical_unlock_angle + float(start.grad_cusp_angle @ dd)
+        if not (np.isfinite(Fp) and np.isfinite(thp)) or Fp <= 0:
+            return None
+        try:
+            pg = p.copy()
+            pg[self.iF] = Fp
+            return m.static_state(thp, pg, seed=start.cusp_x[: m.nq])
+        except np.linalg.LinAlgError:
+            return None
+        except GearError:
+            gp = p.copy()
+            gp[[self.iF, self.iM]] = start.cusp_p[[self.iF, self.iM]]
+            return start.cusp_x, gp
 
     def _cusp(self, p, start):
-        m = self.model
-        if start is not None:
-            self.counts.cusp_solves += 1
-            try:
-                # first-order prediction of the cusp (IFT sensitivities of the start), put on the
-                # equilibrium manifold of the new design at the predicted force and angle
-                dd = p[self.idx] - start.design
-                Fp = start.critical_unlock_force + float(start.grad_force @ dd)
-                thp = start.critical_unlock_angle + float(start.grad_cusp_angle @ dd)
-                if not (np.isfinite(Fp) and np.isfinite(thp)) or Fp <= 0:
-                    raise DesignError("bad prediction")
-                try:
-                    pg = p.copy()
-                    pg[self.iF] = Fp
-                    gx, gp = m.static_state(thp, pg, seed=start.cusp_x[: m.nq])
-                except GearError:
-                    gp = p.copy()
-                    gp[[self.iF, self.iM]] = start.cusp_p[[self.iF, self.iM]]
-                    gx = start.cusp_x
-                cu = critical_unlock(m, p, guess=(gx, gp), theta_s=self.theta_s)
-                if self._valid_cusp(cu, start):
-                    return cu
-            except (ValueError, np.linalg.LinAlgError):
-                pass
-        self.counts.cusp_solves += 1
-        self.counts.cold_starts += 1
-        try:
-            cu = critical_unlock(m, p, theta_s=self.theta_s)
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            raise DesignError(f"no cusp on the above branch ({exc})", "no_cusp") from None
-        if not self._valid_cusp(cu, None):
-            raise DesignError(f"the cusp solve ended at F_u = {cu.critical_unlock_force:.6g} N, theta_ov = "
-                              f"{math.degrees(cu.critical_unlock_angle):.4g} deg: not a cusp on the above "
-                              f"branch", "no_cusp")
-        return cu
+        """The cusp as a nearby gear (``analysis.nearby``) of the design ``start`` (None: cold)."""
+        guess = None if start is None else self._cusp_prediction(p, start)
+        r = nearby_cusp(self.model, p, self.theta_s, [] if guess is None else [("prediction", guess)],
+                        None if start is None else start.critical_unlock_angle, sensitive_to=self.variables)
+        self.counts.cusp_solves += (start is not None) + r.cold
+        self.counts.cold_starts += r.cold
+        if not r.success:
+            raise DesignError(r.message, "no_cusp")
+        return r.cusp
 
     @property
     def n(self) -> int:

@@ -20,19 +20,16 @@ import numpy as np
 
 import continuation as cont
 
-from ..errors import GearError
+from ..errors import GearError, one_line
 from ..model import Gear, statics
 from ..model.description import parse_description
 from ..analysis.branches import lock as find_lock, structural_angle
 from ..analysis.problems import equilibrium_problem
+from ..analysis.nearby import SAME_STATE, Known, nearby_cusp, nearby_lock
 from ..analysis.unlock import critical_unlock, locked_region_edges
-
-DEG = math.pi / 180.0
 #: the columns of a chunk's result (SI); NaN where a sample failed or an output was not asked for
 COLUMNS = ("critical_unlock_force", "critical_unlock_angle", "initial_overcentre_angle",
            "locked_band_below", "locked_band_above", "structural_angle")
-#: a sample's cusp must lie this close to the nominal's (rad), its lock too: else it is another state
-SAME_STATE = 10 * DEG
 #: the cusp Newton's tolerance on the scaled update for samples (the nominal uses 1e-10)
 SAMPLE_TOL = 1e-9
 #: a structural angle's bracket about the nominal's (deg) for a sample that moves the geometry
@@ -88,6 +85,9 @@ class SampleEvaluator:
         self.cusp_dF = np.array([cp.sensitivity(n)[self.F] for n in self.names])
         self.cusp_angle0 = m.overcentre_angle(cp.x)
         self.v0, self.w0 = cp.v, cp.w
+        self.known_lock = Known(self.lock0, self.theta0, self.p0, self.lock_dx, self.idx)
+        # a tolerance is small: a sample's cusp is one or two Newton steps from the prediction
+        self._warm_cusp = dict(tol=SAMPLE_TOL, max_iter=12, null_vectors=(self.v0, self.w0), sensitivities=False)
         self._prev = None             # the last good sample: (dv, lock x, cusp x, cusp p)
 
     # ------------------------------------------------------------------ one sample
@@ -106,10 +106,17 @@ class SampleEvaluator:
                     theta_s = structural_angle(m, bracket_deg=(max(0.3, deg - THETA_S_BRACKET), deg + THETA_S_BRACKET))
                 except GearError:
                     theta_s = structural_angle(m)
-            x_lock = self._lock(m, p, dv, theta_s)
-            x_cusp, p_cusp = self._cusp(m, p, dv, theta_s)
-        except (GearError, ValueError, np.linalg.LinAlgError) as exc:
-            return out, " ".join(str(exc).split()) or type(exc).__name__
+        except (GearError, np.linalg.LinAlgError) as exc:
+            return out, one_line(exc)
+        prev = self._prev
+        lock = nearby_lock(m, p, theta_s, self.known_lock, None if prev is None else prev[1], self.same_state)
+        if not lock.success:
+            return out, lock.message
+        cusp = nearby_cusp(m, p, theta_s, self._cusp_starts(p, dv), self.cusp_angle0, self.same_state,
+                           anchored=True, warm_options=self._warm_cusp)
+        if not cusp.success:
+            return out, cusp.message
+        x_lock, x_cusp, p_cusp = lock.x, cusp.x, cusp.p
         out[0] = p_cusp[self.iF]
         out[1] = m.overcentre_angle(x_cusp)
         out[2] = m.overcentre_angle(x_lock)
@@ -119,49 +126,22 @@ class SampleEvaluator:
                 e = locked_region_edges(m, p, theta_s=theta_s)
                 out[3], out[4] = e["below"], e["above"]
             except GearError as exc:
-                return out, "locked band: " + " ".join(str(exc).split())
+                return out, "locked band: " + one_line(exc)
         self._prev = (dv, x_lock, x_cusp, p_cusp)
         return out, ""
 
-    def _lock(self, m, p, dv, theta_s):
-        starts = [self.lock0 + self.lock_dx @ dv]
-        if self._prev is not None:
-            starts.append(self._prev[1])
-        for x0 in starts:
-            try:
-                x = m.solve_equilibrium(x0, p, tol=1e-11)
-            except (GearError, np.linalg.LinAlgError):
-                continue
-            th = m.overcentre_angle(x)
-            if th < -theta_s and abs(th - self.theta0) < self.same_state and m.reduced_stiffness(x, p) > 0:
-                return x
-        x, _ = find_lock(m, p, theta_s)            # cold: the search of the analyses
-        return m.solve_equilibrium(x, p, tol=1e-11)
-
-    def _cusp(self, m, p, dv, theta_s):
-        guesses = []
+    def _cusp_starts(self, p, dv) -> list:
+        """The cusp's warm starts: the nominal's first-order prediction (state, moment and force
+        along the cusp system's tangent), then the previous sample's cusp."""
         gp = p.copy()
         gp[self.iM] = self.cusp_p0[self.iM] + self.cusp_dM @ dv
         gp[self.iF] = self.cusp_p0[self.iF] + self.cusp_dF @ dv
-        guesses.append((self.cusp_x0 + self.cusp_dx @ dv, gp))
+        starts = [("prediction", (self.cusp_x0 + self.cusp_dx @ dv, gp))]
         if self._prev is not None:
             gq = p.copy()
             gq[[self.iM, self.iF]] = self._prev[3][[self.iM, self.iF]]
-            guesses.append((self._prev[2], gq))
-        prob = equilibrium_problem(m, guesses[0][0], p)
-        for x0, pg in guesses:
-            cp = cont.locate_cusp(prob, x0, prob.p_dict(pg), params=(self.M, self.F), tol=SAMPLE_TOL,
-                                  max_iter=12, v_guess=self.v0, w_guess=self.w0, sensitivities=False)
-            if cp.converged:
-                pc = prob.p_vector(cp.p)
-                ang = m.overcentre_angle(cp.x)
-                if pc[self.iF] > 0 and ang > theta_s and abs(ang - self.cusp_angle0) < self.same_state:
-                    return cp.x, pc
-        cu = critical_unlock(m, p, theta_s=theta_s)    # cold: the fold-locus scan
-        if not (abs(cu.critical_unlock_angle - self.cusp_angle0) < self.same_state):
-            raise GearError(f"the cusp moved to theta_ov = {math.degrees(cu.critical_unlock_angle):.2f} deg, "
-                            f"not the nominal's ({math.degrees(self.cusp_angle0):.2f} deg)")
-        return cu.x, cu.p
+            starts.append(("previous", (self._prev[2], gq)))
+        return starts
 
 
 # ------------------------------------------------------------------------ chunks (worker side)
