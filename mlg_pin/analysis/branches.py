@@ -18,8 +18,6 @@ import math
 import weakref
 
 import numpy as np
-from scipy.optimize import brentq
-
 import continuation as cont
 
 from ..errors import AssemblyError, GearError, NoEquilibriumError
@@ -46,19 +44,6 @@ CLOSING_TOL = 0.01 * DEG
 END_MARGIN = 1.0 * DEG
 
 _closing_cache = weakref.WeakKeyDictionary()
-
-
-def bracketed_root(f, a: float, b: float, what: str, xtol: float = 1e-12) -> float:
-    """brentq on f in [a, b] (rad), for a bracket a grid found: if f no longer changes sign there on
-    re-evaluation (noise at a grid point), a one-line GearError naming ``what`` and the bracket
-    instead of scipy's message; f's own GearErrors pass through."""
-    try:
-        return brentq(f, a, b, xtol=xtol)
-    except GearError:
-        raise
-    except ValueError as exc:
-        raise GearError(f"{what}: no sign change to refine between theta_ov = {math.degrees(a):.4f} and "
-                        f"{math.degrees(b):.4f} deg ({exc})") from None
 
 
 def closing_range(model) -> tuple[float, float]:
@@ -128,37 +113,22 @@ def structural_angle(model, side: str = "above", bracket_deg=None) -> float:
     if side not in ("above", "below"):
         raise GearError(f"structural_angle: side = {str(side)[:20]!r} must be 'above' or 'below'")
     sign = 1.0 if side == "above" else -1.0
-    seed = [None]
 
-    def slope(t):
-        q = model.assemble(theta_ov=sign * t, seed=seed[0])
-        seed[0] = q
-        return statics.retraction_slope(model, q) * sign
+    def slope(t, seed):
+        q = model.assemble(theta_ov=sign * t, seed=seed)
+        return statics.retraction_slope(model, q) * sign, q
 
     if bracket_deg is not None:
         lo, hi = (checks.number(v, "structural_angle: bracket_deg") * DEG for v in bracket_deg)
         grid = np.linspace(lo, hi, max(2, int(math.ceil((hi - lo) / SCAN_STEP)) + 1))
-        end = hi
     else:
         # from just off 0 (the slope vanishes at theta_ov = 0 on a symmetric gear) outwards
         grid = (np.arange(int(math.ceil(THETA_OV_LIMIT / SCAN_STEP))) + 0.25) * SCAN_STEP
-        end = None
-    prev = None
-    for t in grid:
-        try:
-            g = slope(float(t))
-        except AssemblyError:
-            end = prev[0] if prev is not None else 0.0
-            break
-        if prev is not None and prev[1] < 0.0 <= g:
-            a, b = prev[0], float(t)
-            if g == 0.0:
-                return sign * b
-            return sign * bracketed_root(slope, a, b, "the straight side-stay (dtheta1/dtheta_ov = 0)")
-        prev = (float(t), g)
-    else:
-        end = float(grid[-1]) if end is None else end
-    start = float(grid[0])
+    # each assembly seeded by the last one, the refinement's too (the walk's seeds)
+    found = statics.walk(slope, grid, "the straight side-stay (dtheta1/dtheta_ov = 0)", rising=True, rolling=True)
+    if found.roots:
+        return sign * found.roots[0][0]
+    start, end = float(grid[0]), (found.end if found.end is not None else 0.0)
     raise NoEquilibriumError(
         f"the side-stay never straightens (dtheta1/dtheta_ov never turns from - to +) between theta_ov = "
         f"{math.degrees(sign * start):.2f} and {math.degrees(sign * end):.2f} deg ({side} over-centre"
@@ -175,24 +145,15 @@ def overcentre_at_theta1(model, theta1: float, bracket: tuple[float, float] | No
         bracket = (structural_angle(model) + 1e-6, closing_range(model)[1])
     lo, hi = (checks.number(v, "overcentre_at_theta1: bracket (rad)") for v in bracket)
     grid = np.linspace(lo, hi, max(2, int(math.ceil(abs(hi - lo) / SCAN_STEP)) + 1))
-    seed, prev, seen = None, None, []
 
-    def f(t, s=None):
-        return model.retraction_angle(model.assemble(theta_ov=t, seed=s)) - theta1
+    def excess(t, seed):
+        q = model.assemble(theta_ov=t, seed=seed)
+        return model.retraction_angle(q) - theta1, q
 
-    for t in grid:
-        try:
-            q = model.assemble(theta_ov=float(t), seed=seed)
-        except AssemblyError:
-            break
-        v = model.retraction_angle(q) - theta1
-        seen.append(v + theta1)
-        if prev is not None and prev[1] * v <= 0.0:
-            if v == 0.0:
-                return float(t)
-            s0 = prev[2]
-            return bracketed_root(lambda u: f(u, s0), prev[0], float(t), f"theta1 = {math.degrees(theta1):.4f} deg")
-        seed, prev = q, (float(t), v, q)
+    found = statics.walk(excess, grid, f"theta1 = {math.degrees(theta1):.4f} deg")
+    if found.roots:
+        return found.roots[0][0]
+    seen = [v + theta1 for v in found.values]
     span = (f" (theta1 from {math.degrees(min(seen)):.4f} to {math.degrees(max(seen)):.4f} deg there)"
             if seen else "")
     raise AssemblyError(f"theta1 never reaches {math.degrees(theta1):.4f} deg between theta_ov = "

@@ -26,7 +26,7 @@ import continuation as cont
 
 from ..errors import AssemblyError, NoEquilibriumError
 from ..model import checks, statics
-from .branches import (DEG, SCAN_STEP, THETA_OV_LIMIT, bracketed_root, closing_range, equilibria_at, lock,
+from .branches import (DEG, SCAN_STEP, THETA_OV_LIMIT, closing_range, equilibria_at, lock,
                        retracted_angle, settings, structural_angle, trace_moment_branch)
 from .folds import Fold, fold_from_branch, piece_of
 from .problems import equilibrium_problem
@@ -86,23 +86,19 @@ def uplock_landing(model, p, x_from, theta_from: float, direction: float, theta1
     lo, hi = closing_range(model)
     end = hi if direction > 0 else lo
     n = max(2, int(math.ceil(abs(end - theta_from) / SCAN_STEP)) + 1)
-    grid = np.linspace(theta_from, end, n)
-    seed, prev = x_from, None
-    for t in grid:
-        try:
-            q = model.assemble(theta_ov=float(t), seed=seed)
-        except AssemblyError:
-            return None
-        v = model.retraction_angle(q) - theta1_max
-        if prev is not None and prev[1] < 0.0 <= v:
-            s0 = prev[2]
-            t_up = bracketed_root(lambda u: model.retraction_angle(model.assemble(theta_ov=u, seed=s0)) - theta1_max,
-                                  prev[0], float(t), "the up-lock's strut angle")
-            moment = model.roles.retraction_moment
-            xu, pu = model.static_state(t_up, p, free=moment.name, seed=s0)
-            return xu, float(moment.value(pu) - moment.value(p))
-        seed, prev = q, (float(t), v, q)
-    return None
+
+    def excess(t, seed):
+        q = model.assemble(theta_ov=t, seed=seed)
+        return model.retraction_angle(q) - theta1_max, q
+
+    found = statics.walk(excess, np.linspace(theta_from, end, n), "the up-lock's strut angle", seed=x_from,
+                         rising=True)
+    if not found.roots:
+        return None
+    t_up, s0 = found.roots[0]
+    moment = model.roles.retraction_moment
+    xu, pu = model.static_state(t_up, p, free=moment.name, seed=s0)
+    return xu, float(moment.value(pu) - moment.value(p))
 
 
 def follow(model, x, p, param, target, theta_s, theta1_max, stop_angle=None, max_jumps=4):
@@ -186,7 +182,7 @@ def _at_theta1(model, br: cont.Branch, theta1: float, name: str) -> Position:
     for i in range(len(t1) - 1):
         if (t1[i] - theta1) * (t1[i + 1] - theta1) <= 0 and t1[i] != t1[i + 1]:
             f = lambda t: model.retraction_angle(model.assemble(theta_ov=t, seed=br.x[i])) - theta1  # noqa: E731
-            t = bracketed_root(f, th[i], th[i + 1], f"{name}: theta1 = {math.degrees(theta1):.2f} deg on the branch")
+            t = statics.bracketed_root(f, th[i], th[i + 1], f"{name}: theta1 = {math.degrees(theta1):.2f} deg on the branch")
             x, pe = model.static_state(t, br.p[i], seed=br.x[i])
             return _pos(model, name, x, pe)
     raise NoEquilibriumError(f"{name}: the traced branch does not reach theta1 = {math.degrees(theta1):.2f} deg "

@@ -30,7 +30,7 @@ import continuation as cont
 
 from ..errors import AssemblyError, ConvergenceError, GearError, InputError, NoEquilibriumError
 from ..model import checks, statics
-from .branches import (DEG, MOMENT_BOUNDS, bracketed_root, closing_range, lock as find_lock, retracted_angle, settings,
+from .branches import (DEG, MOMENT_BOUNDS, closing_range, lock as find_lock, retracted_angle, settings,
                        structural_angle, trace_both_ways, trace_moment_branch)
 from .cycle import follow
 from .folds import Cusp, Sensitivities, fold_from_branch, moment_line, piece_of
@@ -205,13 +205,13 @@ def operating_angle(model, p: np.ndarray, unlock_force: float, theta_s: float, t
     theta_max = checks.number(theta_max, "operating_angle: theta_max (rad)")
     role = model.roles.unlock_force
     p = model.parameter_vector(base=p, **{model.roles.retraction_moment.name: 0.0})
-    f = lambda t: role.value(model.static_state(t, p, free=role.name)[1]) - unlock_force  # noqa: E731
-    grid = np.linspace(theta_s + 1e-4, theta_max, 40)
-    vals = [f(t) for t in grid]
-    for i in range(len(grid) - 1):
-        if np.sign(vals[i]) != np.sign(vals[i + 1]):
-            return float(bracketed_root(f, grid[i], grid[i + 1], f"the operating angle at F_u = {unlock_force:g} N"))
-    return None
+
+    def excess(t, seed):            # unseeded: the unlock curve's states are far apart on this grid
+        return role.value(model.static_state(t, p, free=role.name)[1]) - unlock_force, None
+
+    found = statics.walk(excess, np.linspace(theta_s + 1e-4, theta_max, 40),
+                         f"the operating angle at F_u = {unlock_force:g} N", skip=True)
+    return float(found.roots[0][0]) if found.roots else None
 
 
 def locked_region_edges(model, p: np.ndarray | None = None, theta_s: float | None = None) -> dict:

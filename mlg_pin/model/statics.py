@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from ..errors import AssemblyError, ConvergenceError, InputError, NoEquilibriumError, ParameterError
+from ..errors import AssemblyError, ConvergenceError, GearError, InputError, NoEquilibriumError, ParameterError
 from . import checks
 
 #: a force balance whose (column-scaled) condition number exceeds this is singular: the free
@@ -264,6 +264,85 @@ def retraction_slope(model, q: np.ndarray, jac=None) -> float:
     return float(model.retraction_gradient() @ configuration_tangent(model, q, jac))
 
 
+# ----------------------------------------------------------------------------- walk and bracket
+def bracketed_root(f, a: float, b: float, what: str, xtol: float = 1e-12) -> float:
+    """brentq on f in [a, b] (rad), for a bracket a walk found: if f no longer changes sign there
+    on re-evaluation (noise at a grid point), a one-line NoEquilibriumError naming ``what`` and the
+    bracket instead of scipy's message; f's own GearErrors pass through."""
+    try:
+        return brentq(f, a, b, xtol=xtol)
+    except GearError:
+        raise
+    except ValueError as exc:
+        raise NoEquilibriumError(f"{what}: no sign change to refine between theta_ov = {math.degrees(a):.4f} and "
+                                 f"{math.degrees(b):.4f} deg ({exc})") from None
+
+
+@dataclass(frozen=True)
+class Walk:
+    """What ``walk`` found: ``roots`` [(theta_ov, seed)] in walking order (rad; the seed the
+    refinement used, to evaluate the state there again), the angles walked (``walked``: each
+    evaluated, in order) with their ``values``, and whether the walk ended early at an angle
+    that does not assemble (``broken``)."""
+    roots: list
+    walked: list
+    values: list
+    broken: bool
+
+    @property
+    def end(self) -> float | None:
+        """The last angle evaluated (rad), None if none was."""
+        return self.walked[-1] if self.walked else None
+
+
+def walk(f, grid, what: str, seed=None, rising: bool = False, every: bool = False, skip: bool = False,
+         rolling: bool = False, xtol: float = 1e-12) -> Walk:
+    """The one walk along the over-centre angle: evaluate ``f(theta_ov, seed) -> (value, seed)`` at
+    each angle of ``grid`` (rad) in order, each seeded by the last (the configuration curve is
+    followed, a few Newton steps from point to point), bracket where the value changes sign
+    between neighbours (``rising``: only from - to +), and refine the bracket by brentq
+    (``bracketed_root``, naming ``what``) with f seeded by the bracket's first point (``rolling``:
+    by the last evaluation, as the walk goes).  A value exactly 0 at a grid point is a root there.
+    The first root ends the walk unless ``every``.  At an angle that does not assemble
+    (AssemblyError) the walk ends (``broken``), or with ``skip`` goes on unseeded past it; NaN
+    values bracket nothing."""
+    roots, walked, values = [], [], []
+    prev = None                        # (theta_ov, value, seed) of the last point evaluated
+    last = [seed]
+    for t in grid:
+        t = float(t)
+        try:
+            v, s = f(t, last[0])
+        except AssemblyError:
+            if not skip:
+                return Walk(roots, walked, values, True)
+            prev, last[0] = None, None
+            continue
+        walked.append(t)
+        values.append(v)
+        last[0] = s
+        if prev is not None and np.isfinite(prev[1]) and np.isfinite(v):
+            a, va, sa = prev
+            root = None
+            if v == 0.0 and (va < 0.0 or not rising):
+                root = (t, sa)
+            elif (va < 0.0 < v) if rising else (np.sign(va) != np.sign(v) and va != 0.0):
+                if rolling:
+                    def g(u):
+                        w, last[0] = f(u, last[0])
+                        return w
+                else:
+                    def g(u):
+                        return f(u, sa)[0]
+                root = (bracketed_root(g, a, t, what, xtol), sa)
+            if root is not None:
+                roots.append(root)
+                if not every:
+                    break
+        prev = (t, v, s)
+    return Walk(roots, walked, values, False)
+
+
 # ----------------------------------------------------------------------------- equilibria
 @dataclass(frozen=True)
 class Equilibrium:
@@ -291,28 +370,17 @@ def equilibria(model, p: np.ndarray, lo: float, hi: float, n: int = 60, xtol: fl
     n = checks.count(n, "equilibria: n (grid points)", minimum=2)
     xtol = checks.positive(xtol, "equilibria: xtol")
     theta1_max = checks.optional_number(theta1_max, "equilibria: theta1_max (rad)")
-    grid = np.linspace(lo, hi, n)
-    vals, seeds, seed = [], [], None
-    for t in grid:
-        try:
-            r, x = holding_moment(model, float(t), p, seed=seed)
-        except AssemblyError:
-            vals.append(math.nan)
-            seeds.append(None)
-            seed = None
-            continue
-        seed = x[: model.nq]
+
+    def holding(t, seed):
+        r, x = holding_moment(model, t, p, seed=seed)
         if theta1_max is not None and model.retraction_angle(x) > theta1_max:
-            r = math.nan
-        vals.append(r)
-        seeds.append(seed)
+            r = math.nan               # past the up-lock: no equilibrium of the gear
+        return r, x[: model.nq]
+
+    found = walk(holding, np.linspace(lo, hi, n), "an equilibrium (holding moment 0)", every=True, skip=True,
+                 xtol=xtol)
     out = []
-    for i in range(n - 1):
-        a, b = vals[i], vals[i + 1]
-        if not (np.isfinite(a) and np.isfinite(b)) or np.sign(a) == np.sign(b):
-            continue
-        s0 = seeds[i]
-        t = brentq(lambda t: holding_moment(model, t, p, seed=s0)[0], grid[i], grid[i + 1], xtol=xtol)
+    for t, s0 in found.roots:
         _, x = holding_moment(model, t, p, seed=s0)
         out.append(Equilibrium(float(t), x, _equilibrium_stiffness(model, x, p)))
     return out
