@@ -24,7 +24,7 @@ from ..errors import AssemblyError, GearError, NoEquilibriumError
 from ..model import checks, statics
 from ..units import DEG
 from .folds import piece_of
-from .problems import equilibrium_problem
+from .problems import OVERCENTRE, RETRACTION, equilibrium_problem
 
 
 #: default retraction-moment window of a traced branch (N*m): wider than any fold of the gear,
@@ -226,7 +226,7 @@ def piece_bounds(piece: str, theta_s: float, theta1_max: float) -> dict:
         th = (-THETA_OV_LIMIT, -theta_s - margin)
     else:
         th = (-theta_s + margin, theta_s - margin)
-    return {"theta_ov": th, "theta1": (-1.0 * DEG, theta1_max)}
+    return {OVERCENTRE: th, RETRACTION: (-1.0 * DEG, theta1_max)}
 
 
 def trace_both_ways(prob: cont.Problem, param: str, **opts) -> cont.Branch:

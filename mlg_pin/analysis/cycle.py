@@ -24,12 +24,13 @@ import numpy as np
 
 import continuation as cont
 
-from ..errors import AssemblyError, NoEquilibriumError
+from .. import paper
+from ..errors import NoEquilibriumError
 from ..model import checks, statics
 from .branches import (DEG, SCAN_STEP, THETA_OV_LIMIT, closing_range, equilibria_at, lock,
                        retracted_angle, settings, structural_angle, trace_moment_branch)
 from .folds import Fold, fold_from_branch, piece_of
-from .problems import equilibrium_problem
+from .problems import OVERCENTRE, RETRACTION, equilibrium_problem
 
 
 @dataclass
@@ -122,8 +123,8 @@ def follow(model, x, p, param, target, theta_s, theta1_max, stop_angle=None, max
         direction = 1 if target > p[ip] else -1
         br = cont.continuation(prob, param, settings(
             direction=direction, bounds={param: (lo, hi)}, stop_at=("LP",),
-            observable_bounds={"theta_ov": (-THETA_OV_LIMIT, THETA_OV_LIMIT),
-                               "theta1": (-1 * DEG, theta1_max + 5 * DEG)}))
+            observable_bounds={OVERCENTRE: (-THETA_OV_LIMIT, THETA_OV_LIMIT),
+                               RETRACTION: (-1 * DEG, theta1_max + 5 * DEG)}))
         lps = br.points("LP")
         if not (lps and br.status == cont.StopStatus.SPECIAL_POINT):
             branches.append(br)
@@ -136,12 +137,12 @@ def follow(model, x, p, param, target, theta_s, theta1_max, stop_angle=None, max
             break
         # the stable path ends at the fold: keep the branch up to it
         lp = lps[0]
-        before = fold_from_branch(model, br, lp, piece_of(lp.observables["theta_ov"], theta_s))
+        before = fold_from_branch(model, br, lp, piece_of(lp.observables[OVERCENTRE], theta_s))
         br = br.upto(lp.index)
         branches.append(br)
         x, p = lp.x.copy(), prob.p_vector(lp.p)
         # snap: the state goes on in the direction theta_ov was moving into the fold
-        th = br.observables["theta_ov"]
+        th = br.observables[OVERCENTRE]
         th_lp = th[-1]
         s = np.sign(th_lp - th[max(0, len(th) - 3)])
         eqs = [e for e in equilibria_at(model, p, theta_s, theta1_max)
@@ -177,8 +178,8 @@ def follow(model, x, p, param, target, theta_s, theta1_max, stop_angle=None, max
 def _at_theta1(model, br: cont.Branch, theta1: float, name: str) -> Position:
     """The first point of a branch (in its order) where theta1 reaches a value: bracketed on the
     branch, then solved on the configuration curve (theta1 is a function of theta_ov)."""
-    t1 = br.observables["theta1"]
-    th = br.observables["theta_ov"]
+    t1 = br.observables[RETRACTION]
+    th = br.observables[OVERCENTRE]
     for i in range(len(t1) - 1):
         if (t1[i] - theta1) * (t1[i + 1] - theta1) <= 0 and t1[i] != t1[i + 1]:
             f = lambda t: model.retraction_angle(model.assemble(theta_ov=t, seed=br.x[i])) - theta1  # noqa: E731
@@ -190,8 +191,9 @@ def _at_theta1(model, br: cont.Branch, theta1: float, name: str) -> Position:
                              f"on it)")
 
 
-def retraction_cycle(model, unlock_force: float = 6000.0, p: np.ndarray | None = None) -> Cycle:
-    """Play the paper's schedule on the model; see the module docstring."""
+def retraction_cycle(model, unlock_force: float = paper.CYCLE_UNLOCK_FORCE, p: np.ndarray | None = None) -> Cycle:
+    """Play the paper's schedule on the model at the unlock force ``unlock_force`` (N; default the
+    paper's Figs. 4-6 cycle); see the module docstring."""
     unlock_force = checks.number(unlock_force, "retraction_cycle: unlock_force (N)")
     roles = model.roles
     F, M = roles.unlock_force.name, roles.retraction_moment.name

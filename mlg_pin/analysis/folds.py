@@ -20,6 +20,7 @@ import numpy as np
 import continuation as cont
 
 from ..errors import GearError
+from .problems import OVERCENTRE, RETRACTION
 
 
 #: the paper's five unlock regions (Fig. 8), from the most to the least unlocked
@@ -155,7 +156,7 @@ def fold_from_branch(model, br: cont.Branch, sp, piece: str = "") -> Fold:
     roles = model.roles
     param = str(br.param)
     i = sp.index
-    th = br.observables["theta_ov"]
+    th = br.observables[OVERCENTRE]
     v = br.param_values(param)
     j0, j1 = max(i - 1, 0), min(i + 1, len(br) - 1)
     kind, stable_below = "", None
@@ -167,7 +168,7 @@ def fold_from_branch(model, br: cont.Branch, sp, piece: str = "") -> Fold:
             stable_below = s_lo if s_lo != s_hi else None
     return Fold(float(sp.p[roles.retraction_moment.name]),
                 float(sp.p[roles.unlock_force.name]) if roles.unlock_force.parameter else 0.0,
-                float(sp.observables["theta_ov"]), float(sp.observables["theta1"]), piece, kind,
+                float(sp.observables[OVERCENTRE]), float(sp.observables[RETRACTION]), piece, kind,
                 stable_below, sp.x, np.array([sp.p[n] for n in model.param_names]))
 
 
@@ -208,7 +209,7 @@ def fold_search(model, p: np.ndarray, lo: float, hi: float, n: int = 48, free: s
             continue
         x, pe = states[i]
         prob = equilibrium_problem(model, x, pe)
-        fp = cont.locate_fold(prob, x, prob.p_dict(pe), param=free)
+        fp = cont.locate_fold(prob, x, pe, param=free)
         if not fp.converged:
             continue
         pf = prob.p_vector(fp.p)

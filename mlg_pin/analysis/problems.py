@@ -38,6 +38,13 @@ class _Memo:
         return self.val
 
 
+#: the names of the equilibrium problem's observables on every branch (rad): the over-centre
+#: angle (``model.overcentre_angle``) and the strut angle theta1 (``model.retraction_angle``).
+#: The analyses read a branch by these, never by the strings
+OVERCENTRE = "theta_ov"
+RETRACTION = "theta1"
+
+
 def equilibrium_problem(model, x0: np.ndarray, p: np.ndarray) -> cont.Problem:
     """F(x; p) = 0 of the model, with theta_ov and theta1 recorded (rad) and the reduced
     stiffness as the stability function."""
@@ -46,8 +53,8 @@ def equilibrium_problem(model, x0: np.ndarray, p: np.ndarray) -> cont.Problem:
         model.residual, x0, dict(zip(model.param_names, map(float, p))),
         jac_x=lambda x, p: memo(x, p)[1],
         jac_p=lambda x, p: memo(x, p)[2],
-        observables={"theta_ov": lambda x, p: model.overcentre_angle(x),
-                     "theta1": lambda x, p: model.retraction_angle(x)},
+        observables={OVERCENTRE: lambda x, p: model.overcentre_angle(x),
+                     RETRACTION: lambda x, p: model.retraction_angle(x)},
         stability=lambda x, p: statics.reduced_stiffness(model, x, p, jac=memo(x, p)[1:]),
         x_scale=model.state_scale(),
         p_scale={n: parameter_scale(model, n) for n in model.param_names},
@@ -106,6 +113,6 @@ class HeldOvercentre:
             self.residual, y0, p0,
             jac_x=lambda y, q: self._jac(y, q)[0], jac_p=lambda y, q: self._jac(y, q)[1],
             observables={self.free: lambda y, q: float(y[-1]),
-                         "theta1": lambda y, q: m.retraction_angle(y[:-1])},
+                         RETRACTION: lambda y, q: m.retraction_angle(y[:-1])},
             x_scale=scale, p_scale=p_scale,
         )

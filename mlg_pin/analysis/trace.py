@@ -19,7 +19,7 @@ from .. import units
 from ..errors import ConvergenceError, GearError, ParameterError
 from ..model import checks
 from .branches import DEG, THETA_OV_LIMIT, settings, trace_both_ways
-from .problems import equilibrium_problem, parameter_scale
+from .problems import OVERCENTRE, RETRACTION, equilibrium_problem, parameter_scale
 
 #: lower end of the strut-angle window of a trace (rad): a little below the gear down (theta1 = 0)
 THETA1_MIN = -1 * DEG
@@ -175,7 +175,7 @@ def trace(model, param: str, theta_ov: float, p: np.ndarray, free: str | None = 
         raise ParameterError(f"the start state has theta1 = {math.degrees(theta1):.6g} deg, outside the "
                              f"strut-angle window [{math.degrees(THETA1_MIN):g}, "
                              f"{math.degrees(theta1_max):g}] deg")
-    obs_bounds = {"theta_ov": (-THETA_OV_LIMIT, THETA_OV_LIMIT), "theta1": (THETA1_MIN, theta1_max)}
+    obs_bounds = {OVERCENTRE: (-THETA_OV_LIMIT, THETA_OV_LIMIT), RETRACTION: (THETA1_MIN, theta1_max)}
     prob = equilibrium_problem(model, x0, p0)
     kw = dict(bounds={param: (lo, hi)}, max_steps=max_steps, observable_bounds=obs_bounds)
     try:
@@ -199,7 +199,7 @@ def trace(model, param: str, theta_ov: float, p: np.ndarray, free: str | None = 
             model.at(br.p[k]).check_solution(br.x[k], f"point {k} of the traced branch ({param} = "
                                                        f"{_show(model, param, br.p[k, i])})")
     # the branch file carries the SI unit of every number, and what it was traced from
-    br.units = {**{n: _unit(model, n) for n in model.param_names}, "theta_ov": "rad", "theta1": "rad"}
+    br.units = {**{n: _unit(model, n) for n in model.param_names}, OVERCENTRE: "rad", RETRACTION: "rad"}
     br.metadata = {**model.provenance(p), "traced": dict(param=param, free=free, theta_ov_start_rad=float(theta_ov),
                                                          bounds_SI=[float(lo), float(hi)])}
     return Trace(br, param, free, theta_ov, start, (lo, hi), bounds_from, obs_bounds, given)
@@ -240,7 +240,7 @@ def _end(model, t: Trace, j: int, status) -> str:
             shown = _show(model, name, b) if name == t.param else units.show_si(b, "rad")
             given = t.bounds_given[side == "upper"]
             opt = "--min" if side == "lower" else "--max"
-            flag = {"theta1": " (--theta1-max)" if side == "upper" else "",
+            flag = {RETRACTION: " (--theta1-max)" if side == "upper" else "",
                     t.param: f" ({opt})" if given else " (default)"}.get(name, "")
             why = f"reached the {side} bound {name} = {shown}{flag}"
     return f"{why}: {_state(model, t.param, pv, obs)}"
@@ -250,8 +250,8 @@ def summary(model, t: Trace) -> str:
     """The traced branch as text, every number with its unit (angles in deg, the rest SI)."""
     br = t.branch
     lo, hi = t.bounds
-    th_lo, th_hi = t.observable_bounds["theta1"]
-    ov = t.observable_bounds["theta_ov"][1]
+    th_lo, th_hi = t.observable_bounds[RETRACTION]
+    ov = t.observable_bounds[OVERCENTRE][1]
     lines = [f"branch of {t.param}, {len(br)} points, from the equilibrium at "
              f"theta_ov = {units.show_si(t.theta_ov, 'rad')} with {t.free} solved",
              f" start: {t.param} = {_show(model, t.param, t.start)}",

@@ -34,7 +34,7 @@ from .branches import (DEG, MOMENT_BOUNDS, closing_range, lock as find_lock, ret
                        structural_angle, trace_both_ways, trace_moment_branch)
 from .cycle import follow
 from .folds import Cusp, Sensitivities, fold_from_branch, moment_line, piece_of
-from .problems import equilibrium_problem
+from .problems import OVERCENTRE, RETRACTION, equilibrium_problem
 
 
 class UnlockSnap(NamedTuple):
@@ -191,8 +191,8 @@ def unlock_curve(model, p: np.ndarray | None = None, theta_start: float = 25 * D
     prob = equilibrium_problem(model, x0, p0)
     # the curve's window of the configuration: where the loops close, the strut short of the up-lock
     return trace_both_ways(prob, F, bounds={F: force_bounds},
-                           observable_bounds={"theta_ov": closing_range(model),
-                                              "theta1": (-1 * DEG, retracted_angle(model, p0))})
+                           observable_bounds={OVERCENTRE: closing_range(model),
+                                              RETRACTION: (-1 * DEG, retracted_angle(model, p0))})
 
 
 def operating_angle(model, p: np.ndarray, unlock_force: float, theta_s: float, theta_max: float) -> float | None:
@@ -251,7 +251,7 @@ def fold_locus_near_cusp(model, cusp: Cusp, below: float = 0.97):
     except GearError:           # e.g. 4 deg below the cusp is the straight side-stay: no start there
         return None
     prob = equilibrium_problem(model, x, pe)
-    fp = cont.locate_fold(prob, x, prob.p_dict(pe), param=roles.retraction_moment.name)
+    fp = cont.locate_fold(prob, x, pe, param=roles.retraction_moment.name)
     if not fp.converged:
         return None
     return fold_locus(model, fp)
@@ -393,7 +393,7 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
     prob = equilibrium_problem(model, x0, p0)
     n0 = sum(prob.counts())
     v, w = (None, None) if null_vectors is None else null_vectors
-    cp = cont.locate_cusp(prob, x0, prob.p_dict(p0), params=(M, F), tol=tol, max_iter=max_iter, v_guess=v,
+    cp = cont.locate_cusp(prob, x0, p0, params=(M, F), tol=tol, max_iter=max_iter, v_guess=v,
                           w_guess=w, sensitivities=sensitivities)
     if not cp.converged:
         raise ConvergenceError(f"the cusp solve did not converge ({cp.message}): no cusp near the guess "

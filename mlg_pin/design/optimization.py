@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import NonlinearConstraint, differential_evolution, minimize
 
-from ..errors import GearError
+from ..errors import GearError, InputError
 from ..model import checks
 from ..units import DEG
 from .evaluator import SPRING_KEYS, Counts, DesignError, DesignEvaluation, DesignEvaluator, side_stay_straightens
@@ -220,9 +220,11 @@ def kkt(ev: DesignEvaluator, e: DesignEvaluation, active_tol: float = 1e-6) -> d
 # ---------------------------------------------------------------------------- brute force
 @dataclass
 class Scan:
-    l_u: np.ndarray          # (n1,)
-    s_l: np.ndarray          # (n2,)
-    k: np.ndarray            # (n2, n1) k solved from the constraint (NaN if none)
+    """The brute-force grid over the lock spring's roles (``model.roles.spring``): its free length
+    and lower attachment (m), the stiffness solved from the constraint at each node."""
+    free_length: np.ndarray          # (n1,) m
+    lower_attachment: np.ndarray     # (n2,) m
+    stiffness: np.ndarray            # (n2, n1) N/m solved from the constraint (NaN if none)
     force: np.ndarray        # (n2, n1) F_uc (NaN where out of bounds or outside the region)
     angle: np.ndarray        # (n2, n1) theta_ov0 (rad) of the evaluated design
     best: DesignEvaluation | None
@@ -230,17 +232,19 @@ class Scan:
     wall_time: float
 
 
-def k_on_constraint(ev: DesignEvaluator, l_u: float, s_l: float, target: float) -> float:
-    """The stiffness that puts the lock at theta_ov0 = target (rad) for this (l_u, s_l): the
+def k_on_constraint(ev: DesignEvaluator, free_length: float, lower_attachment: float, target: float) -> float:
+    """The stiffness that puts the lock at theta_ov0 = target (rad) for this free length and lower
+    attachment of the lock spring (m; its roles, ``model.roles.spring``): the
     equilibrium at a prescribed theta_ov with k free is linear in k (one linear solve); NaN if that
     equilibrium is unstable or cannot be assembled.  Counts as one equilibrium solve."""
     m = ev.model
     ik = ev.idx[0]
     if ev.variables != tuple(r.name for r in m.roles.spring):
-        raise GearError(f"k_on_constraint: needs the design variables (k, l_u, s_l), not {', '.join(ev.variables)}")
+        raise InputError(f"k_on_constraint: needs the lock spring's (stiffness, free length, lower attachment) as "
+                         f"the design variables, not {', '.join(ev.variables)}")
     ev.counts.equilibrium_solves += 1
     try:
-        x, pk = m.static_state(target, ev.params([ev.base[ik], l_u, s_l]), free=ev.variables[0])
+        x, pk = m.static_state(target, ev.params([ev.base[ik], free_length, lower_attachment]), free=ev.variables[0])
     except GearError:
         return math.nan
     if m.reduced_stiffness(x, pk) <= 0:
@@ -248,30 +252,31 @@ def k_on_constraint(ev: DesignEvaluator, l_u: float, s_l: float, target: float) 
     return float(pk[ik])
 
 
-def constraint_scan(ev: DesignEvaluator, target: float, n_lu: int = 10, n_sl: int = 10, tol: float = 0.1 * DEG,
-                    progress=None) -> Scan:
-    """Brute force on the constraint surface: a grid in (l_u, s_l); at each node k is solved from
-    theta_ov0 = target (the equilibrium at a prescribed theta_ov with k free: linear in k, so this
-    1-D root is exact), kept if inside the k bounds and if the lock found from the design (Newton +
-    scan, as for any design) is that equilibrium; then F_uc there.  Rows are warm-started."""
+def constraint_scan(ev: DesignEvaluator, target: float, n_free_length: int = 10, n_attachment: int = 10,
+                    tol: float = 0.1 * DEG, progress=None) -> Scan:
+    """Brute force on the constraint surface: a grid in the lock spring's free length and lower
+    attachment; at each node the stiffness is solved from theta_ov0 = target (the equilibrium at a
+    prescribed theta_ov with the stiffness free: linear in it, so this 1-D root is exact), kept if
+    inside its bounds and if the lock found from the design (Newton + scan, as for any design) is
+    that equilibrium; then F_uc there.  Rows are warm-started."""
     target = checks.number(target, "constraint_scan: target (rad)")
     tol = checks.positive(tol, "constraint_scan: tol (rad)")
     c0, t0 = ev.counts.copy(), time.perf_counter()
-    lus = np.linspace(*ev.bounds[1], n_lu)
-    sls = np.linspace(*ev.bounds[2], n_sl)
-    K = np.full((n_sl, n_lu), np.nan)
+    lengths = np.linspace(*ev.bounds[1], n_free_length)
+    attachments = np.linspace(*ev.bounds[2], n_attachment)
+    K = np.full((n_attachment, n_free_length), np.nan)
     Fm, Am = K.copy(), K.copy()
     best = None
-    for j, sl in enumerate(sls):
-        for i, lu in enumerate(lus if j % 2 == 0 else lus[::-1]):
-            i = i if j % 2 == 0 else n_lu - 1 - i
+    for j, attachment in enumerate(attachments):
+        for i, length in enumerate(lengths if j % 2 == 0 else lengths[::-1]):
+            i = i if j % 2 == 0 else n_free_length - 1 - i
             if progress:
                 progress()
-            k = k_on_constraint(ev, lu, sl, target)
+            k = k_on_constraint(ev, length, attachment, target)
             if not (ev.bounds[0, 0] <= k <= ev.bounds[0, 1]):      # False for NaN too
                 continue
             K[j, i] = k
-            e = ev.evaluate([k, lu, sl])
+            e = ev.evaluate([k, length, attachment])
             if not e.ok:
                 continue
             Am[j, i] = e.initial_overcentre_angle
@@ -280,7 +285,7 @@ def constraint_scan(ev: DesignEvaluator, target: float, n_lu: int = 10, n_sl: in
             Fm[j, i] = e.critical_unlock_force
             if best is None or e.critical_unlock_force < best.critical_unlock_force:
                 best = e
-    return Scan(lus, sls, K, Fm, Am, best, ev.counts - c0, time.perf_counter() - t0)
+    return Scan(lengths, attachments, K, Fm, Am, best, ev.counts - c0, time.perf_counter() - t0)
 
 
 # ---------------------------------------------------------------------------- GA baseline

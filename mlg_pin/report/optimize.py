@@ -90,7 +90,7 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
     a1.set_title("Critical unlock force (cf. paper Fig. 14)")
     if scan is not None:
         F = np.ma.masked_invalid(scan.force / 1e3)
-        cs = a2.pcolormesh(scan.l_u, scan.s_l, F, shading="nearest", cmap="viridis")
+        cs = a2.pcolormesh(scan.free_length, scan.lower_attachment, F, shading="nearest", cmap="viridis")
         fig.colorbar(cs, ax=a2, label="F_uc on the constraint surface (kN)")
         a2.plot(opt.design[1], opt.design[2], "r*", ms=16, label="optimum (SLSQP)")
         if ga is not None:
@@ -372,7 +372,7 @@ def _study(out_dir: str, urdf: str | None, progress: bool, quick: bool, od: Outp
                              at_target(ga.best, target, kk["multiplier"]) if ga.best is not None else None)),
         scan_best_critical_unlock_force_N=float(scan.best.critical_unlock_force) if scan and scan.best else None,
         scan=None if scan is None else dict(
-            grid=[len(scan.l_u), len(scan.s_l)], best=row(scan.best) if scan.best else None,
+            grid=[len(scan.free_length), len(scan.lower_attachment)], best=row(scan.best) if scan.best else None,
             feasible_nodes=int(np.isfinite(scan.force).sum()), model_evaluations=scan.counts.model_evaluations,
             wall_time_s=scan.wall_time,
             optimum_vs_scan_percent=(100.0 * (best.critical_unlock_force / scan.best.critical_unlock_force - 1)

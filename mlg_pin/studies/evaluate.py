@@ -75,7 +75,7 @@ class SampleEvaluator:
         self.theta0 = m.overcentre_angle(self.lock0)
         cu = critical_unlock(md, self.p0, theta_s=self.theta_s0)
         prob = equilibrium_problem(md, cu.x, cu.p)
-        cp = cont.locate_cusp(prob, cu.x, prob.p_dict(cu.p), params=(self.M, self.F), tol=1e-10)
+        cp = cont.locate_cusp(prob, cu.x, cu.p, params=(self.M, self.F), tol=1e-10)
         if not cp.converged:
             raise GearError(f"the nominal cusp does not converge ({cp.message})")
         self.cusp0 = cp
