@@ -20,7 +20,7 @@ import weakref
 import numpy as np
 import continuation as cont
 
-from ..errors import AssemblyError, GearError, NoEquilibriumError
+from ..errors import AssemblyError, InputError, NoEquilibriumError
 from ..model import checks, statics
 from ..units import DEG
 from .folds import piece_of
@@ -111,7 +111,7 @@ def structural_angle(model, side: str = "above", bracket_deg=None) -> float:
     loops close (or inside ``bracket_deg`` = (lo, hi) in degrees from 0, if given); refined by
     brentq.  Raises NoEquilibriumError naming the range if the side-stay never straightens."""
     if side not in ("above", "below"):
-        raise GearError(f"structural_angle: side = {str(side)[:20]!r} must be 'above' or 'below'")
+        raise InputError(f"structural_angle: side = {str(side)[:20]!r} must be 'above' or 'below'")
     sign = 1.0 if side == "above" else -1.0
 
     def slope(t, seed):

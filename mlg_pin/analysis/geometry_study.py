@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import GearError, NoEquilibriumError, one_line
+from ..errors import GearError, InputError, NoEquilibriumError, ParameterError, one_line
 from ..units import DEG
 from .branches import structural_angle
 from .nearby import Known, nearby_cusp, nearby_lock
@@ -113,14 +113,14 @@ def geometry_study(model, study: dict[str, tuple[float, float]] | None = None, n
     study = default_study(model) if study is None else study
     p = model.parameter_vector(base=p, **{roles.unlock_force.name: 0.0, roles.retraction_moment.name: 0.0})
     if n < 3:
-        raise GearError(f"geometry_study: n = {n} points per parameter (needs at least 3)")
+        raise InputError(f"geometry_study: n = {n} points per parameter (needs at least 3)")
     for name, (lo, hi) in study.items():
         model.param_index(name)
         if name not in model.geometric_parameters:
-            raise GearError(f"geometry_study: '{name}' is not a geometric parameter of the gear "
+            raise ParameterError(f"geometry_study: '{name}' is not a geometric parameter of the gear "
                             f"(those are: {', '.join(model.geometric_parameters) or 'none'})")
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise GearError(f"geometry_study: the range of '{name}' [{lo:g}, {hi:g}] is empty or not finite")
+            raise InputError(f"geometry_study: the range of '{name}' [{lo:g}, {hi:g}] is empty or not finite")
     nominal = _point(model, next(iter(study)), p[model.param_index(next(iter(study)))], p, None) if study else None
     out = {}
     for name, (lo, hi) in study.items():

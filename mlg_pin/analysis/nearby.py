@@ -9,7 +9,7 @@ gear, the neighbouring geometry).  Its own lock and cusp are solved by Newton fr
    cusp: the tangent of its defining system, which the caller holds), or the known state itself
    where there is no tangent (a geometric parameter not differentiated);
 2. the previous solution (e.g. the last sample of a chunk);
-3. a cold search: the lock by ``branches.lock``, the cusp by ``unlock.critical_unlock``'s
+3. a cold search: the lock by ``branches.lock``, the cusp by ``cusp.critical_unlock``'s
    fold-locus scan.
 
 A warm answer is kept only if it is the same state as the known one (``same_state``): Newton from
@@ -32,8 +32,8 @@ import numpy as np
 from ..errors import GearError, one_line
 from ..units import DEG
 from .branches import lock as find_lock
+from .cusp import critical_unlock
 from .folds import Cusp
-from .unlock import critical_unlock
 
 #: a warm answer within this over-centre angle (rad) of the known state's is the same state.
 #: Wide enough for the largest move of a state between the gears the callers chain: a step of

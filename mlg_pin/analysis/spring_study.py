@@ -25,7 +25,7 @@ from ..model import checks
 from .branches import trace_both_ways
 from .folds import Cusp
 from .problems import HeldOvercentre
-from .unlock import critical_unlock
+from .cusp import critical_unlock
 
 
 @dataclass
@@ -80,7 +80,7 @@ def hold_force_range(model, parameter: str, p) -> tuple[float, float]:
     below it."""
     names = _spring_names(model)
     if parameter not in names:
-        raise GearError(f"hold_force_curve: give value_range for '{parameter}' (the paper bounds only "
+        raise InputError(f"hold_force_curve: give value_range for '{parameter}' (the paper bounds only "
                         f"the lock spring's {', '.join(names)})")
     lo, hi = paper.SPRING_BOUNDS[names.index(parameter)]
     v = float(p[model.param_index(parameter)])

@@ -21,8 +21,9 @@ from .branches import closing_range, lock as find_lock, overcentre_at_theta1, st
 from .cycle import Cycle, retraction_cycle
 from .geometry_study import default_study, geometry_study
 from .spring_study import hold_force_curve, table2_cases
-from .unlock import (critical_unlock, fold_locus, fold_locus_near_cusp, locked_region_edges, operating_angle,
-                     unlock_case, unlock_curve)
+from .cusp import critical_unlock
+from .unlock import (fold_locus, fold_locus_near_cusp, locked_region_edges, operating_angle, unlock_case,
+                     unlock_curve)
 
 
 @dataclass

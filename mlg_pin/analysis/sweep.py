@@ -34,7 +34,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .. import paper
-from ..errors import GearError
+from ..errors import GearError, NoEquilibriumError
 from ..model import checks, statics
 from ..units import DEG
 from .branches import closing_range
@@ -130,7 +130,7 @@ def sweep(model, p=None, lo=None, hi=None, step=1.0 * DEG) -> Sweep:
     hi = min(WINDOW[1], c_hi) if hi is None else checks.number(hi, "sweep: hi (rad)")
     step = checks.positive(step, "sweep: step (rad)")
     if not hi - lo >= 2 * step:
-        raise GearError(f"sweep: theta_ov from {math.degrees(lo):.2f} to {math.degrees(hi):.2f} deg holds no "
+        raise NoEquilibriumError(f"sweep: theta_ov from {math.degrees(lo):.2f} to {math.degrees(hi):.2f} deg holds no "
                         f"two steps of {math.degrees(step):g} deg")
     n = int(round((hi - lo) / step))
     grid = lo + step * (np.arange(n) + 0.5)
@@ -164,7 +164,7 @@ def _root(f, s0, s1, what, xtol):
     except GearError:
         raise
     except ValueError as exc:
-        raise GearError(f"sweep: {what} has no sign change to refine between theta_ov = {math.degrees(s0):.4f} "
+        raise NoEquilibriumError(f"sweep: {what} has no sign change to refine between theta_ov = {math.degrees(s0):.4f} "
                         f"and {math.degrees(s1):.4f} deg ({exc})") from None
 
 
@@ -185,7 +185,7 @@ def locked_edges(sw: Sweep) -> tuple[float, float]:
     above = [i for i in mins if s[i] > 0]
     below = [i for i in mins if s[i + 1] < 0]
     if not above or not below:
-        raise GearError(f"no straight side-stay (theta1 minimum) on both sides of theta_ov = 0 in the sweep "
+        raise NoEquilibriumError(f"no straight side-stay (theta1 minimum) on both sides of theta_ov = 0 in the sweep "
                         f"(theta_ov from {math.degrees(s[0]):.1f} to {math.degrees(s[-1]):.1f} deg)")
     f = lambda c: c.dtheta1
     ia, ib = above[0], below[-1]
@@ -214,7 +214,7 @@ def initial_overcentre_angle(sw: Sweep) -> float:
             if c.stiffness(0.0) > 0:
                 cands.append(r)
     if not cands:
-        raise GearError("no stable equilibrium at F_u = 0, M_act = 0 on the below side of the sweep")
+        raise NoEquilibriumError("no stable equilibrium at F_u = 0, M_act = 0 on the below side of the sweep")
     sw.cache["theta_ov0"] = max(cands)
     return sw.cache["theta_ov0"]
 
@@ -276,7 +276,7 @@ def cusp(sw: Sweep, side="above", h=2e-4) -> Cusp:
     sel = (s > hi_e) if side == "above" else (s < lo_e)
     idx = np.where(sel & np.isfinite(F))[0]
     if idx.size < 3:
-        raise GearError(f"no fold locus on the {side} side of the sweep")
+        raise NoEquilibriumError(f"no fold locus on the {side} side of the sweep")
     # the connected stretch of the locus that starts at the locked edge
     if side == "below":
         idx = idx[::-1]
@@ -288,7 +288,7 @@ def cusp(sw: Sweep, side="above", h=2e-4) -> Cusp:
     stretch = np.array(sorted(stretch))
     k = stretch[int(np.argmax(sgn * F[stretch]))]
     if k in (stretch[0], stretch[-1]):
-        raise GearError(f"the fold locus on the {side} side has no interior extremum in the sweep")
+        raise NoEquilibriumError(f"the fold locus on the {side} side has no interior extremum in the sweep")
     d = lambda x: (_fold_force_at(sw, x + h) - _fold_force_at(sw, x - h)) / (2 * h)
     s0, s1 = s[k - 1], s[k + 1]
     d0, d1 = d(s0), d(s1)
@@ -328,7 +328,7 @@ def operating_state(sw: Sweep, F_u: float) -> float:
             continue
         if F[i] < F_u <= F[i + 1]:
             return _refine(sw, lambda c: c.F_unlock - F_u, s[i], s[i + 1])
-    raise GearError(f"F_u = {F_u:g} N never balances the spring at M_act = 0 in the sweep")
+    raise NoEquilibriumError(f"F_u = {F_u:g} N never balances the spring at M_act = 0 in the sweep")
 
 
 def region(sw: Sweep, F_u: float) -> str:
@@ -374,7 +374,7 @@ def observables(model, p=None, forces=paper.CASE_FORCES, sw=None) -> dict:
     out["theta1_zero_above"] = z[0] if z else math.nan
     try:
         out["theta_ov0"] = initial_overcentre_angle(sw)
-    except (GearError, ValueError):
+    except GearError:
         out["theta_ov0"] = math.nan
     try:
         c = cusp(sw, "above")
@@ -386,7 +386,7 @@ def observables(model, p=None, forces=paper.CASE_FORCES, sw=None) -> dict:
             out["operating_angle_at_critical_force"] = operating_state(sw, c.critical_unlock_force)
         except GearError:
             out["operating_angle_at_critical_force"] = math.nan
-    except (GearError, ValueError):
+    except GearError:
         out.update(critical_unlock_force=math.nan, critical_unlock_angle=math.nan,
                    cusp_M_act=math.nan, cusp_kind="none", operating_angle_at_critical_force=math.nan)
     Fe_lo, Fe_hi = edge_forces(sw)
@@ -395,7 +395,7 @@ def observables(model, p=None, forces=paper.CASE_FORCES, sw=None) -> dict:
     for F in forces:
         try:
             regs[F] = region(sw, F)
-        except (GearError, ValueError):
+        except GearError:
             regs[F] = "undetermined"
     out["regions"] = regs
     return out

@@ -16,7 +16,8 @@ strut reaches the retracted angle:
 The boundaries over the unlock force: the cusp of the above branch (the critical unlock force),
 the edge of the locked region on each side (where the fold moment goes to infinity: the
 equilibrium at the straight side-stay theta_ov = +/-theta_s needs that force whatever the moment),
-and the cusp of the below branch.  Every parameter is found by its role (``model.roles``).
+and the cusp of the below branch.  Every parameter is found by its role (``model.roles``).  The cusp
+itself is solved in ``cusp`` (``critical_unlock``, kept importable from here).
 """
 from __future__ import annotations
 
@@ -28,12 +29,14 @@ import numpy as np
 
 import continuation as cont
 
-from ..errors import AssemblyError, ConvergenceError, GearError, InputError, NoEquilibriumError
+from ..errors import GearError, InputError, NoEquilibriumError
 from ..model import checks, statics
 from .branches import (DEG, MOMENT_BOUNDS, closing_range, lock as find_lock, retracted_angle, settings,
                        structural_angle, trace_both_ways, trace_moment_branch)
 from .cycle import follow
-from .folds import Cusp, Sensitivities, fold_from_branch, moment_line, piece_of
+from .cusp import critical_unlock  # noqa: F401  (the unlock vocabulary's, as the README imports it)
+from .folds import Cusp, fold_from_branch, piece_of
+from .nearby import Known, nearby_lock
 from .problems import OVERCENTRE, RETRACTION, equilibrium_problem
 
 
@@ -105,14 +108,9 @@ def _piece_start(model, piece: str, theta_s: float) -> float:
     return th if a + 1 * DEG < th < b - 1 * DEG else 0.5 * (a + b)
 
 
-#: a seeded lock is the seed's lock if it lies this close to it (rad); else the search decides
-SAME_LOCK = 10 * DEG
-
-
 def _lock_at(model, p: np.ndarray, lock, theta_s: float) -> tuple[np.ndarray, np.ndarray]:
     """The lock at p (zero loads) from a given lock (x, p') that may be another design's: a seed
-    only.  Newton at p from its state; kept if it is a stable state below over-centre near the
-    seed's, else the search of ``branches.lock``."""
+    only, the nearby gear's known state (``nearby.nearby_lock``)."""
     try:
         lx, lp = lock
     except (TypeError, ValueError):
@@ -120,15 +118,10 @@ def _lock_at(model, p: np.ndarray, lock, theta_s: float) -> tuple[np.ndarray, np
     lx = checks.state(model, lx, "unlock_case: lock x")
     if np.array_equal(checks.parameters(model, lp, "unlock_case: lock p"), p):
         return lx, p.copy()             # this design's lock already (as the analysis passes it)
-    try:
-        x = model.solve_equilibrium(lx, p, tol=1e-11)
-        th = model.overcentre_angle(x)
-        if (th < -theta_s and abs(th - model.overcentre_angle(lx)) < SAME_LOCK
-                and model.reduced_stiffness(x, p) > 0):
-            return x, p.copy()
-    except (GearError, np.linalg.LinAlgError):
-        pass
-    return find_lock(model, p, theta_s)
+    r = nearby_lock(model, p, theta_s, Known(lx, model.overcentre_angle(lx)))
+    if not r.success:
+        raise NoEquilibriumError(r.message)
+    return r.x, p.copy()
 
 
 def unlock_case(model, unlock_force: float, p: np.ndarray | None = None, theta_s: float | None = None,
@@ -255,169 +248,3 @@ def fold_locus_near_cusp(model, cusp: Cusp, below: float = 0.97):
     if not fp.converged:
         return None
     return fold_locus(model, fp)
-
-
-#: the fold-locus scan of the cusp's start: from this far past the straight side-stay (rad; the
-#: moment lines are singular at it), in steps of FOLD_LOCUS_STEP along the piece
-FOLD_LOCUS_OFFSET = 4 * DEG
-FOLD_LOCUS_STEP = 3 * DEG
-
-
-def _fold_locus_guess(model, p, theta_s, side="above"):
-    """A start for the cusp solve: the fold locus F_u(theta) = -a'/b' (``folds.moment_line``) on a
-    coarse theta_ov grid walked out from the straight side-stay along the piece, over its stretch
-    of one sign next to the locked band (past it the locus has poles where b' = 0), and its
-    extremum there (a maximum above over-centre, a minimum below, as ``sweep.cusp``)."""
-    sign = 1.0 if side == "above" else -1.0
-    end = sign * closing_range(model)[0 if sign < 0 else 1] - 1 * DEG
-    n = int(math.floor((end - theta_s - FOLD_LOCUS_OFFSET) / FOLD_LOCUS_STEP)) + 1
-    if n < 1:
-        raise NoEquilibriumError(f"no fold locus to start the cusp solve from: the {side} piece ends at theta_ov = "
-                                 f"{math.degrees(sign * (end + 1 * DEG)):.2f} deg, within "
-                                 f"{math.degrees(FOLD_LOCUS_OFFSET):g} deg of the straight side-stay")
-    grid = sign * (theta_s + FOLD_LOCUS_OFFSET + FOLD_LOCUS_STEP * np.arange(n))
-    best, seed, first = None, None, None
-    for th in grid:
-        try:
-            line = moment_line(model, float(th), p, seed=seed)
-        except (AssemblyError, np.linalg.LinAlgError):
-            if best is not None:
-                break
-            seed = None
-            continue
-        seed = line.x[: model.nq]
-        fu = line.fold_force()
-        if not np.isfinite(fu) or (first is not None and np.sign(fu) != first):
-            if best is not None:
-                break
-            continue
-        first = np.sign(fu) if first is None else first
-        if best is None or sign * fu > sign * best[1]:
-            best = (th, fu)
-    if best is None:
-        raise NoEquilibriumError(f"no fold locus on the {side} piece to start the cusp solve from (theta_ov from "
-                                 f"{math.degrees(grid[0]):.2f} to {math.degrees(grid[-1]):.2f} deg)")
-    th, fu = best
-    roles = model.roles
-    return model.static_state(th, model.parameter_vector(base=p, **{roles.unlock_force.name: fu}),
-                              free=roles.retraction_moment.name)
-
-
-def _guess_at(model, p: np.ndarray, guess) -> tuple[np.ndarray, np.ndarray]:
-    """A cusp guess moved to the design p: a guess only seeds.  It supplies the state and the two
-    loads the cusp solve frees (retraction moment, unlock force); every other parameter is p's.
-    A guess from another design (other parameters or geometry) has its state moved onto p's static
-    states at its theta_ov (``statics.seed_state``), and a ``Cusp`` with sensitivities first has
-    its force and angle predicted to first order in the parameters that changed."""
-    roles = model.roles
-    iF, iM = roles.unlock_force.index, roles.retraction_moment.index
-    if isinstance(guess, Cusp):
-        gx, gp = guess.x, guess.p
-    else:
-        try:
-            gx, gp = guess
-        except (TypeError, ValueError):
-            raise InputError("critical_unlock: guess must be (x, p) or a Cusp") from None
-    gx = checks.state(model, gx, "critical_unlock: guess x")
-    gp = checks.parameters(model, gp, "critical_unlock: guess p")
-    p0 = p.copy()
-    p0[[iF, iM]] = gp[[iF, iM]]
-    dp = p - gp
-    dp[[iF, iM]] = 0.0
-    if not np.any(dp):
-        return gx, p0                   # the guess is of this design already
-    theta = model.overcentre_angle(gx)
-    if isinstance(guess, Cusp) and guess.sensitivity:
-        # first order: F_uc and theta_ov,c of the guess's design moved along their sensitivities
-        changed = [model.param_names[j] for j in np.flatnonzero(dp)]
-        if all(n in guess.sensitivity and n in guess.angle_sensitivity for n in changed):
-            fu = gp[iF] + sum(guess.sensitivity[n] * dp[model.param_index(n)] for n in changed)
-            th = theta + sum(guess.angle_sensitivity[n] * dp[model.param_index(n)] for n in changed)
-            if math.isfinite(fu) and math.isfinite(th) and fu > 0:
-                p0[iF], theta = fu, th
-    try:
-        x, pm = model.static_state(theta, p0, free=roles.retraction_moment.name, seed=gx[: model.nq])
-    except (GearError, np.linalg.LinAlgError):
-        try:                            # the prediction does not assemble: the guess's own angle
-            p0[iF] = gp[iF]
-            x, pm = statics.seed_state(model, gx, p0, free=roles.retraction_moment.name)
-        except (GearError, np.linalg.LinAlgError):
-            return gx, p0               # Newton at p from the raw state
-    return x, pm
-
-
-def _check_asked(model, x: np.ndarray, p_solved: np.ndarray, p: np.ndarray, free, residual_norm: float,
-                 what: str) -> None:
-    """A solve seeded by a guess answers the question asked: the solved parameters equal the asked
-    ones except the ``free`` ones, and x satisfies the equations there (``residual_norm``: the
-    largest |F(x; p_solved)|, which the solver evaluated at its last point)."""
-    keep = np.ones(len(p), bool)
-    keep[[model.param_index(n) for n in free]] = False
-    if not np.array_equal(p_solved[keep], p[keep]):
-        j = int(np.flatnonzero(keep & (p_solved != p))[0])
-        raise ConvergenceError(f"{what} was solved at {model.param_names[j]} = {p_solved[j]:.9g}, not at the "
-                               f"asked {p[j]:.9g}")
-    scale = max(1.0, float(np.abs(x[model.nq:]).max()))
-    if not residual_norm <= 1e-6 * scale:
-        raise ConvergenceError(f"{what} does not satisfy the equilibrium at the asked parameters (largest "
-                               f"residual {residual_norm:.3g} for internal forces up to {scale:.3g} N)")
-    model.check_solution(x, what)
-
-
-def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: float | None = None,
-                    side: str = "above", tol: float = 1e-10, max_iter: int = 30, null_vectors=None,
-                    sensitivities: bool = True) -> Cusp:
-    """The cusp of the fold locus on the above branch, by a direct Newton solve of the cusp's
-    defining system (no tracing): the critical unlock force and angle, with the derivatives of
-    both with respect to every other parameter (implicit function theorem).
-
-    ``guess`` = (x, p) of a nearby state, or a ``Cusp`` (e.g. the previous design's cusp), only
-    seeds the solve: the cusp is solved at ``p``, the guess's state moved to p's design
-    (``_guess_at``); if None a coarse fold-locus scan supplies one.  ``max_iter``, ``null_vectors``
-    = (v, w) of a nearby cusp and ``sensitivities=False`` (no derivatives: the Cusp's
-    sensitivities are empty) are ``continuation.locate_cusp``'s, for many solves of nearby gears."""
-    roles = model.roles
-    M, F = roles.retraction_moment.name, roles.unlock_force.name
-    p = model.parameter_vector(base=p)
-    model = model.at(p)
-    if side not in ("above", "below"):
-        raise GearError(f"critical_unlock: side = {str(side)[:20]!r} must be 'above' or 'below'")
-    tol = checks.positive(tol, "critical_unlock: tol")
-    if guess is not None:
-        guess = _guess_at(model, p, guess)
-    if guess is None:
-        theta_s = checks.optional_number(theta_s, "critical_unlock: theta_s (rad)")
-        theta_s = structural_angle(model) if theta_s is None else theta_s
-        guess = _fold_locus_guess(model, p, theta_s, side)
-    x0, p0 = guess
-    prob = equilibrium_problem(model, x0, p0)
-    n0 = sum(prob.counts())
-    v, w = (None, None) if null_vectors is None else null_vectors
-    cp = cont.locate_cusp(prob, x0, p0, params=(M, F), tol=tol, max_iter=max_iter, v_guess=v,
-                          w_guess=w, sensitivities=sensitivities)
-    if not cp.converged:
-        raise ConvergenceError(f"the cusp solve did not converge ({cp.message}): no cusp near the guess "
-                               f"at {F} = {p0[roles.unlock_force.index]:.1f} N")
-    pv = prob.p_vector(cp.p)
-    _check_asked(model, cp.x, pv, p, (M, F), cp.residual_norm, "the cusp")
-    if not sensitivities:
-        return Cusp(float(cp.p[F]), float(model.overcentre_angle(cp.x)), float(cp.p[M]), side, cp.x, pv,
-                    iterations=cp.iterations, evaluations=sum(prob.counts()) - n0 + 1)
-    # the equilibrium's dependence on each parameter, from one Jacobian: those it does not
-    # depend on have no sensitivity
-    _, Jp = model.jacobian(cp.x, pv)
-    grad = model.overcentre_gradient()
-    sens, asens = {}, {}
-    for name in model.param_names:
-        col = Jp[:, model.param_index(name)]
-        # no dependence: no sensitivity; a NaN column is a geometric parameter not differentiated
-        if name in (M, F) or name not in cp.sensitivities or not np.any(col) or not np.all(np.isfinite(col)):
-            continue
-        sens[name] = float(cp.sensitivity(name)[F])
-        asens[name] = float(grad @ cp.dx(name)[: model.nq])
-    # a geometric parameter left out (its dF/dp column NaN: not differentiated) says so when asked for
-    missing = [n for n in getattr(model, "geometric_parameters", ()) if n not in sens]
-    sens = Sensitivities(sens, missing, "sensitivity of F_uc")
-    asens = Sensitivities(asens, missing, "angle sensitivity")
-    return Cusp(float(cp.p[F]), float(model.overcentre_angle(cp.x)), float(cp.p[M]), side, cp.x, pv,
-                sens, asens, cp.iterations, sum(prob.counts()) - n0 + 1)

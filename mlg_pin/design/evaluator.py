@@ -7,7 +7,7 @@ balances depend on (``variables``; e.g. the spring's upper attachment s_u as a f
 computed by direct solves, warm-started from earlier designs:
 
 * the critical unlock force F_uc(X): the cusp of the fold locus on the above branch, by Newton on
-  the cusp's defining system (``mlg_pin.analysis.unlock.critical_unlock``); its gradient is exact
+  the cusp's defining system (``mlg_pin.analysis.cusp.critical_unlock``); its gradient is exact
   by the implicit function theorem on that system (``Cusp.sensitivity``);
 * the lock ability theta_ov0(X): the equilibrium at zero unlock force and moment without stops
   (the lock), by Newton on F(x; p) = 0; its gradient by the implicit function theorem,

@@ -20,13 +20,14 @@ import numpy as np
 
 import continuation as cont
 
-from ..errors import GearError, one_line
+from ..errors import ConvergenceError, GearError, one_line
 from ..model import Gear, statics
 from ..model.description import parse_description
 from ..analysis.branches import lock as find_lock, structural_angle
 from ..analysis.problems import equilibrium_problem
 from ..analysis.nearby import SAME_STATE, Known, nearby_cusp, nearby_lock
-from ..analysis.unlock import critical_unlock, locked_region_edges
+from ..analysis.cusp import critical_unlock
+from ..analysis.unlock import locked_region_edges
 #: the columns of a chunk's result (SI); NaN where a sample failed or an output was not asked for
 COLUMNS = ("critical_unlock_force", "critical_unlock_angle", "initial_overcentre_angle",
            "locked_band_below", "locked_band_above", "structural_angle")
@@ -77,7 +78,7 @@ class SampleEvaluator:
         prob = equilibrium_problem(md, cu.x, cu.p)
         cp = cont.locate_cusp(prob, cu.x, cu.p, params=(self.M, self.F), tol=1e-10)
         if not cp.converged:
-            raise GearError(f"the nominal cusp does not converge ({cp.message})")
+            raise ConvergenceError(f"the nominal cusp does not converge ({cp.message})")
         self.cusp0 = cp
         self.cusp_x0, self.cusp_p0 = cp.x.copy(), prob.p_vector(cp.p)
         self.cusp_dx = np.column_stack([cp.dx(n) for n in self.names])
