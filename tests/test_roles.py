@@ -114,3 +114,23 @@ def test_no_analysis_module_spells_a_parameter_name_of_the_bundled_gear():
             if isinstance(node, ast.Constant) and node.value in names and id(node) not in docstrings:
                 found.append(f"{f.relative_to(root)}:{node.lineno}: {node.value!r}")
     assert not found, found
+
+
+def test_the_branch_observables_are_named_in_one_place():
+    # a branch's over-centre and strut angles are read by the names the equilibrium problem gives
+    # them (``analysis.problems.OVERCENTRE`` / ``RETRACTION``), never by a string literal elsewhere
+    # in the analyses or the design
+    import ast
+    import pathlib
+
+    import mlg_pin
+    from mlg_pin.analysis.problems import OVERCENTRE, RETRACTION
+    root = pathlib.Path(mlg_pin.__file__).parent
+    found = []
+    for f in [*root.glob("analysis/*.py"), *root.glob("design/*.py")]:
+        if f.name == "problems.py":
+            continue
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.Constant) and node.value in (OVERCENTRE, RETRACTION):
+                found.append(f"{f.relative_to(root)}:{node.lineno}: {node.value!r}")
+    assert not found, found

@@ -135,3 +135,45 @@ def test_the_two_models_share_one_implementation():
     for cls in (Gear, PaperModel):
         for name in ("static_state", "solve_equilibrium", "reduced_stiffness", "stop_state"):
             assert getattr(cls, name) is getattr(Gear, name)
+
+
+# ----------------------------------------------------------------------------- the one walk
+def test_the_walk_brackets_and_refines_the_roots_of_a_known_function():
+    # sin(t) - 0.5 on [0, 3]: zeros at pi/6 (rising) and 5 pi/6 (falling), each to brentq's tolerance
+    def f(t, seed):
+        return math.sin(t) - 0.5, None
+    grid = np.linspace(0.0, 3.0, 31)
+    every = statics.walk(f, grid, "sin = 1/2", every=True)
+    assert [t for t, _ in every.roots] == pytest.approx([math.pi / 6, 5 * math.pi / 6], abs=1e-11)
+    assert [t for t, _ in statics.walk(f, grid, "sin = 1/2").roots] == pytest.approx([math.pi / 6], abs=1e-11)
+    # from - to + only: walking down from 3 the first rising crossing is the falling one's mirror
+    down = statics.walk(f, grid[::-1], "sin = 1/2", rising=True)
+    assert [t for t, _ in down.roots] == pytest.approx([5 * math.pi / 6], abs=1e-11)
+    assert not down.broken and down.end == pytest.approx(5 * math.pi / 6, abs=0.1)
+
+
+def test_the_walk_stops_at_a_point_that_does_not_assemble_unless_told_to_skip_it():
+    from mlg_pin.errors import AssemblyError
+
+    def f(t, seed):
+        if 1.0 < t < 1.5:
+            raise AssemblyError("no closure here")
+        return t - 2.0, (seed or 0) + 1      # the seed counts the points since the last failure
+    grid = np.linspace(0.0, 3.0, 31)
+    stopped = statics.walk(f, grid, "t = 2")
+    assert stopped.broken and not stopped.roots and stopped.end == pytest.approx(1.0)
+    skipped = statics.walk(f, grid, "t = 2", skip=True)
+    assert [t for t, _ in skipped.roots] == pytest.approx([2.0], abs=1e-11)
+    # past the failure the walk starts unseeded: the bracket's seed counts from there
+    assert skipped.roots[0][1] == 5
+
+
+def test_the_walk_names_a_bracket_that_does_not_hold_on_re_evaluation():
+    from mlg_pin.errors import NoEquilibriumError
+    calls = []
+
+    def f(t, seed):                      # changes sign on the grid, not when re-evaluated
+        calls.append(t)
+        return (1.0 if len(calls) > 2 else (-1.0 if t < 0.5 else 1.0)), None
+    with pytest.raises(NoEquilibriumError, match="a flaky root: no sign change to refine"):
+        statics.walk(f, [0.0, 1.0], "a flaky root")

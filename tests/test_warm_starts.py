@@ -12,6 +12,7 @@ import pytest
 from mlg_pin.analysis import geometry_study
 from mlg_pin.analysis.branches import lock as find_lock, structural_angle
 from mlg_pin.analysis.folds import moment_line
+from mlg_pin.analysis.nearby import SAME_STATE, Known, Status, nearby_cusp, nearby_lock
 from mlg_pin.analysis.spring_study import table2_cases
 from mlg_pin.analysis.sweep import curve_point
 from mlg_pin.analysis.unlock import critical_unlock, unlock_case
@@ -211,3 +212,57 @@ def test_parameter_tangent_is_the_derivative_of_the_re_solved_lock(gear):
     assert g @ dx[: gear.nq] == pytest.approx(g @ fd[: gear.nq], rel=1e-5)
     with pytest.raises(Exception, match="differentiating"):
         statics.parameter_tangent(gear, x, p, ["l4"])
+
+
+# ------------------------------------------------------------------------ the one nearby-gear solver
+@pytest.fixture(scope="module")
+def nominal_lock(gear):
+    theta_s = structural_angle(gear)
+    p0 = gear.parameter_vector(F_u=0.0, M_act=0.0)
+    x0, _ = find_lock(gear, p0, theta_s)
+    names = ["k", "s_l"]
+    dx = statics.parameter_tangent(gear, x0, p0, names)
+    return theta_s, p0, Known(x0, gear.overcentre_angle(x0), p0, dx, [gear.param_index(n) for n in names])
+
+
+def test_nearby_lock_from_the_first_order_prediction_is_the_asked_designs_lock(gear, nominal_lock):
+    theta_s, p0, known = nominal_lock
+    p = gear.parameter_vector(base=p0, k=6300.0, s_l=0.23)
+    r = nearby_lock(gear, p, theta_s, known)
+    cold, _ = find_lock(gear, p, theta_s)
+    assert r.success and r.status == Status.SOLVED and r.start == "prediction" and not r.cold
+    assert r.angle == pytest.approx(gear.overcentre_angle(cold), rel=REL)
+    assert np.linalg.norm(gear.residual(r.x, p)) < 1e-8
+
+
+def test_a_warm_lock_that_is_not_the_known_state_is_dropped_for_the_search(gear, nominal_lock):
+    # the known state said to lie 2 x SAME_STATE away: the Newton answer is then another state by
+    # the rule, and the cold search answers instead (the same lock, found by the search)
+    theta_s, p0, known = nominal_lock
+    far = Known(known.x, known.angle + 2 * SAME_STATE, known.p, known.tangent, known.idx)
+    p = gear.parameter_vector(base=p0, k=6300.0)
+    r = nearby_lock(gear, p, theta_s, far)
+    assert r.success and r.start == "cold" and r.cold and r.warm == 1
+    assert r.angle == pytest.approx(nearby_lock(gear, p, theta_s, known).angle, rel=REL)
+
+
+def test_a_gear_that_does_not_lock_is_a_status_with_its_reason_not_an_exception(gear, nominal_lock):
+    theta_s, p0, known = nominal_lock
+    p = gear.parameter_vector(base=p0, F_u=15000.0)          # the unlock force holds the links above
+    r = nearby_lock(gear, p, theta_s, known)
+    assert not r.success and r.status == Status.NO_LOCK and r.x is None
+    assert "no longer locks" in r.message and "\n" not in r.message
+
+
+def test_an_anchored_cusp_that_is_not_the_known_one_is_another_state(gear, nominal_cusp):
+    theta_s = structural_angle(gear)
+    p = gear.parameter_vector(k=6100.0)
+    free = nearby_cusp(gear, p, theta_s, reference=nominal_cusp.critical_unlock_angle + 2 * SAME_STATE)
+    assert free.success and free.start == "cold"          # not anchored: the search's cusp stands
+    anchored = nearby_cusp(gear, p, theta_s, reference=nominal_cusp.critical_unlock_angle + 2 * SAME_STATE,
+                           anchored=True)
+    assert anchored.status == Status.OTHER_STATE and "moved to" in anchored.message
+    near = nearby_cusp(gear, p, theta_s, [("prediction", (nominal_cusp.x, nominal_cusp.p))],
+                       reference=nominal_cusp.critical_unlock_angle, anchored=True)
+    assert near.success and near.start == "prediction" and not near.cold
+    assert near.cusp.critical_unlock_force == pytest.approx(free.cusp.critical_unlock_force, rel=REL)

@@ -104,7 +104,7 @@ class Sweep:
 
     @property
     def s(self):
-        return self.arr("theta_ov")
+        return np.array([c.theta_ov for c in self.points])
 
     def nearest(self, s):
         i = int(np.argmin(np.abs(self.s - s)))
@@ -195,7 +195,7 @@ def locked_edges(sw: Sweep) -> tuple[float, float]:
 
 def theta1_zero_crossings(sw: Sweep) -> list[float]:
     """theta_ov where theta1 = 0 (the gear exactly down)."""
-    s, t = sw.s, sw.arr("theta1")
+    s, t = sw.s, np.array([c.theta1 for c in sw.points])
     return [_refine(sw, lambda c: c.theta1, s[i], s[i + 1]) for i in _sign_changes(s, t)]
 
 
