@@ -3,8 +3,9 @@
 ``SampleEvaluator`` is built once per worker process from a job (the gear's URDF text, the sampled
 parameters, the outputs wanted): it solves the nominal gear cold (lock, structural angle, cusp)
 with the implicit-function derivatives of each in the sampled parameters, then solves each sample
-by Newton from the nominal's first-order prediction (a tolerance is small: one or two iterations),
-falling back to the previous sample's solution and then to a cold solve.  Every returned number is
+as a nearby gear of the nominal (``analysis.nearby``): Newton from the nominal's first-order
+prediction (a tolerance is small: one or two iterations), falling back to the previous sample's
+solution and then to a cold solve.  Every returned number is
 a converged solve of the sample's own gear (``model.at(p)``): a sample that does not converge, or
 converges to another state (the other cusp, an unstable lock), is reported with its reason.
 
