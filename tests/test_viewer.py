@@ -139,11 +139,11 @@ def test_overlay_shows_the_frame_values(gear, page, frames):
 def test_frame_text_of_a_known_configuration(gear):
     q = gear.assemble(theta_ov=math.radians(-7.5))
     fr = ViewerFrame(q, unlock_force_N=1234.0, retraction_moment_Nm=-5600.0, label="probe")
-    t = viewer._frame_text(gear, fr)
+    t = viewer.frame_text(gear, fr)
     assert t == dict(theta1=_f2(math.degrees(gear.retraction_angle(q))), theta_ov="-7.50",
                      retraction_moment="-5.60", unlock_force="1.23", label="probe", snap=False)
-    assert viewer._frame_text(gear, ViewerFrame(q, float("nan"), 0.0, snap=True))["unlock_force"] == "n/a"
-    assert viewer._frame_text(gear, ViewerFrame(q, 0.0, 0.0, snap=True))["label"] == SNAP_LABEL
+    assert viewer.frame_text(gear, ViewerFrame(q, float("nan"), 0.0, snap=True))["unlock_force"] == "n/a"
+    assert viewer.frame_text(gear, ViewerFrame(q, 0.0, 0.0, snap=True))["label"] == SNAP_LABEL
 
 
 def test_theta_sweep_runs_from_the_stop_to_above_over_centre(gear):
@@ -187,10 +187,11 @@ def test_a_failed_write_keeps_the_old_file_and_leaves_no_partial_file(gear, fram
 
 
 def test_bad_frames_are_refused(gear):
-    with pytest.raises(ValueError, match="no frames"):
+    from mlg_pin.errors import InputError
+    with pytest.raises(InputError, match="no frames"):
         viewer.build_static_html(gear, [])
     q = gear.assemble(theta_ov=-0.1)
-    with pytest.raises(ValueError, match="fps"):
+    with pytest.raises(InputError, match="fps"):
         viewer.build_static_html(gear, [ViewerFrame(q, 0.0, 0.0)], fps=0)
 
 
@@ -303,7 +304,7 @@ def test_stop_view_rests_on_the_stop_with_the_stop_state_reaction(gear):
     from mlg_pin.analysis.unlock import unlock_case
     from mlg_pin.model import statics
     case = unlock_case(gear, 0.0)
-    views = branch_page._stop_views(gear, branch_page.views_from_cases([case]))
+    views = branch_page.stop_views(gear, branch_page.views_from_cases([case]))
     assert [v.id for v in views] == ["stop_0kN"]
     t = views[0].table
     stop = gear.parameter_vector()[gear.param_index("stop_angle")]

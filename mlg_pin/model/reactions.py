@@ -14,6 +14,22 @@ from ..errors import GearFileError
 from .points import _cross
 
 
+def spring_tension(spring, length: float, values) -> float:
+    """Hooke's law of a ``<mlg:spring>`` (a ``description.TwoPointElement``): its tension (N,
+    positive pulling its ends together) at ``length`` (m) between its ends, k (L - L0) with the
+    stiffness and free length from ``values`` (parameter name -> SI value)."""
+    return spring.stiffness.resolve(values) * (length - spring.free_length.resolve(values))
+
+
+def spring_tensions(gear, q: np.ndarray, p: np.ndarray) -> dict[str, float]:
+    """The tension (N) of every spring of the gear at configuration q and parameters p, by
+    element name (``spring_tension`` at the distance between its ends, ``element_points``)."""
+    values = dict(zip(gear.param_names, p))
+    ends = gear.element_points(q, p)
+    return {e.name: float(spring_tension(e, np.linalg.norm(np.subtract(*ends[e.name])), values))
+            for e in gear.description.springs}
+
+
 def joint_reactions(gear, x: np.ndarray, p: np.ndarray) -> dict[str, dict]:
     """Force transmitted by every joint (N, world frame) and its moment about the joint centre.
 
@@ -43,7 +59,7 @@ def joint_reactions(gear, x: np.ndarray, p: np.ndarray) -> dict[str, dict]:
     for tp in gear._springs + gear._actuators:
         geo = gear._element_geometry(tp, vals, False)
         if tp.elem.kind == "spring":
-            t = tp.elem.stiffness.resolve(vals) * (geo["l"] - tp.elem.free_length.resolve(vals))
+            t = spring_tension(tp.elem, geo["l"], vals)
             fa = -t * geo["u"]                # tension pulls end a towards b
         else:
             fa = tp.sign * tp.elem.force.resolve(vals) * geo["u"]

@@ -2,9 +2,9 @@
 
 ``ViewerFrame`` is one frame; ``theta_sweep_frames`` a kinematic sweep of theta_ov,
 ``unlock_sweep_frames`` the quasi-static unlock with its snap at the fold FP_u, ``cycle_frames``
-the retraction/extension cycle of ``mlg_pin.analysis.cycle``.  Folds and the equilibria a snap
-lands on come from the analyses (``analysis.folds.fold_search``, ``model.statics.equilibria``):
-the viewer draws, it does not search.  Parameters are found by role.
+the retraction/extension cycle of ``mlg_pin.analysis.cycle``.  The unlock and the cycle are drawn
+from what the analysis traced (``analysis.cycle.follow``: its branches, its folds and the states
+its snaps land on): the viewer draws, it does not search.  Parameters are found by role.
 """
 from __future__ import annotations
 
@@ -13,7 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import AssemblyError, GearError
+from ..analysis.branches import retracted_angle, structural_angle
+from ..analysis.cycle import follow
+from ..analysis.problems import parameter_scale
+from ..errors import GearError, InputError
 from ..model import statics
 
 #: label given to the first frame after a jump at the unlock fold
@@ -59,7 +62,7 @@ def theta_sweep_frames(gear, p: np.ndarray | None = None, start: float | None = 
     if start is None:
         start = stop_angle_or(gear, p)
     if n < 2:
-        raise ValueError("a sweep needs at least 2 frames")
+        raise InputError(f"a sweep needs at least 2 frames, got {n}")
     frames, seed = [], None
     for t in np.linspace(start, stop, n):
         q = gear.assemble(theta_ov=float(t), seed=seed)
@@ -73,94 +76,81 @@ def theta_sweep_frames(gear, p: np.ndarray | None = None, start: float | None = 
     return frames
 
 
+def _evenly(theta: np.ndarray, n: int) -> np.ndarray:
+    """Indices of at most ``n`` points of a traced path spread evenly in theta_ov (``theta``,
+    rad; a continuation's steps crowd where the path turns), the first and last kept: the
+    animation runs at an even pace."""
+    if len(theta) <= n:
+        return np.arange(len(theta))
+    along = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(theta)))])
+    idx = np.searchsorted(along, np.linspace(0.0, along[-1], max(n, 2)), side="left")
+    return np.unique(np.minimum(idx, len(theta) - 1))
+
+
+#: how many times the unlock sweep doubles its reach in force (to 2**7 typical forces above its
+#: start) before it takes the path for one without a fold
+MAX_DOUBLINGS = 8
+
+
 def unlock_sweep_frames(gear, p: np.ndarray | None = None, n_before: int = 40, n_after: int = 12,
-                        theta_max: float = math.radians(175.0), step: float = math.radians(1.0)
-                        ) -> list[ViewerFrame]:
-    """The quasi-static unlock: the unlock force rises from the lock-link stop; at the fold FP_u
-    (the first maximum of the force along theta_ov, located by ``fold_search``) the gear snaps
-    to the next stable equilibrium with the same force (``statics.equilibria``), then the force
-    rises a little further along that branch.
+                        after_span: float = math.radians(3.0)) -> list[ViewerFrame]:
+    """The quasi-static unlock as ``analysis.cycle.follow`` plays it: the unlock force rises from
+    its value holding the gear on the lock-link stop; at the fold FP_u (the first maximum of the
+    force along the stable branch) the gear snaps to the next stable equilibrium with the same
+    force, then the force rises a little further along that branch (``after_span``, rad of
+    theta_ov past the landing).
 
-    ``p`` fixes everything but the unlock force (e.g. a retraction moment).  Without a fold in
-    ``[stop angle, theta_max]`` the frames just follow the force's curve over theta_ov."""
-    from ..analysis.folds import fold_search
-
+    The force is followed towards targets a typical force (``analysis.problems.parameter_scale``)
+    times 1, 2, 4... above its start, each from where the last ended, until the path snaps: past
+    the fold it rises at most to the target, less than twice the fold's force above the start.
+    ``p`` fixes everything but the unlock force (e.g. a retraction moment).  Without a fold (the
+    stable branch ends first) the frames just follow the branch.  Every frame is a point of the
+    traced branches: an equilibrium of the gear."""
     p = gear.parameter_vector() if p is None else np.asarray(p, float)
+    if n_before < 2 or n_after < 0:
+        raise InputError(f"the unlock sweep needs n_before >= 2 and n_after >= 0 frames, got {n_before}, {n_after}")
     role = gear.roles.unlock_force
-    F = role.name
-    t0 = stop_angle_or(gear, p)
-
-    def solve(t, seed):
-        x, pp = gear.static_state(float(t), p, free=F, seed=seed)
-        return x[: gear.nq].copy(), role.value(pp)
-
-    thetas, qs, fs = [], [], []
-    seed = None
-    for t in np.arange(t0, theta_max + 1e-12, step):
-        try:
-            q = gear.assemble(theta_ov=float(t), seed=seed)
-        except AssemblyError:
-            if qs:
-                break               # past the reach of the mechanism
-            raise
-        try:
-            q, f = solve(t, q)
-        except GearError:
-            continue                # a singular force balance (pole of the force): skip the sample
-        seed = q
-        thetas.append(float(t)), qs.append(q), fs.append(f)
-    if len(fs) < 3:
-        raise GearError("the unlock sweep found fewer than 3 equilibria")
-    fs_a = np.array(fs)
-    k = next((i for i in range(1, len(fs) - 1) if fs_a[i] >= fs_a[i - 1] and fs_a[i + 1] < fs_a[i]), None)
     moment = gear.roles.retraction_moment.value(p)
-
-    def frame(q, f, label="F_u rising", snap=False):
-        return ViewerFrame(q, f, moment, label, snap)
-
-    if k is None:
-        idx = np.unique(np.linspace(0, len(fs) - 1, n_before + n_after).round().astype(int))
-        return [frame(qs[i], fs[i]) for i in idx]
-    # the fold FP_u, located by Newton on the fold system, between the samples around the maximum
-    fold = next((fd for fd in fold_search(gear, p, thetas[k - 1], thetas[k + 1], n=3, free=F)
-                 if fd.kind == "max"), None)
-    if fold is None:
-        raise GearError("the unlock sweep's maximum of the unlock force is not a fold")
-    t_fold, f_fold = fold.theta_ov, fold.unlock_force
-    q_fold = fold.x[: gear.nq].copy()
-    idx = np.unique(np.linspace(0, k, n_before - 1).round().astype(int))
-    frames = [frame(qs[i], fs[i]) for i in idx if thetas[i] < t_fold]
-    frames.append(frame(q_fold, f_fold, "fold FP_u"))
-    # the snap target: the next stable equilibrium past the fold at the fold's force
-    pf = p.copy()
-    pf[role.index] = f_fold
-    ahead = [e for e in statics.equilibria(gear, pf, t_fold + 0.5 * step, thetas[-1], n=max(8, len(thetas) - k))
-             if e.stable]
-    if not ahead:
-        return frames
-    land = ahead[0]
-    q_s = land.x[: gear.nq].copy()
-    frames.append(frame(q_s, f_fold, SNAP_LABEL, snap=True))
-    # continue along the new branch in the direction in which the force rises
-    j = int(np.searchsorted(thetas, land.theta_ov))
-    j = min(max(j, 1), len(fs) - 1)
-    direction = 1.0 if fs_a[j] > fs_a[j - 1] else -1.0
-    h = step / 4.0
-    t, q = land.theta_ov, q_s
-    for _ in range(n_after):
-        t += direction * h
-        try:
-            q, f = solve(t, q)
-        except GearError:
+    theta_s, theta1_max = structural_angle(gear), retracted_angle(gear, p)
+    x, pk = gear.static_state(stop_angle_or(gear, p), p, free=role.name)
+    start, scale = role.value(pk), parameter_scale(gear, role.name)
+    rising, jumps, past = [], [], None
+    for k in range(MAX_DOUBLINGS):
+        target = start + scale * 2.0 ** k
+        x, pk, branches, jumps, _ = follow(gear, x, pk, role.name, target, theta_s, theta1_max, max_jumps=1)
+        rising.append(branches[0])
+        if jumps:
+            past = branches[1] if len(branches) > 1 else None
             break
-        if f < f_fold or abs(f) > 2.0 * abs(f_fold):
-            break
-        frames.append(frame(q, f, "F_u rising past FP_u"))
+        if role.value(pk) < target - 1e-9 * max(1.0, abs(target)):
+            break                       # the stable branch ended short of the target: no fold
+    # the rising points, each later branch without its first point (the last one's end)
+    xs = np.vstack([br.x[(j > 0):] for j, br in enumerate(rising)])
+    fs = np.concatenate([br.param_values(role.name)[(j > 0):] for j, br in enumerate(rising)])
+
+    th = np.array([gear.overcentre_angle(xi) for xi in xs])
+
+    def frame(xi, f, label):
+        return ViewerFrame(np.asarray(xi, float)[: gear.nq].copy(), float(f), moment, label)
+
+    if not jumps:
+        return [frame(xs[i], fs[i], "F_u rising") for i in _evenly(th, n_before + n_after)]
+    fold, land = jumps[0]
+    # the path ends at the fold: its points before it, then the fold FP_u itself
+    frames = [frame(xs[i], fs[i], "F_u rising") for i in _evenly(th[:-1], n_before - 1)]
+    frames.append(frame(fold.x, fold.unlock_force, "fold FP_u"))
+    frames.append(ViewerFrame(land.x[: gear.nq].copy(), land.unlock_force, moment, SNAP_LABEL, snap=True))
+    if past is not None and n_after:
+        th_past = np.array([gear.overcentre_angle(xi) for xi in past.x])
+        near = np.nonzero(np.abs(th_past - land.theta_ov) <= after_span)[0]
+        near = near[near > 0]           # the branch's first point is the landing itself
+        f = past.param_values(role.name)
+        frames += [frame(past.x[near[i]], f[near[i]], "F_u rising past FP_u") for i in _evenly(th_past[near], n_after)]
     return frames
 
 
 def _stage_frames(gear, br, label, n, stop=None):
-    th = br.observables["theta_ov"]
+    th = np.array([gear.overcentre_angle(x) for x in br.x])
     roles = gear.roles
     M = br.param_values(roles.retraction_moment.name)
     F = br.param_values(roles.unlock_force.name)

@@ -11,9 +11,9 @@ import time
 
 import numpy as np
 
-from .frames import ViewerFrame
-from .scene import _frame_text, _PlaneGeometry, _Scene, _text_line
-from ..errors import MlgError
+from ..errors import InputError, MlgError
+from .frames import ViewerFrame, stop_angle_or, theta_sweep_frames
+from .scene import GearScene, frame_text, plane_geometry, text_line
 
 
 class ViewerError(MlgError):
@@ -125,7 +125,7 @@ class LiveViewer:
             raise
         try:
             self.url = self._meshcat.url()
-            self._scene = _Scene(gear, self._meshcat, self.p)
+            self._scene = GearScene(gear, self._meshcat, self.p)
             self._framed = False
             self._text_node = self._meshcat["overlay_text"]
         except BaseException:
@@ -157,7 +157,7 @@ class LiveViewer:
             r = self.gear.roles
             frame = ViewerFrame(q, r.unlock_force.value(self.p) if r.unlock_force.present else 0.0,
                                 r.retraction_moment.value(self.p))
-        self._set_text(_frame_text(self.gear, frame))
+        self._set_text(frame_text(self.gear, frame))
 
     def play(self, frames: list[ViewerFrame], fps: float = 30, echo: bool = False) -> None:
         """Step through ``frames`` at ``fps``: a snap is one step (no interpolation)."""
@@ -168,7 +168,7 @@ class LiveViewer:
             t0 = time.monotonic()
             self.show(fr.q, frame=fr)
             if echo:
-                print(_text_line(_frame_text(self.gear, fr)), flush=True)
+                print(text_line(frame_text(self.gear, fr)), flush=True)
             time.sleep(max(0.0, 1.0 / fps - (time.monotonic() - t0)))
 
     def _set_text(self, t: dict) -> None:
@@ -191,7 +191,7 @@ class LiveViewer:
         buf = io.BytesIO()
         img.save(buf, format="PNG")
         tex = mg.ImageTexture(image=mg.PngImage(buf.getvalue()))
-        self._text_node.set_object(_PlaneGeometry(*self._scene.panel_size),
+        self._text_node.set_object(plane_geometry(*self._scene.panel_size),
                                    mg.MeshBasicMaterial(map=tex))
         self._text_node.set_transform(self._scene.panel_pose())
 
@@ -229,15 +229,13 @@ def serve_sweep(gear, p: np.ndarray, theta_ov: float | None, sweep_to: float, n_
     """``mlg view``: the gear assembled at theta_ov (rad; default the stop angle), then a
     kinematic sweep from the stop to ``sweep_to`` (rad), on a live viewer whose address is
     printed.  With ``block`` it replays the sweep until Ctrl-C; the server is killed on exit."""
-    from .frames import stop_angle_or, theta_sweep_frames
-
     stop = stop_angle_or(gear, p)
     theta = stop if theta_ov is None else theta_ov
     if sweep_to <= stop:
-        raise ValueError(f"--sweep-to {np.degrees(sweep_to):g} deg must be above the stop angle "
+        raise InputError(f"--sweep-to {np.degrees(sweep_to):g} deg must be above the stop angle "
                          f"{np.degrees(stop):g} deg")
     if not fps > 0:
-        raise ValueError(f"--fps must be positive, got {fps:g}")
+        raise InputError(f"--fps must be positive, got {fps:g}")
     q = gear.assemble(theta_ov=theta)
     # absurd loads (--set k=1e300) overflow to inf/NaN, which the panel shows as such: no
     # RuntimeWarning lines on stderr

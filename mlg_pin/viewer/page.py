@@ -2,18 +2,19 @@
 URI, no network reference at all.  It plays an animation of frames and shows theta1, theta_ov,
 the retraction moment, the unlock force and the frame's label in an HTML overlay that follows
 ``viewer.animator.time``.  The scene is recorded in-process (no server subprocess, no port) and
-the file is written atomically."""
+the file is written atomically.  Its HTML, CSS and JavaScript are ``static/page.*``."""
 from __future__ import annotations
 
 import html
-import json
 import os
 
 import numpy as np
 
+from ..errors import InputError
 from ..files import write_text
+from .assets import fill, meshcat_js, script_json, static_text
 from .frames import ViewerFrame, cycle_frames
-from .scene import ACTUATOR_COLOUR, SNAP_TRANSITION_FRAMES, SPRING_COLOUR, _frame_text, _Scene
+from .scene import ACTUATOR_COLOUR, SNAP_TRANSITION_FRAMES, SPRING_COLOUR, GearScene, frame_text
 
 
 class _RecordingWindow:
@@ -63,93 +64,40 @@ class _RecordingWindow:
         return "".join(out)
 
 
-_OVERLAY_CSS = """
-body{margin:0;font-family:sans-serif}
-#meshcat-pane{width:100vw;height:100vh;overflow:hidden}
-#mlg-overlay{position:absolute;left:10px;top:10px;z-index:10;background:rgba(255,255,255,.85);
- color:#111;padding:8px 12px;border-radius:6px;font:14px/1.45 monospace;pointer-events:none;
- box-shadow:0 1px 4px rgba(0,0,0,.3)}
-#mlg-overlay .title{font-weight:bold;margin-bottom:2px}
-#mlg-label{color:#b00;font-weight:bold}
-#mlg-legend span{display:inline-block;width:14px;height:3px;vertical-align:middle;margin:0 4px 0 10px}
-"""
-
-_OVERLAY_JS = """
-(function(){
-  var data = JSON.parse(document.getElementById('mlg-frames').textContent);
-  var ids = ['theta1','theta_ov','retraction_moment','unlock_force','label'];
-  var el = {}; ids.forEach(function(k){ el[k] = document.getElementById('mlg-' + k); });
-  var fr = document.getElementById('mlg-frame');
-  var shown = -1;
-  function frameAt(t){
-    var i = Math.floor(t * data.fps + 1e-6);
-    return Math.max(0, Math.min(data.frames.length - 1, i));
-  }
-  function show(i){
-    var f = data.frames[i];
-    ids.forEach(function(k){ el[k].textContent = f[k]; });
-    fr.textContent = (i + 1) + '/' + data.frames.length;
-    shown = i;
-  }
-  window.mlgOverlay = {data: data, frameAt: frameAt, show: show, shown: function(){ return shown; }};
-  function tick(){
-    var t = (window.viewer && viewer.animator) ? (viewer.animator.time || 0) : 0;
-    var i = frameAt(t);
-    if (i !== shown) show(i);
-    requestAnimationFrame(tick);
-  }
-  tick();
-})();
-"""
-
-
 def build_static_html(gear, frames: list[ViewerFrame], fps: float = 30,
                       title: str = "mlg-pin: main landing gear", p: np.ndarray | None = None,
                       repetitions: int = 1) -> str:
     """The text of the static page (see ``write_static_html``)."""
-    from meshcat.servers.zmqserver import VIEWER_ROOT
-
-    window, _ = _record_scene(gear, frames, fps, p, repetitions)
-    texts = [_frame_text(gear, f) for f in frames]
+    window, _ = record_scene(gear, frames, fps, p, repetitions)
+    texts = [frame_text(gear, f) for f in frames]
     prov = gear.provenance(p) if hasattr(gear, "provenance") else {}
-    payload = json.dumps(dict(fps=fps, frames=texts, title=title, provenance=prov)).replace("</", "<\\/")
     first = texts[0]
-    with open(os.path.join(VIEWER_ROOT, "main.min.js"), encoding="utf-8") as f:
-        js = f.read()
     esc = html.escape
-    overlay = (
-        f"<div id='mlg-overlay'><div class='title'>{esc(title)}</div>"
-        f"<div>theta1 = <span id='mlg-theta1'>{esc(first['theta1'])}</span> deg &nbsp; "
-        f"theta_ov = <span id='mlg-theta_ov'>{esc(first['theta_ov'])}</span> deg</div>"
-        f"<div>M_act = <span id='mlg-retraction_moment'>{esc(first['retraction_moment'])}</span> kN&middot;m &nbsp; "
-        f"F_u = <span id='mlg-unlock_force'>{esc(first['unlock_force'])}</span> kN</div>"
-        f"<div>frame <span id='mlg-frame'>1/{len(frames)}</span> &nbsp; "
-        f"<span id='mlg-label'>{esc(first['label'])}</span></div>"
-        f"<div id='mlg-source'>{esc(_source_text(prov))}</div>"
-        f"<div id='mlg-legend'>lock spring<span style='background:#{SPRING_COLOUR:06x}'></span>"
-        f"unlock actuator<span style='background:#{ACTUATOR_COLOUR:06x}'></span></div></div>")
-    return ("<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>" + esc(title) + "</title>"
-            "<style>" + _OVERLAY_CSS + "</style></head><body>" + overlay +
-            "<div id='meshcat-pane'></div>\n<script>" + js + "</script>\n"
-            "<script>var viewer = new MeshCat.Viewer(document.getElementById('meshcat-pane'));\n"
-            + window.commands() + "</script>\n"
-            "<script type='application/json' id='mlg-frames'>" + payload + "</script>\n"
-            "<script>" + _OVERLAY_JS + "</script>\n</body></html>\n")
+    return fill("page.html", title=esc(title), css=static_text("page.css"),
+                theta1=esc(first["theta1"]), theta_ov=esc(first["theta_ov"]),
+                retraction_moment=esc(first["retraction_moment"]), unlock_force=esc(first["unlock_force"]),
+                n_frames=str(len(frames)), label=esc(first["label"]), source=esc(source_text(prov)),
+                spring_colour=f"{SPRING_COLOUR:06x}", actuator_colour=f"{ACTUATOR_COLOUR:06x}",
+                meshcat_js=meshcat_js(), scene_commands=window.commands(),
+                frames=script_json(dict(fps=fps, frames=texts, title=title, provenance=prov)),
+                overlay_js=static_text("page.js"))
 
 
-def _record_scene(gear, frames: list[ViewerFrame] | None, fps: float = 30, p: np.ndarray | None = None,
-                  repetitions: int = 1, extra_qs=()):
+def record_scene(gear, frames: list[ViewerFrame] | None, fps: float = 30, p: np.ndarray | None = None,
+                 repetitions: int = 1, extra_qs=()):
     """The gear's meshcat scene recorded in-process, framed on ``frames`` (and ``extra_qs``), with
-    ``frames`` as its animation (none if ``frames`` is None).  Returns (window, scene)."""
+    ``frames`` as its animation (none if ``frames`` is None).  Returns (window, scene): the
+    window's ``commands()`` are the scene as the page's script, the ``GearScene`` places the
+    nodes (the branch page poses them itself).  Shared by this page and ``branch_page``."""
     import meshcat
     import meshcat.animation
 
     if frames is not None and not frames:
-        raise ValueError("no frames to show")
+        raise InputError("no frames to show")
     if not fps > 0:
-        raise ValueError(f"fps must be positive, got {fps}")
+        raise InputError(f"fps must be positive, got {fps}")
     window = _RecordingWindow()
-    scene = _Scene(gear, meshcat.Visualizer(window=window), p)
+    scene = GearScene(gear, meshcat.Visualizer(window=window), p)
     qs = [np.asarray(f.q, float)[: gear.nq] for f in frames or ()]
     allq = qs + [np.asarray(q, float)[: gear.nq] for q in extra_qs]
     scene.frame_scene(allq)
@@ -171,8 +119,9 @@ def _record_scene(gear, frames: list[ViewerFrame] | None, fps: float = 30, p: np
     return window, scene
 
 
-def _source_text(prov: dict) -> str:
-    """'model: mlg.urdf.xacro l4:=0.3284 (sha256 9e4f1b240300)': which file the page shows."""
+def source_text(prov: dict) -> str:
+    """'model: mlg.urdf.xacro l4:=0.3284 (sha256 9e4f1b240300)': which file the page shows (from
+    ``gear.provenance()``), the line under the overlay of this page and of ``branch_page``."""
     if not prov:
         return ""
     args = " ".join(f"{k}:={v}" for k, v in sorted(prov.get("xacro_args", {}).items()))

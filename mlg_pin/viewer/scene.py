@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..model.reactions import configuration_report
+from ..units import DISPLAY
 from .frames import SNAP_LABEL, ViewerFrame
 
 #: a snap is drawn as a transition this short (in frames): no visible interpolation across it
@@ -36,20 +37,25 @@ def format_value(v: float) -> str:
     return "0.00" if s == "-0.00" else s
 
 
-def _frame_text(gear, fr: ViewerFrame) -> dict:
+def frame_text(gear, fr: ViewerFrame) -> dict:
+    """What the overlay of a frame shows, as text (``format_value``; "n/a" for a non-finite
+    load): theta1 and theta_ov in deg, the retraction moment in kN*m, the unlock force in kN, the
+    label (``SNAP_LABEL`` for an unlabelled snap) and whether the frame is a snap.  The static
+    page, the branch page's cycle and the live viewer's panel all print these."""
     q = np.asarray(fr.q, float)[: gear.nq]
     label = fr.label or (SNAP_LABEL if fr.snap else "")
 
     def fmt(v, scale=1.0):
         return "n/a" if not math.isfinite(v) else format_value(v * scale)
 
-    return dict(theta1=fmt(math.degrees(gear.retraction_angle(q))),
-                theta_ov=fmt(math.degrees(gear.overcentre_angle(q))),
-                retraction_moment=fmt(fr.retraction_moment_Nm, 1e-3), unlock_force=fmt(fr.unlock_force_N, 1e-3),
+    deg, kNm, kN = DISPLAY["rad"][1], DISPLAY["N*m"][1], DISPLAY["N"][1]
+    return dict(theta1=fmt(gear.retraction_angle(q), deg), theta_ov=fmt(gear.overcentre_angle(q), deg),
+                retraction_moment=fmt(fr.retraction_moment_Nm, kNm), unlock_force=fmt(fr.unlock_force_N, kN),
                 label=label, snap=bool(fr.snap))
 
 
-def _text_line(t: dict) -> str:
+def text_line(t: dict) -> str:
+    """A frame's overlay text (``frame_text``) as one line, for the live viewer's echo."""
     return (f"theta1 = {t['theta1']} deg   theta_ov = {t['theta_ov']} deg   "
             f"M_act = {t['retraction_moment']} kN*m   F_u = {t['unlock_force']} kN"
             + (f"   [{t['label']}]" if t["label"] else ""))
@@ -65,11 +71,13 @@ def _segment_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if length < 1e-12:
         T[:3, :3] *= 1e-9
         return T
-    T[:3, :3] = _rotation_x_to(d / length) @ np.diag([length, 1.0, 1.0])
+    T[:3, :3] = rotation_x_to(d / length) @ np.diag([length, 1.0, 1.0])
     return T
 
 
-def _rotation_x_to(u: np.ndarray) -> np.ndarray:
+def rotation_x_to(u: np.ndarray) -> np.ndarray:
+    """The rotation matrix turning the x axis onto the unit vector ``u`` (the shortest turn;
+    a half turn about z for u = -x): how an element's unit tube is laid along the element."""
     x = np.array([1.0, 0.0, 0.0])
     v = np.cross(x, u)
     c = float(x @ u)
@@ -114,12 +122,16 @@ def _plane_geometry_class():
     return PlaneGeometry
 
 
-def _PlaneGeometry(width, height):
+def plane_geometry(width, height):
+    """A meshcat geometry of a width x height (m) plane in XY (three.js PlaneGeometry): the live
+    viewer's text panel."""
     return _plane_geometry_class()(width, height)
 
 
-class _Scene:
-    """The gear in one meshcat Visualizer: visuals by link, element lines, root and camera."""
+class GearScene:
+    """The gear in one meshcat Visualizer (a live one or a recording window): visuals by link,
+    element tubes, root and camera.  Shared by the static pages (``page``, ``branch_page``) and
+    the live viewer (``live``)."""
 
     def __init__(self, gear, viewer, p=None):
         import meshcat.geometry as mg
