@@ -372,3 +372,18 @@ def test_mlg_view_of_a_branch_file_draws_on_the_bundled_gear_and_refuses_another
     assert r.returncode == 0, r.stderr
     m = re.search(r"mlg viewer: http://127\.0\.0\.1:(\d+)/", r.stdout)
     assert m, r.stdout
+
+
+def test_every_static_file_of_the_pages_is_package_data():
+    # the pages are built from mlg_pin/viewer/static/ (importlib.resources): a file the
+    # package-data globs miss is absent from the wheel, and an installed mlg cannot build a page
+    import fnmatch
+    import tomllib
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, "pyproject.toml"), "rb") as f:
+        globs = tomllib.load(f)["tool"]["setuptools"]["package-data"]["mlg_pin"]
+    static = os.path.join(root, "mlg_pin", "viewer", "static")
+    names = sorted(os.listdir(static))
+    assert {"page.html", "branch_page.html", "branch_page.js"} <= set(names)
+    for name in names:
+        assert any(fnmatch.fnmatch(f"viewer/static/{name}", g) for g in globs), name
