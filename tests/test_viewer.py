@@ -230,6 +230,18 @@ def test_unlock_sweep_snaps_at_the_fold_to_an_equilibrium_with_the_same_force(ge
     assert all(f.retraction_moment_Nm == 20000.0 for f in frames)
 
 
+def test_every_unlock_frame_is_an_equilibrium_at_its_force(gear, frames, params):
+    # the frames are points of the branches analysis.cycle.follow traced, not a sweep of the
+    # viewer's own: at each frame's theta_ov the static state needs exactly the frame's force
+    for f in frames:
+        _, pp = gear.static_state(gear.overcentre_angle(f.q), params, free="F_u", seed=f.q)
+        assert pp[gear.param_index("F_u")] == pytest.approx(f.unlock_force_N, rel=1e-6, abs=1e-6)
+    th = [gear.overcentre_angle(f.q) for f in frames]
+    snap = next(i for i, f in enumerate(frames) if f.snap)
+    assert th[0] == pytest.approx(gear.parameter_vector()[gear.param_index("stop_angle")], abs=1e-9)
+    assert np.all(np.diff(th[:snap]) > 0), "theta_ov rises to the fold"
+
+
 # ----------------------------------------------------------------------------- the branch page
 from mlg_pin.viewer import branch_page  # noqa: E402
 
@@ -312,6 +324,18 @@ def test_stop_view_rests_on_the_stop_with_the_stop_state_reaction(gear):
     assert np.all(t["stop_reaction"] >= 0)
     p = t["p"][0]
     assert t["stop_reaction"][0] == pytest.approx(statics.stop_state(gear, p).stop_reaction, rel=1e-9)
+
+
+def test_the_cycle_views_name_the_force_the_cycle_unlocked_with(gear):
+    from mlg_pin.analysis.cycle import retraction_cycle
+    cyc = retraction_cycle(gear, 5500.0)
+    views = {v.id: v for v in branch_page.cycle_views(cyc)}
+    assert set(views) == {"cycle_retraction", "cycle_below_Fu0", "cycle_above_Fu0_extension"}
+    assert views["cycle_retraction"].label == "cycle: retraction (F_u = 5.5 kN)"
+    assert views["cycle_retraction"].branch is cyc.above_branch
+    # the extension's snap at FP_u, at the fold's moment, from the fold's theta_ov
+    (m, t0, t1), = views["cycle_above_Fu0_extension"].jumps
+    assert m == cyc.fold_up.retraction_moment and t0 == cyc.fold_up.theta_ov and t1 < t0
 
 
 def test_first_cycle_frame_is_a_state_the_stop_allows(gear):
