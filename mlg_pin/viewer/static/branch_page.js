@@ -60,7 +60,9 @@ function place(b, i){
     n.object.scale.set(b.poses[o+7], 1, 1);
     n.object.updateMatrix();
   }
-  if (viewer.render) viewer.render();
+  // drawn by meshcat's own loop at the next animation frame (nothing shows sooner): a render here
+  // was most of a show() (7 of 8.5 ms, headless Chromium), paid again by every point a script shows
+  viewer.set_dirty();
 }
 function overlay(v, b, i){
   el['theta1'].textContent = fix(v.theta1.value); el['theta_ov'].textContent = fix(v.theta_ov.value);
