@@ -305,10 +305,19 @@ def test_branch_page_payload_is_the_branches_and_their_forward_kinematics(gear, 
 
 def test_branch_page_is_self_contained_and_inlines_plotly(branch_html):
     import plotly
+    from mlg_pin.viewer import assets
     markup = re.sub(r"<script\b[^>]*>.*?</script>", "<script></script>", branch_html, flags=re.S)
     assert not re.search(r"<[^>]*\b(src|href)\s*=", markup, re.I), "an HTML tag loads an external file"
+    bundle = assets.plotly_js()
+    assert bundle in branch_html
+    # the partial bundle: the trace type the page draws, and the plotly.js of the plotly wheel
+    assert 'moduleType:"trace",name:"scatter"' in bundle and len(bundle) < 1.5e6
     with open(os.path.join(os.path.dirname(plotly.__file__), "package_data", "plotly.min.js")) as f:
-        assert f.read() in branch_html
+        full = f.read(200)
+    version = re.compile(r"plotly\.js (?:\(basic - minified\) )?v(\d+\.\d+\.\d+)")
+    assert version.search(bundle[:200]).group(1) == version.search(full).group(1)
+    # every trace the page draws is a scatter (a shape's type is 'line', and a shape has no mode)
+    assert set(re.findall(r"type: '(\w+)', mode", assets.static_text("branch_page.js"))) == {"scatter"}
     assert "MeshCat.Viewer" in branch_html and "window.mlg" in branch_html
 
 

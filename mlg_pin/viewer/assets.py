@@ -1,6 +1,7 @@
 """What the offline pages are made of: their own HTML templates, CSS and JavaScript
 (``mlg_pin/viewer/static/``, package data) and the third-party scripts inlined beside them
-(meshcat's three.js viewer, plotly.js), all read at build time so that a page needs no network.
+(meshcat's three.js viewer from the meshcat wheel, a partial plotly.js bundle kept in
+``static/``), all read at build time so that a page needs no network.
 
 A template's ``${name}`` fields are filled by ``string.Template``: the values go in as they are,
 nothing in them is evaluated, and the caller escapes what is neither markup nor script (titles,
@@ -37,8 +38,14 @@ def meshcat_js() -> str:
         return f.read()
 
 
+#: the plotly.js the branch page inlines: a partial bundle, since the page draws scatter traces
+#: only (lines, markers, text; shapes, annotations and legends are plotly's core).  The "basic"
+#: bundle (scatter, bar, pie: npm's plotly.js-basic-dist-min, MIT, ``plotly-basic.LICENSE.txt``)
+#: is 1.2 MB where the full one the plotly wheel ships is 4.8 MB; it is the same plotly.js
+#: version as the wheel's (a test compares their headers)
+PLOTLY_BUNDLE = "plotly-basic.min.js"
+
+
 def plotly_js() -> str:
-    """plotly.js, the copy the plotly wheel ships."""
-    import plotly
-    with open(os.path.join(os.path.dirname(plotly.__file__), "package_data", "plotly.min.js"), encoding="utf-8") as f:
-        return f.read()
+    """plotly.js for the branch page (``PLOTLY_BUNDLE``)."""
+    return static_text(PLOTLY_BUNDLE)
