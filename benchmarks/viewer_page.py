@@ -3,8 +3,8 @@
 Builds a page of N_BRANCHES branches of N_POINTS points of the bundled gear (equilibria at
 prescribed theta_ov, the retraction moment solved: real states, real poses) and opens it
 LOADS times in headless Chromium (Debian's /usr/bin/chromium, software WebGL, every hostname
-blocked), timing ``page.goto`` until ``window.mlg.ready``; then times ``mlg.show`` and a step of
-the slider.  Optionally also times an existing page (e.g. ``mlg analyze``'s out/viewer.html).
+blocked), timing ``page.goto`` until ``window.mlg.ready``; then times ``mlg.show`` (the median
+over 20 points).  Optionally also times an existing page (e.g. ``mlg analyze``'s out/viewer.html).
 
     .venv/bin/python benchmarks/viewer_page.py [--branches 20] [--points 500] [--loads 3] [PAGE.html ...]
 """
@@ -63,10 +63,11 @@ def load_times(path: str, loads: int) -> dict:
                 page.goto("file://" + os.path.abspath(path), timeout=120_000)
                 page.wait_for_function("window.mlg && window.mlg.ready", timeout=120_000)
                 out["load_s"].append(time.perf_counter() - t)
-                # one show() (gear + overlay + diagram cursor), averaged over 20 points
-                ms = page.evaluate("(() => { const b = mlg.branches()[0]; const t = performance.now(); "
-                                   "for (let i = 0; i < 20; i++) mlg.show(b.id, i * Math.floor(b.n / 20)); "
-                                   "return (performance.now() - t) / 20; })()")
+                # one show() (gear + overlay + diagram cursor): the median over 20 points
+                ms = page.evaluate("(() => { const b = mlg.branches()[0], ts = []; "
+                                   "for (let i = 0; i < 20; i++) { const t = performance.now(); "
+                                   "mlg.show(b.id, i * Math.floor(b.n / 20)); ts.push(performance.now() - t); } "
+                                   "ts.sort((x, y) => x - y); return (ts[9] + ts[10]) / 2; })()")
                 out["show_ms"] = ms
                 page.close()
         finally:
