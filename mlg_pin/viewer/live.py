@@ -12,8 +12,12 @@ import time
 import numpy as np
 
 from ..errors import InputError, MlgError
+from ..units import DISPLAY
 from .frames import ViewerFrame, stop_angle_or, theta_sweep_frames
 from .scene import GearScene, frame_text, plane_geometry, text_line
+
+
+_DEG = DISPLAY["rad"][1]          # rad -> deg, for the messages
 
 
 class ViewerError(MlgError):
@@ -232,8 +236,7 @@ def serve_sweep(gear, p: np.ndarray, theta_ov: float | None, sweep_to: float, n_
     stop = stop_angle_or(gear, p)
     theta = stop if theta_ov is None else theta_ov
     if sweep_to <= stop:
-        raise InputError(f"--sweep-to {np.degrees(sweep_to):g} deg must be above the stop angle "
-                         f"{np.degrees(stop):g} deg")
+        raise InputError(f"--sweep-to {sweep_to * _DEG:g} deg must be above the stop angle {stop * _DEG:g} deg")
     if not fps > 0:
         raise InputError(f"--fps must be positive, got {fps:g}")
     q = gear.assemble(theta_ov=theta)
@@ -248,8 +251,8 @@ def serve_sweep(gear, p: np.ndarray, theta_ov: float | None, sweep_to: float, n_
         print(f"meshcat viewer: {lv.url}  (server PID {lv.pid})", flush=True)
         lv.frame_scene([start.q] + [f.q for f in frames])
         lv.show(q, frame=start)
-        print(f"assembled at theta_ov = {np.degrees(gear.overcentre_angle(q)):.2f} deg, "
-              f"theta1 = {np.degrees(gear.retraction_angle(q)):.3f} deg", flush=True)
+        print(f"assembled at theta_ov = {gear.overcentre_angle(q) * _DEG:.2f} deg, "
+              f"theta1 = {gear.retraction_angle(q) * _DEG:.3f} deg", flush=True)
         if not block:
             lv.play(frames, fps=fps)
             lv.show(q, frame=start)
