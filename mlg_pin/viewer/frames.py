@@ -102,7 +102,8 @@ def unlock_sweep_frames(gear, p: np.ndarray | None = None, n_before: int = 40, n
 
     The force is followed towards targets a typical force (``analysis.problems.parameter_scale``)
     times 1, 2, 4... above its start, each from where the last ended, until the path snaps: past
-    the fold it rises at most to the target, less than twice the fold's force above the start.
+    the fold it rises at most to that target (at most one typical force, or twice the fold's
+    rise, above the start).
     ``p`` fixes everything but the unlock force (e.g. a retraction moment).  Without a fold (the
     stable branch ends first) the frames just follow the branch.  Every frame is a point of the
     traced branches: an equilibrium of the gear."""

@@ -60,8 +60,8 @@ function place(b, i){
     n.object.scale.set(b.poses[o+7], 1, 1);
     n.object.updateMatrix();
   }
-  // drawn by meshcat's own loop at the next animation frame (nothing shows sooner): a render here
-  // was most of a show() (7 of 8.5 ms, headless Chromium), paid again by every point a script shows
+  // drawn by meshcat's own loop at the next animation frame (nothing shows sooner): one render
+  // costs ~7 ms of software WebGL (headless Chromium), which a script showing several points paid for each
   viewer.set_dirty();
 }
 function overlay(v, b, i){
