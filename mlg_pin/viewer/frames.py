@@ -76,15 +76,27 @@ def theta_sweep_frames(gear, p: np.ndarray | None = None, start: float | None = 
     return frames
 
 
-def _evenly(theta: np.ndarray, n: int) -> np.ndarray:
-    """Indices of at most ``n`` points of a traced path spread evenly in theta_ov (``theta``,
-    rad; a continuation's steps crowd where the path turns), the first and last kept: the
-    animation runs at an even pace."""
-    if len(theta) <= n:
-        return np.arange(len(theta))
-    along = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(theta)))])
-    idx = np.searchsorted(along, np.linspace(0.0, along[-1], max(n, 2)), side="left")
-    return np.unique(np.minimum(idx, len(theta) - 1))
+def _along(gear, xs: np.ndarray, p: np.ndarray, free: str, n: int, end: bool = True) -> list:
+    """``n`` equilibria on a traced path (its states ``xs``), evenly spaced along it in theta_ov:
+    a continuation's steps crowd where the path turns, and the animation should run at an even
+    pace.  At each angle, between two traced points, the static state with ``free`` solved
+    (``static_state``), seeded by the traced point before it; where the force balance is singular
+    (a pole of the force) the angle is left out.  The first is the path's first point; the last is
+    its last if ``end``, else the path's end is left out.  Returns [(x, p)]."""
+    th = np.array([gear.overcentre_angle(x) for x in xs])
+    along = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(th)))])
+    out = []
+    if len(th) < 2 or along[-1] == 0.0:
+        return [gear.static_state(float(th[0]), p, free=free, seed=xs[0][: gear.nq])]
+    for s in np.linspace(0.0, along[-1], n if end else n + 1)[:n]:
+        j = min(int(np.searchsorted(along, s, side="right")) - 1, len(th) - 2)
+        w = (s - along[j]) / (along[j + 1] - along[j]) if along[j + 1] > along[j] else 0.0
+        try:
+            out.append(gear.static_state(float(th[j] + w * (th[j + 1] - th[j])), p, free=free,
+                                         seed=xs[j][: gear.nq]))
+        except GearError:
+            continue
+    return out
 
 
 #: how many times the unlock sweep doubles its reach in force (to 2**7 typical forces above its
@@ -105,8 +117,9 @@ def unlock_sweep_frames(gear, p: np.ndarray | None = None, n_before: int = 40, n
     the fold it rises at most to that target (at most one typical force, or twice the fold's
     rise, above the start).
     ``p`` fixes everything but the unlock force (e.g. a retraction moment).  Without a fold (the
-    stable branch ends first) the frames just follow the branch.  Every frame is a point of the
-    traced branches: an equilibrium of the gear."""
+    stable branch ends first) the frames just follow the branch.  Every frame is an equilibrium on
+    the traced branches (``_along``: evenly spaced in theta_ov between their points), the fold
+    and the landing are follow's own."""
     p = gear.parameter_vector() if p is None else np.asarray(p, float)
     if n_before < 2 or n_after < 0:
         raise InputError(f"the unlock sweep needs n_before >= 2 and n_after >= 0 frames, got {n_before}, {n_after}")
@@ -125,28 +138,27 @@ def unlock_sweep_frames(gear, p: np.ndarray | None = None, n_before: int = 40, n
             break
         if role.value(pk) < target - 1e-9 * max(1.0, abs(target)):
             break                       # the stable branch ended short of the target: no fold
-    # the rising points, each later branch without its first point (the last one's end)
+    # the rising path, each later branch without its first point (the last one's end)
     xs = np.vstack([br.x[(j > 0):] for j, br in enumerate(rising)])
-    fs = np.concatenate([br.param_values(role.name)[(j > 0):] for j, br in enumerate(rising)])
 
-    th = np.array([gear.overcentre_angle(xi) for xi in xs])
-
-    def frame(xi, f, label):
-        return ViewerFrame(np.asarray(xi, float)[: gear.nq].copy(), float(f), moment, label)
+    def frame(x, pp, label):
+        return ViewerFrame(np.asarray(x, float)[: gear.nq].copy(), role.value(pp), moment, label)
 
     if not jumps:
-        return [frame(xs[i], fs[i], "F_u rising") for i in _evenly(th, n_before + n_after)]
+        return [frame(x, pp, "F_u rising") for x, pp in _along(gear, xs, p, role.name, n_before + n_after)]
     fold, land = jumps[0]
-    # the path ends at the fold: its points before it, then the fold FP_u itself
-    frames = [frame(xs[i], fs[i], "F_u rising") for i in _evenly(th[:-1], n_before - 1)]
-    frames.append(frame(fold.x, fold.unlock_force, "fold FP_u"))
+    # the path ends at the fold: the frames before it, then the fold FP_u itself
+    frames = [frame(x, pp, "F_u rising") for x, pp in _along(gear, xs, p, role.name, n_before - 1, end=False)]
+    frames.append(ViewerFrame(fold.x[: gear.nq].copy(), fold.unlock_force, moment, "fold FP_u"))
     frames.append(ViewerFrame(land.x[: gear.nq].copy(), land.unlock_force, moment, SNAP_LABEL, snap=True))
     if past is not None and n_after:
-        th_past = np.array([gear.overcentre_angle(xi) for xi in past.x])
-        near = np.nonzero(np.abs(th_past - land.theta_ov) <= after_span)[0]
-        near = near[near > 0]           # the branch's first point is the landing itself
-        f = past.param_values(role.name)
-        frames += [frame(past.x[near[i]], f[near[i]], "F_u rising past FP_u") for i in _evenly(th_past[near], n_after)]
+        # the branch from the landing, as far as after_span from it
+        th = np.array([gear.overcentre_angle(x) for x in past.x])
+        far = np.nonzero(np.abs(th - land.theta_ov) > after_span)[0]
+        k = int(far[0]) if len(far) else len(th)
+        if k >= 2:
+            frames += [frame(x, pp, "F_u rising past FP_u")
+                       for x, pp in _along(gear, past.x[:k], p, role.name, n_after + 1)[1:]]
     return frames
 
 
