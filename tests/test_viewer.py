@@ -139,11 +139,11 @@ def test_overlay_shows_the_frame_values(gear, page, frames):
 def test_frame_text_of_a_known_configuration(gear):
     q = gear.assemble(theta_ov=math.radians(-7.5))
     fr = ViewerFrame(q, unlock_force_N=1234.0, retraction_moment_Nm=-5600.0, label="probe")
-    t = viewer._frame_text(gear, fr)
+    t = viewer.frame_text(gear, fr)
     assert t == dict(theta1=_f2(math.degrees(gear.retraction_angle(q))), theta_ov="-7.50",
                      retraction_moment="-5.60", unlock_force="1.23", label="probe", snap=False)
-    assert viewer._frame_text(gear, ViewerFrame(q, float("nan"), 0.0, snap=True))["unlock_force"] == "n/a"
-    assert viewer._frame_text(gear, ViewerFrame(q, 0.0, 0.0, snap=True))["label"] == SNAP_LABEL
+    assert viewer.frame_text(gear, ViewerFrame(q, float("nan"), 0.0, snap=True))["unlock_force"] == "n/a"
+    assert viewer.frame_text(gear, ViewerFrame(q, 0.0, 0.0, snap=True))["label"] == SNAP_LABEL
 
 
 def test_theta_sweep_runs_from_the_stop_to_above_over_centre(gear):
@@ -187,10 +187,11 @@ def test_a_failed_write_keeps_the_old_file_and_leaves_no_partial_file(gear, fram
 
 
 def test_bad_frames_are_refused(gear):
-    with pytest.raises(ValueError, match="no frames"):
+    from mlg_pin.errors import InputError
+    with pytest.raises(InputError, match="no frames"):
         viewer.build_static_html(gear, [])
     q = gear.assemble(theta_ov=-0.1)
-    with pytest.raises(ValueError, match="fps"):
+    with pytest.raises(InputError, match="fps"):
         viewer.build_static_html(gear, [ViewerFrame(q, 0.0, 0.0)], fps=0)
 
 
@@ -227,6 +228,18 @@ def test_unlock_sweep_snaps_at_the_fold_to_an_equilibrium_with_the_same_force(ge
     x, pp = gear.static_state(th_snap, params, free="F_u", seed=snap.q)
     assert pp[gear.param_index("F_u")] == pytest.approx(snap.unlock_force_N, rel=1e-6)
     assert all(f.retraction_moment_Nm == 20000.0 for f in frames)
+
+
+def test_every_unlock_frame_is_an_equilibrium_at_its_force(gear, frames, params):
+    # the frames are points of the branches analysis.cycle.follow traced, not a sweep of the
+    # viewer's own: at each frame's theta_ov the static state needs exactly the frame's force
+    for f in frames:
+        _, pp = gear.static_state(gear.overcentre_angle(f.q), params, free="F_u", seed=f.q)
+        assert pp[gear.param_index("F_u")] == pytest.approx(f.unlock_force_N, rel=1e-6, abs=1e-6)
+    th = [gear.overcentre_angle(f.q) for f in frames]
+    snap = next(i for i, f in enumerate(frames) if f.snap)
+    assert th[0] == pytest.approx(gear.parameter_vector()[gear.param_index("stop_angle")], abs=1e-9)
+    assert np.all(np.diff(th[:snap]) > 0), "theta_ov rises to the fold"
 
 
 # ----------------------------------------------------------------------------- the branch page
@@ -292,10 +305,19 @@ def test_branch_page_payload_is_the_branches_and_their_forward_kinematics(gear, 
 
 def test_branch_page_is_self_contained_and_inlines_plotly(branch_html):
     import plotly
+    from mlg_pin.viewer import assets
     markup = re.sub(r"<script\b[^>]*>.*?</script>", "<script></script>", branch_html, flags=re.S)
     assert not re.search(r"<[^>]*\b(src|href)\s*=", markup, re.I), "an HTML tag loads an external file"
+    bundle = assets.plotly_js()
+    assert bundle in branch_html
+    # the partial bundle: the trace type the page draws, and the plotly.js of the plotly wheel
+    assert 'moduleType:"trace",name:"scatter"' in bundle and len(bundle) < 1.5e6
     with open(os.path.join(os.path.dirname(plotly.__file__), "package_data", "plotly.min.js")) as f:
-        assert f.read() in branch_html
+        full = f.read(200)
+    version = re.compile(r"plotly\.js (?:\(basic - minified\) )?v(\d+\.\d+\.\d+)")
+    assert version.search(bundle[:200]).group(1) == version.search(full).group(1)
+    # every trace the page draws is a scatter (a shape's type is 'line', and a shape has no mode)
+    assert set(re.findall(r"type: '(\w+)', mode", assets.static_text("branch_page.js"))) == {"scatter"}
     assert "MeshCat.Viewer" in branch_html and "window.mlg" in branch_html
 
 
@@ -303,7 +325,7 @@ def test_stop_view_rests_on_the_stop_with_the_stop_state_reaction(gear):
     from mlg_pin.analysis.unlock import unlock_case
     from mlg_pin.model import statics
     case = unlock_case(gear, 0.0)
-    views = branch_page._stop_views(gear, branch_page.views_from_cases([case]))
+    views = branch_page.stop_views(gear, branch_page.views_from_cases([case]))
     assert [v.id for v in views] == ["stop_0kN"]
     t = views[0].table
     stop = gear.parameter_vector()[gear.param_index("stop_angle")]
@@ -311,6 +333,18 @@ def test_stop_view_rests_on_the_stop_with_the_stop_state_reaction(gear):
     assert np.all(t["stop_reaction"] >= 0)
     p = t["p"][0]
     assert t["stop_reaction"][0] == pytest.approx(statics.stop_state(gear, p).stop_reaction, rel=1e-9)
+
+
+def test_the_cycle_views_name_the_force_the_cycle_unlocked_with(gear):
+    from mlg_pin.analysis.cycle import retraction_cycle
+    cyc = retraction_cycle(gear, 5500.0)
+    views = {v.id: v for v in branch_page.cycle_views(cyc)}
+    assert set(views) == {"cycle_retraction", "cycle_below_Fu0", "cycle_above_Fu0_extension"}
+    assert views["cycle_retraction"].label == "cycle: retraction (F_u = 5.5 kN)"
+    assert views["cycle_retraction"].branch is cyc.above_branch
+    # the extension's snap at FP_u, at the fold's moment, from the fold's theta_ov
+    (m, t0, t1), = views["cycle_above_Fu0_extension"].jumps
+    assert m == cyc.fold_up.retraction_moment and t0 == cyc.fold_up.theta_ov and t1 < t0
 
 
 def test_first_cycle_frame_is_a_state_the_stop_allows(gear):
@@ -371,3 +405,18 @@ def test_mlg_view_of_a_branch_file_draws_on_the_bundled_gear_and_refuses_another
     assert r.returncode == 0, r.stderr
     m = re.search(r"mlg viewer: http://127\.0\.0\.1:(\d+)/", r.stdout)
     assert m, r.stdout
+
+
+def test_every_static_file_of_the_pages_is_package_data():
+    # the pages are built from mlg_pin/viewer/static/ (importlib.resources): a file the
+    # package-data globs miss is absent from the wheel, and an installed mlg cannot build a page
+    import fnmatch
+    import tomllib
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, "pyproject.toml"), "rb") as f:
+        globs = tomllib.load(f)["tool"]["setuptools"]["package-data"]["mlg_pin"]
+    static = os.path.join(root, "mlg_pin", "viewer", "static")
+    names = sorted(os.listdir(static))
+    assert {"page.html", "branch_page.html", "branch_page.js"} <= set(names)
+    for name in names:
+        assert any(fnmatch.fnmatch(f"viewer/static/{name}", g) for g in globs), name
