@@ -24,7 +24,6 @@ import contextlib
 import math
 import signal
 import sys
-import threading
 from dataclasses import dataclass, field
 
 if __name__ == "__main__":          # python -m mlg_pin.cli: Ctrl-C quiet during the imports below too
@@ -568,102 +567,14 @@ register("view", cmd_view, SET,
          arg("--fps", type=positive, default=20.0, help="--sweep: frames per second, > 0 (default %(default)s)"))
 
 
-class _StudyInterrupt:
-    """Ctrl-C during a study ends it within 2 s whatever the main thread is doing.
-
-    The first SIGINT raises KeyboardInterrupt as usual (the ``finally`` blocks kill the cluster and
-    remove the staging), but where it lands is chance: inside a Dask object's ``__del__`` Python
-    prints it as an "Exception ignored" traceback and carries on, and the study went on to write
-    its outputs.  So the handler also records it (``check`` refuses the commit afterwards), keeps
-    such tracebacks off the terminal, and arms a watchdog: if the process is still alive
-    ``GRACE`` s later, it kills its children and exits 130 (a staging left behind is removed by
-    the next run of the folder)."""
-    GRACE = 1.2
-
-    def __init__(self):
-        self.hit = False
-        self._once = threading.Lock()
-
-    def _end(self, code: int) -> None:
-        if self._once.acquire(blocking=False):
-            import os
-            print(f"{PROG}: interrupted", file=sys.stderr)
-            sys.stderr.flush()
-            sys.stdout.flush()
-            os._exit(code)
-
-    def _watchdog(self) -> None:
-        from .studies.engine import kill_children
-        kill_children()
-        self._end(130)
-
-    def _handler(self, signum, frame):
-        if not self.hit:
-            self.hit = True
-            t = threading.Timer(self.GRACE, self._watchdog)
-            t.daemon = True
-            t.start()
-        raise KeyboardInterrupt
-
-    def _unraisable(self, u):
-        if not (self.hit and isinstance(u.exc_value, KeyboardInterrupt)):
-            self._hook(u)
-
-    def check(self) -> None:
-        """Before the commit: a Ctrl-C that something swallowed still stops the study."""
-        if self.hit:
-            raise KeyboardInterrupt
-
-    def __enter__(self):
-        self._hook = sys.unraisablehook
-        sys.unraisablehook = self._unraisable
-        try:
-            self._old = signal.signal(signal.SIGINT, self._handler)
-        except ValueError:                  # not the main thread: no handler of ours
-            self._old = None
-        return self
-
-    def __exit__(self, *exc):
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
-        sys.unraisablehook = self._hook
+def _cluster_options(args):
+    """The study's cluster options (tolerance and map: one rule for both), checked by the driver."""
+    from .app.tolerance import ClusterOptions
+    return ClusterOptions(scheduler=args.scheduler, tls_ca_file=args.tls_ca_file, tls_cert=args.tls_cert,
+                          tls_key=args.tls_key, workers=args.workers, large=args.large)
 
 
-def _studies_interrupted(func):
-    """A study's command ended by Ctrl-C: once its ``finally`` blocks have run (cluster killed,
-    staging removed, lock released) nothing is left to do, and the exit handlers and the
-    interpreter's teardown of a Dask cluster's objects took 1-12 s more (multiprocessing joins
-    the nannies' queues): the one line, then exit 130 at once.  (The resource tracker, a process
-    of its own, still unlinks the semaphores of those queues.)"""
-    import functools
-
-    @functools.wraps(func)
-    def run(args):
-        guard = _StudyInterrupt()
-        try:
-            return func(args, guard)
-        except KeyboardInterrupt:
-            guard._end(130)
-    return run
-
-
-def _study_cluster(args):
-    """(scheduler address, security) of --scheduler and the --tls-* files, checked before any work;
-    (None, None) for the embedded LocalCluster (TLS with credentials made for the run)."""
-    from .studies.engine import check_scheduler, probe_scheduler, scheduler_security
-    tls = (args.tls_ca_file, args.tls_cert, args.tls_key)
-    if args.scheduler is None:
-        if any(tls):
-            raise CliError("--tls-ca-file, --tls-cert and --tls-key are for --scheduler tls://... (the embedded "
-                           "cluster makes its own credentials)")
-        return None, None
-    address = check_scheduler(args.scheduler)
-    security = scheduler_security(address, *tls)
-    probe_scheduler(address, security)      # a scheduler answers there: within seconds, before the work
-    return address, security
-
-
-def cmd_tolerance(args, interrupt=None):
+def cmd_tolerance(args):
     """Tolerance study: F_uc, its angle, theta_ov0 and the locked band over toleranced gears, on Dask.
 
     SPEC.toml names the toleranced parameters (any <mlg:parameter>, geometric ones included) with
@@ -678,35 +589,12 @@ def cmd_tolerance(args, interrupt=None):
     configuration).  Chunks are kept in DIR/.mlg-tolerance: the same command after an
     interruption resumes where it stopped.  Writes DIR/tolerance.json (every number),
     tolerance_histograms.png and tolerance_tornado.png."""
-    import os
-    from .files import OutputDir
-    from .studies.engine import MAX_GEARS
-    from .studies.report import STATE_DIR, TOLERANCE_FILES, print_tolerance, write_tolerance
-    from .studies.spec import load_spec
-    from .studies.tolerance import gears_of, run_tolerance
-    if args.samples < 8:
-        raise CliError(f"--samples {args.samples}: at least 8")
-    if args.samples > MAX_GEARS:
-        raise CliError(f"--samples {args.samples}: at most {MAX_GEARS:,} (docs/tolerance.md)")
-    if args.chunk is not None and args.chunk < 1:
-        raise CliError(f"--chunk {args.chunk}: at least 1")
-    scheduler, security = _study_cluster(args)
-    od = OutputDir(args.out, files=TOLERANCE_FILES)          # checked before the work
-    gear, _ = load_gear(args)
-    spec = load_spec(args.spec, gear)                          # every spec mistake: one line, now
-    from .studies.engine import check_size
-    check_size(gears_of(spec, args.samples), args.large, "tolerance study")
-    interrupt = interrupt or _StudyInterrupt()
-    with _stop_signals(), interrupt, od:
-        out, values = run_tolerance(gear, spec, args.samples, args.seed, os.path.join(od.out, STATE_DIR),
-                                    scheduler=scheduler, workers=args.workers, chunk=args.chunk,
-                                    progress=not args.quiet, label=str(args.urdf or "the bundled gear"),
-                                    security=security, large=args.large)
-        out["gear"] = gear.provenance()
-        write_tolerance(od.staging, out, values)
-        interrupt.check()
-        od.commit("tolerance")
-    print_tolerance(out, args.out)
+    from .app import tolerance
+    job = tolerance.ToleranceJob(spec=args.spec, out=args.out, load_gear=lambda: load_gear(args),
+                                 samples=args.samples, seed=args.seed, cluster=_cluster_options(args),
+                                 chunk=args.chunk, progress=not args.quiet, label=str(args.urdf or "the bundled gear"))
+    with _stop_signals():
+        return tolerance.run(job)
 
 
 #: the options of a study's cluster (tolerance and map: one rule for both)
@@ -722,7 +610,7 @@ STUDY_CLUSTER = (
     arg("--large", action="store_true", help="confirm a study of more than 50,000 gears (hours)"),
 )
 
-register("tolerance", _studies_interrupted(cmd_tolerance),
+register("tolerance", cmd_tolerance,
          arg("--spec", required=True, metavar="SPEC.toml", help="the tolerances and outputs (TOML)"),
          arg("--samples", type=int, default=1024, metavar="N", help="Monte Carlo samples (default %(default)s)"),
          arg("--seed", type=count(0, 2**32 - 1), default=0, metavar="S", help="sampling seed (default %(default)s)"),
@@ -732,7 +620,7 @@ register("tolerance", _studies_interrupted(cmd_tolerance),
          arg("--quiet", action="store_true", help="no progress bar"))
 
 
-def cmd_map(args, interrupt=None):
+def cmd_map(args):
     """Map F_uc and theta_ov0 over a grid of two parameters (the optimization landscape), on Dask.
 
     --param NAME=LOW:HIGH:POINTS twice (values as for --set: SI or with a unit; at most 1000
@@ -742,37 +630,14 @@ def cmd_map(args, interrupt=None):
     and DIR/optimization.json's optimum if it has both parameters (hollow if it lies in another
     slice).  Chunks are kept in DIR/.mlg-map (an interrupted map resumes, and says so).  Cluster
     options as for `mlg tolerance`.  Writes DIR/map.json and DIR/map.png."""
-    import os
-    from .files import OutputDir, write_json
-    from .studies.gridmap import (MAP_FILES, STATE_DIR, check_map, lock_ability, map_figure, optimum_in,
-                                  parse_axis, run_map)
-    if len(args.param) != 2:
-        raise CliError(f"--param must be given twice (two axes), got {len(args.param)}")
-    scheduler, security = _study_cluster(args)
-    od = OutputDir(args.out, files=MAP_FILES)
-    gear, p = load_gear(args)
-    axes = [parse_axis(t, gear) for t in args.param]
-    check_map(axes, args.large)                                # the grid's size: before any work
-    interrupt = interrupt or _StudyInterrupt()
-    with _stop_signals(), interrupt, od:
-        out = run_map(gear, axes, p, os.path.join(od.out, STATE_DIR), scheduler=scheduler,
-                      workers=args.workers, progress=not args.quiet, security=security, large=args.large)
-        out["lock_ability_of_the_file_rad"] = lock_ability(gear, p)
-        out["gear"] = gear.provenance(p)
-        opt = optimum_in(od.out, out["parameters"], gear, p)
-        if opt is not None:
-            out["optimum_SI"] = opt
-        write_json(od.staging.path("map.json"), out)
-        map_figure(out, od.staging.path("map.png"), opt)
-        interrupt.check()
-        od.commit("map")
-    F = [v for row in out["critical_unlock_force_N"] for v in row if v is not None and v == v]
-    print(f"mlg map: {len(F)} of {sum(len(r) for r in out['critical_unlock_force_N'])} gears solved "
-          f"(F_uc {min(F) / 1e3:.3f}-{max(F) / 1e3:.3f} kN) in {out['timings_s']['total']:.1f} s on "
-          f"{out['cluster']['workers']} worker(s); wrote {args.out}/map.json and {args.out}/map.png")
+    from .app import map as gridmap
+    job = gridmap.MapJob(axes=tuple(args.param), out=args.out, load_gear=lambda: load_gear(args),
+                         cluster=_cluster_options(args), progress=not args.quiet)
+    with _stop_signals():
+        return gridmap.run(job)
 
 
-register("map", _studies_interrupted(cmd_map), SET,
+register("map", cmd_map, SET,
          arg("--param", action="append", default=[], metavar="NAME=LOW:HIGH:POINTS",
              help="an axis of the grid (twice), e.g. k=2kN/m:8kN/m:41"),
          arg("--out", metavar="DIR", default="out", help="output directory (default %(default)s)"),

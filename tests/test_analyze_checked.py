@@ -136,7 +136,7 @@ def test_a_paper_model_that_cannot_be_built_is_not_started(tmp_path, capsys, mon
         PaperModel.load(str(path))
     reason = " ".join(str(exc.value).split())
     assert "strut CG at Y = 0" in reason
-    from mlg_pin import workers
+    from mlg_pin.app import executor as workers
     started, real = [], workers.run_jobs
 
     def run_jobs(jobs, *a, **k):

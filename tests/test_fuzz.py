@@ -713,10 +713,10 @@ ADDR_CASES = address_cases(N_ADDR, SEED + 25)
 @pytest.mark.parametrize("i", range(len(ADDR_CASES)), ids=[f"addr{i}" for i in range(len(ADDR_CASES))])
 def test_fuzz_scheduler_address(i):
     from distributed.comm.addressing import parse_address, parse_host_port
-    from mlg_pin.studies.engine import EngineError, check_scheduler
+    from mlg_pin.app.executor import ClusterError, check_scheduler
     try:
         address = check_scheduler(ADDR_CASES[i])
-    except EngineError as exc:
+    except ClusterError as exc:
         assert "\n" not in str(exc) and str(exc).startswith("--scheduler"), repr(exc)
         return
     scheme, loc = parse_address(address)           # what Dask itself will make of it

@@ -13,10 +13,12 @@ import time
 import numpy as np
 import pytest
 
+from mlg_pin.app.executor import ClusterError, check_scheduler, scheduler_security
 from mlg_pin.errors import GearError
+from mlg_pin.report.studies import map_figure
 from mlg_pin.studies import engine
-from mlg_pin.studies.engine import EngineError, check_scheduler, check_size, scheduler_security
-from mlg_pin.studies.gridmap import MAX_AXIS_POINTS, map_figure, optimum_in, parse_axis
+from mlg_pin.studies.engine import EngineError, check_size
+from mlg_pin.studies.gridmap import MAX_AXIS_POINTS, optimum_in, parse_axis
 from mlg_pin.studies.spec import MAX_SPEC_BYTES, SpecError, load_spec
 
 MLG = os.path.join(os.path.dirname(sys.executable), "mlg")
@@ -64,7 +66,7 @@ def one_line(rc, lines, says):
     ("tcp://a b:8786", "HOST:PORT"),
 ])
 def test_a_malformed_or_unsupported_scheduler_address_is_one_line(address, says):
-    with pytest.raises(EngineError) as e:
+    with pytest.raises(ClusterError) as e:
         check_scheduler(address)
     assert says in str(e.value) and "\n" not in str(e.value)
 
@@ -78,22 +80,22 @@ def test_a_well_formed_address_is_taken(address, norm):
 
 
 def test_tls_needs_its_three_files_or_a_dask_configuration(tmp_path):
-    with pytest.raises(EngineError, match="needs --tls-ca-file"):
+    with pytest.raises(ClusterError, match="needs --tls-ca-file"):
         scheduler_security("tls://127.0.0.1:8786")                  # nothing given, nothing configured
-    with pytest.raises(EngineError, match="missing --tls-key"):
+    with pytest.raises(ClusterError, match="missing --tls-key"):
         scheduler_security("tls://127.0.0.1:8786", "ca.pem", "cert.pem")
-    with pytest.raises(EngineError, match="address is tcp://"):
+    with pytest.raises(ClusterError, match="address is tcp://"):
         scheduler_security("tcp://127.0.0.1:8786", "ca.pem", "cert.pem", "key.pem")
-    with pytest.raises(EngineError, match="--tls-ca-file '/nonexistent/ca.pem'"):
+    with pytest.raises(ClusterError, match="--tls-ca-file '/nonexistent/ca.pem'"):
         scheduler_security("tls://127.0.0.1:8786", "/nonexistent/ca.pem", "cert.pem", "key.pem")
-    with pytest.raises(EngineError, match="not a certificate or key file"):
+    with pytest.raises(ClusterError, match="not a certificate or key file"):
         scheduler_security("tls://127.0.0.1:8786", "/dev/zero", "/dev/zero", "/dev/zero")
     files = [write(tmp_path, "x", n) for n in ("ca.pem", "cert.pem", "key.pem")]
     sec = scheduler_security("tls://127.0.0.1:8786", *files)
     assert (sec.tls_ca_file, sec.tls_client_cert, sec.tls_client_key) == tuple(files) and sec.require_encryption
     import dask                                                      # or Dask's configuration
     with dask.config.set({"distributed.comm.tls.ca-file": files[0]}):   # ... all of it
-        with pytest.raises(EngineError, match="needs --tls-ca-file"):
+        with pytest.raises(ClusterError, match="needs --tls-ca-file"):
             scheduler_security("tls://127.0.0.1:8786")
     with dask.config.set({"distributed.comm.tls.ca-file": files[0], "distributed.comm.tls.client.cert": files[1],
                           "distributed.comm.tls.client.key": files[2]}):
@@ -211,7 +213,7 @@ def _tol_out(values):
 def test_tolerance_figures_never_fail_on_degenerate_data(tmp_path, case):
     """Before: "Too many bins for data range" (a spread below the values' floating-point
     resolution) after the whole study."""
-    from mlg_pin.studies.report import histograms
+    from mlg_pin.report.studies import histograms
     y = {"constant": np.full(20, 4318.142), "below_resolution": 4318.142 + np.arange(20) * 1e-13,
          "one": np.array([4318.142]), "none": np.full(5, np.nan)}[case]
     values = {"critical_unlock_force": y, "initial_overcentre_angle": y * 0 - 0.86}

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from mlg_pin import Gear
+from mlg_pin.app.executor import DaskCluster
 from mlg_pin.studies.spec import SpecError, Tolerance, load_spec
 from mlg_pin.studies.tolerance import describe, design, run_tolerance, sobol_indices, unit_design
 
@@ -152,8 +153,8 @@ sobol_samples = 0
 k = { normal = "0.5%" }
 s_l = { normal = "0.1mm" }
 """), gear)
-    out, values = run_tolerance(gear, spec, 128, seed=1, state_dir=str(tmp_path / "state"), workers=2,
-                                chunk=32, progress=False)
+    out, values = run_tolerance(gear, spec, 128, seed=1, state_dir=str(tmp_path / "state"),
+                                executor=DaskCluster(None, 2), chunk=32)
     assert out["cluster"]["workers"] == 2 and out["failures"]["count"] == 0
     for k in ("critical_unlock_force", "initial_overcentre_angle"):
         mc, fo = out["statistics"][k], out["first_order"][k]
@@ -295,13 +296,14 @@ def test_the_map_is_the_gears_solved_on_the_api_with_failures_kept(gear, tmp_pat
     from mlg_pin.analysis.branches import lock, structural_angle
     from mlg_pin.analysis.unlock import critical_unlock
     i, j = 3, 1                                  # k = 6.5 kN/m, l_u = 1/3 m
-    p = gear.parameter_vector(k=m["values_SI"]["k"][i], l_u=m["values_SI"]["l_u"][j])
+    p = gear.parameter_vector(k=m["axes"]["k_N_per_m"][i], l_u=m["axes"]["l_u_m"][j])
     assert critical_unlock(gear, p).critical_unlock_force == pytest.approx(F[i, j], rel=1e-8)
     x, _ = lock(gear, p, structural_angle(gear))
-    assert gear.overcentre_angle(x) == pytest.approx(m["initial_overcentre_angle_rad"][i][j], abs=1e-9)
+    assert math.degrees(gear.overcentre_angle(x)) == pytest.approx(m["initial_overcentre_angle_deg"][i][j],
+                                                                  abs=math.degrees(1e-9))
     # soft and long: no lock there; the map says why, at that point
-    assert np.isnan(F[0, 3]) and any("does not lock" in f["reason"] and f["at_SI"]["k"] == 2000.0 for f in m["failures"])
-    assert m["lock_ability_of_the_file_rad"] == pytest.approx(math.radians(-49.5437), abs=1e-5)
+    assert np.isnan(F[0, 3]) and any("does not lock" in f["reason"] and f["at"]["k_N_per_m"] == 2000.0 for f in m["failures"])
+    assert m["lock_ability_of_the_file_deg"] == pytest.approx(-49.5437, abs=math.degrees(1e-5))
 
 
 # ----------------------------------------------------------------------------- an authenticated cluster
@@ -324,8 +326,7 @@ def test_the_embedded_cluster_refuses_a_foreign_local_client(tmp_path):
     """Issue 23 finding 3: another local process connects to the embedded scheduler's port and
     tries to run code on its workers: without this run's credentials (none, a guessed tcp://, or
     TLS credentials of its own) it is refused; the run's own client works."""
-    from mlg_pin.studies.engine import Cluster
-    with Cluster(None, 1) as cl:
+    with DaskCluster(None, 1) as cl:
         addr = cl.address
         assert addr.startswith("tls://127.0.0.1:")
         assert cl.client.run(os.getpid)                 # the run itself reaches its workers

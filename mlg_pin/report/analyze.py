@@ -595,7 +595,7 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
     as one unit (``mlg_pin.files``).  ``actuators``: unlock actuator forces (N) whose effect opens
     the report (``report.actuator``; the summary's ``actuators``)."""
     from ..model import Gear
-    from ..workers import run_jobs
+    from ..app.executor import run_jobs
     from .check import preflight
 
     from .actuator import checked_forces

@@ -2,7 +2,7 @@
 
 The spec (``spec.load_spec``) gives each toleranced parameter a law about its nominal value.
 Samples are drawn with ``scipy.stats.qmc`` (scrambled Sobol or Latin hypercube, seeded), mapped
-through each law's inverse CDF, and solved one gear each on the Dask engine (``engine``): the
+through each law's inverse CDF, and solved one gear each in chunks on the driver's executor (``engine``): the
 Monte Carlo rows, then for the Sobol indices Saltelli's design: per base sample j the rows A_j,
 AB_j^1..AB_j^d, B_j (the A and B halves of one 2d-dimensional QMC point), SALib's layout.
 
@@ -22,17 +22,16 @@ import warnings
 
 import numpy as np
 
-from .engine import Cluster, EngineError, check_size, estimate, run_chunks, state_identity
+from .engine import DEFAULT_CHUNK, EngineError, check_size, estimate, prepare_state, run_chunks, state_identity
 from .evaluate import COLUMNS, SampleEvaluator, make_job
 from .spec import U_CLIP
 
 #: the percentiles reported (percent)
 PERCENTILES = (1.0, 50.0, 99.0, 99.9)
 CONFIDENCE = 0.95
-#: the outputs' columns in ``evaluate.COLUMNS`` and how they are shown
-SHOWN = {"critical_unlock_force": ("N", 1e-3, "kN"), "critical_unlock_angle": ("rad", 180 / math.pi, "deg"),
-         "initial_overcentre_angle": ("rad", 180 / math.pi, "deg"),
-         "locked_band_below": ("N", 1e-3, "kN"), "locked_band_above": ("N", 1e-3, "kN")}
+#: the SI unit of each output column of ``evaluate.COLUMNS`` a study reports
+OUTPUT_UNITS = {"critical_unlock_force": "N", "critical_unlock_angle": "rad", "initial_overcentre_angle": "rad",
+                "locked_band_below": "N", "locked_band_above": "N"}
 
 
 def columns_of(outputs) -> list[str]:
@@ -204,54 +203,39 @@ def gears_of(spec, n: int) -> int:
     return int(n) + int(spec.sobol_samples) * (len(spec.tolerances) + 2)
 
 
-def plan(spec, n: int, workers: int | None) -> str:
-    """The line printed before the study starts: how many gears, and how long it should take."""
+def plan(spec, n: int, workers: int) -> str:
+    """The line printed before the study starts: how many gears, and how long it should take on
+    ``workers`` workers."""
     g = gears_of(spec, n)
-    w = workers or __import__("os").cpu_count() or 1
     sal = f" + Saltelli's {spec.sobol_samples} x {len(spec.tolerances) + 2} rows" if spec.sobol_samples else ""
-    return f"mlg tolerance: {g:,} gears to solve ({n:,} samples{sal}), {estimate(g, w, 'tolerance')} on {w} worker(s)"
+    return f"mlg tolerance: {g:,} gears to solve ({n:,} samples{sal}), {estimate(g, workers, 'tolerance')} on {workers} worker(s)"
 
 
-def run_tolerance(model, spec, n: int, seed: int, state_dir: str, scheduler=None, workers=None, chunk=None,
-                  progress=True, label: str = "", security=None, large: bool = False) -> dict:
-    """The whole study (module docstring); returns (the tolerance.json content (SI, labelled), the
-    Monte Carlo rows' results per output column).  Refused before any work beyond the size limits
-    (``engine.check_size``: ``large`` confirms a very large study)."""
-    import sys
-    from .engine import DEFAULT_CHUNK
+def run_tolerance(model, spec, n: int, seed: int, state_dir: str, executor, chunk=None, label: str = "",
+                  large: bool = False, on_start=None, progress=None) -> tuple[dict, dict]:
+    """The whole study (module docstring): (the study's results, SI, plain names: what
+    ``report.studies`` renders; the Monte Carlo rows' results per output column).  Refused before
+    any work beyond the size limits (``engine.check_size``: ``large`` confirms a very large study).
+
+    ``executor``: one of ``app.executor``'s, not yet entered: it is entered (a cluster started)
+    once the chunk folder is ready and the nominal gear solved, and left when the chunks are done;
+    ``on_start(info, how)`` then (where it runs; "new", "resuming", ...), ``progress(done, total)``
+    after each chunk."""
     t0 = time.perf_counter()
     chunk = chunk or DEFAULT_CHUNK
     check_size(gears_of(spec, n), large, "tolerance study")
-    if progress:
-        print(plan(spec, n, workers if not scheduler else 1) + ("" if not scheduler else " (estimate for one worker)"),
-              file=sys.stderr, flush=True)
     job = make_job(model, spec.names, spec.outputs, label=label)
     X, mc_rows = design(spec, n, seed)
     ident = state_identity(job, X, chunk, dict(spec=spec.identity(), seed=int(seed), samples=int(n)))
-    from .engine import prepare_state
     resumed, how = prepare_state(state_dir, ident)
     ev = SampleEvaluator(job)          # the nominal, here: sensitivities, first order, tornado
-    bar = None
-    with Cluster(scheduler, workers, security) as cl:
-        info = dict(scheduler=scheduler or "embedded LocalCluster (TLS)", workers=cl.workers, dashboard=cl.dashboard)
-        if progress:
-            print(f"mlg tolerance: {X.shape[0]} gears on {info['workers']} Dask worker(s); dashboard "
-                  f"{info['dashboard'] or '(none)'}; chunks: {how}", file=sys.stderr)
-            from tqdm import tqdm
-            bar = tqdm(total=-(-X.shape[0] // chunk), desc="mlg tolerance", unit="chunk")
-
-            def tick(done, total):
-                bar.n = done
-                bar.refresh()
-        else:
-            tick = None
-        try:
-            t1 = time.perf_counter()
-            res = run_chunks(job, X, state_dir, cl, chunk=chunk, progress=tick)
-            t_eval = time.perf_counter() - t1
-        finally:
-            if bar is not None:
-                bar.close()
+    with executor as ex:
+        info = ex.info()
+        if on_start is not None:
+            on_start(info, how)
+        t1 = time.perf_counter()
+        res = run_chunks(job, X, state_dir, ex, chunk=chunk, progress=progress)
+        t_eval = time.perf_counter() - t1
     V = res["values"]
     cols = {c: V[:, j] for j, c in enumerate(COLUMNS)}
     wanted = columns_of(spec.outputs)
@@ -275,7 +259,8 @@ def run_tolerance(model, spec, n: int, seed: int, state_dir: str, scheduler=None
                                    high_SI=t.nominal + t.high if t.kind == "uniform" else None,
                                    std_SI=t.std) for t in spec.tolerances],
                   outputs=list(spec.outputs)),
-        units={c: SHOWN[c][0] for c in wanted},
+        units={c: OUTPUT_UNITS[c] for c in wanted},
+        parameter_units={t.name: model.description.parameters[t.name].si_unit for t in spec.tolerances},
         statistics=stats, first_order=fo, first_order_vs_monte_carlo=compare(stats, fo),
         failures=dict(count=len(fails), monte_carlo=sum(1 for r, _ in fails if r in mc_set),
                       samples=[dict(row=int(r), values_SI=dict(zip(spec.names, map(float, X[r]))), reason=why)
