@@ -290,6 +290,15 @@ def test_the_sentence_ranks_by_what_matters_and_calls_the_rest_negligible():
     assert "the other 2 tolerances are negligible (each below 0.01)" in s and "(0.00)" not in s
 
 
+# ----------------------------------------------------------------------------- python -m mlg_pin.cli (issue 20)
+@pytest.mark.parametrize("command, says", [("tolerance", "--spec SPEC.toml"), ("map", "--param NAME=LOW:HIGH:POINTS")])
+def test_python_m_mlg_pin_cli_runs_the_studies_too(command, says):
+    """Before: "invalid choice: 'tolerance'" (the __main__ guard sat before their registration)."""
+    r = subprocess.run([sys.executable, "-m", "mlg_pin.cli", command, "--help"], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0 and says in r.stdout and f"usage: mlg {command}" in r.stdout, r.stderr
+
+
 # ----------------------------------------------------------------------------- one rule for --workers (finding 10)
 @pytest.mark.parametrize("command", ["map", "tolerance"])
 def test_workers_zero_is_refused_by_both_studies(tmp_path, capsys, command):

@@ -168,6 +168,24 @@ s_l = { normal = "0.1mm" }
     p = gear.parameter_vector(k=row[0], s_l=row[1])
     assert critical_unlock(gear, p).critical_unlock_force == pytest.approx(
         out["gears"]["results_SI"]["critical_unlock_force"][7], rel=1e-8)
+    # tolerance.json: the one convention of the JSON outputs (a number's key ends with its unit,
+    # angles in degrees): the same numbers, read back against the SI results and the API's solve
+    from mlg_pin.report.studies import tolerance_json
+    doc = tolerance_json(out)
+    assert doc["gears"]["parameter_keys"] == ["k_N_per_m", "s_l_m"] and "units" not in doc
+    assert doc["gears"]["values"][7] == row
+    assert doc["gears"]["results"]["critical_unlock_force_N"][7] == pytest.approx(
+        critical_unlock(gear, p).critical_unlock_force, rel=1e-8)
+    theta = np.array(out["gears"]["results_SI"]["initial_overcentre_angle"])[out["gears"]["monte_carlo_rows"]]
+    st = doc["statistics"]["initial_overcentre_angle_deg"]
+    assert st["n"] == 128 and st["mean"] == pytest.approx(math.degrees(float(np.mean(theta))), rel=1e-12)
+    assert st["std"] == pytest.approx(math.degrees(float(np.std(theta, ddof=1))), rel=1e-12)
+    fo = doc["first_order"]
+    assert fo["initial_overcentre_angle_deg"]["gradient"]["s_l_deg_per_m"] == pytest.approx(
+        math.degrees(out["first_order"]["initial_overcentre_angle"]["gradient"]["s_l"]), rel=1e-12)
+    assert fo["critical_unlock_force_N"]["gradient"]["k_N_per_N_per_m"] == \
+        out["first_order"]["critical_unlock_force"]["gradient"]["k"]
+    assert doc["spec"]["tolerances"][0]["sigma_N_per_m"] == pytest.approx(0.005 * 6000.0)
 
 
 def _cli(args, **kw):

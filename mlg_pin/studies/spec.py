@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import GearError
+from ..errors import GearError, one_line
 from ..units import UnitError, parse_quantity
 
 SAMPLERS = ("sobol", "lhs")
@@ -184,7 +184,7 @@ def load_spec(path: str, model) -> Spec:
     try:
         raw = tomllib.loads(raw_bytes.decode("utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise SpecError(f"{path}: not a TOML file ({' '.join(str(exc).split())})") from None
+        raise SpecError(f"{path}: not a TOML file ({one_line(exc)})") from None
     except RecursionError:
         raise SpecError(f"{path}: values nested too deeply (a spec nests at most {MAX_DEPTH} deep)") from None
     if _depth(raw) > MAX_DEPTH:

@@ -22,6 +22,7 @@ import warnings
 
 import numpy as np
 
+from ..units import DISPLAY
 from .engine import DEFAULT_CHUNK, EngineError, check_size, estimate, prepare_state, run_chunks, state_identity
 from .evaluate import COLUMNS, SampleEvaluator, make_job
 from .spec import U_CLIP
@@ -323,13 +324,14 @@ def answer(out: dict) -> str:
         return "Too few samples solved to size the actuator."
     p = s["percentiles"]["P99.9"]
     lo, hi = p["ci"]
-    ci = (f"95 % confidence {lo / 1e3:.3f}-{hi / 1e3:.3f} kN" if lo is not None and hi is not None else
+    kn, f = DISPLAY["N"]
+    ci = (f"95 % confidence {lo * f:.3f}-{hi * f:.3f} {kn}" if lo is not None and hi is not None else
           "too few samples for its upper confidence bound: run more")
     nominal = out["first_order"]["critical_unlock_force"]["nominal"] if "critical_unlock_force" in out["first_order"] else None
     drive = driven_by(out)
     fails = out["failures"]["monte_carlo"]
-    return (f"The unlock actuator must deliver {p['value'] / 1e3:.3f} kN ({ci}) to unlock 99.9 % of gears "
+    return (f"The unlock actuator must deliver {p['value'] * f:.3f} {kn} ({ci}) to unlock 99.9 % of gears "
             f"(P99.9 of the critical unlock force over {s['n']} solved gears"
             + (f", {fails} failed and kept in failures" if fails else "") + ")"
-            + (f"; the nominal gear needs {nominal / 1e3:.3f} kN" if nominal is not None else "")
+            + (f"; the nominal gear needs {nominal * f:.3f} {kn}" if nominal is not None else "")
             + (f"; {drive}." if drive else "."))
