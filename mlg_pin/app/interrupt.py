@@ -1,12 +1,13 @@
 """Ctrl-C during a study (``mlg tolerance``, ``mlg map``) ends it within 2 s, in one line.
 
-``StudyInterrupt`` is the study driver's context: inside it the first SIGINT raises
-KeyboardInterrupt as usual (the ``finally`` blocks kill the cluster and remove the staging), but
-where it lands is chance: inside a Dask object's ``__del__`` Python prints it as an "Exception
-ignored" traceback and carries on, and the study went on to write its outputs.  So the handler
-also records it (``check`` refuses the commit afterwards), keeps such tracebacks off the terminal,
-and arms a watchdog: if the process is still alive ``GRACE`` s later, it kills its children and
-exits 130 (a staging left behind is removed by the next run of the folder).
+``running_study`` is the study driver's context (``StudyInterrupt`` and the output folder):
+inside it the first SIGINT raises KeyboardInterrupt as usual (the ``finally`` blocks kill the
+cluster and remove the staging), but where it lands is chance: inside a Dask object's ``__del__``
+Python prints it as an "Exception ignored" traceback and carries on, and the study went on to
+write its outputs.  So the handler also records it (``check`` refuses the commit afterwards),
+keeps such tracebacks off the terminal, and arms a watchdog: if the process is still alive
+``GRACE`` s later, it kills its children and exits 130 (a staging left behind is removed by the
+next run of the folder).
 
 Once the driver's ``finally`` blocks have run (cluster killed, staging removed, lock released)
 nothing is left to do, and the exit handlers and the interpreter's teardown of a Dask cluster's
@@ -16,6 +17,7 @@ of those queues.)
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
@@ -75,3 +77,19 @@ class StudyInterrupt:
         if self._old is not None:
             signal.signal(signal.SIGINT, self._old)
         sys.unraisablehook = self._hook
+
+
+@contextlib.contextmanager
+def running_study(output, producer: str):
+    """The context of a study's work: its SIGINT handling (``StudyInterrupt``) and its output
+    folder (``files.OutputDir``, entered here).  Left normally, the staging is committed as
+    ``producer`` (unless a Ctrl-C was swallowed on the way); left by Ctrl-C, once the folder's and
+    the cluster's cleanup has run, the process ends at once (the module docstring)."""
+    guard = StudyInterrupt()
+    try:
+        with guard, output:
+            yield output
+            guard.check()
+            output.commit(producer)
+    except KeyboardInterrupt:             # the finally blocks have run: nothing is left to do
+        guard.end(130)

@@ -16,7 +16,7 @@ from ..errors import InputError
 from ..files import OutputDir
 from ..report.studies import print_map, write_map
 from ..studies.gridmap import check_map, optimum_in, parse_axis, plan, run_map
-from .interrupt import StudyInterrupt
+from .interrupt import running_study
 from .tolerance import ClusterOptions, StudyProgress
 
 MAP_FILES = ("map.json", "map.png")
@@ -51,24 +51,18 @@ def run(job: MapJob) -> int:
     chunk = max(axes[1][1].size, 20)
     shown = StudyProgress("map", job.progress, gears, -(-gears // chunk),
                           resuming=f"mlg map: resuming the map in {state} (its chunks on disk are reused)")
-    guard = StudyInterrupt()
-    try:
-        with guard, od:
-            if job.progress:
-                print(plan(axes, workers) + note, file=sys.stderr, flush=True)
-            try:
-                out = run_map(gear, axes, p, state, executor, chunk=chunk, large=job.cluster.large,
-                              on_start=shown.on_start, progress=shown.progress)
-            finally:
-                shown.close()
-            out["gear"] = gear.provenance(p)
-            opt = optimum_in(od.out, out["parameters"], gear, p)
-            if opt is not None:
-                out["optimum_SI"] = opt
-            write_map(od.staging, out)
-            guard.check()
-            od.commit("map")
-    except KeyboardInterrupt:             # the finally blocks have run: nothing is left to do
-        guard.end(130)
+    with running_study(od, "map"):
+        if job.progress:
+            print(plan(axes, workers) + note, file=sys.stderr, flush=True)
+        try:
+            out = run_map(gear, axes, p, state, executor, chunk=chunk, large=job.cluster.large,
+                          on_start=shown.on_start, progress=shown.progress)
+        finally:
+            shown.close()
+        out["gear"] = gear.provenance(p)
+        opt = optimum_in(od.out, out["parameters"], gear, p)
+        if opt is not None:
+            out["optimum_SI"] = opt
+        write_map(od.staging, out)
     print_map(out, job.out)
     return 0

@@ -21,7 +21,7 @@ from ..studies.engine import DEFAULT_CHUNK, MAX_GEARS, check_size
 from ..studies.spec import load_spec
 from ..studies.tolerance import gears_of, plan, run_tolerance
 from .executor import DaskCluster, check_cluster
-from .interrupt import StudyInterrupt
+from .interrupt import running_study
 
 TOLERANCE_FILES = ("tolerance.json", "tolerance_histograms.png", "tolerance_tornado.png")
 STATE_DIR = ".mlg-tolerance"         # the chunks of the study in progress (kept for resuming)
@@ -113,22 +113,16 @@ def run(job: ToleranceJob) -> int:
     check_size(gears, job.cluster.large, "tolerance study")
     chunk = job.chunk or DEFAULT_CHUNK
     shown = StudyProgress("tolerance", job.progress, gears, -(-gears // chunk))
-    guard = StudyInterrupt()
-    try:
-        with guard, od:
-            if job.progress:
-                print(plan(spec, job.samples, workers) + note, file=sys.stderr, flush=True)
-            try:
-                out, values = run_tolerance(gear, spec, job.samples, job.seed, os.path.join(od.out, STATE_DIR),
-                                            executor, chunk=chunk, label=job.label, large=job.cluster.large,
-                                            on_start=shown.on_start, progress=shown.progress)
-            finally:
-                shown.close()
-            out["gear"] = gear.provenance()
-            write_tolerance(od.staging, out, values)
-            guard.check()
-            od.commit("tolerance")
-    except KeyboardInterrupt:             # the finally blocks have run: nothing is left to do
-        guard.end(130)
+    with running_study(od, "tolerance"):
+        if job.progress:
+            print(plan(spec, job.samples, workers) + note, file=sys.stderr, flush=True)
+        try:
+            out, values = run_tolerance(gear, spec, job.samples, job.seed, os.path.join(od.out, STATE_DIR),
+                                        executor, chunk=chunk, label=job.label, large=job.cluster.large,
+                                        on_start=shown.on_start, progress=shown.progress)
+        finally:
+            shown.close()
+        out["gear"] = gear.provenance()
+        write_tolerance(od.staging, out, values)
     print_tolerance(out, job.out)
     return 0
