@@ -50,6 +50,7 @@ def _geometry_spec() -> str:
 
 def run_study(spec_text: str, n: int, workers: int, tmp: str) -> dict:
     from mlg_pin import Gear
+    from mlg_pin.app.executor import DaskCluster
     from mlg_pin.studies.spec import load_spec
     from mlg_pin.studies.tolerance import run_tolerance
     path = os.path.join(tmp, "spec.toml")
@@ -60,7 +61,7 @@ def run_study(spec_text: str, n: int, workers: int, tmp: str) -> dict:
     state = os.path.join(tmp, f"state-{workers}-{n}")
     shutil.rmtree(state, ignore_errors=True)
     t = time.perf_counter()
-    out, _ = run_tolerance(gear, spec, n, seed=0, state_dir=state, workers=workers, progress=False)
+    out, _ = run_tolerance(gear, spec, n, seed=0, state_dir=state, executor=DaskCluster(None, workers))
     wall = time.perf_counter() - t
     return dict(samples=n, workers=workers, wall_s=wall, evaluation_s=out["timings_s"]["evaluation"],
                 samples_per_s=n / wall, failures=out["failures"]["count"],

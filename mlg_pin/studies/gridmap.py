@@ -1,6 +1,7 @@
 """``mlg map``: the critical unlock force and theta_ov0 over a grid of two parameters, on the
-tolerance study's engine (chunks through the driver's executor): the paper's optimization landscape, with the lock-ability contour of
-the file's gear and the optimizer's answer (if the folder holds one) drawn on it.
+tolerance study's engine (chunks through the driver's executor): the paper's optimization
+landscape, with the lock-ability contour of the file's gear and the optimizer's answer (if the
+folder holds one) drawn on it.
 
 The grid is walked as a snake (each row the other way), so that consecutive gears are neighbours
 and each warm-starts the next inside a chunk; a grid point without a lock or a cusp is kept
@@ -123,7 +124,8 @@ def plan(axes, workers: int) -> str:
     """The line printed before the map starts: how many gears, and how long it should take."""
     (_, a), (_, b) = axes
     gears = a.size * b.size
-    return f"mlg map: {gears:,} gears to solve ({a.size} x {b.size}), {estimate(gears, workers, 'map')} on {workers} worker(s)"
+    return (f"mlg map: {gears:,} gears to solve ({a.size} x {b.size}), {estimate(gears, workers, 'map')} "
+            f"on {workers} worker(s)")
 
 
 def lock_ability(model, p) -> float:

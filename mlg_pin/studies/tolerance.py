@@ -209,7 +209,8 @@ def plan(spec, n: int, workers: int) -> str:
     ``workers`` workers."""
     g = gears_of(spec, n)
     sal = f" + Saltelli's {spec.sobol_samples} x {len(spec.tolerances) + 2} rows" if spec.sobol_samples else ""
-    return f"mlg tolerance: {g:,} gears to solve ({n:,} samples{sal}), {estimate(g, workers, 'tolerance')} on {workers} worker(s)"
+    return (f"mlg tolerance: {g:,} gears to solve ({n:,} samples{sal}), {estimate(g, workers, 'tolerance')} "
+            f"on {workers} worker(s)")
 
 
 def run_tolerance(model, spec, n: int, seed: int, state_dir: str, executor, chunk=None, label: str = "",
