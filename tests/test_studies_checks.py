@@ -277,6 +277,13 @@ def test_the_optimum_is_drawn_as_in_the_slice_only_if_its_other_variables_are_th
         assert drawn["face"] == "r"
     finally:
         plt.Figure.savefig = real_savefig
+    # map.json: the optimum, its other variables and the slice by their keys, in their units
+    from mlg_pin.report.studies import map_json
+    doc = map_json(dict(out, optimum_SI=opt, failures=[], lock_ability_of_the_file_rad=-0.86))
+    assert doc["optimum"]["k_N_per_m"] == 2000.0 and doc["optimum"]["l_u_m"] == 0.5
+    assert doc["optimum"]["others"] == {"s_l_m": 0.1066} and doc["optimum"]["slice"] == {"s_l_m": 0.1066}
+    assert doc["axes"]["k_N_per_m"] == a.tolist() and doc["lock_ability_of_the_file_deg"] == pytest.approx(
+        math.degrees(-0.86), rel=1e-15)
 
 
 def test_the_sentence_ranks_by_what_matters_and_calls_the_rest_negligible():
