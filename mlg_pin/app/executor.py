@@ -198,9 +198,9 @@ class LocalProcesses:
     def info(self) -> dict:
         return dict(scheduler="local processes (fork)", workers=self.n_workers, dashboard="")
 
-    def map(self, fn, items: dict, shared=(), on_done=None, name: str = "mlg") -> dict:
+    def map(self, fn, items: dict, shared=(), on_done=None, name: str = "task") -> dict:
         """``fn(*shared, *args)`` for every ``key: args`` of ``items`` (the module docstring);
-        ``name`` names the processes."""
+        the processes are named ``mlg-NAME-KEY``."""
         calls = {f"{name}-{key}": (lambda tick, args=args: fn(*shared, *args)) for key, args in items.items()}
         keys = dict(zip(calls, items))
         done = None if on_done is None else (lambda n, res: on_done(keys[n], res))
@@ -478,13 +478,14 @@ class DaskCluster:
         return dict(scheduler=self.scheduler or "embedded LocalCluster (TLS)", workers=self.workers,
                     dashboard=self.dashboard)
 
-    def map(self, fn, items: dict, shared=(), on_done=None, name: str = "mlg") -> dict:
+    def map(self, fn, items: dict, shared=(), on_done=None, name: str = "task") -> dict:
         """``fn(*shared, *args)`` for every ``key: args`` of ``items`` (the module docstring): the
-        ``shared`` arguments are sent to every worker once; ``name`` prefixes the tasks' keys."""
+        ``shared`` arguments are sent to every worker once; the tasks' keys are
+        ``mlg-NAME-KEY-PID`` (unique on a scheduler other runs share)."""
         from dask.distributed import as_completed
         client = self.client
         shared_f = client.scatter(list(shared), broadcast=True, hash=False) if shared else []
-        futures = {client.submit(fn, *shared_f, *args, pure=False, key=f"{name}-{key}-{os.getpid()}"): key
+        futures = {client.submit(fn, *shared_f, *args, pure=False, key=f"mlg-{name}-{key}-{os.getpid()}"): key
                    for key, args in items.items()}
         results = {}
         try:

@@ -145,7 +145,7 @@ def run_chunks(job: dict, rows: np.ndarray, state_dir: str, executor, chunk: int
             progress(done[0], len(bounds))
     if todo:
         executor.map(evaluate_chunk, {k: (rows[bounds[k][0]:bounds[k][1]],) for k in todo}, shared=(job,),
-                     on_done=arrived, name=f"mlg-chunk-{job['id']}")
+                     on_done=arrived, name=f"chunk-{job['id']}")
     failures.sort()
     return {"values": values, "failures": failures, "chunks": len(bounds), "reused": reused}
 
