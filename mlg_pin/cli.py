@@ -201,7 +201,7 @@ def actuator_force(text: str) -> float:
     from .report.actuator import parse_actuator_force
     try:
         return parse_actuator_force(text)
-    except ValueError as exc:
+    except MlgError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
@@ -336,7 +336,8 @@ def cmd_analyze(args):
     into DIR at the end as one unit: an interrupted run leaves the old outputs or the new ones,
     never a mix.  A second run writing to the same DIR is refused while one runs.  If the paper
     model cannot be built or analysed for this gear, the exact model runs alone and says why."""
-    from .report.analyze import print_summary, run_analyze
+    from .app.analyze import run_analyze
+    from .report.analyze import print_summary
     xa = xacro_args(args)
     with _stop_signals():               # SIGTERM/SIGHUP unwind too: workers ended, staging removed
         s = run_analyze(args.out, urdf=args.urdf, progress=not args.quiet,
@@ -427,29 +428,23 @@ def cmd_optimize(args):
     clipped to the minimum the file declares.  Writes DIR/optimization.json and its figures.  If
     DIR holds a `mlg analyze` report, the result is added to DIR/summary.json ("optimization") and
     to DIR/report.md."""
+    from .app.optimize import optimize_into, optimize_output
     from .design.evaluator import design_space
-    from .files import OutputDir
     from .model import Gear
-    from .report.analyze import merge_optimization
-    from .report.optimize import OPTIMIZE_FILES, print_optimization, run_optimize
-    merged_files = ("summary.json", "report.md")
-    od = OutputDir(args.out, files=OPTIMIZE_FILES + merged_files)     # checked before the work
-    variables, bounds = None, {}
+    from .report.optimize import print_optimization
+    od = optimize_output(args.out)          # checked before the work
+    variables, bounds, gear = None, {}, None
     if args.vars is not None or args.bound:        # (the default study has nothing to check here)
         if args.vars is not None:
             variables = [v.strip() for v in args.vars.split(",")]
             if not all(variables):
                 raise CliError(f"--vars expects NAME,NAME,... (e.g. k,l_u,s_l,s_u), got '{args.vars}'")
-        gear = Gear.load(args.urdf, xacro_args=xacro_args(args))
+        gear = Gear.load(args.urdf, xacro_args=xacro_args(args))     # the bounds' units are the gear's
         bounds = _bounds(args.bound, gear)
         design_space(gear, variables, bounds)        # every problem one line, before DIR is made
-    # one lock and one commit for the study and its merge: a concurrent analyze is refused
-    # instead of erasing the merge, and the folder never holds the study without its merge
-    with _stop_signals(), od:
-        r = run_optimize(args.out, urdf=args.urdf, progress=not args.quiet, quick=args.quick, output=od,
-                         variables=variables, bounds=bounds, xacro_args=xacro_args(args))
-        merged = merge_optimization(args.out, r, output=od)
-        od.commit("optimize", shared=merged_files)
+    with _stop_signals():
+        r, merged = optimize_into(args.out, progress=not args.quiet, quick=args.quick, variables=variables,
+                                  bounds=bounds, urdf=args.urdf, xacro_args=xacro_args(args), model=gear, output=od)
     print_optimization(r)
     if merged:
         print(f"added the optimization to {args.out}/summary.json and {args.out}/report.md")

@@ -136,13 +136,13 @@ def test_a_paper_model_that_cannot_be_built_is_not_started(tmp_path, capsys, mon
         PaperModel.load(str(path))
     reason = " ".join(str(exc.value).split())
     assert "strut CG at Y = 0" in reason
-    from mlg_pin import workers
-    started, real = [], workers.run_jobs
+    from mlg_pin.app import analyze as driver
+    started, real = [], driver.run_jobs
 
     def run_jobs(jobs, *a, **k):
         started.extend(jobs)
         return real(jobs, *a, **k)
-    monkeypatch.setattr(workers, "run_jobs", run_jobs)
+    monkeypatch.setattr(driver, "run_jobs", run_jobs)
     out = tmp_path / "out"
     rc, o, e, _ = analyze(capsys, out, "--urdf", str(path), "--no-viewer")
     assert rc == 0, e

@@ -14,7 +14,8 @@ import pytest
 from mlg_pin.design.evaluator import DesignError, DesignEvaluation, DesignEvaluator
 from mlg_pin.design.optimization import kkt, optimize
 from mlg_pin.paper import SPRING_BOUNDS as PAPER_BOUNDS
-from mlg_pin.report.optimize import print_optimization, run_optimize
+from mlg_pin.app.optimize import run_optimize
+from mlg_pin.report.optimize import print_optimization
 from design_differences import central_differences
 
 VARIABLES = ("k", "l_u", "s_l")        # the bundled gear's lock-spring parameters (its roles)

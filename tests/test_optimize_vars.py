@@ -97,7 +97,7 @@ def test_a_two_variable_optimum_is_on_the_constraint_and_not_beaten_by_a_1d_scan
     (["--vars", "s_u", "--bound", "zz=0:1"], "zz"),
 ])
 def test_bad_vars_or_bounds_are_one_line_exit_2_and_no_work(tmp_path, capsys, monkeypatch, argv, word):
-    import mlg_pin.report.optimize as ro
+    import mlg_pin.app.optimize as ro
 
     def no_work(*a, **k):
         raise AssertionError("the study started")

@@ -355,9 +355,9 @@ def no_work(monkeypatch):
     def work(*a, **k):
         raise AssertionError("the work started before the output location was checked")
     from mlg_pin.analysis import trace
-    from mlg_pin.report import optimize
+    from mlg_pin.app import optimize
     from mlg_pin.model import Gear
-    monkeypatch.setattr(optimize, "_study", work, raising=False)   # (absent before the check existed)
+    monkeypatch.setattr(optimize, "_study", work)
     monkeypatch.setattr(trace, "trace", work)
     monkeypatch.setattr(Gear, "load", classmethod(work))
 
@@ -432,12 +432,12 @@ def test_an_unwritable_folder_is_one_line_before_any_work(tmp_path, capsys, no_w
 
 
 def test_a_failed_analyze_removes_the_folders_it_created(tmp_path, capsys, monkeypatch):
-    from mlg_pin import workers
+    from mlg_pin.app import analyze as driver
 
     def fail(*a, **k):
         assert os.path.isdir(tmp_path / "a" / "b" / "out")      # made (mkdir -p) for the run
         raise GearError("the worker failed")
-    monkeypatch.setattr(workers, "run_jobs", fail)
+    monkeypatch.setattr(driver, "run_jobs", fail)
     rc, lines, _ = _main(capsys, "analyze", "--quiet", "--out", str(tmp_path / "a" / "b" / "out"))
     assert rc == 2 and lines == ["mlg: error: the worker failed"]
     assert os.listdir(tmp_path) == []

@@ -19,7 +19,9 @@ from scipy.optimize import brentq, minimize_scalar
 from mlg_pin.analysis.branches import structural_angle
 from mlg_pin.analysis.unlock import critical_unlock, locked_region_edges
 from mlg_pin.report import analyze as A
-from mlg_pin.report.actuator import REGION_WORDS, actuator_answer, parse_actuator_force
+from mlg_pin.report import markdown as MD
+from mlg_pin.app.actuator import actuator_answer
+from mlg_pin.report.actuator import REGION_WORDS, parse_actuator_force
 
 MLG = [sys.executable, "-m", "mlg_pin.cli"]
 DEG = math.pi / 180
@@ -134,7 +136,7 @@ def _summary_with(gear, structure, forces):
 
 def test_the_report_opens_with_the_actuator_and_defines_its_terms(gear, structure):
     s = _summary_with(gear, structure, (4000.0, 5000.0))
-    text = A.report_markdown(s, None, {}, None)
+    text = MD.report_markdown(s, None, {}, None)
     first = text.split("\n## ")[1]
     assert first.startswith("Your actuator")
     assert re.search(r"\| 4 \| \*\*above over-centre, incompletely unlocked\*\* \| yes, at FP_u\^1: M_act = "
@@ -171,9 +173,9 @@ def test_FP_u_and_D2_are_named_as_the_two_ends_of_one_snap(gear):
     from test_report_honest import fake_summary      # the report's input, with the real cycle
     fs = fake_summary(gear)
     fs["cycle"] = {k: v.as_dict() for k, v in cyc.positions.items()}
-    fs["cycle_fold_up"] = A._fold_position(fu, "FP_u")
+    fs["cycle_fold_up"] = A.fold_position(fu, "FP_u")
     fs["cycle_stop"] = dict(cyc.stop.as_dict(), name="on the stops after the extension snap at FP_u")
-    text = A.report_markdown(fs, None, {}, None)
+    text = MD.report_markdown(fs, None, {}, None)
     sec = text.split("## Retraction cycle positions", 1)[1]
     rows = {ln.split("|")[1].strip(): ln for ln in sec.splitlines() if ln.startswith("| ") and "---" not in ln}
     assert "FP_u" in rows and "D2" in rows and "stop" in rows
@@ -209,7 +211,7 @@ def test_a_force_that_cannot_be_traced_is_said_not_a_lost_report(gear, monkeypat
     from types import SimpleNamespace
 
     from mlg_pin.errors import NoEquilibriumError
-    from mlg_pin.report import actuator as ACT
+    from mlg_pin.app import actuator as ACT
 
     real = ACT.actuator_answer
 
@@ -226,5 +228,5 @@ def test_a_force_that_cannot_be_traced_is_said_not_a_lost_report(gear, monkeypat
                          lock_x=lock(gear, p0, ts)[0])
     answers = ACT.answers_for(gear, an, (1234.0, 5000.0))
     assert "no stable equilibrium" in answers[0]["failure"] and answers[1]["region"] == "above_unlocked"
-    text = "\n".join(ACT.markdown(answers))
+    text = "\n".join(MD.actuator_markdown(answers))
     assert "not traced: no stable equilibrium" in text and "5 kN: enough" in text

@@ -15,7 +15,9 @@ import pytest
 from mlg_pin import paper
 from mlg_pin.design.optimization import kkt, sensitivity_at
 from mlg_pin.files import json_text
+from mlg_pin.app.optimize import merge_optimization
 from mlg_pin.report import analyze as A
+from mlg_pin.report import markdown as M
 from mlg_pin.report import figures as FIG
 from mlg_pin.report import optimize as O
 from mlg_pin.units import DEG
@@ -96,7 +98,7 @@ def test_every_printed_change_has_the_sign_of_the_forces(F_opt, capsys):
              optimization={k: r[k] for k in ("default", "optimum", "reduction_percent")})
     texts = {"mlg optimize": _print(O.print_optimization, r, capsys=capsys),
              "mlg analyze": _print(A.print_summary, s, "out", capsys=capsys),
-             "report.md": A.optimization_markdown(r), "docs": O.markdown_report(r)}
+             "report.md": M.optimization_markdown(r), "docs": O.markdown_report(r)}
     ours = 100 * (F_opt / 4318.0 - 1)
     for where, text in texts.items():
         found = CHANGE.findall(text)
@@ -124,7 +126,7 @@ def test_the_active_bounds_are_named_exactly_when_the_optimum_is_on_them(design,
     active = {(n, "lower") for n in kk["active_lower"]} | {(n, "upper") for n in kk["active_upper"]}
     r = make_result(design)
     for where, text in (("mlg optimize", _print(O.print_optimization, r, capsys=capsys)),
-                        ("report.md", A.optimization_markdown(r)), ("docs", O.markdown_report(r))):
+                        ("report.md", M.optimization_markdown(r)), ("docs", O.markdown_report(r))):
         assert set(NAMED_BOUND.findall(text)) == active, where
         if not active:
             assert "No design bound is active" in text, where
@@ -187,7 +189,7 @@ def _section(text, title):
 
 def test_report_opens_with_the_answers_in_units_then_the_differences(gear):
     s = fake_summary(gear)
-    text = A.report_markdown(s, None, {"cycle": "cycle.png"}, None)
+    text = M.report_markdown(s, None, {"cycle": "cycle.png"}, None)
     first = text.split("\n## ", 2)
     assert first[1].startswith("Answers")
     ans = _section(text, "Answers")
@@ -211,15 +213,15 @@ def test_the_title_names_the_gear_analysed(gear, tmp_path):
     from mlg_pin import Gear
     gid = A.gear_identity(Gear.load(str(other)))
     assert gid["robot_name"] == "my_gear" and gid["urdf_file"] == "my_gear.urdf" and not gid["bundled"]
-    title = A.report_markdown(fake_summary(gear, gid), None, {}, None).splitlines()[0]
+    title = M.report_markdown(fake_summary(gear, gid), None, {}, None).splitlines()[0]
     assert "my_gear" in title and "bundled" not in title
     assert A.gear_identity(gear)["bundled"]
 
 
 def test_mlg_optimize_puts_its_answer_into_the_answers(gear, tmp_path):
     (tmp_path / "summary.json").write_text(json_text(fake_summary(gear)))
-    (tmp_path / "report.md").write_text(A.report_markdown(fake_summary(gear), None, {}, None))
-    assert A.merge_optimization(str(tmp_path), make_result())
+    (tmp_path / "report.md").write_text(M.report_markdown(fake_summary(gear), None, {}, None))
+    assert merge_optimization(str(tmp_path), make_result())
     text = (tmp_path / "report.md").read_text()
     ans = _section(text, "Answers")
     assert "F_uc = 3.523 kN" in ans and "(its upper bound)" in ans and "not run" not in ans
@@ -233,7 +235,7 @@ def test_the_two_stop_reactions_are_labelled_with_their_states(gear, capsys):
     dl, stp = s["down_locked"], s["cycle_stop"]
     assert dl["retraction_moment_Nm"] == 0.0 and dl["unlock_force_N"] == 0.0
     assert abs(dl["stop_reaction_Nm"] - stp["stop_reaction_Nm"]) > 0.5          # different states
-    text = A.report_markdown(s, None, {}, None)
+    text = M.report_markdown(s, None, {}, None)
     down = re.search(r"Down-locked on the stops\*\* \(M_act = 0 kN·m, F_u = 0 kN\): theta1 = [\d.]+ deg, "
                      r"theta_ov = -10.00 deg, stop reaction \*\*([\d.]+) N·m", text)
     assert down and float(down.group(1)) == pytest.approx(dl["stop_reaction_Nm"], abs=0.05)
@@ -280,7 +282,7 @@ def test_json_numbers_say_their_unit(gear):
     e = SimpleNamespace(grad_force=np.array(GRAD_F), grad_angle=np.array(GRAD_T))
     sens = sensitivity_at(ev, e)
     hc = HoldCurve("k", np.linspace(2e3, 8e3, 5), np.linspace(700, 3000, 5), [(5e3, 2e3)], None, (0.4, -140.0, 1.0))
-    hold = A._hold_dict(hc, gear)
+    hold = A.hold_json(hc, gear)
     dl = A.down_locked(gear, gear.stop_state(gear.parameter_vector(F_u=0.0, M_act=0.0)))
     cu_sens = A.sensitivity_json({"k": 0.65, "l_u": -9204.0, "s_l": 21048.0}, gear)
     for name, d in (("kkt", kk), ("sensitivity", sens), ("hold_force", hold), ("down_locked", dl),
@@ -422,7 +424,7 @@ def test_optimization_figures_mark_scan_best_and_bounds_with_units(tmp_path, cap
     r["tradeoff"] = [_row((7854.0, 0.2, 0.05), 1858.0, -30.0), _row((8000.0, 0.2, 0.1066), 3523.0, -49.54)]
     scan = SimpleNamespace(l_u=np.linspace(0.2, 0.5, 3), s_l=np.linspace(0.05, 0.4, 3), force=np.full((3, 3), 3600.0),
                            best=SimpleNamespace(design=np.array([6670.0, 0.2, 0.1278])))
-    O._figures(str(tmp_path), r, scan, SimpleNamespace(design=np.array([8000.0, 0.2, 0.1066])), None)
+    O.write_figures(str(tmp_path), r, scan, SimpleNamespace(design=np.array([8000.0, 0.2, 0.1066])), None)
     opt_fig, trade = captured
     line = next(ln for ax in opt_fig.axes for ln in ax.lines if ln.get_label() == "scan best")
     edge = mc.to_rgb(line.get_markeredgecolor())

@@ -359,7 +359,7 @@ def test_branch_units_label_every_number_of_an_analysis_branch(gear, case_3500, 
 
     import continuation
     from mlg_pin.files import Staging
-    from mlg_pin.report.analyze import save_branches
+    from mlg_pin.report.branches import save_branches
     case = case_3500
     empty = types.SimpleNamespace(above_branch=None, below_branch=None, extension_branch=None)
     a = types.SimpleNamespace(cycle=empty, cases=[case], loci={}, hold_curves=[])

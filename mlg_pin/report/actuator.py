@@ -1,10 +1,12 @@
-"""``mlg analyze --actuator 4kN``: what a given unlock actuator force does to the gear.
+"""``mlg analyze --actuator 4kN``: what a given unlock actuator force does to the gear, in words.
 
-The engineer's question is "is my actuator enough?".  The answer is the unlock case of the paper
-(Sec. IV, Fig. 7) played at that force with ``analysis.unlock.unlock_case`` (F_u raised at
-M_act = 0, then M_act raised until the strut is retracted, snapping at folds, no stops), put
-beside the critical unlock force F_uc (the cusp): the region, whether and where the retraction
-snaps (which fold, at what M_act and theta_ov), and the margin to F_uc in kN and percent.
+The engineer's question is "is my actuator enough?".  The answer (``ActuatorAnswer``) is the
+unlock case of the paper (Sec. IV, Fig. 7) played at that force (``mlg_pin.app.actuator``
+traces it with ``analysis.unlock.unlock_case``: F_u raised at M_act = 0, then M_act raised until
+the strut is retracted, snapping at folds, no stops), put beside the critical unlock force F_uc
+(the cusp): the region, whether and where the retraction snaps (which fold, at what M_act and
+theta_ov), and the margin to F_uc in kN and percent.  Here: reading the force the user wrote, the
+answer's type, its verdict and its JSON layout.
 
 Fold names follow the paper: on the above-over-centre branch the fold where a rising retraction
 moment snaps the links is FP_u^1 (a maximum of M_act along theta_ov), the one a falling moment
@@ -17,55 +19,47 @@ import math
 from dataclasses import dataclass, field
 
 from .. import units
+from ..errors import InputError
+from .text import KN, KNM, REGION_WORDS
 
 #: an actuator force beyond this (N) is refused before any work: far past any unlock force of a
 #: landing gear's lock (F_uc is a few kN), it is a typo (a missing "k" the other way round, 4000kN)
 MAX_ACTUATOR_FORCE = 1e6
 
-#: the five regions of the paper's Fig. 8 in words (``analysis.folds.REGIONS``)
-REGION_WORDS = {
-    "above_unlocked": "above over-centre, completely unlocked",
-    "above_incomplete": "above over-centre, incompletely unlocked",
-    "locked": "completely locked",
-    "below_incomplete": "below over-centre, incompletely unlocked",
-    "below_unlocked": "below over-centre, completely unlocked",
-}
-
-
 def parse_actuator_force(text: str) -> float:
-    """'4kN' -> 4000.0 (N).  A force with its unit (N or kN); refused in one line (``ValueError``)
+    """'4kN' -> 4000.0 (N).  A force with its unit (N or kN); refused in one line (``InputError``)
     if it has no unit (a bare '4' would be 4 N where 4 kN was meant), another unit, is not a finite
     number, is negative (a negative unlock force locks harder) or beyond ``MAX_ACTUATOR_FORCE``."""
     t = str(text).strip()
     try:
         value, unit = units.split_number(t)
     except units.UnitError as exc:
-        raise ValueError(f"{exc}: give the unlock actuator force with its unit, e.g. 4kN or 4000N") from None
+        raise InputError(f"{exc}: give the unlock actuator force with its unit, e.g. 4kN or 4000N") from None
     if not unit:
-        raise ValueError(f"'{t}' has no unit: write the force with its unit, e.g. {t}kN or {t}N")
+        raise InputError(f"'{t}' has no unit: write the force with its unit, e.g. {t}kN or {t}N")
     try:
         si = units.si_unit(unit)
     except units.UnitError as exc:
-        raise ValueError(f"'{t}': {exc}") from None
+        raise InputError(f"'{t}': {exc}") from None
     if si != "N":
-        raise ValueError(f"'{t}' is in {si}, not a force: write it in N or kN, e.g. 4kN")
+        raise InputError(f"'{t}' is in {si}, not a force: write it in N or kN, e.g. 4kN")
     force = units.to_si(value, unit)
     if force < 0:
-        raise ValueError(f"'{t}' is negative: an unlock actuator force is >= 0 (a negative one locks harder)")
+        raise InputError(f"'{t}' is negative: an unlock actuator force is >= 0 (a negative one locks harder)")
     if force > MAX_ACTUATOR_FORCE:
-        raise ValueError(f"'{t}' is beyond {MAX_ACTUATOR_FORCE / 1e3:g} kN: not an unlock actuator force")
+        raise InputError(f"'{t}' is beyond {MAX_ACTUATOR_FORCE * KN:g} kN: not an unlock actuator force")
     return force
 
 
 def checked_forces(forces) -> tuple:
     """Actuator forces (N) for ``run_analyze``, once each in the given order; anything that is not a
-    finite number in [0, MAX_ACTUATOR_FORCE] is a ``ValueError`` naming it (argparse hands
+    finite number in [0, MAX_ACTUATOR_FORCE] is an ``InputError`` naming it (argparse hands
     ``--actuator=--`` over as an empty list, never calling the type check)."""
     out = []
     for f in forces or ():
         if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) \
                 or not 0.0 <= f <= MAX_ACTUATOR_FORCE:
-            raise ValueError(f"--actuator: {str(f)[:40]!r} is not an unlock actuator force: write it with its unit, "
+            raise InputError(f"--actuator: {str(f)[:40]!r} is not an unlock actuator force: write it with its unit, "
                              "e.g. --actuator 4kN")
         out.append(float(f))
     return tuple(dict.fromkeys(out))
@@ -107,24 +101,24 @@ class ActuatorAnswer:
 
     def verdict(self) -> str:
         """The answer in one sentence, in kN, kN*m and deg."""
-        F, Fc = self.unlock_force / 1e3, self.critical_unlock_force / 1e3
-        short = f"{-self.margin / 1e3:.3f} kN ({-self.margin_percent:.1f} %) short of F_uc = {Fc:.3f} kN"
+        F, Fc = self.unlock_force * KN, self.critical_unlock_force * KN
+        short = f"{-self.margin * KN:.3f} kN ({-self.margin_percent:.1f} %) short of F_uc = {Fc:.3f} kN"
         if self.region == "above_unlocked":
             return (f"enough: {F:g} kN unlocks the lock links above over-centre (theta_ov = "
                     f"{math.degrees(self.unlocked_overcentre_angle):.2f} deg at M_act = 0) and the gear retracts "
-                    f"without a snap; margin {self.margin / 1e3:+.3f} kN ({self.margin_percent:+.1f} %) over "
+                    f"without a snap; margin {self.margin * KN:+.3f} kN ({self.margin_percent:+.1f} %) over "
                     f"F_uc = {Fc:.3f} kN")
         if self.region == "above_incomplete":
             s = self.snaps[0] if self.snaps else None
             where = ("" if s is None else
-                     f" the retraction moment must first reach M_act = {s['retraction_moment_Nm'] / 1e3:.3f} kN·m, "
+                     f" the retraction moment must first reach M_act = {s['retraction_moment_Nm'] * KNM:.3f} kN·m, "
                      f"where the lock links snap at {s['fold']} from theta_ov = {s['from_overcentre_angle_deg']:.2f} "
                      f"to {s['to_overcentre_angle_deg']:.2f} deg;")
             return (f"not enough for a clean unlock: {F:g} kN leaves the lock links above over-centre "
                     f"(theta_ov = {math.degrees(self.unlocked_overcentre_angle):.2f} deg at M_act = 0);{where} "
                     f"the gear does retract, after that snap; {short}")
         if self.region == "locked":
-            lo, hi = (v / 1e3 for v in self.locked_band)
+            lo, hi = (v * KN for v in self.locked_band)
             return (f"not enough: the gear stays locked ({F:g} kN is inside the locked band {lo:.3f}-{hi:.3f} kN: "
                     f"the moment needed to move the strut grows without bound); {short}")
         return (f"not enough: {F:g} kN leaves the lock links below over-centre, and a retraction would fold them "
@@ -140,72 +134,3 @@ class ActuatorAnswer:
                     margin_to_critical_unlock_force_percent=self.margin_percent,
                     locked_region_N=dict(lower=self.locked_band[0], upper=self.locked_band[1]))
 
-
-def _snap(case, moment: float, th_from: float, th_to: float) -> dict:
-    """One snap of the retraction, named by the fold it starts at (the fold of the case at that
-    moment and angle)."""
-    fold = min(case.folds, key=lambda f: abs(f.retraction_moment - moment) / max(1.0, abs(moment))
-               + abs(f.theta_ov - th_from))
-    return dict(fold=fold_name(fold, case.folds), retraction_moment_Nm=float(moment),
-                from_overcentre_angle_deg=math.degrees(th_from), to_overcentre_angle_deg=math.degrees(th_to),
-                theta1_deg=math.degrees(fold.theta1))
-
-
-def actuator_answer(model, unlock_force: float, critical_unlock_force: float, locked_band: tuple,
-                    p=None, theta_s: float | None = None, lock=None) -> ActuatorAnswer:
-    """Trace the unlock case at ``unlock_force`` (N) on ``model`` (``unlock.unlock_case``) and put it
-    beside ``critical_unlock_force`` (N, the cusp) and the locked band (N, (below edge, above edge))."""
-    from ..analysis.unlock import unlock_case
-    case = unlock_case(model, unlock_force, p, theta_s, lock=lock)
-    snaps = [_snap(case, m, a, b) for m, a, b in case.snaps]
-    return ActuatorAnswer(case.unlock_force, case.region, float(critical_unlock_force), case.start_theta_ov,
-                          (float(locked_band[0]), float(locked_band[1])), snaps)
-
-
-def answers_for(model, analysis, forces) -> list[dict]:
-    """``actuator_answer`` for each force against an ``analysis.study.Analysis`` of the same model."""
-    from ..errors import GearError
-    cu = analysis.cusps["above"].critical_unlock_force
-    band = (analysis.edges["below"], analysis.edges["above"])
-    out = []
-    for F in forces:
-        try:
-            out.append(actuator_answer(model, F, cu, band, analysis.lock_p, analysis.structural_angle,
-                                       lock=(analysis.lock_x, analysis.lock_p)).as_dict())
-        except GearError as exc:
-            # one force that cannot be played (no quasi-static path on an edited gear) is said, not
-            # a lost report: the rest of the analysis stands
-            out.append(dict(unlock_force_N=float(F), failure=" ".join(str(exc).split()),
-                            critical_unlock_force_N=cu, margin_to_critical_unlock_force_N=F - cu,
-                            margin_to_critical_unlock_force_percent=100.0 * (F / cu - 1.0)))
-    return out
-
-
-def markdown(answers: list[dict]) -> list[str]:
-    """report.md's opening section: per actuator force, the verdict and the numbers."""
-    if not answers:
-        return []
-    L = ["## Your actuator (exact model)", "",
-         "`mlg analyze --actuator`: the unlock case played at that force (F_u raised at M_act = 0, then M_act raised "
-         "until the gear is retracted, the links snapping at any fold on the way; terms below).", "",
-         "| F_u (kN) | region | retraction snaps? | margin to F_uc (kN / %) |", "|---|---|---|---|"]
-    for a in answers:
-        if a.get("failure"):
-            L.append(f"| {a['unlock_force_N'] / 1e3:g} | — (not traced: {a['failure']}) | — | "
-                     f"{a['margin_to_critical_unlock_force_N'] / 1e3:+.3f} / "
-                     f"{a['margin_to_critical_unlock_force_percent']:+.1f} |")
-            continue
-        if a["snaps"]:
-            s = a["snaps"][0]
-            snap = (f"yes, at {s['fold']}: M_act = {s['retraction_moment_Nm'] / 1e3:.3f} kN·m, theta_ov "
-                    f"{s['from_overcentre_angle_deg']:.2f} -> {s['to_overcentre_angle_deg']:.2f} deg")
-        else:
-            snap = "no" if a["region"] != "locked" else "no: it never moves"
-        margin = a["margin_to_critical_unlock_force_N"] / 1e3, a["margin_to_critical_unlock_force_percent"]
-        L.append(f"| {a['unlock_force_N'] / 1e3:g} | **{a['region_words']}** | {snap} | "
-                 f"{margin[0]:+.3f} / {margin[1]:+.1f} |")
-    L.append("")
-    for a in answers:
-        if not a.get("failure"):
-            L.append(f"- **{a['unlock_force_N'] / 1e3:g} kN: {a['verdict']}.**")
-    return L + [""]

@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..files import save_figure  # noqa: E402
+from .text import REGION_WORDS  # noqa: E402
 
 
 #: one colour per kind of branch, the same in every figure: above over-centre (the retraction's,
@@ -371,8 +372,6 @@ def cases_figure(cases, path, title="", theta_s: float | None = None):
     the legend of the locked branch."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
-
-    from .actuator import REGION_WORDS
 
     fig, axes = plt.subplots(2, 3, figsize=(13, 7.8), sharey=True)
     branches = [br for c in cases for br in c.branches.values()]

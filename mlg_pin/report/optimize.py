@@ -1,31 +1,30 @@
-"""``mlg optimize``: the whole spring-optimization study, its JSON, figures and text.
+"""``mlg optimize``'s outputs: the spring-optimization study's typed results as optimization.json
+(``optimization_json``), its two figures, the command's lines and docs/optimization.md's tables.
 
-``run_optimize`` runs the gradient optimizer, the brute-force scan, the GA baseline and the
-trade-off curve (``mlg_pin.design``) and writes ``optimization.json`` and two figures;
-``markdown_report`` / ``update_doc`` refresh ``docs/optimization.md``.
+The driver that runs the study and owns the output folder is ``mlg_pin.app.optimize``; the JSON
+layout shared with summary.json (design-variable keys and units, the paper's Table 3) is
+``report.schema``, the shared words ``report.text``.
 """
 from __future__ import annotations
 
 import math
 import os
-import time
 
 import numpy as np
 
-from .. import paper
-from ..design.evaluator import SPRING_KEYS, DesignEvaluation, DesignEvaluator, design_space, variable_key
-from ..design.optimization import (Scan, at_target, constraint_scan, genetic_baseline, k_on_constraint, kkt,
-                                   optimize, sensitivity_at, tradeoff_curve)
-from ..errors import GearError
-from ..files import OutputDir, json_value, save_figure, write_json, write_text
+from ..design.evaluator import SPRING_KEYS, DesignEvaluation, DesignEvaluator, unit_suffix, variable_key
+from ..design.optimization import Scan, at_target
+from ..files import save_figure, write_text
 from ..units import DEG
+from .schema import PAPER_TABLE3, design_variables, gear_identity, kkt_json
+from .text import KN, KN_PER_M, MM, bounds_text, change_text
+
+__all__ = ["PAPER_TABLE3", "kkt_json", "bounds_text", "change_text", "design_row", "paper_optimum_note",
+           "write_figures", "upper_attachment_json", "optimization_json", "print_optimization",
+           "markdown_report", "update_doc"]
 
 
-#: the paper's Table 3 in the JSON layout of optimization.json
-PAPER_TABLE3 = dict(default=paper.table3_row(paper.TABLE3_DEFAULT), optimum=paper.table3_row(paper.TABLE3_OPTIMUM),
-                    reduction_percent=paper.TABLE3_CHANGE_PERCENT)
-
-def _row(e: DesignEvaluation, ev: DesignEvaluator | None = None) -> dict:
+def design_row(e: DesignEvaluation, ev: DesignEvaluator | None = None) -> dict:
     """A design's row: the lock spring's (k, l_u, s_l) always (the file's value where not a
     variable), then any other design variable (NAME_UNIT keys), theta_ov0, F_uc and its angle."""
     if ev is None:
@@ -48,17 +47,17 @@ def paper_optimum_note(result: dict) -> str:
     bounds = (result.get("bounds") or {}).get("k_N_per_m")
     parts = []
     if pc and pc.get("k_N_per_m") is not None and target is not None:
-        k = pc["k_N_per_m"] / 1e3
+        k = pc["k_N_per_m"] * KN_PER_M
         where = ""
         if bounds:
-            lo, hi = bounds[0] / 1e3, bounds[1] / 1e3
+            lo, hi = bounds[0] * KN_PER_M, bounds[1] * KN_PER_M
             where = (f", above the {hi:g} kN/m bound" if k > hi else f", below the {lo:g} kN/m bound" if k < lo
                      else ", within the bounds")
         parts.append(f"here the paper's optimum (l_u, s_l) needs k = {k:.2f} kN/m to lock at theta_ov0 = "
                      f"{target:.2f} deg{where}")
     if po and po.get("initial_overcentre_angle_deg") is not None:
-        parts.append(f"with the paper's k = {po['k_N_per_m'] / 1e3:.2f} kN/m it locks at only "
-                     f"{po['initial_overcentre_angle_deg']:.1f} deg (F_uc {po['critical_unlock_force_N'] / 1e3:.3f} kN)")
+        parts.append(f"with the paper's k = {po['k_N_per_m'] * KN_PER_M:.2f} kN/m it locks at only "
+                     f"{po['initial_overcentre_angle_deg']:.1f} deg (F_uc {po['critical_unlock_force_N'] * KN:.3f} kN)")
     if not parts:
         return ""
     return ("Paper optimum (x): " + "; ".join(parts) + ". Its model locks at -45 deg where ours locks at "
@@ -66,7 +65,7 @@ def paper_optimum_note(result: dict) -> str:
             "a design of this gear at this lock ability.")
 
 
-def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: DesignEvaluation | None) -> dict:
+def write_figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: DesignEvaluation | None) -> dict:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -82,14 +81,14 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
     labels += ["paper default", "paper optimum"]
     vals += [PAPER_TABLE3["default"]["critical_unlock_force_N"], PAPER_TABLE3["optimum"]["critical_unlock_force_N"]]
     colors += ["0.6", "0.35"]
-    a1.bar(range(len(vals)), np.array(vals) / 1e3, color=colors)
+    a1.bar(range(len(vals)), np.array(vals) * KN, color=colors)
     for i, v in enumerate(vals):
-        a1.text(i, v / 1e3 + 0.05, f"{v / 1e3:.3f}", ha="center")
+        a1.text(i, v * KN + 0.05, f"{v * KN:.3f}", ha="center")
     a1.set_xticks(range(len(vals)), labels, rotation=20, ha="right")
     a1.set_ylabel("critical unlock force F_uc (kN)")
     a1.set_title("Critical unlock force (cf. paper Fig. 14)")
     if scan is not None:
-        F = np.ma.masked_invalid(scan.force / 1e3)
+        F = np.ma.masked_invalid(scan.force * KN)
         cs = a2.pcolormesh(scan.l_u, scan.s_l, F, shading="nearest", cmap="viridis")
         fig.colorbar(cs, ax=a2, label="F_uc on the constraint surface (kN)")
         a2.plot(opt.design[1], opt.design[2], "r*", ms=16, label="optimum (SLSQP)")
@@ -124,11 +123,11 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
     plt.close(fig)
 
     pts = [t for t in result["tradeoff"]]
-    if pts and not all(k in result["bounds"] for k in DESIGN_KEYS):
+    if pts and not all(k in result["bounds"] for k in SPRING_KEYS):
         # other design variables (``--vars``): each along the curve as the fraction of its bound span
         fig, (b1, b2) = plt.subplots(1, 2, figsize=(11, 4.2))
         th = [t["initial_overcentre_angle_deg"] for t in pts]
-        b1.plot(th, [t["critical_unlock_force_N"] / 1e3 for t in pts], "o-")
+        b1.plot(th, [t["critical_unlock_force_N"] * KN for t in pts], "o-")
         b1.set_xlabel("lock ability theta_ov0 (deg)")
         b1.set_ylabel("minimal critical unlock force F_uc* (kN)")
         b1.invert_xaxis()
@@ -151,10 +150,10 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
     elif pts:
         fig, (b1, b2, b3) = plt.subplots(1, 3, figsize=(15, 4.2))
         th = [t["initial_overcentre_angle_deg"] for t in pts]
-        b1.plot(th, [t["critical_unlock_force_N"] / 1e3 for t in pts], "o-")
-        b1.plot(result["optimum"]["initial_overcentre_angle_deg"], result["optimum"]["critical_unlock_force_N"] / 1e3,
+        b1.plot(th, [t["critical_unlock_force_N"] * KN for t in pts], "o-")
+        b1.plot(result["optimum"]["initial_overcentre_angle_deg"], result["optimum"]["critical_unlock_force_N"] * KN,
                 "r*", ms=14, label="optimum at the default lock angle")
-        b1.plot(result["default"]["initial_overcentre_angle_deg"], result["default"]["critical_unlock_force_N"] / 1e3,
+        b1.plot(result["default"]["initial_overcentre_angle_deg"], result["default"]["critical_unlock_force_N"] * KN,
                 "b^", ms=10, label="default design")
         b1.set_xlabel("lock ability theta_ov0 (deg)")
         b1.set_ylabel("minimal critical unlock force F_uc* (kN)")
@@ -164,13 +163,13 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
         # one axis per unit (kN/m, m), bounds drawn: where a curve runs along a bound, that bound,
         # not the physics, is what limits the optimum
         k0, k1 = result["bounds"]["k_N_per_m"]
-        b2.plot(th, [t["k_N_per_m"] / 1e3 for t in pts], "o-", color="C0", label="k")
+        b2.plot(th, [t["k_N_per_m"] * KN_PER_M for t in pts], "o-", color="C0", label="k")
         for v, side in ((k0, "lower"), (k1, "upper")):
-            b2.axhline(v / 1e3, color="C0", ls=":", lw=1)
-            b2.annotate(f"k {side} bound {v / 1e3:g} kN/m", (1.0, v / 1e3), xycoords=("axes fraction", "data"),
+            b2.axhline(v * KN_PER_M, color="C0", ls=":", lw=1)
+            b2.annotate(f"k {side} bound {v * KN_PER_M:g} kN/m", (1.0, v * KN_PER_M), xycoords=("axes fraction", "data"),
                         xytext=(-4, 3 if side == "lower" else -10), textcoords="offset points", ha="right",
                         fontsize=7, color="C0")
-        b2.set_ylim(k0 / 1e3 - 0.05 * (k1 - k0) / 1e3, k1 / 1e3 + 0.05 * (k1 - k0) / 1e3)
+        b2.set_ylim(k0 * KN_PER_M - 0.05 * (k1 - k0) * KN_PER_M, k1 * KN_PER_M + 0.05 * (k1 - k0) * KN_PER_M)
         b2.set_xlabel("lock ability theta_ov0 (deg)")
         b2.set_ylabel("spring stiffness k (kN/m)")
         b2.invert_xaxis()
@@ -183,7 +182,7 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
                             xytext=(-4, 3 if side == "lower" else -10), textcoords="offset points", ha="right",
                             fontsize=7, color=c)
         for j, (name, key, info) in enumerate(v for v in design_variables(result)
-                                              if v[1] not in DESIGN_KEYS and v[2][0] == "m"):
+                                              if v[1] not in SPRING_KEYS and v[2][0] == "m"):
             # another length among the variables (--vars, e.g. the upper attachment s_u): same axis
             b3.plot(th, [t[key] for t in pts], "d-", color=f"C{3 + j}", label=name)
         b3.set_xlabel("lock ability theta_ov0 (deg)")
@@ -200,154 +199,60 @@ def _figures(out_dir: str, result: dict, scan: Scan, opt: DesignEvaluation, ga: 
 
 def _suffix(model, name: str) -> str:
     """A parameter's SI unit as a key suffix ('N/m' -> 'N_per_m')."""
-    from ..design.evaluator import unit_suffix
     return unit_suffix(model.description.parameters[name].si_unit)
 
 
-def _upper_attachment_block(model, ev: DesignEvaluator, opt_ev: DesignEvaluator, best: DesignEvaluation,
-                            target: float, n_starts: int) -> dict:
-    """What freeing the spring's upper attachment (with the other variables) buys: the optimum of
+def upper_attachment_json(study) -> dict:
+    """What freeing the spring's upper attachment (with the other variables) bought: the optimum of
     the paper's three variables (paper bounds, the upper attachment at the file's value) at the
-    same lock ability, against this optimum; F_uc in N, the designs, the active bounds of each."""
-    three_ev = DesignEvaluator(model, theta_s=ev.theta_s)
-    three = optimize(three_ev, target / DEG, 0.1, n_starts=n_starts)
-    k3, kn = kkt(three_ev, three.best), kkt(opt_ev, best)
+    same lock ability, against this optimum; F_uc in N, the designs, the active bounds of each.
+    ``study.upper``: (evaluator, optimization result, KKT) of the three-variable run and the KKT
+    of this optimum."""
+    model, ev, best = study.model, study.evaluator, study.optimization.best
+    three_ev, three, k3, kn = study.upper
     f3, fn = three.best.critical_unlock_force, best.critical_unlock_force
     su = model.roles.spring_upper_attachment.name
     return dict(
         variable=su, variables=list(ev.variables),
         upper_attachment_bounds_m=list(map(float, ev.bounds[list(ev.variables).index(su)])),
-        three_variable_optimum=dict(**_row(three.best, three_ev),
+        three_variable_optimum=dict(**design_row(three.best, three_ev),
                                     **{variable_key(model, su): float(three_ev.base[model.param_index(su)])},
                                     active_lower=k3["active_lower"], active_upper=k3["active_upper"]),
-        optimum=dict(**_row(best, ev), active_lower=kn["active_lower"], active_upper=kn["active_upper"]),
+        optimum=dict(**design_row(best, ev), active_lower=kn["active_lower"], active_upper=kn["active_upper"]),
         # the one sign convention: (new / old - 1), negative = less force
         change_vs_three_variables_percent=100.0 * (fn / f3 - 1.0),
         force_saved_N=f3 - fn,
         three_variable_model_evaluations=three.counts.model_evaluations)
 
 
-#: what ``mlg optimize`` writes in DIR (checked before the work: none may be a folder)
-OPTIMIZE_FILES = ("optimization.json", "optimization.png", "optimization_tradeoff.png")
+def optimization_json(study) -> dict:
+    """optimization.json (without its figures and total time) from the study's typed results
+    (``app.optimize.OptimizationStudy``: the evaluators, the optimizer's, the scan's, the GA's and
+    the trade-off's results, the KKT check and the sensitivities at the optimum)."""
+    model, ev, kk = study.model, study.evaluator, study.kkt
+    opt, default, ga, scan, curve = study.optimization, study.default, study.ga, study.scan, study.tradeoff
+    best, first, target = opt.best, opt.runs[0], study.target
+    paper_opt, paper_on_c = study.paper_optimum, study.paper_on_constraint
 
-
-def run_optimize(out_dir: str, urdf: str | None = None, progress: bool = True, quick: bool = False,
-                 output: OutputDir | None = None, variables=None, bounds=None,
-                 xacro_args: dict[str, str] | None = None) -> dict:
-    """The whole optimization study; writes ``out_dir/optimization.json`` and two PNGs, returns the dict.
-
-    Full: SLSQP from 4 starts, a 10 x 10 constraint scan, the GA baseline (popsize 10, i.e. 30 designs
-    per generation, 40 generations), the trade-off curve -30..-60 deg in 5 deg steps.  ``quick``: 2
-    starts, a 5 x 5 scan, GA 18 designs x 8 generations, 3 trade-off points.
-
-    ``out_dir`` is checked before any work and locked for the run; the files are staged and
-    committed as one unit (``mlg_pin.files.OutputDir``).  ``output``: an ``OutputDir`` of
-    ``out_dir`` that the caller has entered and commits itself (``mlg optimize`` adds its merge
-    into summary.json/report.md to the same commit).
-
-    ``variables``: the design variables (names; default the paper's k, l_u, s_l) and ``bounds``
-    {name: (low, high)} in SI for some of them (the others: ``design.evaluator.default_bound``);
-    both checked (``design_space``) before any work.  The brute-force scan and the paper's designs
-    need the paper's three variables: with others they are left out (None).  With the spring's
-    upper attachment among the variables the result has ``upper_attachment``: this optimum vs the
-    three-variable one at the same lock ability."""
-    if output is not None:
-        return _study(out_dir, urdf, progress, quick, output, variables, bounds, xacro_args)
-    with OutputDir(out_dir, files=OPTIMIZE_FILES) as od:
-        result = _study(out_dir, urdf, progress, quick, od, variables, bounds, xacro_args)
-        od.commit("optimize")
-    return result
-
-
-def _study(out_dir: str, urdf: str | None, progress: bool, quick: bool, od: OutputDir, variables=None,
-           bounds=None, xacro_args: dict[str, str] | None = None) -> dict:
-    """``run_optimize``'s work; its files go into ``od``'s staging, their paths name ``out_dir``."""
-    from tqdm.auto import tqdm
-
-    from ..model import Gear
-
-    t_all = time.perf_counter()
-    model = Gear.load(urdf, xacro_args=xacro_args)
-    names, box, how = design_space(model, variables, bounds)          # one line per problem, no work yet
-    spring = tuple(r.name for r in model.roles.spring)
-    paper_vars = names == spring and all(h == "the paper's bound" for h in how)
-    # the scan (k from the constraint over (l_u, s_l)) and the paper's designs are in the paper's variables
-    three = names == spring
-    cfg = dict(n_starts=2, scan=(5, 5), ga=(6, 8), angles=(-40.0, -45.0, -50.0)) if quick else \
-        dict(n_starts=4, scan=(10, 10), ga=(10, 40), angles=tuple(np.arange(-30.0, -60.01, -5.0)))
-    n_scan = cfg["scan"][0] * cfg["scan"][1]
-    total = 2 + n_scan + cfg["ga"][1] + len(cfg["angles"]) + 1
-    bar = tqdm(total=total, desc="optimize", disable=not progress, unit="step")
-
-    def step(msg=None):
-        if msg:
-            bar.set_postfix_str(msg)
-        bar.update(1)
-
-    ev = DesignEvaluator(model, bounds=box, variables=names)
-    bar.set_postfix_str("default design")
-    default = ev.evaluate(ev.default_design).raise_if_failed()
-    target = default.initial_overcentre_angle
-    tol = 0.1 * DEG
-    step("gradient optimizer (SLSQP)")
-    opt_ev = DesignEvaluator(model, theta_s=ev.theta_s, bounds=box, variables=names)
-    c0 = time.perf_counter()
-    try:
-        opt = optimize(opt_ev, target / DEG, 0.1, n_starts=cfg["n_starts"])
-    except GearError:
-        bar.close()          # the failure's one line then starts on a line of its own, not on the bar's
-        raise
-    opt_time = time.perf_counter() - c0
-    first = opt.runs[0]
-    step("constraint scan")
-    scan = None
-    if three:
-        scan_ev = DesignEvaluator(model, theta_s=ev.theta_s, bounds=box, variables=names)
-        scan = constraint_scan(scan_ev, target, cfg["scan"][0], cfg["scan"][1], tol, progress=lambda: bar.update(1))
-    else:
-        bar.update(n_scan)
-    bar.set_postfix_str("GA baseline")
-    ga = genetic_baseline(model, None, target, tol, popsize=cfg["ga"][0], maxiter=cfg["ga"][1],
-                          progress=lambda: bar.update(1), bounds=box, variables=names)
-    bar.set_postfix_str("trade-off curve")
-    tr_ev = DesignEvaluator(model, theta_s=ev.theta_s, bounds=box, variables=names)
-    tr_ev.evaluate(opt.best.design)
-    curve = tradeoff_curve(tr_ev, opt.best, cfg["angles"], progress=lambda: bar.update(1))
-    best = opt.best
-    kk = kkt(opt_ev, best)
-    # the paper's designs in this model: as given, and with the paper's (l_u, s_l) but k from the constraint
-    paper_opt = paper_on_c = None
-    if three:
-        pe = DesignEvaluator(model, theta_s=ev.theta_s, bounds=box, variables=names)
-        pd = PAPER_TABLE3["optimum"]
-        paper_opt = pe.evaluate([pd["k_N_per_m"], pd["free_length_m"], pd["s_l_m"]])
-        k_c = k_on_constraint(pe, pd["free_length_m"], pd["s_l_m"], target)
-        paper_on_c = pe.evaluate([k_c, pd["free_length_m"], pd["s_l_m"]]) if np.isfinite(k_c) else None
-    upper = None
-    su = model.roles.spring_upper_attachment.name
-    if su in names and not three:
-        bar.set_postfix_str("three-variable optimum")
-        upper = _upper_attachment_block(model, ev, opt_ev, best, target, cfg["n_starts"])
     def row(e):                         # the spring's three always, then the other variables
-        return _row(e, ev)
-    from .analyze import gear_identity
+        return design_row(e, ev)
     result = dict(
-        model=os.path.abspath(urdf) if urdf else "bundled urdf/mlg.urdf",
+        model=os.path.abspath(study.urdf) if study.urdf else "bundled urdf/mlg.urdf",
         gear=gear_identity(model),          # provenance: file, sha256, xacro args
-        quick=bool(quick),
+        quick=bool(study.quick),
         variables=list(ev.variables),
         variable_keys=list(ev.keys),
-        variable_units=[model.description.parameters[n].si_unit for n in names],
-        paper_variables_and_bounds=bool(paper_vars),
+        variable_units=[model.description.parameters[n].si_unit for n in ev.variables],
+        paper_variables_and_bounds=bool(study.paper_variables),
         bounds=dict(zip(ev.keys, map(list, ev.bounds))),
-        bounds_source=dict(zip(ev.variables, how)),
+        bounds_source=dict(zip(ev.variables, study.bounds_source)),
         target_initial_overcentre_angle_deg=target / DEG,
         constraint_tolerance_deg=0.1,
         default=row(default),
         optimum=row(best),
         reduction_percent=100.0 * (best.critical_unlock_force / default.critical_unlock_force - 1.0),
         model_evaluations=opt.counts.model_evaluations,
-        wall_time_s=opt_time,
+        wall_time_s=study.optimization_time,
         evaluations=opt.counts.as_dict(),
         gradient_single_start=dict(model_evaluations=first.counts.model_evaluations, wall_time_s=first.wall_time,
                                    iterations=first.iterations, **(row(first.evaluation) if first.evaluation else {})),
@@ -356,7 +261,7 @@ def _study(out_dir: str, urdf: str | None, progress: bool, quick: bool, od: Outp
         starts_spread_percent=float(100.0 * (max(r.evaluation.critical_unlock_force for r in opt.runs if r.success)
                                              / best.critical_unlock_force - 1.0)),
         starts_succeeded=sum(r.success for r in opt.runs),
-        kkt=kkt_json(kk, ev.variables, [_suffix(model, n) for n in names]),   # units in the keys
+        kkt=kkt_json(kk, ev.variables, [_suffix(model, n) for n in ev.variables]),   # units in the keys
         baseline_ga=dict(**(row(ga.best) if ga.best is not None else dict(critical_unlock_force_N=None)),
                          model_evaluations=ga.counts.model_evaluations, wall_time_s=ga.wall_time,
                          generations=ga.generations, population=ga.population, message=ga.message,
@@ -378,133 +283,32 @@ def _study(out_dir: str, urdf: str | None, progress: bool, quick: bool, od: Outp
             optimum_vs_scan_percent=(100.0 * (best.critical_unlock_force / scan.best.critical_unlock_force - 1)
                                      if scan.best else None)),
         tradeoff=[row(e) for e in curve if e is not None],
-        tradeoff_infeasible_deg=[float(a) for a, e in zip(cfg["angles"], curve) if e is None],
+        tradeoff_infeasible_deg=[float(a) for a, e in zip(study.angles, curve) if e is None],
         # envelope theorem: d F_uc* / d target = the constraint's multiplier (N per degree)
         lagrange_multiplier_N_per_deg=float(kk["multiplier"]) * DEG,
-        sensitivity=sensitivity_at(opt_ev, best),
+        sensitivity=study.sensitivity,
         paper=PAPER_TABLE3,
         paper_optimum_in_model=None if paper_opt is None else (row(paper_opt) if paper_opt.ok else paper_opt.as_dict()),
         paper_lu_sl_with_k_from_constraint=(row(paper_on_c) if paper_on_c is not None and paper_on_c.ok
                                             else None),
     )
-    if upper is not None:
-        result["upper_attachment"] = upper
-    figs = _figures(od.staging.tmp, result, scan, best, ga.best)
-    result["figures"] = {k: os.path.join(out_dir, os.path.basename(v)) for k, v in figs.items()}
-    result["total_wall_time_s"] = time.perf_counter() - t_all
-    result = json_value(result)
-    write_json(od.path("optimization.json"), result)
-    step("done")
-    bar.close()
+    if study.upper is not None:
+        result["upper_attachment"] = upper_attachment_json(study)
     return result
-
-
-# ----------------------------------------------------------------------------- the words of the outputs
-#: the design variables by position (the lock spring's roles: stiffness, free length, lower
-#: attachment): SI unit, its suffix in JSON keys, the unit a value is shown in (factor from SI),
-#: and the step a bound's effect is quoted per (its size in SI)
-VARIABLE_UNITS = (("N/m", "N_per_m", ("kN/m", 1e-3), ("kN/m", 1e3)),
-                  ("m", "m", ("m", 1.0), ("mm", 1e-3)),
-                  ("m", "m", ("m", 1.0), ("mm", 1e-3)))
-#: the keys of the design variables in result["bounds"] and in every design row
-DESIGN_KEYS = ("k_N_per_m", "free_length_m", "s_l_m")
-#: a variable within this fraction of its bound span sits on the bound (as ``design.optimization.kkt``)
-ACTIVE_TOL = 1e-6
-#: as VARIABLE_UNITS, by SI unit, for any design variable (``--vars``)
-UNIT_INFO = {"N/m": VARIABLE_UNITS[0], "m": VARIABLE_UNITS[1],
-             "rad": ("rad", "rad", ("deg", 180.0 / math.pi), ("deg", math.pi / 180.0)),
-             "N": ("N", "N", ("kN", 1e-3), ("kN", 1e3)), "N*m": ("N*m", "N_m", ("kN*m", 1e-3), ("kN*m", 1e3))}
-
-
-def design_variables(result: dict) -> list[tuple]:
-    """(name, key in the rows and bounds, unit info as VARIABLE_UNITS) of each design variable of a
-    result; a result without ``variable_keys`` has the paper's three."""
-    keys = result.get("variable_keys") or DESIGN_KEYS
-    units = result.get("variable_units")
-    out = []
-    for i, name in enumerate(result["variables"]):
-        info = VARIABLE_UNITS[i] if units is None else UNIT_INFO.get(units[i], (units[i], units[i], (units[i], 1.0),
-                                                                                  (units[i], 1.0)))
-        out.append((name, keys[i], info))
-    return out
-
-
-def change_text(percent: float | None, of: str = "the default") -> str:
-    """The one sign convention of every change in mlg-pin: (new / old - 1) in percent, negative =
-    less force; said in words too, so that '-18.4 %' can never read as '18.4 % more'."""
-    if percent is None:
-        return "—"
-    return f"{percent:+.1f} % vs {of} ({abs(percent):.1f} % {'less' if percent < 0 else 'more'} force)"
-
-
-def kkt_json(kk: dict, variables, suffixes=None) -> dict:
-    """``design.optimization.kkt``'s result in the layout of optimization.json: units in the keys
-    (``suffixes``: each variable's SI unit as a key suffix; default the paper's three's)."""
-    sfx = [u[1] for u in VARIABLE_UNITS] if suffixes is None else list(suffixes)
-    return dict(multiplier_N_per_rad=kk["multiplier"], relative_residual=kk["relative_residual"],
-                active_lower=list(kk["active_lower"]), active_upper=list(kk["active_upper"]),
-                bound_signs_ok=kk["bound_signs_ok"],
-                # per unit of the scaled variable (0 at its lower bound, 1 at its upper)
-                reduced_gradient_N_per_bound_span=dict(zip(variables, kk["reduced_gradient"])),
-                # d F_uc* / d bound in physical units: what moving an active bound buys
-                reduced_gradient={f"{n}_N_per_{u}": kk["reduced_gradient_per_unit"][n] for n, u in zip(variables, sfx)})
-
-
-def active_bounds(result: dict, tol: float = ACTIVE_TOL) -> list[dict]:
-    """The optimum's design variables that sit on a bound (within ``tol`` of the bound span), read
-    off the design and the bounds themselves: variable, index, side, value and bound (SI), and
-    ``gain_N_per_SI``, the first-order change of F_uc* per SI unit the bound is moved outward (the
-    KKT reduced gradient; None if the result has none)."""
-    out = []
-    opt, rg = result["optimum"], (result.get("kkt") or {}).get("reduced_gradient") or {}
-    for i, (name, key, info) in enumerate(design_variables(result)):
-        lo, hi = result["bounds"][key]
-        v = opt[key]
-        z = (v - lo) / (hi - lo)
-        for side, on, bound, outward in (("lower", z <= tol, lo, -1.0), ("upper", z >= 1.0 - tol, hi, 1.0)):
-            if on:
-                g = rg.get(f"{name}_N_per_{info[1]}") if isinstance(rg, dict) else None
-                out.append(dict(variable=name, index=i, side=side, value=v, bound=bound, units=info,
-                                gain_N_per_SI=None if g is None else g * outward))
-    return out
-
-
-def bounds_text(result: dict) -> str:
-    """Which design variables of the optimum sit on which bound (with units), and that the bound
-    is what stops it when a freer bound would give a lower F_uc."""
-    ab = active_bounds(result)
-    if not ab:
-        rng = ", ".join(f"{n} {lo * info[2][1]:g}-{hi * info[2][1]:g} {info[2][0]}"
-                        for n, key, info in design_variables(result) for lo, hi in [result["bounds"][key]])
-        return f"No design bound is active: the optimum is inside the bounds ({rng})."
-    on = " and ".join(f"{b['variable']} = {b['bound'] * b['units'][2][1]:g} "
-                      f"{b['units'][2][0]} (its {b['side']} bound)" for b in ab)
-    text = f"The optimum sits on {'a bound' if len(ab) == 1 else f'{len(ab)} bounds'}: {on}."
-    gains = [b["gain_N_per_SI"] for b in ab]
-    if all(g is not None for g in gains):
-        per = ", ".join(f"{b['gain_N_per_SI'] * b['units'][3][1]:+.3g} N per "
-                        f"{b['units'][3][0]} that the {b['variable']} bound is "
-                        f"{'raised' if b['side'] == 'upper' else 'lowered'}" for b in ab)
-        if all(g < 0 for g in gains):
-            text += (f" {'This bound' if len(ab) == 1 else 'These bounds'}, not the lock, stop it: a freer bound "
-                     f"would give a lower F_uc ({per}; first order, along the constraint).")
-        else:
-            text += f" F_uc* per bound moved outward (first order): {per}."
-    return text
 
 
 def print_optimization(result: dict) -> None:
     """A short summary of ``run_optimize``'s result."""
-    others = [(n, key, info) for n, key, info in design_variables(result) if key not in DESIGN_KEYS]
+    others = [(n, key, info) for n, key, info in design_variables(result) if key not in SPRING_KEYS]
 
     def line(name, r, extra=""):
         if r is None or r.get("critical_unlock_force_N") is None:
             print(f"  {name:<16} (none feasible){extra}")
             return
         more = "".join(f"{n} {r[key] * info[2][1]:.4g} {info[2][0]}  " for n, key, info in others if key in r)
-        print(f"  {name:<16} k {r['k_N_per_m'] / 1e3:6.3f} kN/m  l_u {r['free_length_m']:.4f} m  "
+        print(f"  {name:<16} k {r['k_N_per_m'] * KN_PER_M:6.3f} kN/m  l_u {r['free_length_m']:.4f} m  "
               f"s_l {r['s_l_m']:.4f} m  {more}theta_ov0 {r['initial_overcentre_angle_deg']:7.2f} deg  "
-              f"F_uc {r['critical_unlock_force_N'] / 1e3:6.3f} kN{extra}")
+              f"F_uc {r['critical_unlock_force_N'] * KN:6.3f} kN{extra}")
 
     print(f"Lock-spring optimization: min F_uc s.t. theta_ov0 = {result['target_initial_overcentre_angle_deg']:.2f} "
           f"+/- {result['constraint_tolerance_deg']} deg")
@@ -517,7 +321,7 @@ def print_optimization(result: dict) -> None:
     print(f"  bounds: {bounds_text(result)}")
     ga = result["baseline_ga"]
     line("GA baseline", ga if ga.get("critical_unlock_force_N") is not None else None,
-         f"  ({ga['critical_unlock_force_at_target_N'] / 1e3:.3f} kN at the target)"
+         f"  ({ga['critical_unlock_force_at_target_N'] * KN:.3f} kN at the target)"
          if ga.get("critical_unlock_force_at_target_N") is not None else "")
     if result.get("scan") and result["scan"].get("best"):
         line("scan best", result["scan"]["best"])
@@ -535,15 +339,15 @@ def print_optimization(result: dict) -> None:
     if ua:
         t3 = ua["three_variable_optimum"]
         print(f"  freeing {ua['variable']} (in [{ua['upper_attachment_bounds_m'][0]:g}, "
-              f"{ua['upper_attachment_bounds_m'][1]:g}] m): F_uc* {ua['optimum']['critical_unlock_force_N'] / 1e3:.3f} kN "
-              f"vs {t3['critical_unlock_force_N'] / 1e3:.3f} kN with (k, l_u, s_l) only "
+              f"{ua['upper_attachment_bounds_m'][1]:g}] m): F_uc* {ua['optimum']['critical_unlock_force_N'] * KN:.3f} kN "
+              f"vs {t3['critical_unlock_force_N'] * KN:.3f} kN with (k, l_u, s_l) only "
               f"({change_text(ua['change_vs_three_variables_percent'], 'the three-variable optimum')}); active "
               f"bounds: lower {ua['optimum']['active_lower']}, upper {ua['optimum']['active_upper']} (three "
               f"variables: lower {t3['active_lower']}, upper {t3['active_upper']})")
     if result["tradeoff"]:
         a = result["tradeoff"]
-        print(f"  trade-off: F_uc* from {a[0]['critical_unlock_force_N'] / 1e3:.3f} kN at "
-              f"{a[0]['initial_overcentre_angle_deg']:.1f} deg to {a[-1]['critical_unlock_force_N'] / 1e3:.3f} kN at "
+        print(f"  trade-off: F_uc* from {a[0]['critical_unlock_force_N'] * KN:.3f} kN at "
+              f"{a[0]['initial_overcentre_angle_deg']:.1f} deg to {a[-1]['critical_unlock_force_N'] * KN:.3f} kN at "
               f"{a[-1]['initial_overcentre_angle_deg']:.1f} deg")
 
 
@@ -552,8 +356,8 @@ def markdown_report(result: dict) -> str:
     def r(name, d, extra=""):
         if d is None or d.get("critical_unlock_force_N") is None:
             return f"| {name} | — | — | — | — | — | {extra} |"
-        return (f"| {name} | {d['k_N_per_m'] / 1e3:.3f} | {d['free_length_m']:.4f} | {d['s_l_m']:.4f} | "
-                f"{d['initial_overcentre_angle_deg']:.2f} | {d['critical_unlock_force_N'] / 1e3:.3f} | {extra} |")
+        return (f"| {name} | {d['k_N_per_m'] * KN_PER_M:.3f} | {d['free_length_m']:.4f} | {d['s_l_m']:.4f} | "
+                f"{d['initial_overcentre_angle_deg']:.2f} | {d['critical_unlock_force_N'] * KN:.3f} | {extra} |")
 
     ga, sc, kk = result["baseline_ga"], result["scan"], result["kkt"]
     red = result["reduction_percent"]
@@ -572,7 +376,7 @@ def markdown_report(result: dict) -> str:
           f"{result['starts_spread_percent']:.1e} %; one start: {result['gradient_single_start']['model_evaluations']}, "
           f"{result['gradient_single_start']['wall_time_s']:.1f} s)"),
         r("GA baseline (differential evolution)", ga,
-          (f"{ga['critical_unlock_force_at_target_N'] / 1e3:.3f} kN moved to the target; "
+          (f"{ga['critical_unlock_force_at_target_N'] * KN:.3f} kN moved to the target; "
            if ga.get("critical_unlock_force_at_target_N") is not None else "")
           + f"{ga['model_evaluations']} model evaluations ({ga['evaluations']['cusp_solves']} cusp solves) in "
           f"{ga['wall_time_s']:.1f} s, {ga['generations']} generations x {ga['population']}"),
@@ -604,14 +408,14 @@ def markdown_report(result: dict) -> str:
         dF = next(v for k_, v in s.items() if k_.startswith("dF_uc"))
         dT = next(v for k_, v in s.items() if k_.startswith("dtheta"))
         tol = next(v for k_, v in s.items() if k_.startswith("tolerance"))
-        tol_s = f"+/-{tol * 1e3:g} mm" if units[n][2] == "m" else f"+/-{tol:g} {units[n][2]}"
+        tol_s = f"+/-{tol * MM:g} mm" if units[n][2] == "m" else f"+/-{tol:g} {units[n][2]}"
         lines.append(f"| {n} | {dF:.4g} {units[n][0]} | {dT:.4g} {units[n][1]} | {tol_s} | "
                      f"+/-{s['force_change_for_tolerance_N']:.1f} N | +/-{s['angle_change_for_tolerance_deg']:.3f} deg |")
     lines += ["", "Trade-off (optimal F_uc for each lock angle, warm-started along the curve):", "",
               "| theta_ov0 (deg) | F_uc* (kN) | k (kN/m) | l_u (m) | s_l (m) |", "|---|---|---|---|---|"]
     for t in result["tradeoff"]:
-        lines.append(f"| {t['initial_overcentre_angle_deg']:.1f} | {t['critical_unlock_force_N'] / 1e3:.3f} | "
-                     f"{t['k_N_per_m'] / 1e3:.3f} | {t['free_length_m']:.4f} | {t['s_l_m']:.4f} |")
+        lines.append(f"| {t['initial_overcentre_angle_deg']:.1f} | {t['critical_unlock_force_N'] * KN:.3f} | "
+                     f"{t['k_N_per_m'] * KN_PER_M:.3f} | {t['free_length_m']:.4f} | {t['s_l_m']:.4f} |")
     if result.get("tradeoff_infeasible_deg"):
         lines.append(f"\nNo feasible optimum inside the bounds at {result['tradeoff_infeasible_deg']} deg.")
     return "\n".join(lines) + "\n"
@@ -630,22 +434,3 @@ def update_doc(result: dict, doc: str) -> None:
     write_text(doc, text)
 
 
-def main(argv=None) -> dict:
-    """``python -m mlg_pin.report.optimize --out DIR [--urdf PATH] [--quick] [--doc docs/optimization.md]``"""
-    import argparse
-    ap = argparse.ArgumentParser(prog="python -m mlg_pin.report.optimize", description=main.__doc__)
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--urdf", default=None)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--no-progress", action="store_true")
-    ap.add_argument("--doc", default=None, help="refresh this doc's generated section from the run")
-    a = ap.parse_args(argv)
-    result = run_optimize(a.out, urdf=a.urdf, progress=not a.no_progress, quick=a.quick)
-    print_optimization(result)
-    if a.doc:
-        update_doc(result, a.doc)
-    return result
-
-
-if __name__ == "__main__":
-    main()
