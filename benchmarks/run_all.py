@@ -6,7 +6,7 @@
    continuation_peers, optimization if present, time_domain, ...), each in its own process with
    this interpreter; each refreshes its own entries of benchmarks/results.json and its own
    section of docs/benchmarks.md.  A failing script is reported and the others still run.
-2. The targets: ``mlg analyze`` end to end (``mlg_pin.report.analyze.run_analyze(out,
+2. The targets: ``mlg analyze`` end to end (``mlg_pin.app.analyze.run_analyze(out,
    with_paper_model=True)``, wall time, one run; target <= 15 s) and the direct critical-unlock
    force solve warm-started from the previous cusp (``critical_unlock(gear, p, guess=(cusp.x,
    cusp.p))``, median of 20; target <= 10 ms).
@@ -56,7 +56,7 @@ def run_script(path: str, timeout: float = 900.0) -> dict:
 
 
 def time_analyze() -> dict:
-    from mlg_pin.report.analyze import run_analyze
+    from mlg_pin.app.analyze import run_analyze
     out = {}
     with tempfile.TemporaryDirectory(prefix="mlg-analyze-") as d:
         t = time.perf_counter()

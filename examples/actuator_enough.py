@@ -10,7 +10,8 @@ import sys
 
 import mlg_pin
 from mlg_pin.analysis.unlock import critical_unlock, locked_region_edges
-from mlg_pin.report.actuator import actuator_answer, parse_actuator_force
+from mlg_pin.app.actuator import actuator_answer
+from mlg_pin.report.actuator import parse_actuator_force
 
 forces = [parse_actuator_force(a) for a in (sys.argv[1:] or ["4kN"])]
 gear = mlg_pin.Gear.load()

@@ -4,7 +4,7 @@ while keeping the default design's lock angle theta_ov0 (a few seconds on 2 core
     .venv/bin/python examples/table3_optimization.py
 
 The full study (multi-start, brute-force scan, GA baseline, trade-off curve, figures) is
-``mlg optimize --out DIR``, i.e. ``mlg_pin.report.optimize.run_optimize``.
+``mlg optimize --out DIR``, i.e. ``mlg_pin.app.optimize.run_optimize``.
 """
 import math
 

@@ -18,16 +18,15 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
 import sys
 import xml.etree.ElementTree as ET
-from concurrent.futures import ProcessPoolExecutor
 
 from .. import paper
 from ..analysis import sweep as scan
 from ..errors import GearError
 from ..model.description import NS, load_description, parse_description
 from ..units import DEG
+from .text import KN
 
 
 # The paper's observables (Table 3, Sec. V.C, Fig. 7) and the tolerance each is judged with.
@@ -130,28 +129,14 @@ def score(obs: dict) -> tuple[int, float]:
     return met, err
 
 
-def _job(args):
-    name, edits, cls_name = args
-    from ..model import Gear, PaperModel
-    cls = dict(Gear=Gear, PaperModel=PaperModel)[cls_name]
-    return name, cls_name, evaluate(cls, edits)
-
-
-def table(workers: int | None = None) -> list[dict]:
+def table() -> list[dict]:
     """Rows (one per variant): the observables on the paper model and on the exact model, and the
-    paper model's score; best first."""
+    paper model's score; best first.  Sequential: a dev-time table (docs/calibration.md), on no
+    user's path; the one parallel executor is the application layer's, which report/ never
+    imports."""
+    from ..model import Gear, PaperModel
     vs = variants()
-    jobs = [(n, e, c) for n, e in vs.items() for c in ("PaperModel", "Gear")]
-    workers = workers or min(len(jobs), os.cpu_count() or 1)
-    res = {}
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            for name, cls_name, obs in ex.map(_job, jobs, chunksize=2):
-                res[(name, cls_name)] = obs
-    else:
-        for j in jobs:
-            name, cls_name, obs = _job(j)
-            res[(name, cls_name)] = obs
+    res = {(n, cls.__name__): evaluate(cls, e) for n, e in vs.items() for cls in (PaperModel, Gear)}
     rows = []
     for n, e in vs.items():
         paper, exact = res[(n, "PaperModel")], res[(n, "Gear")]
@@ -174,10 +159,10 @@ def _fmt_obs(o):
         v = o.get(k, math.nan)
         return "—" if not math.isfinite(v) else f"{v / DEG:.1f}"
     F = o.get("critical_unlock_force", math.nan)
-    Fs = "—" if not math.isfinite(F) else f"{F / 1000:.3f}"
+    Fs = "—" if not math.isfinite(F) else f"{F * KN:.3f}"
     regs = "".join(_ABBR.get(o["regions"].get(F_), "?") + " " for F_ in PAPER_REGIONS).strip()
     lo, hi = o.get("edge_force_below", math.nan), o.get("edge_force_above", math.nan)
-    band = "—" if not (math.isfinite(lo) and math.isfinite(hi)) else f"{lo / 1000:.2f} to {hi / 1000:.2f}"
+    band = "—" if not (math.isfinite(lo) and math.isfinite(hi)) else f"{lo * KN:.2f} to {hi * KN:.2f}"
     return (f"{d('structural_angle')} | {d('theta_ov0')} | {Fs} | {d('critical_unlock_angle')} | "
             f"{d('operating_angle_at_critical_force')} | {band} | {regs}"), o.get("cusp_kind", "")
 
@@ -226,7 +211,7 @@ def cases_markdown(cases: dict) -> str:
             lines.append(f"| {name} | error: {o['error']} | | | |")
             continue
         f = lambda k, sc=1 / DEG, fmt="{:.1f}": "—" if not math.isfinite(o.get(k, math.nan)) else fmt.format(o[k] * sc)
-        lines.append(f"| {name} | {f('theta_ov0')} | {f('critical_unlock_force', 1e-3, '{:.3f}')} | "
+        lines.append(f"| {name} | {f('theta_ov0')} | {f('critical_unlock_force', KN, '{:.3f}')} | "
                      f"{f('critical_unlock_angle')} | {f('operating_angle_at_critical_force')} |")
     return "\n".join(lines)
 

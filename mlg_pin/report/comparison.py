@@ -22,6 +22,7 @@ from .. import paper
 from ..model import bundled_urdf
 from ..model.description import load_description, parse_description
 from ..files import write_text
+from .text import KN, KN_PER_M
 
 DOC = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "docs",
                    "paper-comparison.md")
@@ -79,7 +80,7 @@ def tables(s: dict, proj: dict) -> str:
         ("theta_ov at theta1 = 0, above (deg)", None, "overcentre_angle_at_theta1_zero_deg", 1.0),
         ("initial over-centre angle theta_ov0 (deg)", math.degrees(paper.INITIAL_OVERCENTRE_ANGLE),
          "initial_overcentre_angle_deg", 1.0),
-        ("critical unlock force (kN)", paper.CRITICAL_UNLOCK_FORCE / 1e3, "critical_unlock_force_N", 1e-3),
+        ("critical unlock force (kN)", paper.CRITICAL_UNLOCK_FORCE * KN, "critical_unlock_force_N", KN),
         ("critical unlock angle: theta_ov at the cusp (deg)", math.degrees(paper.CRITICAL_UNLOCK_ANGLE),
          "critical_unlock_angle_deg", 1.0),
     ]
@@ -98,21 +99,21 @@ def tables(s: dict, proj: dict) -> str:
                    f"{op_p - angle:+.3f} | {op_e - op_p:+.3f} |")
     lo_p, hi_p = sp["locked_region_N"]["lower"], sp["locked_region_N"]["upper"]
     lo_e, hi_e = s["locked_region_N"]["lower"], s["locked_region_N"]["upper"]
-    out.append(f"| locked region F_u (kN) | contains 2.5 | {lo_p / 1e3:.3f}-{hi_p / 1e3:.3f} | "
-               f"{proj['locked_region_N']['lower'] / 1e3:.3f}-{proj['locked_region_N']['upper'] / 1e3:.3f} | "
-               f"{lo_e / 1e3:.3f}-{hi_e / 1e3:.3f} | | |")
+    out.append(f"| locked region F_u (kN) | contains 2.5 | {lo_p * KN:.3f}-{hi_p * KN:.3f} | "
+               f"{proj['locked_region_N']['lower'] * KN:.3f}-{proj['locked_region_N']['upper'] * KN:.3f} | "
+               f"{lo_e * KN:.3f}-{hi_e * KN:.3f} | | |")
     for i, c in enumerate(s["cases"]):
         F = c["unlock_force_N"]
-        out.append(f"| region at F_u = {F / 1e3:g} kN | {paper.CASE_REGIONS[F]} | {sp['cases'][i]['region']} | "
+        out.append(f"| region at F_u = {F * KN:g} kN | {paper.CASE_REGIONS[F]} | {sp['cases'][i]['region']} | "
                    f"{proj['regions'][str(int(F))]} | {c['region']} | "
                    f"{'ok' if sp['cases'][i]['region'] == paper.CASE_REGIONS[F] else 'differs'} | |")
     out += ["", "Table 2 springs (critical unlock force kN / cusp angle deg; the paper: the force rises with "
             f"the case, the angle stays at {math.degrees(paper.CRITICAL_UNLOCK_ANGLE):g}):", "",
             "| case | k (kN/m) | l_u (m) | s_l (m) | paper model | exact model |", "|---|---|---|---|---|---|"]
     for i, (te, tp) in enumerate(zip(s["table2"], sp["table2"])):
-        out.append(f"| {i + 1} | {te['k_N_per_m'] / 1e3:g} | {te['free_length_m']:g} | {te['s_l_m']:g} | "
-                   f"{tp['critical_unlock_force_N'] / 1e3:.3f} / {tp['critical_unlock_angle_deg']:.1f} | "
-                   f"{te['critical_unlock_force_N'] / 1e3:.3f} / {te['critical_unlock_angle_deg']:.1f} |")
+        out.append(f"| {i + 1} | {te['k_N_per_m'] * KN_PER_M:g} | {te['free_length_m']:g} | {te['s_l_m']:g} | "
+                   f"{tp['critical_unlock_force_N'] * KN:.3f} / {tp['critical_unlock_angle_deg']:.1f} | "
+                   f"{te['critical_unlock_force_N'] * KN:.3f} / {te['critical_unlock_angle_deg']:.1f} |")
     out += ["", "F_u holding theta_ov = 0 at M_act = 0 (Fig. 11):", "",
             "| swept | paper | paper model | exact model |", "|---|---|---|---|"]
 

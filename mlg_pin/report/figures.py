@@ -13,7 +13,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..files import save_figure  # noqa: E402
-from .text import REGION_WORDS  # noqa: E402
+from ..units import DISPLAY  # noqa: E402
+from .text import KN, KN_PER_M, KNM, MM, REGION_WORDS  # noqa: E402
 
 
 #: one colour per kind of branch, the same in every figure: above over-centre (the retraction's,
@@ -212,20 +213,20 @@ def _moment_branch(ax, br, color, label=None, ends=True):
     """An equilibrium branch in (M_act kN*m, theta_ov deg), densely drawn from its deployed end; its
     ends marked x.  The legend names a branch by its colour (``label`` on a solid proxy line), so
     that an entry never shows a dashed unstable stretch as if it were the branch's style."""
-    xs, ys, _, st = oriented_dense(br, br.param_values(str(br.param)) / 1e3, np.degrees(br.observables["theta_ov"]))
+    xs, ys, _, st = oriented_dense(br, br.param_values(str(br.param)) * KNM, np.degrees(br.observables["theta_ov"]))
     _draw_dense(ax, xs, ys, st, color)
     if label:
         ax.plot([], [], "-", color=color, lw=1.6, label=label)
     if ends:
         for sp in _end_points(br):
-            ax.plot(sp.p[str(br.param)] / 1e3, math.degrees(sp.observables["theta_ov"]), "x", color="gray", ms=7)
+            ax.plot(sp.p[str(br.param)] * KNM, math.degrees(sp.observables["theta_ov"]), "x", color="gray", ms=7)
     return ax
 
 
 def _end_label(branches, xlim) -> str:
     """Legend text for the x markers: where the visible branch ends are (the trace's limit)."""
     t1 = sorted({round(math.degrees(sp.observables["theta1"]), 1) for br in branches for sp in _end_points(br)
-                 if "theta1" in sp.observables and xlim[0] <= sp.p[str(br.param)] / 1e3 <= xlim[1]})
+                 if "theta1" in sp.observables and xlim[0] <= sp.p[str(br.param)] * KNM <= xlim[1]})
     where = f" at strut angle $\\theta_1$ = {', '.join(f'{v:g}' for v in t1)} deg" if t1 else ""
     return f"branch drawn up to here{where} (past the up-lock)"
 
@@ -238,8 +239,8 @@ def moment_limits(branches, points=()) -> tuple[float, float]:
     ms += [sp.p[str(br.param)] for br in branches for sp in _end_points(br)
            if "theta1" in sp.observables and sp.observables["theta1"] > 0.5 * math.pi / 3]
     ms += [float(m) for m, *_ in points]
-    hi = max(ms) / 1e3
-    lo = min(ms) / 1e3
+    hi = max(ms) * KNM
+    lo = min(ms) * KNM
     span = max(hi - lo, 1.0)
     return lo - 0.06 * span, hi + 0.08 * span
 
@@ -267,7 +268,7 @@ def _mark_folds(ax, br, piece="above", names=None):
     lps = br.points("LP")
     names = names or fold_names(br, piece)
     for sp, name in zip(lps, names):
-        xy = (sp.p[str(br.param)] / 1e3, math.degrees(sp.observables["theta_ov"]))
+        xy = (sp.p[str(br.param)] * KNM, math.degrees(sp.observables["theta_ov"]))
         ax.plot(*xy, "o", color="tab:red", ms=6)
         # to the right of the fold: the branch comes in from the left (lower M_act) around it
         ax.annotate(name, xy, textcoords="offset points", xytext=(7, -3), fontsize=8, color="tab:red")
@@ -299,7 +300,7 @@ def cycle_figure(cycle, path, title=""):
     fig, ax = plt.subplots(figsize=(8.5, 5.6))
     moment = str(cycle.above_branch.param)          # the branches are traced in the retraction moment
     branches = (cycle.above_branch, cycle.below_branch, cycle.extension_branch)
-    F_open = cycle.positions["U1"].unlock_force / 1e3 if "U1" in cycle.positions else None
+    F_open = cycle.positions["U1"].unlock_force * KN if "U1" in cycle.positions else None
     for br, colour in zip(branches, (ABOVE, BELOW, EXTENSION)):
         _moment_branch(ax, br, colour)
     _mark_folds(ax, cycle.extension_branch, "above")
@@ -308,7 +309,7 @@ def cycle_figure(cycle, path, title=""):
     for st in cycle.stages:
         if st.name in ("unlock", "release"):
             for br in st.branches:
-                xs, ys, _ = dense_branch(br, br.param_values(moment) / 1e3, np.degrees(br.observables["theta_ov"]))
+                xs, ys, _ = dense_branch(br, br.param_values(moment) * KNM, np.degrees(br.observables["theta_ov"]))
                 ax.plot(xs, ys, "-", color=UNLOCK, lw=3, alpha=0.8, zorder=1)
                 if st.name == "unlock":
                     _arrow(ax, xs, ys, 0.5, "0.45")
@@ -316,36 +317,36 @@ def cycle_figure(cycle, path, title=""):
     pos = cycle.positions
     for br, colour, start, end, reverse in ((cycle.above_branch, ABOVE, "U1", "U4", False),
                                             (cycle.extension_branch, EXTENSION, "U4_released", None, True)):
-        xs, ys, _, st = oriented_dense(br, br.param_values(moment) / 1e3, np.degrees(br.observables["theta_ov"]))
+        xs, ys, _, st = oriented_dense(br, br.param_values(moment) * KNM, np.degrees(br.observables["theta_ov"]))
         keep = st if st is not None else np.ones(len(xs), bool)
-        m0 = pos[start].retraction_moment / 1e3 if start in pos else -np.inf
-        m1 = pos[end].retraction_moment / 1e3 if end in pos else np.inf
-        lo, hi = (m0, m1) if not reverse else (cycle.fold_up.retraction_moment / 1e3, m0)
+        m0 = pos[start].retraction_moment * KNM if start in pos else -np.inf
+        m1 = pos[end].retraction_moment * KNM if end in pos else np.inf
+        lo, hi = (m0, m1) if not reverse else (cycle.fold_up.retraction_moment * KNM, m0)
         sel = keep & (xs >= lo) & (xs <= hi)
         if np.count_nonzero(sel) > 4:
             _arrow(ax, xs[sel], ys[sel], 0.5, colour, reverse=reverse)
     fu, stp = cycle.fold_up, cycle.stop
-    fu_xy = (fu.retraction_moment / 1e3, math.degrees(fu.theta_ov))
+    fu_xy = (fu.retraction_moment * KNM, math.degrees(fu.theta_ov))
     # the snap at FP_u: where the real gear goes (the stops), and where it would go without them (D2)
-    ax.annotate("", xy=(stp.retraction_moment / 1e3, math.degrees(stp.theta_ov)), xytext=fu_xy,
+    ax.annotate("", xy=(stp.retraction_moment * KNM, math.degrees(stp.theta_ov)), xytext=fu_xy,
                 arrowprops=dict(arrowstyle="->", color="tab:red", lw=1.4, ls=":"))
     d2 = pos.get("D2")
     if d2 is not None:
-        ax.annotate("", xy=(d2.retraction_moment / 1e3 + 0.15, math.degrees(d2.theta_ov)),
+        ax.annotate("", xy=(d2.retraction_moment * KNM + 0.15, math.degrees(d2.theta_ov)),
                     xytext=(fu_xy[0] + 0.15, fu_xy[1]),
                     arrowprops=dict(arrowstyle="->", color="0.55", lw=1.0, ls=":"))
-    ax.plot(stp.retraction_moment / 1e3, math.degrees(stp.theta_ov), "s", color="tab:red", ms=6, ls="none")
-    ax.annotate("on the stops", (stp.retraction_moment / 1e3, math.degrees(stp.theta_ov)),
+    ax.plot(stp.retraction_moment * KNM, math.degrees(stp.theta_ov), "s", color="tab:red", ms=6, ls="none")
+    ax.annotate("on the stops", (stp.retraction_moment * KNM, math.degrees(stp.theta_ov)),
                 textcoords="offset points", xytext=(8, -4), fontsize=8, color="tab:red")
     for name, p in pos.items():
         if name[:1] in "UD" and len(name) == 2:
-            ax.plot(p.retraction_moment / 1e3, math.degrees(p.theta_ov), "k.", ms=7)
-            ax.annotate(name, (p.retraction_moment / 1e3, math.degrees(p.theta_ov)),
+            ax.plot(p.retraction_moment * KNM, math.degrees(p.theta_ov), "k.", ms=7)
+            ax.annotate(name, (p.retraction_moment * KNM, math.degrees(p.theta_ov)),
                         textcoords="offset points", xytext=(-16, 4), fontsize=8)
     _moment_axes(ax)
     pts = [(p.retraction_moment,) for p in pos.values()]
     ax.set_xlim(*moment_limits(branches, pts))
-    stop_text = (f"snap at FP$_u$ onto the stops, still at its $M_{{act}}$ = {stp.retraction_moment / 1e3:.2f} kN·m"
+    stop_text = (f"snap at FP$_u$ onto the stops, still at its $M_{{act}}$ = {stp.retraction_moment * KNM:.2f} kN·m"
                  + (f" (stop reaction {stp.stop_reaction:.1f} N·m)" if stp.stop_reaction is not None else ""))
     handles = [Line2D([], [], color=ABOVE, lw=1.6,
                       label="above over-centre" + (f", $F_u$ = {F_open:g} kN: retraction" if F_open else "")),
@@ -383,7 +384,7 @@ def cases_figure(cases, path, title="", theta_s: float | None = None):
             if piece in ("above", "below"):
                 _mark_folds(ax, br, piece)
         ax.set_facecolor(REGION_COLOURS[case.region])
-        ax.set_title(f"$F_u$ = {case.unlock_force / 1e3:g} kN: {REGION_WORDS.get(case.region, case.region)}",
+        ax.set_title(f"$F_u$ = {case.unlock_force * KN:g} kN: {REGION_WORDS.get(case.region, case.region)}",
                      fontsize=9.5)
         _moment_axes(ax)
         ax.set_xlim(*xlim)
@@ -420,29 +421,29 @@ def fold_loci_figure(loci, cusps, edges, path, title=""):
     for side, br in loci.items():
         c = ABOVE if side == "above" else BELOW
         moment, force = br.params
-        M, F, T, _ = dense_branch(br, br.param_values(moment) / 1e3, br.param_values(force) / 1e3,
+        M, F, T, _ = dense_branch(br, br.param_values(moment) * KNM, br.param_values(force) * KN,
                                   np.degrees(br.observables["theta_ov"]))
         a1.plot(M, F, "-", color=c, label=f"folds, {side} over-centre")
         a2.plot(T, F, "-", color=c, label=f"folds, {side} over-centre")
     for i, (side, cu) in enumerate(cusps.items()):
         lab = "cusps (the above one: the critical unlock force)" if i == 0 else None
-        a1.plot(cu.retraction_moment / 1e3, cu.critical_unlock_force / 1e3, "*", ms=14, color="tab:red", ls="none",
+        a1.plot(cu.retraction_moment * KNM, cu.critical_unlock_force * KN, "*", ms=14, color="tab:red", ls="none",
                 label=lab)
-        a1.annotate(f"cusp {cu.critical_unlock_force / 1e3:.3f} kN", (cu.retraction_moment / 1e3,
-                    cu.critical_unlock_force / 1e3), textcoords="offset points", xytext=(8, 4), fontsize=8)
-        a2.plot(math.degrees(cu.critical_unlock_angle), cu.critical_unlock_force / 1e3, "*", ms=14, color="tab:red",
+        a1.annotate(f"cusp {cu.critical_unlock_force * KN:.3f} kN", (cu.retraction_moment * KNM,
+                    cu.critical_unlock_force * KN), textcoords="offset points", xytext=(8, 4), fontsize=8)
+        a2.plot(math.degrees(cu.critical_unlock_angle), cu.critical_unlock_force * KN, "*", ms=14, color="tab:red",
                 ls="none", label=lab)
-        a2.annotate(f"{cu.critical_unlock_force / 1e3:.3f} kN at {math.degrees(cu.critical_unlock_angle):.1f} deg",
-                    (math.degrees(cu.critical_unlock_angle), cu.critical_unlock_force / 1e3),
+        a2.annotate(f"{cu.critical_unlock_force * KN:.3f} kN at {math.degrees(cu.critical_unlock_angle):.1f} deg",
+                    (math.degrees(cu.critical_unlock_angle), cu.critical_unlock_force * KN),
                     textcoords="offset points", xytext=(8, 4), fontsize=8)
     box = dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.85)
     for i, (side, fe) in enumerate(edges.items()):
         for ax in (a1, a2):
-            ax.axhline(fe / 1e3, color="tab:red", lw=0.8, ls=":",
+            ax.axhline(fe * KN, color="tab:red", lw=0.8, ls=":",
                        label="locked-region edges (side-stay straight)" if i == 0 else None)
         # inside the locked band (between the two edges), away from the loci, on a white box:
         # on its line the label was struck through by the locus that runs along it
-        a1.annotate(f"locked-region edge ({side}) {fe / 1e3:.3f} kN", (12, fe / 1e3), fontsize=7,
+        a1.annotate(f"locked-region edge ({side}) {fe * KN:.3f} kN", (12, fe * KN), fontsize=7,
                     textcoords="offset points", xytext=(0, -11 if side == "above" else 4), color="tab:red",
                     bbox=box)
     a1.set_xlabel("retraction moment $M_{act}$ (kN·m)")
@@ -467,8 +468,8 @@ def region_map_figure(boundaries, cases, path, title=""):
     the F_u = 0 case is whole (``path`` None: the open figure is returned)."""
     fig, ax = plt.subplots(figsize=(10, 3.6))
     order = ["below_unlocked", "below_incomplete", "locked", "above_incomplete", "above_unlocked"]
-    inner = [boundaries[k] / 1e3 for k in ("below_cusp", "below_edge", "above_edge", "above_cusp")]
-    top = max(8.0, 1.25 * max(inner + [c.unlock_force / 1e3 for c in cases]))
+    inner = [boundaries[k] * KN for k in ("below_cusp", "below_edge", "above_edge", "above_cusp")]
+    top = max(8.0, 1.25 * max(inner + [c.unlock_force * KN for c in cases]))
     lo_x = -0.04 * top
     edges = [lo_x] + inner + [top]
     words = {"below_unlocked": "below,\ncompletely\nunlocked", "below_incomplete": "below,\nincompletely\nunlocked",
@@ -484,9 +485,9 @@ def region_map_figure(boundaries, cases, path, title=""):
         ax.annotate(f"{e:.3f}", (e, 1.0), textcoords="offset points", xytext=(0, 3), ha="center", va="bottom",
                     fontsize=7.5, annotation_clip=False)
     for i, c in enumerate(cases):
-        ax.plot(c.unlock_force / 1e3, 0.25, "v", color="k", ls="none", clip_on=False,
+        ax.plot(c.unlock_force * KN, 0.25, "v", color="k", ls="none", clip_on=False,
                 label="the paper's six cases ($F_u$ in kN)" if i == 0 else None)
-        ax.annotate(f"{c.unlock_force / 1e3:g}", (c.unlock_force / 1e3, 0.25), textcoords="offset points",
+        ax.annotate(f"{c.unlock_force * KN:g}", (c.unlock_force * KN, 0.25), textcoords="offset points",
                     xytext=(0, -13), ha="center", fontsize=8)
     ax.set_xlim(lo_x, top)
     ax.set_ylim(0, 1)
@@ -515,13 +516,13 @@ def table2_figure(rows, path, title=""):
     for (label, unlock_br, locus, cu), c in zip(rows, colours):
         if unlock_br is not None:
             T, F, _ = dense_branch(unlock_br, np.degrees(unlock_br.observables["theta_ov"]),
-                                   unlock_br.param_values(str(unlock_br.param)) / 1e3)
+                                   unlock_br.param_values(str(unlock_br.param)) * KN)
             ax.plot(T, F, "-", color=c, lw=1, label=f"unlock curve ($M_{{act}}$ = 0), {label}")
         if locus is not None:
             T, F, _ = dense_branch(locus, np.degrees(locus.observables["theta_ov"]),
-                                   locus.param_values(locus.params[1]) / 1e3)
+                                   locus.param_values(locus.params[1]) * KN)
             ax.plot(T, F, "--", color=c, label=f"folds, {label}")
-        ax.plot(math.degrees(cu.critical_unlock_angle), cu.critical_unlock_force / 1e3, "o", color="k", ls="none")
+        ax.plot(math.degrees(cu.critical_unlock_angle), cu.critical_unlock_force * KN, "o", color="k", ls="none")
     ax.plot([], [], "o", color="k", ls="none", label="cusps: critical unlock force and angle")
     ax.set_xlabel(r"over-centre angle $\theta_{ov}$ (deg)")
     ax.set_ylabel("unlock force $F_u$ (kN)")
@@ -537,20 +538,20 @@ def hold_force_figure(curves, path, title="", theta_ov: float = 0.0):
     """Fig. 11: F_u holding theta_ov (rad; the study holds 0, the lock links straight) at
     M_act = 0, against the lock spring's stiffness, free length and lower attachment (the
     paper's k, l_u, s_l), given in that order."""
-    labels = [("spring stiffness {} (kN/m)", 1e-3), ("free length {} (m)", 1.0), ("attachment point {} (m)", 1.0)]
+    labels = [("spring stiffness {} (kN/m)", KN_PER_M), ("free length {} (m)", 1.0), ("attachment point {} (m)", 1.0)]
     fig, axes = plt.subplots(1, len(curves), figsize=(4.2 * len(curves), 3.8))
     for i, (ax, cv) in enumerate(zip(np.atleast_1d(axes), curves)):
         lab, f = labels[i] if i < len(labels) else ("{} (SI)", 1.0)
         lab = lab.format(cv.parameter)
         if cv.branch is not None and len(cv.branch) == len(cv.values):
-            V, F, _ = dense_branch(cv.branch, cv.values * f, cv.unlock_force / 1e3)
+            V, F, _ = dense_branch(cv.branch, cv.values * f, cv.unlock_force * KN)
         else:
-            V, F = cv.values * f, cv.unlock_force / 1e3
+            V, F = cv.values * f, cv.unlock_force * KN
         ax.plot(V, F, "k-")
         for v, fu in cv.limit_points:
-            ax.plot(v * f, fu / 1e3, "o", color="tab:red")
+            ax.plot(v * f, fu * KN, "o", color="tab:red")
             # plain words: where F_u turns back as the parameter grows (the paper's "limit point")
-            ax.annotate("turning point", (v * f, fu / 1e3), textcoords="offset points", xytext=(4, 4), fontsize=8)
+            ax.annotate("turning point", (v * f, fu * KN), textcoords="offset points", xytext=(4, 4), fontsize=8)
         ax.set_xlabel(lab)
         ax.set_ylabel("unlock force $F_u$ (kN)")
         ax.grid(alpha=0.3)
@@ -569,8 +570,8 @@ def geometry_figure(study, units, path, title=""):
     for name, pts in study.items():
         unit = {"m": "mm", "rad": "deg"}.get(units[name], units[name])
         groups.setdefault(unit, []).append((name, pts))
-    scale = {"mm": 1e3, "deg": 180.0 / math.pi}
-    rows = [("critical unlock force $F_{uc}$ (kN)", lambda pt: pt.critical_unlock_force / 1e3),
+    scale = {"mm": MM, "deg": DISPLAY["rad"][1]}
+    rows = [("critical unlock force $F_{uc}$ (kN)", lambda pt: pt.critical_unlock_force * KN),
             (r"lock ability $\theta_{ov0}$ (deg)", lambda pt: math.degrees(pt.initial_overcentre_angle)),
             ("locked band: $F_u$ at its edges (kN)", None)]
     fig, axes = plt.subplots(len(rows), len(groups), figsize=(5.0 * len(groups), 8.6), squeeze=False, sharex="col")
@@ -582,9 +583,9 @@ def geometry_figure(study, units, path, title=""):
             for r, (label, fn) in enumerate(rows):
                 ax = axes[r, c]
                 if fn is None:
-                    ax.plot(v, [pt.locked_band[1] / 1e3 for pt in pts], "o-", color=col, ms=3,
+                    ax.plot(v, [pt.locked_band[1] * KN for pt in pts], "o-", color=col, ms=3,
                             label=f"{name}: above edge")
-                    ax.plot(v, [pt.locked_band[0] / 1e3 for pt in pts], "s--", color=col, ms=3,
+                    ax.plot(v, [pt.locked_band[0] * KN for pt in pts], "s--", color=col, ms=3,
                             label=f"{name}: below edge")
                 else:
                     ax.plot(v, [fn(pt) for pt in pts], "o-", color=col, ms=3, label=name)
