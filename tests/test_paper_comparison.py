@@ -6,7 +6,7 @@ import pytest
 
 from mlg_pin.analysis import sweep as scan
 from mlg_pin.analysis.branches import structural_angle
-from mlg_pin.report.comparison import exact_frame_euler, paper_formulation_exact_frame
+from mlg_pin.app.comparison import exact_frame_euler, paper_formulation_exact_frame
 from mlg_pin.analysis.branches import lock as initial_equilibrium
 from mlg_pin.model.paper_model import euler_xyz
 from mlg_pin.analysis.unlock import critical_unlock
