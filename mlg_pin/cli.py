@@ -336,13 +336,12 @@ def cmd_analyze(args):
     into DIR at the end as one unit: an interrupted run leaves the old outputs or the new ones,
     never a mix.  A second run writing to the same DIR is refused while one runs.  If the paper
     model cannot be built or analysed for this gear, the exact model runs alone and says why."""
-    from .app.analyze import run_analyze
+    from .app.analyze import AnalyzeJob, run
     from .report.analyze import print_summary
-    xa = xacro_args(args)
+    job = AnalyzeJob(args.out, urdf=args.urdf, xacro_args=xacro_args(args), with_paper_model=not args.no_paper_model,
+                     viewer=not args.no_viewer, actuators=tuple(args.actuator or ()), progress=not args.quiet)
     with _stop_signals():               # SIGTERM/SIGHUP unwind too: workers ended, staging removed
-        s = run_analyze(args.out, urdf=args.urdf, progress=not args.quiet,
-                        with_paper_model=not args.no_paper_model, viewer=not args.no_viewer, xacro_args=xa,
-                        actuators=args.actuator)
+        s = run(job)
     print_summary(s, args.out)
 
 
@@ -428,7 +427,7 @@ def cmd_optimize(args):
     clipped to the minimum the file declares.  Writes DIR/optimization.json and its figures.  If
     DIR holds a `mlg analyze` report, the result is added to DIR/summary.json ("optimization") and
     to DIR/report.md."""
-    from .app.optimize import optimize_into, optimize_output
+    from .app.optimize import OptimizeJob, optimize_into, optimize_output
     from .design.evaluator import design_space
     from .model import Gear
     from .report.optimize import print_optimization
@@ -442,9 +441,10 @@ def cmd_optimize(args):
         gear = Gear.load(args.urdf, xacro_args=xacro_args(args))     # the bounds' units are the gear's
         bounds = _bounds(args.bound, gear)
         design_space(gear, variables, bounds)        # every problem one line, before DIR is made
+    job = OptimizeJob(args.out, urdf=args.urdf, xacro_args=xacro_args(args), variables=variables, bounds=bounds,
+                      quick=args.quick, progress=not args.quiet)
     with _stop_signals():
-        r, merged = optimize_into(args.out, progress=not args.quiet, quick=args.quick, variables=variables,
-                                  bounds=bounds, urdf=args.urdf, xacro_args=xacro_args(args), model=gear, output=od)
+        r, merged = optimize_into(job, model=gear, output=od)
     print_optimization(r)
     if merged:
         print(f"added the optimization to {args.out}/summary.json and {args.out}/report.md")

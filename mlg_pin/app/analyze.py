@@ -140,9 +140,28 @@ def _models(gear: Gear, with_paper_model: bool, urdf, xacro_args) -> tuple[dict,
     return models, paper_skipped
 
 
+@dataclass(frozen=True)
+class AnalyzeJob:
+    """What ``mlg analyze`` is asked to do, as the command line gave it (values in SI: the
+    actuator forces in N)."""
+    out: str
+    urdf: str | None = None
+    xacro_args: dict | None = None
+    with_paper_model: bool = True
+    viewer: bool = True
+    actuators: tuple = ()                  # checked (``report.actuator.checked_forces``) before any work
+    progress: bool = True
+
+
 def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_paper_model: bool = True,
                 viewer: bool = True, xacro_args: dict[str, str] | None = None, actuators=()) -> dict:
-    """The README's main job.  Returns the summary written to ``out/summary.json``.
+    """The README's main job (``run`` of an ``AnalyzeJob`` with these fields)."""
+    return run(AnalyzeJob(out, urdf, xacro_args, with_paper_model, viewer, actuators, progress))
+
+
+def run(job: AnalyzeJob) -> dict:
+    """``mlg analyze``: the analyses of ``job`` into ``job.out``.  Returns the summary written to
+    ``out/summary.json``.
 
     ``out`` is checked first (``OutputDir``: a bad location is one line before any work), then
     locked for the run, and the gear loaded and checked (``mlg check``'s checks: the first failure
@@ -154,15 +173,16 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
     actuator forces (N) whose effect opens the report (``app.actuator``; the summary's
     ``actuators``)."""
     t0 = time.perf_counter()
-    actuators = checked_forces(actuators)          # before any work, the output folder included
-    od = OutputDir(out, dirs=ANALYZE_DIRS, files=ANALYZE_FILES)
+    actuators = checked_forces(job.actuators)      # before any work, the output folder included
+    urdf, xacro_args, with_paper_model, viewer = job.urdf, job.xacro_args, job.with_paper_model, job.viewer
+    od = OutputDir(job.out, dirs=ANALYZE_DIRS, files=ANALYZE_FILES)
     bar = None
     with od:                            # locked: a second writer is refused here, before any work
         gear = Gear.load(urdf, xacro_args=xacro_args)    # a bad URDF fails here, in one line, before any work
         models, paper_skipped = _models(gear, with_paper_model, urdf, xacro_args)
         st = od.staging
         try:
-            if progress:
+            if job.progress:
                 from tqdm import tqdm
                 bar = tqdm(total=(len(STEPS) + 1) * len(models), desc="mlg analyze", unit="step", leave=True)
 

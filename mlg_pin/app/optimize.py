@@ -214,18 +214,29 @@ def optimize_output(out: str) -> OutputDir:
     return OutputDir(out, files=OPTIMIZE_FILES + MERGED_FILES)
 
 
-def optimize_into(out: str, progress: bool = True, quick: bool = False, variables=None, bounds=None,
-                  urdf: str | None = None, xacro_args: dict[str, str] | None = None, model=None,
-                  output: OutputDir | None = None) -> tuple[dict, bool]:
+@dataclass(frozen=True)
+class OptimizeJob:
+    """What ``mlg optimize`` is asked to do, as the command line gave it: the design variables
+    (names; None for the paper's k, l_u, s_l) and bounds {name: (low, high)} in SI."""
+    out: str
+    urdf: str | None = None
+    xacro_args: dict | None = None
+    variables: list | None = None
+    bounds: dict | None = None
+    quick: bool = False
+    progress: bool = True
+
+
+def optimize_into(job: OptimizeJob, model=None, output: OutputDir | None = None) -> tuple[dict, bool]:
     """``mlg optimize --out DIR``: the study into DIR and its merge into an ``mlg analyze`` report
     there, under one lock and one commit: a concurrent analyze is refused instead of erasing the
-    merge, and the folder never holds the study without its merge.  ``output``: DIR's
-    ``optimize_output``, if the caller checked it before its own work.  Returns the result and
-    whether it was merged."""
-    od = optimize_output(out) if output is None else output
+    merge, and the folder never holds the study without its merge.  ``model``: the gear, if the
+    caller loaded it (to read the bounds' units); ``output``: DIR's ``optimize_output``, if the
+    caller checked it before its own work.  Returns the result and whether it was merged."""
+    od = optimize_output(job.out) if output is None else output
     with od:
-        r = run_optimize(out, urdf=urdf, progress=progress, quick=quick, output=od, variables=variables,
-                         bounds=bounds, xacro_args=xacro_args, model=model)
-        merged = merge_optimization(out, r, output=od)
+        r = run_optimize(job.out, urdf=job.urdf, progress=job.progress, quick=job.quick, output=od,
+                         variables=job.variables, bounds=job.bounds, xacro_args=job.xacro_args, model=model)
+        merged = merge_optimization(job.out, r, output=od)
         od.commit("optimize", shared=MERGED_FILES)
     return r, merged
