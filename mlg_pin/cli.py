@@ -1,40 +1,45 @@
-"""The ``mlg`` command: argument parsing and the command table, nothing else.
+"""The ``mlg`` command: argument parsing, units at the edge and the command table, nothing else.
 
-Subcommands live in one table, ``COMMANDS``.  Adding one is a function and a registration
-line at the bottom of this module::
+Subcommands live in one table, ``COMMANDS``.  Each ``cmd_*`` turns its parsed arguments into a
+typed job (SI values; a dataclass of its driver's module in ``mlg_pin.app``) and calls that
+driver, which loads the gear once, does the work and writes the outputs.  Adding a command is a
+function and a registration line at the bottom of this module::
 
     def cmd_hello(args):
         '''Say hello to the gear (first docstring line = the one-line help).'''
-        gear, p = load_gear(args)          # --urdf and, if registered, --set
+        gear, p = load_gear(args)          # --urdf, --arg and, if registered, --set
         print(gear.description.path)
 
     register("hello", cmd_hello, SET, arg("--loud", action="store_true", help="..."))
 
-Every command gets ``--urdf PATH`` (default: the bundled gear) and ``--help``.  A command
-returns an exit code (None = 0).  Bad input and failed solves (``GearError``, continuation's
-``ContinuationError``, ``ValueError``, argument errors) and a viewer that cannot start
-(``ViewerError``) end the program with exit code 2 and one line on stderr, ``mlg: error: ...``;
-no traceback.  The work itself is done in the package's modules; each ``cmd_*`` converts the
-arguments (units at the edge, ``mlg_pin.units``) and calls one of them.
+Every command gets ``--urdf PATH`` (default: the bundled gear), ``--arg`` and ``--help``.  A
+command returns an exit code (None = 0).  The error model: every error mlg-pin raises on purpose
+is an ``MlgError`` (bad input, a failed solve, an output folder that cannot take the outputs, a
+viewer that cannot start); it and continuation's ``ContinuationError`` end the program with exit
+code 2 and one line on stderr, ``mlg: error: ...``, as argparse's usage errors do.  Any other
+exception is a bug: its traceback is printed and the exit code is 1.
 """
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
 import signal
 import sys
 import threading
+import traceback
 from dataclasses import dataclass, field
 
 if __name__ == "__main__":          # python -m mlg_pin.cli: Ctrl-C quiet during the imports below too
-    from mlg_pin.entry import quiet_interrupts
+    from mlg_pin.interrupts import quiet_interrupts
     quiet_interrupts()
 
 import continuation
 
 from . import units
-from .errors import GearError, MlgError, ParameterError
+from .app.gear_source import GearSource, parse_overrides   # parse_overrides: public here too (tests, docs)
+from .app.gear_source import load_gear as load_source
+from .errors import CliError, MlgError, ParameterError, one_line
+from .interrupts import stop_signals as _stop_signals
 
 PROG = "mlg"
 
@@ -84,10 +89,6 @@ class _OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{PROG}: error: {message} ({hint})\n")
 
 
-class CliError(MlgError):
-    """A problem with the command line itself, reported as one line."""
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = _OneLineParser(
         prog=PROG, description="Quasi-static bifurcation analysis of an aircraft main landing "
@@ -119,38 +120,6 @@ SET = arg("--set", metavar="NAME=VALUE", action="append", default=[],
           help="override a parameter (repeatable). A bare number is in the unit the file declares for it "
                f"(mlg info lists them: m, N, N/m, N*m, deg for the angles); or add a unit: {units.WRITTEN}. "
                "Example: --set k=6kN/m --set stop_angle=-8deg")
-
-
-def parse_overrides(items, gear) -> dict[str, float]:
-    """``["name=value", ...]`` -> ``{name: SI value}`` for ``gear.parameter_vector(**d)``.
-
-    A bare number is in the unit the file declares for the parameter (``stop_angle=-8`` is -8 deg
-    where the file writes it in degrees), or a number with a unit of ``mlg_pin.units`` of its
-    dimension (``units.parse_in_unit``).  Raises ``ParameterError`` with one line naming the problem."""
-    out: dict[str, float] = {}
-    for item in items or ():
-        if "=" not in item:
-            raise ParameterError(f"--set expects NAME=VALUE, got '{item}'")
-        name, _, text = item.partition("=")
-        name = name.strip()
-        if not name:
-            raise ParameterError(f"--set '{item}': missing parameter name")
-        gear.param_index(name)                           # unknown name -> one clear line
-        if name in out:
-            raise ParameterError(f"parameter '{name}' is set twice")
-        if not text.strip():
-            raise ParameterError(f"--set {name}=: missing value")
-        unit = gear.description.parameters[name].unit
-        si = units.UNITS[unit][1]
-        try:
-            written = units.split_number(text)[1]
-            if written and units.si_unit(written) != si:
-                raise ParameterError(f"--set {name}={text}: '{name}' is in {si}, not {units.si_unit(written)}")
-            out[name] = units.parse_in_unit(text, unit)
-        except units.UnitError as exc:
-            raise ParameterError(f"--set {name}={text}: {exc} (a bare number is in {unit}, the file's unit; "
-                                 f"or add a unit: {units.WRITTEN})") from None
-    return out
 
 
 #: the largest |angle| (deg) an angle option accepts: beyond it the value is almost certainly a
@@ -205,11 +174,6 @@ def actuator_force(text: str) -> float:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _si(gear, name, text):
-    """A value for parameter ``name`` written like --set (SI, or with a unit)."""
-    return parse_overrides([f"{name}={text}"], gear)[name]
-
-
 def xacro_args(args) -> dict[str, str] | None:
     """``--arg name=value ...`` -> {name: value} (the xacro reader checks names and values)."""
     out: dict[str, str] = {}
@@ -223,57 +187,25 @@ def xacro_args(args) -> dict[str, str] | None:
     return out or None
 
 
+def gear_source(args) -> GearSource:
+    """The gear the command line names: ``--urdf``, ``--arg`` and (if the command has it) ``--set``."""
+    return GearSource(args.urdf, xacro_args(args) or {}, tuple(getattr(args, "set", None) or ()))
+
+
 def load_gear(args):
-    """(gear, p) from ``--urdf`` (and ``--arg``) and ``--set`` (if the command has it); each value
-    given is echoed in its unit.  A ``--set`` of a geometric parameter that is an arg of the
-    gear's xacro source builds the gear from that source (the gear ``--arg`` builds)."""
-    from .model import Gear
-    from .model.xacro_source import overrides_as_args
-    gear = Gear.load(args.urdf, xacro_args=xacro_args(args))
-    over = parse_overrides(getattr(args, "set", None), gear)
-    routed = overrides_as_args(gear.description, over)
-    if routed is not None:
-        path, xargs, rest = routed
-        gear = Gear.load(path, xacro_args=xargs)
-        over = {n: v for n, v in over.items() if n in rest}
-        echo = {n: v for n, v in parse_overrides(getattr(args, "set", None), gear).items()}
-    else:
-        echo = over
-    p = gear.parameter_vector(**over)
-    args.values_read = units.echo_values(gear, echo, bool(getattr(args, "xacro_arg", None)))
-    return gear, p
-
-
-@contextlib.contextmanager
-def _stop_signals():
-    """Ctrl-C works even if SIGINT was inherited as ignored (``cmd &``), and SIGTERM/SIGHUP
-    unwind the stack (so ``finally`` blocks kill servers) instead of killing us on the spot."""
-    def terminate(signum, frame):
-        raise SystemExit(128 + signum)
-    wanted = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: terminate}
-    if hasattr(signal, "SIGHUP"):
-        wanted[signal.SIGHUP] = terminate
-    old = {}
-    try:
-        for sig, handler in wanted.items():
-            old[sig] = signal.signal(sig, handler)
-    except ValueError:                      # not the main thread: leave the handlers alone
-        pass
-    try:
-        yield
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
+    """(gear, p) of the command line's ``--urdf``/``--arg``/``--set`` (``app.gear_source.load_gear``,
+    the one loader of every driver); the values given, echoed in their units, are left in
+    ``args.values_read``."""
+    loaded = load_source(gear_source(args))
+    args.values_read = loaded.values_read
+    return loaded.gear, loaded.p
 
 
 # ----------------------------------------------------------------------------- commands
 def cmd_info(args):
     """Model summary: links, joints, loops, force elements, roles and parameters of the gear."""
-    from .report.info import model_summary
-    gear, p = load_gear(args)
-    if args.values_read:                           # the values as read, in their units, first
-        print(args.values_read)
-    print(model_summary(gear, p))
+    from .app.info import InfoJob, run
+    run(InfoJob(gear_source(args)))
 
 
 def cmd_view(args):
@@ -295,35 +227,12 @@ def cmd_view(args):
     the stop angle), then a kinematic sweep of theta_ov from the stop to --sweep-to, replayed
     until Ctrl-C; its meshcat server is killed on exit.
     """
+    from .app.view import SweepJob, ViewJob, run
+    sweep = None
     if args.sweep:
-        from .viewer.live import serve_sweep
-        gear, p = load_gear(args)
         theta = None if args.theta_ov is None else math.radians(args.theta_ov)
-        with _stop_signals():
-            serve_sweep(gear, p, theta, math.radians(args.sweep_to), args.frames, args.fps, block=not args.no_block)
-        return 0
-    from .files import write_text
-    from .viewer import branch_page
-    from .viewer.live import serve_branches
-    if args.branches:
-        if args.set:
-            raise CliError("--set applies when no BRANCH is given (the branch files fix their parameters)")
-        gear, views = branch_page.gear_for_branch_files(args.branches, args.urdf, xacro_args(args) or None)
-        title = "mlg-pin: " + ", ".join(v.id for v in views[:4]) + (" ..." if len(views) > 4 else "")
-    else:
-        from . import paper
-        from .analysis.unlock import unlock_case
-        gear, p = load_gear(args)
-        print(f"tracing the {len(paper.CASE_FORCES)} unlock cases ...", flush=True)
-        views = branch_page.views_from_cases([unlock_case(gear, F, p) for F in paper.CASE_FORCES])
-        title = "mlg-pin: the unlock cases"
-    text = branch_page.build_branch_page(gear, views, None, title=title)
-    if args.save:
-        write_text(args.save, text)
-        print(f"wrote {args.save}", flush=True)
-    with _stop_signals():
-        serve_branches(text, block=not args.no_block, port=args.port)
-    return 0
+        sweep = SweepJob(theta, math.radians(args.sweep_to), args.frames, args.fps)
+    run(ViewJob(gear_source(args), tuple(args.branches), args.port, args.save, not args.no_block, sweep))
 
 
 def cmd_analyze(args):
@@ -362,33 +271,10 @@ def cmd_trace(args):
     A parameter the equilibrium does not depend on at the start (e.g. stop_angle) is refused.
     Writes OUT.json + OUT.npz (continuation.Branch.load(OUT); SI units recorded) and prints the
     branch summary: angles in deg, forces in N, moments in N*m."""
-    from .analysis.trace import summary, trace
-    from .files import check_output_stem, save_branch
-
-    if args.out is not None:            # PATH.json + PATH.npz: checked before the work
-        args.out = check_output_stem(args.out)
-    gear, p = load_gear(args)
-    model = gear
-    if args.model == "paper":
-        from .model import PaperModel
-        model = PaperModel.load(args.urdf, xacro_args=xacro_args(args))
-        p = model.parameter_vector(**parse_overrides(args.set, gear))
-    name = args.param
-    gear.param_index(name)
-    if args.free is not None and args.free not in model.affine_parameters:
-        raise CliError(f"--free {args.free}: the balances are not linear in it; choose one of "
-                       f"{', '.join(model.affine_parameters)}")
-    lo = _si(gear, name, args.min) if args.min is not None else None
-    hi = _si(gear, name, args.max) if args.max is not None else None
-    if lo is not None and hi is not None and not lo < hi:
-        raise CliError(f"--min must be below --max (got {lo:g} and {hi:g} in SI)")
-    t = trace(model, name, math.radians(args.theta_ov), p, free=args.free, bounds=(lo, hi),
-              max_steps=args.max_steps, one_way=args.one_way, theta1_max=math.radians(args.theta1_max))
-    if args.out:
-        save_branch(t.branch, args.out)
-    print(summary(model, t))
-    if args.out:
-        print(f"wrote {args.out}.json and {args.out}.npz")
+    from .app.trace import TraceJob, run
+    run(TraceJob(gear_source(args), args.param, math.radians(args.theta_ov), math.radians(args.theta1_max),
+                 free=args.free, lower=args.min, upper=args.max, max_steps=args.max_steps,
+                 one_way=args.one_way, model=args.model, out=args.out))
 
 
 def _bounds(items, gear) -> dict[str, tuple[float, float]]:
@@ -464,18 +350,15 @@ def cmd_check(args):
     inside); the straight side-stay; the up-lock angle reachable; the lock at F_u = M_act = 0
     (theta_ov0); the paper model (a WARN: the exact model runs without it).  Exit code 0 if all
     pass, else 2 with the first failure's cause."""
-    from .report.check import check_gear
-
-    def load():
-        gear, p = load_gear(args)
-        if args.values_read:                       # the values as read, in their units, first
-            print(args.values_read, flush=True)
-        return gear, p
-    check_gear(load, args.urdf, xacro_args(args))
+    from .app.check import CheckJob, run
+    run(CheckJob(gear_source(args)))
 
 
 # ----------------------------------------------------------------------------- main
 def main(argv=None) -> int:
+    """Run ``mlg argv``; the exit code.  A user's mistake (``MlgError``, or continuation's
+    ``ContinuationError``) is one line ``mlg: error: ...`` and 2; anything else is a bug: its
+    traceback, and 1."""
     try:
         return _main(argv)
     except KeyboardInterrupt:           # in the parsing and the imports before a command runs
@@ -488,22 +371,19 @@ def _main(argv) -> int:
     args = parser.parse_args(argv)
     try:
         rc = args._command.func(args)
-    except (MlgError, continuation.ContinuationError, ValueError) as exc:
-        msg = " ".join(str(exc).split()) or type(exc).__name__
-        print(f"{PROG}: error: {msg}", file=sys.stderr)
-        return 2
-    except ArithmeticError as exc:
-        # a blow-up no check foresaw (OverflowError, ZeroDivisionError, FloatingPointError): still
-        # one line, saying it is numerical and which input range to suspect
-        msg = " ".join(str(exc).split()) or type(exc).__name__
-        print(f"{PROG}: error: numerical failure ({type(exc).__name__}: {msg}); an input is too large "
-              f"or out of range for the model", file=sys.stderr)
+    except (MlgError, continuation.ContinuationError) as exc:
+        print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+    except Exception:                   # not raised on purpose: a bug, shown as one
+        traceback.print_exc()
+        print(f"{PROG}: internal error (a bug in mlg-pin, not in your input): please report the "
+              f"traceback above", file=sys.stderr)
+        return 1
     return 0 if rc is None else int(rc)
 
 
@@ -722,6 +602,7 @@ STUDY_CLUSTER = (
     arg("--large", action="store_true", help="confirm a study of more than 50,000 gears (hours)"),
 )
 
+
 register("tolerance", _studies_interrupted(cmd_tolerance),
          arg("--spec", required=True, metavar="SPEC.toml", help="the tolerances and outputs (TOML)"),
          arg("--samples", type=int, default=1024, metavar="N", help="Monte Carlo samples (default %(default)s)"),
@@ -781,6 +662,6 @@ register("map", _studies_interrupted(cmd_map), SET,
 
 
 if __name__ == "__main__":      # after every registration: `python -m mlg_pin.cli tolerance` works
-    from mlg_pin.entry import hand_over
+    from mlg_pin.interrupts import hand_over
     hand_over()
     sys.exit(main())

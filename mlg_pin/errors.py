@@ -14,6 +14,11 @@ class MlgError(Exception):
     """Base class of every error mlg-pin raises on purpose: a user's mistake, stated in one line."""
 
 
+class CliError(MlgError):
+    """A problem with the command line itself (an option's form, a combination of options that
+    does not go together), reported as one line."""
+
+
 class GearError(MlgError):
     """A problem with the gear, its file or its inputs, stated in one line."""
 

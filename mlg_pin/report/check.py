@@ -5,7 +5,8 @@ model, INFO for the geometry) with the number it measured, in labelled units.  T
 order where a broken precondition is named before what it breaks: a file that does not close in
 its zero pose, or a planar loop written without its redundant axis, would otherwise surface
 later as a singular Newton step or as "the spring does not lock this gear".  The first failure's
-cause is raised as one ``CheckFailed`` line.
+cause is raised as one ``CheckFailed`` line (by ``preflight`` here, and by ``mlg check``'s driver,
+``app.check``, which loads the gear and prints the checks).
 """
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import GearError
+from ..errors import GearError, one_line
 
 #: the largest 3-D loop gap (m) accepted in the file's zero pose: the URDF is written assembled,
 #: and a file with 7-digit vectors (the former bundled one) leaves ~2e-5 m of round-off
@@ -105,7 +106,7 @@ def _zero_pose(gear, p, ctx):
     except AssemblyError as exc:
         return Check(name, "FAIL", text,
                      f"loop '{worst[0].name}' cannot close: its gap is {worst[1]:.4g} m in the file's zero pose "
-                     f"and the loops do not close at theta_ov = 0 ({' '.join(str(exc).split())})")
+                     f"and the loops do not close at theta_ov = 0 ({one_line(exc)})")
     # a gear at parameters set (gear.at(p)) keeps the file's zero pose with its links' lengths
     # changed: its gaps there are the edit's, not the file's
     whose = ("the parameters set leave the file's zero pose open" if gear.description is not
@@ -247,7 +248,7 @@ def _paper(gear, p, ctx):
         PaperModel.load(ctx["path"], xacro_args=ctx["xacro_args"]).at(ctx["p"])
     except GearError as exc:
         return Check("the paper model can be built", "WARN", "-",
-                     f"{' '.join(str(exc).split())}{_PAPER_TAIL}")
+                     f"{one_line(exc)}{_PAPER_TAIL}")
     return Check("the paper model can be built", "PASS", "built")
 
 
@@ -274,7 +275,7 @@ def run_checks(gear, p, path=None, xacro_args=None) -> list[Check]:
     try:
         gear = gear.at(p)
     except GearError as exc:
-        return [Check("the gear builds at the parameters set", "FAIL", "-", " ".join(str(exc).split()))]
+        return [Check("the gear builds at the parameters set", "FAIL", "-", one_line(exc))]
     out = []
     failed = False
     for fn in CHECKS:
@@ -284,10 +285,10 @@ def run_checks(gear, p, path=None, xacro_args=None) -> list[Check]:
         try:
             c = fn(gear, p, ctx)
         except GearError as exc:
-            c = Check(_NAMES[fn], "FAIL", "-", " ".join(str(exc).split()))
+            c = Check(_NAMES[fn], "FAIL", "-", one_line(exc))
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:   # a singular solve, not named
             c = Check(_NAMES[fn], "FAIL", "-",
-                      f"numerical failure ({type(exc).__name__}: {' '.join(str(exc).split())})")
+                      f"numerical failure ({type(exc).__name__}: {one_line(exc)})")
         out.append(c)
         failed = failed or c.status == "FAIL"
     return out
@@ -316,20 +317,3 @@ def preflight(gear, p, path=None, xacro_args=None) -> str | None:
         raise CheckFailed(f"the gear fails mlg check ({first.name}): {first.cause}")
     paper = next((c for c in checks if c.name == _NAMES[_paper] and c.status == "WARN"), None)
     return None if paper is None else paper.cause.removesuffix(_PAPER_TAIL)
-
-
-def check_gear(load, path=None, xacro_args=None) -> list[Check]:
-    """Load the gear (``load()`` -> (gear, p)), run every check, print them; raise CheckFailed
-    with the first failure's cause.  A file that does not load is the first check's FAIL."""
-    try:
-        gear, p = load()
-    except GearError as exc:
-        msg = " ".join(str(exc).split())
-        print(format_checks([Check("the gear loads", "FAIL", "-", msg)]), flush=True)
-        raise CheckFailed(msg) from None
-    checks = run_checks(gear, p, path, xacro_args)
-    print(format_checks(checks), flush=True)
-    first = next((c for c in checks if c.status == "FAIL"), None)
-    if first is not None:
-        raise CheckFailed(first.cause)
-    return checks

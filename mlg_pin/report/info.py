@@ -6,7 +6,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from ..errors import GearError
+from ..errors import GearError, one_line
 from ..model.points import PLANAR_GAP_TOL
 
 
@@ -134,7 +134,7 @@ def xacro_args_summary(desc) -> list[str]:
     try:
         decls = arg_declarations(_read(path), path)
     except GearError as exc:
-        return [f"\nxacro args: {' '.join(str(exc).split())}"]
+        return [f"\nxacro args: {one_line(exc)}"]
     out = [f"\nxacro args of {path} ({len(decls)}; --arg NAME=VALUE, a bare number in the unit shown, "
            f"or with a unit):"]
     w = max((len(n) for n in decls), default=1)
