@@ -8,9 +8,11 @@ lock links that a spring pulls over centre, released by an unlock actuator.
     >>> q = gear.assemble(theta_ov=-0.2)           # close the loops (rad)
 
 Layout: ``model`` (the URDF, the two models, the statics), ``analysis`` (branches, unlock cases,
-folds and cusps, the cycle, spring studies, dynamics), ``design`` (optimization), ``report``
-(outputs of ``mlg analyze`` / ``mlg optimize``), ``viewer`` (meshcat), ``cli`` (the ``mlg`` command),
-``paper`` (the paper's numbers), ``units``.
+folds and cusps, the cycle, spring studies, dynamics), ``design`` (optimization), ``studies``
+(tolerance and map sampling), ``report`` (renderers: JSON, Markdown, figures), ``viewer``
+(meshcat), ``app`` (one driver per ``mlg`` command), ``cli`` (the ``mlg`` command's parsing),
+``paper`` (the paper's numbers), ``units``, ``errors`` (``MlgError``, the base of every error
+raised on purpose).
 """
 from importlib import metadata as _metadata
 from importlib import import_module as _import_module
@@ -26,7 +28,7 @@ except _metadata.PackageNotFoundError:  # imported from a source tree that was n
 _PUBLIC = {
     "Gear": ".model", "PaperModel": ".model", "bundled_file": ".model", "bundled_urdf": ".model",
     "load_description": ".model",
-    "GearError": ".errors", "GearFileError": ".errors", "ParameterError": ".errors",
+    "MlgError": ".errors", "GearError": ".errors", "GearFileError": ".errors", "ParameterError": ".errors",
     "AssemblyError": ".errors", "ConvergenceError": ".errors", "NoEquilibriumError": ".errors",
 }
 

@@ -202,8 +202,10 @@ def test_a_blocking_view_stopped_by_a_signal_kills_its_server(sig):
         sel = selectors.DefaultSelector()
         sel.register(proc.stdout, selectors.EVENT_READ)
         deadline, out, pid = time.monotonic() + 60, "", None
-        while pid is None and time.monotonic() < deadline and sel.select(timeout=5):
-            out += proc.stdout.readline()
+        # the first line comes after the imports and the gear (seconds on a loaded machine)
+        while pid is None and time.monotonic() < deadline and proc.poll() is None:
+            if sel.select(timeout=5):
+                out += proc.stdout.readline()
             m = re.search(r"\(server PID (\d+)\)", out)
             pid = int(m.group(1)) if m else None
         assert pid, out
@@ -219,3 +221,19 @@ def test_a_blocking_view_stopped_by_a_signal_kills_its_server(sig):
     assert "Traceback" not in proc.stderr.read()
     with pytest.raises(ProcessLookupError):
         os.kill(pid, 0)
+
+
+@pytest.mark.parametrize("argv", [["tolerance", "--help"], ["map", "--help"], ["--help"], ["--version"],
+                                  ["trace", "--param", "nope"], ["info", "--nope"]])
+def test_python_m_mlg_pin_cli_and_the_mlg_script_are_the_same_program(argv):
+    # every command is registered before either runs (`python -m mlg_pin.cli tolerance` once said
+    # "invalid choice"), and both say the same, on the same stream, with the same exit code
+    if not os.path.exists(_SCRIPT):
+        pytest.skip("the mlg console script is not installed beside this python")
+    script = subprocess.run([_SCRIPT, *argv], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    module = subprocess.run([sys.executable, "-m", "mlg_pin.cli", *argv], capture_output=True, text=True,
+                            timeout=120, cwd=ROOT)
+    assert (module.returncode, module.stdout, module.stderr) == (script.returncode, script.stdout, script.stderr)
+    assert script.returncode == (2 if argv[0] in ("trace", "info") else 0), script.stderr
+    if argv[0] == "tolerance":
+        assert "--spec SPEC.toml" in script.stdout and "invalid choice" not in script.stderr

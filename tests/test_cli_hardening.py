@@ -1,5 +1,6 @@
 """``mlg`` hardening: the live viewer's server listens on 127.0.0.1 only; bad angles, counts and
-rates are refused at parse time; a numerical blow-up is one line that names its cause; ``mlg
+rates are refused at parse time; a numerical blow-up is one line that names its cause (one no check
+foresaw is a bug, shown with its traceback); ``mlg
 trace`` labels every number with its unit, has a settable strut-angle limit, refuses a parameter
 the equilibrium does not depend on, and chooses finite bounds from the model."""
 import json
@@ -133,15 +134,19 @@ def test_a_numerical_blow_up_is_one_line_naming_the_input(setting, name, gear):
     assert ok.returncode == 0 and ok.stderr == "", ok.stderr
 
 
-def test_an_unforeseen_arithmetic_error_is_one_line(capsys):
+def test_an_unforeseen_arithmetic_error_is_a_bug_shown_with_its_traceback(capsys):
+    # no check foresaw it, so it is not a user's mistake: the traceback and exit code 1, never a
+    # one-line "error" that would hide the bug (tests/test_error_model.py: the error model)
     def cmd_boom(args):
         """Overflow."""
         return int(math.inf)
 
     try:
         cli.register("boom", cmd_boom)
-        line = one_error_line(*run_main(["boom"], capsys)[::2])
-        assert "numerical failure (OverflowError" in line
+        rc, _, err = run_main(["boom"], capsys)
+        assert rc == 1, err
+        assert "Traceback" in err and "OverflowError" in err
+        assert "mlg: error:" not in err
     finally:
         cli.COMMANDS.pop("boom", None)
 

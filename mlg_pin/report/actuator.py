@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass, field
 
 from .. import units
+from ..errors import InputError
 
 #: an actuator force beyond this (N) is refused before any work: far past any unlock force of a
 #: landing gear's lock (F_uc is a few kN), it is a typo (a missing "k" the other way round, 4000kN)
@@ -59,13 +60,13 @@ def parse_actuator_force(text: str) -> float:
 
 def checked_forces(forces) -> tuple:
     """Actuator forces (N) for ``run_analyze``, once each in the given order; anything that is not a
-    finite number in [0, MAX_ACTUATOR_FORCE] is a ``ValueError`` naming it (argparse hands
+    finite number in [0, MAX_ACTUATOR_FORCE] is an ``InputError`` naming it (argparse hands
     ``--actuator=--`` over as an empty list, never calling the type check)."""
     out = []
     for f in forces or ():
         if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) \
                 or not 0.0 <= f <= MAX_ACTUATOR_FORCE:
-            raise ValueError(f"--actuator: {str(f)[:40]!r} is not an unlock actuator force: write it with its unit, "
+            raise InputError(f"--actuator: {str(f)[:40]!r} is not an unlock actuator force: write it with its unit, "
                              "e.g. --actuator 4kN")
         out.append(float(f))
     return tuple(dict.fromkeys(out))

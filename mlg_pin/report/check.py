@@ -286,7 +286,7 @@ def run_checks(gear, p, path=None, xacro_args=None) -> list[Check]:
             c = fn(gear, p, ctx)
         except GearError as exc:
             c = Check(_NAMES[fn], "FAIL", "-", one_line(exc))
-        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:   # a singular solve, not named
+        except (ArithmeticError, np.linalg.LinAlgError) as exc:   # a singular solve or an overflow, not named
             c = Check(_NAMES[fn], "FAIL", "-",
                       f"numerical failure ({type(exc).__name__}: {one_line(exc)})")
         out.append(c)

@@ -13,7 +13,7 @@ import numpy as np
 
 from .frames import ViewerFrame
 from .scene import _frame_text, _PlaneGeometry, _Scene, _text_line
-from ..errors import MlgError
+from ..errors import InputError, MlgError
 
 
 class ViewerError(MlgError):
@@ -234,10 +234,10 @@ def serve_sweep(gear, p: np.ndarray, theta_ov: float | None, sweep_to: float, n_
     stop = stop_angle_or(gear, p)
     theta = stop if theta_ov is None else theta_ov
     if sweep_to <= stop:
-        raise ValueError(f"--sweep-to {np.degrees(sweep_to):g} deg must be above the stop angle "
+        raise InputError(f"--sweep-to {np.degrees(sweep_to):g} deg must be above the stop angle "
                          f"{np.degrees(stop):g} deg")
     if not fps > 0:
-        raise ValueError(f"--fps must be positive, got {fps:g}")
+        raise InputError(f"--fps must be positive, got {fps:g}")
     q = gear.assemble(theta_ov=theta)
     # absurd loads (--set k=1e300) overflow to inf/NaN, which the panel shows as such: no
     # RuntimeWarning lines on stderr
