@@ -13,7 +13,7 @@ import pytest
 from mlg_pin import Gear, GearFileError
 from mlg_pin.cli import main
 from mlg_pin.model import bundled_urdf
-from mlg_pin.report.check import run_checks
+from mlg_pin.app.check import run_checks
 
 from paper_values import TABLE1
 

@@ -113,7 +113,7 @@ def test_every_error_class_is_an_mlg_error_and_none_is_a_value_error_of_its_own(
 
 
 def test_the_error_classes_the_other_modules_name_are_mlg_errors():
-    from mlg_pin.report.check import CheckFailed
+    from mlg_pin.app.check import CheckFailed
     from mlg_pin.units import UnitError
     from mlg_pin.viewer.live import ViewerError
     for cls in (cli.CliError, CheckFailed, UnitError, ViewerError):

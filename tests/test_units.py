@@ -164,7 +164,7 @@ def test_the_api_route_gear_at_runs_the_same_checks():
     """run_checks on the file gear with p(l4 = 0.31) checks gear.at(p) (it checked the file, and
     everything passed): the same statuses and numbers as the xacro gear, but for the zero-pose
     gap (each route writes its own zero pose) and the paper model (built from a file only)."""
-    from mlg_pin.report.check import run_checks
+    from mlg_pin.app.check import run_checks
     base = Gear.load()
     c_set = run_checks(base, base.parameter_vector(l4=0.31))
     arg = Gear.load(XACRO, xacro_args={"l4": "0.31"})

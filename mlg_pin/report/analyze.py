@@ -596,7 +596,7 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
     the report (``report.actuator``; the summary's ``actuators``)."""
     from ..model import Gear
     from ..workers import run_jobs
-    from .check import preflight
+    from ..app.check import preflight
 
     from .actuator import checked_forces
     t0 = time.perf_counter()
