@@ -170,8 +170,8 @@ def actuator_force(text: str) -> float:
     from .report.actuator import parse_actuator_force
     try:
         return parse_actuator_force(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+    except (ValueError, MlgError) as exc:       # its refusal, in argparse's one usage line
+        raise argparse.ArgumentTypeError(one_line(exc)) from None
 
 
 def xacro_args(args) -> dict[str, str] | None:
