@@ -26,7 +26,7 @@ from ..report import figures
 from ..report.actuator import checked_forces
 from ..report.analyze import summary
 from ..report.branches import save_branches
-from ..report.check import preflight
+from .check import preflight
 from ..report.markdown import report_markdown
 from ..report.schema import PAPER_MODEL_SKIPPED, si_unit
 from .executor import run_jobs
