@@ -26,11 +26,11 @@ from ..report import figures
 from ..report.actuator import checked_forces
 from ..report.analyze import summary
 from ..report.branches import save_branches
-from .check import preflight
 from ..report.markdown import report_markdown
 from ..report.schema import PAPER_MODEL_SKIPPED, si_unit
-from .executor import run_jobs
 from .actuator import answers_for
+from .check import preflight
+from .executor import run_jobs
 
 #: what ``mlg analyze`` writes in DIR as a folder / as files of a fixed name (checked before the work)
 ANALYZE_DIRS = ("branches",)
