@@ -420,7 +420,8 @@ def test_optimization_figures_mark_scan_best_and_bounds_with_units(tmp_path, cap
     import matplotlib.colors as mc
     r = make_result()
     r["tradeoff"] = [_row((7854.0, 0.2, 0.05), 1858.0, -30.0), _row((8000.0, 0.2, 0.1066), 3523.0, -49.54)]
-    scan = SimpleNamespace(l_u=np.linspace(0.2, 0.5, 3), s_l=np.linspace(0.05, 0.4, 3), force=np.full((3, 3), 3600.0),
+    scan = SimpleNamespace(free_length=np.linspace(0.2, 0.5, 3), lower_attachment=np.linspace(0.05, 0.4, 3),
+                           force=np.full((3, 3), 3600.0),
                            best=SimpleNamespace(design=np.array([6670.0, 0.2, 0.1278])))
     O._figures(str(tmp_path), r, scan, SimpleNamespace(design=np.array([8000.0, 0.2, 0.1066])), None)
     opt_fig, trade = captured
