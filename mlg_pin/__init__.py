@@ -14,17 +14,23 @@ folds and cusps, the cycle, spring studies, dynamics), ``design`` (optimization)
 ``paper`` (the paper's numbers), ``units``, ``errors`` (``MlgError``, the base of every error
 raised on purpose).
 """
-from importlib import metadata as _metadata
 from importlib import import_module as _import_module
 
-try:
-    # one version, the installed distribution's (pyproject.toml's), never a second copy here
-    __version__ = _metadata.version("mlg-pin")
-except _metadata.PackageNotFoundError:  # imported from a source tree that was never installed
-    __version__ = "0+unknown"
 
-# The public names are imported on first use (PEP 562): ``import mlg_pin.entry`` must not pull in
-# Pinocchio and scipy, so that the ``mlg`` command can take Ctrl-C quietly while they load.
+def _version() -> str:
+    # one version, the installed distribution's (pyproject.toml's), never a second copy here;
+    # read on first use: importlib.metadata takes a tenth of a second to import, in which the
+    # console script could not yet take Ctrl-C quietly
+    from importlib import metadata
+    try:
+        return metadata.version("mlg-pin")
+    except metadata.PackageNotFoundError:   # imported from a source tree that was never installed
+        return "0+unknown"
+
+
+# The public names (and ``__version__``) are imported on first use (PEP 562): ``import mlg_pin.entry``
+# must not pull in Pinocchio and scipy, so that the ``mlg`` command can take Ctrl-C quietly while
+# they load.
 _PUBLIC = {
     "Gear": ".model", "PaperModel": ".model", "bundled_file": ".model", "bundled_urdf": ".model",
     "load_description": ".model",
@@ -36,12 +42,15 @@ __all__ = ["__version__", *_PUBLIC]
 
 
 def __getattr__(name):
-    if name in _PUBLIC:
+    if name == "__version__":
+        value = _version()
+    elif name in _PUBLIC:
         value = getattr(_import_module(_PUBLIC[name], __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_PUBLIC))
+    return sorted(set(globals()) | set(__all__))

@@ -245,9 +245,11 @@ def test_while_the_command_line_imports(tmp_path, delay):
 def test_the_handler_of_the_first_second_needs_nothing_but_the_standard_library(module):
     """The quiet handler is installed before anything heavy loads: importing the console script
     (or the helpers ``python -m mlg_pin.cli`` installs first) pulls in neither numpy, Pinocchio,
-    scipy, matplotlib nor continuation, nor the command line itself."""
+    scipy, matplotlib nor continuation, nor the command line itself, nor importlib.metadata (a
+    tenth of a second: ``mlg_pin.__version__`` is read on first use)."""
     code = (f"import sys, {module}; heavy = ('numpy', 'pinocchio', 'scipy', 'matplotlib', 'continuation'); "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] in heavy or m == 'mlg_pin.cli'))")
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in heavy "
+            "or m in ('mlg_pin.cli', 'importlib.metadata')))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]", r.stdout
