@@ -1,6 +1,6 @@
 """Output folders of ``mlg analyze`` / ``mlg optimize`` / ``mlg trace --out``: checked before the
 work, one writer at a time, committed as one unit, and interruption by real signals to real
-processes (``mlg_pin.files``, ``mlg_pin.workers``).
+processes (``mlg_pin.files``, ``mlg_pin.app.executor``).
 
 Facts checked are on disk and in the process table (/proc): which processes still run, which
 files exist with which content and mode, how long a signalled run takes to end.
@@ -476,7 +476,7 @@ def _failer(tick):
 
 
 def test_a_failing_job_raises_its_error_and_ends_the_other_workers_at_once():
-    from mlg_pin import workers
+    from mlg_pin.app import executor as workers
     pids = []
     t = time.monotonic()
     with pytest.raises(GearError, match="no stable lock in job a") as info:

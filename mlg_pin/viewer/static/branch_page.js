@@ -60,9 +60,10 @@ function place(b, i){
     n.object.scale.set(b.poses[o+7], 1, 1);
     n.object.updateMatrix();
   }
-  // drawn by meshcat's own loop at the next animation frame (nothing shows sooner): one render
-  // costs ~7 ms of software WebGL (headless Chromium), which a script showing several points paid for each
-  viewer.set_dirty();
+  // rendered now, not left to meshcat's loop: deferred to the next animation frame, the cycle's
+  // paused animation could draw its own pose over this one (the transforms then disagreed with
+  // the kinematics in 2 of 3 runs); one render costs ~7 ms of software WebGL in headless Chromium
+  viewer.render();
 }
 function overlay(v, b, i){
   el['theta1'].textContent = fix(v.theta1.value); el['theta_ov'].textContent = fix(v.theta_ov.value);
