@@ -75,7 +75,15 @@ function overlay(v, b, i){
   el['label'].textContent = label(b, i);
   el['branch-label'].textContent = b.meta.label + (b.meta.region ? ' [' + plain(b.meta.region) + ']' : '');
 }
-function stopCycle(){ if (viewer.animator && viewer.animator.playing) viewer.animator.pause(); mode = 'branch'; }
+// the cycle's clip is taken off the gear, not only paused: a paused clip that meshcat's mixer
+// applies again (a seek, its time slider) would draw the cycle's pose over the branch point shown;
+// playCycle's play() puts it back
+function stopCycle(){
+  var a = viewer.animator;
+  if (a && a.playing) a.pause();
+  if (a && mode !== 'branch') a.actions.forEach(function(x){ x.stop(); });
+  mode = 'branch';
+}
 function show(id, index, keep){
   var k = typeof id === 'number' ? id : byId[id];
   if (k === undefined) throw new Error('no branch ' + id);
