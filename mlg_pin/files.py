@@ -265,16 +265,19 @@ class Staging:
         self.out = os.path.abspath(out)
         os.makedirs(self.out, exist_ok=True)
         self.tmp = tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=self.out)
+        self.abandoned = False
         write_json(os.path.join(self.tmp, OWNER), _owner_info())
 
     @classmethod
     def attach(cls, tmp: str) -> "Staging":
         """The same staging directory, seen from a worker process (no commit there)."""
         st = cls.__new__(cls)
-        st.tmp, st.out = tmp, os.path.dirname(tmp)
+        st.tmp, st.out, st.abandoned = tmp, os.path.dirname(tmp), False
         return st
 
     def path(self, rel: str) -> str:
+        if self.abandoned:                  # removed by an interrupt's watchdog: make nothing again
+            raise OutputError(f"{self.tmp}: the run was interrupted; its staging is gone")
         p = os.path.join(self.tmp, rel)
         os.makedirs(os.path.dirname(p), exist_ok=True)
         return p
@@ -292,6 +295,16 @@ class Staging:
 
     def close(self):
         shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def abandon(self):
+        """``close`` from another thread while the run may still be writing (an interrupt's
+        watchdog, just before it exits): no new folder is made in it, and what a write in flight
+        put back is removed once more."""
+        self.abandoned = True
+        for _ in range(3):
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            if not os.path.exists(self.tmp):
+                break
 
 
 def _safe_rel(rel) -> bool:
@@ -504,6 +517,13 @@ class OutputDir:
             write_bytes(os.path.join(self.out, JOURNAL), json_text(journal).encode(), _prefix=_TMP)
             _apply(self.out, journal)
         return moves
+
+    def abandon(self) -> None:
+        """Remove the staging, from any thread, leaving the rest to the process's exit (an
+        interrupted study's watchdog, ``app.interrupt``)."""
+        st = self.staging
+        if st is not None:
+            st.abandon()
 
     def _release(self, failed: bool) -> None:
         if self.staging is not None:

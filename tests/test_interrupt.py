@@ -253,3 +253,47 @@ def test_the_handler_of_the_first_second_needs_nothing_but_the_standard_library(
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]", r.stdout
+
+
+# ----------------------------------------------------------------------------- the watchdog
+SWALLOWING_STUDY = r"""
+import os, sys, time
+from mlg_pin.app.interrupt import running_study
+from mlg_pin.files import OutputDir
+od = OutputDir(sys.argv[1], files=("tolerance.json",))
+with running_study(od, "tolerance"):
+    print("staged", od.staging.tmp, flush=True)
+    t0 = time.time()
+    while time.time() - t0 < 20:       # a study that swallows the Ctrl-C (as a Dask __del__ does)
+        try:                           # and goes on writing its figures into the staging
+            with open(od.path(f"fig_{int(time.time() * 1000)}.png"), "wb") as f:
+                f.write(b"x" * 1000)
+            time.sleep(0.01)
+        except KeyboardInterrupt:
+            pass
+        except Exception:
+            pass
+"""
+
+
+def test_the_watchdog_ends_a_study_that_swallowed_the_interrupt_and_removes_its_staging(tmp_path):
+    """The CI failure of issue 20's submission: a Ctrl-C swallowed after the last chunk let the
+    study write its figures on; the watchdog ended the process (exit 130 within 2 s) but left
+    ``.mlg-partial-*`` beside the intact tolerance.json.  The watchdog removes the staging too."""
+    out = str(tmp_path / "out")
+    previous(out, "tolerance.json")
+    p = subprocess.Popen([sys.executable, "-c", SWALLOWING_STUDY, out], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, start_new_session=True)
+    line = p.stdout.readline().decode()
+    assert line.startswith("staged"), (line, p.stderr.read().decode()[-2000:])
+    staging = line.split()[1]
+    time.sleep(0.3)
+    assert len(os.listdir(staging)) > 3                 # it writes while it runs
+    t = time.time()
+    os.killpg(p.pid, signal.SIGINT)
+    p.wait(timeout=30)
+    took = time.time() - t
+    err = p.stderr.read().decode()
+    assert p.returncode == 130 and err.strip().splitlines()[-1] == "mlg: interrupted", err[-2000:]
+    assert 1.0 < took < LIMIT, took                     # it was the watchdog that ended it
+    intact(out, "tolerance.json")

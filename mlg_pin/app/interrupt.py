@@ -6,8 +6,10 @@ cluster and remove the staging), but where it lands is chance: inside a Dask obj
 Python prints it as an "Exception ignored" traceback and carries on, and the study went on to
 write its outputs.  So the handler also records it (``check`` refuses the commit afterwards),
 keeps such tracebacks off the terminal, and arms a watchdog: if the process is still alive
-``GRACE`` s later, it kills its children and exits 130 (a staging left behind is removed by the
-next run of the folder).
+``GRACE`` s later (the interrupt was swallowed and the study went on writing its figures, or the
+teardown hangs), it kills its children, removes the run's staging folder and exits 130, so the
+folder holds the previous outputs and nothing else (a staging a SIGKILL leaves behind is removed
+by the next run of the folder).
 
 Once the driver's ``finally`` blocks have run (cluster killed, staging removed, lock released)
 nothing is left to do, and the exit handlers and the interpreter's teardown of a Dask cluster's
@@ -30,10 +32,11 @@ class StudyInterrupt:
     """The SIGINT handler of a running study (the module docstring)."""
     GRACE = 1.2
 
-    def __init__(self):
+    def __init__(self, abandon=None):
         self.hit = False
         self._once = threading.Lock()
         self._hook = self._old = None
+        self._abandon = abandon             # the watchdog's cleanup of the output folder
 
     def end(self, code: int = 130) -> None:
         """Say "mlg: interrupted" and leave the process at once (once, whichever thread asks)."""
@@ -45,6 +48,9 @@ class StudyInterrupt:
 
     def _watchdog(self) -> None:
         kill_children()
+        if self._abandon is not None:
+            with contextlib.suppress(Exception):
+                self._abandon()
         self.end(130)
 
     def _handler(self, signum, frame):
@@ -85,7 +91,7 @@ def running_study(output, producer: str):
     folder (``files.OutputDir``, entered here).  Left normally, the staging is committed as
     ``producer`` (unless a Ctrl-C was swallowed on the way); left by Ctrl-C, once the folder's and
     the cluster's cleanup has run, the process ends at once (the module docstring)."""
-    guard = StudyInterrupt()
+    guard = StudyInterrupt(abandon=output.abandon)
     try:
         with guard, output:
             yield output
