@@ -73,6 +73,11 @@ class Gear(NamedParameters, BatchedPoints, ExactEquations):
     one Gear per thread).
     """
 
+    #: names of attributes holding constants of this gear's geometry computed lazily (by the
+    #: exact geometric columns of dF/dp): a variant at another geometry drops them, so that it
+    #: computes its own
+    _GEOMETRY_CACHES: tuple[str, ...] = ()
+
     # ------------------------------------------------------------------ construction
     def __init__(self, description: GearDescription):
         self.description = desc = description
