@@ -191,11 +191,13 @@ def parse(root: ET.Element, path: str, ref, joints, links, loops) -> tuple[Edit,
 
 
 # ------------------------------------------------------------------------ the working geometry
-class _Working:
-    """The file's geometry as numbers that ``apply`` edits: joint origins, loop ends, inertials."""
+class Working:
+    """The file's geometry as numbers that ``solve`` edits: joint origins, loop ends, inertials
+    (``values``: every parameter's value, SI, the geometric ones as asked)."""
 
-    def __init__(self, desc):
+    def __init__(self, desc, values: dict[str, float] | None = None):
         self.desc = desc
+        self.values = desc.parameter_values() if values is None else values
         self.joint_xyz = {n: j.xyz.copy() for n, j in desc.joints.items()}
         self.joint_rpy = {n: j.rpy.copy() for n, j in desc.joints.items()}
         self.loop_xyz = {}
@@ -233,7 +235,7 @@ class _Working:
             self.loop_xyz[(to, link)] = v
 
 
-def _axis_in_parent(w: _Working, joint: str) -> np.ndarray:
+def _axis_in_parent(w: Working, joint: str) -> np.ndarray:
     j = w.desc.joints[joint]
     return rpy_matrix(w.joint_rpy[joint]) @ j.axis
 
@@ -242,7 +244,7 @@ def check(desc, edits: tuple[Edit, ...]) -> None:
     """The file's geometry agrees with its geometric parameters' values: a length element's
     distance is its parameter's value, an ``axis_through`` axis passes through that point.
     One GearFileError naming the element otherwise (a hand edit of one of the numbers)."""
-    w = _Working(desc)
+    w = Working(desc)
     values = desc.parameter_values()
     for ed in edits:
         if ed.kind == "length":
@@ -319,11 +321,18 @@ def _xyz(v) -> str:
 
 def apply(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> str:
     """URDF text of the gear ``desc`` with its geometric parameters at ``values`` (SI, name ->
-    value; the others keep the file's): each element applied, in file order, for the change
-    from the file's value (a move, a turn) or to the new value (a length)."""
+    value; the others keep the file's): ``write`` of ``solve``."""
+    return write(solve(desc, edits, values))
+
+
+def solve(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> Working:
+    """The geometry of the gear ``desc`` with its geometric parameters at ``values`` (SI), as
+    numbers: each element applied, in file order, for the change from the file's value (a move,
+    a turn) or to the new value (a length).  A geometry no element can make (a length or mass
+    not > 0, an axis through its own point): GearFileError naming the element."""
     file_values = desc.parameter_values()
     new_values = {**file_values, **values}
-    w = _Working(desc)
+    w = Working(desc, new_values)
     for ed in edits:
         if ed.kind == "move":
             delta = np.array([r.resolve(new_values) - r.resolve(file_values) for r in ed.refs])
@@ -366,10 +375,59 @@ def apply(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> str:
             R = _rot(Rl.T @ axis_w, dphi)
             for lname in ed.loops:
                 w.loop_xyz[(lname, ed.link)] = c + R @ (w.loop_xyz[(lname, ed.link)] - c)
-    return _write(desc, w, new_values)
+    return w
 
 
-def _write(desc, w: _Working, values: dict[str, float]) -> str:
+@dataclass(frozen=True)
+class Inertial:
+    """A link's ``<inertial>`` as numbers: mass (kg), CG and frame (xyz, rpy in the link's
+    frame), and the tensor (kg*m^2, 3 x 3, about the CG in that frame)."""
+    mass: float
+    xyz: np.ndarray
+    rpy: np.ndarray
+    tensor: np.ndarray
+
+
+def inertials(desc) -> dict[str, Inertial]:
+    """Every link's ``<inertial>`` of the file, as written (a link without one is absent)."""
+    out = {}
+    for le in ET.fromstring(desc.xml).findall("link"):
+        ie = le.find("inertial")
+        if ie is None:
+            continue
+        oe = ie.find("origin")
+        xyz, rpy = [np.array([float(t) for t in ((None if oe is None else oe.get(a)) or "0 0 0").split()])
+                    for a in ("xyz", "rpy")]
+        c = {a: float(ie.find("inertia").get(a)) for a, _ in _INERTIA_ATTRS}
+        I = np.array([[c["ixx"], c["ixy"], c["ixz"]], [c["ixy"], c["iyy"], c["iyz"]], [c["ixz"], c["iyz"], c["izz"]]])
+        out[le.get("name")] = Inertial(float(ie.find("mass").get("value")), xyz, rpy, I)
+    return out
+
+
+def edited_inertial(w: Working, link: str, file_inertial: Inertial) -> Inertial:
+    """A link's inertial in the geometry ``w``: a new mass scales the tensor with it (the same
+    shape, heavier or lighter), then a length edit with inertia="rod" makes it the slender rod
+    of the new length (its CG at the middle, I = m L^2/12 (1 - d d^T))."""
+    it = file_inertial
+    if link in w.masses:
+        it = Inertial(w.masses[link], it.xyz, it.rpy, it.tensor * w.masses[link] / it.mass)
+    edit = w.length_edits.get(link)
+    if edit is not None and edit[2] == "rod":
+        L = float(np.linalg.norm(edit[0]))
+        d = edit[0] / L
+        it = Inertial(it.mass, L / 2 * d, it.rpy, _rod_tensor(it.mass, L, d))
+    return it
+
+
+_INERTIA_ATTRS = (("ixx", (0, 0)), ("ixy", (0, 1)), ("ixz", (0, 2)), ("iyy", (1, 1)), ("iyz", (1, 2)),
+                  ("izz", (2, 2)))
+
+
+def write(w: Working) -> str:
+    """The URDF text of the geometry ``w``: the file's text with the numbers ``solve`` changed
+    (joint origins, loop ends, inertials, the cylinder drawn along a link of a new length, the
+    geometric parameters' values)."""
+    desc, values = w.desc, w.values
     ET.register_namespace("mlg", NS)
     root = ET.fromstring(desc.xml)
     for je in root.findall("joint"):
@@ -385,34 +443,24 @@ def _write(desc, w: _Working, values: dict[str, float]) -> str:
             e = lj.find(tag)
             key = (lj.get("name"), e.get("link"))
             e.set("xyz", _xyz(w.loop_xyz[key]))
-    _inertia_attrs = (("ixx", (0, 0)), ("ixy", (0, 1)), ("ixz", (0, 2)), ("iyy", (1, 1)), ("iyz", (1, 2)),
-                      ("izz", (2, 2)))
+    file_inertials = inertials(desc)
     for le in root.findall("link"):
         name = le.get("name")
         ie = le.find("inertial")
-        if name in w.masses and ie is not None:
-            # the same shape heavier or lighter: the tensor scales with the mass (a length edit
-            # below recomputes it from the new mass anyway)
-            m_old = float(ie.find("mass").get("value"))
-            ie.find("mass").set("value", _fmt(w.masses[name]))
-            ce = ie.find("inertia")
-            for attr, _ in _inertia_attrs:
-                ce.set(attr, _fmt(float(ce.get(attr)) * w.masses[name] / m_old))
         edit = w.length_edits.get(name)
+        if ie is not None and (name in w.masses or (edit is not None and edit[2] == "rod")):
+            it = edited_inertial(w, name, file_inertials[name])
+            ie.find("mass").set("value", _fmt(it.mass))
+            if edit is not None and edit[2] == "rod":
+                ie.find("origin").set("xyz", _xyz(it.xyz))
+            ce = ie.find("inertia")
+            for attr, (i, j) in _INERTIA_ATTRS:
+                ce.set(attr, _fmt(it.tensor[i, j]))
         if edit is None:
             continue
         v_new, v_old, inertia = edit
         L, L0 = float(np.linalg.norm(v_new)), float(np.linalg.norm(v_old))
         d = v_new / L
-        if inertia == "rod":
-            ie = le.find("inertial")
-            if ie is not None:
-                ie.find("origin").set("xyz", _xyz(L / 2 * d))
-                m = float(ie.find("mass").get("value"))
-                I = _rod_tensor(m, L, d)
-                ce = ie.find("inertia")
-                for attr, (i, j) in _inertia_attrs:
-                    ce.set(attr, _fmt(I[i, j]))
         # the cylinder drawn from the frame along the link follows its length
         for ve in le.findall("visual"):
             oe, cyl = ve.find("origin"), ve.find("geometry/cylinder")
