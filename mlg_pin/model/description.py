@@ -389,32 +389,13 @@ class _Elements:
             loops.append(LoopClosure(name, ends[0][0], ends[0][1], ends[1][0], ends[1][1], red))
         return loops
 
-    def _link_point(self, link: str, ref_name: str, what: str) -> np.ndarray:
-        """A named point of ``link`` in its frame: ``com``, one of its joints, or a loop end on it."""
-        if ref_name == "com":
-            return self.links[link].com
-        j = self.joints.get(ref_name)
-        if j is not None:
-            if j.child == link:
-                return np.zeros(3)
-            if j.parent == link:
-                return j.xyz
-        if (link, ref_name) in self.loop_points:
-            return self.loop_points[(link, ref_name)]
-        raise GearFileError(f"{what}: '{ref_name}' is not 'com', a joint of link '{link}' or a loop end on it")
-
     def _attachment(self, e: ET.Element, what: str) -> Attachment:
         ln = required(e, "link", what)
         if ln not in self.links:
             raise GearFileError(f"{what}: names link '{ln}' that the URDF does not have")
         fr, to = required(e, "from", what), required(e, "toward", what)
-        o = self._link_point(ln, fr, what)
-        t = self._link_point(ln, to, what)
-        d = t - o
-        nd = np.linalg.norm(d)
-        if nd < 1e-9:
-            raise GearFileError(f"{what}: 'from' and 'toward' are the same point")
-        return Attachment(ln, o, d / nd, self.ref(e, "distance", what), fr, to)
+        o, d = attachment_line(ln, fr, to, self.links, self.joints, self.loop_points, what)
+        return Attachment(ln, o, d, self.ref(e, "distance", what), fr, to)
 
     def two_points(self, kind: str) -> list[TwoPointElement]:
         """Every ``<mlg:spring>`` or ``<mlg:actuator>`` (``kind``), with its two ends."""
@@ -523,3 +504,31 @@ def _roles(path, springs, actuators, joint_moments, stops, uplock) -> Roles:
                  stop_angle=stops[0].lower if stops else None,
                  retracted_angle=uplock.angle if uplock else None,
                  lock_spring=spring, unlock_actuator=actuator)
+
+
+def link_point(link: str, ref_name: str, links, joints, loop_points, what: str) -> np.ndarray:
+    """A named point of ``link`` in its frame: ``com``, one of its joints, or a loop end on it
+    (``loop_points``: (link, loop) -> its end's xyz)."""
+    if ref_name == "com":
+        return links[link].com
+    j = joints.get(ref_name)
+    if j is not None:
+        if j.child == link:
+            return np.zeros(3)
+        if j.parent == link:
+            return j.xyz
+    if (link, ref_name) in loop_points:
+        return loop_points[(link, ref_name)]
+    raise GearFileError(f"{what}: '{ref_name}' is not 'com', a joint of link '{link}' or a loop end on it")
+
+
+def attachment_line(link: str, from_name: str, toward_name: str, links, joints, loop_points,
+                    what: str) -> tuple[np.ndarray, np.ndarray]:
+    """An attachment's 'from' point and unit direction toward its 'toward' point (link frame),
+    from the file's points; a geometric variant calls it with its own (``mlg_pin.model.variant``)."""
+    o = link_point(link, from_name, links, joints, loop_points, what)
+    d = link_point(link, toward_name, links, joints, loop_points, what) - o
+    nd = np.linalg.norm(d)
+    if nd < 1e-9:
+        raise GearFileError(f"{what}: 'from' and 'toward' are the same point")
+    return o, d / nd

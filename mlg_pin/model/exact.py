@@ -59,12 +59,13 @@ from .exact_equations import ExactEquations
 from .frames import cross
 from .points import PLANAR_GAP_TOL, BatchedPoints, BodyPoint, Closure, ElementEnds, kinematic_hessian
 from .protocol import NamedParameters
+from .variant import GeometryVariants
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _I3 = np.eye(3)
 
 
-class Gear(NamedParameters, BatchedPoints, ExactEquations):
+class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
     """A closed-loop gear: Pinocchio model + closures + force elements + named parameters.
 
     ``Gear.load(path)`` reads a URDF (default: the bundled gear).  Methods evaluate the
@@ -97,12 +98,39 @@ class Gear(NamedParameters, BatchedPoints, ExactEquations):
         self._qidx = {n: m.joints[self._jid[n]].idx_q for n in self.joint_names}
 
         link_spec = self.body_point
-        # closures: B-like (3 rows) and planar ones (2 rows normal to a joint axis)
+        self.closures = self._build_closures()
+        self.nc = sum(cl.n_equations for cl in self.closures)
+        self.nx = self.nq + self.nc
+        self.geometry_rows = slice(self.nq, self.nx)     # the closures
+        self.force_rows = slice(0, self.nq)              # the generalized force balance
+
+        self._init_parameters()
+        self._springs, self._actuators = self._build_elements()
+        self._moments = [(self._qidx[jm.joint], jm.moment) for jm in desc.joint_moments]
+        theta1_joint = desc.roles.retraction_joint or self.joint_names[0]
+        self._theta1_q = self._qidx[theta1_joint]
+
+        oc = desc.overcentre
+        self._knee_q = self._qidx[oc.knee]
+        self._knee_jid = self._jid[oc.knee]
+        self._lower_root = link_spec(oc.lower_link)   # P: the lower lock link frame origin
+        self._knee_point = link_spec(oc.upper_link)          # knee joint origin = upper link frame origin
+        self._upper_far = self._upper_far_point()
+        self._init_batch()
+        self.theta_ov_ref = self._overcentre_from_points(np.zeros(self.nq))
+        self._init_planarity()
+        self._check_one_degree_of_freedom()
+        self._check_planar_at_load()
+
+    def _build_closures(self) -> tuple[Closure, ...]:
+        """The description's loops as closures: B-like (3 rows) and planar ones (2 rows normal to a
+        joint axis), their ends on the model's bodies."""
+        desc = self.description
         closures = []
         rows = 0
         for lp in desc.loops:
-            s1 = link_spec(lp.link1, *lp.placement1)
-            s2 = link_spec(lp.link2, *lp.placement2)
+            s1 = self.body_point(lp.link1, *lp.placement1)
+            s2 = self.body_point(lp.link2, *lp.placement2)
             if lp.redundant_axis_of is None:
                 basis_joint, basis = None, None
                 n = 3
@@ -119,60 +147,54 @@ class Gear(NamedParameters, BatchedPoints, ExactEquations):
             closures.append(Closure(lp.name, lp.link1, lp.link2, s1, s2, slice(rows, rows + n),
                                     lp.redundant_axis_of, basis_joint, basis))
             rows += n
-        self.closures = tuple(closures)
-        self.nc = rows
-        self.nx = self.nq + self.nc
-        self.geometry_rows = slice(self.nq, self.nx)     # the closures
-        self.force_rows = slice(0, self.nq)              # the generalized force balance
+        return tuple(closures)
 
-        self._init_parameters()
-
+    def _build_elements(self) -> tuple[list[ElementEnds], list[ElementEnds]]:
+        """The description's springs and actuators with their ends on the model's bodies."""
         def two_point(e: TwoPointElement) -> ElementEnds:
-            ends = tuple(link_spec(a.link) for a in e.ends)
+            ends = tuple(self.body_point(a.link) for a in e.ends)
             return ElementEnds(e, ends, 1.0 if e.action == "push" else -1.0)
 
-        self._springs = [two_point(e) for e in desc.springs]
-        self._actuators = [two_point(e) for e in desc.actuators]
-        self._moments = [(self._qidx[jm.joint], jm.moment) for jm in desc.joint_moments]
-        theta1_joint = desc.roles.retraction_joint or self.joint_names[0]
-        self._theta1_q = self._qidx[theta1_joint]
+        return [two_point(e) for e in self.description.springs], [two_point(e) for e in self.description.actuators]
 
-        oc = desc.overcentre
-        self._knee_q = self._qidx[oc.knee]
-        self._knee_jid = self._jid[oc.knee]
-        self._lower_root = link_spec(oc.lower_link)   # P: the lower lock link frame origin
-        self._knee_point = link_spec(oc.upper_link)          # knee joint origin = upper link frame origin
-        # far end of the upper lock link: the loop end on it
+    def _upper_far_point(self) -> BodyPoint:
+        """The far end of the upper lock link (H): the loop end on it."""
+        desc, oc = self.description, self.description.overcentre
         far = [lp for lp in desc.loops if oc.upper_link in (lp.link1, lp.link2)]
         if not far:
             raise GearFileError(f"{desc.path}: no loop_joint closes the upper lock link '{oc.upper_link}'")
         lp = far[0]
-        self._upper_far = link_spec(oc.upper_link, *(lp.placement1 if lp.link1 == oc.upper_link else lp.placement2))
-        self._init_batch()
-        self.theta_ov_ref = self._overcentre_from_points(np.zeros(self.nq))
-        self._init_planarity()
-        self._check_one_degree_of_freedom()
-        self._check_planar_at_load()
+        return self.body_point(oc.upper_link, *(lp.placement1 if lp.link1 == oc.upper_link else lp.placement2))
 
     def _init_planarity(self) -> None:
         """The planarity check's one linear map: for each planar closure, its gap d = end1 - end2
         and its normal n (the basis joint's axis, world) as 6 rows of a map of X (``_placements``),
-        so that the dropped components d . n cost one small product."""
+        so that the dropped components d . n cost one small product.  The part a geometry does
+        not move once; the ends' offsets on their bodies in ``_set_planar_ends``."""
         self._planar = tuple(cl for cl in self.closures if cl.basis is not None)
         G = np.zeros((6 * len(self._planar), 12 * self.model.njoints))
-
-        def point(rows, bp, sign):         # world point R_j t + o_j of a body point, times sign
-            j = 12 * bp.joint
-            for a in range(3):
-                G[rows + a, j + a: j + 9: 3] += sign * bp.body.translation
-                G[rows + a, j + 9 + a] += sign
-
+        rows, cols, signs = [], [], []
         for r, cl in enumerate(self._planar):
-            point(6 * r, cl.end1, 1.0)
-            point(6 * r, cl.end2, -1.0)
+            for bp, sign in ((cl.end1, 1.0), (cl.end2, -1.0)):     # world point R_j t + o_j, times sign
+                j = 12 * bp.joint
+                for a in range(3):
+                    G[6 * r + a, j + 9 + a] += sign
+                    rows += [6 * r + a] * 3
+                    cols += [j + a, j + a + 3, j + a + 6]
+                    signs += [sign] * 3
             n = np.cross(cl.basis[:, 0], cl.basis[:, 1])      # unit: the basis is orthonormal
             for a in range(3):
                 G[6 * r + 3 + a, 12 * cl.basis_joint + a: 12 * cl.basis_joint + 9: 3] = n
+        self._G_planar_fixed = G
+        self._G_planar_index = (np.array(rows, dtype=np.intp), np.array(cols, dtype=np.intp), np.array(signs))
+        self._set_planar_ends()
+
+    def _set_planar_ends(self) -> None:
+        """``_G_planar``: the fixed part plus each planar closure's ends' offsets t on their bodies."""
+        rows, cols, signs = self._G_planar_index
+        t = np.array([[cl.end1.body.translation, cl.end2.body.translation] for cl in self._planar]).reshape(-1, 2, 3)
+        G = self._G_planar_fixed.copy()
+        np.add.at(G, (rows, cols), signs * np.broadcast_to(t[:, :, None, :], t.shape[:2] + (3, 3)).ravel())
         self._G_planar = G
 
     def _check_masses(self) -> None:
@@ -216,19 +238,26 @@ class Gear(NamedParameters, BatchedPoints, ExactEquations):
         raise GearFileError(f"{self.description.path}: the loops leave {dof} degrees of freedom ({self.nq} joints, "
                             f"{self.nc} closure equations); the analyses need exactly one{hint}")
 
-    def _check_planar_at_load(self) -> None:
+    def _check_planar_at_load(self, seed: np.ndarray | None = None) -> None:
         """Refuse at once a file whose planar loops close in-plane but not out of it: close the
-        loops with every joint but the knee's started at 0 and the knee held there (the zero
-        pose of a file written assembled, like the bundled one); a file whose zero pose is far
-        from closing is checked at its first assembly instead."""
+        loops with every joint but the knee's started at 0 (or at ``seed``: a variant starts
+        from its file's closed zero pose) and the knee held there (the zero pose of a file
+        written assembled, like the bundled one); a file whose zero pose is far from closing is
+        checked at its first assembly instead."""
         if not self._planar:
             return
+        q = self._closed_zero_pose(seed)
+        if q is not None:
+            self._check_planarity(q, "the file's zero pose")
+
+    def _closed_zero_pose(self, seed: np.ndarray | None = None) -> np.ndarray | None:
+        """The zero pose with the loops closed and the knee held at 0, from ``seed`` (default:
+        every joint at 0); None if it does not close."""
         try:
-            q = self._newton_closure(np.zeros(self.nq), -self.overcentre_gradient(), 0.0, self._knee_q,
-                                     1e-12, 20, "the zero pose")
+            return self._newton_closure(np.zeros(self.nq) if seed is None else seed, -self.overcentre_gradient(),
+                                        0.0, self._knee_q, 1e-12, 20, "the zero pose")
         except AssemblyError:
-            return
-        self._check_planarity(q, "the file's zero pose")
+            return None
 
     @classmethod
     def load(cls, path: str | os.PathLike | None = None,

@@ -198,12 +198,14 @@ class Working:
     def __init__(self, desc, values: dict[str, float] | None = None):
         self.desc = desc
         self.values = desc.parameter_values() if values is None else values
-        self.joint_xyz = {n: j.xyz.copy() for n, j in desc.joints.items()}
-        self.joint_rpy = {n: j.rpy.copy() for n, j in desc.joints.items()}
+        # the file's arrays, replaced (never written into) by an edit
+        self.joint_xyz = {n: j.xyz for n, j in desc.joints.items()}
+        self.joint_rpy = {n: j.rpy for n, j in desc.joints.items()}
         self.loop_xyz = {}
         for lp in desc.loops:
-            self.loop_xyz[(lp.name, lp.link1)] = lp.placement1[0].copy()
-            self.loop_xyz[(lp.name, lp.link2)] = lp.placement2[0].copy()
+            self.loop_xyz[(lp.name, lp.link1)] = lp.placement1[0]
+            self.loop_xyz[(lp.name, lp.link2)] = lp.placement2[0]
+        self.moved_joints = set()         # joints whose origin (or rpy) an element changed
         self.length_edits = {}            # link -> (new vector to 'to', old vector, inertia mode)
         self.masses = {}                  # link -> new mass (kg)
 
@@ -231,6 +233,7 @@ class Working:
         j = self.desc.joints.get(to)
         if j is not None and j.parent == link:
             self.joint_xyz[to] = v
+            self.moved_joints.add(to)
         else:
             self.loop_xyz[(to, link)] = v
 
@@ -336,6 +339,8 @@ def solve(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> Working:
     for ed in edits:
         if ed.kind == "move":
             delta = np.array([r.resolve(new_values) - r.resolve(file_values) for r in ed.refs])
+            if not delta.any():
+                continue                 # at the file's value: nothing moves (not even by rounding)
             if ed.joint is not None:
                 t_old = w.joint_xyz[ed.joint]
                 t_new = t_old + delta
@@ -350,6 +355,7 @@ def solve(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> Working:
                     R0 = _aim(a, b)
                     w.joint_rpy[ed.joint] = _matrix_rpy(R0 @ rpy_matrix(w.joint_rpy[ed.joint]))
                 w.joint_xyz[ed.joint] = t_new
+                w.moved_joints.add(ed.joint)
             else:
                 w.loop_xyz[(ed.loop, ed.link)] = w.loop_xyz[(ed.loop, ed.link)] + delta
         elif ed.kind == "length":
@@ -367,6 +373,8 @@ def solve(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> Working:
             w.masses[ed.link] = mass
         else:
             dphi = ed.refs[0].resolve(new_values) - ed.refs[0].resolve(file_values)
+            if dphi == 0.0:
+                continue
             Rp, pp = w.placement_zero(w.desc.joints[ed.joint].parent)
             origin_w = pp + Rp @ w.joint_xyz[ed.joint]
             axis_w = Rp @ _axis_in_parent(w, ed.joint)

@@ -132,11 +132,8 @@ class BatchedPoints:
 
         planar = [cl for cl in self.closures if cl.basis is not None]
         elements = self._springs + self._actuators
-        # (body point, attachment or None, the joint whose support moves it)
-        points = [(end, None, end.joint) for cl in self.closures for end in (cl.end1, cl.end2)]
-        points += [(end, None, cl.basis_joint) for cl in planar for end in (cl.end2, cl.end1)]
-        self._n_closure_points = ncp = len(points)
-        points += [(end, att, end.joint) for tp in elements for end, att in zip(tp.ends, tp.elem.ends)]
+        points = self._batch_points()
+        self._n_closure_points = ncp = 2 * len(self.closures) + 2 * len(planar)
         n, ncl, npl, ne = len(points), len(self.closures), len(planar), len(elements)
         npair = n // 2
         att = [(ncp + 2 * e + i, self._pidx[a.distance.parameter]) for e, tp in enumerate(elements)
@@ -162,19 +159,20 @@ class BatchedPoints:
         base = 6 * npl
         src = np.full(n, n_par, dtype=np.intp)
         for k, (bp, at, _) in enumerate(points):
-            Rb, tb = bp.body.rotation, bp.body.translation
-            c0 = tb if at is None else tb + Rb @ at.origin
-            c1 = np.zeros(3) if at is None else Rb @ at.direction
             if at is not None:
                 src[k] = source(at.distance)
             j = 12 * bp.joint
             for a in range(3):
-                M[base + 4 * k + a, j + a: j + 9: 3] = c0
                 M[base + 4 * k + a, j + 9 + a] = 1.0
-                M[base + 4 * n + 4 * k + a, j + a: j + 9: 3] = c1
             M[base + 4 * k + 3, 0] = 1.0
+        # where each point's c0 and c1 go: row (point k, component a), column (its joint, R's
+        # column b: X[12 j + 3 b + a] = R[a, b]), to be filled with c[k, b]
+        k_, a_, b_ = np.meshgrid(np.arange(n), np.arange(3), np.arange(3), indexing="ij")
+        cols = 12 * np.array([bp.joint for bp, _, _ in points], dtype=np.intp)[:, None, None] + 3 * b_ + a_
+        self._pt_offset_index = (base + 4 * k_ + a_, base + 4 * n + 4 * k_ + a_, cols)
+        self._n_closure_rows = base + 4 * ncp
         self._M_points = M
-        self._M_closure_points = M[: base + 4 * ncp].copy()     # the closures' rows, for Newton
+        self._set_point_offsets(points)
         self._y_points = slice(base, base + 4 * n)
         self._y_dirs = slice(base + 4 * n, base + 8 * n)
         self._pt_src4 = np.repeat(src, 4)
@@ -249,7 +247,32 @@ class BatchedPoints:
         self._pext[n_par:] = consts
         self._bind_views()
 
-    def _bind_views(self) -> None:
+    def _batch_points(self) -> list:
+        """The evaluation's points in batch order (see ``_init_batch``): (body point, attachment
+        or None, the joint whose support moves it)."""
+        planar = [cl for cl in self.closures if cl.basis is not None]
+        points = [(end, None, end.joint) for cl in self.closures for end in (cl.end1, cl.end2)]
+        points += [(end, None, cl.basis_joint) for cl in planar for end in (cl.end2, cl.end1)]
+        points += [(end, att, end.joint) for tp in self._springs + self._actuators
+                   for end, att in zip(tp.ends, tp.elem.ends)]
+        return points
+
+    def _set_point_offsets(self, points: list) -> None:
+        """Write each point's place in its joint's frame, c0 + s c1, into ``_M_points`` (and the
+        closures' rows into ``_M_closure_points``): the part of the batch a geometry moves."""
+        C0, C1 = np.empty((len(points), 3)), np.zeros((len(points), 3))
+        for k, (bp, at, _) in enumerate(points):
+            Rb, tb = bp.body.rotation, bp.body.translation
+            C0[k] = tb if at is None else tb + Rb @ at.origin
+            if at is not None:
+                C1[k] = Rb @ at.direction
+        rows0, rows1, cols = self._pt_offset_index
+        M = self._M_points
+        M[rows0, cols] = C0[:, None, :]
+        M[rows1, cols] = C1[:, None, :]
+        self._M_closure_points = M[: self._n_closure_rows].copy()     # the closures' rows, for Newton
+
+    def _bind_views(self, layout_checked: bool = False) -> None:
         """Numpy views of ``self.data``'s joint placements, read by every evaluation.
 
         ``data.oMi`` is one contiguous array of SE3 (the 3 x 3 rotation column-major, then the
@@ -257,9 +280,15 @@ class BatchedPoints:
         view over all of it replaces ~0.7 us of binding calls per joint and evaluation.  The
         layout is checked here against Pinocchio's own accessors; should a Pinocchio build lay
         it out otherwise, ``_placements`` copies the placements joint by joint (slower, same
-        numbers)."""
+        numbers).  ``layout_checked``: the Data is of a copy of a model whose layout was checked
+        (a geometric variant, ``mlg_pin.model.variant``): one view, no check."""
         d, m = self.data, self.model
         self._views_of = d                     # also keeps the Data the views point into alive
+        if layout_checked:                     # a Data of a model copy: laid out as its original's
+            self._R_views = self._t_views = None
+            self._X_view = np.lib.stride_tricks.as_strided(d.oMi[0].rotation, shape=(12 * m.njoints,),
+                                                           strides=(8,), writeable=False)
+            return
         self._R_views = [d.oMi[j].rotation for j in range(m.njoints)]
         self._t_views = [d.oMi[j].translation for j in range(m.njoints)]
         self._X_view = None
@@ -276,15 +305,25 @@ class BatchedPoints:
         if self._placements()[0] != 1.0:      # the points' homogeneous 1 (see _init_batch)
             raise RuntimeError("Pinocchio's universe placement is not the identity")
 
-    # numpy views into a Data do not survive a copy of it: a copied Gear (copy, deepcopy,
-    # pickle) binds them afresh to its own Data
+    # numpy views into a Data do not survive a copy of it: a deep-copied or pickled Gear binds
+    # them afresh to a Data of its own (a workspace: made anew, not carried), and carries no
+    # family of variants (``NamedParameters.at``: up to 64 gears; it makes its own on demand).
+    # A shallow copy (``copy.copy``) shares the Data, the views and the family.
     _VIEWS = ("_views_of", "_R_views", "_t_views", "_X_view")
+    _NOT_PICKLED = _VIEWS + ("data", "_family")
+
+    def __copy__(self):
+        m = object.__new__(type(self))
+        m.__dict__.update(self.__dict__)
+        return m
 
     def __getstate__(self):
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+        return {k: v for k, v in self.__dict__.items() if k not in self._NOT_PICKLED}
 
     def __setstate__(self, state):
         self.__dict__.update(state)
+        self.data = self.model.createData()
+        self._family = None
         self._bind_views()
 
     def _placements_copied(self) -> np.ndarray:

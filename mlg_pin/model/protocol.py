@@ -177,8 +177,16 @@ class NamedParameters:
             m._family = self._family = _Family(self)
         return m
 
+    def _variant(self, values: dict[str, float]):
+        """The model of this file with the geometric parameters at ``values`` (SI), for ``at``:
+        built from the edited text here; the exact model makes it in place
+        (``mlg_pin.model.variant``)."""
+        return self._build_variant(values)
+
     def _build_variant(self, values: dict[str, float]):
-        """The model of this file with the geometric parameters at ``values`` (SI)."""
+        """The model of this file with the geometric parameters at ``values`` (SI), built from the
+        edited URDF text (``geometry.apply``, then parsed): the gear an engineer would get by
+        editing the file (the exact model's tests check its in-place variants against it)."""
         d = self.root_description
         changed = ", ".join(f"{n} = {v:.6g}" for n, v in values.items() if v != d.parameters[n].value)
         xml = geometry.apply(d, d.geometry, values)
@@ -301,7 +309,7 @@ class _Family:
         if m is None:
             plain = self.cache.get((g.tobytes(), ()))
             if plain is None:
-                plain = self.root._build_variant(dict(zip(self.root.geometric_parameters, map(float, g))))
+                plain = self.root._variant(dict(zip(self.root.geometric_parameters, map(float, g))))
                 plain._family = self
                 self._put((g.tobytes(), ()), plain)
             m = plain

@@ -1,0 +1,211 @@
+"""A gear at other values of its geometric parameters, made in place (no XML, no re-parse).
+
+``geometry.solve`` gives the new geometry as numbers (joint origins, loop ends, masses, length
+edits); ``GeometryVariants._variant`` (a mixin of ``Gear``) copies the gear and writes those
+numbers straight into its own copy of the Pinocchio model (``jointPlacements``, ``inertias``)
+and into every constant derived from them (the closures' and elements' body points, the batch's
+point offsets, the planarity map, theta_ov_ref).  It equals the gear built from the edited file
+(``NamedParameters._build_variant``, kept as the tests' oracle) to rounding: Pinocchio's parser
+turns an rpy into a quaternion first, this route goes straight to the matrix.
+
+What the built gear checks at construction, and what is left here:
+
+- one degree of freedom: no geometric element changes the tree or the loops, so nq and nc are
+  the file's, already checked;
+- the masses Pinocchio read: written here from the numbers, nothing dropped; a mass or length
+  not > 0 is refused by ``geometry.solve`` with the built gear's message;
+- the file's numbers against its parameters (``geometry.check``): true by construction;
+- an attachment whose 'from' and 'toward' points meet: the same message, from the same
+  function (``description.attachment_line``);
+- planar at load: the same check, warm-started from the file's closed zero pose (a few Newton
+  steps instead of twenty); every state the statics return is checked in 3-D anyway
+  (``check_solution``: the planar loops' dropped components).
+"""
+from __future__ import annotations
+
+import dataclasses
+import numpy as np
+import pinocchio as pin
+
+from . import geometry
+from .description import GearDescription, attachment_line
+
+
+class VariantDescription(GearDescription):
+    """The description of a gear at other geometric values: every field as numbers, its URDF text
+    (``xml``) written only when something reads it (the viewer, ``mlg info``)."""
+
+    @property
+    def xml(self) -> str:
+        if self._xml is None:
+            self._xml = geometry.write(self._geometry)
+        return self._xml
+
+    @xml.setter
+    def xml(self, text) -> None:
+        self._xml = text
+
+
+@dataclasses.dataclass(frozen=True)
+class _Plan:
+    """What one file's variants write, found once per file: the joints and links its geometric
+    elements can touch, Pinocchio's ids for them, where each loop end sits on its body, the
+    file's inertials and its closed zero pose."""
+    joints: tuple                  # (name, joint id, joint frame id, parent link's body frame id)
+    bodies: tuple                  # (joint id, ((link, body frame id), ...)): inertias to rewrite
+    loop_frames: tuple             # per closure, per end: its link's body frame (R, t) on its joint
+    upper_far: tuple               # (closure, end) of the far end of the upper lock link
+    on_joint_frame: frozenset      # body frames placed at their joint (identity placement)
+    inertials: dict                # link -> geometry.Inertial of the file
+    zero_pose: np.ndarray | None   # the file's zero pose, loops closed (None: it does not close)
+
+
+def _with(obj, **changes):
+    """A copy of the (frozen) dataclass ``obj`` with ``changes``: ``dataclasses.replace`` without
+    its field-by-field introspection (a variant makes some thirty)."""
+    new = object.__new__(type(obj))
+    new.__dict__.update(obj.__dict__)
+    new.__dict__.update(changes)
+    return new
+
+
+class GeometryVariants:
+    """Mixin of ``Gear``: ``_variant``, the model at other geometric values that
+    ``NamedParameters.at`` asks for (see the module's docstring)."""
+
+    def _variant_plan(self) -> _Plan | None:
+        """The plan of this gear's file (built once, shared by its variants); None if an element
+        moves a fixed joint, which Pinocchio merges away (such a file's variants are built from
+        their text)."""
+        plan = self.__dict__.get("_plan")
+        if plan is not None or "_plan" in self.__dict__:
+            return plan
+        d, m = self.root_description, self.model
+        edits = d.geometry
+        joints = {ed.joint for ed in edits if ed.kind == "move" and ed.joint is not None}
+        joints |= {ed.to for ed in edits if ed.kind == "length" and ed.to in d.joints}
+        links = {ed.link for ed in edits if ed.kind in ("mass", "length")}
+        if any(d.joints[j].type == "fixed" for j in joints):
+            self._plan = None
+            return None
+        inertials = geometry.inertials(d)
+        frame = {f.name: i for i, f in enumerate(m.frames) if f.type == pin.FrameType.BODY}
+        jrows = tuple((j, m.getJointId(j), m.getFrameId(j, pin.FrameType.JOINT), frame[d.joints[j].parent])
+                      for j in sorted(joints))
+        on_joint = {}
+        for ln in inertials:
+            if ln in frame:
+                on_joint.setdefault(m.frames[frame[ln]].parentJoint, []).append((ln, frame[ln]))
+        touched = sorted({m.frames[frame[ln]].parentJoint for ln in links if ln in frame and ln in inertials})
+        bodies = tuple((j, tuple(on_joint[j])) for j in touched)
+        placement = {ln: (m.frames[f].placement.rotation.copy(), m.frames[f].placement.translation.copy())
+                     for ln, f in frame.items()}
+        loop_frames = tuple((placement[cl.link1], placement[cl.link2]) for cl in self.closures)
+        upper = d.overcentre.upper_link
+        far = next(i for i, lp in enumerate(d.loops) if upper in (lp.link1, lp.link2))
+        identity = frozenset(f for f in frame.values() if m.frames[f].placement.isIdentity())
+        self._plan = _Plan(jrows, bodies, loop_frames, (far, 0 if d.loops[far].link1 == upper else 1), identity,
+                           inertials, self._closed_zero_pose())
+        return self._plan
+
+    def _variant(self, values: dict[str, float]):
+        """This file's gear with the geometric parameters at ``values`` (SI), made in place: a
+        copy of this gear (itself at the file's or at any other geometry) with its own Pinocchio
+        model and data, every constant that depends on the geometry recomputed."""
+        plan = self._variant_plan()
+        if plan is None:
+            return self._build_variant(values)
+        d = self.root_description
+        w = geometry.solve(d, d.geometry, values)
+        m = object.__new__(type(self))
+        drop = self._VIEWS + self._GEOMETRY_CACHES
+        m.__dict__.update({k: v for k, v in self.__dict__.items() if k not in drop})
+        m.model = model = pin.Model(self.model)
+        for name, jid, fid, parent in plan.joints:
+            M = model.frames[parent].placement * pin.SE3(pin.rpy.rpyToMatrix(w.joint_rpy[name]), w.joint_xyz[name])
+            model.jointPlacements[jid] = M
+            model.frames[fid].placement = M
+        edited = {}
+        for jid, links in plan.bodies:
+            Y = None
+            for ln, fid in links:
+                edited[ln] = it = geometry.edited_inertial(w, ln, plan.inertials[ln])
+                tensor = it.tensor
+                if it.rpy.any():           # the tensor is written in the inertial's frame
+                    R = pin.rpy.rpyToMatrix(it.rpy)
+                    tensor = R @ tensor @ R.T
+                Yl = pin.Inertia(it.mass, it.xyz, tensor)
+                model.frames[fid].inertia = Yl
+                if fid not in plan.on_joint_frame:          # a link merged onto its joint's body
+                    Yl = model.frames[fid].placement.act(Yl)
+                Y = Yl if Y is None else Y + Yl
+            model.inertias[jid] = Y
+        m.data = model.createData()
+        m.description = desc = _description(d, w, values, edited)
+        m.defaults = self.defaults.copy()
+        for n, v in values.items():          # the values exactly as asked
+            m.defaults[self._pidx[n]] = v
+        m._geo_values = m.defaults[self._geo_idx].copy()
+        m._fd_idx = ()
+        m._pext = self._pext.copy()
+        # the loop ends: a body point's rotation is its link frame's times the end's (unchanged),
+        # its origin the end's xyz through the link frame
+        closures = []
+        for cl, lp, ((R1, t1), (R2, t2)) in zip(self.closures, desc.loops, plan.loop_frames):
+            e1 = type(cl.end1)(cl.end1.joint, pin.SE3(cl.end1.body.rotation, R1 @ lp.placement1[0] + t1))
+            e2 = type(cl.end2)(cl.end2.joint, pin.SE3(cl.end2.body.rotation, R2 @ lp.placement2[0] + t2))
+            closures.append(_with(cl, end1=e1, end2=e2))
+        m.closures = tuple(closures)
+        m._planar = tuple(cl for cl in m.closures if cl.basis is not None)
+        far, end = plan.upper_far
+        m._upper_far = (closures[far].end1, closures[far].end2)[end]
+        m._springs = [_with(tp, elem=e) for tp, e in zip(self._springs, desc.springs)]
+        m._actuators = [_with(tp, elem=e) for tp, e in zip(self._actuators, desc.actuators)]
+        m._M_points = self._M_points.copy()
+        m._set_point_offsets(m._batch_points())
+        m._bind_views(layout_checked=self._X_view is not None)
+        m._set_planar_ends()
+        m.theta_ov_ref = m._overcentre_from_points(np.zeros(m.nq))
+        if plan.zero_pose is not None:
+            m._check_planar_at_load(plan.zero_pose)
+        return m
+
+
+def _description(d: GearDescription, w: geometry.Working, values: dict[str, float],
+                 edited: dict) -> VariantDescription:
+    """The description of the file ``d`` at the geometry ``w`` (its numbers as the edited text
+    would give them, the text itself lazy); ``edited``: the links' edited inertials."""
+    changed = ", ".join(f"{n} = {v:.6g}" for n, v in values.items() if v != d.parameters[n].value)
+    path = f"{d.path} (at {changed} SI)"
+    joints = dict(d.joints)
+    for n in w.moved_joints:
+        joints[n] = _with(joints[n], xyz=w.joint_xyz[n], rpy=w.joint_rpy[n])
+    links = dict(d.links)
+    for ln, it in edited.items():
+        links[ln] = _with(links[ln], mass=it.mass, com=it.xyz)
+    loops = [_with(lp, placement1=(w.loop_xyz[(lp.name, lp.link1)], lp.placement1[1]),
+                   placement2=(w.loop_xyz[(lp.name, lp.link2)], lp.placement2[1])) for lp in d.loops]
+    loop_points = {}
+    for lp in loops:
+        loop_points[(lp.link1, lp.name)] = lp.placement1[0]
+        loop_points[(lp.link2, lp.name)] = lp.placement2[0]
+
+    def element(e):
+        what = f"{path}: <mlg:{e.kind} {e.name}>"
+        ends = []
+        for i, a in enumerate(e.ends):
+            o, u = attachment_line(a.link, a.from_name, a.toward_name, links, joints, loop_points, f"{what} end {i + 1}")
+            ends.append(_with(a, origin=o, direction=u))
+        return _with(e, ends=tuple(ends))
+
+    parameters = dict(d.parameters)
+    for n, v in values.items():
+        if v != parameters[n].value:
+            parameters[n] = _with(parameters[n], value=v)
+    out = object.__new__(VariantDescription)
+    out.__dict__.update(d.__dict__)
+    out.__dict__.update(path=path, _xml=None, joints=joints, links=links, loops=loops, parameters=parameters,
+                        springs=[element(e) for e in d.springs], actuators=[element(e) for e in d.actuators],
+                        _geometry=w)
+    out.__dict__.pop("xml", None)
+    return out
