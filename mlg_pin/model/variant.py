@@ -135,7 +135,6 @@ class GeometryVariants:
                     R = pin.rpy.rpyToMatrix(it.rpy)
                     tensor = R @ tensor @ R.T
                 Yl = pin.Inertia(it.mass, it.xyz, tensor)
-                model.frames[fid].inertia = Yl
                 if fid not in plan.on_joint_frame:          # a link merged onto its joint's body
                     Yl = model.frames[fid].placement.act(Yl)
                 Y = Yl if Y is None else Y + Yl
