@@ -158,15 +158,14 @@ def main(argv=None):
     ap.add_argument("--baseline", help="a JSON saved with --save from the checkout before the change")
     ap.add_argument("--no-doc", action="store_true", help="do not refresh docs/benchmarks.md")
     a = ap.parse_args(argv)
-    now = measure(a.geometries, a.check)
-    now["label"], now["machine"] = a.label, machine_info()
-    if a.save:
-        with open(a.save, "w") as f:
-            json.dump(now, f, indent=2)
-    before = None
+    before = None                      # figures saved by a run on the checkout before the change
     if a.baseline:
         with open(a.baseline) as f:
             before = json.load(f)
+    now = dict(measure(a.geometries, a.check), label=a.label, machine=machine_info())
+    if a.save:
+        with open(a.save, "w") as f:
+            json.dump(now, f, indent=2)
     md = ["## A new geometry (`benchmarks/geometry.py`)", "", machine_line(now["machine"]), "",
           f"`Gear.at(p)` for {now['geometries']} new random geometries of the bundled gear (every geometric "
           f"parameter moved; {now['refused']} refused as not planar), interleaved with one residual + Jacobian; "

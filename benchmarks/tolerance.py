@@ -10,7 +10,9 @@ parameters that do not move the geometry), outputs F_uc and theta_ov0, no Sobol 
 run starts from an empty chunk folder and includes the cluster's start-up.  Also measured: the
 same study with the geometry toleranced (examples/tolerance_spec.toml's laws, without the Sobol
 rows: each sample builds its own gear), and, in one process, the median time of a warm single
-cusp solve (``critical_unlock`` from the previous cusp) and of one sample (``SampleEvaluator``).
+cusp solve (``critical_unlock`` from the previous cusp) and of one sample (``SampleEvaluator``), and
+the geometry against the spring-only samples/s side by side: on the cluster in the same run, and in
+one process, the two studies' samples interleaved (``SampleEvaluator``, CPU time).
 """
 from __future__ import annotations
 
@@ -68,7 +70,30 @@ def run_study(spec_text: str, n: int, workers: int, tmp: str) -> dict:
                 P999_kN=out["statistics"]["critical_unlock_force"]["percentiles"]["P99.9"]["value"] / 1e3)
 
 
-def single_process() -> dict:
+#: the laws of the two studies (examples/tolerance_spec.toml's: "tolerance = T" is +-3 sigma, A_y
+#: uniform within +-1 mm), for the samples drawn in one process: (name, kind, size, relative?)
+SPRING_LAWS = [("k", "normal", 0.05 / 3, True), ("l_u", "normal", 1e-3 / 3, False),
+               ("s_l", "normal", 2e-4 / 3, False), ("s_u", "normal", 2e-4 / 3, False),
+               ("u_u", "normal", 2e-4 / 3, False), ("u_l", "normal", 2e-4 / 3, False)]
+GEOMETRY_LAWS = ([(n, "normal", 2e-4 / 3, False) for n in ("delta_A_x", "delta_A_z", "delta_B_x", "delta_B_y",
+                                                             "delta_B_z", "l4", "l5")]
+                 + [("delta_A_y", "uniform", 1e-3, False)]
+                 + [(n, "normal", 0.02 / 3, True) for n in ("m1", "m2", "m3", "m4", "m5")]
+                 + SPRING_LAWS[:4])
+
+
+def _draw(laws, nominal, rng) -> np.ndarray:
+    out = []
+    for (_, kind, size, relative), v in zip(laws, nominal):
+        step = size * (abs(v) if relative else 1.0)
+        out.append(v + (rng.uniform(-step, step) if kind == "uniform" else step * rng.normal()))
+    return np.array(out)
+
+
+def single_process(n_samples: int = 200) -> dict:
+    """In one process (no Dask): a warm cusp solve, and one sample of each study (``SampleEvaluator``),
+    the spring-only and the geometry samples interleaved (CPU time of the thread: on a shared
+    machine the wall clock counts other processes too), medians."""
     from mlg_pin import Gear
     from mlg_pin.analysis.unlock import critical_unlock
     from mlg_pin.studies.evaluate import SampleEvaluator, make_job
@@ -91,7 +116,25 @@ def single_process() -> dict:
         t = time.perf_counter()
         ev.evaluate(v0 + rng.normal(size=3) * [100.0, 3e-4, 7e-5])
         per.append(time.perf_counter() - t)
-    return dict(warm_cusp_solve_ms=1e3 * statistics.median(warm), sample_ms=1e3 * statistics.median(per))
+    outputs = ["critical_unlock_force", "initial_overcentre_angle"]
+    studies = {}
+    for key, laws in (("spring", SPRING_LAWS), ("geometry", GEOMETRY_LAWS)):
+        names = [law[0] for law in laws]
+        studies[key] = (SampleEvaluator(make_job(gear, names, outputs)), laws, p[[gear.param_index(n) for n in names]])
+    cpu = {key: [] for key in studies}
+    failed = {key: 0 for key in studies}
+    for _ in range(n_samples):
+        for key, (sev, laws, nominal) in studies.items():
+            values = _draw(laws, nominal, rng)
+            t = time.thread_time()
+            _, why = sev.evaluate(values)
+            cpu[key].append(time.thread_time() - t)
+            failed[key] += bool(why)
+    spring_ms, geometry_ms = (1e3 * statistics.median(cpu[k]) for k in ("spring", "geometry"))
+    return dict(warm_cusp_solve_ms=1e3 * statistics.median(warm), sample_ms=1e3 * statistics.median(per),
+                spring_sample_cpu_ms=spring_ms, geometry_sample_cpu_ms=geometry_ms,
+                geometry_vs_spring_samples_per_s=spring_ms / geometry_ms, interleaved_samples=n_samples,
+                failed=failed)
 
 
 def main(argv=None) -> None:
@@ -99,20 +142,28 @@ def main(argv=None) -> None:
     ap.add_argument("--samples", type=int, default=10_000)
     ap.add_argument("--geometry-samples", type=int, default=2_000)
     ap.add_argument("--no-doc", action="store_true")
+    ap.add_argument("--single-process", action="store_true", help="only the measures in one process (no Dask)")
     args = ap.parse_args(argv)
     res = dict(single_process=single_process())
+    if args.single_process:
+        print(res)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         res["spring_1_worker"] = run_study(SPRING_SPEC, args.samples, 1, tmp)
         res["spring_2_workers"] = run_study(SPRING_SPEC, args.samples, 2, tmp)
         res["geometry_2_workers"] = run_study(_geometry_spec(), args.geometry_samples, 2, tmp)
     one, two = res["spring_1_worker"], res["spring_2_workers"]
     res["scaling_efficiency"] = two["samples_per_s"] / (2 * one["samples_per_s"])
+    geo = res["geometry_2_workers"]
+    # the same cluster, the same run: samples/s of evaluation (the cluster's start-up left out, as
+    # the two studies have different sample counts) and of the whole wall time
+    res["geometry_vs_spring_evaluation"] = (geo["samples"] / geo["evaluation_s"]) / (two["samples"] / two["evaluation_s"])
+    res["geometry_vs_spring_wall"] = geo["samples_per_s"] / two["samples_per_s"]
     info = machine_info(("pin", "numpy", "dask", "distributed", "SALib"))
     for k, v in res.items():
         print(k, v)
     update_json(os.path.join(ROOT, "benchmarks", "results_tolerance.json"), "tolerance", res)
     sp = res["single_process"]
-    geo = res["geometry_2_workers"]
     md = f"""## Tolerance studies on Dask (`benchmarks/tolerance.py`)
 
 {machine_line(info)}
@@ -131,7 +182,14 @@ Scaling efficiency from 1 to 2 workers: {100 * res['scaling_efficiency']:.0f} %.
 (lock + cusp, warm from the nominal's first-order prediction) takes {sp['sample_ms']:.1f} ms (median of 200),
 against {sp['warm_cusp_solve_ms']:.1f} ms for one warm `critical_unlock` from the previous cusp (median of
 30): the sample's cusp Newton starts one order closer and skips the sensitivities. A sample that moves
-the geometry also builds its own gear (the file edited and parsed, ~10 ms) and re-solves theta_s.
+the geometry also makes its own gear (``Gear.at``) and solves its own theta_s.
+
+Geometry against spring-only samples, side by side (issue 21's target: >= 0.8): on the cluster
+above, {res['geometry_vs_spring_evaluation']:.2f} in samples/s of evaluation ({res['geometry_vs_spring_wall']:.2f} in
+wall-time samples/s, start-up included); in one process without Dask, {sp['interleaved_samples']} samples of
+each interleaved, {sp['spring_sample_cpu_ms']:.1f} ms (spring) against {sp['geometry_sample_cpu_ms']:.1f} ms
+(geometry toleranced too, the example spec's laws) median CPU time: a ratio of
+{sp['geometry_vs_spring_samples_per_s']:.2f} in samples/s.
 """
     if not args.no_doc:
         update_doc_section("tolerance", md)

@@ -92,6 +92,8 @@ class NamedParameters:
         self.param_names = tuple(desc.parameters)
         self._pidx = {n: i for i, n in enumerate(self.param_names)}
         self.defaults = np.array([desc.parameters[n].value for n in self.param_names])
+        self._minima = np.array([math.nan if desc.parameters[n].minimum is None else desc.parameters[n].minimum
+                                 for n in self.param_names])
         self.roles = self._resolve_roles()
         self.affine_parameters = self._affine_parameters()
         # geometric parameters (``mlg_pin.model.geometry``): a model has one geometry, theirs
@@ -246,6 +248,8 @@ class NamedParameters:
             raise ParameterError("the parameter vector is not a vector of numbers") from None
         if p.shape != (len(self.param_names),):
             raise ParameterError(f"parameter vector has shape {p.shape}, expected ({len(self.param_names)},)")
+        if np.isfinite(p).all() and not (p < self._minima).any():     # (a NaN minimum: none)
+            return
         for i, name in enumerate(self.param_names):
             v = p[i]
             if not math.isfinite(v):
