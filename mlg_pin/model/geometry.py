@@ -339,8 +339,6 @@ def solve(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> Working:
     for ed in edits:
         if ed.kind == "move":
             delta = np.array([r.resolve(new_values) - r.resolve(file_values) for r in ed.refs])
-            if not delta.any():
-                continue                 # at the file's value: nothing moves (not even by rounding)
             if ed.joint is not None:
                 t_old = w.joint_xyz[ed.joint]
                 t_new = t_old + delta
@@ -373,8 +371,6 @@ def solve(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> Working:
             w.masses[ed.link] = mass
         else:
             dphi = ed.refs[0].resolve(new_values) - ed.refs[0].resolve(file_values)
-            if dphi == 0.0:
-                continue
             Rp, pp = w.placement_zero(w.desc.joints[ed.joint].parent)
             origin_w = pp + Rp @ w.joint_xyz[ed.joint]
             axis_w = Rp @ _axis_in_parent(w, ed.joint)

@@ -5,8 +5,9 @@ edits); ``GeometryVariants._variant`` (a mixin of ``Gear``) copies the gear and 
 numbers straight into its own copy of the Pinocchio model (``jointPlacements``, ``inertias``)
 and into every constant derived from them (the closures' and elements' body points, the batch's
 point offsets, the planarity map, theta_ov_ref).  It equals the gear built from the edited file
-(``NamedParameters._build_variant``, kept as the tests' oracle) to rounding: Pinocchio's parser
-turns an rpy into a quaternion first, this route goes straight to the matrix.
+(``NamedParameters._build_variant``, kept as the tests' oracle) bit for bit on the bundled gear:
+the rotations and the inertia sums are rounded as Pinocchio's parser rounds them
+(``urdf_rotation``, ``GeometryVariants._variant``).
 
 What the built gear checks at construction, and what is left here:
 
@@ -24,6 +25,7 @@ What the built gear checks at construction, and what is left here:
 from __future__ import annotations
 
 import dataclasses
+import math
 import numpy as np
 import pinocchio as pin
 
@@ -55,9 +57,32 @@ class _Plan:
     bodies: tuple                  # (joint id, ((link, body frame id), ...)): inertias to rewrite
     loop_frames: tuple             # per closure, per end: its link's body frame (R, t) on its joint
     upper_far: tuple               # (closure, end) of the far end of the upper lock link
-    on_joint_frame: frozenset      # body frames placed at their joint (identity placement)
     inertials: dict                # link -> geometry.Inertial of the file
     zero_pose: np.ndarray | None   # the file's zero pose, loops closed (None: it does not close)
+
+
+def urdf_rotation(rpy) -> np.ndarray:
+    """The rotation of a URDF rpy as Pinocchio's parser makes it, to the last bit: urdfdom's
+    quaternion (``Rotation::setFromRPY``, normalized), then Eigen's ``Quaternion::matrix``.  (Not
+    ``pin.rpy.rpyToMatrix``: the same rotation, rounded otherwise.)"""
+    phi, the, psi = rpy[0] / 2.0, rpy[1] / 2.0, rpy[2] / 2.0
+    sp, cp, st, ct, ss, cs = math.sin(phi), math.cos(phi), math.sin(the), math.cos(the), math.sin(psi), math.cos(psi)
+    x = sp * ct * cs - cp * st * ss
+    y = cp * st * cs + sp * ct * ss
+    z = cp * ct * ss - sp * st * cs
+    w = cp * ct * cs + sp * st * ss
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if n == 0.0:
+        x, y, z, w = 0.0, 0.0, 0.0, 1.0
+    else:
+        x, y, z, w = x / n, y / n, z / n, w / n
+    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
+    twx, twy, twz = tx * w, ty * w, tz * w
+    txx, txy, txz = tx * x, ty * x, tz * x
+    tyy, tyz, tzz = ty * y, tz * y, tz * z
+    return np.array([[1.0 - (tyy + tzz), txy - twz, txz + twy],
+                     [txy + twz, 1.0 - (txx + tzz), tyz - twx],
+                     [txz - twy, tyz + twx, 1.0 - (txx + tyy)]])
 
 
 def _with(obj, **changes):
@@ -103,8 +128,7 @@ class GeometryVariants:
         loop_frames = tuple((placement[cl.link1], placement[cl.link2]) for cl in self.closures)
         upper = d.overcentre.upper_link
         far = next(i for i, lp in enumerate(d.loops) if upper in (lp.link1, lp.link2))
-        identity = frozenset(f for f in frame.values() if m.frames[f].placement.isIdentity())
-        self._plan = _Plan(jrows, bodies, loop_frames, (far, 0 if d.loops[far].link1 == upper else 1), identity,
+        self._plan = _Plan(jrows, bodies, loop_frames, (far, 0 if d.loops[far].link1 == upper else 1),
                            inertials, self._closed_zero_pose())
         return self._plan
 
@@ -122,22 +146,24 @@ class GeometryVariants:
         m.__dict__.update({k: v for k, v in self.__dict__.items() if k not in drop})
         m.model = model = pin.Model(self.model)
         for name, jid, fid, parent in plan.joints:
-            M = model.frames[parent].placement * pin.SE3(pin.rpy.rpyToMatrix(w.joint_rpy[name]), w.joint_xyz[name])
+            M = model.frames[parent].placement * pin.SE3(urdf_rotation(w.joint_rpy[name]), w.joint_xyz[name])
             model.jointPlacements[jid] = M
             model.frames[fid].placement = M
         edited = {}
         for jid, links in plan.bodies:
-            Y = None
+            # summed as Pinocchio's parser sums them, to the last bit: from zero, in place, each
+            # link moved to its joint (the identity for a link on its own joint: the rotation
+            # rounds the tensor) and followed by its body frame's (zero) inertia (the sum rounds
+            # the CG: c m (1/m))
+            Y = pin.Inertia.Zero()
             for ln, fid in links:
                 edited[ln] = it = geometry.edited_inertial(w, ln, plan.inertials[ln])
                 tensor = it.tensor
                 if it.rpy.any():           # the tensor is written in the inertial's frame
-                    R = pin.rpy.rpyToMatrix(it.rpy)
+                    R = urdf_rotation(it.rpy)
                     tensor = R @ tensor @ R.T
-                Yl = pin.Inertia(it.mass, it.xyz, tensor)
-                if fid not in plan.on_joint_frame:          # a link merged onto its joint's body
-                    Yl = model.frames[fid].placement.act(Yl)
-                Y = Yl if Y is None else Y + Yl
+                Y += model.frames[fid].placement.act(pin.Inertia(it.mass, it.xyz, tensor))
+                Y += pin.Inertia.Zero()
             model.inertias[jid] = Y
         m.data = model.createData()
         m.description = desc = _description(d, w, values, edited)
