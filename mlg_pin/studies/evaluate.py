@@ -72,6 +72,8 @@ class SampleEvaluator:
         # the nominal, cold, with its derivatives in the sampled parameters
         md = m.differentiating(self.names)
         self.theta_s0 = structural_angle(m)
+        if self.geometric and not self.want_band:
+            self._init_structural_angle(m)
         self.lock0, _ = find_lock(m, self.p0, self.theta_s0)
         self.lock_dx = statics.parameter_tangent(md, self.lock0, self.p0, self.names)
         self.theta0 = m.overcentre_angle(self.lock0)
@@ -103,11 +105,7 @@ class SampleEvaluator:
             m = self.model.at(p)
             theta_s = self.theta_s0
             if self.geometric:
-                try:
-                    deg = math.degrees(self.theta_s0)
-                    theta_s = structural_angle(m, bracket_deg=(max(0.3, deg - THETA_S_BRACKET), deg + THETA_S_BRACKET))
-                except GearError:
-                    theta_s = structural_angle(m)
+                theta_s = self._structural_angle(m, dv)
         except (GearError, np.linalg.LinAlgError) as exc:
             return out, one_line(exc)
         prev = self._prev
@@ -131,6 +129,64 @@ class SampleEvaluator:
                 return out, "locked band: " + one_line(exc)
         self._prev = (dv, x_lock, x_cusp, p_cusp)
         return out, ""
+
+    def _init_structural_angle(self, m) -> None:
+        """For samples that move the geometry: the nominal's straight side-stay theta_s0 as the
+        root of S(theta_ov, p) = dtheta1/dtheta_ov, its rate dS/dtheta_ov, and its first-order
+        change with the sampled parameters, -(dS/dp) / (dS/dtheta_ov) (central differences)."""
+        def slope(t, p):
+            return statics.retraction_slope(m.at(p), m.at(p).assemble(theta_ov=t, seed=self.q_s0))
+
+        self.q_s0 = m.assemble(theta_ov=self.theta_s0)
+        h = 1e-4
+        self.slope_rate0 = (slope(self.theta_s0 + h, self.p0) - slope(self.theta_s0 - h, self.p0)) / (2 * h)
+        grad = np.zeros(len(self.names))
+        for k, i in enumerate(self.idx):
+            step = 1e-6 * max(1.0, abs(self.p0[i]))
+            pp, pm = self.p0.copy(), self.p0.copy()
+            pp[i] += step
+            pm[i] -= step
+            grad[k] = -(slope(self.theta_s0, pp) - slope(self.theta_s0, pm)) / (2 * step) / self.slope_rate0
+        self.theta_s_grad = grad
+
+    def _structural_angle(self, m, dv) -> float:
+        """The sample's straight side-stay (``structural_angle``: the root of dtheta1/dtheta_ov,
+        rising): secant steps from the nominal's first-order prediction, the first along the
+        nominal's slope rate, each assembly seeded by the last (three or four assemblies); the
+        bracketed walk about the nominal's if they do not settle there, or at once if the locked
+        band is asked for: its edges start from +-theta_s, and the walk's brentq and these steps
+        agree only to ~1e-12 rad (the slopes' rounding), which the edges would carry."""
+        if self.want_band:
+            return self._structural_angle_walk(m)
+        t, q, rate = self.theta_s0 + self.theta_s_grad @ dv, self.q_s0, self.slope_rate0
+        window = math.radians(THETA_S_BRACKET)
+        prev = None
+        for _ in range(10):
+            try:
+                q = m.assemble(theta_ov=t, seed=q)
+            except GearError:
+                break
+            s = statics.retraction_slope(m, q)
+            if prev is not None and abs(t - prev[0]) > 1e-9:     # (closer: the slopes' rounding)
+                rate = (s - prev[1]) / (t - prev[0])
+            if not rate > 0.0:                     # not rising here: leave it to the walk
+                break
+            step = -s / rate
+            prev = (t, s)
+            t += step
+            if abs(t - self.theta_s0) > window:
+                break
+            if abs(step) <= 4e-12:                # (the slopes' rounding: steps of ~1.5e-12 rad)
+                return t
+        return self._structural_angle_walk(m)
+
+    def _structural_angle_walk(self, m) -> float:
+        """``structural_angle`` bracketed within THETA_S_BRACKET of the nominal's, else anywhere."""
+        deg = math.degrees(self.theta_s0)
+        try:
+            return structural_angle(m, bracket_deg=(max(0.3, deg - THETA_S_BRACKET), deg + THETA_S_BRACKET))
+        except GearError:
+            return structural_angle(m)
 
     def _cusp_starts(self, p, dv) -> list:
         """The cusp's warm starts: the nominal's first-order prediction (state, moment and force
