@@ -24,10 +24,12 @@ test-deps: $(BIN)/python
 	  echo "installing Debian chromium for the browser test"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }
 
-# Two workers, one test file each at a time (--dist loadfile keeps a file's shared fixtures in one
-# process): on 2 cores the suite takes about 6.5 min instead of 10.
+# Two workers, each test to whichever worker is free (--dist loadgroup), but for the files that
+# tests/conftest.py keeps together for their module fixtures; the longest tests go out first
+# (tests/conftest.py) so that both workers finish together.  docs/benchmarks.md ("suite"): where
+# the time goes; benchmarks/suite.py measures it.
 test: test-deps
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
 # urdf/mlg.urdf is generated from urdf/mlg.urdf.xacro (Table 1's numbers as xacro args);
 # tests/test_xacro_source.py checks that the committed file is a fresh generation.

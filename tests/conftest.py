@@ -1,3 +1,6 @@
+import contextlib
+import fcntl
+import json
 import os
 import sys
 
@@ -5,8 +8,65 @@ import pytest
 
 sys.path.insert(0, os.path.dirname(__file__))
 
+# How the two xdist workers share the suite (`make test`: -n 2 --dist loadgroup).  Every test is
+# scheduled on its own, to whichever worker is free, except the files named here, whose
+# module-scoped fixtures are most of their cost and are used by all their tests: each runs on
+# one worker so that its fixture is built once (the Chromium of the browser tests, the wheel
+# built and installed by test_install, the soft gear's analysis of test_analyze_checked).
+KEEP_TOGETHER = ("test_viewer_browser.py", "test_install.py", "test_analyze_checked.py")
+
+# Files whose tests start real `mlg` processes, Dask clusters and browsers: the longest tests of
+# the suite.  They are handed out first, so that at the end both workers are left with short
+# tests and finish together instead of one worker running a 30 s test while the other idles.
+START_FIRST = ("test_tolerance.py", "test_interrupt.py", "test_outputs.py", "test_cli_analysis.py",
+               "test_studies_checks.py", "test_cli_basic.py", "test_valid_designs.py", "test_paper_speed.py",
+               "test_exact_speed.py")
+
+
+@pytest.hookimpl(tryfirst=True)      # before xdist's own hook reads the groups off the marks
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(START_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))     # stable: file order kept otherwise
+    for item in items:
+        if item.path.name in KEEP_TOGETHER:
+            item.add_marker(pytest.mark.xdist_group(item.path.name))
+
 
 @pytest.fixture(scope="session")
 def gear():
     from mlg_pin import Gear
     return Gear.load()
+
+
+@pytest.fixture(scope="session")
+def shared_once(tmp_path_factory, worker_id):
+    """``shared_once(name, build)``: the JSON-able value ``build(folder)`` returns, computed once
+    per test run however many workers ask for it (the first one computes it under a file lock
+    while the others wait, then all read it back), with ``folder`` a directory the value may
+    refer to, shared by the workers.  Without xdist it is simply ``build`` in a session folder.
+    For expensive fixtures whose value only gets READ by the tests (an uninterrupted reference
+    run of a study, say), so that spreading their tests over both workers does not pay twice."""
+    if worker_id == "master":
+        root = tmp_path_factory.mktemp("shared")
+    else:                                # the workers' base temp folders share a parent of this run's own
+        root = tmp_path_factory.getbasetemp().parent / "shared"
+        root.mkdir(exist_ok=True)
+
+    def get(name, build):
+        folder, value = root / name, root / f"{name}.json"
+        with open(root / f"{name}.lock", "w") as lock, _locked(lock):
+            if not value.exists():
+                folder.mkdir(exist_ok=True)
+                result = build(folder)
+                value.write_text(json.dumps(result))
+            return json.loads(value.read_text())
+    return get
+
+
+@contextlib.contextmanager
+def _locked(f):
+    fcntl.flock(f, fcntl.LOCK_EX)
+    try:
+        yield
+    finally:
+        fcntl.flock(f, fcntl.LOCK_UN)

@@ -198,14 +198,16 @@ def _alive_children(pid):
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory):
+def reference(shared_once):
     """(args, tolerance.json) of one uninterrupted run on the default LocalCluster: what every
-    interrupted, resumed or externally scheduled run of the same study must give."""
-    d = tmp_path_factory.mktemp("reference")
-    args = ["--spec", write(d, SPEC), "--samples", "64", "--seed", "4", "--chunk", "8", "--quiet"]
-    ref = _cli(args + ["--out", str(d / "ref")])
-    assert ref.returncode == 0, ref.stderr
-    return args, json.loads((d / "ref" / "tolerance.json").read_text())
+    interrupted, resumed or externally scheduled run of the same study must give.  One run for
+    the whole suite, whichever worker gets the tests that read it (they only read it)."""
+    def build(d):
+        args = ["--spec", write(d, SPEC), "--samples", "64", "--seed", "4", "--chunk", "8", "--quiet"]
+        ref = _cli(args + ["--out", str(d / "ref")])
+        assert ref.returncode == 0, ref.stderr
+        return [args, json.loads((d / "ref" / "tolerance.json").read_text())]
+    return tuple(shared_once("tolerance_reference", build))
 
 
 def _start_until(args, out, chunks: int):
@@ -220,8 +222,9 @@ def _start_until(args, out, chunks: int):
     return proc, state
 
 
+# A killed run, a killed worker and Ctrl-C: each ends with the uninterrupted run's numbers.  Three
+# tests (each its own `mlg tolerance` processes and cluster), so that the two xdist workers share them.
 def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path, reference):
-    """A killed run, a killed worker and Ctrl-C: each ends with the uninterrupted run's numbers."""
     args, b = reference
     out = tmp_path / "killed"
     proc, state = _start_until(args, out, chunks=3)
@@ -241,7 +244,10 @@ def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path,
     assert a["chunks"]["reused"] == done and a["chunks"]["total"] == total
     assert a["gears"] == b["gears"]                   # every sample once, the same numbers
     assert a["statistics"] == b["statistics"] and a["answer"] == b["answer"]
-    # a worker killed mid-run: Dask reruns its chunk elsewhere, the run ends with the same numbers
+
+
+def test_a_worker_killed_mid_run_has_its_chunk_rerun_elsewhere_with_the_same_numbers(tmp_path, reference):
+    args, b = reference
     out = tmp_path / "worker_killed"
     proc, state = _start_until(args, out, chunks=2)
     workers = [int(line.split()[0]) for line in _alive_children(proc.pid) if "spawn_main" in line]
@@ -250,7 +256,11 @@ def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path,
     assert proc.wait(timeout=240) == 0, proc.stderr.read()
     c = json.loads((out / "tolerance.json").read_text())
     assert c["gears"] == b["gears"] and c["chunks"]["reused"] == 0
-    # Ctrl-C: the run ends at once (exit 130, its workers gone, no tolerance.json), then resumes
+
+
+def test_ctrl_c_ends_the_run_at_once_and_it_resumes_with_the_same_numbers(tmp_path, reference):
+    """Exit 130, its workers gone, no tolerance.json; the next run reuses its chunks."""
+    args, b = reference
     out = tmp_path / "interrupted"
     proc, state = _start_until(args, out, chunks=2)
     os.kill(proc.pid, signal.SIGINT)
