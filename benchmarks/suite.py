@@ -217,6 +217,19 @@ def table(now: dict, before: dict | None, top: int = 15) -> str:
     return "\n".join(lines)
 
 
+def where_the_time_goes(d: dict) -> str:
+    """The run in three sentences: the balance of the workers, the biggest files, the longest test."""
+    busy = [w["busy_s"] for w in d["workers"].values()] or [0.0]
+    files = sorted(d["files"].items(), key=lambda kv: -kv[1]["cpu_s"])
+    top = ", ".join(f"`{name.rsplit('/', 1)[-1]}` {f['cpu_s']:.0f} s" for name, f in files[:4])
+    share = sum(f["cpu_s"] for _, f in files[:4]) / max(d["cpu_s"], 1e-9)
+    slow = d["slowest_tests"][0] if d["slowest_tests"] else None
+    return (f"{d['label']}: the workers were busy {' and '.join(f'{b:.0f}' for b in busy)} s of a {d['wall_s']:.0f} s run "
+            f"(the rest: starting the workers and collecting, then the one left running alone); "
+            f"{d['cpu_s']:.0f} CPU s in all, {share:.0%} of it in {top}"
+            + (f"; the longest test, `{slow['nodeid']}`, {slow['wall_s']:.0f} s." if slow else "."))
+
+
 def main(argv=None):
     sys.path.insert(0, HERE)
     from _report import ROOT, machine_info, machine_line, update_doc_section, update_json
@@ -245,7 +258,8 @@ def main(argv=None):
     text = (f"`pytest -q -n 2 --dist {dist}` (the command of `make test`), {now['tests']} tests; "
             f"{machine_line(now['machine'])}"
             + (f" Before: the checkout at `{before['label']}` (`--dist {before['dist']}`), measured "
-               f"{before['machine']['date']}." if before else "") + "\n\n" + table(now, before))
+               f"{before['machine']['date']}." if before else "") + "\n\n"
+            + "".join(f"- {where_the_time_goes(d)}\n" for d in (before, now) if d) + "\n" + table(now, before))
     print(text)
     if a.save:
         with open(a.save, "w") as f:

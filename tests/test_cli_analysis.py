@@ -35,20 +35,32 @@ def moved_H(tmp_path_factory):
     return str(path)
 
 
-def test_trace_writes_a_reloadable_branch_with_the_folds(tmp_path):
-    stem = str(tmp_path / "b")
-    r = run("trace", "--param", "M_act", "--set", "F_u=3.5kN", "--min=-20kN*m", "--max", "30kN*m", "--out", stem)
-    assert r.returncode == 0, r.stderr
-    assert "LP at M_act" in r.stdout
+TRACE_3P5 = ("trace", "--param", "M_act", "--set", "F_u=3.5kN", "--min=-20kN*m", "--max", "30kN*m")
+
+
+@pytest.fixture(scope="module")
+def bundled_trace(shared_once):
+    """(returncode, stdout, stderr, branch stem) of `mlg trace` of the bundled gear at F_u = 3.5 kN:
+    one run read by both trace tests (the one on an edited copy compares its folds with these)."""
+    def build(d):
+        stem = str(d / "b")
+        r = run(*TRACE_3P5, "--out", stem)
+        return [r.returncode, r.stdout, r.stderr, stem]
+    return shared_once("bundled_trace_3p5kN", build)
+
+
+def test_trace_writes_a_reloadable_branch_with_the_folds(bundled_trace):
+    rc, stdout, stderr, stem = bundled_trace
+    assert rc == 0, stderr
+    assert "LP at M_act" in stdout
     assert len(_lp_moments(stem)) == 2                      # incompletely unlocked: two folds
 
 
-def test_trace_on_an_edited_urdf_moves_the_folds(tmp_path, moved_H):
-    a, b = str(tmp_path / "a"), str(tmp_path / "b")
-    assert run("trace", "--param", "M_act", "--set", "F_u=3.5kN", "--min=-20kN*m", "--max", "30kN*m",
-               "--out", a).returncode == 0
-    r = run("trace", "--urdf", moved_H, "--param", "M_act", "--set", "F_u=3.5kN", "--min=-20kN*m",
-            "--max", "30kN*m", "--out", b)
+def test_trace_on_an_edited_urdf_moves_the_folds(tmp_path, moved_H, bundled_trace):
+    rc, _, _, a = bundled_trace
+    assert rc == 0
+    b = str(tmp_path / "b")
+    r = run("trace", "--urdf", moved_H, *TRACE_3P5[1:], "--out", b)
     assert r.returncode == 0, r.stderr
     ma, mb = _lp_moments(a), _lp_moments(b)
     assert ma and mb and abs(ma[0] - mb[0]) > 1.0
