@@ -10,10 +10,14 @@ sys.path.insert(0, os.path.dirname(__file__))
 
 # How the two xdist workers share the suite (`make test`: -n 2 --dist loadgroup).  Every test is
 # scheduled on its own, to whichever worker is free, except the files named here, whose
-# module-scoped fixtures are most of their cost and are used by all their tests: each runs on
-# one worker so that its fixture is built once (the Chromium of the browser tests, the wheel
-# built and installed by test_install, the soft gear's analysis of test_analyze_checked).
-KEEP_TOGETHER = ("test_viewer_browser.py", "test_install.py", "test_analyze_checked.py")
+# module-scoped fixtures are a large part of their cost (benchmarks/suite.py, setup time per
+# file): each runs on one worker so that its fixtures are built once: the soft gear's analysis
+# (test_analyze_checked), the optimizations (test_optimization, test_optimize_region), the wheel
+# built and installed (test_install), the figures and sweeps drawn (test_figures_readable,
+# test_scan, test_paper_comparison), the pages and Chromium (test_viewer*).
+KEEP_TOGETHER = ("test_analyze_checked.py", "test_optimization.py", "test_optimize_region.py", "test_install.py",
+                 "test_figures_readable.py", "test_scan.py", "test_paper_comparison.py", "test_viewer.py",
+                 "test_viewer_browser.py", "test_viewer_hover.py")
 
 # Files whose tests start real `mlg` processes, Dask clusters and browsers: the longest tests of
 # the suite.  They are handed out first, so that at the end both workers are left with short
