@@ -138,15 +138,15 @@ def run_suite(root: str, dist: str, extra: list[str]) -> dict:
         cmd = [sys.executable, "-m", "pytest", "-q", "-n", "2", "--dist", dist,
                "-p", "no:cacheprovider", "-p", "suite", *extra]
         print("$ " + " ".join(cmd), f"(in {root})", flush=True)
-        wall0 = time.perf_counter()
+        wall0, load0 = time.perf_counter(), os.getloadavg()[1]
         proc = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True)
-        wall = time.perf_counter() - wall0
+        wall, load1 = time.perf_counter() - wall0, os.getloadavg()[1]
         records = []
         for name in sorted(os.listdir(directory)):
             with open(os.path.join(directory, name)) as f:
                 records.extend(json.loads(line) for line in f if line.strip())
     tail = [line for line in proc.stdout.strip().splitlines() if line.strip()][-1:] or [""]
-    return dict(wall_s=wall, returncode=proc.returncode, summary=tail[0], records=records,
+    return dict(wall_s=wall, returncode=proc.returncode, summary=tail[0], records=records, load=[load0, load1],
                 stdout_tail=proc.stdout.strip().splitlines()[-40:], stderr_tail=proc.stderr.strip().splitlines()[-20:])
 
 
@@ -185,7 +185,7 @@ def summarize(run: dict) -> dict:
     slow = sorted(tests.items(), key=lambda kv: -kv[1]["wall_s"])[:15]
     m = re.findall(r"(\d+) (passed|failed|skipped|error|errors|xfailed|xpassed)", run["summary"])
     counts = {kind: int(n) for n, kind in m}
-    return dict(wall_s=round(run["wall_s"], 1), returncode=run["returncode"], counts=counts,
+    return dict(wall_s=round(run["wall_s"], 1), returncode=run["returncode"], counts=counts, load=run["load"],
                 tests=len(tests), cpu_s=round(sum(f["cpu_s"] for f in files.values()), 1),
                 workers=by_worker, files=by_file, not_passed=not_passed,
                 slowest_tests=[dict(nodeid=k, wall_s=round(v["wall_s"], 2), cpu_s=round(v["cpu_s"], 2)) for k, v in slow])
@@ -230,6 +230,17 @@ def where_the_time_goes(d: dict) -> str:
             + (f"; the longest test, `{slow['nodeid']}`, {slow['wall_s']:.0f} s." if slow else "."))
 
 
+HOW = """How the suite is spread over the two workers (tests/conftest.py, `--dist loadgroup`): each test
+goes to whichever worker is free, the files that start real `mlg` processes, Dask clusters and
+browsers first (their tests are the longest: handed out last, one of them would run alone at the
+end), and the files whose module fixtures are most of their cost (an optimization, an installed
+wheel, Chromium) each stay on one worker so that the fixture is built once.  Expensive results that
+tests only read (the uninterrupted reference run of the kill/resume tolerance tests, the bundled
+trace of test_cli_analysis) are computed once per run for both workers (`shared_once`).  Under
+`--dist loadfile` (BASE) the longest file bounded a worker: test_tolerance.py alone (one 100 s
+kill/resume test among them) ran on one worker while the other finished its files and idled."""
+
+
 def main(argv=None):
     sys.path.insert(0, HERE)
     from _report import ROOT, machine_info, machine_line, update_doc_section, update_json
@@ -241,22 +252,34 @@ def main(argv=None):
     ap.add_argument("--dist", help="override the --dist mode read from the checkout's Makefile")
     ap.add_argument("--no-doc", action="store_true", help="do not refresh docs/benchmarks.md")
     ap.add_argument("pytest_args", nargs="*", help="extra pytest arguments (e.g. a subset of files)")
+    ap.add_argument("--from-saved", help="no run: the table of a JSON saved with --save (e.g. with --baseline)")
     a = ap.parse_args(argv)
 
-    root = checkout_root()
-    dist = a.dist or dist_mode(root)
-    run = run_suite(root, dist, a.pytest_args)
-    now = summarize(run)
-    now.update(label=a.label, dist=dist, checkout=root, machine=machine_info())
-    print(run["summary"])
-    if run["returncode"] != 0:
-        print("\n".join(run["stdout_tail"] + run["stderr_tail"]), file=sys.stderr)
+    if a.from_saved:
+        with open(a.from_saved) as f:
+            now = json.load(f)
+        returncode = now["returncode"]
+    else:
+        root = checkout_root()
+        dist = a.dist or dist_mode(root)
+        run = run_suite(root, dist, a.pytest_args)
+        now = summarize(run)
+        now.update(label=a.label, dist=dist, checkout=root, machine=machine_info())
+        returncode = run["returncode"]
+        print(run["summary"])
+        if returncode != 0:
+            print("\n".join(run["stdout_tail"] + run["stderr_tail"]), file=sys.stderr)
     before = None
     if a.baseline:
         with open(a.baseline) as f:
             before = json.load(f)
-    text = (f"`pytest -q -n 2 --dist {dist}` (the command of `make test`), {now['tests']} tests; "
+    text = ("## The test suite (`benchmarks/suite.py`)\n\n" + HOW + "\n\n"
+            f"`pytest -q -n 2 --dist {now['dist']}` (the command of `make test`), {now['tests']} tests "
+            f"({', '.join(f'{n} {k}' for k, n in now['counts'].items())}); "
             f"{machine_line(now['machine'])}"
+            + "".join(f" {d['label']}: 5-minute load average {d['load'][0]:.1f} at the start, {d['load'][1]:.1f} at the end"
+                      f"{' (a shared machine: wall times inflated, CPU less so)' if d['load'][1] > 2.5 else ''}."
+                      for d in (before, now) if d and d.get("load"))
             + (f" Before: the checkout at `{before['label']}` (`--dist {before['dist']}`), measured "
                f"{before['machine']['date']}." if before else "") + "\n\n"
             + "".join(f"- {where_the_time_goes(d)}\n" for d in (before, now) if d) + "\n" + table(now, before))
@@ -267,7 +290,7 @@ def main(argv=None):
     if not a.no_doc:
         update_json(os.path.join(ROOT, "benchmarks", "results.json"), "suite", dict(now=now, before=before))
         update_doc_section("suite", text)
-    return 0 if run["returncode"] == 0 else 1
+    return 0 if returncode == 0 else 1
 
 
 if __name__ == "__main__":
