@@ -282,7 +282,10 @@ def main(argv=None):
                       for d in (before, now) if d and d.get("load"))
             + (f" Before: the checkout at `{before['label']}` (`--dist {before['dist']}`), measured "
                f"{before['machine']['date']}." if before else "") + "\n\n"
-            + "".join(f"- {where_the_time_goes(d)}\n" for d in (before, now) if d) + "\n" + table(now, before))
+            + "".join(f"- {where_the_time_goes(d)}\n" for d in (before, now) if d)
+            + (f"- not passed ({now['label']}): " + "; ".join(f"`{t}`" for t in now["not_passed"]) + "\n"
+               if now.get("not_passed") else "")
+            + "\n" + table(now, before))
     print(text)
     if a.save:
         with open(a.save, "w") as f:
