@@ -49,6 +49,14 @@ def _commands(page):
     return out
 
 
+def _keys(track):
+    """A track's keys [{time, value}] (three.js's ``keys`` form) from its ``times`` and
+    ``values`` (msgpack Float32Array extensions, as the page carries them)."""
+    times = np.frombuffer(track["times"].data, "<f4")
+    values = np.frombuffer(track["values"].data, "<f4").reshape(len(times), -1)
+    return [{"time": float(t), "value": [float(x) for x in v]} for t, v in zip(times, values)]
+
+
 def _frames_json(page):
     m = re.search(r"<script type='application/json' id='mlg-frames'>(.*?)</script>", page, re.S)
     assert m, "the page carries its frame table"
@@ -84,11 +92,11 @@ def test_animation_has_a_track_per_link_visual_and_the_two_lines(gear, page, fra
         tracks = {t["name"]: t for t in clip["tracks"]}
         assert {".position", ".quaternion", ".scale"} <= set(tracks)
         for t in tracks.values():
-            assert len(t["keys"]) == len(frames) + n_snaps
+            assert len(_keys(t)) == len(frames) + n_snaps
         assert clip["fps"] == 30
     # the element line spans its end points at every frame: |scale.x| = element length
     scale = [k["value"][0] for k in
-             next(t for t in clips["/meshcat/gear/elements/lock_spring"]["tracks"] if t["name"] == ".scale")["keys"]
+             _keys(next(t for t in clips["/meshcat/gear/elements/lock_spring"]["tracks"] if t["name"] == ".scale"))
              if float(k["time"]).is_integer()]
     lengths = [float(np.linalg.norm(np.subtract(*gear.element_points(f.q, params)["lock_spring"])))
                for f in frames]
@@ -105,8 +113,8 @@ def test_a_snap_is_not_interpolated(page, frames):
     i = next(i for i, f in enumerate(frames) if f.snap)
     clip = {a["path"]: a["clip"] for a in
             next(c for c in _commands(page) if c["type"] == "set_animation")["animations"]}
-    keys = next(t for t in clip["/meshcat/gear/visuals/strut/strut_0"]["tracks"]
-                if t["name"] == ".quaternion")["keys"]
+    keys = _keys(next(t for t in clip["/meshcat/gear/visuals/strut/strut_0"]["tracks"]
+                      if t["name"] == ".quaternion"))
     times = [k["time"] for k in keys]
     j = times.index(i)
     # the key just before the snap frame repeats the previous frame's pose

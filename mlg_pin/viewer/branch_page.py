@@ -23,7 +23,6 @@ from __future__ import annotations
 import html
 import os
 
-import numpy as np
 
 from ..errors import InputError
 from ..files import write_text
@@ -58,10 +57,8 @@ def build_branch_page(gear, views, cycle=None, title: str = "mlg-pin: equilibriu
     stop = statics.stop_angle(gear, gear.parameter_vector()) if r.stop_angle.present else None
     if not extra:
         extra = [gear.assemble(theta_ov=stop if stop is not None else 0.0)]
-    window, scene = record_scene(gear, frames, fps, None, 1, extra_qs=extra)
     # the 3-D pane is narrower than it is tall (the diagrams take the right): step back
-    scene.frame_scene([np.asarray(q, float)[: gear.nq] for q in [f.q for f in frames or ()] + extra],
-                      distance_factor=1.35)
+    window, scene = record_scene(gear, frames, fps, None, 1, extra_qs=extra, distance_factor=1.35)
     poser = NodePoser(scene)
     data = branch_payload(gear, views, poser)
     texts = [] if frames is None else [dict(frame_text(gear, f), M=f.retraction_moment_Nm, F=f.unlock_force_N,

@@ -9,6 +9,7 @@ import html
 import os
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import InputError
 from ..files import write_text
@@ -84,13 +85,12 @@ def build_static_html(gear, frames: list[ViewerFrame], fps: float = 30,
 
 
 def record_scene(gear, frames: list[ViewerFrame] | None, fps: float = 30, p: np.ndarray | None = None,
-                 repetitions: int = 1, extra_qs=()):
+                 repetitions: int = 1, extra_qs=(), distance_factor: float = 1.0):
     """The gear's meshcat scene recorded in-process, framed on ``frames`` (and ``extra_qs``), with
     ``frames`` as its animation (none if ``frames`` is None).  Returns (window, scene): the
     window's ``commands()`` are the scene as the page's script, the ``GearScene`` places the
     nodes (the branch page poses them itself).  Shared by this page and ``branch_page``."""
     import meshcat
-    import meshcat.animation
 
     if frames is not None and not frames:
         raise InputError("no frames to show")
@@ -100,23 +100,56 @@ def record_scene(gear, frames: list[ViewerFrame] | None, fps: float = 30, p: np.
     scene = GearScene(gear, meshcat.Visualizer(window=window), p)
     qs = [np.asarray(f.q, float)[: gear.nq] for f in frames or ()]
     allq = qs + [np.asarray(q, float)[: gear.nq] for q in extra_qs]
-    scene.frame_scene(allq)
+    scene.frame_scene(allq, distance_factor)
     scene.display(allq[0])
-    if frames is None:
-        return window, scene
-    anim = meshcat.animation.Animation(default_framerate=fps)
-    prev = None
-    for i, (fr, q) in enumerate(zip(frames, qs)):
-        cur = scene.placements(q)
-        if fr.snap and prev is not None and i > 0:
-            # hold the previous pose until just before this frame: the jump is instantaneous
-            _keyframe(anim, scene.viewer, i - SNAP_TRANSITION_FRAMES, prev)
-        _keyframe(anim, scene.viewer, i, cur)
-        prev = cur
-    if len(frames) == 1:
-        _keyframe(anim, scene.viewer, 1, prev)
-    scene.viewer.set_animation(anim, play=True, repetitions=repetitions)
+    if frames is not None:
+        window.send(_Animation(frames, [scene.placements(q) for q in qs], fps, repetitions))
     return window, scene
+
+
+class _Animation:
+    """meshcat's ``set_animation`` command with every track as two typed arrays (three.js's
+    ``KeyframeTrack`` JSON form ``times``/``values``, msgpack's Float32Array extension that
+    meshcat's page decodes): meshcat's own ``Animation`` writes one map of float64 per key, 3.3
+    times the bytes, and packing it took most of the page's build.  three.js keeps a track's
+    times and values as Float32Array either way, so the browser plays the same numbers.
+
+    Per node a position, quaternion and scale track, one key per frame; before a snap frame a
+    key ``SNAP_TRANSITION_FRAMES`` earlier holds the previous pose (the jump is instantaneous)."""
+
+    def __init__(self, frames, placements: list[dict[str, np.ndarray]], fps: float, repetitions: int):
+        times, rows = [], []
+        for i, (fr, cur) in enumerate(zip(frames, placements)):
+            if fr.snap and i > 0:
+                times.append(i - SNAP_TRANSITION_FRAMES)
+                rows.append(rows[-1])
+            times.append(float(i))
+            rows.append(cur)
+        if len(frames) == 1:
+            times.append(1.0)
+            rows.append(rows[-1])
+        self.times = np.array(times, np.float32)
+        self.rows, self.fps, self.repetitions = rows, fps, repetitions
+
+    def lower(self) -> dict:
+        import umsgpack
+
+        def track(name, kind, values):
+            return {"name": name, "type": kind, "times": umsgpack.Ext(0x17, self.times.tobytes()),
+                    "values": umsgpack.Ext(0x17, np.ascontiguousarray(values, np.float32).tobytes())}
+
+        clips = []
+        for path in self.rows[0]:
+            T = np.array([r[path] for r in self.rows])
+            scale = np.linalg.norm(T[:, :3, :3], axis=1)           # the column norms
+            R = T[:, :3, :3] / np.where(scale > 0, scale, 1.0)[:, None, :]
+            quat = np.array([pin.Quaternion(r).coeffs() for r in R])          # x, y, z, w as three.js
+            clips.append({"path": "/meshcat/" + path, "clip": {
+                "fps": self.fps, "name": "default",
+                "tracks": [track(".position", "vector3", T[:, :3, 3]), track(".quaternion", "quaternion", quat),
+                           track(".scale", "vector3", scale)]}})
+        return {"type": "set_animation", "animations": clips,
+                "options": {"play": True, "repetitions": self.repetitions}, "path": ""}
 
 
 def source_text(prov: dict) -> str:
@@ -129,18 +162,6 @@ def source_text(prov: dict) -> str:
     parts = [os.path.basename(prov.get("model_file", "")), args, sets and f"set {sets} (SI)",
              prov.get("sha256") and f"(sha256 {prov['sha256'][:12]})"]
     return "model: " + " ".join(x for x in parts if x)
-
-
-def _keyframe(anim, viewer, frame: float, placements: dict[str, np.ndarray]) -> None:
-    with anim.at_frame(viewer, frame) as fr:
-        for path, T in placements.items():
-            node = fr[path]
-            R = T[:3, :3]
-            scale = np.linalg.norm(R, axis=0)
-            Tn = T.copy()
-            Tn[:3, :3] = R / np.where(scale > 0, scale, 1.0)
-            node.set_transform(Tn)
-            node.set_property("scale", "vector3", [float(s) for s in scale])
 
 
 def write_static_html(path: str | os.PathLike, gear, frames: list[ViewerFrame], fps: float = 30,
