@@ -57,8 +57,10 @@ def build_branch_page(gear, views, cycle=None, title: str = "mlg-pin: equilibriu
     stop = statics.stop_angle(gear, gear.parameter_vector()) if r.stop_angle.present else None
     if not extra:
         extra = [gear.assemble(theta_ov=stop if stop is not None else 0.0)]
-    # the 3-D pane is narrower than it is tall (the diagrams take the right): step back
-    window, scene = record_scene(gear, frames, fps, None, 1, extra_qs=extra, distance_factor=1.35)
+    # the 3-D pane is narrower than it is tall (the diagrams take the right): step back.  The
+    # cycle starts when the page is ready (branch_page.js): played from the start, meshcat drew
+    # every animation frame while the rest of the page was still being parsed
+    window, scene = record_scene(gear, frames, fps, None, 1, extra_qs=extra, distance_factor=1.35, play=False)
     poser = NodePoser(scene)
     data = branch_payload(gear, views, poser)
     texts = [] if frames is None else [dict(frame_text(gear, f), M=f.retraction_moment_Nm, F=f.unlock_force_N,

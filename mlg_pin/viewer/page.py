@@ -85,9 +85,10 @@ def build_static_html(gear, frames: list[ViewerFrame], fps: float = 30,
 
 
 def record_scene(gear, frames: list[ViewerFrame] | None, fps: float = 30, p: np.ndarray | None = None,
-                 repetitions: int = 1, extra_qs=(), distance_factor: float = 1.0):
+                 repetitions: int = 1, extra_qs=(), distance_factor: float = 1.0, play: bool = True):
     """The gear's meshcat scene recorded in-process, framed on ``frames`` (and ``extra_qs``), with
-    ``frames`` as its animation (none if ``frames`` is None).  Returns (window, scene): the
+    ``frames`` as its animation (none if ``frames`` is None), playing from the start if ``play``
+    (else the page's script starts it).  Returns (window, scene): the
     window's ``commands()`` are the scene as the page's script, the ``GearScene`` places the
     nodes (the branch page poses them itself).  Shared by this page and ``branch_page``."""
     import meshcat
@@ -103,7 +104,7 @@ def record_scene(gear, frames: list[ViewerFrame] | None, fps: float = 30, p: np.
     scene.frame_scene(allq, distance_factor)
     scene.display(allq[0])
     if frames is not None:
-        window.send(_Animation(frames, [scene.placements(q) for q in qs], fps, repetitions))
+        window.send(_Animation(frames, [scene.placements(q) for q in qs], fps, repetitions, play))
     return window, scene
 
 
@@ -117,7 +118,8 @@ class _Animation:
     Per node a position, quaternion and scale track, one key per frame; before a snap frame a
     key ``SNAP_TRANSITION_FRAMES`` earlier holds the previous pose (the jump is instantaneous)."""
 
-    def __init__(self, frames, placements: list[dict[str, np.ndarray]], fps: float, repetitions: int):
+    def __init__(self, frames, placements: list[dict[str, np.ndarray]], fps: float, repetitions: int,
+                 play: bool = True):
         times, rows = [], []
         for i, (fr, cur) in enumerate(zip(frames, placements)):
             if fr.snap and i > 0:
@@ -129,7 +131,7 @@ class _Animation:
             times.append(1.0)
             rows.append(rows[-1])
         self.times = np.array(times, np.float32)
-        self.rows, self.fps, self.repetitions = rows, fps, repetitions
+        self.rows, self.fps, self.repetitions, self.play = rows, fps, repetitions, play
 
     def lower(self) -> dict:
         import umsgpack
@@ -149,7 +151,7 @@ class _Animation:
                 "tracks": [track(".position", "vector3", T[:, :3, 3]), track(".quaternion", "quaternion", quat),
                            track(".scale", "vector3", scale)]}})
         return {"type": "set_animation", "animations": clips,
-                "options": {"play": True, "repetitions": self.repetitions}, "path": ""}
+                "options": {"play": self.play, "repetitions": self.repetitions}, "path": ""}
 
 
 def source_text(prov: dict) -> str:

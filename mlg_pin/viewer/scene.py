@@ -78,13 +78,16 @@ def _segment_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def rotation_x_to(u: np.ndarray) -> np.ndarray:
     """The rotation matrix turning the x axis onto the unit vector ``u`` (the shortest turn;
     a half turn about z for u = -x): how an element's unit tube is laid along the element."""
-    x = np.array([1.0, 0.0, 0.0])
-    v = np.cross(x, u)
-    c = float(x @ u)
-    if np.linalg.norm(v) < 1e-12:
+    # Rodrigues' formula I + K + K^2 / (1 + c) for the axis v = x cross u = (0, -uz, uy), written
+    # out (the page's build calls it for every element at every point: np.cross and the matrix
+    # products were a quarter of the build)
+    c, uy, uz = float(u[0]), float(u[1]), float(u[2])
+    if math.hypot(uy, uz) < 1e-12:
         return np.eye(3) if c > 0 else np.diag([-1.0, -1.0, 1.0])
-    K = pin.skew(v)
-    return np.eye(3) + K + K @ K / (1.0 + c)
+    w = 1.0 / (1.0 + c)
+    return np.array([[c, -uy, -uz],
+                     [uy, 1.0 - uy * uy * w, -uy * uz * w],
+                     [uz, -uy * uz * w, 1.0 - uz * uz * w]])
 
 
 def _UnitTube(radius):
@@ -151,7 +154,9 @@ class GearScene:
                          else self.viewerCollisionGroupName)
                 return f"{group}/{link_of[geometry_object.name]}/{geometry_object.name}"
 
-        self.vis = GearVisualizer(model, self.visual_model, self.visual_model)
+        # no collision model: the pages show the visuals only (a hidden copy of every object was
+        # sent and built in the browser)
+        self.vis = GearVisualizer(model, None, self.visual_model)
         self.vis.initViewer(viewer=viewer, open=False)
         self.vis.loadViewerModel(rootNodeName=ROOT)
         self.viewer = self.vis.viewer

@@ -331,8 +331,8 @@ window.mlg = {
   frames: function(){ return D.frames; }, shownFrame: function(){ return shownFrame; },
   ready: false
 };
-if (D.frames.length){ mode = 'cycle'; cur = {b: first, i: pos(B[first], 0)}; sel.value = first; slider.max = B[first].meta.n - 1;
-  slider.value = 0; showFrame(0); }
+if (D.frames.length){ cur = {b: first, i: pos(B[first], 0)}; sel.value = first; slider.max = B[first].meta.n - 1;
+  slider.value = 0; showFrame(0); playCycle(); }
 else toEnd(first, false);
 tick();
 window.mlg.ready = true;
