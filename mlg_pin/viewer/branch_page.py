@@ -1,7 +1,7 @@
 """The viewer of equilibrium branches: bifurcation diagrams linked to the 3-D gear, one offline page.
 
-Left, the meshcat scene of the gear (``scene``); right, the diagrams drawn by plotly.js (the copy
-the ``plotly`` wheel ships, inlined): theta_ov against the continuation parameter of the shown
+Left, the meshcat scene of the gear (``scene``); right, the diagrams drawn by plotly.js (its "basic"
+partial bundle, inlined: ``assets.PLOTLY_BUNDLE``): theta_ov against the continuation parameter of the shown
 branches (stable solid, unstable dashed, folds and the stop marked, jumps as arrows, the unlock
 region in the legend) and, where the page has fold loci, F_u against M_act and theta_ov with the
 cusp.  Hovering a point of a diagram puts the gear in that equilibrium, a click selects it, the
