@@ -1,7 +1,7 @@
 """The viewer of equilibrium branches: bifurcation diagrams linked to the 3-D gear, one offline page.
 
-Left, the meshcat scene of the gear (``scene``); right, the diagrams drawn by plotly.js (the copy
-the ``plotly`` wheel ships, inlined): theta_ov against the continuation parameter of the shown
+Left, the meshcat scene of the gear (``scene``); right, the diagrams drawn by plotly.js (its "basic"
+partial bundle, inlined: ``assets.PLOTLY_BUNDLE``): theta_ov against the continuation parameter of the shown
 branches (stable solid, unstable dashed, folds and the stop marked, jumps as arrows, the unlock
 region in the legend) and, where the page has fold loci, F_u against M_act and theta_ov with the
 cusp.  Hovering a point of a diagram puts the gear in that equilibrium, a click selects it, the
@@ -23,7 +23,6 @@ from __future__ import annotations
 import html
 import os
 
-import numpy as np
 
 from ..errors import InputError
 from ..files import write_text
@@ -58,10 +57,10 @@ def build_branch_page(gear, views, cycle=None, title: str = "mlg-pin: equilibriu
     stop = statics.stop_angle(gear, gear.parameter_vector()) if r.stop_angle.present else None
     if not extra:
         extra = [gear.assemble(theta_ov=stop if stop is not None else 0.0)]
-    window, scene = record_scene(gear, frames, fps, None, 1, extra_qs=extra)
-    # the 3-D pane is narrower than it is tall (the diagrams take the right): step back
-    scene.frame_scene([np.asarray(q, float)[: gear.nq] for q in [f.q for f in frames or ()] + extra],
-                      distance_factor=1.35)
+    # the 3-D pane is narrower than it is tall (the diagrams take the right): step back.  The
+    # cycle starts when the page is ready (branch_page.js): played from the start, meshcat drew
+    # every animation frame while the rest of the page was still being parsed
+    window, scene = record_scene(gear, frames, fps, None, 1, extra_qs=extra, distance_factor=1.35, play=False)
     poser = NodePoser(scene)
     data = branch_payload(gear, views, poser)
     texts = [] if frames is None else [dict(frame_text(gear, f), M=f.retraction_moment_Nm, F=f.unlock_force_N,
