@@ -146,7 +146,7 @@ def test_a_paper_model_that_cannot_be_built_is_not_started(tmp_path, capsys, mon
     out = tmp_path / "out"
     rc, o, e, _ = analyze(capsys, out, "--urdf", str(path), "--no-viewer")
     assert rc == 0, e
-    assert started == ["exact"]
+    assert started and {job.split()[0] for job in started} == {"exact"}      # no job of the paper model
     s = json.load(open(out / "summary.json"))
     assert s["paper_model"] is None and s["paper_model_skipped"] == reason
     assert f"  paper model: not run ({reason})" in o.splitlines()

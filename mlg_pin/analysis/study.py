@@ -56,21 +56,40 @@ STEPS = ("structural angle and lock", "retraction cycle", "six unlock forces", "
          "Table 2 springs", "hold-force curves", "deflection study")
 
 
-def analyze(model, name: str = "exact", progress=None) -> Analysis:
-    """Every analysis of the paper on ``model``; ``progress(step_name)`` is called between steps."""
-    tick = progress or (lambda s: None)
+# ----------------------------------------------------------------------------- the steps
+# Each step is a function of the model, the zero-load parameters (``loads_off``) and the results of
+# the steps it needs, so that ``mlg analyze`` can run the independent ones in parallel processes
+# (``app.analyze``) and ``analyze`` runs them in order here: the same calls either way, the same
+# numbers.
+
+@dataclass
+class Lock:
+    """The first step: the structural angle (rad), theta_ov at theta1 = 0 (NaN where the strut
+    never reaches it above over-centre), the lock (x, p) and the down-locked state on the stops."""
+    structural_angle: float
+    overcentre_at_theta1_zero: float
+    lock: tuple
+    stop: statics.StopState | None
+
+
+@dataclass
+class Loci:
+    """The fold loci, the cusps, the locked region's edges, the region boundaries and the
+    operating angle at the critical unlock force."""
+    loci: dict
+    cusps: dict
+    edges: dict
+    boundaries: dict
+    operating_angle: float | None
+
+
+def loads_off(model) -> np.ndarray:
+    """The model's parameters at zero unlock force and retraction moment: every step starts there."""
     roles = model.roles
-    times = {}
-    t0 = time.perf_counter()
+    return model.parameter_vector(**{roles.unlock_force.name: 0.0, roles.retraction_moment.name: 0.0})
 
-    def lap(key):
-        nonlocal t0
-        t = time.perf_counter()
-        times[key] = t - t0
-        t0 = t
 
-    p = model.parameter_vector(**{roles.unlock_force.name: 0.0, roles.retraction_moment.name: 0.0})
-    tick(STEPS[0])
+def lock_step(model, p: np.ndarray) -> Lock:
     theta_s = structural_angle(model)
     try:
         theta_ov_down = overcentre_at_theta1(model, 0.0, (theta_s + 1e-6, closing_range(model)[1]))
@@ -78,18 +97,20 @@ def analyze(model, name: str = "exact", progress=None) -> Analysis:
         # a gear whose side-stay straightens with the strut past theta1 = 0 never reaches it
         theta_ov_down = math.nan
     lock = find_lock(model, p, theta_s)
-    stop = statics.stop_state(model, p) if roles.stop_angle.present else None
-    lap("lock")
+    stop = statics.stop_state(model, p) if model.roles.stop_angle.present else None
+    return Lock(theta_s, theta_ov_down, lock, stop)
 
-    tick(STEPS[1])
-    cycle = retraction_cycle(model, paper.CYCLE_UNLOCK_FORCE, p)
-    lap("cycle")
 
-    tick(STEPS[2])
-    cases = [unlock_case(model, F, p, theta_s, lock=lock) for F in paper.CASE_FORCES]
-    lap("cases")
+def cycle_step(model, p: np.ndarray) -> Cycle:
+    return retraction_cycle(model, paper.CYCLE_UNLOCK_FORCE, p)
 
-    tick(STEPS[3])
+
+def cases_step(model, p: np.ndarray, lk: Lock) -> list:
+    return [unlock_case(model, F, p, lk.structural_angle, lock=lk.lock) for F in paper.CASE_FORCES]
+
+
+def loci_step(model, p: np.ndarray, lk: Lock, cases: list) -> Loci:
+    theta_s = lk.structural_angle
     loci = {}
     for side, F in paper.FOLD_LOCUS_CASES.items():
         case = next(c for c in cases if c.unlock_force == F)
@@ -114,29 +135,74 @@ def analyze(model, name: str = "exact", progress=None) -> Analysis:
     boundaries = dict(above_cusp=cusps["above"].critical_unlock_force, above_edge=edges["above"],
                       below_edge=edges["below"],
                       below_cusp=cusps["below"].critical_unlock_force if "below" in cusps else 0.0)
-    lap("loci")
+    return Loci(loci, cusps, edges, boundaries, op)
 
-    tick(STEPS[4])
+
+def table2_step(model, p: np.ndarray) -> tuple[list, list]:
+    """The Table 2 springs' cusps and, per spring, (label, unlock curve, fold locus, cusp)."""
     t2 = table2_cases(model, p)
-    names = [r.name for r in roles.spring]
+    names = [r.name for r in model.roles.spring]
     t2_curves = []
     for spring, cu in t2:
         ub = unlock_curve(model, model.parameter_vector(base=p, **dict(zip(names, spring))))
         loc = fold_locus_near_cusp(model, cu)
         k, l_u, s_l = spring
         t2_curves.append((f"k={k / 1e3:g} kN/m, l_u={l_u:g} m, s_l={s_l:g} m", ub, loc, cu))
-    lap("table2")
+    return t2, t2_curves
 
-    tick(STEPS[5])
-    hold = [hold_force_curve(model, n, p) for n in names]
-    lap("hold")
 
-    tick(STEPS[6])
-    geometry = None
+def hold_step(model, p: np.ndarray) -> list:
+    return [hold_force_curve(model, r.name, p) for r in model.roles.spring]
+
+
+def geometry_step(model, p: np.ndarray) -> dict | None:
     if default_study(model) and getattr(model, "varies_geometry", True):
-        geometry = geometry_study(model, p=p)
-    lap("geometry")
+        return geometry_study(model, p=p)
+    return None
 
-    return Analysis(name, theta_s, theta_ov_down, lock[0], lock[1],
-                    model.overcentre_angle(lock[0]), model.reduced_stiffness(*lock), stop, cycle, cases,
-                    loci, cusps, edges, boundaries, t2, t2_curves, hold, op, times, geometry)
+
+def assemble(model, name: str, lk: Lock, cycle: Cycle, cases: list, lc: Loci, table2: tuple, hold: list,
+             geometry: dict | None, timings: dict) -> Analysis:
+    """The ``Analysis`` of the steps' results."""
+    t2, t2_curves = table2
+    lx, lp = lk.lock
+    return Analysis(name, lk.structural_angle, lk.overcentre_at_theta1_zero, lx, lp, model.overcentre_angle(lx),
+                    model.reduced_stiffness(lx, lp), lk.stop, cycle, cases, lc.loci, lc.cusps, lc.edges,
+                    lc.boundaries, t2, t2_curves, hold, lc.operating_angle, timings, geometry)
+
+
+def analyze(model, name: str = "exact", progress=None) -> Analysis:
+    """Every analysis of the paper on ``model``; ``progress(step_name)`` is called between steps."""
+    tick = progress or (lambda s: None)
+    times = {}
+    t0 = time.perf_counter()
+
+    def lap(key):
+        nonlocal t0
+        t = time.perf_counter()
+        times[key] = t - t0
+        t0 = t
+
+    p = loads_off(model)
+    tick(STEPS[0])
+    lk = lock_step(model, p)
+    lap("lock")
+    tick(STEPS[1])
+    cycle = cycle_step(model, p)
+    lap("cycle")
+    tick(STEPS[2])
+    cases = cases_step(model, p, lk)
+    lap("cases")
+    tick(STEPS[3])
+    lc = loci_step(model, p, lk, cases)
+    lap("loci")
+    tick(STEPS[4])
+    t2 = table2_step(model, p)
+    lap("table2")
+    tick(STEPS[5])
+    hold = hold_step(model, p)
+    lap("hold")
+    tick(STEPS[6])
+    geometry = geometry_step(model, p)
+    lap("geometry")
+    return assemble(model, name, lk, cycle, cases, lc, t2, hold, geometry, times)

@@ -1,24 +1,28 @@
 """``mlg analyze``: run the analyses on the exact and the paper model and write the outputs.
 
 The driver: DIR is checked and locked before any work, the gear loaded once (and checked, ``mlg
-check``'s checks), then the exact and the paper model are analysed in two forked worker
-processes (``run_jobs``: they inherit the parent's models and die with the run), each rendering
-its typed ``analysis.study.Analysis`` into the staging folder: summary (``report.analyze``),
-branch files (``report.branches``), figures (``report.figures``) and, for the exact model, the
-viewer page (``viewer.branch_page``).  The parent writes report.md (``report.markdown``) and
-summary.json and commits the staging folder into DIR as one unit (``mlg_pin.files``: a journal,
-``summary.json`` moved last), so an interrupted run leaves the old outputs or the new ones.
+check``'s checks), then each model's analysis runs as its steps (``analysis.study``: the lock, the
+cycle, the six cases, the loci and cusps, the Table 2 springs, the hold-force curves, the deflection
+study) in forked worker processes, one per core at a time (``run_jobs``: they inherit the parent's
+models and the results of the steps they need, and die with the run).  Each step renders its own
+figures (``report.figures``) into the staging folder where it ran, so the figures spread over the
+cores with the solves; once a model's steps are done its summary (``report.analyze``) and branch
+files (``report.branches``) are written, and for the exact model the viewer page
+(``viewer.branch_page``).  The parent writes report.md (``report.markdown``) and summary.json and
+commits the staging folder into DIR as one unit (``mlg_pin.files``: a journal, ``summary.json``
+moved last), so an interrupted run leaves the old outputs or the new ones.
 """
 from __future__ import annotations
 
-import functools
 import json
 import os
 import time
+import traceback
 from dataclasses import dataclass
 
 from .. import paper
-from ..analysis.study import STEPS, Analysis, analyze
+from ..analysis import study
+from ..analysis.study import STEPS, Analysis
 from ..errors import GearError, one_line
 from ..files import OutputDir, Staging, write_json, write_text
 from ..model import Gear, PaperModel
@@ -30,7 +34,7 @@ from ..report.markdown import report_markdown
 from ..report.schema import PAPER_MODEL_SKIPPED, si_unit
 from .actuator import answers_for
 from .check import preflight
-from .executor import run_jobs
+from .executor import RemoteTraceback, run_jobs
 
 #: what ``mlg analyze`` writes in DIR as a folder / as files of a fixed name (checked before the work)
 ANALYZE_DIRS = ("branches",)
@@ -55,8 +59,43 @@ class ModelRun:
         return self.status == DONE
 
 
-def write_figures(st: Staging, a: Analysis, prefix: str, label: str, model=None) -> dict:
-    """The figures of one model's analysis into ``st``: {figure name: file name}."""
+@dataclass
+class StepRun:
+    """What one step's worker hands back: the step's result (``analysis.study``), its wall time (s)
+    and the figures it rendered into the staging folder ({figure name: file name})."""
+    result: object
+    seconds: float
+    figures: dict
+
+
+@dataclass
+class StepFailed:
+    """A step that raised ``error`` (``trace``: its traceback): the steps that need it are not run,
+    and the model's summary acts on the first failed step in the order of ``analysis.study.analyze``
+    (as that function would have stopped there): the paper model's GearError (its analysis fails on
+    this gear) skips it with the reason, any other error is raised."""
+    error: BaseException
+    trace: str
+
+    def outcome(self, name: str) -> "ModelRun":
+        """The paper model's SKIPPED run for a GearError; else the error is raised here."""
+        if name != "exact" and isinstance(self.error, GearError):
+            return ModelRun(name, SKIPPED, one_line(self.error))
+        raise self.error from RemoteTraceback(self.trace)
+
+
+#: the steps of one model's analysis (``analysis.study``): {step: (STEPS index, the steps it needs)},
+#: in the order of ``analysis.study.analyze`` (the Analysis's timings keep that order)
+MODEL_STEPS = {"lock": (0, ()), "cycle": (1, ()), "cases": (2, ("lock",)), "loci": (3, ("lock", "cases")),
+               "table2": (4, ()), "hold": (5, ()), "geometry": (6, ())}
+#: the order the steps are started in when the two cores are free (the exact model's first, the
+#: longest first, so that its viewer page overlaps the paper model's steps; measured in
+#: benchmarks/analyze_phases.py)
+START_ORDER = ("lock", "cases", "geometry", "table2", "loci", "cycle", "hold")
+
+
+def _step_figures(step: str, st: Staging, prefix: str, label: str, model, result, *needs) -> dict:
+    """The figures of one step's result into ``st``: {figure name: file name}."""
     figs = {}
 
     def go(name, fn, *args, **kw):
@@ -64,46 +103,102 @@ def write_figures(st: Staging, a: Analysis, prefix: str, label: str, model=None)
         fn(*args, path, label, **kw)
         figs[name] = os.path.basename(path)
 
-    go("cycle", figures.cycle_figure, a.cycle)
-    go("cases", figures.cases_figure, a.cases, theta_s=a.structural_angle)
-    go("fold_loci", figures.fold_loci_figure, a.loci, dict(a.cusps), a.edges)
-    go("regions", figures.region_map_figure, a.boundaries, a.cases)
-    go("table2", figures.table2_figure, a.table2_curves)
-    go("hold_force", figures.hold_force_figure, a.hold_curves)
-    if a.geometry is not None and model is not None:
-        go("geometry", figures.geometry_figure, a.geometry, {n: si_unit(model, n) for n in a.geometry})
+    if step == "cycle":
+        go("cycle", figures.cycle_figure, result)
+    elif step == "cases":
+        go("cases", figures.cases_figure, result, theta_s=needs[0].structural_angle)
+    elif step == "loci":
+        go("fold_loci", figures.fold_loci_figure, result.loci, dict(result.cusps), result.edges)
+        go("regions", figures.region_map_figure, result.boundaries, needs[1])
+    elif step == "table2":
+        go("table2", figures.table2_figure, result[1])
+    elif step == "hold":
+        go("hold_force", figures.hold_force_figure, result)
+    elif step == "geometry" and result is not None:
+        go("geometry", figures.geometry_figure, result, {n: si_unit(model, n) for n in result})
     return figs
 
 
-def _model_job(name: str, model, staging: str, viewer: bool, actuators: tuple = (), tick=None) -> ModelRun:
-    """Analyse ``model`` (built in the parent, inherited by this forked worker) and render it into
-    ``staging``; ``tick(step)`` reports progress to the parent.  The paper model's GearError (its
-    analysis fails on this gear) is a SKIPPED run with the reason, not an error: the exact model's
-    run goes on (an error would end it, ``run_jobs``)."""
-    tick = tick or (lambda step: None)
-    exact = name == "exact"
+def _step_job(name: str, model, staging: str, step: str, *needs, tick=None):
+    """One step of ``model``'s analysis (built in the parent, inherited by this forked worker) on
+    the results it needs (``StepRun``s), and its figures rendered into ``staging``.  The paper
+    model's GearError (its analysis fails on this gear) is a ``StepFailed``, not an error: the
+    exact model's run goes on (an error would end it, ``run_jobs``)."""
+    failed = next((n for n in needs if isinstance(n, StepFailed)), None)
+    if failed is not None:
+        return failed
+    index, _ = MODEL_STEPS[step]
+    (tick or (lambda s: None))(STEPS[index])
+    results = [n.result for n in needs]
+    t0 = time.perf_counter()
     try:
-        a = analyze(model, name, progress=tick)
-    except GearError as exc:
-        if exact:
-            raise
-        tick("done")
-        return ModelRun(name, SKIPPED, one_line(exc))
+        result = getattr(study, f"{step}_step")(model, study.loads_off(model), *results)
+    except Exception as exc:                 # noqa: BLE001 - the summary acts on it, in the steps' order
+        return StepFailed(exc, traceback.format_exc())
+    seconds = time.perf_counter() - t0
+    prefix, label = ("", "exact model") if name == "exact" else ("paper_model_", "paper model")
+    return StepRun(result, seconds, _step_figures(step, Staging.attach(staging), prefix, label, model, result,
+                                                  *results))
+
+
+def _assemble(name: str, model, steps: dict) -> Analysis:
+    """The model's ``Analysis`` of its steps' ``StepRun``s."""
+    r = {k: v.result for k, v in steps.items()}
+    return study.assemble(model, name, r["lock"], r["cycle"], r["cases"], r["loci"], r["table2"], r["hold"],
+                          r["geometry"], {k: steps[k].seconds for k in MODEL_STEPS})
+
+
+def _summary_job(name: str, model, staging: str, actuators: tuple, *steps, tick=None) -> ModelRun:
+    """One model's summary (summary.json's layout) and branch files from its steps; a failed step
+    (``StepFailed.outcome``) leaves none of the model's figures in the staging folder."""
     st = Staging.attach(staging)
-    prefix, label = ("", "exact model") if exact else ("paper_model_", "paper model")
+    failed = next((s for s in steps if isinstance(s, StepFailed)), None)
+    if failed is not None:
+        for s in steps:
+            for f in getattr(s, "figures", {}).values():
+                os.remove(st.path(f))
+        (tick or (lambda s: None))("done")
+        return failed.outcome(name)
+    steps = dict(zip(MODEL_STEPS, steps))
+    a = _assemble(name, model, steps)
     s = summary(a, model)
-    if actuators and exact:
+    if actuators and name == "exact":
         # ``--actuator``: each force's unlock case traced on this model (an added key: the rest of
         # the summary is the same with or without it)
         s["actuators"] = answers_for(model, a, actuators)
+    prefix = "" if name == "exact" else "paper_model_"
     s["branches"] = save_branches(st, a, prefix, model)
-    s["figures"] = write_figures(st, a, prefix, label, model)
-    if viewer and exact:
-        from ..viewer.branch_page import write_analysis_viewer     # plotly and meshcat: only when asked
-        write_analysis_viewer(st.path("viewer.html"), model, a)
-        s["viewer"] = "viewer.html"
-    tick("done")
+    s["figures"] = {f: file for k in MODEL_STEPS for f, file in steps[k].figures.items()}
+    (tick or (lambda s: None))("done")
     return ModelRun(name, DONE, summary=s)
+
+
+def _viewer_job(model, staging: str, *steps, tick=None) -> str:
+    """The exact model's viewer page into ``staging``; its file name (None after a failed step:
+    the summary raises its error)."""
+    if any(isinstance(s, StepFailed) for s in steps):
+        return None
+    from ..viewer.branch_page import write_analysis_viewer     # plotly and meshcat: only when asked
+    write_analysis_viewer(Staging.attach(staging).path("viewer.html"), model,
+                          _assemble("exact", model, dict(zip(MODEL_STEPS, steps))))
+    return "viewer.html"
+
+
+def analysis_jobs(models: dict, staging: str, viewer: bool, actuators: tuple = ()) -> dict:
+    """``run_jobs``'s jobs of ``mlg analyze``: per model (``name: model``) its steps (each renders
+    its figures), then its summary; the exact model's viewer page once its steps are done.  Job
+    names are ``"MODEL STEP"``; the summaries are ``"MODEL"``."""
+    jobs = {}
+    for name, model in models.items():
+        for step in START_ORDER:
+            needs = tuple(f"{name} {n}" for n in MODEL_STEPS[step][1])
+            jobs[f"{name} {step}"] = (_step_job, (name, model, staging, step), needs)
+        every = tuple(f"{name} {k}" for k in MODEL_STEPS)
+        if viewer and name == "exact":
+            jobs["exact viewer"] = (_viewer_job, (model, staging), every)
+    for name, model in models.items():
+        jobs[name] = (_summary_job, (name, model, staging, actuators), tuple(f"{name} {k}" for k in MODEL_STEPS))
+    return jobs
 
 
 def _previous_files(out: str) -> list[str]:
@@ -167,8 +262,8 @@ def run(job: AnalyzeJob) -> dict:
     locked for the run, and the gear loaded and checked (``mlg check``'s checks: the first failure
     is a ``CheckFailed`` line, nothing written).  A paper model that cannot be built or analysed is
     skipped: ``paper_model`` null, ``paper_model_skipped`` the reason.  The exact and the paper
-    model are analysed in two worker processes (this machine has two cores; ``run_jobs``: they die
-    with this process and end at once on an interrupt); each writes into the same staging folder,
+    model's steps run in worker processes, one per core at a time (``analysis_jobs``, ``run_jobs``:
+    they die with this process and end at once on an interrupt); each writes into the same staging folder,
     committed into ``out`` at the end as one unit (``mlg_pin.files``).  ``actuators``: unlock
     actuator forces (N) whose effect opens the report (``app.actuator``; the summary's
     ``actuators``)."""
@@ -186,17 +281,18 @@ def run(job: AnalyzeJob) -> dict:
                 from tqdm import tqdm
                 bar = tqdm(total=(len(STEPS) + 1) * len(models), desc="mlg analyze", unit="step", leave=True)
 
-            def on_tick(name, step):
+            def on_tick(job, step):
                 if bar is not None:
-                    bar.set_postfix_str(f"{name} model: {step}")
+                    bar.set_postfix_str(f"{job.split()[0]} model: {step}")
                     bar.update(1)
-            job = functools.partial(_model_job, actuators=actuators)
-            runs = run_jobs({n: (job, (n, m, st.tmp, viewer)) for n, m in models.items()}, on_tick,
-                            close_fds=[od.lock_fd] if od.lock_fd >= 0 else [])
+            runs = run_jobs(analysis_jobs(models, st.tmp, viewer, actuators), on_tick,
+                            close_fds=[od.lock_fd] if od.lock_fd >= 0 else [], workers=os.cpu_count() or 1)
         finally:
             if bar is not None:
                 bar.close()
         s = runs["exact"].summary
+        if viewer:
+            s["viewer"] = runs["exact viewer"]
         paper_run = runs.get("paper")
         if paper_run is not None and not paper_run.done:     # its build passed the check, its analysis failed
             paper_skipped = paper_run.message

@@ -106,20 +106,32 @@ def _worker(conn, parent: int, close_fds, call) -> None:
     conn.close()
 
 
-def _run_forked(calls: dict, limit: int | None, on_tick=None, on_done=None, close_fds=()) -> dict:
+def _run_forked(calls: dict, limit: int | None, on_tick=None, on_done=None, close_fds=(), after=None) -> dict:
     """``call(tick)`` for each ``name: call`` in a forked process, at most ``limit`` at once (None:
-    all at once); ``tick(step)`` there is ``on_tick(name, step)`` here, ``on_done(name, result)``
-    is called as each ends.  Returns ``{name: result}``; the first error is raised here (its
-    traceback as the cause) and ends the others."""
+    all at once), in the order given; ``tick(step)`` there is ``on_tick(name, step)`` here,
+    ``on_done(name, result)`` is called as each ends.  ``after``: {name: names of the calls it
+    needs}: such a call starts once those have ended, as ``call(tick, *their results)`` (the
+    results are inherited by the fork, not sent).  Returns ``{name: result}``; the first error is
+    raised here (its traceback as the cause) and ends the others."""
     import multiprocessing as mp
     from multiprocessing.connection import wait
 
     ctx = mp.get_context("fork")
+    after = {name: tuple(after.get(name, ())) for name in calls} if after else {name: () for name in calls}
+    unknown = sorted({d for deps in after.values() for d in deps} - set(calls))
+    if unknown:
+        raise ValueError(f"_run_forked: the calls need {', '.join(unknown)}, which are not among them")
     waiting = list(calls.items())
     limit = len(waiting) if limit is None else max(1, int(limit))
     procs, pending, results = {}, {}, {}
 
+    def ready():
+        return [i for i, (name, _) in enumerate(waiting) if all(d in results for d in after[name])]
+
     def start(name, call):
+        deps = [results[d] for d in after[name]]
+        if deps:
+            call = (lambda tick, call=call: call(tick, *deps))
         r, w = ctx.Pipe(duplex=False)
         p = ctx.Process(target=_worker, args=(w, os.getpid(), tuple(close_fds), call),
                         name=f"mlg-{name}", daemon=True)
@@ -130,8 +142,10 @@ def _run_forked(calls: dict, limit: int | None, on_tick=None, on_done=None, clos
 
     try:
         while waiting or pending:
-            while waiting and len(pending) < limit:
-                start(*waiting.pop(0))
+            while len(pending) < limit and ready():
+                start(*waiting.pop(ready()[0]))
+            if not pending:                 # nothing runs and nothing can start: a circle in ``after``
+                raise ValueError(f"_run_forked: {', '.join(n for n, _ in waiting)} wait for each other")
             for r in wait(list(pending)):
                 name = pending[r]
                 try:
@@ -168,13 +182,17 @@ def _run_forked(calls: dict, limit: int | None, on_tick=None, on_done=None, clos
             r.close()
 
 
-def run_jobs(jobs: dict, on_tick=None, close_fds=()) -> dict:
+def run_jobs(jobs: dict, on_tick=None, close_fds=(), workers: int | None = None) -> dict:
     """Run ``fn(*args, tick=...)`` for each ``name: (fn, args)`` of ``jobs`` in its own forked
-    process, all at once; ``tick(step)`` there calls ``on_tick(name, step)`` here.  Returns
-    ``{name: result}``; the first error of a job is raised here (its traceback as the cause) and
-    ends the others."""
-    calls = {name: (lambda tick, fn=fn, args=args: fn(*args, tick=tick)) for name, (fn, args) in jobs.items()}
-    return _run_forked(calls, None, on_tick=on_tick, close_fds=close_fds)
+    process, at most ``workers`` at once (None: all at once), in the order given; ``tick(step)``
+    there calls ``on_tick(name, step)`` here.  A job ``name: (fn, args, needs)`` waits for the jobs
+    named in ``needs`` and runs as ``fn(*args, *their results, tick=...)``.  Returns ``{name:
+    result}``; the first error of a job is raised here (its traceback as the cause) and ends the
+    others."""
+    calls = {name: (lambda tick, *deps, fn=job[0], args=job[1]: fn(*args, *deps, tick=tick))
+             for name, job in jobs.items()}
+    after = {name: tuple(job[2]) for name, job in jobs.items() if len(job) > 2}
+    return _run_forked(calls, workers, on_tick=on_tick, close_fds=close_fds, after=after)
 
 
 class LocalProcesses:
