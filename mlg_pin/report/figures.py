@@ -40,8 +40,8 @@ def _save(fig, path):
 
 def _overlaps(fig) -> list[tuple]:
     """Pairs of visible texts of the figure (axes texts and annotations, titles, tick labels
-    excluded) whose drawn boxes overlap, per axes."""
-    fig.canvas.draw()
+    excluded) whose drawn boxes overlap, per axes (laid out as drawn, not rasterized)."""
+    fig.draw_without_rendering()
     r = fig.canvas.get_renderer()
     bad = []
     for ax in fig.axes:
@@ -496,7 +496,7 @@ def region_map_figure(boundaries, cases, path, title=""):
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.25), frameon=False)
     ax.set_title(_title(title, "unlock regions over $F_u$ (Fig. 8)"), pad=16)
     # a region name fits its band: smaller type, then upright, where a band is narrow
-    fig.canvas.draw()
+    fig.draw_without_rendering()
     r = fig.canvas.get_renderer()
     for txt, lo, hi in names:
         width = abs(ax.transData.transform((hi, 0))[0] - ax.transData.transform((lo, 0))[0]) - 4

@@ -1,0 +1,217 @@
+"""Where the time of `mlg analyze` goes: the command end to end and its phases one by one.
+
+    .venv/bin/python benchmarks/analyze_phases.py                     # this checkout; refreshes the doc section
+    PYTHONPATH=/path/to/other/checkout .venv/bin/python benchmarks/analyze_phases.py \\
+        --label before --save /tmp/before.json --no-doc               # the same figures for another checkout
+    .venv/bin/python benchmarks/analyze_phases.py --baseline /tmp/before.json   # the table with ratios
+
+End to end: ``mlg analyze --quiet --out DIR`` (bundled gear, default options) in a new process and a
+new folder each run; its wall time and its CPU time (the command and every worker it waited for,
+``RUSAGE_CHILDREN``).  The phases: the same work done one phase after the other in one new process
+per run (imports, gear load, the checks and the paper model's build, each model's analysis and its
+steps, its figures, branch files, the viewer page, report.md + summary.json + the commit), wall and
+CPU time each: the sum of the CPU times is the work the command spreads over the cores.  Medians of
+``--runs`` (3).  Only the API that ``mlg analyze`` uses on the checkout before issue 21 is called
+(``analysis.study.analyze``, ``report.figures``, ``report.branches.save_branches``,
+``viewer.branch_page.write_analysis_viewer``, ``files.OutputDir``), so the script runs there too.
+On a shared machine the wall times are inflated; the CPU times and the CPU / wall ratio (how much
+of the two cores the command used) are what compares.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _report import ROOT, machine_info, machine_line, update_doc_section, update_json  # noqa: E402
+
+#: issue 21's target for ``mlg analyze`` on the idle 2-core machine (s)
+TARGET_S = 10.0
+
+
+def _clock():
+    return time.perf_counter(), time.process_time()
+
+
+def one_run() -> dict:
+    """The phases of ``mlg analyze`` one after the other in this (new) process: {phase: (wall s,
+    CPU s)}, and the steps of each model's analysis (their wall times, ``Analysis.timings``)."""
+    out, steps = {}, {}
+    t = _clock()
+
+    def lap(name):
+        nonlocal t
+        now = _clock()
+        out[name] = (now[0] - t[0], now[1] - t[1])
+        t = now
+
+    import mlg_pin.cli  # noqa: F401 - the command line's imports, as `mlg` pays them
+    from mlg_pin import paper
+    from mlg_pin.app import analyze as driver
+    from mlg_pin.analysis.study import analyze
+    from mlg_pin.files import OutputDir, write_json, write_text
+    from mlg_pin.model import Gear, PaperModel
+    from mlg_pin.report import figures
+    from mlg_pin.report.analyze import summary
+    from mlg_pin.report.branches import save_branches
+    from mlg_pin.report.markdown import report_markdown
+    from mlg_pin.report.schema import si_unit
+    lap("imports")
+    gear = Gear.load()
+    lap("gear load")
+    from mlg_pin.app.check import preflight
+    preflight(gear, gear.parameter_vector(), None, None)
+    models = {"exact": gear, "paper": PaperModel(gear.description)}
+    lap("checks and the paper model's build")
+    with tempfile.TemporaryDirectory(prefix="mlg-phases-") as d:
+        od = OutputDir(os.path.join(d, "out"), dirs=driver.ANALYZE_DIRS, files=driver.ANALYZE_FILES)
+        with od:
+            st = od.staging
+            sums = {}
+            for name, model in models.items():
+                a = analyze(model, name)
+                lap(f"{name} model: analysis")
+                steps[name] = dict(a.timings)
+                prefix, label = ("", "exact model") if name == "exact" else ("paper_model_", "paper model")
+                figs = {}
+                for fig, fn, args, kw in (
+                        ("cycle", figures.cycle_figure, (a.cycle,), {}),
+                        ("cases", figures.cases_figure, (a.cases,), dict(theta_s=a.structural_angle)),
+                        ("fold_loci", figures.fold_loci_figure, (a.loci, dict(a.cusps), a.edges), {}),
+                        ("regions", figures.region_map_figure, (a.boundaries, a.cases), {}),
+                        ("table2", figures.table2_figure, (a.table2_curves,), {}),
+                        ("hold_force", figures.hold_force_figure, (a.hold_curves,), {})):
+                    fn(*args, st.path(f"{prefix}{fig}.png"), label, **kw)
+                    figs[fig] = f"{prefix}{fig}.png"
+                if a.geometry is not None:
+                    figures.geometry_figure(a.geometry, {n: si_unit(model, n) for n in a.geometry},
+                                            st.path(f"{prefix}geometry.png"), label)
+                    figs["geometry"] = f"{prefix}geometry.png"
+                lap(f"{name} model: figures")
+                s = summary(a, model)
+                s["branches"] = save_branches(st, a, prefix, model)
+                s["figures"] = figs
+                sums[name] = s
+                lap(f"{name} model: summary and branch files")
+                if name == "exact":
+                    from mlg_pin.viewer.branch_page import write_analysis_viewer
+                    write_analysis_viewer(st.path("viewer.html"), model, a)
+                    lap("exact model: viewer page")
+            s, sp = sums["exact"], sums["paper"]
+            s["paper"], s["paper_model"] = paper.summary_block(), sp
+            write_text(st.path("report.md"), report_markdown(s, sp, s["figures"], sp["figures"], ""))
+            write_json(st.path("summary.json"), s)
+            od.commit("analyze")
+        lap("report.md, summary.json and the commit")
+    return dict(phases=out, steps=steps)
+
+
+def end_to_end() -> tuple[float, float]:
+    """(wall s, CPU s) of one ``mlg analyze --quiet --out NEW`` (CPU: the command and its workers)."""
+    with tempfile.TemporaryDirectory(prefix="mlg-bench-") as d:
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "mlg_pin.cli", "analyze", "--quiet", "--out", os.path.join(d, "out")],
+                       check=True, capture_output=True, env=dict(os.environ))
+        wall = time.perf_counter() - t
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+
+
+def measure(runs: int) -> dict:
+    e2e = []
+    phases = []
+    for _ in range(runs):                  # interleaved: the command, then its phases, per run
+        e2e.append(end_to_end())
+        r = subprocess.run([sys.executable, os.path.abspath(__file__), "--one-run"], check=True,
+                           capture_output=True, text=True, env=dict(os.environ))
+        phases.append(json.loads(r.stdout.strip().splitlines()[-1]))
+    med = statistics.median
+    names = list(phases[0]["phases"])
+    out = dict(runs=runs, analyze_wall_s=med(w for w, _ in e2e), analyze_cpu_s=med(c for _, c in e2e),
+               phases={n: dict(wall_s=med(p["phases"][n][0] for p in phases),
+                               cpu_s=med(p["phases"][n][1] for p in phases)) for n in names},
+               steps={m: {k: med(p["steps"][m][k] for p in phases) for k in phases[0]["steps"][m]}
+                      for m in phases[0]["steps"]})
+    out["phases_cpu_s"] = sum(v["cpu_s"] for v in out["phases"].values())
+    out["cores_used"] = out["analyze_cpu_s"] / out["analyze_wall_s"]
+    try:
+        rev = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        rev = ""
+    import mlg_pin
+    out["source"] = os.path.dirname(os.path.dirname(os.path.abspath(mlg_pin.__file__)))
+    out["commit_of_script"] = rev
+    return out
+
+
+def table(now: dict, label: str, base: dict | None, base_label: str) -> str:
+    def row(what, key_now, key_base=None):
+        a = key_now(now)
+        if base is None:
+            return f"| {what} | {a:.2f} |"
+        b = key_base(base) if key_base else key_now(base)
+        return f"| {what} | {b:.2f} | {a:.2f} | {a / b:.2f} |" if b else f"| {what} | {b:.2f} | {a:.2f} | |"
+
+    head = f"| | {label} |\n|---|---|" if base is None else \
+        f"| | {base_label} | {label} | {label} / {base_label} |\n|---|---|---|---|"
+    lines = [head,
+             row("`mlg analyze` end to end, wall (s), median", lambda r: r["analyze_wall_s"]),
+             row("`mlg analyze` end to end, CPU (s: the command and its workers)", lambda r: r["analyze_cpu_s"]),
+             row("  cores used (CPU / wall)", lambda r: r["cores_used"]),
+             row("the phases one after the other, CPU (s), their sum", lambda r: r["phases_cpu_s"])]
+    for n in now["phases"]:
+        lines.append(row(f"  {n}, CPU (s)", lambda r, n=n: r["phases"].get(n, {}).get("cpu_s", float("nan"))))
+    for m in now["steps"]:
+        for k in now["steps"][m]:
+            lines.append(row(f"    {m} model's step `{k}`, wall (s)",
+                             lambda r, m=m, k=k: r["steps"].get(m, {}).get(k, float("nan"))))
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--label", default="now")
+    ap.add_argument("--save", help="write the figures to this JSON")
+    ap.add_argument("--baseline", help="a JSON saved with --save from the checkout before the change")
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--no-doc", action="store_true", help="do not refresh docs/benchmarks.md")
+    ap.add_argument("--one-run", action="store_true", help=argparse.SUPPRESS)     # the phases, in a new process
+    args = ap.parse_args(argv)
+    if args.one_run:
+        print(json.dumps(one_run()))
+        return 0
+    info = machine_info()
+    now = measure(args.runs)
+    now["label"], now["machine"] = args.label, info
+    if args.save:
+        with open(args.save, "w") as f:
+            json.dump(now, f, indent=2)
+    base = None
+    if args.baseline:
+        with open(args.baseline) as f:
+            base = json.load(f)
+    text = table(now, args.label, base, base["label"] if base else "")
+    print(text)
+    if not args.no_doc:
+        load = os.getloadavg()[0]
+        md = (f"## Where the time of `mlg analyze` goes (`benchmarks/analyze_phases.py`)\n\n"
+              f"{machine_line(info)} Load average at the start: {load:.1f} (a shared machine inflates the "
+              f"wall times; compare the CPU times). Target: `mlg analyze` <= {TARGET_S:g} s on the idle "
+              f"2-core machine. Medians of {args.runs} runs, a new output folder each.\n\n{text}\n")
+        update_doc_section("analyze-phases", md)
+        update_json(os.path.join(ROOT, "benchmarks", "results.json"), "analyze_phases",
+                    {k: v for k, v in now.items() if k not in ("machine", "source")})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
