@@ -113,6 +113,45 @@ def one_run() -> dict:
     return dict(phases=out, steps=steps)
 
 
+def jobs_run() -> dict | None:
+    """The jobs of a checkout whose ``mlg analyze`` runs its models' steps as jobs
+    (``app.analyze.analysis_jobs``), one after the other in this (new) process: {job: CPU s}, in
+    the order ``run_jobs`` is given them, and the jobs each needs; None on an older checkout."""
+    import mlg_pin.cli  # noqa: F401
+    from mlg_pin.app import analyze as driver
+    if not hasattr(driver, "analysis_jobs"):
+        return None
+    from mlg_pin.files import OutputDir
+    from mlg_pin.model import Gear, PaperModel
+    gear = Gear.load()
+    models = {"exact": gear, "paper": PaperModel(gear.description)}
+    cpu, needs, results = {}, {}, {}
+    with tempfile.TemporaryDirectory(prefix="mlg-jobs-") as d:
+        with OutputDir(os.path.join(d, "out"), dirs=driver.ANALYZE_DIRS, files=driver.ANALYZE_FILES) as od:
+            for name, (fn, args, *rest) in driver.analysis_jobs(models, od.staging.tmp, True).items():
+                needs[name] = list(rest[0]) if rest else []
+                t = time.process_time()
+                results[name] = fn(*args, *[results[n] for n in needs[name]], tick=lambda step: None)
+                cpu[name] = time.process_time() - t
+    return dict(cpu=cpu, needs=needs)
+
+
+def makespan(cpu: dict, needs: dict, cores: int) -> float:
+    """The wall time of these jobs on ``cores`` cores, each taking its CPU time, started as
+    ``run_jobs`` starts them (the first ready one in the order given, as a core frees)."""
+    waiting, running, done, t = list(cpu), [], set(), 0.0
+    while waiting or running:
+        for name in [n for n in waiting if all(d in done for d in needs[n])]:
+            if len(running) == cores:
+                break
+            waiting.remove(name)
+            running.append((t + cpu[name], name))
+        running.sort()
+        t, name = running.pop(0)
+        done.add(name)
+    return t
+
+
 def end_to_end() -> tuple[float, float]:
     """(wall s, CPU s) of one ``mlg analyze --quiet --out NEW`` (CPU: the command and its workers)."""
     with tempfile.TemporaryDirectory(prefix="mlg-bench-") as d:
@@ -126,13 +165,15 @@ def end_to_end() -> tuple[float, float]:
 
 
 def measure(runs: int) -> dict:
-    e2e = []
-    phases = []
+    e2e, phases, jobs = [], [], []
     for _ in range(runs):                  # interleaved: the command, then its phases, per run
         e2e.append(end_to_end())
         r = subprocess.run([sys.executable, os.path.abspath(__file__), "--one-run"], check=True,
                            capture_output=True, text=True, env=dict(os.environ))
         phases.append(json.loads(r.stdout.strip().splitlines()[-1]))
+        r = subprocess.run([sys.executable, os.path.abspath(__file__), "--jobs-run"], check=True,
+                           capture_output=True, text=True, env=dict(os.environ))
+        jobs.append(json.loads(r.stdout.strip().splitlines()[-1]))
     med = statistics.median
     names = list(phases[0]["phases"])
     out = dict(runs=runs, analyze_wall_s=med(w for w, _ in e2e), analyze_cpu_s=med(c for _, c in e2e),
@@ -141,6 +182,14 @@ def measure(runs: int) -> dict:
                steps={m: {k: med(p["steps"][m][k] for p in phases) for k in phases[0]["steps"][m]}
                       for m in phases[0]["steps"]})
     out["phases_cpu_s"] = sum(v["cpu_s"] for v in out["phases"].values())
+    if jobs[0] is not None:
+        # the jobs' CPU times and, from them, the wall time of the run on this machine's cores with
+        # nothing else running: the parent's imports, gear load and checks, then the jobs' schedule
+        cpu = {n: med(j["cpu"][n] for j in jobs) for n in jobs[0]["cpu"]}
+        serial = sum(out["phases"][n]["cpu_s"] for n in ("imports", "gear load", "checks and the paper model's build"))
+        out["jobs_cpu_s"] = cpu
+        out["jobs_schedule_s"] = makespan(cpu, jobs[0]["needs"], os.cpu_count() or 1)
+        out["analyze_estimate_idle_s"] = serial + out["jobs_schedule_s"]
     out["cores_used"] = out["analyze_cpu_s"] / out["analyze_wall_s"]
     try:
         rev = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", "HEAD"], capture_output=True,
@@ -168,6 +217,10 @@ def table(now: dict, label: str, base: dict | None, base_label: str) -> str:
              row("`mlg analyze` end to end, CPU (s: the command and its workers)", lambda r: r["analyze_cpu_s"]),
              row("  cores used (CPU / wall)", lambda r: r["cores_used"]),
              row("the phases one after the other, CPU (s), their sum", lambda r: r["phases_cpu_s"])]
+    if "jobs_schedule_s" in now:
+        lines.append(row("the jobs of `mlg analyze` (one per model step) on the cores, from their CPU times: "
+                         "imports + load + checks + their schedule (s)", lambda r: r.get("analyze_estimate_idle_s",
+                                                                                        float("nan"))))
     for n in now["phases"]:
         lines.append(row(f"  {n}, CPU (s)", lambda r, n=n: r["phases"].get(n, {}).get("cpu_s", float("nan"))))
     for m in now["steps"]:
@@ -175,6 +228,29 @@ def table(now: dict, label: str, base: dict | None, base_label: str) -> str:
             lines.append(row(f"    {m} model's step `{k}`, wall (s)",
                              lambda r, m=m, k=k: r["steps"].get(m, {}).get(k, float("nan"))))
     return "\n".join(lines)
+
+
+def where_the_time_goes(r: dict) -> str:
+    """The phases' CPU times in a sentence: what the command's work is made of."""
+    ph = {n: v["cpu_s"] for n, v in r["phases"].items()}
+    total = r["phases_cpu_s"]
+
+    def part(names):
+        return sum(v for n, v in ph.items() if any(w in n for w in names))
+    groups = [("the two models' analyses (solves and continuation)", part(["analysis"])),
+              ("their figures (matplotlib)", part(["figures"])),
+              ("the viewer page", part(["viewer"])),
+              ("the imports", part(["imports"])),
+              ("the rest (gear load, checks, summaries, branch files, report, commit)",
+               total - part(["analysis", "figures", "viewer", "imports"]))]
+    text = "Where the time goes (CPU, the phases one after the other): " + "; ".join(
+        f"{what} {v:.1f} s ({100 * v / total:.0f} %)" for what, v in groups) + f"; {total:.1f} s in all."
+    if "jobs_schedule_s" in r:
+        text += (f" `mlg analyze` runs each model's steps as jobs on the cores, each step rendering its own "
+                 f"figures, the viewer page beside the paper model's steps: the jobs' CPU times give "
+                 f"{r['jobs_schedule_s']:.1f} s on {r['machine']['cores']} cores after the parent's imports, "
+                 f"gear load and checks, {r['analyze_estimate_idle_s']:.1f} s in all with nothing else running.")
+    return text
 
 
 def main(argv=None):
@@ -185,9 +261,13 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--no-doc", action="store_true", help="do not refresh docs/benchmarks.md")
     ap.add_argument("--one-run", action="store_true", help=argparse.SUPPRESS)     # the phases, in a new process
+    ap.add_argument("--jobs-run", action="store_true", help=argparse.SUPPRESS)    # the jobs, in a new process
     args = ap.parse_args(argv)
     if args.one_run:
         print(json.dumps(one_run()))
+        return 0
+    if args.jobs_run:
+        print(json.dumps(jobs_run()))
         return 0
     info = machine_info()
     now = measure(args.runs)
@@ -207,6 +287,7 @@ def main(argv=None):
               f"{machine_line(info)} Load average at the start: {load:.1f} (a shared machine inflates the "
               f"wall times; compare the CPU times). Target: `mlg analyze` <= {TARGET_S:g} s on the idle "
               f"2-core machine. Medians of {args.runs} runs, a new output folder each.\n\n{text}\n")
+        md += "\n" + where_the_time_goes(now) + "\n"
         update_doc_section("analyze-phases", md)
         update_json(os.path.join(ROOT, "benchmarks", "results.json"), "analyze_phases",
                     {k: v for k, v in now.items() if k not in ("machine", "source")})

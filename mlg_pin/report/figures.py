@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 
 import matplotlib
-
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
@@ -39,9 +38,10 @@ def _save(fig, path):
 
 
 def _overlaps(fig) -> list[tuple]:
-    """Pairs of visible texts of the figure (axes texts and annotations, titles, tick labels
-    excluded) whose drawn boxes overlap, per axes (laid out as drawn, not rasterized)."""
-    fig.draw_without_rendering()
+    """Pairs of visible texts of the figure (axes texts and annotations; titles, tick labels excluded)
+    whose boxes overlap, per axes, at the limits a draw settles (no draw: ticks and legends cost most)."""
+    for ax in fig.axes:
+        ax.apply_aspect(), ax.get_xlim(), ax.get_ylim()
     r = fig.canvas.get_renderer()
     bad = []
     for ax in fig.axes:
