@@ -5,6 +5,7 @@ import time
 
 import pytest
 
+from mlg_pin.analysis import study
 from mlg_pin.app import analyze as driver
 from mlg_pin.app.executor import RemoteTraceback, run_jobs
 from mlg_pin.errors import GearError, NoEquilibriumError
@@ -57,7 +58,7 @@ def test_the_paper_models_gear_error_skips_it_any_other_error_is_raised():
 
 def test_the_jobs_cover_every_step_of_both_models_the_viewer_and_the_summaries():
     jobs = driver.analysis_jobs({"exact": None, "paper": None}, "/nowhere", viewer=True)
-    steps = set(driver.MODEL_STEPS)
+    steps = set(study.STEP_NEEDS)
     assert set(driver.START_ORDER) == steps and len(driver.START_ORDER) == len(steps)
     for name in ("exact", "paper"):
         assert {j.split()[1] for j in jobs if j.startswith(f"{name} ") and j != "exact viewer"} == steps

@@ -161,48 +161,37 @@ def geometry_step(model, p: np.ndarray) -> dict | None:
     return None
 
 
-def assemble(model, name: str, lk: Lock, cycle: Cycle, cases: list, lc: Loci, table2: tuple, hold: list,
-             geometry: dict | None, timings: dict) -> Analysis:
-    """The ``Analysis`` of the steps' results."""
-    t2, t2_curves = table2
+#: the steps in ``analyze``'s order (``STEPS`` names them for progress): {step: the steps whose
+#: results it takes}; ``run_step`` runs one
+STEP_NEEDS = {"lock": (), "cycle": (), "cases": ("lock",), "loci": ("lock", "cases"), "table2": (), "hold": (),
+              "geometry": ()}
+_STEP_FUNCTIONS = dict(lock=lock_step, cycle=cycle_step, cases=cases_step, loci=loci_step, table2=table2_step,
+                       hold=hold_step, geometry=geometry_step)
+
+
+def run_step(model, step: str, *needs):
+    """One step of the analysis of ``model`` (``STEP_NEEDS``), given the results of the steps it needs."""
+    return _STEP_FUNCTIONS[step](model, loads_off(model), *needs)
+
+
+def assemble(model, name: str, results: dict, timings: dict) -> Analysis:
+    """The ``Analysis`` of the steps' results ({step: result}); ``timings``: {step: wall s}."""
+    lk, lc = results["lock"], results["loci"]
+    t2, t2_curves = results["table2"]
     lx, lp = lk.lock
     return Analysis(name, lk.structural_angle, lk.overcentre_at_theta1_zero, lx, lp, model.overcentre_angle(lx),
-                    model.reduced_stiffness(lx, lp), lk.stop, cycle, cases, lc.loci, lc.cusps, lc.edges,
-                    lc.boundaries, t2, t2_curves, hold, lc.operating_angle, timings, geometry)
+                    model.reduced_stiffness(lx, lp), lk.stop, results["cycle"], results["cases"], lc.loci, lc.cusps,
+                    lc.edges, lc.boundaries, t2, t2_curves, results["hold"], lc.operating_angle, timings,
+                    results["geometry"])
 
 
 def analyze(model, name: str = "exact", progress=None) -> Analysis:
     """Every analysis of the paper on ``model``; ``progress(step_name)`` is called between steps."""
     tick = progress or (lambda s: None)
-    times = {}
-    t0 = time.perf_counter()
-
-    def lap(key):
-        nonlocal t0
-        t = time.perf_counter()
-        times[key] = t - t0
-        t0 = t
-
-    p = loads_off(model)
-    tick(STEPS[0])
-    lk = lock_step(model, p)
-    lap("lock")
-    tick(STEPS[1])
-    cycle = cycle_step(model, p)
-    lap("cycle")
-    tick(STEPS[2])
-    cases = cases_step(model, p, lk)
-    lap("cases")
-    tick(STEPS[3])
-    lc = loci_step(model, p, lk, cases)
-    lap("loci")
-    tick(STEPS[4])
-    t2 = table2_step(model, p)
-    lap("table2")
-    tick(STEPS[5])
-    hold = hold_step(model, p)
-    lap("hold")
-    tick(STEPS[6])
-    geometry = geometry_step(model, p)
-    lap("geometry")
-    return assemble(model, name, lk, cycle, cases, lc, t2, hold, geometry, times)
+    results, times = {}, {}
+    for (step, needs), label in zip(STEP_NEEDS.items(), STEPS):
+        tick(label)
+        t0 = time.perf_counter()
+        results[step] = run_step(model, step, *[results[n] for n in needs])
+        times[step] = time.perf_counter() - t0
+    return assemble(model, name, results, times)

@@ -84,10 +84,6 @@ class StepFailed:
         raise self.error from RemoteTraceback(self.trace)
 
 
-#: the steps of one model's analysis (``analysis.study``): {step: (STEPS index, the steps it needs)},
-#: in the order of ``analysis.study.analyze`` (the Analysis's timings keep that order)
-MODEL_STEPS = {"lock": (0, ()), "cycle": (1, ()), "cases": (2, ("lock",)), "loci": (3, ("lock", "cases")),
-               "table2": (4, ()), "hold": (5, ()), "geometry": (6, ())}
 #: the order the steps are started in when the two cores are free (the exact model's first, the
 #: longest first, so that its viewer page overlaps the paper model's steps; measured in
 #: benchmarks/analyze_phases.py)
@@ -127,12 +123,11 @@ def _step_job(name: str, model, staging: str, step: str, *needs, tick=None):
     failed = next((n for n in needs if isinstance(n, StepFailed)), None)
     if failed is not None:
         return failed
-    index, _ = MODEL_STEPS[step]
-    (tick or (lambda s: None))(STEPS[index])
+    (tick or (lambda s: None))(STEPS[list(study.STEP_NEEDS).index(step)])
     results = [n.result for n in needs]
     t0 = time.perf_counter()
     try:
-        result = getattr(study, f"{step}_step")(model, study.loads_off(model), *results)
+        result = study.run_step(model, step, *results)
     except Exception as exc:                 # noqa: BLE001 - the summary acts on it, in the steps' order
         return StepFailed(exc, traceback.format_exc())
     seconds = time.perf_counter() - t0
@@ -143,9 +138,8 @@ def _step_job(name: str, model, staging: str, step: str, *needs, tick=None):
 
 def _assemble(name: str, model, steps: dict) -> Analysis:
     """The model's ``Analysis`` of its steps' ``StepRun``s."""
-    r = {k: v.result for k, v in steps.items()}
-    return study.assemble(model, name, r["lock"], r["cycle"], r["cases"], r["loci"], r["table2"], r["hold"],
-                          r["geometry"], {k: steps[k].seconds for k in MODEL_STEPS})
+    return study.assemble(model, name, {k: v.result for k, v in steps.items()},
+                          {k: steps[k].seconds for k in study.STEP_NEEDS})
 
 
 def _summary_job(name: str, model, staging: str, actuators: tuple, *steps, tick=None) -> ModelRun:
@@ -159,7 +153,7 @@ def _summary_job(name: str, model, staging: str, actuators: tuple, *steps, tick=
                 os.remove(st.path(f))
         (tick or (lambda s: None))("done")
         return failed.outcome(name)
-    steps = dict(zip(MODEL_STEPS, steps))
+    steps = dict(zip(study.STEP_NEEDS, steps))
     a = _assemble(name, model, steps)
     s = summary(a, model)
     if actuators and name == "exact":
@@ -168,7 +162,7 @@ def _summary_job(name: str, model, staging: str, actuators: tuple, *steps, tick=
         s["actuators"] = answers_for(model, a, actuators)
     prefix = "" if name == "exact" else "paper_model_"
     s["branches"] = save_branches(st, a, prefix, model)
-    s["figures"] = {f: file for k in MODEL_STEPS for f, file in steps[k].figures.items()}
+    s["figures"] = {f: file for k in study.STEP_NEEDS for f, file in steps[k].figures.items()}
     (tick or (lambda s: None))("done")
     return ModelRun(name, DONE, summary=s)
 
@@ -180,7 +174,7 @@ def _viewer_job(model, staging: str, *steps, tick=None) -> str:
         return None
     from ..viewer.branch_page import write_analysis_viewer     # plotly and meshcat: only when asked
     write_analysis_viewer(Staging.attach(staging).path("viewer.html"), model,
-                          _assemble("exact", model, dict(zip(MODEL_STEPS, steps))))
+                          _assemble("exact", model, dict(zip(study.STEP_NEEDS, steps))))
     return "viewer.html"
 
 
@@ -191,13 +185,13 @@ def analysis_jobs(models: dict, staging: str, viewer: bool, actuators: tuple = (
     jobs = {}
     for name, model in models.items():
         for step in START_ORDER:
-            needs = tuple(f"{name} {n}" for n in MODEL_STEPS[step][1])
+            needs = tuple(f"{name} {n}" for n in study.STEP_NEEDS[step])
             jobs[f"{name} {step}"] = (_step_job, (name, model, staging, step), needs)
-        every = tuple(f"{name} {k}" for k in MODEL_STEPS)
+        every = tuple(f"{name} {k}" for k in study.STEP_NEEDS)
         if viewer and name == "exact":
             jobs["exact viewer"] = (_viewer_job, (model, staging), every)
     for name, model in models.items():
-        jobs[name] = (_summary_job, (name, model, staging, actuators), tuple(f"{name} {k}" for k in MODEL_STEPS))
+        jobs[name] = (_summary_job, (name, model, staging, actuators), tuple(f"{name} {k}" for k in study.STEP_NEEDS))
     return jobs
 
 
