@@ -245,6 +245,11 @@ def where_the_time_goes(r: dict) -> str:
                total - part(["analysis", "figures", "viewer", "imports"]))]
     text = "Where the time goes (CPU, the phases one after the other): " + "; ".join(
         f"{what} {v:.1f} s ({100 * v / total:.0f} %)" for what, v in groups) + f"; {total:.1f} s in all."
+    serial = sum(ph.get(n, 0.0) for n in ("imports", "gear load", "checks and the paper model's build"))
+    per_model = max(sum(v for n, v in ph.items() if n.startswith(f"{m} model")) for m in ("exact", "paper"))
+    text += (f" One process per model (the layout before issue 21), from these CPU times: {serial + per_model:.1f} s "
+             f"with nothing else running (the parent's imports, gear load and checks, then the exact model's "
+             f"process).")
     if "jobs_schedule_s" in r:
         text += (f" `mlg analyze` runs each model's steps as jobs on the cores, each step rendering its own "
                  f"figures, the viewer page beside the paper model's steps: the jobs' CPU times give "
