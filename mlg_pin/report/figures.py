@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 
 import matplotlib
-
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
@@ -39,9 +38,10 @@ def _save(fig, path):
 
 
 def _overlaps(fig) -> list[tuple]:
-    """Pairs of visible texts of the figure (axes texts and annotations, titles, tick labels
-    excluded) whose drawn boxes overlap, per axes."""
-    fig.canvas.draw()
+    """Pairs of visible texts of the figure (axes texts and annotations; titles, tick labels excluded)
+    whose boxes overlap, per axes, at the limits a draw settles (no draw: ticks and legends cost most)."""
+    for ax in fig.axes:
+        ax.apply_aspect(), ax.get_xlim(), ax.get_ylim()
     r = fig.canvas.get_renderer()
     bad = []
     for ax in fig.axes:
@@ -496,7 +496,7 @@ def region_map_figure(boundaries, cases, path, title=""):
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.25), frameon=False)
     ax.set_title(_title(title, "unlock regions over $F_u$ (Fig. 8)"), pad=16)
     # a region name fits its band: smaller type, then upright, where a band is narrow
-    fig.canvas.draw()
+    fig.draw_without_rendering()
     r = fig.canvas.get_renderer()
     for txt, lo, hi in names:
         width = abs(ax.transData.transform((hi, 0))[0] - ax.transData.transform((lo, 0))[0]) - 4
