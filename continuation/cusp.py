@@ -25,10 +25,22 @@ With M = [[J, b], [c^T, 0]] (frozen borders), differentiating
 i.e. one directional derivative of the Jacobians along u, and one matrix-vector
 product with the derivative along v the fold rows already have.  The third
 derivative term for all j is a second difference of the Jacobians along v
-(`derivatives.second_derivative_along`).  Jacobian evaluations per Newton
-iteration: the centre, a pair along v (first difference), a pair along v
-(second difference, larger step), a pair along u: 7 (and one residual),
-whatever the number of parameters.
+(`derivatives.second_derivative_along`).  A full evaluation of the system takes
+7 Jacobian points (the centre, a pair along v for the first difference, a pair
+along v for the second, a pair along u) and one residual, whatever the number of
+parameters; the sensitivities' right-hand sides share the Newton update's
+factorisation.
+
+`locate_cusp` evaluates the system in full only where it must: at the start, and
+at the point it returns (the sensitivities).  In between, a cheap iteration (the
+centre and the pair along v: 3 Jacobian points) keeps the two curvature parts of
+the kappa row from the last full evaluation, corrected along each step by a
+Broyden update of that row alone (the F and g rows and H are exact, so the
+iteration converges to the same point; the rate is superlinear).  A point whose
+update is within tol is the answer itself: its residual, null vectors and
+sensitivities are those of the point returned, with no further iteration to
+confirm it; the full evaluation there is scheduled when the last contraction
+predicts the update within tol, and a prediction that fails only iterates on.
 """
 from __future__ import annotations
 
@@ -96,24 +108,35 @@ class CuspSystem:
     N: float
 
 
-def cusp_system(prob: Problem, x, p, ks, b, c, others=(), J=None) -> CuspSystem:
+def cusp_system(prob: Problem, x, p, ks, b, c, others=(), J=None, curvature=None) -> CuspSystem:
     """Evaluate the cusp system and its derivatives at (x, p) (see the module docstring).
 
     ``ks = (k1, k2)`` are the indices of the cusp's two parameters, ``others``
     those of parameters whose IFT columns are wanted; ``J`` may pass F_x at (x, p).
+    ``curvature = (dQ_fxxx, dQ_dw)`` of an earlier evaluation nearby (over x, p1, p2:
+    no ``others``) stands in for those two parts of the kappa row: the second
+    difference along v and the difference along u (4 of the 7 Jacobian points) are
+    then skipped.  H is still exact; only the kappa row of D is approximate, by
+    O(distance to that evaluation), which a Newton iteration far from the answer
+    can afford and the final one (the sensitivities) cannot.
     """
     n = prob.n
     cols = list(ks) + list(others)
     d = fold_system(prob, x, p, b, c, cols, J=J)
     v, w = d.v, d.w
     N = float(v @ v) * np.linalg.norm(w)
-    d2J, d2Jp = second_derivative_along(prob, x, p, v, cols, d.J, d.Jp)
-    third = np.concatenate([w @ d2J, w @ d2Jp])
-    u, _ = d.bordered.solve(d.Fxx_vv)
-    duJ, duJp = derivative_along(prob, x, p, u, cols)
-    from_dw = -np.concatenate([w @ duJ, w @ duJp])
     a, _ = d.bordered.solve(-d.gx, transposed=True)          # -gx = F_xx(v, .)^T w
     from_dv = -2.0 * np.concatenate([a @ d.dJ, a @ d.dJp])
+    if curvature is None:
+        d2J, d2Jp = second_derivative_along(prob, x, p, v, cols, d.J, d.Jp)
+        third = np.concatenate([w @ d2J, w @ d2Jp])
+        u, _ = d.bordered.solve(d.Fxx_vv)
+        duJ, duJp = derivative_along(prob, x, p, u, cols)
+        from_dw = -np.concatenate([w @ duJ, w @ duJp])
+    else:
+        if others:
+            raise InputError("cusp_system: curvature of an earlier point has no columns for other parameters")
+        third, from_dw = (np.asarray(t, dtype=float)[: n + 2] for t in curvature)
     dQ = third + from_dv + from_dw
     H = np.empty(n + 2)
     H[:n], H[n], H[n + 1] = d.F, d.g, float(w @ d.Fxx_vv) / N
@@ -157,46 +180,61 @@ def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 
         w0 = np.asarray(w_guess, dtype=float)
     b, c = w0 / np.linalg.norm(w0), v0 / np.linalg.norm(v0)
     S = np.concatenate([prob.x_scale, prob.p_scale[list(ks)]])
+    others = [j for j in range(m) if j not in ks] if sensitivities else []
     converged, msg, it = False, f"no convergence in {max_iter} iterations", 0
+    curvature, full, last = None, True, None
     for it in range(1, max_iter + 1):
-        cs = cusp_system(prob, x, p, ks, b, c, J=J0 if it == 1 else None)
+        cs = cusp_system(prob, x, p, ks, b, c, others if full else (), J=J0 if it == 1 else None,
+                         curvature=None if full else curvature)
         if not (np.all(np.isfinite(cs.H)) and np.all(np.isfinite(cs.D))):
             msg = "non-finite values in the cusp system"
             break
+        if not full:
+            # the stale curvature corrected along the last step (a Broyden update of the kappa row
+            # alone; the other rows are exact): the trapezoid secant kappa_new - kappa_old =
+            # (row_old + row_new) . step / 2 holds exactly after it
+            r = 2.0 * (cs.H[n + 1] - kappa) - (row + cs.D[n + 1]) @ step
+            corr = r / float(step_hat @ step_hat) * step_hat / S
+            cs.D[n + 1] += corr
+            curvature = (curvature[0], curvature[1] + corr * cs.N)
         try:
-            dyh = np.linalg.solve(cs.D * S, -cs.H)
+            # one factorisation for the Newton update and every sensitivity column
+            sol = np.linalg.solve(cs.D * S, -np.column_stack([cs.H, cs.Hq]))
         except np.linalg.LinAlgError:
             msg = "singular cusp-system Jacobian"
             break
-        x = x + S[:n] * dyh[:n]
-        p[ks[0]] += S[n] * dyh[n]
-        p[ks[1]] += S[n + 1] * dyh[n + 1]
-        b = cs.fold.w / np.linalg.norm(cs.fold.w)
-        c = cs.fold.v / np.linalg.norm(cs.fold.v)
-        if float(np.max(np.abs(dyh))) <= tol:
+        dyh = sol[:, 0]
+        size = float(np.max(np.abs(dyh)))
+        if size <= tol and (full or not sensitivities):
+            # this point is the answer (its update is within tol): its residual, null vectors and,
+            # from a full evaluation, sensitivities are of the point returned
             converged, msg = True, f"converged in {it} iterations"
             break
-    others = [j for j in range(m) if j not in ks] if sensitivities else []
-    if sensitivities or not converged:
-        cs = cusp_system(prob, x, p, ks, b, c, others)
-        H, d = cs.H, cs.fold
-        rn = float(np.max(np.abs(H[:n]))) if np.all(np.isfinite(H)) else float("inf")
-    else:
-        # the point only: its equilibrium residual (one evaluation), the null vectors of the last
-        # iterate (a step of at most tol away)
-        d = cs.fold
-        F = prob.residual(x, p)
-        rn = float(np.max(np.abs(F))) if np.all(np.isfinite(F)) else float("inf")
+        step_hat, step = dyh, S * dyh
+        kappa, row = cs.H[n + 1], cs.D[n + 1].copy()
+        x = x + step[:n]
+        p[ks[0]] += step[n]
+        p[ks[1]] += step[n + 1]
+        b = cs.fold.w / np.linalg.norm(cs.fold.w)
+        c = cs.fold.v / np.linalg.norm(cs.fold.v)
+        if full:
+            curvature = (cs.dQ_fxxx[: n + 2], cs.dQ_dw[: n + 2])
+        # the next update, predicted from the last two (the last contraction again: Broyden's
+        # superlinear and Newton's quadratic rates beat it): within tol, the next point is the
+        # answer, evaluated in full when sensitivities are wanted; a cheap iteration that contracted
+        # less than tenfold refreshes the curvature
+        predicted = size if last is None else size * size / last
+        full = (sensitivities and predicted <= tol) or (not full and last is not None and size > 0.1 * last)
+        last = size
+    H, d = cs.H, cs.fold
+    rn = float(np.max(np.abs(H[:n]))) if np.all(np.isfinite(H)) else float("inf")
     cp = CuspPoint(x=x.copy(), p=prob.p_dict(p), params=tuple(params),
                    v=d.v / np.linalg.norm(d.v), w=d.w / np.linalg.norm(d.w),
                    converged=converged and np.isfinite(rn), message=msg, iterations=it, residual_norm=rn)
     if cp.converged and others:
-        try:
-            dy = -np.linalg.solve(cs.D, cs.Hq)
-            for col, j in enumerate(others):
-                name = prob.param_names[j]
-                cp.sensitivities[name] = {params[0]: float(dy[n, col]), params[1]: float(dy[n + 1, col])}
-                cp._dx[name] = dy[:n, col].copy()
-        except np.linalg.LinAlgError:
-            cp.message += "; cusp system singular at the solution (no sensitivities)"
+        dy = S[:, None] * sol[:, 1:]
+        for col, j in enumerate(others):
+            name = prob.param_names[j]
+            cp.sensitivities[name] = {params[0]: float(dy[n, col]), params[1]: float(dy[n + 1, col])}
+            cp._dx[name] = dy[:n, col].copy()
     return cp

@@ -156,15 +156,17 @@ def test_locate_cusp_with_finite_difference_jacobians():
 
 
 def test_warm_cusp_solve_cost():
-    """From the cusp itself: one Newton iteration and the final evaluation, each 7 Jacobian
-    points (F_x and F_p together) and one residual, whatever the number of parameters."""
+    """From the cusp itself: one evaluation of the system, 7 Jacobian points (F_x and F_p
+    together) and one residual whatever the number of parameters, whose update is within tol:
+    the point, its residual and its sensitivities are that evaluation's (no second one to
+    confirm it)."""
     prob = warped_cusp_problem(0.6, 1.0)
     ex = warped_cusp_exact(0.6, 1.0)
     cold = cont.locate_cusp(prob, ex["x"] + 0.01, {"a": ex["a"], "b": ex["b"]}, params=("a", "b"))
     r0, j0, jp0 = prob.n_residual_evals, prob.n_jacobian_evals, prob.n_param_jacobian_evals
     warm = cont.locate_cusp(prob, cold.x, cold.p, params=("a", "b"))
     assert warm.converged and warm.iterations == 1
-    assert (prob.n_residual_evals - r0, prob.n_jacobian_evals - j0, prob.n_param_jacobian_evals - jp0) == (2, 14, 14)
+    assert (prob.n_residual_evals - r0, prob.n_jacobian_evals - j0, prob.n_param_jacobian_evals - jp0) == (1, 7, 7)
     assert warm.sensitivity("s") == pytest.approx(cold.sensitivity("s"), abs=1e-12)
 
 
