@@ -222,7 +222,7 @@ def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 
         # the next update, predicted from the last two (the last contraction again: Broyden's
         # superlinear and Newton's quadratic rates beat it): within tol, the next point is the
         # answer, evaluated in full when sensitivities are wanted; a cheap iteration that contracted
-        # less than tenfold refreshes the curvature
+        # less than tenfold (the kept curvature too far off) refreshes it
         predicted = size if last is None else size * size / last
         full = (sensitivities and predicted <= tol) or (not full and last is not None and size > 0.1 * last)
         last = size

@@ -66,11 +66,11 @@ def fold_system(prob: Problem, x, p, b, c, cols, J=None) -> FoldSystem:
     ``cols`` are the parameter indices whose derivatives are wanted; ``J`` may
     pass F_x at (x, p) when the caller already has it (it is then not re-evaluated).
     """
-    F = prob.residual(x, p)
     if J is None:
         J, Jp = jacobians(prob, x, p, cols)
     else:
         Jp = prob.jac_p(x, p, cols) if len(cols) else np.zeros((prob.n, 0))
+    F = prob.residual(x, p)               # after the Jacobians: a model evaluating both at once has F
     bs = BorderedSystem(J, b, c)
     v, g, w, _ = bs.null_vectors()        # inf/NaN if M is singular: callers check finite()
     dJ, dJp = derivative_along(prob, x, p, v, cols)

@@ -168,18 +168,21 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
     if not sensitivities:
         return Cusp(float(cp.p[F]), float(model.overcentre_angle(cp.x)), float(cp.p[M]), side, cp.x, pv,
                     iterations=cp.iterations, evaluations=sum(prob.counts()) - n0 + 1)
-    # the equilibrium's dependence on each parameter, from one Jacobian: those it does not
-    # depend on have no sensitivity
-    _, Jp = model.jacobian(cp.x, pv)
+    # a parameter the equilibrium does not depend on has an exactly zero right-hand side in the
+    # implicit-function solve, so exactly zero derivatives: no sensitivity; a NaN one is a geometric
+    # parameter not differentiated (its dF/dp column NaN)
     grad = model.overcentre_gradient()
     sens, asens = {}, {}
     for name in model.param_names:
-        col = Jp[:, model.param_index(name)]
-        # no dependence: no sensitivity; a NaN column is a geometric parameter not differentiated
-        if name in (M, F) or name not in cp.sensitivities or not np.any(col) or not np.all(np.isfinite(col)):
+        if name in (M, F) or name not in cp.sensitivities:
             continue
-        sens[name] = float(cp.sensitivity(name)[F])
-        asens[name] = float(grad @ cp.dx(name)[: model.nq])
+        dx, d = cp.dx(name), cp.sensitivity(name)
+        if not (np.all(np.isfinite(dx)) and math.isfinite(d[F]) and math.isfinite(d[M])):
+            continue
+        if not (np.any(dx) or d[F] or d[M]):
+            continue
+        sens[name] = float(d[F])
+        asens[name] = float(grad @ dx[: model.nq])
     # a geometric parameter left out (its dF/dp column NaN: not differentiated) says so when asked for
     missing = [n for n in getattr(model, "geometric_parameters", ()) if n not in sens]
     sens = Sensitivities(sens, missing, "sensitivity of F_uc")

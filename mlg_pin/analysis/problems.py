@@ -37,6 +37,13 @@ class _Memo:
             self.key = key
         return self.val
 
+    def residual(self, x, p):
+        """F at (x, p): the cached evaluation's if it is of this point (the same numbers: the model
+        computes F alike with or without the Jacobians), else the model's residual alone."""
+        if self.key is not None and self.key == (x.tobytes(), p.tobytes()):
+            return self.val[0].copy()
+        return self.model.residual(x, p)
+
 
 #: the names of the equilibrium problem's observables on every branch (rad): the over-centre
 #: angle (``model.overcentre_angle``) and the strut angle theta1 (``model.retraction_angle``).
@@ -50,7 +57,7 @@ def equilibrium_problem(model, x0: np.ndarray, p: np.ndarray) -> cont.Problem:
     stiffness as the stability function."""
     memo = _Memo(model)
     return cont.Problem(
-        model.residual, x0, dict(zip(model.param_names, map(float, p))),
+        memo.residual, x0, dict(zip(model.param_names, map(float, p))),
         jac_x=lambda x, p: memo(x, p)[1],
         jac_p=lambda x, p: memo(x, p)[2],
         observables={OVERCENTRE: lambda x, p: model.overcentre_angle(x),
