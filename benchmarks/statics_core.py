@@ -10,8 +10,13 @@ Only the README's Python API is used (``Gear.load``, ``gear.residual``, ``gear.r
 ``gear.static_state``, ``mlg_pin.unlock.critical_unlock``), so the script runs on older checkouts
 too.  Figures are medians: 15 x 200 calls for an evaluation, 20 solves for the warm cusp (a new
 design, k + 50 N/m, with the previous design's cusp as the guess; checked against a cold solve of
-it to 1e-9), 3 for a cold one.  Model evaluations are counted by wrapping the
-model's residual / Jacobian methods.  ``--analyze`` also times ``mlg analyze`` end to end (one
+it to 1e-9), 3 for a cold one.  The warm solve's ratio to one residual + Jacobian is the median of
+(solve time / a reading of 3 x 20 residual + Jacobian calls taken just before it), so both are
+read in the same process under the same load.  A new geometry (l4 + 0.5 mm, delta_A_y + 1 mm;
+exact gear only) is a different one at each solve (+ 0.1 um per repeat: no gear from a cache),
+timed with building its gear and, separately, with the gear built before the timer.  Model
+evaluations are counted by wrapping the model's residual / Jacobian methods (and those of the
+gears its ``at`` returns).  ``--analyze`` also times ``mlg analyze`` end to end (one
 process, 3 runs).
 """
 from __future__ import annotations
@@ -31,29 +36,76 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _report import ROOT, machine_info, machine_line, median_time, update_doc_section, update_json  # noqa: E402
 
 TARGETS = dict(residual_us=30.0, residual_jacobian_us=100.0, cusp_warm_ms=10.0, cusp_warm_evaluations=30,
-               analyze_s=15.0)
+               analyze_s=15.0, cusp_warm_ratio=40.0, cusp_warm_l4_ratio=40.0, cusp_warm_delta_A_y_ratio=40.0,
+               cusp_warm_l4_solve_ratio=40.0, cusp_warm_delta_A_y_solve_ratio=40.0)
 
 
-def _counting(model):
-    """A shallow copy of the model whose residual / Jacobian calls are counted in ``.calls``."""
+def _counting(model, counter=None):
+    """A shallow copy of the model whose residual / Jacobian calls are counted in ``counter[0]``
+    (``.calls``), also those of the gears ``at`` returns for another geometry (the solve runs on
+    the gear of the asked design)."""
     m = copy.copy(model)
-    m.calls = 0
+    m.counter = [0] if counter is None else counter
     for name in ("residual", "jacobian", "residual_and_jacobian"):
         f = getattr(model, name)
 
         def counted(*a, _f=f, **k):
-            m.calls += 1
+            m.counter[0] += 1
             return _f(*a, **k)
         setattr(m, name, counted)
+    at = getattr(model, "at", None)
+    if at is not None:
+        def counted_at(p, _at=at):
+            g = _at(p)
+            return m if g is model else _counting(g, m.counter)
+        m.at = counted_at
     return m
 
 
 #: the warm cusp solve is of a NEW design: the spring stiffer by this much (N/m), seeded by the
 #: previous design's cusp (a guess of the same design would measure a no-op)
 WARM_STEP_K = 50.0
+#: the new geometries (m): a longer lower side-stay link, the upper attachment moved sideways
+WARM_STEPS_GEOMETRY = (("l4", 0.5e-3), ("delta_A_y", 1.0e-3))
+#: each repeat of a geometry step moves it by this much more (m), so that every solve is of a
+#: geometry not seen before (no gear variant from a cache)
+GEOMETRY_JITTER = 1e-7
 
 
-def _cusp(model, repeats=20, cold_repeats=3):
+def _rj_timer(model):
+    """One residual + Jacobian of the model (s): the unit of the warm solve's ratio, at the state of
+    ``_evaluations``; 20 calls per reading, so that readings interleave with the solves."""
+    x, p = model.static_state(math.radians(30.0), model.parameter_vector(F_u=3500.0))
+    return lambda: median_time(lambda: model.residual_and_jacobian(x, p), repeats=3, number=20)
+
+
+def _warm(model, cusp, designs, rj, reference, prebuilt=False):
+    """Median time, model calls and the ratio to one residual + Jacobian (read between the solves,
+    in this process) of warm cusp solves of the designs ``designs`` (one per repeat), each seeded by
+    ``cusp``'s state; the last one checked against a cold solve of its design to 1e-9.  With
+    ``prebuilt`` the gear of each design is built before the timer (the solve alone)."""
+    from mlg_pin.unlock import critical_unlock
+    ts, calls, units = [], [], []
+    for p_new in designs:
+        m = _counting(model)
+        if prebuilt:
+            model.at(p_new)
+        units.append(rj())
+        t = time.perf_counter()
+        c = critical_unlock(m, p_new, guess=(cusp.x, cusp.p))
+        ts.append(time.perf_counter() - t)
+        calls.append(m.counter[0])
+    ref = reference(designs[-1])
+    err = abs(c.critical_unlock_force - ref.critical_unlock_force) / ref.critical_unlock_force
+    if not err < 1e-9:
+        raise SystemExit(f"the warm cusp solve gave {c.critical_unlock_force:.6f} N, the cold solve of its design "
+                         f"{ref.critical_unlock_force:.6f} N: not the asked design")
+    return dict(ms=1e3 * statistics.median(ts), evaluations=int(statistics.median(calls)),
+                ratio=statistics.median(t / u for t, u in zip(ts, units)), relative_error=err,
+                critical_unlock_force_N=c.critical_unlock_force)
+
+
+def _cusp(model, repeats=20, cold_repeats=3, geometry=False):
     from mlg_pin.unlock import critical_unlock
     p = model.parameter_vector()
     k = model.roles.spring[0].name if hasattr(model, "roles") else "k"
@@ -63,22 +115,23 @@ def _cusp(model, repeats=20, cold_repeats=3):
         t = time.perf_counter()
         cusp = critical_unlock(model, p)
         cold.append(time.perf_counter() - t)
-    reference = critical_unlock(model, p_new)          # the new design, cold: what the warm solve must give
-    warm, calls = [], []
-    for _ in range(repeats):
-        m = _counting(model)
-        t = time.perf_counter()
-        c = critical_unlock(m, p_new, guess=(cusp.x, cusp.p))
-        warm.append(time.perf_counter() - t)
-        calls.append(m.calls)
-    err = abs(c.critical_unlock_force - reference.critical_unlock_force) / reference.critical_unlock_force
-    if not err < 1e-9:
-        raise SystemExit(f"the warm cusp solve of k + {WARM_STEP_K:g} N/m gave {c.critical_unlock_force:.6f} N, "
-                         f"the cold solve {reference.critical_unlock_force:.6f} N: not the asked design")
-    return dict(critical_unlock_force_N=cusp.critical_unlock_force,
-                warm_design_critical_unlock_force_N=c.critical_unlock_force, warm_design_relative_error=err,
-                cusp_warm_ms=1e3 * statistics.median(warm),
-                cusp_warm_evaluations=int(statistics.median(calls)), cusp_cold_ms=1e3 * statistics.median(cold))
+    rj = _rj_timer(model)
+    # the new design, cold: what the warm solve must give
+    w = _warm(model, cusp, [p_new] * repeats, rj, lambda q: critical_unlock(model, q))
+    out = dict(critical_unlock_force_N=cusp.critical_unlock_force,
+               warm_design_critical_unlock_force_N=w["critical_unlock_force_N"],
+               warm_design_relative_error=w["relative_error"], cusp_warm_ms=w["ms"],
+               cusp_warm_evaluations=w["evaluations"], cusp_warm_ratio=w["ratio"],
+               cusp_cold_ms=1e3 * statistics.median(cold))
+    for name, step in WARM_STEPS_GEOMETRY if geometry else ():     # (the paper model: the file's geometry only)
+        i = model.param_index(name)
+        designs = [model.parameter_vector(base=p, **{name: float(p[i]) + step + j * GEOMETRY_JITTER})
+                   for j in range(2 * repeats)]
+        for label, ds, pre in (("", designs[:repeats], False), ("_solve", designs[repeats:], True)):
+            g = _warm(model, cusp, ds, rj, lambda q: critical_unlock(model, q), prebuilt=pre)
+            out.update({f"cusp_warm_{name}{label}_ms": g["ms"], f"cusp_warm_{name}{label}_evaluations": g["evaluations"],
+                        f"cusp_warm_{name}{label}_ratio": g["ratio"]})
+    return out
 
 
 def _evaluations(model):
@@ -113,7 +166,7 @@ def measure(analyze: bool) -> dict:
     except (OSError, subprocess.SubprocessError):
         rev = ""
     out = dict(source=f"commit {rev}" if rev else "a checkout without git")
-    out["exact"] = {**_evaluations(gear), **_cusp(gear)}
+    out["exact"] = {**_evaluations(gear), **_cusp(gear, geometry=True)}
     try:
         from mlg_pin import PaperModel
     except ImportError:
@@ -131,12 +184,25 @@ ROWS = [("exact", "residual_us", "residual F(x; p)", "us"),
         ("exact", "cusp_warm_ms", "critical unlock force of a new design (k + 50 N/m), warm cusp solve from the "
          "previous cusp, with all sensitivities", "ms"),
         ("exact", "cusp_warm_evaluations", "  its model evaluations (residual + Jacobian calls)", ""),
+        ("exact", "cusp_warm_ratio", "  its time / one residual + Jacobian (read between the solves, same process)", "x"),
+        ("exact", "cusp_warm_l4_ms", "critical unlock force of a new geometry (l4 + 0.5 mm, a new one each "
+         "solve), warm from the previous cusp, with building its gear (`Gear.at`)", "ms"),
+        ("exact", "cusp_warm_l4_evaluations", "  its model evaluations", ""),
+        ("exact", "cusp_warm_l4_ratio", "  its time / one residual + Jacobian", "x"),
+        ("exact", "cusp_warm_l4_solve_ratio", "  the solve alone (its gear built before the timer) / one residual + "
+         "Jacobian", "x"),
+        ("exact", "cusp_warm_delta_A_y_ms", "critical unlock force of a new geometry (delta_A_y + 1 mm), warm, with "
+         "`Gear.at`", "ms"),
+        ("exact", "cusp_warm_delta_A_y_evaluations", "  its model evaluations", ""),
+        ("exact", "cusp_warm_delta_A_y_ratio", "  its time / one residual + Jacobian", "x"),
+        ("exact", "cusp_warm_delta_A_y_solve_ratio", "  the solve alone / one residual + Jacobian", "x"),
         ("exact", "cusp_cold_ms", "critical unlock force, cold (coarse guess scan + solve)", "ms"),
         ("paper", "residual_us", "paper model: residual", "us"),
         ("paper", "residual_jacobian_us", "paper model: residual + Jacobian", "us"),
         ("paper", "static_state_seeded_us", "paper model: static state (seeded)", "us"),
         ("paper", "cusp_warm_ms", "paper model: warm cusp solve (k + 50 N/m)", "ms"),
         ("paper", "cusp_warm_evaluations", "  its model evaluations", ""),
+        ("paper", "cusp_warm_ratio", "  its time / one residual + Jacobian (same process)", "x"),
         (None, "analyze_s", "`mlg analyze` end to end (exact + paper model, two processes)", "s")]
 
 
@@ -150,14 +216,14 @@ def table(now: dict, before: dict | None) -> str:
             continue
         fmt = (lambda y: f"{y:.0f}") if unit in ("", ) else (lambda y: f"{y:.1f}" if y < 1000 else f"{y:.0f}")
         b = get(before) if before else None
-        tgt = TARGETS.get(key) if side in ("exact", None) else None
-        row = f"| {label} ({unit or 'count'}) | "
+        tgt = TARGETS.get(key) if side in ("exact", None) or unit == "x" else None
+        row = f"| {label} ({unit.replace('x', 'ratio') or 'count'}) | "
         if before:
             row += (fmt(b) if b is not None else "n/a") + " | "
         row += fmt(v) + " | "
         if before:
             row += (f"{b / v:.1f}x" if b else "") + " | "
-        row += (f"<= {tgt:g}" if tgt is not None else "") + " |"
+        row += (f"<= {tgt:g}" + ("x" if unit == "x" else "") if tgt is not None else "") + " |"
         lines.append(row)
     return "\n".join(lines)
 

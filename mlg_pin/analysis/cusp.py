@@ -15,7 +15,7 @@ import numpy as np
 import continuation as cont
 
 from ..errors import AssemblyError, ConvergenceError, GearError, InputError, NoEquilibriumError
-from ..model import checks, statics
+from ..model import checks
 from ..units import DEG
 from .branches import closing_range, structural_angle
 from .folds import Cusp, Sensitivities, moment_line
@@ -71,9 +71,12 @@ def _fold_locus_guess(model, p, theta_s, side="above"):
 def _guess_at(model, p: np.ndarray, guess) -> tuple[np.ndarray, np.ndarray]:
     """A cusp guess moved to the design p: a guess only seeds.  It supplies the state and the two
     loads the cusp solve frees (retraction moment, unlock force); every other parameter is p's.
-    A guess from another design (other parameters or geometry) has its state moved onto p's static
-    states at its theta_ov (``statics.seed_state``), and a ``Cusp`` with sensitivities first has
-    its force and angle predicted to first order in the parameters that changed."""
+    A state (x, p_guess) of another design (other parameters or geometry) seeds the solve as it is,
+    at p: the cusp solve's first Newton step is its move to p's design (to first order, the
+    implicit-function prediction), restoring the loop closures of a new geometry with the rest.
+    A ``Cusp`` with sensitivities has its force and angle predicted to first order in the
+    parameters that changed, and its state moved onto p's static state at that angle
+    (``model.static_state``: the predicted force, the moment freed)."""
     roles = model.roles
     iF, iM = roles.unlock_force.index, roles.retraction_moment.index
     if isinstance(guess, Cusp):
@@ -89,26 +92,22 @@ def _guess_at(model, p: np.ndarray, guess) -> tuple[np.ndarray, np.ndarray]:
     p0[[iF, iM]] = gp[[iF, iM]]
     dp = p - gp
     dp[[iF, iM]] = 0.0
-    if not np.any(dp):
-        return gx, p0                   # the guess is of this design already
-    theta = model.overcentre_angle(gx)
-    if isinstance(guess, Cusp) and guess.sensitivity:
-        # first order: F_uc and theta_ov,c of the guess's design moved along their sensitivities
-        changed = [model.param_names[j] for j in np.flatnonzero(dp)]
-        if all(n in guess.sensitivity and n in guess.angle_sensitivity for n in changed):
-            fu = gp[iF] + sum(guess.sensitivity[n] * dp[model.param_index(n)] for n in changed)
-            th = theta + sum(guess.angle_sensitivity[n] * dp[model.param_index(n)] for n in changed)
-            if math.isfinite(fu) and math.isfinite(th) and fu > 0:
-                p0[iF], theta = fu, th
+    if not np.any(dp) or not (isinstance(guess, Cusp) and guess.sensitivity):
+        return gx, p0                   # the guess is of this design already, or a state only
+    # first order: F_uc and theta_ov,c of the guess's design moved along their sensitivities
+    changed = [model.param_names[j] for j in np.flatnonzero(dp)]
+    if not all(n in guess.sensitivity and n in guess.angle_sensitivity for n in changed):
+        return gx, p0
+    fu = gp[iF] + sum(guess.sensitivity[n] * dp[model.param_index(n)] for n in changed)
+    th = model.overcentre_angle(gx) + sum(guess.angle_sensitivity[n] * dp[model.param_index(n)] for n in changed)
+    if not (math.isfinite(fu) and math.isfinite(th) and fu > 0):
+        return gx, p0
+    p0[iF] = fu
     try:
-        x, pm = model.static_state(theta, p0, free=roles.retraction_moment.name, seed=gx[: model.nq])
+        return model.static_state(th, p0, free=roles.retraction_moment.name, seed=gx[: model.nq])
     except (GearError, np.linalg.LinAlgError):
-        try:                            # the prediction does not assemble: the guess's own angle
-            p0[iF] = gp[iF]
-            x, pm = statics.seed_state(model, gx, p0, free=roles.retraction_moment.name)
-        except (GearError, np.linalg.LinAlgError):
-            return gx, p0               # Newton at p from the raw state
-    return x, pm
+        p0[iF] = gp[iF]                 # the prediction does not assemble: Newton at p from the state
+        return gx, p0
 
 
 def _check_asked(model, x: np.ndarray, p_solved: np.ndarray, p: np.ndarray, free, residual_norm: float,
