@@ -8,8 +8,9 @@
    section of docs/benchmarks.md.  A failing script is reported and the others still run.
 2. The targets: ``mlg analyze`` end to end (``mlg_pin.app.analyze.run_analyze(out,
    with_paper_model=True)``, wall time, one run; target <= 15 s) and the direct critical-unlock
-   force solve warm-started from the previous cusp (``critical_unlock(gear, p, guess=(cusp.x,
-   cusp.p))``, median of 20; target <= 10 ms).
+   force solve of a new design (the spring k + 50 N/m) warm-started from the previous design's
+   cusp state (``critical_unlock(gear, p_new, guess=(cusp.x, cusp.p))``, median of 20; target
+   <= 10 ms; a guess of the same design would time a no-op).
 
 Writes results.json ("run_all", "analyze") and the "run-all" section of docs/benchmarks.md.
 The whole run is meant to stay under ~15 minutes.
@@ -72,21 +73,28 @@ def time_analyze() -> dict:
     return out
 
 
+#: the warm cusp solve's new design: the spring stiffer by this much (N/m), as statics_core.py
+WARM_STEP_K = 50.0
+
+
 def time_cusp(repeats: int = 20) -> dict:
     from mlg_pin import Gear
     from mlg_pin.analysis.unlock import critical_unlock
     gear = Gear.load()
     p = gear.parameter_vector()
+    k = gear.roles.spring[0].name if hasattr(gear, "roles") else "k"
+    p_new = gear.parameter_vector(base=p, **{k: float(p[gear.param_index(k)]) + WARM_STEP_K})
     t = time.perf_counter()
     cusp = critical_unlock(gear, p)
     cold = time.perf_counter() - t
     ts = []
     for _ in range(repeats):
         t = time.perf_counter()
-        c = critical_unlock(gear, p, guess=(cusp.x, cusp.p))
+        c = critical_unlock(gear, p_new, guess=(cusp.x, cusp.p))
         ts.append(time.perf_counter() - t)
     warm = statistics.median(ts)
-    return dict(critical_unlock_force_N=c.critical_unlock_force, cusp_cold_s=cold, cusp_warm_s=warm,
+    return dict(critical_unlock_force_N=cusp.critical_unlock_force,
+                warm_design_critical_unlock_force_N=c.critical_unlock_force, warm_design_step_k_N_per_m=WARM_STEP_K, cusp_cold_s=cold, cusp_warm_s=warm,
                 cusp_warm_repeats=repeats, cusp_target_s=CUSP_TARGET_S, cusp_meets_target=warm <= CUSP_TARGET_S)
 
 
@@ -128,7 +136,8 @@ def main(argv=None):
         lines.append(f"| `mlg analyze` end to end (exact + paper model, 1 run) | "
                      f"{'n/a (' + timing['analyze_status'] + ')' if a is None else f'{a:.1f} s'} | "
                      f"<= {ANALYZE_TARGET_S:.0f} s | {yes(timing['analyze_meets_target'])} |")
-    lines.append(f"| critical unlock force, direct cusp solve, warm (median of {timing['cusp_warm_repeats']}) | "
+    lines.append(f"| critical unlock force of a new design (k + {timing['warm_design_step_k_N_per_m']:g} N/m), "
+                 f"direct cusp solve warm from the previous cusp (median of {timing['cusp_warm_repeats']}) | "
                  f"{timing['cusp_warm_s'] * 1e3:.1f} ms | <= {CUSP_TARGET_S * 1e3:.0f} ms | "
                  f"{yes(timing['cusp_meets_target'])} |")
     lines.append(f"| same, cold (its own coarse guess scan, 1 run) | {timing['cusp_cold_s'] * 1e3:.0f} ms | | |")

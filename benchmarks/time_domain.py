@@ -20,7 +20,8 @@ Three parts, every answer computed on the bundled gear (nothing typed in):
    Time domain: one slow ramp per F_u (the multibody user's way), from rest-equivalent
    quasi-static start at M_act = 4 kN*m, falling at 10 N*m/s until the snap.
 2. Critical unlock force (the cusp on the above branch).  Direct cusp solve (``critical_unlock``,
-   cold and warm), the paper's pipeline (unlock curve + two one-parameter slices + fold-curve
+   cold, and warm: a new design, the spring k + 50 N/m, seeded by the nominal's cusp state, as
+   ``benchmarks/statics_core.py``), the paper's pipeline (unlock curve + two one-parameter slices + fold-curve
    continuation to its CP point), and a time-domain search: bisection on F_u, each trial a ramp
    of M_act from 0 at 10 N*m/s that either snaps (incompletely unlocked) or passes
    theta_ov = 100 deg smoothly (completely unlocked).
@@ -62,6 +63,10 @@ RESULTS = os.path.join(ROOT, "benchmarks", "results.json")
 def moment_folds(gear, unlock_force, lo, hi, n=48):
     """Folds of the retraction moment at this unlock force (``analysis.folds.fold_search``)."""
     return fold_search(gear, gear.parameter_vector(F_u=unlock_force), lo, hi, n=n)
+
+
+#: the warm cusp solve's new design: the spring stiffer by this much (N/m), as statics_core.py
+WARM_STEP_K = 50.0
 
 
 def timed(fn, repeats=1):
@@ -255,12 +260,18 @@ def main(argv=None):
           f"max diff {sweep['max_relative_difference']:.2%}", flush=True)
 
     cusp, t_cold = timed(lambda: critical_unlock(gear), args.repeats)
-    _, t_warm = timed(lambda: critical_unlock(gear, guess=(cusp.x, cusp.p)), max(args.repeats, 5))
+    # warm: a NEW design (the spring stiffer by WARM_STEP_K) from the nominal's cusp state; a guess
+    # of the same design would time a no-op
+    p = gear.parameter_vector()
+    k = gear.roles.spring[0].name if hasattr(gear, "roles") else "k"
+    p_new = gear.parameter_vector(base=p, **{k: float(p[gear.param_index(k)]) + WARM_STEP_K})
+    warm, t_warm = timed(lambda: critical_unlock(gear, p_new, guess=(cusp.x, cusp.p)), max(args.repeats, 5))
     Fc_pipe, t_pipe = timed(lambda: cusp_paper_pipeline(gear, theta_s), args.repeats)
     tol = 40.0 if args.quick else 5.0
     (Fc_td, n_sim, rhs_cu), t_cu_td = timed(lambda: cusp_time_domain(gear, theta_s, tol=tol))
     Fc = cusp.critical_unlock_force
     cu = dict(critical_unlock_force_direct_N=Fc, critical_unlock_angle_deg=math.degrees(cusp.critical_unlock_angle),
+              critical_unlock_force_warm_design_N=warm.critical_unlock_force, warm_design_step_k_N_per_m=WARM_STEP_K,
               critical_unlock_force_pipeline_N=Fc_pipe, critical_unlock_force_time_domain_N=Fc_td,
               continuation_s=t_cold, direct_warm_s=t_warm, paper_pipeline_s=t_pipe, time_domain_s=t_cu_td,
               ratio=t_cu_td / t_cold, ratio_warm=t_cu_td / t_warm, ratio_pipeline=t_cu_td / t_pipe,
@@ -324,7 +335,8 @@ def render(info, xc, sweep, cu, forces) -> str:
               "| method | F_uc (N) | wall time (s) | time-domain / method |", "|---|---:|---:|---:|",
               f"| direct cusp solve, cold (with its coarse guess scan; median of {cu['repeats_continuation']}) | "
               f"{cu['critical_unlock_force_direct_N']:.1f} | {cu['continuation_s']:.3f} | {cu['ratio']:.0f}x |",
-              f"| direct cusp solve, warm (previous cusp as guess) | {cu['critical_unlock_force_direct_N']:.1f} | "
+              f"| direct cusp solve, warm: a new design (k + {cu['warm_design_step_k_N_per_m']:g} N/m; its F_uc) "
+              f"seeded by the cusp above | {cu['critical_unlock_force_warm_design_N']:.1f} | "
               f"{cu['direct_warm_s']:.4f} | {cu['ratio_warm']:.0f}x |",
               f"| paper's pipeline: unlock curve + 2 slices + fold curve to CP | {cu['critical_unlock_force_pipeline_N']:.1f} | "
               f"{cu['paper_pipeline_s']:.3f} | {cu['ratio_pipeline']:.0f}x |",
