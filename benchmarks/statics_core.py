@@ -35,9 +35,10 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _report import ROOT, machine_info, machine_line, median_time, update_doc_section, update_json  # noqa: E402
 
+#: issue 10's targets, and issue 21's: a warm cusp solve of a new design <= 40 residual + Jacobian
 TARGETS = dict(residual_us=30.0, residual_jacobian_us=100.0, cusp_warm_ms=10.0, cusp_warm_evaluations=30,
-               analyze_s=15.0, cusp_warm_ratio=40.0, cusp_warm_l4_ratio=40.0, cusp_warm_delta_A_y_ratio=40.0,
-               cusp_warm_l4_solve_ratio=40.0, cusp_warm_delta_A_y_solve_ratio=40.0)
+               analyze_s=15.0, cusp_warm_ratio=40.0, cusp_warm_from_cusp_ratio=40.0, cusp_warm_l4_ratio=40.0,
+               cusp_warm_delta_A_y_ratio=40.0, cusp_warm_l4_solve_ratio=40.0, cusp_warm_delta_A_y_solve_ratio=40.0)
 
 
 def _counting(model, counter=None):
@@ -79,11 +80,12 @@ def _rj_timer(model):
     return lambda: median_time(lambda: model.residual_and_jacobian(x, p), repeats=3, number=20)
 
 
-def _warm(model, cusp, designs, rj, reference, prebuilt=False):
+def _warm(model, cusp, designs, rj, reference, prebuilt=False, whole=False):
     """Median time, model calls and the ratio to one residual + Jacobian (read between the solves,
     in this process) of warm cusp solves of the designs ``designs`` (one per repeat), each seeded by
-    ``cusp``'s state; the last one checked against a cold solve of its design to 1e-9.  With
-    ``prebuilt`` the gear of each design is built before the timer (the solve alone)."""
+    ``cusp``'s state (``whole``: by the Cusp itself, its sensitivities predicting the new force and
+    angle); the last one checked against a cold solve of its design to 1e-9.  With ``prebuilt`` the
+    gear of each design is built before the timer (the solve alone)."""
     from mlg_pin.unlock import critical_unlock
     ts, calls, units = [], [], []
     for p_new in designs:
@@ -92,7 +94,7 @@ def _warm(model, cusp, designs, rj, reference, prebuilt=False):
             model.at(p_new)
         units.append(rj())
         t = time.perf_counter()
-        c = critical_unlock(m, p_new, guess=(cusp.x, cusp.p))
+        c = critical_unlock(m, p_new, guess=cusp if whole else (cusp.x, cusp.p))
         ts.append(time.perf_counter() - t)
         calls.append(m.counter[0])
     ref = reference(designs[-1])
@@ -123,6 +125,9 @@ def _cusp(model, repeats=20, cold_repeats=3, geometry=False):
                warm_design_relative_error=w["relative_error"], cusp_warm_ms=w["ms"],
                cusp_warm_evaluations=w["evaluations"], cusp_warm_ratio=w["ratio"],
                cusp_cold_ms=1e3 * statistics.median(cold))
+    w = _warm(model, cusp, [p_new] * repeats, rj, lambda q: critical_unlock(model, q), whole=True)
+    out.update(cusp_warm_from_cusp_ms=w["ms"], cusp_warm_from_cusp_evaluations=w["evaluations"],
+               cusp_warm_from_cusp_ratio=w["ratio"])
     for name, step in WARM_STEPS_GEOMETRY if geometry else ():     # (the paper model: the file's geometry only)
         i = model.param_index(name)
         designs = [model.parameter_vector(base=p, **{name: float(p[i]) + step + j * GEOMETRY_JITTER})
@@ -185,6 +190,10 @@ ROWS = [("exact", "residual_us", "residual F(x; p)", "us"),
          "previous cusp, with all sensitivities", "ms"),
         ("exact", "cusp_warm_evaluations", "  its model evaluations (residual + Jacobian calls)", ""),
         ("exact", "cusp_warm_ratio", "  its time / one residual + Jacobian (read between the solves, same process)", "x"),
+        ("exact", "cusp_warm_from_cusp_ms", "the same, seeded by the previous Cusp itself (its sensitivities predict "
+         "the new force and angle)", "ms"),
+        ("exact", "cusp_warm_from_cusp_evaluations", "  its model evaluations", ""),
+        ("exact", "cusp_warm_from_cusp_ratio", "  its time / one residual + Jacobian", "x"),
         ("exact", "cusp_warm_l4_ms", "critical unlock force of a new geometry (l4 + 0.5 mm, a new one each "
          "solve), warm from the previous cusp, with building its gear (`Gear.at`)", "ms"),
         ("exact", "cusp_warm_l4_evaluations", "  its model evaluations", ""),
@@ -203,6 +212,8 @@ ROWS = [("exact", "residual_us", "residual F(x; p)", "us"),
         ("paper", "cusp_warm_ms", "paper model: warm cusp solve (k + 50 N/m)", "ms"),
         ("paper", "cusp_warm_evaluations", "  its model evaluations", ""),
         ("paper", "cusp_warm_ratio", "  its time / one residual + Jacobian (same process)", "x"),
+        ("paper", "cusp_warm_from_cusp_evaluations", "  seeded by the Cusp itself: its model evaluations", ""),
+        ("paper", "cusp_warm_from_cusp_ratio", "  seeded by the Cusp itself: its time / one residual + Jacobian", "x"),
         (None, "analyze_s", "`mlg analyze` end to end (exact + paper model, two processes)", "s")]
 
 
