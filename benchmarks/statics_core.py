@@ -37,8 +37,8 @@ from _report import ROOT, machine_info, machine_line, median_time, update_doc_se
 
 #: issue 10's targets, and issue 21's: a warm cusp solve of a new design <= 40 residual + Jacobian
 TARGETS = dict(residual_us=30.0, residual_jacobian_us=100.0, cusp_warm_ms=10.0, cusp_warm_evaluations=30,
-               analyze_s=15.0, cusp_warm_ratio=40.0, cusp_warm_from_cusp_ratio=40.0, cusp_warm_l4_ratio=40.0,
-               cusp_warm_delta_A_y_ratio=40.0, cusp_warm_l4_solve_ratio=40.0, cusp_warm_delta_A_y_solve_ratio=40.0)
+               analyze_s=15.0, cusp_warm_ratio=40.0, cusp_warm_from_cusp_ratio=40.0,
+               **{f"cusp_warm_{n}{s}_ratio": 40.0 for n in ("l4", "delta_A_y") for s in ("", "_solve")})
 
 
 def _counting(model, counter=None):
@@ -194,17 +194,13 @@ ROWS = [("exact", "residual_us", "residual F(x; p)", "us"),
          "the new force and angle)", "ms"),
         ("exact", "cusp_warm_from_cusp_evaluations", "  its model evaluations", ""),
         ("exact", "cusp_warm_from_cusp_ratio", "  its time / one residual + Jacobian", "x"),
-        ("exact", "cusp_warm_l4_ms", "critical unlock force of a new geometry (l4 + 0.5 mm, a new one each "
-         "solve), warm from the previous cusp, with building its gear (`Gear.at`)", "ms"),
-        ("exact", "cusp_warm_l4_evaluations", "  its model evaluations", ""),
-        ("exact", "cusp_warm_l4_ratio", "  its time / one residual + Jacobian", "x"),
-        ("exact", "cusp_warm_l4_solve_ratio", "  the solve alone (its gear built before the timer) / one residual + "
-         "Jacobian", "x"),
-        ("exact", "cusp_warm_delta_A_y_ms", "critical unlock force of a new geometry (delta_A_y + 1 mm), warm, with "
-         "`Gear.at`", "ms"),
-        ("exact", "cusp_warm_delta_A_y_evaluations", "  its model evaluations", ""),
-        ("exact", "cusp_warm_delta_A_y_ratio", "  its time / one residual + Jacobian", "x"),
-        ("exact", "cusp_warm_delta_A_y_solve_ratio", "  the solve alone / one residual + Jacobian", "x"),
+        *[row for name, step in WARM_STEPS_GEOMETRY for row in (
+            ("exact", f"cusp_warm_{name}_ms", f"critical unlock force of a new geometry ({name} + {step * 1e3:g} mm, a "
+             "new one each solve), warm from the previous cusp, with building its gear (`Gear.at`)", "ms"),
+            ("exact", f"cusp_warm_{name}_evaluations", "  its model evaluations", ""),
+            ("exact", f"cusp_warm_{name}_ratio", "  its time / one residual + Jacobian", "x"),
+            ("exact", f"cusp_warm_{name}_solve_ratio", "  the solve alone (its gear built before the timer) / one "
+             "residual + Jacobian", "x"))],
         ("exact", "cusp_cold_ms", "critical unlock force, cold (coarse guess scan + solve)", "ms"),
         ("paper", "residual_us", "paper model: residual", "us"),
         ("paper", "residual_jacobian_us", "paper model: residual + Jacobian", "us"),
