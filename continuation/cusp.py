@@ -41,6 +41,8 @@ update is within tol is the answer itself: its residual, null vectors and
 sensitivities are those of the point returned, with no further iteration to
 confirm it; the full evaluation there is scheduled when the last contraction
 predicts the update within tol, and a prediction that fails only iterates on.
+Without sensitivities no full evaluation follows the first: the update within
+tol is taken and the residual evaluated at the point returned.
 """
 from __future__ import annotations
 
@@ -156,10 +158,10 @@ def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 
     """Newton on the cusp defining system from a nearby guess (no tracing).
 
     ``params = (p1, p2)`` are the two parameters that move; ``tol`` bounds the
-    last scaled Newton update.  ``sensitivities=False`` skips the implicit-function
-    derivatives in the other parameters (one evaluation of the system fewer: for many
-    solves that need only the point).  Returns a `CuspPoint` (never raises on failure).
-    """
+    scaled Newton update at the point returned.  ``sensitivities=False`` skips the
+    implicit-function derivatives in the other parameters (no full evaluation of the
+    system at the answer: for many solves that need only the point).  Returns a
+    `CuspPoint` (never raises on failure)."""
     if params is None or len(params) != 2:
         raise InputError("locate_cusp needs params=(p1, p2)")
     ks = (prob.param_index(params[0]), prob.param_index(params[1]))
@@ -205,16 +207,22 @@ def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 
             break
         dyh = sol[:, 0]
         size = float(np.max(np.abs(dyh)))
-        if size <= tol and (full or not sensitivities):
-            # this point is the answer (its update is within tol): its residual, null vectors and,
-            # from a full evaluation, sensitivities are of the point returned
-            converged, msg = True, f"converged in {it} iterations"
+        converged = size <= tol and (full or not sensitivities)
+        if converged and sensitivities:
+            # this point is the answer (its update is within tol): its residual, null vectors and
+            # sensitivities are of the point returned
+            msg = f"converged in {it} iterations"
             break
         step_hat, step = dyh, S * dyh
         kappa, row = cs.H[n + 1], cs.D[n + 1].copy()
         x = x + step[:n]
         p[ks[0]] += step[n]
         p[ks[1]] += step[n + 1]
+        if converged:
+            # the point only: the last update (at most tol) taken, and the equilibrium residual there
+            # (one evaluation); the null vectors are the last iterate's
+            msg = f"converged in {it} iterations"
+            break
         b = cs.fold.w / np.linalg.norm(cs.fold.w)
         c = cs.fold.v / np.linalg.norm(cs.fold.v)
         if full:
@@ -226,8 +234,9 @@ def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 
         predicted = size if last is None else size * size / last
         full = (sensitivities and predicted <= tol) or (not full and last is not None and size > 0.1 * last)
         last = size
-    H, d = cs.H, cs.fold
-    rn = float(np.max(np.abs(H[:n]))) if np.all(np.isfinite(H)) else float("inf")
+    d = cs.fold
+    F = prob.residual(x, p) if converged and not sensitivities else cs.H[:n]
+    rn = float(np.max(np.abs(F))) if np.all(np.isfinite(F)) else float("inf")
     cp = CuspPoint(x=x.copy(), p=prob.p_dict(p), params=tuple(params),
                    v=d.v / np.linalg.norm(d.v), w=d.w / np.linalg.norm(d.w),
                    converged=converged and np.isfinite(rn), message=msg, iterations=it, residual_norm=rn)
