@@ -14,11 +14,13 @@ import pinocchio as pin
 
 from ..errors import AssemblyError
 from . import checks
+from .parameter_derivatives import GeometricColumns
 from .points import CROSS_MATRIX, POINT_VELOCITY, cross_matrix
 
 
-class ExactEquations:
-    """Mixin of ``Gear``: the loop closures, the equilibrium equations and their Jacobian."""
+class ExactEquations(GeometricColumns):
+    """Mixin of ``Gear``: the loop closures, the equilibrium equations and their Jacobian (the
+    geometric parameters' columns of dF/dp: ``GeometricColumns``)."""
 
     # ------------------------------------------------------------------ closures
     def closure_error(self, q: np.ndarray) -> np.ndarray:
@@ -90,7 +92,7 @@ class ExactEquations:
     def jacobian(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(dF/dx, dF/dp), analytic: Pinocchio's gravity derivatives, and the points' second
         derivatives in closed form from the joint Jacobians (``_evaluate``); a geometric
-        parameter's column by central differences if asked for (``differentiating``), else NaN."""
+        parameter's column exact if asked for (``differentiating``), else NaN."""
         _, Jx, Jp = self.residual_and_jacobian(x, p)
         return Jx, Jp
 

@@ -101,6 +101,7 @@ class NamedParameters:
         self._geo_values = self.defaults[self._geo_idx].copy()
         self._family: _Family | None = None
         self._fd_idx: tuple[int, ...] = ()       # geometric columns of dF/dp to compute (see differentiating)
+        self._fd_which: tuple[int, ...] = ()     # the same, as positions in geometric_parameters
         self.root_description = desc            # the file (a model at other geometry: its source)
 
     def _role(self, what: str, ref: ValueRef | None) -> Role:
@@ -159,9 +160,9 @@ class NamedParameters:
         return self._family.get(g, self._fd_idx)
 
     def differentiating(self, names) -> "NamedParameters":
-        """This model with dF/dp computed for the geometric parameters ``names`` too (by central
-        differences of the residual between the gears either side; other geometric columns of
-        dF/dp are NaN: not computed, as each costs two residuals of other gears)."""
+        """This model with dF/dp computed for the geometric parameters ``names`` too (exact, from
+        the kinematics: ``_geometric_columns``; other geometric columns of dF/dp are NaN: not
+        computed, as the residual and Jacobian alone are cheaper)."""
         if isinstance(names, (str, bytes)) or not hasattr(names, "__iter__"):
             raise ParameterError(f"differentiating: names = {str(names)[:40]!r} is not a list of parameter names "
                                  f"(e.g. gear.differentiating(['l4']))")
@@ -173,6 +174,7 @@ class NamedParameters:
             return self
         m = copy.copy(self)
         m._fd_idx = idx
+        m._fd_which = tuple(self.geometric_parameters.index(self.param_names[k]) for k in idx)
         if m._family is None:
             m._family = self._family = _Family(self)
         return m
@@ -193,16 +195,13 @@ class NamedParameters:
         return m
 
     def _geometric_columns(self, x: np.ndarray, p: np.ndarray, Jp: np.ndarray) -> None:
-        """Fill dF/dp's geometric columns: central differences for those asked for, NaN else."""
+        """Fill dF/dp's geometric columns: exact (``_exact_columns``, from the kinematics of the
+        evaluation just made) for those asked for (``differentiating``), NaN else."""
         if not self._geo_idx.size:
             return
         Jp[:, self._geo_idx] = np.nan
-        for k in self._fd_idx:
-            h = 6e-6 * max(abs(float(p[k])), _GEOMETRY_SCALE.get(self.description.parameters[self.param_names[k]].si_unit, 1.0))
-            pp, pm = p.copy(), p.copy()
-            pp[k] += h
-            pm[k] -= h
-            Jp[:, k] = (self.at(pp).residual(x, pp) - self.at(pm).residual(x, pm)) / (2 * h)
+        if self._fd_idx:
+            Jp[:, list(self._fd_idx)] = self._exact_columns(x, p, self._fd_which)
 
     def provenance(self, p: np.ndarray | None = None) -> dict:
         """What a result was computed from: the model file, the sha256 of its bytes, the xacro args
@@ -282,10 +281,6 @@ class NamedParameters:
         return statics.stop_state(self, p, stop_angle)
 
 
-#: typical size of a geometric parameter by its SI unit: the central-difference step is 6e-6 of it
-_GEOMETRY_SCALE = {"m": 0.1, "rad": 0.1}
-
-
 class _Family:
     """The models of one file at other values of its geometric parameters, built on demand and
     kept (the last ``SIZE``): a continuation in a deflection asks for the same few again and again."""
@@ -308,6 +303,7 @@ class _Family:
             if fd:
                 m = copy.copy(plain)
                 m._fd_idx = fd
+                m._fd_which = tuple(plain.geometric_parameters.index(plain.param_names[k]) for k in fd)
                 self._put(key, m)
         else:
             self.cache.move_to_end(key)
