@@ -130,7 +130,7 @@ def trace(model, param: str, theta_ov: float, p: np.ndarray, free: str | None = 
     in [THETA1_MIN, theta1_max] (rad) and |theta_ov| <= THETA_OV_LIMIT, both ways unless
     ``one_way``."""
     i = model.param_index(param)
-    # the gear at the start's geometry; a geometric param's dF/dp by central differences
+    # the gear at the start's geometry; a geometric param's dF/dp exact (``differentiating``)
     model = model.at(checks.parameters(model, p, "trace: p")).differentiating([param])
     free = default_free(model, param) if free is None else free
     if not math.isfinite(theta_ov):

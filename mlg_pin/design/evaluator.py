@@ -347,12 +347,12 @@ class DesignEvaluator:
             variables = tuple(r.name for r in roles.spring)
         elif isinstance(variables, str):
             variables = [v.strip() for v in variables.split(",")]
-        # a geometric design variable changes the gear (``model.at``): its column of dF/dp by
-        # central differences, and the structural angle re-solved for each design
+        # a geometric design variable changes the gear (``model.at``): its column of dF/dp exact
+        # (``differentiating``), and the structural angle re-solved for each design
         self._geometric = tuple(v for v in variables if v in model.geometric_parameters)
         self.model = _counting_model(model.differentiating(self._geometric), self.counts)
-        # the same equations without the geometric columns of dF/dp (each costs two residuals per
-        # geometric variable): for the solves that need only F and dF/dx (the straight side-stay,
+        # the same equations without the geometric columns of dF/dp (they cost more than the
+        # residual and Jacobian): for the solves that need only F and dF/dx (the straight side-stay,
         # the lock's search and Newton), which a design outside the region spends most on
         self._plain = _counting_model(model, self.counts) if self._geometric else self.model
         self.variables = check_variables(self.model, variables)

@@ -27,13 +27,19 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import GearFileError
-from .frames import rpy_matrix
+from .frames import cross, rpy_matrix
 from .points import cross_matrix
 
 
 def _unit_rotation(k: np.ndarray, angle: float) -> np.ndarray:
     K = cross_matrix(k)
     return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * K @ K
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b along the last axis, broadcast (``frames.cross`` on the transposes: np.cross costs
+    ~100 us per call on these small stacks, most of an evaluation)."""
+    return cross(a.T, b.T).T
 
 
 def _vee(A: np.ndarray) -> np.ndarray:
@@ -336,7 +342,7 @@ class GeometricColumns:
         Rw = Rj @ L.frame_R                                              # link frames, world
         P = np.einsum("nab,nb->na", Rj, L.frame_t) + np.einsum("nab,nb->na", Rw, local) + tj
         S = L.support                                                    # (n, nv)
-        JP = (v[None] + np.cross(w.T[None], P[:, None, :]).transpose(0, 2, 1)) * S[:, None, :]   # (n, 3, nv)
+        JP = (v[None] + _cross(w.T[None], P[:, None, :]).transpose(0, 2, 1)) * S[:, None, :]   # (n, 3, nv)
 
         # the points' velocities T (n, nk, 3) and their Jacobians' derivatives dJ (n, nk, 3, nv)
         T = np.einsum("nab,nkb->nka", Rw, dlocal)
@@ -345,16 +351,16 @@ class GeometricColumns:
         for iv, (jid, jp, Fp, origin, dt, dw) in enumerate(L.virtual):
             Rpl = d.oMi[jp].rotation @ Fp
             om = dw[which] @ Rpl.T                                       # (nk, 3) world
-            vo = dt[which] @ Rpl.T - np.cross(om, d.oMi[jp].act(origin))  # velocity of the world origin
-            T += L.carries[:, iv][:, None, None] * (vo[None] + np.cross(om[None], P[:, None, :]))
+            vo = dt[which] @ Rpl.T - _cross(om, d.oMi[jp].act(origin))  # velocity of the world origin
+            T += L.carries[:, iv][:, None, None] * (vo[None] + _cross(om[None], P[:, None, :]))
             # transported columns: (w x v_i + vo x w_i) + (w x w_i) x P, on the joints it carries
-            dv = np.cross(om[:, None, :], v.T[None]) + np.cross(vo[:, None, :], w.T[None])      # (nk, nv, 3)
-            dw_ = np.cross(om[:, None, :], w.T[None])
-            col = dv[None] + np.cross(dw_[None], P[:, None, None, :])                          # (n, nk, nv, 3)
+            dv = _cross(om[:, None, :], v.T[None]) + _cross(vo[:, None, :], w.T[None])      # (nk, nv, 3)
+            dw_ = _cross(om[:, None, :], w.T[None])
+            col = dv[None] + _cross(dw_[None], P[:, None, None, :])                          # (n, nk, nv, 3)
             dJ += (col * L.carried_cols[iv][None, None, :, None]).transpose(0, 1, 3, 2)
             omega_b[iv] = (om, dw_)
         # w_i x T_P on the columns that move P
-        dJ += np.cross(w.T[None, None], T[:, :, None, :]).transpose(0, 1, 3, 2)
+        dJ += _cross(w.T[None, None], T[:, :, None, :]).transpose(0, 1, 3, 2)
         dJ *= S[:, None, None, :]
 
         out = np.zeros((self.nx, nk))
@@ -381,11 +387,11 @@ class GeometricColumns:
             ob = sum((turns[iv] * omega_b[iv][0] for iv in range(len(L.virtual))), np.zeros((nk, 3)))
             dwb = sum((turns[iv] * omega_b[iv][1] * L.carried_cols[iv][None, :, None]
                        for iv in range(len(L.virtual))), np.zeros((nk, m.nv, 3))) * sb[None, :, None]
-            dmu = np.cross(ob, mu)                                       # (nk, 3)
-            Jrow = (JP[a] - JP[b]) + np.cross(D, wb.T).T                 # (3, nv): Jd + D x w_b
-            dJrow = ((dJ[a] - dJ[b]) + (np.cross(dD[:, None, :], wb.T[None]) + np.cross(D, dwb)).transpose(0, 2, 1))
+            dmu = _cross(ob, mu)                                       # (nk, 3)
+            Jrow = (JP[a] - JP[b]) + _cross(D, wb.T).T                 # (3, nv): Jd + D x w_b
+            dJrow = ((dJ[a] - dJ[b]) + (_cross(dD[:, None, :], wb.T[None]) + _cross(D, dwb)).transpose(0, 2, 1))
             Fq -= (np.einsum("a,kav->vk", mu, dJrow) + (dmu @ Jrow).T)
-            Fc[rows] = (W.T @ (dD + np.cross(D, ob)).T)
+            Fc[rows] = (W.T @ (dD + _cross(D, ob)).T)
         # force elements: phi u at end a, -phi u at end b
         for e, tp in enumerate(list(self._springs) + list(self._actuators)):
             a, b = e0 + 2 * e, e0 + 2 * e + 1
