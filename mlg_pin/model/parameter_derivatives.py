@@ -294,7 +294,7 @@ class _Layout:
 
 class GeometricColumns:
     """Mixin of ``Gear`` (through ``ExactEquations``): the exact columns of dF/dp for its
-    geometric parameters (``geometric_columns``)."""
+    geometric parameters (``_exact_columns``, which ``differentiating`` asks for)."""
 
     def _geometric_layout(self) -> _Layout:
         """The tangent of this geometry (computed once per geometry: a variant at other values
@@ -308,20 +308,13 @@ class GeometricColumns:
             self._tangent_cache = cached
         return cached[2]
 
-    def geometric_columns(self, x: np.ndarray, p: np.ndarray, names=None) -> np.ndarray:
-        """dF/dp's columns (nx, len(names)) for the geometric parameters ``names`` (default: all,
-        in ``geometric_parameters`` order), exact, at the state x and parameters p of this
-        model's geometry (``at(p)``)."""
-        names = self.geometric_parameters if names is None else tuple(names)
-        which = [self.geometric_parameters.index(n) for n in names]
-        x = np.asarray(x, float)
-        return self._exact_columns(x, np.asarray(p, float), which)
-
     def _exact_columns(self, x, p, which) -> np.ndarray:
-        """dF/dp_k (nx, len(which)) for the geometric parameters number ``which``."""
+        """dF/dp_k (nx, len(which)) at (x, p) of this model's geometry for the geometric parameters
+        ``geometric_parameters[k]``, k in ``which``."""
         L = self._geometric_layout()
         m, d = self.model, self.data
         nq = self.nq
+        x = np.asarray(x, float)
         q, lam = x[:nq], x[nq:]
         which = list(which)
         nk = len(which)
@@ -342,7 +335,8 @@ class GeometricColumns:
         Rw = Rj @ L.frame_R                                              # link frames, world
         P = np.einsum("nab,nb->na", Rj, L.frame_t) + np.einsum("nab,nb->na", Rw, local) + tj
         S = L.support                                                    # (n, nv)
-        JP = (v[None] + _cross(w.T[None], P[:, None, :]).transpose(0, 2, 1)) * S[:, None, :]   # (n, 3, nv)
+        Px = cross_matrix(P)                                             # [P]x: w x P = -[P]x w
+        JP = (v[None] - Px @ w) * S[:, None, :]                          # (n, 3, nv)
 
         # the points' velocities T (n, nk, 3) and their Jacobians' derivatives dJ (n, nk, 3, nv)
         T = np.einsum("nab,nkb->nka", Rw, dlocal)
@@ -354,13 +348,13 @@ class GeometricColumns:
             vo = dt[which] @ Rpl.T - _cross(om, d.oMi[jp].act(origin))  # velocity of the world origin
             T += L.carries[:, iv][:, None, None] * (vo[None] + _cross(om[None], P[:, None, :]))
             # transported columns: (w x v_i + vo x w_i) + (w x w_i) x P, on the joints it carries
-            dv = _cross(om[:, None, :], v.T[None]) + _cross(vo[:, None, :], w.T[None])      # (nk, nv, 3)
-            dw_ = _cross(om[:, None, :], w.T[None])
-            col = dv[None] + _cross(dw_[None], P[:, None, None, :])                          # (n, nk, nv, 3)
-            dJ += (col * L.carried_cols[iv][None, None, :, None]).transpose(0, 1, 3, 2)
-            omega_b[iv] = (om, dw_)
+            Om = cross_matrix(om)
+            dww = Om @ w                                                 # (nk, 3, nv)
+            col = (Om @ v + cross_matrix(vo) @ w)[None] - Px[:, None] @ dww[None]     # (n, nk, 3, nv)
+            dJ += col * L.carried_cols[iv]
+            omega_b[iv] = (om, dww * L.carried_cols[iv])
         # w_i x T_P on the columns that move P
-        dJ += _cross(w.T[None, None], T[:, :, None, :]).transpose(0, 1, 3, 2)
+        dJ -= cross_matrix(T) @ w
         dJ *= S[:, None, None, :]
 
         out = np.zeros((self.nx, nk))
@@ -385,11 +379,11 @@ class GeometricColumns:
             D, dD = P[a] - P[b], T[a] - T[b]                              # (3,), (nk, 3)
             wb = w * sb                                                  # the columns turning the basis
             ob = sum((turns[iv] * omega_b[iv][0] for iv in range(len(L.virtual))), np.zeros((nk, 3)))
-            dwb = sum((turns[iv] * omega_b[iv][1] * L.carried_cols[iv][None, :, None]
-                       for iv in range(len(L.virtual))), np.zeros((nk, m.nv, 3))) * sb[None, :, None]
+            dwb = sum((turns[iv] * omega_b[iv][1] for iv in range(len(L.virtual))), np.zeros((nk, 3, m.nv))) * sb
             dmu = _cross(ob, mu)                                       # (nk, 3)
-            Jrow = (JP[a] - JP[b]) + _cross(D, wb.T).T                 # (3, nv): Jd + D x w_b
-            dJrow = ((dJ[a] - dJ[b]) + (_cross(dD[:, None, :], wb.T[None]) + _cross(D, dwb)).transpose(0, 2, 1))
+            Dx = cross_matrix(D)
+            Jrow = (JP[a] - JP[b]) + Dx @ wb                             # (3, nv): Jd + D x w_b
+            dJrow = (dJ[a] - dJ[b]) + cross_matrix(dD) @ wb + Dx @ dwb      # (nk, 3, nv)
             Fq -= (np.einsum("a,kav->vk", mu, dJrow) + (dmu @ Jrow).T)
             Fc[rows] = (W.T @ (dD + _cross(D, ob)).T)
         # force elements: phi u at end a, -phi u at end b
