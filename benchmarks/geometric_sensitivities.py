@@ -17,7 +17,7 @@ extrapolation of central differences at steps h, h/2, h/4 between gears rebuilt 
   solve scatters by ~1e-11 rad (the cusp's angle is ill-conditioned, F_uc is an extremum in it),
   so the angle's reference is good to ~1e-6 only, for k too;
 - two calls bit-identical: the Jacobian twice at the same (x, p), and the cusp's sensitivities
-  of two solves from scratch;
+  of two solves from scratch and of one in a fresh process;
 - the cost: ``residual_and_jacobian`` median with every geometric column against without
   (interleaved in one run, new states: 24 along the above branch, cycled).
 
@@ -31,6 +31,7 @@ import json
 import math
 import os
 import statistics
+import subprocess
 import sys
 import time
 
@@ -85,14 +86,29 @@ def column_errors(gear):
     return out, bool(np.array_equal(Jp, Jp2)), float(math.degrees(gear.retraction_angle(x)))
 
 
+#: the cusp's geometric sensitivities of a fresh process (the issue saw them change run to run)
+FRESH = ("import json, sys; sys.path.insert(0, %r); from mlg_pin import Gear; "
+         "from mlg_pin.unlock import critical_unlock; g = Gear.load(); "
+         "c = critical_unlock(g.differentiating(g.geometric_parameters), g.defaults.copy(), tol=1e-11); "
+         "print(json.dumps([c.sensitivity, c.angle_sensitivity]))")
+
+
+def fresh_process_sensitivities():
+    import mlg_pin
+    code = FRESH % os.path.dirname(os.path.dirname(os.path.abspath(mlg_pin.__file__)))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
 def cusp_errors(gear):
     names = gear.geometric_parameters
     model = gear.differentiating(names)
     p = gear.defaults.copy()
     cu = critical_unlock(model, p, tol=1e-11)
     again = critical_unlock(gear.differentiating(list(reversed(names))), p, tol=1e-11)
-    same = all(cu.sensitivity[n] == again.sensitivity[n] and cu.angle_sensitivity[n] == again.angle_sensitivity[n]
-               for n in names)
+    fresh = fresh_process_sensitivities()
+    same = all(cu.sensitivity[n] == again.sensitivity[n] == fresh[0][n]
+               and cu.angle_sensitivity[n] == again.angle_sensitivity[n] == fresh[1][n] for n in names)
     out = {}
     for n in names + (CONTROL,):
         k = gear.param_index(n)
@@ -171,7 +187,7 @@ def table(now: dict, before: dict | None) -> str:
     lines.append(row.rstrip())
     lines += ["", "| | " + " | ".join(c for c, _ in cols) + " |", "|---|" + "---:|" * len(cols)]
     for key, label in (("columns_bit_identical", "dF/dp twice at the same (x, p): bit-identical"),
-                       ("cusp_bit_identical", "the cusp's sensitivities, two solves: bit-identical")):
+                       ("cusp_bit_identical", "the cusp's sensitivities: two solves and one in a fresh process bit-identical")):
         lines.append(f"| {label} | " + " | ".join("yes" if d[key] else "no" for _, d in cols) + " |")
     for key, label in (("residual_jacobian_us", "residual + Jacobian, no geometric column (us)"),
                        ("with_geometric_columns_us", "residual + Jacobian with every geometric column (us)"),

@@ -150,18 +150,19 @@ class _Tangent:
         else:
             self.loop[(to, link)], self.dloop[(to, link)] = v, dv
 
+    def _joints_down_to(self, link: str) -> list[str]:
+        """The joints from the root link down to ``link``, in order."""
+        if link == self.desc.root_link:
+            return []
+        jn = self.desc.parent_joint_of[link]
+        return self._joints_down_to(self.desc.joints[jn].parent) + [jn]
+
     def _placement_zero(self, link: str):
         """(R, p) of a link's frame with every joint at 0, and their derivatives (the rotation's
         as angular vectors in the root's frame, (ng, 3) each)."""
-        d = self.desc
-        chain = []
-        while link != d.root_link:
-            jn = d.parent_joint_of[link]
-            chain.append(jn)
-            link = d.joints[jn].parent
         R, p = np.eye(3), np.zeros(3)
         W, dp = np.zeros((self.ng, 3)), np.zeros((self.ng, 3))
-        for jn in reversed(chain):
+        for jn in self._joints_down_to(link):
             dp = dp + np.cross(W, R @ self.xyz[jn]) + self.dxyz[jn] @ R.T
             p = p + R @ self.xyz[jn]
             W = W + self.dw[jn] @ R.T
