@@ -101,7 +101,6 @@ class NamedParameters:
         self._geo_values = self.defaults[self._geo_idx].copy()
         self._family: _Family | None = None
         self._fd_idx: tuple[int, ...] = ()       # geometric columns of dF/dp to compute (see differentiating)
-        self._fd_which: tuple[int, ...] = ()     # the same, as positions in geometric_parameters
         self.root_description = desc            # the file (a model at other geometry: its source)
 
     def _role(self, what: str, ref: ValueRef | None) -> Role:
@@ -174,7 +173,6 @@ class NamedParameters:
             return self
         m = copy.copy(self)
         m._fd_idx = idx
-        m._fd_which = tuple(self.geometric_parameters.index(self.param_names[k]) for k in idx)
         if m._family is None:
             m._family = self._family = _Family(self)
         return m
@@ -201,7 +199,8 @@ class NamedParameters:
             return
         Jp[:, self._geo_idx] = np.nan
         if self._fd_idx:
-            Jp[:, list(self._fd_idx)] = self._exact_columns(x, p, self._fd_which)
+            which = [self.geometric_parameters.index(self.param_names[k]) for k in self._fd_idx]
+            Jp[:, list(self._fd_idx)] = self._exact_columns(x, p, which)
 
     def provenance(self, p: np.ndarray | None = None) -> dict:
         """What a result was computed from: the model file, the sha256 of its bytes, the xacro args
@@ -303,7 +302,6 @@ class _Family:
             if fd:
                 m = copy.copy(plain)
                 m._fd_idx = fd
-                m._fd_which = tuple(plain.geometric_parameters.index(plain.param_names[k]) for k in fd)
                 self._put(key, m)
         else:
             self.cache.move_to_end(key)
