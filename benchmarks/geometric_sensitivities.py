@@ -15,7 +15,8 @@ extrapolation of central differences at steps h, h/2, h/4 between gears rebuilt 
   extrapolation of cusp solves (tol 1e-11, each seeded by the design's own cusp): relative
   error; the spring's stiffness k as a control (analytic everywhere): theta_ov,c of a cusp
   solve scatters by ~1e-11 rad (the cusp's angle is ill-conditioned, F_uc is an extremum in it),
-  so the angle's reference is good to ~1e-6 only, for k too;
+  so the angle's reference scatters by ~1e-6 relative (more for the masses' small
+  sensitivities: ~1e-10 rad/kg absolute);
 - two calls bit-identical: the Jacobian twice at the same (x, p), and the cusp's sensitivities
   of two solves from scratch and of one in a fresh process;
 - the cost: ``residual_and_jacobian`` median with every geometric column against without
@@ -183,7 +184,7 @@ def table(now: dict, before: dict | None) -> str:
     row = "| **max** (target) | "
     for _, d in cols:
         w = worst(d)
-        row += f"**{w[0]:.1e}** (<= 1e-8) | **{w[1]:.1e}** (<= 1e-7) | **{w[2]:.1e}** (reference ~1e-6) | "
+        row += f"**{w[0]:.1e}** (<= 1e-8) | **{w[1]:.1e}** (<= 1e-7) | **{w[2]:.1e}** (reference: ~1e-6 scatter) | "
     lines.append(row.rstrip())
     lines += ["", "| | " + " | ".join(c for c, _ in cols) + " |", "|---|" + "---:|" * len(cols)]
     for key, label in (("columns_bit_identical", "dF/dp twice at the same (x, p): bit-identical"),
