@@ -87,27 +87,27 @@ def test_the_columns_are_bit_identical_call_after_call_and_the_others_unchanged(
     assert np.abs(Jl4[:, k] - Jp1[:, k]).max() <= 1e-13 * np.abs(Jp1[:, k]).max()
 
 
+def cusp_differences(gear, cu, name):
+    """(dF_uc/dp, d theta_ov,c/dp) by Richardson differences of cusp solves at p +- s, each
+    seeded by the cusp ``cu`` (its state, its parameters moved by s)."""
+    k = gear.param_index(name)
+    h = step(gear, name, cu.p)
+    solved = {}
+    for s in (h, -h, h / 2, -h / 2, h / 4, -h / 4):
+        at, seed = gear.defaults.copy(), cu.p.copy()
+        at[k] += s
+        seed[k] += s
+        c = critical_unlock(gear, at, guess=(cu.x, seed), tol=1e-11, sensitivities=False)
+        solved[s] = np.array([c.critical_unlock_force, c.critical_unlock_angle])
+    return richardson(solved.__getitem__, h)
+
+
 @pytest.mark.parametrize("name", ["delta_A_y", "delta_A_z", "m4", "l4", "side_stay_plane_angle"])
 def test_the_cusps_geometric_sensitivities_agree_with_differences_of_cusp_solves(gear, name):
     """The issue's figures: with central-difference columns, off by up to 1.4e-4 (m4, delta_A_z)."""
     p = gear.defaults.copy()
     cu = critical_unlock(gear.differentiating([name]), p, tol=1e-11)
-    k = gear.param_index(name)
-    memo = {}
-
-    def solve(s):
-        if s not in memo:
-            q = p.copy()
-            q[k] += s
-            g = cu.p.copy()                          # the guess: the design's cusp, moved
-            g[k] += s
-            c = critical_unlock(gear, q, guess=(cu.x, g), tol=1e-11, sensitivities=False)
-            memo[s] = (c.critical_unlock_force, c.critical_unlock_angle)
-        return memo[s]
-
-    h = step(gear, name, p)
-    dF = richardson(lambda s: solve(s)[0], h)
-    dth = richardson(lambda s: solve(s)[1], h)
+    dF, dth = cusp_differences(gear, cu, name)
     assert cu.sensitivity[name] == pytest.approx(dF, rel=1e-7)
     # the cusp's angle is ill-conditioned (F_uc is an extremum in it): its differences scatter
     # by ~1e-6 relative, for the spring's analytic k too (benchmarks/geometric_sensitivities.py)
