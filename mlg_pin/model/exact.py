@@ -77,7 +77,7 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
     #: names of attributes holding constants of this gear's geometry computed lazily (by the
     #: exact geometric columns of dF/dp): a variant at another geometry drops them, so that it
     #: computes its own
-    _GEOMETRY_CACHES: tuple[str, ...] = ()
+    _GEOMETRY_CACHES: tuple[str, ...] = ("_tangent_cache",)
 
     # ------------------------------------------------------------------ construction
     def __init__(self, description: GearDescription):
