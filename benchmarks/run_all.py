@@ -2,7 +2,8 @@
 
     .venv/bin/python benchmarks/run_all.py [--skip NAME ...] [--only NAME ...]
 
-1. Every script ``benchmarks/*.py`` except this one and ``_report.py`` (model_residual,
+1. Every script ``benchmarks/*.py`` except this one, ``_report.py`` and ``suite.py`` (the whole
+   test suite, 6 minutes of both cores: run it on its own, ``--only suite``) (model_residual,
    continuation_peers, optimization if present, time_domain, ...), each in its own process with
    this interpreter; each refreshes its own entries of benchmarks/results.json and its own
    section of docs/benchmarks.md.  A failing script is reported and the others still run.
@@ -35,10 +36,15 @@ ANALYZE_TARGET_S = 15.0
 CUSP_TARGET_S = 0.010
 
 
-def scripts() -> list[str]:
+#: scripts run only when named with --only: the test suite would double the run and load both cores
+ON_REQUEST = ("suite",)
+
+
+def scripts(only=None) -> list[str]:
     me = os.path.basename(__file__)
+    names = (me, "_report.py") + tuple(f"{n}.py" for n in ON_REQUEST if not only or n not in only)
     return sorted(p for p in glob.glob(os.path.join(HERE, "*.py"))
-                  if os.path.basename(p) not in (me, "_report.py") and not os.path.basename(p).startswith("."))
+                  if os.path.basename(p) not in names and not os.path.basename(p).startswith("."))
 
 
 def run_script(path: str, timeout: float = 900.0) -> dict:
@@ -106,7 +112,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     runs = []
-    for path in scripts():
+    for path in scripts(args.only):
         name = os.path.splitext(os.path.basename(path))[0]
         if name in args.skip or (args.only is not None and name not in args.only):
             continue
