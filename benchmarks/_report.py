@@ -78,3 +78,37 @@ def update_doc_section(name: str, markdown: str, doc: str = DOC) -> None:
 def machine_line(info: dict) -> str:
     pk = ", ".join(f"{k} {v}" for k, v in info["packages"].items())
     return f"Machine: {info['cpu']}, {info['cores']} cores, Python {info['python']}, {pk}; run {info['date']}."
+
+
+# ----------------------------------------------------------------------------- before / after
+def before_after_arguments(ap) -> None:
+    """The options every before/after benchmark takes: --label, --save, --baseline, --no-doc."""
+    ap.add_argument("--label", default="now")
+    ap.add_argument("--save", help="write the figures to this JSON")
+    ap.add_argument("--baseline", help="a JSON saved with --save from the checkout before the change")
+    ap.add_argument("--no-doc", action="store_true", help="do not refresh docs/benchmarks.md")
+
+
+def save_and_baseline(a, now: dict, key: str | None = None):
+    """Write ``now`` to ``--save`` (if given); return the figures of the checkout before the change:
+    ``--baseline``'s, else (with ``key``) those an earlier run stored in results.json[key]["before"]."""
+    if a.save:
+        atomic_write(a.save, json.dumps(now, indent=2) + "\n")
+    if a.baseline:
+        with open(a.baseline) as f:
+            return json.load(f)
+    if key is None:
+        return None
+    try:                                     # the baseline stored by an earlier run with --baseline
+        with open(os.path.join(ROOT, "benchmarks", "results.json")) as f:
+            return json.load(f).get(key, {}).get("before")
+    except (OSError, ValueError):
+        return None
+
+
+def publish(a, key: str, section: str, text: str, now: dict, before) -> None:
+    """Print the section; unless --no-doc, refresh it in docs/benchmarks.md and results.json[key]."""
+    print(text)
+    if not a.no_doc:
+        update_json(os.path.join(ROOT, "benchmarks", "results.json"), key, dict(now=now, before=before))
+        update_doc_section(section, text)

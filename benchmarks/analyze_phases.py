@@ -30,7 +30,7 @@ import tempfile
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _report import ROOT, machine_info, machine_line, update_doc_section, update_json  # noqa: E402
+from _report import ROOT, before_after_arguments, machine_info, machine_line, save_and_baseline, update_doc_section, update_json  # noqa: E402
 
 #: issue 21's target for ``mlg analyze`` on the idle 2-core machine (s)
 TARGET_S = 10.0
@@ -260,11 +260,8 @@ def where_the_time_goes(r: dict) -> str:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--label", default="now")
-    ap.add_argument("--save", help="write the figures to this JSON")
-    ap.add_argument("--baseline", help="a JSON saved with --save from the checkout before the change")
+    before_after_arguments(ap)
     ap.add_argument("--runs", type=int, default=3)
-    ap.add_argument("--no-doc", action="store_true", help="do not refresh docs/benchmarks.md")
     ap.add_argument("--one-run", action="store_true", help=argparse.SUPPRESS)     # the phases, in a new process
     ap.add_argument("--jobs-run", action="store_true", help=argparse.SUPPRESS)    # the jobs, in a new process
     args = ap.parse_args(argv)
@@ -277,13 +274,7 @@ def main(argv=None):
     info = machine_info()
     now = measure(args.runs)
     now["label"], now["machine"] = args.label, info
-    if args.save:
-        with open(args.save, "w") as f:
-            json.dump(now, f, indent=2)
-    base = None
-    if args.baseline:
-        with open(args.baseline) as f:
-            base = json.load(f)
+    base = save_and_baseline(args, now)
     text = table(now, args.label, base, base["label"] if base else "")
     print(text)
     if not args.no_doc:

@@ -39,7 +39,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _report import ROOT, machine_info, machine_line, update_doc_section, update_json  # noqa: E402
+from _report import before_after_arguments, machine_info, machine_line, publish, save_and_baseline  # noqa: E402
 
 from mlg_pin import Gear  # noqa: E402
 from mlg_pin.unlock import critical_unlock  # noqa: E402
@@ -199,26 +199,11 @@ def table(now: dict, before: dict | None) -> str:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--label", default="now")
-    ap.add_argument("--save", help="write the figures to this JSON")
-    ap.add_argument("--baseline", help="a JSON saved with --save from the checkout before the change")
-    ap.add_argument("--no-doc", action="store_true", help="do not refresh docs/benchmarks.md")
+    before_after_arguments(ap)
     a = ap.parse_args(argv)
     now = measure()
     now["label"], now["machine"] = a.label, machine_info()
-    if a.save:
-        with open(a.save, "w") as f:
-            json.dump(now, f, indent=2)
-    before = None
-    if a.baseline:
-        with open(a.baseline) as f:
-            before = json.load(f)
-    else:                       # the baseline stored by an earlier run with --baseline, if any
-        try:
-            with open(os.path.join(ROOT, "benchmarks", "results.json")) as f:
-                before = json.load(f).get("geometric_sensitivities", {}).get("before")
-        except (OSError, ValueError):
-            before = None
+    before = save_and_baseline(a, now, "geometric_sensitivities")
     md = ["## Geometric sensitivities (`benchmarks/geometric_sensitivities.py`)", "", machine_line(now["machine"]), "",
           f"Bundled gear. Errors are relative, against Richardson extrapolation (h, h/2, h/4) of differences between "
           f"rebuilt gears: dF/dp at theta_ov = -143 deg (theta1 = {now['columns_theta1_deg']:.1f} deg) with the "
@@ -226,12 +211,7 @@ def main(argv=None):
           f"Cost: medians of interleaved runs (measured under load)."
           + (f" Before: the checkout at `{before.get('label')}`, measured {before['machine']['date']} on this machine."
              if before else ""), "", table(now, before)]
-    text = "\n".join(md)
-    print(text)
-    if not a.no_doc:
-        update_json(os.path.join(ROOT, "benchmarks", "results.json"), "geometric_sensitivities",
-                    dict(now=now, before=before))
-        update_doc_section("geometric-sensitivities", text)
+    publish(a, "geometric_sensitivities", "geometric-sensitivities", "\n".join(md), now, before)
 
 
 if __name__ == "__main__":

@@ -20,7 +20,6 @@ Runs unchanged on the checkout before issue 21 (there ``Gear.at`` is the rebuild
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import pickle
@@ -31,7 +30,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _report import ROOT, machine_info, machine_line, update_doc_section, update_json  # noqa: E402
+from _report import before_after_arguments, machine_info, machine_line, publish, save_and_baseline  # noqa: E402
 
 
 def random_geometry(gear, rng) -> np.ndarray:
@@ -151,32 +150,21 @@ def table(now: dict, before: dict | None) -> str:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--label", default="now")
+    before_after_arguments(ap)
     ap.add_argument("--geometries", type=int, default=200, help="new geometries timed (default 200)")
     ap.add_argument("--check", type=int, default=10, help="geometries compared with the rebuilt gear")
-    ap.add_argument("--save", help="write the figures to this JSON")
-    ap.add_argument("--baseline", help="a JSON saved with --save from the checkout before the change")
-    ap.add_argument("--no-doc", action="store_true", help="do not refresh docs/benchmarks.md")
     a = ap.parse_args(argv)
-    before = None                      # figures saved by a run on the checkout before the change
-    if a.baseline:
-        with open(a.baseline) as f:
-            before = json.load(f)
+    if a.baseline:                     # a wrong path: said before the measuring, not after
+        open(a.baseline).close()
     now = dict(measure(a.geometries, a.check), label=a.label, machine=machine_info())
-    if a.save:
-        with open(a.save, "w") as f:
-            json.dump(now, f, indent=2)
+    before = save_and_baseline(a, now)
     md = ["## A new geometry (`benchmarks/geometry.py`)", "", machine_line(now["machine"]), "",
           f"`Gear.at(p)` for {now['geometries']} new random geometries of the bundled gear (every geometric "
           f"parameter moved; {now['refused']} refused as not planar), interleaved with one residual + Jacobian; "
           "medians (see the script's docstring)."
           + (f" Before: the checkout at `{before.get('label')}`, measured {before['machine']['date']}." if before else ""),
           "", table(now, before)]
-    text = "\n".join(md)
-    print(text)
-    if not a.no_doc:
-        update_json(os.path.join(ROOT, "benchmarks", "results.json"), "geometry", dict(now=now, before=before))
-        update_doc_section("geometry", text)
+    publish(a, "geometry", "geometry", "\n".join(md), now, before)
 
 
 if __name__ == "__main__":

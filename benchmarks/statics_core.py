@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 import math
 import os
 import statistics
@@ -33,7 +32,7 @@ import tempfile
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _report import ROOT, machine_info, machine_line, median_time, update_doc_section, update_json  # noqa: E402
+from _report import before_after_arguments, machine_info, machine_line, median_time, publish, save_and_baseline  # noqa: E402
 
 #: issue 10's targets, and issue 21's: a warm cusp solve of a new design <= 40 residual + Jacobian
 TARGETS = dict(residual_us=30.0, residual_jacobian_us=100.0, cusp_warm_ms=10.0, cusp_warm_evaluations=30,
@@ -237,37 +236,17 @@ def table(now: dict, before: dict | None) -> str:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--label", default="now")
-    ap.add_argument("--save", help="write the figures to this JSON")
-    ap.add_argument("--baseline", help="a JSON saved with --save from the checkout before the change")
+    before_after_arguments(ap)
     ap.add_argument("--analyze", action="store_true", help="also time `mlg analyze` end to end")
-    ap.add_argument("--no-doc", action="store_true", help="do not refresh docs/benchmarks.md")
     a = ap.parse_args(argv)
     now = measure(a.analyze)
     now["label"], now["machine"] = a.label, machine_info()
-    if a.save:
-        with open(a.save, "w") as f:
-            json.dump(now, f, indent=2)
-    before = None
-    if a.baseline:
-        with open(a.baseline) as f:
-            before = json.load(f)
-    else:                       # the baseline stored by an earlier run with --baseline, if any
-        try:
-            with open(os.path.join(ROOT, "benchmarks", "results.json")) as f:
-                before = json.load(f).get("statics_core", {}).get("before")
-        except (OSError, ValueError):
-            before = None
+    before = save_and_baseline(a, now, "statics_core")
     md = ["## The statics core (`benchmarks/statics_core.py`)", "", machine_line(now["machine"]), "",
           "Bundled gear, state at theta_ov = 30 deg, F_u = 3.5 kN; medians (see the script's docstring)."
           + (f" Before: the checkout at `{before.get('label')}`, measured {before['machine']['date']} on this machine."
              if before else ""), "", table(now, before)]
-    text = "\n".join(md)
-    print(text)
-    if not a.no_doc:
-        update_json(os.path.join(ROOT, "benchmarks", "results.json"), "statics_core",
-                    dict(now=now, before=before))
-        update_doc_section("statics-core", text)
+    publish(a, "statics_core", "statics-core", "\n".join(md), now, before)
 
 
 if __name__ == "__main__":

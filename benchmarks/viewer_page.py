@@ -27,7 +27,6 @@ checkouts too.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import re
@@ -39,7 +38,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _report import ROOT, atomic_write, machine_info, machine_line, update_doc_section, update_json  # noqa: E402
+from _report import before_after_arguments, machine_info, machine_line, publish, save_and_baseline  # noqa: E402
 
 FLAGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-background-networking",
          "--disable-component-update", "--disable-sync", "--no-first-run", "--window-size=1400,800",
@@ -209,18 +208,10 @@ def table(now: dict, before: dict | None) -> str:
     return "\n".join(lines)
 
 
-def read_json(path: str) -> dict:
-    with open(path) as f:
-        return json.load(f)
-
-
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("pages", nargs="*", help="existing pages to load as well")
-    ap.add_argument("--label", default="now")
-    ap.add_argument("--save", help="write the figures to this JSON")
-    ap.add_argument("--baseline", help="a JSON saved with --save from the checkout before the change")
-    ap.add_argument("--no-doc", action="store_true", help="do not refresh docs/benchmarks.md")
+    before_after_arguments(ap)
     ap.add_argument("--analysis", action="store_true", help="also run the analysis and time its page")
     ap.add_argument("--branches", type=int, default=20, help="synthetic page's branches (0: none)")
     ap.add_argument("--points", type=int, default=500)
@@ -230,20 +221,14 @@ def main(argv=None) -> None:
     with tempfile.TemporaryDirectory() as d:
         now = measure(a, d)
     now["label"], now["machine"] = a.label, machine_info(("pin", "numpy", "meshcat", "playwright"))
-    if a.save:
-        atomic_write(a.save, json.dumps(now, indent=2) + "\n")
-    before = read_json(a.baseline) if a.baseline else None
+    before = save_and_baseline(a, now)
     md = ["## The branch viewer page (`benchmarks/viewer_page.py`)", "", machine_line(now["machine"]), "",
           "Load = `page.goto` until `window.mlg.ready`, headless Debian Chromium, software WebGL, the pages' "
           f"loads interleaved ({a.loads} each); `show()` = one `mlg.show` (gear, overlay, diagram cursor), the median "
           "over 20 points; build = writing the page from the traced branches in Python (see the script's docstring)."
           + (f" Before: the checkout at `{before.get('label')}`, measured {before['machine']['date']}." if before else ""),
           "", table(now, before)]
-    text = "\n".join(md)
-    print(text)
-    if not a.no_doc:
-        update_json(os.path.join(ROOT, "benchmarks", "results.json"), "viewer_page", dict(now=now, before=before))
-        update_doc_section("viewer-page", text)
+    publish(a, "viewer_page", "viewer-page", "\n".join(md), now, before)
 
 
 if __name__ == "__main__":
