@@ -2,11 +2,22 @@ import contextlib
 import fcntl
 import json
 import os
+import signal
 import sys
 
 import pytest
 
 sys.path.insert(0, os.path.dirname(__file__))
+
+# The Ctrl-C tests (test_interrupt, test_outputs) send SIGINT as a terminal sends it to a
+# foreground command.  A suite started from a background shell (`make test &`, a CI runner
+# without job control) inherits SIGINT ignored, as POSIX asks for asynchronous commands; its
+# children would inherit that too and rightly keep it (mlg_pin.interrupts leaves an ignored
+# SIGINT alone, as a nohup-ed run should), and every such test would wait 30 s for nothing.
+# The suite and its children get a foreground command's SIGINT instead (xdist workers import
+# this file too).
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # How the two xdist workers share the suite (`make test`: -n 2 --dist loadgroup).  Every test is
 # scheduled on its own, to whichever worker is free, except the files named here, whose
