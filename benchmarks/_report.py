@@ -106,6 +106,13 @@ def save_and_baseline(a, now: dict, key: str | None = None):
         return None
 
 
+def before_sentence(before) -> str:
+    """The sentence that says where a section's "before" column comes from ("" without one)."""
+    if not before:
+        return ""
+    return f" Before: the checkout at `{before.get('label')}`, measured {before['machine']['date']} on this machine."
+
+
 def publish(a, key: str, section: str, text: str, now: dict, before) -> None:
     """Print the section; unless --no-doc, refresh it in docs/benchmarks.md and results.json[key]."""
     print(text)

@@ -39,7 +39,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _report import before_after_arguments, machine_info, machine_line, publish, save_and_baseline  # noqa: E402
+from _report import before_after_arguments, before_sentence, machine_info, machine_line, publish, save_and_baseline  # noqa: E402
 
 from mlg_pin import Gear  # noqa: E402
 from mlg_pin.unlock import critical_unlock  # noqa: E402
@@ -208,9 +208,7 @@ def main(argv=None):
           f"Bundled gear. Errors are relative, against Richardson extrapolation (h, h/2, h/4) of differences between "
           f"rebuilt gears: dF/dp at theta_ov = -143 deg (theta1 = {now['columns_theta1_deg']:.1f} deg) with the "
           f"internal forces off equilibrium; the cusp's sensitivities against differences of cusp solves (tol 1e-11). "
-          f"Cost: medians of interleaved runs (measured under load)."
-          + (f" Before: the checkout at `{before.get('label')}`, measured {before['machine']['date']} on this machine."
-             if before else ""), "", table(now, before)]
+          f"Cost: medians of interleaved runs (measured under load)." + before_sentence(before), "", table(now, before)]
     publish(a, "geometric_sensitivities", "geometric-sensitivities", "\n".join(md), now, before)
 
 

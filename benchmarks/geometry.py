@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _report import before_after_arguments, machine_info, machine_line, publish, save_and_baseline  # noqa: E402
+from _report import before_after_arguments, before_sentence, machine_info, machine_line, publish, save_and_baseline  # noqa: E402
 
 
 def random_geometry(gear, rng) -> np.ndarray:
@@ -161,8 +161,7 @@ def main(argv=None):
     md = ["## A new geometry (`benchmarks/geometry.py`)", "", machine_line(now["machine"]), "",
           f"`Gear.at(p)` for {now['geometries']} new random geometries of the bundled gear (every geometric "
           f"parameter moved; {now['refused']} refused as not planar), interleaved with one residual + Jacobian; "
-          "medians (see the script's docstring)."
-          + (f" Before: the checkout at `{before.get('label')}`, measured {before['machine']['date']}." if before else ""),
+          "medians (see the script's docstring)." + before_sentence(before),
           "", table(now, before)]
     publish(a, "geometry", "geometry", "\n".join(md), now, before)
 

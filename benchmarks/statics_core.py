@@ -32,7 +32,7 @@ import tempfile
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _report import before_after_arguments, machine_info, machine_line, median_time, publish, save_and_baseline  # noqa: E402
+from _report import before_after_arguments, before_sentence, machine_info, machine_line, median_time, publish, save_and_baseline  # noqa: E402
 
 #: issue 10's targets, and issue 21's: a warm cusp solve of a new design <= 40 residual + Jacobian
 TARGETS = dict(residual_us=30.0, residual_jacobian_us=100.0, cusp_warm_ms=10.0, cusp_warm_evaluations=30,
@@ -244,8 +244,7 @@ def main(argv=None):
     before = save_and_baseline(a, now, "statics_core")
     md = ["## The statics core (`benchmarks/statics_core.py`)", "", machine_line(now["machine"]), "",
           "Bundled gear, state at theta_ov = 30 deg, F_u = 3.5 kN; medians (see the script's docstring)."
-          + (f" Before: the checkout at `{before.get('label')}`, measured {before['machine']['date']} on this machine."
-             if before else ""), "", table(now, before)]
+          + before_sentence(before), "", table(now, before)]
     publish(a, "statics_core", "statics-core", "\n".join(md), now, before)
 
 

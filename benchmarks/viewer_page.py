@@ -38,7 +38,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _report import before_after_arguments, machine_info, machine_line, publish, save_and_baseline  # noqa: E402
+from _report import before_after_arguments, before_sentence, machine_info, machine_line, publish, save_and_baseline  # noqa: E402
 
 FLAGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-background-networking",
          "--disable-component-update", "--disable-sync", "--no-first-run", "--window-size=1400,800",
@@ -226,7 +226,7 @@ def main(argv=None) -> None:
           "Load = `page.goto` until `window.mlg.ready`, headless Debian Chromium, software WebGL, the pages' "
           f"loads interleaved ({a.loads} each); `show()` = one `mlg.show` (gear, overlay, diagram cursor), the median "
           "over 20 points; build = writing the page from the traced branches in Python (see the script's docstring)."
-          + (f" Before: the checkout at `{before.get('label')}`, measured {before['machine']['date']}." if before else ""),
+          + before_sentence(before),
           "", table(now, before)]
     publish(a, "viewer_page", "viewer-page", "\n".join(md), now, before)
 
