@@ -522,6 +522,6 @@ register("map", cmd_map, SET,
 
 
 if __name__ == "__main__":      # after every registration: `python -m mlg_pin.cli tolerance` works
-    from mlg_pin.interrupts import hand_over
+    from mlg_pin.interrupts import finished, hand_over
     hand_over()
-    sys.exit(main())
+    sys.exit(finished(main()))

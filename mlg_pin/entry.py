@@ -3,19 +3,20 @@
 Importing the command line takes about a second (Pinocchio, scipy, matplotlib).  A Ctrl-C in
 that second would print a KeyboardInterrupt traceback from deep inside an import; here a handler
 that says one line and exits 130 is installed first, with nothing but the standard library
-loaded (``mlg_pin.interrupts``), and the command line replaces it with its own handling once it
-runs.  ``python -m mlg_pin.cli`` does the same with the same two helpers: one program.
+loaded (``mlg_pin.interrupts``), the command's own handling replaces it once the imports are
+done, and ``finished`` covers the interpreter's teardown after the command returned.
+``python -m mlg_pin.cli`` does the same with the same helpers: one program.
 """
 import sys
 
-from .interrupts import hand_over, quiet_interrupts
+from .interrupts import finished, hand_over, quiet_interrupts
 
 
 def main() -> int:
     quiet_interrupts()
     from .cli import main as cli_main
     hand_over()
-    return cli_main()
+    return finished(cli_main())
 
 
 if __name__ == "__main__":

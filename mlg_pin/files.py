@@ -45,6 +45,7 @@ import threading
 import numpy as np
 from continuation.branch_io import fsync_folder
 
+from . import interrupts
 from .errors import OutputError
 
 
@@ -57,6 +58,7 @@ def _temp(path: str, suffix: str, prefix: str = ".tmp-") -> str:
 
 
 def _commit(tmp: str, path: str) -> None:
+    interrupts.check()              # after a Ctrl-C, even one something swallowed, nothing is written
     os.chmod(tmp, 0o644)            # mkstemp makes the file private; outputs are for reading
     os.replace(tmp, path)
 
@@ -276,6 +278,7 @@ class Staging:
         return st
 
     def path(self, rel: str) -> str:
+        interrupts.check()                  # after a Ctrl-C nothing more is made
         if self.abandoned:                  # removed by an interrupt's watchdog: make nothing again
             raise OutputError(f"{self.tmp}: the run was interrupted; its staging is gone")
         p = os.path.join(self.tmp, rel)
@@ -475,6 +478,7 @@ class OutputDir:
                 _recover(self.out)
             _remove_stale(self.out)
             self.staging = Staging(self.out)
+            interrupts.add_cleanup(self.abandon)     # a Ctrl-C's watchdog removes it before it exits
         except OSError as exc:
             self._release(failed=True)
             raise OutputError(f"{self.what} {self.given}: {exc.strerror or exc}") from None
@@ -498,6 +502,7 @@ class OutputDir:
         does not make are deleted (``previous``: those files when no record exists, e.g. a folder
         of an older mlg-pin).  ``shared``: staged files that belong to another producer's set
         (optimize's merge into summary.json) - moved, not recorded.  Returns the moved files."""
+        interrupts.check()                   # a Ctrl-C something swallowed: no commit
         files = self.staging.files()
         owned = [f for f in files if f not in set(shared)]
         removes = []
@@ -526,6 +531,7 @@ class OutputDir:
             st.abandon()
 
     def _release(self, failed: bool) -> None:
+        interrupts.remove_cleanup(self.abandon)
         if self.staging is not None:
             self.staging.close()
             self.staging = None

@@ -213,9 +213,11 @@ def test_optimize(tmp_path):
 def test_trace(tmp_path):
     stem = str(tmp_path / "b")
     previous(str(tmp_path), "b.json")
-    run = Run(["trace", "--param", "M_act", "--max-steps", "100000", "--min=-1e7", "--max", "1e7", "--out", stem],
+    # bounds this far out make a trace of 42,000 points and 45 s; with +-1e7 N*m it took 4 s in
+    # all after issue 21, and on a faster machine the Ctrl-C came after the branch was written
+    run = Run(["trace", "--param", "M_act", "--max-steps", "100000", "--min=-1e9", "--max", "1e9", "--out", stem],
               tmp_path)
-    run.wait_for(_cpu_past(3.5))             # the imports and the gear: 1.5 s of CPU; the trace: 7 s
+    run.wait_for(_cpu_past(3.5))             # the imports and the gear: 1.5 s of CPU
     check_interrupted(run)
     intact(str(tmp_path), "b.json")
 
@@ -258,6 +260,8 @@ def test_the_handler_of_the_first_second_needs_nothing_but_the_standard_library(
 # ----------------------------------------------------------------------------- the watchdog
 SWALLOWING_STUDY = r"""
 import os, sys, time
+from mlg_pin.interrupts import hand_over
+hand_over()                            # the command line's process: the watchdog may end it
 from mlg_pin.app.interrupt import running_study
 from mlg_pin.files import OutputDir
 od = OutputDir(sys.argv[1], files=("tolerance.json",))
@@ -297,3 +301,108 @@ def test_the_watchdog_ends_a_study_that_swallowed_the_interrupt_and_removes_its_
     assert p.returncode == 130 and err.strip().splitlines()[-1] == "mlg: interrupted", err[-2000:]
     assert 1.0 < took < LIMIT, took                     # it was the watchdog that ended it
     intact(out, "tolerance.json")
+
+
+SWALLOWING_COMMAND = r"""
+import os, sys, time
+from mlg_pin.interrupts import finished, hand_over
+hand_over()                            # as the console script does once the imports are done
+from mlg_pin.files import OutputDir
+with OutputDir(sys.argv[1], files=("summary.json",)) as od:
+    print("staged", od.staging.tmp, flush=True)
+    t0 = time.time()
+    while time.time() - t0 < 20:       # a command whose KeyboardInterrupt lands where it is
+        try:                           # swallowed (importlib's module-lock callback, in CI)
+            with open(od.path(f"fig_{int(time.time() * 1000)}.png"), "wb") as f:
+                f.write(b"x" * 1000)
+            time.sleep(0.01)
+        except KeyboardInterrupt:
+            pass
+    od.commit("analyze")
+sys.exit(finished(0))
+"""
+
+
+def test_a_command_that_swallowed_the_interrupt_writes_nothing_and_ends_within_2_s(tmp_path):
+    """The second CI failure of issue 20's submission: ``mlg analyze`` interrupted 1.1 s in,
+    the KeyboardInterrupt landed in importlib's module-lock callback ("Exception ignored in:
+    <function _get_module_lock.<locals>.cb>"), and the analysis ran on for 13.8 s.  Every command
+    (not only the studies) now records the Ctrl-C, refuses to write after it, and its watchdog
+    ends the process, staging removed, without the ignored exception's traceback."""
+    out = str(tmp_path / "out")
+    previous(out, "summary.json")
+    p = subprocess.Popen([sys.executable, "-c", SWALLOWING_COMMAND, out], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, start_new_session=True)
+    line = p.stdout.readline().decode()
+    assert line.startswith("staged"), (line, p.stderr.read().decode()[-2000:])
+    time.sleep(0.3)
+    t = time.time()
+    os.killpg(p.pid, signal.SIGINT)
+    p.wait(timeout=30)
+    took = time.time() - t
+    err = p.stderr.read().decode()
+    assert p.returncode == 130 and err.strip().splitlines() == ["mlg: interrupted"], err[-2000:]
+    assert took < LIMIT, took
+    intact(out, "summary.json")
+
+
+SWALLOWED_THEN_RETURNED = r"""
+import os, signal, sys, time
+from mlg_pin.interrupts import finished, hand_over
+hand_over()
+try:
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(1)
+except KeyboardInterrupt:              # swallowed: the command goes on and returns "success"
+    pass
+print("returned", flush=True)
+sys.exit(finished(0))
+"""
+
+
+def test_a_command_that_returns_after_a_swallowed_interrupt_exits_130():
+    r = subprocess.run([sys.executable, "-c", SWALLOWED_THEN_RETURNED], capture_output=True, text=True, timeout=60)
+    assert r.stdout == "returned\n"
+    assert r.returncode == 130 and r.stderr.strip().splitlines() == ["mlg: interrupted"], r.stderr
+
+
+CTRL_C_IN_THE_TEARDOWN = r"""
+import atexit, os, signal, sys, time
+from mlg_pin.interrupts import finished, hand_over
+hand_over()
+
+def teardown():                        # an exit handler still running (a cluster's, say)
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(10)
+atexit.register(teardown)
+print("done", flush=True)              # the command's work, written
+sys.exit(finished(3))
+"""
+
+
+def test_a_ctrl_c_after_the_command_returned_ends_the_teardown_with_its_exit_code():
+    """The work is done and written: a Ctrl-C in the interpreter's teardown ends the process at
+    once, quietly, with the command's own exit code (it printed a KeyboardInterrupt traceback
+    from the exit handler and waited for it before)."""
+    t = time.time()
+    r = subprocess.run([sys.executable, "-c", CTRL_C_IN_THE_TEARDOWN], capture_output=True, text=True, timeout=60)
+    assert time.time() - t < 8
+    assert (r.returncode, r.stdout, r.stderr) == (3, "done\n", "")
+
+
+def test_inside_the_python_api_an_interrupt_is_a_keyboard_interrupt_and_nothing_more(tmp_path):
+    """No watchdog and no os._exit in someone else's process (a notebook calling the API): the
+    KeyboardInterrupt goes up, and once the block is left the process writes again."""
+    from mlg_pin import files, interrupts
+    from mlg_pin.app.interrupt import running_study
+    out = str(tmp_path / "out")
+    with pytest.raises(KeyboardInterrupt):
+        with running_study(files.OutputDir(out, files=("map.json",)), "map") as od:
+            files.write_json(od.path("map.json"), {"a": 1})
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)
+    assert not interrupts.interrupted()
+    time.sleep(interrupts.GRACE + 0.3)            # still here: no watchdog was armed
+    assert not glob.glob(os.path.join(out, "*.json")) and not glob.glob(os.path.join(out, ".mlg-partial-*"))
+    files.write_json(str(tmp_path / "later.json"), {"b": 2})
+    assert json.load(open(tmp_path / "later.json")) == {"b": 2}

@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 
+from .. import interrupts
 from ..errors import InputError, MlgError
 from ..units import DISPLAY
 from .frames import ViewerFrame, stop_angle_or, theta_sweep_frames
@@ -265,7 +266,8 @@ def serve_sweep(gear, p: np.ndarray, theta_ov: float | None, sweep_to: float, n_
                 lv.play(frames[::-1], fps=fps)
                 lv.show(q, frame=start)
                 time.sleep(1.0)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:           # Ctrl-C: how a blocking viewer is stopped
+            interrupts.accepted()
             print("", flush=True)
 
 
@@ -341,5 +343,6 @@ def serve_branches(text: str, block: bool = True, port: int = 0) -> None:
         try:
             while True:
                 time.sleep(3600)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:           # Ctrl-C: how a blocking viewer is stopped
+            interrupts.accepted()
             print("", flush=True)
