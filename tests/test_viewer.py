@@ -44,7 +44,8 @@ def _f2(v):
 
 def _commands(page):
     out = []
-    for b64 in re.findall(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)', page):
+    # the scene commands, applied in order as the page is parsed (viewer.page._RecordingWindow)
+    for b64 in re.findall(r'viewer\.handle_command_bytearray\(bytes\("([A-Za-z0-9+/=]+)"\)\)', page):
         out.append(umsgpack.unpackb(base64.b64decode(b64)))
     return out
 
@@ -71,7 +72,8 @@ def test_page_is_self_contained(page):
     assert not re.search(r"<[^>]*\b(src|href)\s*=", markup, re.I), "an HTML tag loads an external file"
     assert not re.search(r"""\b(src|href)\s*=\s*["'](?!data:)""", page), "a script loads an external file"
     literal_fetches = re.findall(r"""fetch\(\s*["']([^"']{0,30})""", page)
-    assert literal_fetches and all(f.startswith("data:") for f in literal_fetches)
+    assert all(f.startswith("data:") for f in literal_fetches)
+    assert len(_commands(page)) > 10                           # the scene is inlined, not fetched
     assert "MeshCat.Viewer" in page and len(page) > 500_000   # three.js viewer inlined
 
 

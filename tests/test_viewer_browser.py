@@ -296,3 +296,41 @@ def test_branch_page_links_the_diagram_to_the_gear(chromium, branch_page_file, g
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
     green = (g > 120) & (r < 90) & (b < 90)        # the spring's tube (#1FA830)
     assert green.sum() > 80, f"the spring is hardly visible ({green.sum()} px)"
+
+
+def test_the_first_point_shown_stays_shown_however_slow_the_page_loads(chromium, branch_page_file, gear):
+    """A branch point shown the moment the page is ready is not overwritten later: meshcat's
+    ``create_command`` applied every scene command in a ``fetch()`` callback, so on a loaded
+    machine the page's script ran before the scene existed and the recorded initial transforms,
+    arriving afterwards, put the gear back on the stop under the point shown (test_viewer_hover
+    failed so, 2 runs in 3 on an idle machine).  Here every fetch() is held back 0.5 s, as a loaded
+    machine does: the scene is built before the page's script runs, so nothing is waiting."""
+    import pinocchio as pin
+    from playwright.sync_api import sync_playwright
+    path, cases, _ = branch_page_file
+    br = cases[1].branches["above"]
+    fold = br.points("LP")[0].index
+    errors = []
+    with _deadline(120), sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium, args=FLAGS, timeout=30_000)
+        try:
+            page = browser.new_page(viewport={"width": 1400, "height": 800})
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.add_init_script("(() => { const f = window.fetch.bind(window); window.fetch = (...a) => "
+                                 "new Promise(r => setTimeout(() => r(f(...a)), 500)); })()")
+            page.goto("file://" + path, timeout=60_000)
+            page.wait_for_function("window.mlg && window.mlg.ready", timeout=60_000, polling=10)
+            page.evaluate(f"mlg.show('case_3.5kN_above', {fold})")
+            page.wait_for_timeout(1500)
+            mats = page.evaluate(_node_matrices_js())
+        finally:
+            browser.close()
+    assert not errors, errors
+    vm = pin.buildGeomFromUrdfString(gear.model, gear.description.xml, pin.GeometryType.VISUAL)
+    vd, data = pin.GeometryData(vm), gear.model.createData()
+    pin.forwardKinematics(gear.model, data, br.x[fold, : gear.nq])
+    pin.updateGeometryPlacements(gear.model, data, vm, vd)
+    assert len(mats) == len(vm.geometryObjects)
+    for go in vm.geometryObjects:
+        M = np.array(mats[f"{gear.model.frames[go.parentFrame].name}/{go.name}"]).reshape(4, 4).T
+        assert np.abs(M[:3, 3] - vd.oMg[vm.getGeometryId(go.name)].translation).max() < 1e-6, go.name

@@ -54,14 +54,22 @@ class _RecordingWindow:
             n.animation = data
 
     def commands(self) -> str:
+        """The scene as JavaScript that builds it before the next script runs.  meshcat's own
+        ``create_command`` wraps each command in a ``fetch()`` of a data: URI: applied later, in
+        promise callbacks, so under load the page's script ran first, found scene nodes missing
+        and had its first poses overwritten by the recorded initial transforms when those
+        arrived (a hover in the first second showed the gear back on the stop)."""
+        import base64
         from meshcat.servers.tree import walk
-        from meshcat.servers.zmqserver import create_command
-        out = []
+        out = ["(function(){ function bytes(s){ var t = atob(s), u = new Uint8Array(t.length); "
+               "for (var i = 0; i < t.length; i++) u[i] = t.charCodeAt(i); return u; }\n"]
         for n in walk(self.tree):
             blobs = ([n.object] if n.object is not None else []) + list(n.properties)
             blobs += [n.transform] if n.transform is not None else []
             blobs += [n.animation] if n.animation is not None else []
-            out.extend(create_command(b) for b in blobs)
+            out.extend(f'viewer.handle_command_bytearray(bytes("{base64.b64encode(b).decode("ascii")}"));\n'
+                       for b in blobs)
+        out.append("})();")
         return "".join(out)
 
 
