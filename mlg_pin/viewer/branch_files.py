@@ -56,15 +56,42 @@ def gear_for_branch_files(paths, urdf=None, xacro_args=None, gear=None):
     paper = [None]
     views = []
     for stem, b in brs:
-        check_branch_on_gear(b, gear, os.path.basename(stem), paper)
         name = os.path.basename(stem)
+        model = check_branch_on_gear(b, gear, name, paper)
         group = "locus" if b.kind == "folds" else "branch"
         label = name
         tr = b.metadata.get("traced", {})
         if isinstance(tr, dict) and tr:
             label = f"{name} ({tr.get('param', b.param)})"
-        views.append(BranchView(b, name, label, group))
+        Q = None
+        if model is not gear:
+            b, Q, label = _on_the_3d_gear(gear, b, name, label)
+        views.append(BranchView(b, name, label, group, configurations=Q))
     return gear, views
+
+
+def _on_the_3d_gear(gear, b, name, label):
+    """A paper-model branch as the 3-D view can draw it: its longest run of points at which the
+    gear's loops close (``payload.paper_configurations``), the label saying which part that is
+    and why; none at all is refused."""
+    from .payload import paper_configurations
+    Q, rows = paper_configurations(gear, b)
+    if len(rows) == len(b):
+        return b, Q, label
+    runs, start = [], 0                  # maximal runs of consecutive rows
+    for j in range(1, len(rows) + 1):
+        if j == len(rows) or rows[j] != rows[j - 1] + 1:
+            runs.append((start, j))
+            start = j
+    i, j = max(runs, key=lambda r: r[1] - r[0], default=(0, 0))
+    if j - i < 2:
+        raise BranchFileMismatch(f"{name}: a branch of the paper model whose states the 3-D gear cannot "
+                                 f"take (its loops do not close at their over-centre angles)")
+    first, last = rows[i], rows[j - 1]
+    th = np.degrees([gear.overcentre_angle(Q[i]), gear.overcentre_angle(Q[j - 1])])
+    label += (f" (paper model: points {first + 1}-{last + 1} of {len(b)}, theta_ov {min(th):.1f} to "
+              f"{max(th):.1f} deg; the 3-D gear's loops do not close at the others)")
+    return b.subset(rows[i:j]), Q[i:j], label
 
 
 def _shown(v, n: int = 60) -> str:

@@ -81,19 +81,42 @@ def _full_params(gear, br) -> np.ndarray:
     return P
 
 
-def _configurations(gear, br, P) -> np.ndarray:
-    """The tree joint angles of every point: the state's own for the exact model; for a branch of
-    the paper model (``branch_files.check_branch_on_gear`` let it through), the gear assembled
-    at the over-centre angle of the point's state."""
-    if br.x.shape[1] == gear.nx:
-        return np.asarray(br.x[:, : gear.nq], float)
+def paper_configurations(gear, br, P=None) -> tuple[np.ndarray, list[int]]:
+    """A branch of the paper model on the 3-D gear: (the tree joint angles, the rows they are
+    of), the gear assembled at the over-centre angle of each point's state, for the rows where it
+    can be.  The paper's planar equations reach states the 3-D gear does not take (the bundled
+    gear's 0 kN case of the paper model runs to theta_ov = 153 deg, past where its loops close)."""
+    from ..errors import GearError
+    P = _full_params(gear, br) if P is None else P
     paper = PaperModel(gear.description)
-    qs, seed = [], None
-    for x, p_own, p in zip(br.x, np.asarray(br.p, float), P):
-        q = gear.at(p).assemble(theta_ov=float(paper.at(p_own).overcentre_angle(x)), seed=seed)
+    qs, rows, seed = [], [], None
+    for k, (x, p_own, p) in enumerate(zip(br.x, np.asarray(br.p, float), P)):
+        try:
+            q = gear.at(p).assemble(theta_ov=float(paper.at(p_own).overcentre_angle(x)), seed=seed)
+        except GearError:
+            seed = None
+            continue
         seed = q
         qs.append(q)
-    return np.array(qs)
+        rows.append(k)
+    return np.array(qs).reshape(len(qs), gear.nq), rows
+
+
+def _configurations(gear, v, br, P) -> np.ndarray:
+    """The tree joint angles of every point: the view's own (``BranchView.configurations``), the
+    state's for the exact model, else (a branch of the paper model, which
+    ``branch_files.check_branch_on_gear`` let through) ``paper_configurations``, every row."""
+    if v.configurations is not None:
+        return np.asarray(v.configurations, float)
+    if br.x.shape[1] == gear.nx:
+        return np.asarray(br.x[:, : gear.nq], float)
+    Q, rows = paper_configurations(gear, br, P)
+    if len(rows) < len(br):
+        from ..errors import GearError
+        miss = sorted(set(range(len(br))) - set(rows))
+        raise GearError(f"{v.id}: a branch of the paper model with {len(miss)} of its {len(br)} points "
+                        f"(the first: point {miss[0]}) where the 3-D gear's loops do not close")
+    return Q
 
 
 def _unit_of(gear, br, name):
@@ -119,7 +142,7 @@ def branch_payload(gear, views, poser: NodePoser) -> list[dict]:
         br = v.branch
         if br is not None:
             P = _full_params(gear, br)
-            Q = _configurations(gear, br, P)
+            Q = _configurations(gear, v, br, P)
             stab = None if br.stability is None else np.asarray(br.stability, float)
             special = [dict(label=sp.label, index=int(sp.index), name=sp.name) for sp in br.special_points]
             param = str(br.param) if br.kind != "folds" else r.retraction_moment.name

@@ -25,6 +25,7 @@ class BranchView:
     region: str = ""
     jumps: list = field(default_factory=list)       # [(parameter value, theta_ov from, to)] (SI)
     table: dict | None = None          # "stop" views: q, p, stop_reaction arrays
+    configurations: object = None      # the points' tree joint angles if not the branch's states (paper model)
 
 
 def views_from_cases(cases) -> list[BranchView]:
