@@ -240,22 +240,35 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
 
     def _check_planar_at_load(self, seed: np.ndarray | None = None) -> None:
         """Refuse at once a file whose planar loops close in-plane but not out of it: close the
-        loops with every joint but the knee's started at 0 (or at ``seed``: a variant starts
-        from its file's closed zero pose) and the knee held there (the zero pose of a file
-        written assembled, like the bundled one); a file whose zero pose is far from closing is
-        checked at its first assembly instead."""
+        loops with every joint but the knee's started at 0 (or at ``seed``) and the knee held
+        there (the zero pose of a file written assembled, like the bundled one); a file whose
+        zero pose is far from closing is checked at its first assembly instead.
+
+        A variant (``mlg_pin.model.variant``) gives as ``seed`` its file's closed zero pose moved
+        by the first-order change of its geometry: the loops closed from there to 1e-9 m (one
+        Newton step, where 1e-12 m takes two or three) decide a gap below 99 % of the tolerance
+        (the gap at a pose 1e-9 m from the closed one is within ~1e-9 m of its value there, a
+        thousandth of the 1 % margin); only a gap beyond that, or loops that do not close, take
+        the full check, which refuses with the same line as the built gear."""
         if not self._planar:
             return
+        if seed is not None:
+            near = self._closed_zero_pose(seed, 1e-9)
+            # the kinematics are the returned pose's (Newton's last evaluation)
+            if near is not None:
+                if all(abs(gap) <= 0.99 * PLANAR_GAP_TOL for gap in self._planar_gaps()):
+                    return
+                seed = near
         q = self._closed_zero_pose(seed)
         if q is not None:
             self._check_planarity(q, "the file's zero pose")
 
-    def _closed_zero_pose(self, seed: np.ndarray | None = None) -> np.ndarray | None:
-        """The zero pose with the loops closed and the knee held at 0, from ``seed`` (default:
-        every joint at 0); None if it does not close."""
+    def _closed_zero_pose(self, seed: np.ndarray | None = None, tol: float = 1e-12) -> np.ndarray | None:
+        """The zero pose with the loops closed (to ``tol``, m) and the knee held at 0, from
+        ``seed`` (default: every joint at 0); None if it does not close."""
         try:
             return self._newton_closure(np.zeros(self.nq) if seed is None else seed, -self.overcentre_gradient(),
-                                        0.0, self._knee_q, 1e-12, 20, "the zero pose")
+                                        0.0, self._knee_q, tol, 20, "the zero pose")
         except AssemblyError:
             return None
 

@@ -42,7 +42,7 @@ import numpy as np
 
 from ..errors import GearFileError
 from ..units import UNITS
-from .frames import rpy_matrix
+from .frames import cross, rpy_matrix
 
 NS = "urn:mlg-pin"
 _Q = "{%s}" % NS
@@ -80,10 +80,16 @@ def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
 
 
+def _norm(v: np.ndarray) -> float:
+    """|v| of a 3-vector, rounded as ``np.linalg.norm`` rounds it (sqrt of v.v) without its
+    dispatch (``solve`` runs for every new geometry)."""
+    return math.sqrt(v.dot(v))
+
+
 def _aim(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The smallest rotation taking the unit vector a to the unit vector b."""
-    k = np.cross(a, b)
-    s, c = float(np.linalg.norm(k)), float(a @ b)
+    k = cross(a, b)
+    s, c = _norm(k), float(a @ b)
     if s < 1e-15:
         return np.eye(3)
     return _rot(k / s, math.atan2(s, c))
@@ -345,7 +351,7 @@ def solve(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> Working:
                 if ed.axis_through is not None:
                     a = _axis_in_parent(w, ed.joint)
                     r = t_new - w.joint_xyz[ed.axis_through]
-                    nr = float(np.linalg.norm(r))
+                    nr = _norm(r)
                     if nr < 1e-9:
                         raise GearFileError(f"{ed.what}: the move puts '{ed.joint}' on '{ed.axis_through}': "
                                             f"no axis through both")
@@ -361,7 +367,7 @@ def solve(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> Working:
             if not (math.isfinite(L) and L > 0.0):
                 raise GearFileError(f"{ed.what}: the length must be > 0 m, not {L:g}")
             v = w.vector_to(ed.link, ed.to)
-            nv = float(np.linalg.norm(v))
+            nv = _norm(v)
             w.length_edits[ed.link] = (v / nv * L, v.copy(), ed.inertia)
             w.set_vector_to(ed.link, ed.to, v / nv * L)
         elif ed.kind == "mass":
@@ -417,7 +423,7 @@ def edited_inertial(w: Working, link: str, file_inertial: Inertial) -> Inertial:
         it = Inertial(w.masses[link], it.xyz, it.rpy, it.tensor * w.masses[link] / it.mass)
     edit = w.length_edits.get(link)
     if edit is not None and edit[2] == "rod":
-        L = float(np.linalg.norm(edit[0]))
+        L = _norm(edit[0])
         d = edit[0] / L
         it = Inertial(it.mass, L / 2 * d, it.rpy, _rod_tensor(it.mass, L, d))
     return it

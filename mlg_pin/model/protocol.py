@@ -190,9 +190,8 @@ class NamedParameters:
         edited URDF text (``geometry.apply``, then parsed): the gear an engineer would get by
         editing the file (the exact model's tests check its in-place variants against it)."""
         d = self.root_description
-        changed = ", ".join(f"{n} = {v:.6g}" for n, v in values.items() if v != d.parameters[n].value)
         xml = geometry.apply(d, d.geometry, values)
-        desc = parse_description(xml, f"{d.path} (at {changed} SI)")
+        desc = parse_description(xml, variant_path(d, values))
         desc.source_path, desc.xacro_args, desc.sha256 = d.source_path, d.xacro_args, d.sha256
         m = type(self)(desc)
         m.root_description = d
@@ -290,6 +289,13 @@ class NamedParameters:
         """``statics.stop_state(self, ...)``: resting on the lock-link stop."""
         from . import statics
         return statics.stop_state(self, p, stop_angle)
+
+
+def variant_path(d: GearDescription, values: dict[str, float]) -> str:
+    """The name of the file ``d`` at the geometric values ``values`` (SI), in messages: the file's
+    path and the values that differ from its own."""
+    changed = ", ".join(f"{n} = {v:.6g}" for n, v in values.items() if v != d.parameters[n].value)
+    return f"{d.path} (at {changed} SI)"
 
 
 class _Family:

@@ -18,9 +18,10 @@ What the built gear checks at construction, and what is left here:
 - the file's numbers against its parameters (``geometry.check``): true by construction;
 - an attachment whose 'from' and 'toward' points meet: the same message, from the same
   function (``description.attachment_line``);
-- planar at load: the same check, warm-started from the file's closed zero pose (a few Newton
-  steps instead of twenty); every state the statics return is checked in 3-D anyway
-  (``check_solution``: the planar loops' dropped components).
+- planar at load: the same decision, from the file's closed zero pose moved by its first-order
+  change (``_zero_pose_slope``; ``Gear._check_planar_at_load`` says why one Newton step decides
+  it); every state the statics return is checked in 3-D anyway (``check_solution``: the planar
+  loops' dropped components).
 """
 from __future__ import annotations
 
@@ -31,11 +32,14 @@ import pinocchio as pin
 
 from . import geometry
 from .description import GearDescription, attachment_line
+from .protocol import variant_path
 
 
 class VariantDescription(GearDescription):
-    """The description of a gear at other geometric values: every field as numbers, its URDF text
-    (``xml``) written only when something reads it (the viewer, ``mlg info``)."""
+    """The description of a gear at other geometric values: the joints, links, loops and elements
+    the model is built from as numbers; what only messages and reports read (``path``, the
+    ``parameters`` at their new values, the URDF text ``xml``) made when first read (the viewer,
+    ``mlg info``, an error message), not for every variant a tolerance study makes."""
 
     @property
     def xml(self) -> str:
@@ -46,6 +50,30 @@ class VariantDescription(GearDescription):
     @xml.setter
     def xml(self, text) -> None:
         self._xml = text
+
+    @property
+    def path(self) -> str:
+        if self._path is None:
+            self._path = variant_path(self._geometry.desc, self._asked)
+        return self._path
+
+    @path.setter
+    def path(self, text) -> None:
+        self._path = text
+
+    @property
+    def parameters(self) -> dict:
+        if self._parameters is None:
+            parameters = dict(self._geometry.desc.parameters)
+            for n, v in self._asked.items():
+                if v != parameters[n].value:
+                    parameters[n] = _with(parameters[n], value=v)
+            self._parameters = parameters
+        return self._parameters
+
+    @parameters.setter
+    def parameters(self, value) -> None:
+        self._parameters = value
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,7 +86,9 @@ class _Plan:
     loop_frames: tuple             # per closure, per end: its link's body frame (R, t) on its joint
     upper_far: tuple               # (closure, end) of the far end of the upper lock link
     inertials: dict                # link -> geometry.Inertial of the file
-    zero_pose: np.ndarray | None   # the file's zero pose, loops closed (None: it does not close)
+    zero_pose: np.ndarray | None   # the zero pose of the plan's gear, loops closed (None: it does not close)
+    zero_pose_slope: np.ndarray | None  # its derivative in the geometric parameters (nq x n)
+    geometry: np.ndarray           # the plan's gear's geometric parameters
 
 
 def urdf_rotation(rpy) -> np.ndarray:
@@ -128,9 +158,23 @@ class GeometryVariants:
         loop_frames = tuple((placement[cl.link1], placement[cl.link2]) for cl in self.closures)
         upper = d.overcentre.upper_link
         far = next(i for i, lp in enumerate(d.loops) if upper in (lp.link1, lp.link2))
+        q0 = self._closed_zero_pose()
         self._plan = _Plan(jrows, bodies, loop_frames, (far, 0 if d.loops[far].link1 == upper else 1),
-                           inertials, self._closed_zero_pose())
+                           inertials, q0, None if q0 is None else self._zero_pose_slope(q0), self._geo_values.copy())
         return self._plan
+
+    def _zero_pose_slope(self, q0: np.ndarray) -> np.ndarray:
+        """d q0 / d g: how the closed zero pose q0 (knee held at 0) moves with the geometric
+        parameters, from the exact geometric columns of the closures' rows (dc/dg) and their
+        Jacobian: [dc/dq; e_knee] dq0/dg = -[dc/dg; 0].  A variant's planarity check starts from
+        q0 + (dq0/dg) dg: its loops' closure error there is second order in dg (about 1e-5 m for
+        the tolerance studies' geometries instead of 4e-3 m)."""
+        x0 = np.concatenate([q0, np.zeros(self.nc)])
+        _, Jx, Jp = self.differentiating(self.geometric_parameters).residual_and_jacobian(x0, self.defaults)
+        rows = self.geometry_rows
+        A = np.vstack([Jx[rows, : self.nq], np.eye(self.nq)[self._knee_q]])
+        B = np.vstack([Jp[rows][:, self._geo_idx], np.zeros(self._geo_idx.size)])
+        return -np.linalg.solve(A, B)
 
     def _variant(self, values: dict[str, float]):
         """This file's gear with the geometric parameters at ``values`` (SI), made in place: a
@@ -192,16 +236,14 @@ class GeometryVariants:
         m._set_planar_ends()
         m.theta_ov_ref = m._overcentre_from_points(np.zeros(m.nq))
         if plan.zero_pose is not None:
-            m._check_planar_at_load(plan.zero_pose)
+            m._check_planar_at_load(plan.zero_pose + plan.zero_pose_slope @ (m._geo_values - plan.geometry))
         return m
 
 
 def _description(d: GearDescription, w: geometry.Working, values: dict[str, float],
                  edited: dict) -> VariantDescription:
     """The description of the file ``d`` at the geometry ``w`` (its numbers as the edited text
-    would give them, the text itself lazy); ``edited``: the links' edited inertials."""
-    changed = ", ".join(f"{n} = {v:.6g}" for n, v in values.items() if v != d.parameters[n].value)
-    path = f"{d.path} (at {changed} SI)"
+    would give them; the path, parameters and text lazy); ``edited``: the links' edited inertials."""
     joints = dict(d.joints)
     for n in w.moved_joints:
         joints[n] = _with(joints[n], xyz=w.joint_xyz[n], rpy=w.joint_rpy[n])
@@ -216,21 +258,32 @@ def _description(d: GearDescription, w: geometry.Working, values: dict[str, floa
         loop_points[(lp.link2, lp.name)] = lp.placement2[0]
 
     def element(e):
-        what = f"{path}: <mlg:{e.kind} {e.name}>"
         ends = []
         for i, a in enumerate(e.ends):
-            o, u = attachment_line(a.link, a.from_name, a.toward_name, links, joints, loop_points, f"{what} end {i + 1}")
+            # (the message names the variant: its path made only for it)
+            o, u = attachment_line(a.link, a.from_name, a.toward_name, links, joints, loop_points,
+                                   _Lazy(lambda i=i: f"{variant_path(d, values)}: <mlg:{e.kind} {e.name}> end {i + 1}"))
             ends.append(_with(a, origin=o, direction=u))
         return _with(e, ends=tuple(ends))
 
-    parameters = dict(d.parameters)
-    for n, v in values.items():
-        if v != parameters[n].value:
-            parameters[n] = _with(parameters[n], value=v)
     out = object.__new__(VariantDescription)
     out.__dict__.update(d.__dict__)
-    out.__dict__.update(path=path, _xml=None, joints=joints, links=links, loops=loops, parameters=parameters,
-                        springs=[element(e) for e in d.springs], actuators=[element(e) for e in d.actuators],
-                        _geometry=w)
-    out.__dict__.pop("xml", None)
+    for name in ("xml", "path", "parameters"):
+        del out.__dict__[name]
+    out.__dict__.update(_xml=None, _path=None, _parameters=None, _asked=values, _geometry=w, joints=joints,
+                        links=links, loops=loops, springs=[element(e) for e in d.springs],
+                        actuators=[element(e) for e in d.actuators])
     return out
+
+
+class _Lazy:
+    """Text made only if it is formatted (a message's prefix, for the error that is rarely raised)."""
+
+    def __init__(self, make):
+        self._make = make
+
+    def __format__(self, spec) -> str:
+        return format(self._make(), spec)
+
+    def __str__(self) -> str:
+        return self._make()
