@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -51,6 +52,7 @@ _Q = "{%s}" % NS
 GEOMETRY_TOL = 1e-6
 
 KINDS = ("move", "length", "mass", "turn")
+_I3 = np.eye(3)
 
 
 @dataclass(frozen=True)
@@ -295,7 +297,7 @@ def _inertial(desc, link: str):
 
 
 def _rod_tensor(m: float, L: float, d: np.ndarray) -> np.ndarray:
-    return m * L * L / 12.0 * (np.eye(3) - np.outer(d, d))
+    return m * L * L / 12.0 * (_I3 - d[:, None] * d)     # (d d^T as np.outer makes it)
 
 
 def _check_rod(desc, ed: Edit, v: np.ndarray) -> None:
@@ -388,10 +390,10 @@ def solve(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> Working:
     return w
 
 
-@dataclass(frozen=True)
-class Inertial:
+class Inertial(NamedTuple):
     """A link's ``<inertial>`` as numbers: mass (kg), CG and frame (xyz, rpy in the link's
-    frame), and the tensor (kg*m^2, 3 x 3, about the CG in that frame)."""
+    frame), and the tensor (kg*m^2, 3 x 3, about the CG in that frame).  (A named tuple: a
+    variant makes one per edited link.)"""
     mass: float
     xyz: np.ndarray
     rpy: np.ndarray
@@ -416,16 +418,18 @@ def inertials(desc) -> dict[str, Inertial]:
 
 def edited_inertial(w: Working, link: str, file_inertial: Inertial) -> Inertial:
     """A link's inertial in the geometry ``w``: a new mass scales the tensor with it (the same
-    shape, heavier or lighter), then a length edit with inertia="rod" makes it the slender rod
-    of the new length (its CG at the middle, I = m L^2/12 (1 - d d^T))."""
+    shape, heavier or lighter); a length edit with inertia="rod" makes it the slender rod of the
+    new length and mass (its CG at the middle, I = m L^2/12 (1 - d d^T))."""
     it = file_inertial
-    if link in w.masses:
-        it = Inertial(w.masses[link], it.xyz, it.rpy, it.tensor * w.masses[link] / it.mass)
+    mass = w.masses.get(link)
     edit = w.length_edits.get(link)
     if edit is not None and edit[2] == "rod":
+        mass = it.mass if mass is None else mass
         L = _norm(edit[0])
         d = edit[0] / L
-        it = Inertial(it.mass, L / 2 * d, it.rpy, _rod_tensor(it.mass, L, d))
+        return Inertial(mass, L / 2 * d, it.rpy, _rod_tensor(mass, L, d))
+    if mass is not None:
+        return Inertial(mass, it.xyz, it.rpy, it.tensor * mass / it.mass)
     return it
 
 

@@ -81,8 +81,10 @@ class _Plan:
     """What one file's variants write, found once per file: the joints and links its geometric
     elements can touch, Pinocchio's ids for them, where each loop end sits on its body, the
     file's inertials and its closed zero pose."""
-    joints: tuple                  # (name, joint id, joint frame id, parent link's body frame id)
-    bodies: tuple                  # (joint id, ((link, body frame id), ...)): inertias to rewrite
+    joints: tuple                  # (name, joint id, joint frame id, parent link's body frame placement,
+                                   #  the file's rpy and its rotation)
+    bodies: tuple                  # (joint id, ((link, body frame placement, the inertial's rotation or
+                                   #  None), ...)): inertias to rewrite
     loop_frames: tuple             # per closure, per end: its link's body frame (R, t) on its joint
     upper_far: tuple               # (closure, end) of the far end of the upper lock link
     inertials: dict                # link -> geometry.Inertial of the file
@@ -145,12 +147,14 @@ class GeometryVariants:
             return None
         inertials = geometry.inertials(d)
         frame = {f.name: i for i, f in enumerate(m.frames) if f.type == pin.FrameType.BODY}
-        jrows = tuple((j, m.getJointId(j), m.getFrameId(j, pin.FrameType.JOINT), frame[d.joints[j].parent])
-                      for j in sorted(joints))
+        jrows = tuple((j, m.getJointId(j), m.getFrameId(j, pin.FrameType.JOINT),
+                       pin.SE3(m.frames[frame[d.joints[j].parent]].placement), d.joints[j].rpy,
+                       urdf_rotation(d.joints[j].rpy)) for j in sorted(joints))
         on_joint = {}
-        for ln in inertials:
+        for ln, it in inertials.items():
             if ln in frame:
-                on_joint.setdefault(m.frames[frame[ln]].parentJoint, []).append((ln, frame[ln]))
+                on_joint.setdefault(m.frames[frame[ln]].parentJoint, []).append(
+                    (ln, pin.SE3(m.frames[frame[ln]].placement), urdf_rotation(it.rpy) if it.rpy.any() else None))
         touched = sorted({m.frames[frame[ln]].parentJoint for ln in links if ln in frame and ln in inertials})
         bodies = tuple((j, tuple(on_joint[j])) for j in touched)
         placement = {ln: (m.frames[f].placement.rotation.copy(), m.frames[f].placement.translation.copy())
@@ -189,8 +193,9 @@ class GeometryVariants:
         drop = self._VIEWS + self._GEOMETRY_CACHES
         m.__dict__.update({k: v for k, v in self.__dict__.items() if k not in drop})
         m.model = model = pin.Model(self.model)
-        for name, jid, fid, parent in plan.joints:
-            M = model.frames[parent].placement * pin.SE3(urdf_rotation(w.joint_rpy[name]), w.joint_xyz[name])
+        for name, jid, fid, parent, rpy, R in plan.joints:
+            rpy_now = w.joint_rpy[name]
+            M = parent * pin.SE3(R if rpy_now is rpy else urdf_rotation(rpy_now), w.joint_xyz[name])
             model.jointPlacements[jid] = M
             model.frames[fid].placement = M
         edited = {}
@@ -200,13 +205,11 @@ class GeometryVariants:
             # rounds the tensor) and followed by its body frame's (zero) inertia (the sum rounds
             # the CG: c m (1/m))
             Y = pin.Inertia.Zero()
-            for ln, fid in links:
+            for ln, placement, R in links:
                 edited[ln] = it = geometry.edited_inertial(w, ln, plan.inertials[ln])
-                tensor = it.tensor
-                if it.rpy.any():           # the tensor is written in the inertial's frame
-                    R = urdf_rotation(it.rpy)
-                    tensor = R @ tensor @ R.T
-                Y += model.frames[fid].placement.act(pin.Inertia(it.mass, it.xyz, tensor))
+                # (R: the tensor is written in the inertial's frame, turned by its rpy)
+                tensor = it.tensor if R is None else R @ it.tensor @ R.T
+                Y += placement.act(pin.Inertia(it.mass, it.xyz, tensor))
                 Y += pin.Inertia.Zero()
             model.inertias[jid] = Y
         m.data = model.createData()
