@@ -173,29 +173,28 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
         not move once; the ends' offsets on their bodies in ``_set_planar_ends``."""
         self._planar = tuple(cl for cl in self.closures if cl.basis is not None)
         G = np.zeros((6 * len(self._planar), 12 * self.model.njoints))
-        rows, cols, signs = [], [], []
+        # S: how the ends' offsets t (closure r, end e, component b: column 6 r + 3 e + b) enter G
+        S = np.zeros((G.shape[0], G.shape[1], 6 * len(self._planar)))
         for r, cl in enumerate(self._planar):
-            for bp, sign in ((cl.end1, 1.0), (cl.end2, -1.0)):     # world point R_j t + o_j, times sign
+            for e, (bp, sign) in enumerate(((cl.end1, 1.0), (cl.end2, -1.0))):   # world point R_j t + o_j, times sign
                 j = 12 * bp.joint
                 for a in range(3):
                     G[6 * r + a, j + 9 + a] += sign
-                    rows += [6 * r + a] * 3
-                    cols += [j + a, j + a + 3, j + a + 6]
-                    signs += [sign] * 3
+                    for b in range(3):
+                        S[6 * r + a, j + a + 3 * b, 6 * r + 3 * e + b] += sign
             n = np.cross(cl.basis[:, 0], cl.basis[:, 1])      # unit: the basis is orthonormal
             for a in range(3):
                 G[6 * r + 3 + a, 12 * cl.basis_joint + a: 12 * cl.basis_joint + 9: 3] = n
         self._G_planar_fixed = G
-        self._G_planar_index = (np.array(rows, dtype=np.intp), np.array(cols, dtype=np.intp), np.array(signs))
+        self._G_planar_ends = S.reshape(G.size, -1)
         self._set_planar_ends()
 
     def _set_planar_ends(self) -> None:
-        """``_G_planar``: the fixed part plus each planar closure's ends' offsets t on their bodies."""
-        rows, cols, signs = self._G_planar_index
-        t = np.array([[cl.end1.body.translation, cl.end2.body.translation] for cl in self._planar]).reshape(-1, 2, 3)
-        G = self._G_planar_fixed.copy()
-        np.add.at(G, (rows, cols), signs * np.broadcast_to(t[:, :, None, :], t.shape[:2] + (3, 3)).ravel())
-        self._G_planar = G
+        """``_G_planar``: the fixed part plus each planar closure's ends' offsets t on their bodies
+        (one product: the entries t goes to are zero in the fixed part, and each is one t or the
+        sum of two, rounded once)."""
+        t = np.array([(cl.end1.translation, cl.end2.translation) for cl in self._planar]).reshape(-1)
+        self._G_planar = self._G_planar_fixed + (self._G_planar_ends @ t).reshape(self._G_planar_fixed.shape)
 
     def _check_masses(self) -> None:
         """Pinocchio's URDF parser drops an <inertial> it cannot read and carries on (the link

@@ -77,9 +77,9 @@ class Edit:
 
 def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation by ``angle`` about the unit vector ``axis`` (Rodrigues)."""
-    k = np.asarray(axis, float)
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+    x, y, z = np.asarray(axis, float).tolist()
+    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return _I3 + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
 
 
 def _norm(v: np.ndarray) -> float:
@@ -93,7 +93,7 @@ def _aim(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     k = cross(a, b)
     s, c = _norm(k), float(a @ b)
     if s < 1e-15:
-        return np.eye(3)
+        return _I3.copy()
     return _rot(k / s, math.atan2(s, c))
 
 

@@ -7,7 +7,7 @@ from one Pinocchio pass, and reads the joint placements out of ``Data`` without 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -48,6 +48,16 @@ class BodyPoint:
     joint (links merged through fixed joints are offset from their joint)."""
     joint: int          # Pinocchio joint id
     body: pin.SE3       # point frame w.r.t. the joint
+    # body's rotation and origin as numpy arrays, read once (Pinocchio's accessors copy; the
+    # batch's offsets read them for every new geometry)
+    rotation: np.ndarray = field(default=None, compare=False, repr=False)
+    translation: np.ndarray = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        if self.rotation is None:
+            object.__setattr__(self, "rotation", self.body.rotation)
+        if self.translation is None:
+            object.__setattr__(self, "translation", self.body.translation)
 
 
 #: the largest out-of-plane component (m) a planar closure may drop at a solution.  Its two kept
@@ -262,7 +272,7 @@ class BatchedPoints:
         closures' rows into ``_M_closure_points``): the part of the batch a geometry moves."""
         C0, C1 = np.empty((len(points), 3)), np.zeros((len(points), 3))
         for k, (bp, at, _) in enumerate(points):
-            Rb, tb = bp.body.rotation, bp.body.translation
+            Rb, tb = bp.rotation, bp.translation
             C0[k] = tb if at is None else tb + Rb @ at.origin
             if at is not None:
                 C1[k] = Rb @ at.direction

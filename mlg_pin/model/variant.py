@@ -191,7 +191,9 @@ class GeometryVariants:
         w = geometry.solve(d, d.geometry, values)
         m = object.__new__(type(self))
         drop = self._VIEWS + self._GEOMETRY_CACHES
-        m.__dict__.update({k: v for k, v in self.__dict__.items() if k not in drop})
+        m.__dict__.update(self.__dict__)
+        for k in drop:
+            m.__dict__.pop(k, None)
         m.model = model = pin.Model(self.model)
         for name, jid, fid, parent, rpy, R in plan.joints:
             rpy_now = w.joint_rpy[name]
@@ -224,8 +226,9 @@ class GeometryVariants:
         # its origin the end's xyz through the link frame
         closures = []
         for cl, lp, ((R1, t1), (R2, t2)) in zip(self.closures, desc.loops, plan.loop_frames):
-            e1 = type(cl.end1)(cl.end1.joint, pin.SE3(cl.end1.body.rotation, R1 @ lp.placement1[0] + t1))
-            e2 = type(cl.end2)(cl.end2.joint, pin.SE3(cl.end2.body.rotation, R2 @ lp.placement2[0] + t2))
+            o1, o2 = R1 @ lp.placement1[0] + t1, R2 @ lp.placement2[0] + t2
+            e1 = type(cl.end1)(cl.end1.joint, pin.SE3(cl.end1.rotation, o1), cl.end1.rotation, o1)
+            e2 = type(cl.end2)(cl.end2.joint, pin.SE3(cl.end2.rotation, o2), cl.end2.rotation, o2)
             closures.append(_with(cl, end1=e1, end2=e2))
         m.closures = tuple(closures)
         m._planar = tuple(cl for cl in m.closures if cl.basis is not None)
