@@ -499,6 +499,23 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
         self._check_planarity(q, "the assembly")
         return q
 
+    def assemble_with_jacobian(self, theta_ov: float, seed: np.ndarray | None = None,
+                               tol: float = 1e-12, max_iter: int = 50) -> tuple[np.ndarray, np.ndarray]:
+        """``assemble(theta_ov, seed=seed)`` and the closures' Jacobian dc/dq (nc x nq) at the
+        configuration returned: the one Newton evaluated there to accept it, so that the
+        configuration's tangent (``statics.configuration_tangent``) costs no further evaluation."""
+        theta_ov = checks.optional_number(theta_ov, "assemble_with_jacobian: theta_ov (rad)")
+        seed = checks.seed(self, seed, "assemble_with_jacobian: seed")
+        tol = checks.positive(tol, "assemble_with_jacobian: tol")
+        max_iter = checks.count(max_iter, "assemble_with_jacobian: max_iter")
+        if theta_ov is None:
+            raise InputError("assemble_with_jacobian needs theta_ov")
+        Jc = np.empty((self.nc, self.nq))
+        q = np.zeros(self.nq) if seed is None else np.array(seed[: self.nq], float)
+        q = self._assemble_overcentre(theta_ov, q, tol, max_iter, Jc)
+        self._check_planarity(q, "the assembly")
+        return q, Jc
+
     def _assemble(self, theta_ov, theta1, mode, seed, tol, max_iter) -> np.ndarray:
         """``assemble`` on checked arguments, without the planarity check (``mlg info`` shows the
         gaps of a gear that fails it)."""
@@ -521,20 +538,21 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
             raise AssemblyError(f"no {mode}-over-centre assembly near theta1 = {math.degrees(theta1):.3f} deg")
         return q
 
-    def _assemble_overcentre(self, target, q, tol, max_iter):
+    def _assemble_overcentre(self, target, q, tol, max_iter, jacobian=None):
         # walk theta_ov to the target in steps of at most 10 deg: each solve starts close
         start = self.overcentre_angle(q)
         n = max(1, int(math.ceil(abs(target - start) / math.radians(10.0))))
         grad = -self.overcentre_gradient()
         for i in range(1, n + 1):
             t = start + (target - start) * i / n
+            extra = {} if jacobian is None or i < n else {"jacobian": jacobian}     # at the target
             q = self._newton_closure(q, grad, self.theta_ov_ref - t, self._knee_q, tol, max_iter,
-                                     what=f"theta_ov = {math.degrees(t):.3f} deg")
+                                     what=f"theta_ov = {math.degrees(t):.3f} deg", **extra)
         return q
 
-    def _newton_closure(self, q, row, value, idx, tol, max_iter, what):
+    def _newton_closure(self, q, row, value, idx, tol, max_iter, what, jacobian=None):
         """Newton on c(q) = 0 with q[idx] = value held (``row``: its unit row), on the closure
-        points of the batch only."""
+        points of the batch only; ``jacobian`` (nc x nq): filled with dc/dq at the q returned."""
         m, d = self.model, self.data
         nc, M, y0 = self.nc, self._M_closure_points, self._y_points.start
         q = q.copy()
@@ -552,6 +570,8 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
             self._closure_rows(Y, P1[0::2, :3] - P1[1::2, :3], Jp[0::2] - Jp[1::2], c, A[:nc])
             err = math.sqrt(float(c @ c))
             if err < tol:
+                if jacobian is not None:
+                    jacobian[:] = A[:nc]
                 return q
             np.negative(c, out=rhs[:nc])
             # LAPACK's dgesv, as np.linalg.solve calls it, without numpy's ~3 us of wrapping

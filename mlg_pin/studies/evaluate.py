@@ -161,12 +161,15 @@ class SampleEvaluator:
         t, q, rate = self.theta_s0 + self.theta_s_grad @ dv, self.q_s0, self.slope_rate0
         window = math.radians(THETA_S_BRACKET)
         prev = None
+        jx = np.zeros((m.nx, m.nx))            # dF/dx's closure rows, all retraction_slope reads
         for _ in range(10):
             try:
-                q = m.assemble(theta_ov=t, seed=q)
+                # (the closures' Jacobian from the assembly's own last evaluation: a full
+                # residual + Jacobian fewer per step)
+                q, jx[m.geometry_rows, : m.nq] = m.assemble_with_jacobian(t, seed=q)
             except GearError:
                 break
-            s = statics.retraction_slope(m, q)
+            s = statics.retraction_slope(m, q, jac=(jx, None))
             if prev is not None and abs(t - prev[0]) > 1e-9:     # (closer: the slopes' rounding)
                 rate = (s - prev[1]) / (t - prev[0])
             if not rate > 0.0:                     # not rising here: leave it to the walk
