@@ -161,7 +161,8 @@ class SampleEvaluator:
         t, q, rate = self.theta_s0 + self.theta_s_grad @ dv, self.q_s0, self.slope_rate0
         window = math.radians(THETA_S_BRACKET)
         prev = None
-        jx = np.zeros((m.nx, m.nx))            # dF/dx's closure rows, all retraction_slope reads
+        jx = np.zeros((m.nx, m.nx))            # dF/dx's closure rows, all configuration_tangent reads
+        grad1 = m.retraction_gradient()
         for _ in range(10):
             try:
                 # (the closures' Jacobian from the assembly's own last evaluation: a full
@@ -169,7 +170,8 @@ class SampleEvaluator:
                 q, jx[m.geometry_rows, : m.nq] = m.assemble_with_jacobian(t, seed=q)
             except GearError:
                 break
-            s = statics.retraction_slope(m, q, jac=(jx, None))
+            dq = statics.configuration_tangent(m, q, jac=(jx, None))
+            s = float(grad1 @ dq)                  # (statics.retraction_slope's product)
             if prev is not None and abs(t - prev[0]) > 1e-9:     # (closer: the slopes' rounding)
                 rate = (s - prev[1]) / (t - prev[0])
             if not rate > 0.0:                     # not rising here: leave it to the walk
@@ -177,6 +179,7 @@ class SampleEvaluator:
             step = -s / rate
             prev = (t, s)
             t += step
+            q = q + dq * step                      # the next assembly's seed: its first order
             if abs(t - self.theta_s0) > window:
                 break
             if abs(step) <= 4e-12:                # (the slopes' rounding: steps of ~1.5e-12 rad)
