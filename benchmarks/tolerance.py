@@ -27,7 +27,8 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _report import ROOT, machine_info, machine_line, update_doc_section, update_json  # noqa: E402
+from _report import (ROOT, before_after_arguments, before_sentence, machine_info, machine_line,  # noqa: E402
+                     save_and_baseline, update_doc_section, update_json)
 
 SPRING_SPEC = """
 [study]
@@ -137,16 +138,37 @@ def single_process(n_samples: int = 200) -> dict:
                 failed=failed)
 
 
+SINGLE_ROWS = [("spring_sample_cpu_ms", "a spring-only sample (ms, CPU, median)"),
+               ("geometry_sample_cpu_ms", "a sample with the geometry toleranced too (ms, CPU, median)"),
+               ("geometry_vs_spring_samples_per_s", "geometry / spring-only samples/s, target >= 0.8"),
+               ("warm_cusp_solve_ms", "a warm `critical_unlock` (ms, wall, median)")]
+
+
+def single_process_table(now: dict, before: dict | None) -> str:
+    """The one-process figures (``single_process``) as a table, with those of ``--baseline``."""
+    b = (before or {}).get("single_process")
+    lines = [("In one process, the interleaved samples" + before_sentence(before)).strip(), "",
+             "| quantity | " + ("before | " if b else "") + "now |", "|---|" + ("---:|" if b else "") + "---:|"]
+    for key, label in SINGLE_ROWS:
+        lines.append(f"| {label} | " + (f"{b[key]:.3g} | " if b else "") + f"{now['single_process'][key]:.3g} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=10_000)
     ap.add_argument("--geometry-samples", type=int, default=2_000)
-    ap.add_argument("--no-doc", action="store_true")
     ap.add_argument("--single-process", action="store_true", help="only the measures in one process (no Dask)")
+    before_after_arguments(ap)
     args = ap.parse_args(argv)
-    res = dict(single_process=single_process())
+    if args.baseline:                     # a wrong path: said before the measuring, not after
+        open(args.baseline).close()
+    info = machine_info(("pin", "numpy", "dask", "distributed", "SALib"))
+    res = dict(single_process=single_process(), label=args.label, machine=info)
     if args.single_process:
+        before = save_and_baseline(args, res)
         print(res)
+        print(single_process_table(res, before))
         return
     with tempfile.TemporaryDirectory() as tmp:
         res["spring_1_worker"] = run_study(SPRING_SPEC, args.samples, 1, tmp)
@@ -159,10 +181,11 @@ def main(argv=None) -> None:
     # the two studies have different sample counts) and of the whole wall time
     res["geometry_vs_spring_evaluation"] = (geo["samples"] / geo["evaluation_s"]) / (two["samples"] / two["evaluation_s"])
     res["geometry_vs_spring_wall"] = geo["samples_per_s"] / two["samples_per_s"]
-    info = machine_info(("pin", "numpy", "dask", "distributed", "SALib"))
+    before = save_and_baseline(args, res)
     for k, v in res.items():
         print(k, v)
-    update_json(os.path.join(ROOT, "benchmarks", "results_tolerance.json"), "tolerance", res)
+    if not args.no_doc:
+        update_json(os.path.join(ROOT, "benchmarks", "results_tolerance.json"), "tolerance", res)
     sp = res["single_process"]
     md = f"""## Tolerance studies on Dask (`benchmarks/tolerance.py`)
 
@@ -191,6 +214,8 @@ each interleaved, {sp['spring_sample_cpu_ms']:.1f} ms (spring) against {sp['geom
 (geometry toleranced too, the example spec's laws) median CPU time: a ratio of
 {sp['geometry_vs_spring_samples_per_s']:.2f} in samples/s.
 """
+    if before:
+        md += "\n" + single_process_table(res, before) + "\n"
     if not args.no_doc:
         update_doc_section("tolerance", md)
 
