@@ -186,7 +186,9 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
             for a in range(3):
                 G[6 * r + 3 + a, 12 * cl.basis_joint + a: 12 * cl.basis_joint + 9: 3] = n
         self._G_planar_fixed = G
-        self._G_planar_ends = S.reshape(G.size, -1)
+        S = S.reshape(G.size, -1)
+        touched = np.flatnonzero(S.any(axis=1))       # (the rotation entries of the ends' joints)
+        self._G_planar_ends = (touched, S[touched])
         self._set_planar_ends()
 
     def _set_planar_ends(self) -> None:
@@ -194,7 +196,10 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
         (one product: the entries t goes to are zero in the fixed part, and each is one t or the
         sum of two, rounded once)."""
         t = np.array([(cl.end1.translation, cl.end2.translation) for cl in self._planar]).reshape(-1)
-        self._G_planar = self._G_planar_fixed + (self._G_planar_ends @ t).reshape(self._G_planar_fixed.shape)
+        touched, S = self._G_planar_ends
+        G = self._G_planar_fixed.copy()
+        G.flat[touched] = S @ t
+        self._G_planar = G
 
     def _check_masses(self) -> None:
         """Pinocchio's URDF parser drops an <inertial> it cannot read and carries on (the link

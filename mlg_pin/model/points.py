@@ -59,6 +59,9 @@ class BodyPoint:
         if self.translation is None:
             object.__setattr__(self, "translation", self.body.translation)
 
+    def __reduce__(self):
+        return BodyPoint, (self.joint, self.body)          # the arrays read again, not pickled
+
 
 #: the largest out-of-plane component (m) a planar closure may drop at a solution.  Its two kept
 #: equations say nothing about the third component, so a geometry that is no longer planar
