@@ -35,45 +35,45 @@ from .description import GearDescription, attachment_line
 from .protocol import variant_path
 
 
+class _MadeWhenRead:
+    """A field of a variant's description made when first read (``make(description)``), kept
+    in ``_<name>``; setting it gives the value."""
+
+    def __init__(self, make):
+        self.make = make
+
+    def __set_name__(self, owner, name):
+        self.slot = "_" + name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        value = obj.__dict__[self.slot]
+        if value is None:
+            value = obj.__dict__[self.slot] = self.make(obj)
+        return value
+
+    def __set__(self, obj, value) -> None:
+        obj.__dict__[self.slot] = value
+
+
+def _parameters_at(d: "VariantDescription") -> dict:
+    parameters = dict(d._geometry.desc.parameters)
+    for n, v in d._asked.items():
+        if v != parameters[n].value:
+            parameters[n] = _with(parameters[n], value=v)
+    return parameters
+
+
 class VariantDescription(GearDescription):
     """The description of a gear at other geometric values: the joints, links, loops and elements
     the model is built from as numbers; what only messages and reports read (``path``, the
     ``parameters`` at their new values, the URDF text ``xml``) made when first read (the viewer,
     ``mlg info``, an error message), not for every variant a tolerance study makes."""
 
-    @property
-    def xml(self) -> str:
-        if self._xml is None:
-            self._xml = geometry.write(self._geometry)
-        return self._xml
-
-    @xml.setter
-    def xml(self, text) -> None:
-        self._xml = text
-
-    @property
-    def path(self) -> str:
-        if self._path is None:
-            self._path = variant_path(self._geometry.desc, self._asked)
-        return self._path
-
-    @path.setter
-    def path(self, text) -> None:
-        self._path = text
-
-    @property
-    def parameters(self) -> dict:
-        if self._parameters is None:
-            parameters = dict(self._geometry.desc.parameters)
-            for n, v in self._asked.items():
-                if v != parameters[n].value:
-                    parameters[n] = _with(parameters[n], value=v)
-            self._parameters = parameters
-        return self._parameters
-
-    @parameters.setter
-    def parameters(self, value) -> None:
-        self._parameters = value
+    xml = _MadeWhenRead(lambda d: geometry.write(d._geometry))
+    path = _MadeWhenRead(lambda d: variant_path(d._geometry.desc, d._asked))
+    parameters = _MadeWhenRead(_parameters_at)
 
 
 @dataclasses.dataclass(frozen=True)
