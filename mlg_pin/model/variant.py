@@ -171,14 +171,18 @@ class GeometryVariants:
         """d q0 / d g: how the closed zero pose q0 (knee held at 0) moves with the geometric
         parameters, from the exact geometric columns of the closures' rows (dc/dg) and their
         Jacobian: [dc/dq; e_knee] dq0/dg = -[dc/dg; 0].  A variant's planarity check starts from
-        q0 + (dq0/dg) dg: its loops' closure error there is second order in dg (about 1e-5 m for
-        the tolerance studies' geometries instead of 4e-3 m)."""
+        q0 + (dq0/dg) dg: its loops' closure error there is second order in dg (1e-6 to 2e-5 m
+        for benchmarks/geometry.py's geometries, against 2e-3 to 5e-3 m at q0).  A singular
+        [dc/dq; e_knee] (a file whose zero pose is a singular assembly): no slope, q0 itself."""
         x0 = np.concatenate([q0, np.zeros(self.nc)])
         _, Jx, Jp = self.differentiating(self.geometric_parameters).residual_and_jacobian(x0, self.defaults)
         rows = self.geometry_rows
         A = np.vstack([Jx[rows, : self.nq], np.eye(self.nq)[self._knee_q]])
         B = np.vstack([Jp[rows][:, self._geo_idx], np.zeros(self._geo_idx.size)])
-        return -np.linalg.solve(A, B)
+        try:
+            return -np.linalg.solve(A, B)
+        except np.linalg.LinAlgError:
+            return np.zeros((self.nq, self._geo_idx.size))
 
     def _variant(self, values: dict[str, float]):
         """This file's gear with the geometric parameters at ``values`` (SI), made in place: a
