@@ -186,7 +186,7 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
             for a in range(3):
                 G[6 * r + 3 + a, 12 * cl.basis_joint + a: 12 * cl.basis_joint + 9: 3] = n
         self._G_planar_fixed = G
-        S = S.reshape(G.size, -1)
+        S = S.reshape(G.size, 6 * len(self._planar))
         touched = np.flatnonzero(S.any(axis=1))       # (the rotation entries of the ends' joints)
         self._G_planar_ends = (touched, S[touched])
         self._set_planar_ends()
