@@ -147,7 +147,8 @@ SINGLE_ROWS = [("spring_sample_cpu_ms", "a spring-only sample (ms, CPU, median)"
 def single_process_table(now: dict, before: dict | None) -> str:
     """The one-process figures (``single_process``) as a table, with those of ``--baseline``."""
     b = (before or {}).get("single_process")
-    lines = [("In one process, the interleaved samples" + before_sentence(before)).strip(), "",
+    lines = [("In one process (`--single-process`), the same figures measured on the checkout before the change "
+              "and now." + before_sentence(before)).strip(), "",
              "| quantity | " + ("before | " if b else "") + "now |", "|---|" + ("---:|" if b else "") + "---:|"]
     for key, label in SINGLE_ROWS:
         lines.append(f"| {label} | " + (f"{b[key]:.3g} | " if b else "") + f"{now['single_process'][key]:.3g} |")
