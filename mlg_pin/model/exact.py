@@ -173,28 +173,32 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
         not move once; the ends' offsets on their bodies in ``_set_planar_ends``."""
         self._planar = tuple(cl for cl in self.closures if cl.basis is not None)
         G = np.zeros((6 * len(self._planar), 12 * self.model.njoints))
-        rows, cols, signs = [], [], []
+        # S: how the ends' offsets t (closure r, end e, component b: column 6 r + 3 e + b) enter G
+        S = np.zeros((G.shape[0], G.shape[1], 6 * len(self._planar)))
         for r, cl in enumerate(self._planar):
-            for bp, sign in ((cl.end1, 1.0), (cl.end2, -1.0)):     # world point R_j t + o_j, times sign
+            for e, (bp, sign) in enumerate(((cl.end1, 1.0), (cl.end2, -1.0))):   # world point R_j t + o_j, times sign
                 j = 12 * bp.joint
                 for a in range(3):
                     G[6 * r + a, j + 9 + a] += sign
-                    rows += [6 * r + a] * 3
-                    cols += [j + a, j + a + 3, j + a + 6]
-                    signs += [sign] * 3
+                    for b in range(3):
+                        S[6 * r + a, j + a + 3 * b, 6 * r + 3 * e + b] += sign
             n = np.cross(cl.basis[:, 0], cl.basis[:, 1])      # unit: the basis is orthonormal
             for a in range(3):
                 G[6 * r + 3 + a, 12 * cl.basis_joint + a: 12 * cl.basis_joint + 9: 3] = n
         self._G_planar_fixed = G
-        self._G_planar_index = (np.array(rows, dtype=np.intp), np.array(cols, dtype=np.intp), np.array(signs))
+        S = S.reshape(G.size, 6 * len(self._planar))
+        touched = np.flatnonzero(S.any(axis=1))       # (the rotation entries of the ends' joints)
+        self._G_planar_ends = (touched, S[touched])
         self._set_planar_ends()
 
     def _set_planar_ends(self) -> None:
-        """``_G_planar``: the fixed part plus each planar closure's ends' offsets t on their bodies."""
-        rows, cols, signs = self._G_planar_index
-        t = np.array([[cl.end1.body.translation, cl.end2.body.translation] for cl in self._planar]).reshape(-1, 2, 3)
+        """``_G_planar``: the fixed part plus each planar closure's ends' offsets t on their bodies
+        (one product: the entries t goes to are zero in the fixed part, and each is one t or the
+        sum of two, rounded once)."""
+        t = np.array([(cl.end1.translation, cl.end2.translation) for cl in self._planar]).reshape(-1)
+        touched, S = self._G_planar_ends
         G = self._G_planar_fixed.copy()
-        np.add.at(G, (rows, cols), signs * np.broadcast_to(t[:, :, None, :], t.shape[:2] + (3, 3)).ravel())
+        G.flat[touched] = S @ t
         self._G_planar = G
 
     def _check_masses(self) -> None:
@@ -240,22 +244,35 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
 
     def _check_planar_at_load(self, seed: np.ndarray | None = None) -> None:
         """Refuse at once a file whose planar loops close in-plane but not out of it: close the
-        loops with every joint but the knee's started at 0 (or at ``seed``: a variant starts
-        from its file's closed zero pose) and the knee held there (the zero pose of a file
-        written assembled, like the bundled one); a file whose zero pose is far from closing is
-        checked at its first assembly instead."""
+        loops with every joint but the knee's started at 0 (or at ``seed``) and the knee held
+        there (the zero pose of a file written assembled, like the bundled one); a file whose
+        zero pose is far from closing is checked at its first assembly instead.
+
+        A variant (``mlg_pin.model.variant``) gives as ``seed`` its file's closed zero pose moved
+        by the first-order change of its geometry: the loops closed from there to 1e-9 m (one
+        Newton step, where 1e-12 m takes two or three) decide a gap below 99 % of the tolerance
+        (the gap at a pose 1e-9 m from the closed one is within ~1e-9 m of its value there, a
+        thousandth of the 1 % margin); only a gap beyond that, or loops that do not close, take
+        the full check, which refuses with the same line as the built gear."""
         if not self._planar:
             return
+        if seed is not None:
+            near = self._closed_zero_pose(seed, 1e-9)
+            # the kinematics are the returned pose's (Newton's last evaluation)
+            if near is not None:
+                if all(abs(gap) <= 0.99 * PLANAR_GAP_TOL for gap in self._planar_gaps()):
+                    return
+                seed = near
         q = self._closed_zero_pose(seed)
         if q is not None:
             self._check_planarity(q, "the file's zero pose")
 
-    def _closed_zero_pose(self, seed: np.ndarray | None = None) -> np.ndarray | None:
-        """The zero pose with the loops closed and the knee held at 0, from ``seed`` (default:
-        every joint at 0); None if it does not close."""
+    def _closed_zero_pose(self, seed: np.ndarray | None = None, tol: float = 1e-12) -> np.ndarray | None:
+        """The zero pose with the loops closed (to ``tol``, m) and the knee held at 0, from
+        ``seed`` (default: every joint at 0); None if it does not close."""
         try:
             return self._newton_closure(np.zeros(self.nq) if seed is None else seed, -self.overcentre_gradient(),
-                                        0.0, self._knee_q, 1e-12, 20, "the zero pose")
+                                        0.0, self._knee_q, tol, 20, "the zero pose")
         except AssemblyError:
             return None
 
@@ -487,6 +504,23 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
         self._check_planarity(q, "the assembly")
         return q
 
+    def assemble_with_jacobian(self, theta_ov: float, seed: np.ndarray | None = None,
+                               tol: float = 1e-12, max_iter: int = 50) -> tuple[np.ndarray, np.ndarray]:
+        """``assemble(theta_ov, seed=seed)`` and the closures' Jacobian dc/dq (nc x nq) at the
+        configuration returned: the one Newton evaluated there to accept it, so that the
+        configuration's tangent (``statics.configuration_tangent``) costs no further evaluation."""
+        theta_ov = checks.optional_number(theta_ov, "assemble_with_jacobian: theta_ov (rad)")
+        seed = checks.seed(self, seed, "assemble_with_jacobian: seed")
+        tol = checks.positive(tol, "assemble_with_jacobian: tol")
+        max_iter = checks.count(max_iter, "assemble_with_jacobian: max_iter")
+        if theta_ov is None:
+            raise InputError("assemble_with_jacobian needs theta_ov")
+        Jc = np.empty((self.nc, self.nq))
+        q = np.zeros(self.nq) if seed is None else np.array(seed[: self.nq], float)
+        q = self._assemble_overcentre(theta_ov, q, tol, max_iter, Jc)
+        self._check_planarity(q, "the assembly")
+        return q, Jc
+
     def _assemble(self, theta_ov, theta1, mode, seed, tol, max_iter) -> np.ndarray:
         """``assemble`` on checked arguments, without the planarity check (``mlg info`` shows the
         gaps of a gear that fails it)."""
@@ -509,20 +543,21 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
             raise AssemblyError(f"no {mode}-over-centre assembly near theta1 = {math.degrees(theta1):.3f} deg")
         return q
 
-    def _assemble_overcentre(self, target, q, tol, max_iter):
+    def _assemble_overcentre(self, target, q, tol, max_iter, jacobian=None):
         # walk theta_ov to the target in steps of at most 10 deg: each solve starts close
         start = self.overcentre_angle(q)
         n = max(1, int(math.ceil(abs(target - start) / math.radians(10.0))))
         grad = -self.overcentre_gradient()
         for i in range(1, n + 1):
             t = start + (target - start) * i / n
+            extra = {} if jacobian is None or i < n else {"jacobian": jacobian}     # at the target
             q = self._newton_closure(q, grad, self.theta_ov_ref - t, self._knee_q, tol, max_iter,
-                                     what=f"theta_ov = {math.degrees(t):.3f} deg")
+                                     what=f"theta_ov = {math.degrees(t):.3f} deg", **extra)
         return q
 
-    def _newton_closure(self, q, row, value, idx, tol, max_iter, what):
+    def _newton_closure(self, q, row, value, idx, tol, max_iter, what, jacobian=None):
         """Newton on c(q) = 0 with q[idx] = value held (``row``: its unit row), on the closure
-        points of the batch only."""
+        points of the batch only; ``jacobian`` (nc x nq): filled with dc/dq at the q returned."""
         m, d = self.model, self.data
         nc, M, y0 = self.nc, self._M_closure_points, self._y_points.start
         q = q.copy()
@@ -540,6 +575,8 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
             self._closure_rows(Y, P1[0::2, :3] - P1[1::2, :3], Jp[0::2] - Jp[1::2], c, A[:nc])
             err = math.sqrt(float(c @ c))
             if err < tol:
+                if jacobian is not None:
+                    jacobian[:] = A[:nc]
                 return q
             np.negative(c, out=rhs[:nc])
             # LAPACK's dgesv, as np.linalg.solve calls it, without numpy's ~3 us of wrapping

@@ -37,12 +37,13 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from ..errors import GearFileError
 from ..units import UNITS
-from .frames import rpy_matrix
+from .frames import cross, rpy_matrix
 
 NS = "urn:mlg-pin"
 _Q = "{%s}" % NS
@@ -51,6 +52,7 @@ _Q = "{%s}" % NS
 GEOMETRY_TOL = 1e-6
 
 KINDS = ("move", "length", "mass", "turn")
+_I3 = np.eye(3)
 
 
 @dataclass(frozen=True)
@@ -75,17 +77,23 @@ class Edit:
 
 def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation by ``angle`` about the unit vector ``axis`` (Rodrigues)."""
-    k = np.asarray(axis, float)
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+    x, y, z = np.asarray(axis, float).tolist()
+    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return _I3 + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+def _norm(v: np.ndarray) -> float:
+    """|v| of a 3-vector, rounded as ``np.linalg.norm`` rounds it (sqrt of v.v) without its
+    dispatch (``solve`` runs for every new geometry)."""
+    return math.sqrt(v.dot(v))
 
 
 def _aim(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The smallest rotation taking the unit vector a to the unit vector b."""
-    k = np.cross(a, b)
-    s, c = float(np.linalg.norm(k)), float(a @ b)
+    k = cross(a, b)
+    s, c = _norm(k), float(a @ b)
     if s < 1e-15:
-        return np.eye(3)
+        return _I3.copy()
     return _rot(k / s, math.atan2(s, c))
 
 
@@ -289,7 +297,7 @@ def _inertial(desc, link: str):
 
 
 def _rod_tensor(m: float, L: float, d: np.ndarray) -> np.ndarray:
-    return m * L * L / 12.0 * (np.eye(3) - np.outer(d, d))
+    return m * L * L / 12.0 * (_I3 - d[:, None] * d)     # (d d^T as np.outer makes it)
 
 
 def _check_rod(desc, ed: Edit, v: np.ndarray) -> None:
@@ -345,7 +353,7 @@ def solve(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> Working:
                 if ed.axis_through is not None:
                     a = _axis_in_parent(w, ed.joint)
                     r = t_new - w.joint_xyz[ed.axis_through]
-                    nr = float(np.linalg.norm(r))
+                    nr = _norm(r)
                     if nr < 1e-9:
                         raise GearFileError(f"{ed.what}: the move puts '{ed.joint}' on '{ed.axis_through}': "
                                             f"no axis through both")
@@ -361,7 +369,7 @@ def solve(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> Working:
             if not (math.isfinite(L) and L > 0.0):
                 raise GearFileError(f"{ed.what}: the length must be > 0 m, not {L:g}")
             v = w.vector_to(ed.link, ed.to)
-            nv = float(np.linalg.norm(v))
+            nv = _norm(v)
             w.length_edits[ed.link] = (v / nv * L, v.copy(), ed.inertia)
             w.set_vector_to(ed.link, ed.to, v / nv * L)
         elif ed.kind == "mass":
@@ -382,10 +390,10 @@ def solve(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> Working:
     return w
 
 
-@dataclass(frozen=True)
-class Inertial:
+class Inertial(NamedTuple):
     """A link's ``<inertial>`` as numbers: mass (kg), CG and frame (xyz, rpy in the link's
-    frame), and the tensor (kg*m^2, 3 x 3, about the CG in that frame)."""
+    frame), and the tensor (kg*m^2, 3 x 3, about the CG in that frame).  (A named tuple: a
+    variant makes one per edited link.)"""
     mass: float
     xyz: np.ndarray
     rpy: np.ndarray
@@ -410,16 +418,18 @@ def inertials(desc) -> dict[str, Inertial]:
 
 def edited_inertial(w: Working, link: str, file_inertial: Inertial) -> Inertial:
     """A link's inertial in the geometry ``w``: a new mass scales the tensor with it (the same
-    shape, heavier or lighter), then a length edit with inertia="rod" makes it the slender rod
-    of the new length (its CG at the middle, I = m L^2/12 (1 - d d^T))."""
+    shape, heavier or lighter); a length edit with inertia="rod" makes it the slender rod of the
+    new length and mass (its CG at the middle, I = m L^2/12 (1 - d d^T))."""
     it = file_inertial
-    if link in w.masses:
-        it = Inertial(w.masses[link], it.xyz, it.rpy, it.tensor * w.masses[link] / it.mass)
+    mass = w.masses.get(link)
     edit = w.length_edits.get(link)
     if edit is not None and edit[2] == "rod":
-        L = float(np.linalg.norm(edit[0]))
+        mass = it.mass if mass is None else mass
+        L = _norm(edit[0])
         d = edit[0] / L
-        it = Inertial(it.mass, L / 2 * d, it.rpy, _rod_tensor(it.mass, L, d))
+        return Inertial(mass, L / 2 * d, it.rpy, _rod_tensor(mass, L, d))
+    if mass is not None:
+        return Inertial(mass, it.xyz, it.rpy, it.tensor * mass / it.mass)
     return it
 
 

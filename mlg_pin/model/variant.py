@@ -18,9 +18,10 @@ What the built gear checks at construction, and what is left here:
 - the file's numbers against its parameters (``geometry.check``): true by construction;
 - an attachment whose 'from' and 'toward' points meet: the same message, from the same
   function (``description.attachment_line``);
-- planar at load: the same check, warm-started from the file's closed zero pose (a few Newton
-  steps instead of twenty); every state the statics return is checked in 3-D anyway
-  (``check_solution``: the planar loops' dropped components).
+- planar at load: the same decision, from the file's closed zero pose moved by its first-order
+  change (``_zero_pose_slope``; ``Gear._check_planar_at_load`` says why one Newton step decides
+  it); every state the statics return is checked in 3-D anyway (``check_solution``: the planar
+  loops' dropped components).
 """
 from __future__ import annotations
 
@@ -31,21 +32,48 @@ import pinocchio as pin
 
 from . import geometry
 from .description import GearDescription, attachment_line
+from .protocol import variant_path
+
+
+class _MadeWhenRead:
+    """A field of a variant's description made when first read (``make(description)``), kept
+    in ``_<name>``; setting it gives the value."""
+
+    def __init__(self, make):
+        self.make = make
+
+    def __set_name__(self, owner, name):
+        self.slot = "_" + name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        value = obj.__dict__[self.slot]
+        if value is None:
+            value = obj.__dict__[self.slot] = self.make(obj)
+        return value
+
+    def __set__(self, obj, value) -> None:
+        obj.__dict__[self.slot] = value
+
+
+def _parameters_at(d: "VariantDescription") -> dict:
+    parameters = dict(d._geometry.desc.parameters)
+    for n, v in d._asked.items():
+        if v != parameters[n].value:
+            parameters[n] = _with(parameters[n], value=v)
+    return parameters
 
 
 class VariantDescription(GearDescription):
-    """The description of a gear at other geometric values: every field as numbers, its URDF text
-    (``xml``) written only when something reads it (the viewer, ``mlg info``)."""
+    """The description of a gear at other geometric values: the joints, links, loops and elements
+    the model is built from as numbers; what only messages and reports read (``path``, the
+    ``parameters`` at their new values, the URDF text ``xml``) made when first read (the viewer,
+    ``mlg info``, an error message), not for every variant a tolerance study makes."""
 
-    @property
-    def xml(self) -> str:
-        if self._xml is None:
-            self._xml = geometry.write(self._geometry)
-        return self._xml
-
-    @xml.setter
-    def xml(self, text) -> None:
-        self._xml = text
+    xml = _MadeWhenRead(lambda d: geometry.write(d._geometry))
+    path = _MadeWhenRead(lambda d: variant_path(d._geometry.desc, d._asked))
+    parameters = _MadeWhenRead(_parameters_at)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,12 +81,16 @@ class _Plan:
     """What one file's variants write, found once per file: the joints and links its geometric
     elements can touch, Pinocchio's ids for them, where each loop end sits on its body, the
     file's inertials and its closed zero pose."""
-    joints: tuple                  # (name, joint id, joint frame id, parent link's body frame id)
-    bodies: tuple                  # (joint id, ((link, body frame id), ...)): inertias to rewrite
+    joints: tuple                  # (name, joint id, joint frame id, parent link's body frame placement,
+                                   #  the file's rpy and its rotation)
+    bodies: tuple                  # (joint id, ((link, body frame placement, the inertial's rotation or
+                                   #  None), ...)): inertias to rewrite
     loop_frames: tuple             # per closure, per end: its link's body frame (R, t) on its joint
     upper_far: tuple               # (closure, end) of the far end of the upper lock link
     inertials: dict                # link -> geometry.Inertial of the file
-    zero_pose: np.ndarray | None   # the file's zero pose, loops closed (None: it does not close)
+    zero_pose: np.ndarray | None   # the zero pose of the plan's gear, loops closed (None: it does not close)
+    zero_pose_slope: np.ndarray | None  # its derivative in the geometric parameters (nq x n)
+    geometry: np.ndarray           # the plan's gear's geometric parameters
 
 
 def urdf_rotation(rpy) -> np.ndarray:
@@ -115,12 +147,14 @@ class GeometryVariants:
             return None
         inertials = geometry.inertials(d)
         frame = {f.name: i for i, f in enumerate(m.frames) if f.type == pin.FrameType.BODY}
-        jrows = tuple((j, m.getJointId(j), m.getFrameId(j, pin.FrameType.JOINT), frame[d.joints[j].parent])
-                      for j in sorted(joints))
+        jrows = tuple((j, m.getJointId(j), m.getFrameId(j, pin.FrameType.JOINT),
+                       pin.SE3(m.frames[frame[d.joints[j].parent]].placement), d.joints[j].rpy,
+                       urdf_rotation(d.joints[j].rpy)) for j in sorted(joints))
         on_joint = {}
-        for ln in inertials:
+        for ln, it in inertials.items():
             if ln in frame:
-                on_joint.setdefault(m.frames[frame[ln]].parentJoint, []).append((ln, frame[ln]))
+                on_joint.setdefault(m.frames[frame[ln]].parentJoint, []).append(
+                    (ln, pin.SE3(m.frames[frame[ln]].placement), urdf_rotation(it.rpy) if it.rpy.any() else None))
         touched = sorted({m.frames[frame[ln]].parentJoint for ln in links if ln in frame and ln in inertials})
         bodies = tuple((j, tuple(on_joint[j])) for j in touched)
         placement = {ln: (m.frames[f].placement.rotation.copy(), m.frames[f].placement.translation.copy())
@@ -128,9 +162,27 @@ class GeometryVariants:
         loop_frames = tuple((placement[cl.link1], placement[cl.link2]) for cl in self.closures)
         upper = d.overcentre.upper_link
         far = next(i for i, lp in enumerate(d.loops) if upper in (lp.link1, lp.link2))
+        q0 = self._closed_zero_pose()
         self._plan = _Plan(jrows, bodies, loop_frames, (far, 0 if d.loops[far].link1 == upper else 1),
-                           inertials, self._closed_zero_pose())
+                           inertials, q0, None if q0 is None else self._zero_pose_slope(q0), self._geo_values.copy())
         return self._plan
+
+    def _zero_pose_slope(self, q0: np.ndarray) -> np.ndarray:
+        """d q0 / d g: how the closed zero pose q0 (knee held at 0) moves with the geometric
+        parameters, from the exact geometric columns of the closures' rows (dc/dg) and their
+        Jacobian: [dc/dq; e_knee] dq0/dg = -[dc/dg; 0].  A variant's planarity check starts from
+        q0 + (dq0/dg) dg: its loops' closure error there is second order in dg (1e-6 to 2e-5 m
+        for benchmarks/geometry.py's geometries, against 2e-3 to 5e-3 m at q0).  A singular
+        [dc/dq; e_knee] (a file whose zero pose is a singular assembly): no slope, q0 itself."""
+        x0 = np.concatenate([q0, np.zeros(self.nc)])
+        _, Jx, Jp = self.differentiating(self.geometric_parameters).residual_and_jacobian(x0, self.defaults)
+        rows = self.geometry_rows
+        A = np.vstack([Jx[rows, : self.nq], np.eye(self.nq)[self._knee_q]])
+        B = np.vstack([Jp[rows][:, self._geo_idx], np.zeros(self._geo_idx.size)])
+        try:
+            return -np.linalg.solve(A, B)
+        except np.linalg.LinAlgError:
+            return np.zeros((self.nq, self._geo_idx.size))
 
     def _variant(self, values: dict[str, float]):
         """This file's gear with the geometric parameters at ``values`` (SI), made in place: a
@@ -143,10 +195,13 @@ class GeometryVariants:
         w = geometry.solve(d, d.geometry, values)
         m = object.__new__(type(self))
         drop = self._VIEWS + self._GEOMETRY_CACHES
-        m.__dict__.update({k: v for k, v in self.__dict__.items() if k not in drop})
+        m.__dict__.update(self.__dict__)
+        for k in drop:
+            m.__dict__.pop(k, None)
         m.model = model = pin.Model(self.model)
-        for name, jid, fid, parent in plan.joints:
-            M = model.frames[parent].placement * pin.SE3(urdf_rotation(w.joint_rpy[name]), w.joint_xyz[name])
+        for name, jid, fid, parent, rpy, R in plan.joints:
+            rpy_now = w.joint_rpy[name]
+            M = parent * pin.SE3(R if rpy_now is rpy else urdf_rotation(rpy_now), w.joint_xyz[name])
             model.jointPlacements[jid] = M
             model.frames[fid].placement = M
         edited = {}
@@ -156,13 +211,11 @@ class GeometryVariants:
             # rounds the tensor) and followed by its body frame's (zero) inertia (the sum rounds
             # the CG: c m (1/m))
             Y = pin.Inertia.Zero()
-            for ln, fid in links:
+            for ln, placement, R in links:
                 edited[ln] = it = geometry.edited_inertial(w, ln, plan.inertials[ln])
-                tensor = it.tensor
-                if it.rpy.any():           # the tensor is written in the inertial's frame
-                    R = urdf_rotation(it.rpy)
-                    tensor = R @ tensor @ R.T
-                Y += model.frames[fid].placement.act(pin.Inertia(it.mass, it.xyz, tensor))
+                # (R: the tensor is written in the inertial's frame, turned by its rpy)
+                tensor = it.tensor if R is None else R @ it.tensor @ R.T
+                Y += placement.act(pin.Inertia(it.mass, it.xyz, tensor))
                 Y += pin.Inertia.Zero()
             model.inertias[jid] = Y
         m.data = model.createData()
@@ -177,8 +230,9 @@ class GeometryVariants:
         # its origin the end's xyz through the link frame
         closures = []
         for cl, lp, ((R1, t1), (R2, t2)) in zip(self.closures, desc.loops, plan.loop_frames):
-            e1 = type(cl.end1)(cl.end1.joint, pin.SE3(cl.end1.body.rotation, R1 @ lp.placement1[0] + t1))
-            e2 = type(cl.end2)(cl.end2.joint, pin.SE3(cl.end2.body.rotation, R2 @ lp.placement2[0] + t2))
+            o1, o2 = R1 @ lp.placement1[0] + t1, R2 @ lp.placement2[0] + t2
+            e1 = type(cl.end1)(cl.end1.joint, pin.SE3(cl.end1.rotation, o1), cl.end1.rotation, o1)
+            e2 = type(cl.end2)(cl.end2.joint, pin.SE3(cl.end2.rotation, o2), cl.end2.rotation, o2)
             closures.append(_with(cl, end1=e1, end2=e2))
         m.closures = tuple(closures)
         m._planar = tuple(cl for cl in m.closures if cl.basis is not None)
@@ -192,16 +246,14 @@ class GeometryVariants:
         m._set_planar_ends()
         m.theta_ov_ref = m._overcentre_from_points(np.zeros(m.nq))
         if plan.zero_pose is not None:
-            m._check_planar_at_load(plan.zero_pose)
+            m._check_planar_at_load(plan.zero_pose + plan.zero_pose_slope @ (m._geo_values - plan.geometry))
         return m
 
 
 def _description(d: GearDescription, w: geometry.Working, values: dict[str, float],
                  edited: dict) -> VariantDescription:
     """The description of the file ``d`` at the geometry ``w`` (its numbers as the edited text
-    would give them, the text itself lazy); ``edited``: the links' edited inertials."""
-    changed = ", ".join(f"{n} = {v:.6g}" for n, v in values.items() if v != d.parameters[n].value)
-    path = f"{d.path} (at {changed} SI)"
+    would give them; the path, parameters and text lazy); ``edited``: the links' edited inertials."""
     joints = dict(d.joints)
     for n in w.moved_joints:
         joints[n] = _with(joints[n], xyz=w.joint_xyz[n], rpy=w.joint_rpy[n])
@@ -216,21 +268,32 @@ def _description(d: GearDescription, w: geometry.Working, values: dict[str, floa
         loop_points[(lp.link2, lp.name)] = lp.placement2[0]
 
     def element(e):
-        what = f"{path}: <mlg:{e.kind} {e.name}>"
         ends = []
         for i, a in enumerate(e.ends):
-            o, u = attachment_line(a.link, a.from_name, a.toward_name, links, joints, loop_points, f"{what} end {i + 1}")
+            # (the message names the variant: its path made only for it)
+            o, u = attachment_line(a.link, a.from_name, a.toward_name, links, joints, loop_points,
+                                   _Lazy(lambda i=i: f"{variant_path(d, values)}: <mlg:{e.kind} {e.name}> end {i + 1}"))
             ends.append(_with(a, origin=o, direction=u))
         return _with(e, ends=tuple(ends))
 
-    parameters = dict(d.parameters)
-    for n, v in values.items():
-        if v != parameters[n].value:
-            parameters[n] = _with(parameters[n], value=v)
     out = object.__new__(VariantDescription)
     out.__dict__.update(d.__dict__)
-    out.__dict__.update(path=path, _xml=None, joints=joints, links=links, loops=loops, parameters=parameters,
-                        springs=[element(e) for e in d.springs], actuators=[element(e) for e in d.actuators],
-                        _geometry=w)
-    out.__dict__.pop("xml", None)
+    for name in ("xml", "path", "parameters"):
+        del out.__dict__[name]
+    out.__dict__.update(_xml=None, _path=None, _parameters=None, _asked=values, _geometry=w, joints=joints,
+                        links=links, loops=loops, springs=[element(e) for e in d.springs],
+                        actuators=[element(e) for e in d.actuators])
     return out
+
+
+class _Lazy:
+    """Text made only if it is formatted (a message's prefix, for the error that is rarely raised)."""
+
+    def __init__(self, make):
+        self._make = make
+
+    def __format__(self, spec) -> str:
+        return format(self._make(), spec)
+
+    def __str__(self) -> str:
+        return self._make()
