@@ -46,6 +46,7 @@ tol is taken and the residual evaluated at the point returned.
 """
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, field
 
@@ -110,6 +111,12 @@ class CuspSystem:
     N: float
 
 
+def _unit(a: np.ndarray) -> np.ndarray:
+    """a / |a|, |a| as np.linalg.norm computes it (the root of a.a), without its checks: the cusp
+    iteration normalises its borders and null vectors at every step."""
+    return a / math.sqrt(a @ a)
+
+
 def cusp_system(prob: Problem, x, p, ks, b, c, others=(), J=None, curvature=None) -> CuspSystem:
     """Evaluate the cusp system and its derivatives at (x, p) (see the module docstring).
 
@@ -123,10 +130,10 @@ def cusp_system(prob: Problem, x, p, ks, b, c, others=(), J=None, curvature=None
     can afford and the final one (the sensitivities) cannot.
     """
     n = prob.n
-    cols = list(ks) + list(others)
+    cols = np.array(list(ks) + list(others), dtype=np.intp)
     d = fold_system(prob, x, p, b, c, cols, J=J)
     v, w = d.v, d.w
-    N = float(v @ v) * np.linalg.norm(w)
+    N = float(v @ v) * math.sqrt(w @ w)
     a, _ = d.bordered.solve(-d.gx, transposed=True)          # -gx = F_xx(v, .)^T w
     from_dv = -2.0 * np.concatenate([a @ d.dJ, a @ d.dJp])
     if curvature is None:
@@ -180,7 +187,7 @@ def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 
         v0 = np.asarray(v_guess, dtype=float)
     if w_guess is not None:
         w0 = np.asarray(w_guess, dtype=float)
-    b, c = w0 / np.linalg.norm(w0), v0 / np.linalg.norm(v0)
+    b, c = _unit(w0), _unit(v0)
     S = np.concatenate([prob.x_scale, prob.p_scale[list(ks)]])
     others = [j for j in range(m) if j not in ks] if sensitivities else []
     converged, msg, it = False, f"no convergence in {max_iter} iterations", 0
@@ -188,7 +195,7 @@ def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 
     for it in range(1, max_iter + 1):
         cs = cusp_system(prob, x, p, ks, b, c, others if full else (), J=J0 if it == 1 else None,
                          curvature=None if full else curvature)
-        if not (np.all(np.isfinite(cs.H)) and np.all(np.isfinite(cs.D))):
+        if not (np.isfinite(cs.H).all() and np.isfinite(cs.D).all()):
             msg = "non-finite values in the cusp system"
             break
         if not full:
@@ -206,7 +213,7 @@ def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 
             msg = "singular cusp-system Jacobian"
             break
         dyh = sol[:, 0]
-        size = float(np.max(np.abs(dyh)))
+        size = float(np.abs(dyh).max())
         converged = size <= tol and (full or not sensitivities)
         if converged and sensitivities:
             # this point is the answer (its update is within tol): its residual, null vectors and
@@ -223,8 +230,7 @@ def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 
             # (one evaluation); the null vectors are the last iterate's
             msg = f"converged in {it} iterations"
             break
-        b = cs.fold.w / np.linalg.norm(cs.fold.w)
-        c = cs.fold.v / np.linalg.norm(cs.fold.v)
+        b, c = _unit(cs.fold.w), _unit(cs.fold.v)
         if full:
             curvature = (cs.dQ_fxxx[: n + 2], cs.dQ_dw[: n + 2])
         # the next update, predicted from the last two (the last contraction again: Broyden's
@@ -238,7 +244,7 @@ def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 
     F = prob.residual(x, p) if converged and not sensitivities else cs.H[:n]
     rn = float(np.max(np.abs(F))) if np.all(np.isfinite(F)) else float("inf")
     cp = CuspPoint(x=x.copy(), p=prob.p_dict(p), params=tuple(params),
-                   v=d.v / np.linalg.norm(d.v), w=d.w / np.linalg.norm(d.w),
+                   v=_unit(d.v), w=_unit(d.w),
                    converged=converged and np.isfinite(rn), message=msg, iterations=it, residual_norm=rn)
     if cp.converged and others:
         dy = S[:, None] * sol[:, 1:]

@@ -24,6 +24,8 @@ its norm) and chosen per difference:
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["first_step", "second_step", "jacobians", "derivative_along", "second_derivative_along"]
@@ -49,7 +51,8 @@ def jacobians(prob, x, p, cols):
 
 
 def _step(prob, d, h):
-    dn = np.linalg.norm(d / prob.x_scale)
+    r = d / prob.x_scale
+    dn = math.sqrt(r @ r)                     # (np.linalg.norm's sum of squares, without its checks)
     return h / max(dn, 1e-300)
 
 

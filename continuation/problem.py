@@ -181,7 +181,11 @@ class Problem:
                 Jp = Jp.reshape(self.n, 1)
             if Jp.shape != (self.n, self.m):
                 raise InputError(f"jac_p must return shape ({self.n}, {self.m}), got {Jp.shape}")
-            return Jp if cols is None else Jp[:, list(cols)]
+            if cols is None:
+                return Jp
+            # an index array (the fold and cusp systems pass one) as it is: converting a list on every
+            # Jacobian point cost as much as the model's own dF/dp
+            return Jp[:, cols if isinstance(cols, np.ndarray) else list(cols)]
         cols = range(self.m) if cols is None else cols
         return np.column_stack([self.jac_p_col(x, p, k) for k in cols])
 

@@ -175,8 +175,8 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
     for name in model.param_names:
         if name in (M, F) or name not in cp.sensitivities:
             continue
-        dx, d = cp.dx(name), cp.sensitivity(name)
-        if not (np.all(np.isfinite(dx)) and math.isfinite(d[F]) and math.isfinite(d[M])):
+        dx, d = cp.dx(name), cp.sensitivities[name]
+        if not (np.isfinite(dx).all() and math.isfinite(d[F]) and math.isfinite(d[M])):
             continue
         if not (np.any(dx) or d[F] or d[M]):
             continue
