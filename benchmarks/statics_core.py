@@ -9,8 +9,9 @@
 Only the README's Python API is used (``Gear.load``, ``gear.residual``, ``gear.residual_and_jacobian``,
 ``gear.static_state``, ``mlg_pin.unlock.critical_unlock``), so the script runs on older checkouts
 too.  Figures are medians: 15 x 200 calls for an evaluation, 20 solves for the warm cusp (a new
-design, k + 50 N/m, with the previous design's cusp as the guess; checked against a cold solve of
-it to 1e-9), 3 for a cold one.  The warm solve's ratio to one residual + Jacobian is the median of
+design, k + 50 N/m, seeded by the previous design's state, ``guess=(cusp.x, cusp.p)``, and
+separately by the previous ``Cusp``; checked against a cold solve of it to 1e-9), 3 for a cold
+one.  The warm solve's ratio to one residual + Jacobian is the median of
 (solve time / a reading of 3 x 20 residual + Jacobian calls taken just before it), so both are
 read in the same process under the same load.  A new geometry (l4 + 0.5 mm, delta_A_y + 1 mm;
 exact gear only) is a different one at each solve (+ 0.1 um per repeat: no gear from a cache),
@@ -185,8 +186,8 @@ def measure(analyze: bool) -> dict:
 ROWS = [("exact", "residual_us", "residual F(x; p)", "us"),
         ("exact", "residual_jacobian_us", "residual + analytic Jacobian", "us"),
         ("exact", "static_state_seeded_us", "static state at a prescribed theta_ov (seeded)", "us"),
-        ("exact", "cusp_warm_ms", "critical unlock force of a new design (k + 50 N/m), warm cusp solve from the "
-         "previous cusp, with all sensitivities", "ms"),
+        ("exact", "cusp_warm_ms", "critical unlock force of a new design (k + 50 N/m), warm cusp solve seeded by "
+         "the previous design's state (cusp.x, cusp.p), with all sensitivities", "ms"),
         ("exact", "cusp_warm_evaluations", "  its model evaluations (residual + Jacobian calls)", ""),
         ("exact", "cusp_warm_ratio", "  its time / one residual + Jacobian (read between the solves, same process)", "x"),
         ("exact", "cusp_warm_from_cusp_ms", "the same, seeded by the previous Cusp itself (its sensitivities predict "
@@ -195,7 +196,7 @@ ROWS = [("exact", "residual_us", "residual F(x; p)", "us"),
         ("exact", "cusp_warm_from_cusp_ratio", "  its time / one residual + Jacobian", "x"),
         *[row for name, step in WARM_STEPS_GEOMETRY for row in (
             ("exact", f"cusp_warm_{name}_ms", f"critical unlock force of a new geometry ({name} + {step * 1e3:g} mm, a "
-             "new one each solve), warm from the previous cusp, with building its gear (`Gear.at`)", "ms"),
+             "new one each solve), seeded by the previous design's state, with building its gear (`Gear.at`)", "ms"),
             ("exact", f"cusp_warm_{name}_evaluations", "  its model evaluations", ""),
             ("exact", f"cusp_warm_{name}_ratio", "  its time / one residual + Jacobian", "x"),
             ("exact", f"cusp_warm_{name}_solve_ratio", "  the solve alone (its gear built before the timer) / one "
@@ -204,7 +205,7 @@ ROWS = [("exact", "residual_us", "residual F(x; p)", "us"),
         ("paper", "residual_us", "paper model: residual", "us"),
         ("paper", "residual_jacobian_us", "paper model: residual + Jacobian", "us"),
         ("paper", "static_state_seeded_us", "paper model: static state (seeded)", "us"),
-        ("paper", "cusp_warm_ms", "paper model: warm cusp solve (k + 50 N/m)", "ms"),
+        ("paper", "cusp_warm_ms", "paper model: warm cusp solve (k + 50 N/m), seeded by the previous state", "ms"),
         ("paper", "cusp_warm_evaluations", "  its model evaluations", ""),
         ("paper", "cusp_warm_ratio", "  its time / one residual + Jacobian (same process)", "x"),
         ("paper", "cusp_warm_from_cusp_evaluations", "  seeded by the Cusp itself: its model evaluations", ""),

@@ -43,6 +43,15 @@ confirm it; the full evaluation there is scheduled when the last contraction
 predicts the update within tol, and a prediction that fails only iterates on.
 Without sensitivities no full evaluation follows the first: the update within
 tol is taken and the residual evaluated at the point returned.
+
+A far start (``far_start``: another design's cusp at the new design's parameters,
+whose first step is the whole design change) would leave the kept curvature off
+by that step, and the cheap iterations would contract by only about as much each
+(1/40 per iteration for a spring 50 N/m stiffer on the bundled gear: five of them).
+There every iteration before the answer reads the curvature at its own point,
+coarsely: the second difference along v from the first difference's pair (its
+rounding, ~eps / step^2, ~6e-6 of the row, slows Newton's quadratic rate only near
+the answer) and the pair along u, 5 Jacobian points; the answer is evaluated in full.
 """
 from __future__ import annotations
 
@@ -58,6 +67,11 @@ from .folds import FoldSystem, SolvedPoint, fold_system, null_guess
 from .problem import Problem
 
 __all__ = ["CuspPoint", "CuspSystem", "locate_cusp", "cusp_system"]
+
+#: the slowest contraction per step a coarse curvature (`cusp_system`'s ``coarse``) allows near the
+#: answer, for predicting the step within tol: its second difference's rounding, ~1e-5 of the
+#: kappa row, slows Newton's quadratic rate to about this (measured: 5e-5 on the bundled gear)
+COARSE_RATE = 1e-4
 
 
 @dataclass(repr=False)
@@ -117,7 +131,8 @@ def _unit(a: np.ndarray) -> np.ndarray:
     return a / math.sqrt(a @ a)
 
 
-def cusp_system(prob: Problem, x, p, ks, b, c, others=(), J=None, curvature=None) -> CuspSystem:
+def cusp_system(prob: Problem, x, p, ks, b, c, others=(), J=None, curvature=None,
+                coarse: bool = False) -> CuspSystem:
     """Evaluate the cusp system and its derivatives at (x, p) (see the module docstring).
 
     ``ks = (k1, k2)`` are the indices of the cusp's two parameters, ``others``
@@ -128,23 +143,30 @@ def cusp_system(prob: Problem, x, p, ks, b, c, others=(), J=None, curvature=None
     then skipped.  H is still exact; only the kappa row of D is approximate, by
     O(distance to that evaluation), which a Newton iteration far from the answer
     can afford and the final one (the sensitivities) cannot.
+    ``coarse`` reads the curvature at this point from 5 Jacobian points instead of 7:
+    the second difference along v from the first difference's pair (rounding ~6e-6
+    relative with an analytic Jacobian: a Newton row's accuracy, not the
+    sensitivities', so no ``others`` either).
     """
     n = prob.n
+    if (coarse or curvature is not None) and len(others):
+        raise InputError("cusp_system: a curvature kept or read coarsely has no columns for other parameters")
     cols = np.array(list(ks) + list(others), dtype=np.intp)
-    d = fold_system(prob, x, p, b, c, cols, J=J)
+    d = fold_system(prob, x, p, b, c, cols, J=J, coarse_second=coarse)
     v, w = d.v, d.w
     N = float(v @ v) * math.sqrt(w @ w)
     a, _ = d.bordered.solve(-d.gx, transposed=True)          # -gx = F_xx(v, .)^T w
     from_dv = -2.0 * np.concatenate([a @ d.dJ, a @ d.dJp])
     if curvature is None:
-        d2J, d2Jp = second_derivative_along(prob, x, p, v, cols, d.J, d.Jp)
+        if coarse:
+            d2J, d2Jp = d.d2J, d.d2Jp
+        else:
+            d2J, d2Jp = second_derivative_along(prob, x, p, v, cols, d.J, d.Jp)
         third = np.concatenate([w @ d2J, w @ d2Jp])
         u, _ = d.bordered.solve(d.Fxx_vv)
         duJ, duJp = derivative_along(prob, x, p, u, cols)
         from_dw = -np.concatenate([w @ duJ, w @ duJp])
     else:
-        if others:
-            raise InputError("cusp_system: curvature of an earlier point has no columns for other parameters")
         third, from_dw = (np.asarray(t, dtype=float)[: n + 2] for t in curvature)
     dQ = third + from_dv + from_dw
     H = np.empty(n + 2)
@@ -161,14 +183,20 @@ def cusp_system(prob: Problem, x, p, ks, b, c, others=(), J=None, curvature=None
 
 
 def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 1e-10,
-                max_iter: int = 30, v_guess=None, w_guess=None, sensitivities: bool = True) -> CuspPoint:
+                max_iter: int = 30, v_guess=None, w_guess=None, sensitivities: bool = True,
+                far_start: bool = False) -> CuspPoint:
     """Newton on the cusp defining system from a nearby guess (no tracing).
 
     ``params = (p1, p2)`` are the two parameters that move; ``tol`` bounds the
     scaled Newton update at the point returned.  ``sensitivities=False`` skips the
     implicit-function derivatives in the other parameters (no full evaluation of the
-    system at the answer: for many solves that need only the point).  Returns a
-    `CuspPoint` (never raises on failure)."""
+    system at the answer: for many solves that need only the point).  ``far_start``
+    (e.g. the cusp of another design at the new design's parameters: the first step is
+    the design change) reads the curvature afresh at every point, coarsely
+    (`cusp_system`'s ``coarse``: 5 Jacobian points), until Newton's quadratic rate
+    predicts the answer, which is evaluated in full: a curvature kept from the start
+    would be off by the whole first step, and the cheap iterations would contract by only
+    about that much each.  Returns a `CuspPoint` (never raises on failure)."""
     if params is None or len(params) != 2:
         raise InputError("locate_cusp needs params=(p1, p2)")
     ks = (prob.param_index(params[0]), prob.param_index(params[1]))
@@ -191,14 +219,17 @@ def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 
     S = np.concatenate([prob.x_scale, prob.p_scale[list(ks)]])
     others = [j for j in range(m) if j not in ks] if sensitivities else []
     converged, msg, it = False, f"no convergence in {max_iter} iterations", 0
-    curvature, full, last = None, True, None
+    # each iteration's curvature: "full" (7 Jacobian points, with the sensitivities' columns),
+    # "kept" (the last full one's, 3 points) or "coarse" (this point's, 5 points)
+    curvature, mode, last = None, "coarse" if far_start else "full", None
     for it in range(1, max_iter + 1):
+        full = mode == "full"
         cs = cusp_system(prob, x, p, ks, b, c, others if full else (), J=J0 if it == 1 else None,
-                         curvature=None if full else curvature)
+                         curvature=curvature if mode == "kept" else None, coarse=mode == "coarse")
         if not (np.isfinite(cs.H).all() and np.isfinite(cs.D).all()):
             msg = "non-finite values in the cusp system"
             break
-        if not full:
+        if mode == "kept":
             # the stale curvature corrected along the last step (a Broyden update of the kappa row
             # alone; the other rows are exact): the trapezoid secant kappa_new - kappa_old =
             # (row_old + row_new) . step / 2 holds exactly after it
@@ -237,8 +268,15 @@ def locate_cusp(prob: Problem, x_guess, p_guess=None, params=None, tol: float = 
         # superlinear and Newton's quadratic rates beat it): within tol, the next point is the
         # answer, evaluated in full when sensitivities are wanted; a cheap iteration that contracted
         # less than tenfold (the kept curvature too far off) refreshes it
-        predicted = size if last is None else size * size / last
-        full = (sensitivities and predicted <= tol) or (not full and last is not None and size > 0.1 * last)
+        if mode == "coarse":
+            # this point's curvature at every step: Newton's quadratic rate, e_next = (e / e_last^2) e^2,
+            # but no faster than COARSE_RATE (the coarse row's own error)
+            predicted = size if last is None else max(size ** 3 / last ** 2, COARSE_RATE * size)
+            mode = "full" if sensitivities and predicted <= tol else "coarse"
+        else:
+            predicted = size if last is None else size * size / last
+            full = (sensitivities and predicted <= tol) or (not full and last is not None and size > 0.1 * last)
+            mode = "full" if full else "kept"
         last = size
     d = cs.fold
     F = prob.residual(x, p) if converged and not sensitivities else cs.H[:n]

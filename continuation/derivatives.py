@@ -56,12 +56,20 @@ def _step(prob, d, h):
     return h / max(dn, 1e-300)
 
 
-def derivative_along(prob, x, p, d, cols):
-    """``(dJ, dJp)``: F_xx(d, .) as an (n, n) matrix and F_xp(d, .) for the parameter columns ``cols``."""
+def derivative_along(prob, x, p, d, cols, J0=None, Jp0=None):
+    """``(dJ, dJp)``: F_xx(d, .) as an (n, n) matrix and F_xp(d, .) for the parameter columns ``cols``.
+
+    With ``J0``, ``Jp0`` (the Jacobians at x) also ``(d2J, d2Jp)`` from the same pair: the second
+    difference at the first difference's step, whose rounding (~eps / step^2, ~6e-6 relative with an
+    analytic Jacobian) a Newton iteration's row can afford and sensitivities cannot
+    (``second_derivative_along`` is the accurate one)."""
     e = _step(prob, d, first_step(prob))
     Jpl, Jppl = jacobians(prob, x + e * d, p, cols)
     Jmi, Jpmi = jacobians(prob, x - e * d, p, cols)
-    return (Jpl - Jmi) / (2 * e), (Jppl - Jpmi) / (2 * e)
+    first = (Jpl - Jmi) / (2 * e), (Jppl - Jpmi) / (2 * e)
+    if J0 is None:
+        return first
+    return first + ((Jpl - 2.0 * J0 + Jmi) / (e * e), (Jppl - 2.0 * Jp0 + Jpmi) / (e * e))
 
 
 def second_derivative_along(prob, x, p, d, cols, J0, Jp0):

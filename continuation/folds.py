@@ -55,16 +55,20 @@ class FoldSystem:
     dJ: np.ndarray                # F_xx(v, .) as a matrix
     dJp: np.ndarray               # F_xp(v, .) for the columns
     bordered: BorderedSystem      # LU of [[J, b], [c^T, 0]], reused by the cusp system
+    d2J: np.ndarray | None = None     # F_xxx(v, v, .) from dJ's pair, if asked (``coarse_second``)
+    d2Jp: np.ndarray | None = None    # F_xxp(v, v, .) for the columns, likewise
 
     def finite(self) -> bool:
         return bool(np.all(np.isfinite(self.F)) and np.isfinite(self.g) and np.all(np.isfinite(self.gx)))
 
 
-def fold_system(prob: Problem, x, p, b, c, cols, J=None) -> FoldSystem:
+def fold_system(prob: Problem, x, p, b, c, cols, J=None, coarse_second: bool = False) -> FoldSystem:
     """Evaluate the fold system and its first derivatives at (x, p).
 
     ``cols`` are the parameter indices whose derivatives are wanted; ``J`` may
     pass F_x at (x, p) when the caller already has it (it is then not re-evaluated).
+    ``coarse_second`` also keeps the second difference along v from the same pair
+    (``derivatives.derivative_along``: for a Newton row, not for sensitivities).
     """
     if J is None:
         J, Jp = jacobians(prob, x, p, cols)
@@ -73,12 +77,16 @@ def fold_system(prob: Problem, x, p, b, c, cols, J=None) -> FoldSystem:
     F = prob.residual(x, p)               # after the Jacobians: a model evaluating both at once has F
     bs = BorderedSystem(J, b, c)
     v, g, w, _ = bs.null_vectors()        # inf/NaN if M is singular: callers check finite()
-    dJ, dJp = derivative_along(prob, x, p, v, cols)
+    d2J = d2Jp = None
+    if coarse_second:
+        dJ, dJp, d2J, d2Jp = derivative_along(prob, x, p, v, cols, J, Jp)
+    else:
+        dJ, dJp = derivative_along(prob, x, p, v, cols)
     gx = dJ.T @ w
     Fxx_vv = dJ @ v
     gp = w @ dJp if len(cols) else np.zeros(0)
     return FoldSystem(F=F, J=J, Jp=Jp, v=v, w=w, g=float(g), gx=-gx, gp=-gp, Fxx_vv=Fxx_vv,
-                      dJ=dJ, dJp=dJp, bordered=bs)
+                      dJ=dJ, dJp=dJp, bordered=bs, d2J=d2J, d2Jp=d2Jp)
 
 
 class SolvedPoint:

@@ -85,15 +85,61 @@ def test_sensitivities_only_for_parameters_the_equilibrium_depends_on(gear, nomi
     assert set(nominal.sensitivity) == depends
 
 
+def test_warm_cusp_from_a_state_reads_the_curvature_afresh(gear, nominal):
+    """A state of another design is a far start (the first step is the design change): the curvature
+    read coarsely at each point (5 Jacobian points) until the answer (7) reaches the same cusp as
+    keeping the start's curvature (3 points per iteration, contracting by about the first step each),
+    its sensitivities those of a full evaluation at the answer, with fewer Jacobian points."""
+    from mlg_pin.analysis.problems import equilibrium_problem
+    p = _design(gear, "k+50 N/m")
+    x0, p0 = nominal.x, p.copy()
+    for role in (gear.roles.unlock_force, gear.roles.retraction_moment):
+        p0[role.index] = nominal.p[role.index]
+    params = (gear.roles.retraction_moment.name, gear.roles.unlock_force.name)
+    solves = {}
+    for far in (False, True):
+        prob = equilibrium_problem(gear, x0, p0)
+        cp = cont.locate_cusp(prob, x0, p0, params=params, far_start=far).raise_if_failed()
+        solves[far] = cp, prob.counts()[1]
+    (kept, n_kept), (fresh, n_fresh) = solves[False], solves[True]
+    assert n_fresh < n_kept
+    for name in params:
+        assert fresh.p[name] == pytest.approx(kept.p[name], rel=REL)
+    assert np.max(np.abs(fresh.x - kept.x) / gear.state_scale()) < 1e-8
+    for q, d in kept.sensitivities.items():
+        if all(np.isfinite(list(d.values()))):
+            assert fresh.sensitivity(q) == pytest.approx(d, rel=1e-6, abs=1e-9)
+
+
+def test_coarse_curvature_is_the_full_one_to_a_newton_rows_accuracy():
+    """cusp_system's coarse kappa row (the second difference along v from the first difference's
+    pair) agrees with the full one (its own pair at the larger step) to its rounding, and refuses
+    sensitivity columns."""
+    prob = warped_cusp_problem(0.6, 1.0)
+    ex = warped_cusp_exact(0.6, 1.0)
+    x, p = ex["x"] + 0.02, prob.p_vector({"a": ex["a"] + 0.01, "b": ex["b"]})
+    ks = (prob.param_index("a"), prob.param_index("b"))
+    b = c = np.ones(prob.n) / np.sqrt(prob.n)
+    full, coarse = cusp_system(prob, x, p, ks, b, c), cusp_system(prob, x, p, ks, b, c, coarse=True)
+    assert np.array_equal(coarse.H, full.H)
+    assert np.array_equal(coarse.D[:-1], full.D[:-1])
+    assert np.max(np.abs(coarse.D[-1] - full.D[-1])) < 1e-4 * np.max(np.abs(full.D[-1]))
+    with pytest.raises(cont.InputError):
+        cusp_system(prob, x, p, ks, b, c, others=[prob.param_index("c")], coarse=True)
+
+
+@pytest.mark.parametrize("far_start", [False, True], ids=["kept curvature", "far start"])
 @pytest.mark.parametrize("offset", [0.03, 0.1])
-def test_locate_cusp_answer_is_a_zero_of_the_full_system(offset):
-    """Started far enough for cheap iterations: the returned point's Newton update, from a full
-    evaluation of the cusp system there, is within tol, and the answer is the exact cusp."""
+def test_locate_cusp_answer_is_a_zero_of_the_full_system(offset, far_start):
+    """Started far enough for cheap iterations (or with the curvature read afresh): the returned
+    point's Newton update, from a full evaluation of the cusp system there, is within tol, and the
+    answer is the exact cusp."""
     prob = warped_cusp_problem(0.6, 1.0)
     ex = warped_cusp_exact(0.6, 1.0)
     tol = 1e-10
     cp = cont.locate_cusp(prob, ex["x"] + offset * np.array([1.0, -0.7, 0.3]),
-                          {"a": ex["a"] + offset, "b": ex["b"] - offset / 2}, params=("a", "b"), tol=tol)
+                          {"a": ex["a"] + offset, "b": ex["b"] - offset / 2}, params=("a", "b"), tol=tol,
+                          far_start=far_start)
     cp.raise_if_failed()
     p = prob.p_vector(cp.p)
     ks = (prob.param_index("a"), prob.param_index("b"))
@@ -106,11 +152,13 @@ def test_locate_cusp_answer_is_a_zero_of_the_full_system(offset):
         assert cp.sensitivity(q) == pytest.approx({"a": d["a"], "b": d["b"]}, abs=1e-10)
 
 
-def test_locate_cusp_without_sensitivities_is_the_same_point():
+@pytest.mark.parametrize("far_start", [False, True], ids=["kept curvature", "far start"])
+def test_locate_cusp_without_sensitivities_is_the_same_point(far_start):
     prob = warped_cusp_problem(-0.45, 0.7)
     ex = warped_cusp_exact(-0.45, 0.7)
     x0, p0 = ex["x"] + 0.05, {"a": ex["a"] + 0.04, "b": ex["b"] - 0.02}
     full = cont.locate_cusp(prob, x0, p0, params=("a", "b")).raise_if_failed()
-    point = cont.locate_cusp(prob, x0, p0, params=("a", "b"), sensitivities=False).raise_if_failed()
+    point = cont.locate_cusp(prob, x0, p0, params=("a", "b"), sensitivities=False,
+                             far_start=far_start).raise_if_failed()
     assert not point.sensitivities
     assert np.max(np.abs(point.x - full.x)) < 1e-9 and point.p["a"] == pytest.approx(full.p["a"], abs=1e-10)

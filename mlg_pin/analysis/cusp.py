@@ -68,15 +68,16 @@ def _fold_locus_guess(model, p, theta_s, side="above"):
                               free=roles.retraction_moment.name)
 
 
-def _guess_at(model, p: np.ndarray, guess) -> tuple[np.ndarray, np.ndarray]:
+def _guess_at(model, p: np.ndarray, guess) -> tuple[np.ndarray, np.ndarray, bool]:
     """A cusp guess moved to the design p: a guess only seeds.  It supplies the state and the two
     loads the cusp solve frees (retraction moment, unlock force); every other parameter is p's.
     A state (x, p_guess) of another design (other parameters or geometry) seeds the solve as it is,
     at p: the cusp solve's first Newton step is its move to p's design (to first order, the
-    implicit-function prediction), restoring the loop closures of a new geometry with the rest.
-    A ``Cusp`` with sensitivities has its force and angle predicted to first order in the
-    parameters that changed, and its state moved onto p's static state at that angle
-    (``model.static_state``: the predicted force, the moment freed)."""
+    implicit-function prediction), restoring the loop closures of a new geometry with the rest;
+    the third value, True, says so (a far start for ``continuation.locate_cusp``: the curvature
+    is read afresh along the way).  A ``Cusp`` with sensitivities has its force and angle
+    predicted to first order in the parameters that changed, and its state moved onto p's static
+    state at that angle (``model.static_state``: the predicted force, the moment freed)."""
     roles = model.roles
     iF, iM = roles.unlock_force.index, roles.retraction_moment.index
     if isinstance(guess, Cusp):
@@ -92,22 +93,24 @@ def _guess_at(model, p: np.ndarray, guess) -> tuple[np.ndarray, np.ndarray]:
     p0[[iF, iM]] = gp[[iF, iM]]
     dp = p - gp
     dp[[iF, iM]] = 0.0
-    if not np.any(dp) or not (isinstance(guess, Cusp) and guess.sensitivity):
-        return gx, p0                   # the guess is of this design already, or a state only
+    if not np.any(dp):
+        return gx, p0, False            # the guess is of this design already
+    if not (isinstance(guess, Cusp) and guess.sensitivity):
+        return gx, p0, True             # a state of another design
     # first order: F_uc and theta_ov,c of the guess's design moved along their sensitivities
     changed = [model.param_names[j] for j in np.flatnonzero(dp)]
     if not all(n in guess.sensitivity and n in guess.angle_sensitivity for n in changed):
-        return gx, p0
+        return gx, p0, True
     fu = gp[iF] + sum(guess.sensitivity[n] * dp[model.param_index(n)] for n in changed)
     th = model.overcentre_angle(gx) + sum(guess.angle_sensitivity[n] * dp[model.param_index(n)] for n in changed)
     if not (math.isfinite(fu) and math.isfinite(th) and fu > 0):
-        return gx, p0
+        return gx, p0, True
     p0[iF] = fu
     try:
-        return model.static_state(th, p0, free=roles.retraction_moment.name, seed=gx[: model.nq])
+        return (*model.static_state(th, p0, free=roles.retraction_moment.name, seed=gx[: model.nq]), False)
     except (GearError, np.linalg.LinAlgError):
         p0[iF] = gp[iF]                 # the prediction does not assemble: Newton at p from the state
-        return gx, p0
+        return gx, p0, True
 
 
 def _check_asked(model, x: np.ndarray, p_solved: np.ndarray, p: np.ndarray, free, residual_norm: float,
@@ -147,8 +150,9 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
     if side not in ("above", "below"):
         raise InputError(f"critical_unlock: side = {str(side)[:20]!r} must be 'above' or 'below'")
     tol = checks.positive(tol, "critical_unlock: tol")
+    far = False
     if guess is not None:
-        guess = _guess_at(model, p, guess)
+        *guess, far = _guess_at(model, p, guess)
     if guess is None:
         theta_s = checks.optional_number(theta_s, "critical_unlock: theta_s (rad)")
         theta_s = structural_angle(model) if theta_s is None else theta_s
@@ -158,7 +162,7 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
     n0 = sum(prob.counts())
     v, w = (None, None) if null_vectors is None else null_vectors
     cp = cont.locate_cusp(prob, x0, p0, params=(M, F), tol=tol, max_iter=max_iter, v_guess=v,
-                          w_guess=w, sensitivities=sensitivities)
+                          w_guess=w, sensitivities=sensitivities, far_start=far)
     if not cp.converged:
         raise ConvergenceError(f"the cusp solve did not converge ({cp.message}): no cusp near the guess "
                                f"at {F} = {p0[roles.unlock_force.index]:.1f} N")
