@@ -182,7 +182,7 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
         dx, d = cp.dx(name), cp.sensitivities[name]
         if not (np.isfinite(dx).all() and math.isfinite(d[F]) and math.isfinite(d[M])):
             continue
-        if not (np.any(dx) or d[F] or d[M]):
+        if not (dx.any() or d[F] or d[M]):
             continue
         sens[name] = float(d[F])
         asens[name] = float(grad @ dx[: model.nq])
