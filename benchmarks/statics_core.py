@@ -213,6 +213,17 @@ ROWS = [("exact", "residual_us", "residual F(x; p)", "us"),
         (None, "analyze_s", "`mlg analyze` end to end (exact + paper model, two processes)", "s")]
 
 
+def _seeds_sentence(now: dict) -> str:
+    """What the two seeds of the warm solve cost, in model calls of this run."""
+    e = now["exact"]
+    return ("Seeded by the previous design's state, the cusp solve is a far start (`continuation.cusp`'s "
+            "docstring): the curvature is read at each point (5 Jacobian points) until the answer (7), "
+            f"{e['cusp_warm_evaluations']} model calls with the problem's check of its start; seeded by the "
+            f"previous `Cusp`, {e['cusp_warm_from_cusp_evaluations']} (its sensitivities predict the force and "
+            "angle; the static state there starts the solve): the Cusp's sensitivities, a full evaluation of the "
+            "previous design, are what the state lacks.")
+
+
 def table(now: dict, before: dict | None) -> str:
     head = "| quantity | " + ("before | " if before else "") + "now | " + ("before / now | " if before else "") + "target |"
     lines = [head, "|---|" + ("---:|" if before else "") + "---:|" + ("---:|" if before else "") + "---|"]
@@ -242,10 +253,13 @@ def main(argv=None):
     a = ap.parse_args(argv)
     now = measure(a.analyze)
     now["label"], now["machine"] = a.label, machine_info()
+    now["load_average"] = os.getloadavg()[0]      # (times inflate with it; the ratios are read side by side)
     before = save_and_baseline(a, now, "statics_core")
     md = ["## The statics core (`benchmarks/statics_core.py`)", "", machine_line(now["machine"]), "",
           "Bundled gear, state at theta_ov = 30 deg, F_u = 3.5 kN; medians (see the script's docstring)."
-          + before_sentence(before), "", table(now, before)]
+          + before_sentence(before) + f" Load average {now['load_average']:.1f} on this run's machine"
+          + (f", {before['load_average']:.1f} on the before run's." if before and "load_average" in before else "."),
+          "", table(now, before), "", _seeds_sentence(now)]
     publish(a, "statics_core", "statics-core", "\n".join(md), now, before)
 
 
