@@ -9,8 +9,9 @@
 Only the README's Python API is used (``Gear.load``, ``gear.residual``, ``gear.residual_and_jacobian``,
 ``gear.static_state``, ``mlg_pin.unlock.critical_unlock``), so the script runs on older checkouts
 too.  Figures are medians: 15 x 200 calls for an evaluation, 20 solves for the warm cusp (a new
-design, k + 50 N/m, with the previous design's cusp as the guess; checked against a cold solve of
-it to 1e-9), 3 for a cold one.  The warm solve's ratio to one residual + Jacobian is the median of
+design, k + 50 N/m, seeded by the previous design's state, ``guess=(cusp.x, cusp.p)``, and
+separately by the previous ``Cusp``; checked against a cold solve of it to 1e-9), 3 for a cold
+one.  The warm solve's ratio to one residual + Jacobian is the median of
 (solve time / a reading of 3 x 20 residual + Jacobian calls taken just before it), so both are
 read in the same process under the same load.  A new geometry (l4 + 0.5 mm, delta_A_y + 1 mm;
 exact gear only) is a different one at each solve (+ 0.1 um per repeat: no gear from a cache),
@@ -185,8 +186,8 @@ def measure(analyze: bool) -> dict:
 ROWS = [("exact", "residual_us", "residual F(x; p)", "us"),
         ("exact", "residual_jacobian_us", "residual + analytic Jacobian", "us"),
         ("exact", "static_state_seeded_us", "static state at a prescribed theta_ov (seeded)", "us"),
-        ("exact", "cusp_warm_ms", "critical unlock force of a new design (k + 50 N/m), warm cusp solve from the "
-         "previous cusp, with all sensitivities", "ms"),
+        ("exact", "cusp_warm_ms", "critical unlock force of a new design (k + 50 N/m), warm cusp solve seeded by "
+         "the previous design's state (cusp.x, cusp.p), with all sensitivities", "ms"),
         ("exact", "cusp_warm_evaluations", "  its model evaluations (residual + Jacobian calls)", ""),
         ("exact", "cusp_warm_ratio", "  its time / one residual + Jacobian (read between the solves, same process)", "x"),
         ("exact", "cusp_warm_from_cusp_ms", "the same, seeded by the previous Cusp itself (its sensitivities predict "
@@ -195,7 +196,7 @@ ROWS = [("exact", "residual_us", "residual F(x; p)", "us"),
         ("exact", "cusp_warm_from_cusp_ratio", "  its time / one residual + Jacobian", "x"),
         *[row for name, step in WARM_STEPS_GEOMETRY for row in (
             ("exact", f"cusp_warm_{name}_ms", f"critical unlock force of a new geometry ({name} + {step * 1e3:g} mm, a "
-             "new one each solve), warm from the previous cusp, with building its gear (`Gear.at`)", "ms"),
+             "new one each solve), seeded by the previous design's state, with building its gear (`Gear.at`)", "ms"),
             ("exact", f"cusp_warm_{name}_evaluations", "  its model evaluations", ""),
             ("exact", f"cusp_warm_{name}_ratio", "  its time / one residual + Jacobian", "x"),
             ("exact", f"cusp_warm_{name}_solve_ratio", "  the solve alone (its gear built before the timer) / one "
@@ -204,12 +205,23 @@ ROWS = [("exact", "residual_us", "residual F(x; p)", "us"),
         ("paper", "residual_us", "paper model: residual", "us"),
         ("paper", "residual_jacobian_us", "paper model: residual + Jacobian", "us"),
         ("paper", "static_state_seeded_us", "paper model: static state (seeded)", "us"),
-        ("paper", "cusp_warm_ms", "paper model: warm cusp solve (k + 50 N/m)", "ms"),
+        ("paper", "cusp_warm_ms", "paper model: warm cusp solve (k + 50 N/m), seeded by the previous state", "ms"),
         ("paper", "cusp_warm_evaluations", "  its model evaluations", ""),
         ("paper", "cusp_warm_ratio", "  its time / one residual + Jacobian (same process)", "x"),
         ("paper", "cusp_warm_from_cusp_evaluations", "  seeded by the Cusp itself: its model evaluations", ""),
         ("paper", "cusp_warm_from_cusp_ratio", "  seeded by the Cusp itself: its time / one residual + Jacobian", "x"),
         (None, "analyze_s", "`mlg analyze` end to end (exact + paper model, two processes)", "s")]
+
+
+def _seeds_sentence(now: dict) -> str:
+    """What the two seeds of the warm solve cost, in model calls of this run."""
+    e = now["exact"]
+    return ("Seeded by the previous design's state, the cusp solve is a far start (`continuation.cusp`'s "
+            "docstring): the curvature is read at each point (5 Jacobian points) until the answer (7), "
+            f"{e['cusp_warm_evaluations']} model calls with the problem's check of its start; seeded by the "
+            f"previous `Cusp`, {e['cusp_warm_from_cusp_evaluations']} (its sensitivities predict the force and "
+            "angle; the static state there starts the solve): the Cusp's sensitivities, a full evaluation of the "
+            "previous design, are what the state lacks.")
 
 
 def table(now: dict, before: dict | None) -> str:
@@ -241,10 +253,13 @@ def main(argv=None):
     a = ap.parse_args(argv)
     now = measure(a.analyze)
     now["label"], now["machine"] = a.label, machine_info()
+    now["load_average"] = os.getloadavg()[0]      # (times inflate with it; the ratios are read side by side)
     before = save_and_baseline(a, now, "statics_core")
     md = ["## The statics core (`benchmarks/statics_core.py`)", "", machine_line(now["machine"]), "",
           "Bundled gear, state at theta_ov = 30 deg, F_u = 3.5 kN; medians (see the script's docstring)."
-          + before_sentence(before), "", table(now, before)]
+          + before_sentence(before) + f" Load average {now['load_average']:.1f} on this run's machine"
+          + (f", {before['load_average']:.1f} on the before run's." if before and "load_average" in before else "."),
+          "", table(now, before), "", _seeds_sentence(now)]
     publish(a, "statics_core", "statics-core", "\n".join(md), now, before)
 
 
