@@ -183,3 +183,22 @@ def test_the_optimization_figure_explains_the_paper_optimum():
     assert "k = 9.73 kN/m" in note and "above the 8 kN/m bound" in note and "-32.1 deg" in note
     result["paper_lu_sl_with_k_from_constraint"]["k_N_per_m"] = 5000.0
     assert "within the bounds" in paper_optimum_note(result)
+
+
+@pytest.mark.parametrize("name", ["cycle", "cases", "regions"])
+def test_the_file_is_the_figure_cut_as_matplotlibs_tight_cuts_it(cycle, cases, name, tmp_path):
+    """The PNG written with the box measured once (``report.png.save_tight``) has the pixels of
+    matplotlib's own ``bbox_inches="tight"`` (which lays the figure out once more first)."""
+    import io
+    draw = dict(cycle=lambda path: F.cycle_figure(cycle, path), cases=lambda path: F.cases_figure(cases, path),
+                regions=lambda path: F.region_map_figure(BOUNDARIES, cases, path))[name]
+    fig = draw(None)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    buf.seek(0)
+    path = str(tmp_path / f"{name}.png")
+    draw(path)
+    ours, theirs = plt.imread(path), plt.imread(buf)
+    assert ours.shape == theirs.shape
+    assert np.array_equal(ours, theirs)

@@ -195,6 +195,22 @@ def analysis_jobs(models: dict, staging: str, viewer: bool, actuators: tuple = (
     return jobs
 
 
+def _load_the_figures_fonts() -> None:
+    """One small figure with a mathtext label drawn into memory here, in the parent: the fonts,
+    mathtext's parser and the PNG writer that every figure loads on its first draw are loaded once,
+    and the step workers forked after it inherit them (each loaded its own: about 0.1 s of CPU per
+    step, measured in benchmarks/analyze_phases.py; this costs about 0.2 s)."""
+    import io
+
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(2.0, 1.5))
+    ax.plot([0.0, 1.0], [0.0, 1.0], "--", label=r"$\theta_{ov}$")
+    ax.set_xlabel("$M_{act}$ (kN·m)")
+    ax.legend(fontsize=8)
+    fig.savefig(io.BytesIO(), format="png", dpi=figures.DPI, bbox_inches="tight")
+    plt.close(fig)
+
+
 def _previous_files(out: str) -> list[str]:
     """The files an earlier ``mlg analyze`` (one that kept no record of them) wrote in ``out``,
     from its summary.json: they are replaced or deleted by the commit, not left as a mix."""
@@ -270,6 +286,7 @@ def run(job: AnalyzeJob) -> dict:
         gear = Gear.load(urdf, xacro_args=xacro_args)    # a bad URDF fails here, in one line, before any work
         models, paper_skipped = _models(gear, with_paper_model, urdf, xacro_args)
         st = od.staging
+        _load_the_figures_fonts()
         try:
             if job.progress:
                 from tqdm import tqdm

@@ -9,6 +9,8 @@ import math
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..files import save_figure  # noqa: E402
@@ -22,16 +24,22 @@ ABOVE, BELOW, EXTENSION, UNLOCK = "#1f5fa8", "#b35806", "#2a9d4b", "0.7"
 #: the key of the line styles, in plain words
 STABLE_TEXT, UNSTABLE_TEXT = "solid: stable equilibria", "dashed: unstable equilibria"
 FOLD_TEXT = "FP, fold point: the branch turns back; a load pushed past it makes the lock links snap"
+#: the report figures' resolution (dots per inch)
+DPI = 110
 REGION_COLOURS = {"above_unlocked": "#d8ecd0", "above_incomplete": "#f5e7c0", "locked": "#f2c9c4",
                   "below_incomplete": "#dcd6ee", "below_unlocked": "#cfe0ef"}
 
 
 def _save(fig, path):
-    """Write the figure and close it; with ``path`` None, return it open (for inspection: tests)."""
+    """Write the figure and close it; with ``path`` None, return it open (for inspection: tests).
+    Cut as ``bbox_inches="tight"`` cuts it, without the layout 'tight' does before it measures (the
+    artists lay themselves out as they are measured): the same pixels, one layout fewer."""
     if path is None:
         return fig
     try:
-        save_figure(fig, path, dpi=110, bbox_inches="tight")
+        fig.dpi = DPI                   # text is measured at the resolution it is drawn at
+        pad = matplotlib.rcParams["savefig.pad_inches"]
+        save_figure(fig, path, dpi=DPI, bbox_inches=fig.get_tightbbox(fig.canvas.get_renderer()).padded(pad, pad))
     finally:
         plt.close(fig)
     return None
@@ -200,8 +208,7 @@ def oriented_dense(br, *values):
     """``dense_branch`` of a branch drawn in one direction for every branch: from its deployed end
     (the smaller theta1) to its retracted end (continuation traces some branches the other way)."""
     t1 = br.observables["theta1"]
-    out = dense_branch(br, *values, t1)
-    *vals, t1d, st = out
+    *vals, t1d, st = dense_branch(br, *values, t1)
     if t1d[0] > t1d[-1]:
         vals = [v[::-1] for v in vals]
         t1d = t1d[::-1]
@@ -239,8 +246,7 @@ def moment_limits(branches, points=()) -> tuple[float, float]:
     ms += [sp.p[str(br.param)] for br in branches for sp in _end_points(br)
            if "theta1" in sp.observables and sp.observables["theta1"] > 0.5 * math.pi / 3]
     ms += [float(m) for m, *_ in points]
-    hi = max(ms) * KNM
-    lo = min(ms) * KNM
+    lo, hi = min(ms) * KNM, max(ms) * KNM
     span = max(hi - lo, 1.0)
     return lo - 0.06 * span, hi + 0.08 * span
 
@@ -295,8 +301,6 @@ def _arrow(ax, xs, ys, at: float, color, reverse=False):
 
 def cycle_figure(cycle, path, title=""):
     """Fig. 5: the retraction and extension cycle (``path`` None: the open figure is returned)."""
-    from matplotlib.lines import Line2D
-
     fig, ax = plt.subplots(figsize=(8.5, 5.6))
     moment = str(cycle.above_branch.param)          # the branches are traced in the retraction moment
     branches = (cycle.above_branch, cycle.below_branch, cycle.extension_branch)
@@ -371,9 +375,6 @@ def cycle_figure(cycle, path, title=""):
 def cases_figure(cases, path, title="", theta_s: float | None = None):
     """Fig. 7: the branches for six unlock forces; ``theta_s`` (rad) the structural angle, for
     the legend of the locked branch."""
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
     fig, axes = plt.subplots(2, 3, figsize=(13, 7.8), sharey=True)
     branches = [br for c in cases for br in c.branches.values()]
     # one M_act axis for the six panels, over the data that matters (folds, the retracted ends)
@@ -542,7 +543,6 @@ def hold_force_figure(curves, path, title="", theta_ov: float = 0.0):
     fig, axes = plt.subplots(1, len(curves), figsize=(4.2 * len(curves), 3.8))
     for i, (ax, cv) in enumerate(zip(np.atleast_1d(axes), curves)):
         lab, f = labels[i] if i < len(labels) else ("{} (SI)", 1.0)
-        lab = lab.format(cv.parameter)
         if cv.branch is not None and len(cv.branch) == len(cv.values):
             V, F, _ = dense_branch(cv.branch, cv.values * f, cv.unlock_force * KN)
         else:
@@ -552,7 +552,7 @@ def hold_force_figure(curves, path, title="", theta_ov: float = 0.0):
             ax.plot(v * f, fu * KN, "o", color="tab:red")
             # plain words: where F_u turns back as the parameter grows (the paper's "limit point")
             ax.annotate("turning point", (v * f, fu * KN), textcoords="offset points", xytext=(4, 4), fontsize=8)
-        ax.set_xlabel(lab)
+        ax.set_xlabel(lab.format(cv.parameter))
         ax.set_ylabel("unlock force $F_u$ (kN)")
         ax.grid(alpha=0.3)
     held = "the lock links straight" if theta_ov == 0.0 else "the lock links"
