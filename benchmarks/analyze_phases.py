@@ -20,6 +20,7 @@ of the two cores the command used) are what compares.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import resource
@@ -43,7 +44,7 @@ def _clock():
 def one_run() -> dict:
     """The phases of ``mlg analyze`` one after the other in this (new) process: {phase: (wall s,
     CPU s)}, and the steps of each model's analysis (their wall times, ``Analysis.timings``)."""
-    out, steps = {}, {}
+    out, steps, layouts = {}, {}, {}
     t = _clock()
 
     def lap(name):
@@ -88,11 +89,15 @@ def one_run() -> dict:
                         ("regions", figures.region_map_figure, (a.boundaries, a.cases), {}),
                         ("table2", figures.table2_figure, (a.table2_curves,), {}),
                         ("hold_force", figures.hold_force_figure, (a.hold_curves,), {})):
-                    fn(*args, st.path(f"{prefix}{fig}.png"), label, **kw)
+                    with _tick_layouts() as n:
+                        fn(*args, st.path(f"{prefix}{fig}.png"), label, **kw)
+                    layouts[f"{prefix}{fig}"] = n[0]
                     figs[fig] = f"{prefix}{fig}.png"
                 if a.geometry is not None:
-                    figures.geometry_figure(a.geometry, {n: si_unit(model, n) for n in a.geometry},
-                                            st.path(f"{prefix}geometry.png"), label)
+                    with _tick_layouts() as n:
+                        figures.geometry_figure(a.geometry, {n: si_unit(model, n) for n in a.geometry},
+                                                st.path(f"{prefix}geometry.png"), label)
+                    layouts[f"{prefix}geometry"] = n[0]
                     figs["geometry"] = f"{prefix}geometry.png"
                 lap(f"{name} model: figures")
                 s = summary(a, model)
@@ -110,30 +115,67 @@ def one_run() -> dict:
             write_json(st.path("summary.json"), s)
             od.commit("analyze")
         lap("report.md, summary.json and the commit")
-    return dict(phases=out, steps=steps)
+    return dict(phases=out, steps=steps, layouts=layouts)
+
+
+@contextlib.contextmanager
+def _tick_layouts():
+    """Counts the tick layouts of an axis (matplotlib's ``Axis._update_ticks``) while it is open,
+    into its one-element list: every layout of a figure (tight_layout, a 'tight' box, a draw) lays
+    out each axis's ticks again, so the count is the figure's layouts times its axes, whatever the
+    load of the machine."""
+    from matplotlib.axis import Axis
+    n, orig = [0], Axis._update_ticks
+
+    def counted(self, *a, **k):
+        n[0] += 1
+        return orig(self, *a, **k)
+    Axis._update_ticks = counted
+    try:
+        yield n
+    finally:
+        Axis._update_ticks = orig
 
 
 def jobs_run() -> dict | None:
     """The jobs of a checkout whose ``mlg analyze`` runs its models' steps as jobs
-    (``app.analyze.analysis_jobs``), one after the other in this (new) process: {job: CPU s}, in
-    the order ``run_jobs`` is given them, and the jobs each needs; None on an older checkout."""
+    (``app.analyze.analysis_jobs``), each in its own forked worker as the command runs them but one
+    at a time (``run_jobs``, one worker), after what the command does before it forks (the
+    figures' fonts loaded, on a checkout that does so): {job: CPU s in its worker}, in the order
+    ``run_jobs`` is given them, and the jobs each needs; None on an older checkout."""
     import mlg_pin.cli  # noqa: F401
     from mlg_pin.app import analyze as driver
+    from mlg_pin.app.executor import run_jobs
     if not hasattr(driver, "analysis_jobs"):
         return None
     from mlg_pin.files import OutputDir
     from mlg_pin.model import Gear, PaperModel
     gear = Gear.load()
     models = {"exact": gear, "paper": PaperModel(gear.description)}
-    cpu, needs, results = {}, {}, {}
+    if hasattr(driver, "load_figure_fonts"):
+        driver.load_figure_fonts()
+
+    def timed(fn):
+        # the job's CPU time in its worker, sent back as its last progress tick
+        def job(*args, tick):
+            t = time.process_time()
+            result = fn(*args, tick=tick)
+            tick(f"cpu {time.process_time() - t!r}")
+            return result
+        return job
+
+    cpu, needs = {}, {}
+
+    def on_tick(name, step):
+        if str(step).startswith("cpu "):
+            cpu[name] = float(step[4:])
     with tempfile.TemporaryDirectory(prefix="mlg-jobs-") as d:
         with OutputDir(os.path.join(d, "out"), dirs=driver.ANALYZE_DIRS, files=driver.ANALYZE_FILES) as od:
-            for name, (fn, args, *rest) in driver.analysis_jobs(models, od.staging.tmp, True).items():
+            jobs = driver.analysis_jobs(models, od.staging.tmp, True)
+            for name, (fn, args, *rest) in jobs.items():
                 needs[name] = list(rest[0]) if rest else []
-                t = time.process_time()
-                results[name] = fn(*args, *[results[n] for n in needs[name]], tick=lambda step: None)
-                cpu[name] = time.process_time() - t
-    return dict(cpu=cpu, needs=needs)
+            run_jobs({n: (timed(j[0]), *j[1:]) for n, j in jobs.items()}, on_tick, workers=1)
+    return dict(cpu={n: cpu[n] for n in jobs}, needs=needs)
 
 
 def makespan(cpu: dict, needs: dict, cores: int) -> float:
@@ -182,12 +224,14 @@ def measure(runs: int) -> dict:
                steps={m: {k: med(p["steps"][m][k] for p in phases) for k in phases[0]["steps"][m]}
                       for m in phases[0]["steps"]})
     out["phases_cpu_s"] = sum(v["cpu_s"] for v in out["phases"].values())
+    out["figure_tick_layouts"] = phases[0].get("layouts", {})      # counts: the same in every run
     if jobs[0] is not None:
         # the jobs' CPU times and, from them, the wall time of the run on this machine's cores with
         # nothing else running: the parent's imports, gear load and checks, then the jobs' schedule
         cpu = {n: med(j["cpu"][n] for j in jobs) for n in jobs[0]["cpu"]}
         serial = sum(out["phases"][n]["cpu_s"] for n in ("imports", "gear load", "checks and the paper model's build"))
         out["jobs_cpu_s"] = cpu
+        out["jobs_cpu_sum_s"] = sum(cpu.values())
         out["jobs_schedule_s"] = makespan(cpu, jobs[0]["needs"], os.cpu_count() or 1)
         out["analyze_estimate_idle_s"] = serial + out["jobs_schedule_s"]
     out["cores_used"] = out["analyze_cpu_s"] / out["analyze_wall_s"]
@@ -217,6 +261,12 @@ def table(now: dict, label: str, base: dict | None, base_label: str) -> str:
              row("`mlg analyze` end to end, CPU (s: the command and its workers)", lambda r: r["analyze_cpu_s"]),
              row("  cores used (CPU / wall)", lambda r: r["cores_used"]),
              row("the phases one after the other, CPU (s), their sum", lambda r: r["phases_cpu_s"])]
+    if now.get("figure_tick_layouts"):
+        lines.append(row("the figures' tick layouts (count: layouts x axes, all figures of both models)",
+                         lambda r: float(sum(r.get("figure_tick_layouts", {}).values())) or float("nan")))
+    if "jobs_cpu_sum_s" in now:
+        lines.append(row("the jobs, each in its forked worker as `mlg analyze` runs them, CPU (s), their sum",
+                         lambda r: r.get("jobs_cpu_sum_s", float("nan"))))
     if "jobs_schedule_s" in now:
         lines.append(row("the jobs of `mlg analyze` (one per model step) on the cores, from their CPU times: "
                          "imports + load + checks + their schedule (s)", lambda r: r.get("analyze_estimate_idle_s",

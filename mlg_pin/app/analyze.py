@@ -195,7 +195,7 @@ def analysis_jobs(models: dict, staging: str, viewer: bool, actuators: tuple = (
     return jobs
 
 
-def _load_the_figures_fonts() -> None:
+def load_figure_fonts() -> None:
     """One small figure with a mathtext label drawn into memory here, in the parent: the fonts,
     mathtext's parser and the PNG writer that every figure loads on its first draw are loaded once,
     and the step workers forked after it inherit them (each loaded its own: about 0.1 s of CPU per
@@ -286,7 +286,7 @@ def run(job: AnalyzeJob) -> dict:
         gear = Gear.load(urdf, xacro_args=xacro_args)    # a bad URDF fails here, in one line, before any work
         models, paper_skipped = _models(gear, with_paper_model, urdf, xacro_args)
         st = od.staging
-        _load_the_figures_fonts()
+        load_figure_fonts()
         try:
             if job.progress:
                 from tqdm import tqdm

@@ -32,12 +32,14 @@ REGION_COLOURS = {"above_unlocked": "#d8ecd0", "above_incomplete": "#f5e7c0", "l
 
 def _save(fig, path):
     """Write the figure and close it; with ``path`` None, return it open (for inspection: tests).
-    Cut as ``bbox_inches="tight"`` cuts it, without the layout 'tight' does before it measures (the
-    artists lay themselves out as they are measured): the same pixels, one layout fewer."""
+    Cut as ``bbox_inches="tight"`` cuts it, without the layout savefig does before it measures (for
+    'tight' or a layout engine; the artists lay themselves out as they are measured): the same pixels
+    (tests/test_figures_readable.py), one layout fewer."""
     if path is None:
         return fig
     try:
         fig.dpi = DPI                   # text is measured at the resolution it is drawn at
+        fig.set_layout_engine(None)     # tight_layout leaves a do-nothing engine that savefig lays out for
         pad = matplotlib.rcParams["savefig.pad_inches"]
         save_figure(fig, path, dpi=DPI, bbox_inches=fig.get_tightbbox(fig.canvas.get_renderer()).padded(pad, pad))
     finally:
@@ -207,11 +209,9 @@ def _end_points(br):
 def oriented_dense(br, *values):
     """``dense_branch`` of a branch drawn in one direction for every branch: from its deployed end
     (the smaller theta1) to its retracted end (continuation traces some branches the other way)."""
-    t1 = br.observables["theta1"]
-    *vals, t1d, st = dense_branch(br, *values, t1)
+    *vals, t1d, st = dense_branch(br, *values, br.observables["theta1"])
     if t1d[0] > t1d[-1]:
-        vals = [v[::-1] for v in vals]
-        t1d = t1d[::-1]
+        vals, t1d = [v[::-1] for v in vals], t1d[::-1]
         st = None if st is None else st[::-1]
     return (*vals, t1d, st)
 
