@@ -66,3 +66,28 @@ def test_the_jobs_cover_every_step_of_both_models_the_viewer_and_the_summaries()
     assert set(jobs["exact viewer"][2]) == {f"exact {s}" for s in steps}
     assert "paper viewer" not in jobs
     assert "exact viewer" not in driver.analysis_jobs({"exact": None}, "/nowhere", viewer=False)
+
+
+def test_the_figures_fonts_are_loaded_once_in_the_parent_before_the_steps_fork(tmp_path, monkeypatch):
+    """The steps' workers inherit the fonts and mathtext's parser (each loaded its own)."""
+    calls = []
+
+    class Forked(Exception):
+        pass
+
+    def run_jobs(*args, **kw):
+        calls.append("fork")
+        raise Forked
+
+    monkeypatch.setattr(driver, "load_figure_fonts", lambda: calls.append("fonts"))
+    monkeypatch.setattr(driver, "run_jobs", run_jobs)
+    with pytest.raises(Forked):
+        driver.run(driver.AnalyzeJob(str(tmp_path / "out"), progress=False))
+    assert calls == ["fonts", "fork"]
+
+
+def test_loading_the_figures_fonts_leaves_no_figure_open():
+    import matplotlib.pyplot as plt
+    before = plt.get_fignums()
+    driver.load_figure_fonts()
+    assert plt.get_fignums() == before
