@@ -9,6 +9,7 @@ import math
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.layout_engine import PlaceHolderLayoutEngine  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 import numpy as np  # noqa: E402
@@ -32,14 +33,15 @@ REGION_COLOURS = {"above_unlocked": "#d8ecd0", "above_incomplete": "#f5e7c0", "l
 
 def _save(fig, path):
     """Write the figure and close it; with ``path`` None, return it open (for inspection: tests).
-    Cut as ``bbox_inches="tight"`` cuts it, without the layout savefig does before it measures (for
-    'tight' or a layout engine; the artists lay themselves out as they are measured): the same pixels
-    (tests/test_figures_readable.py), one layout fewer."""
+    Cut as ``bbox_inches="tight"`` cuts it, without the layout savefig does first (for 'tight' or a
+    do-nothing engine; the artists lay themselves out as they are measured): the same pixels."""
     if path is None:
         return fig
     try:
         fig.dpi = DPI                   # text is measured at the resolution it is drawn at
-        fig.set_layout_engine(None)     # tight_layout leaves a do-nothing engine that savefig lays out for
+        with matplotlib.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+            if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):     # what tight_layout leaves
+                fig.set_layout_engine(None)
         pad = matplotlib.rcParams["savefig.pad_inches"]
         save_figure(fig, path, dpi=DPI, bbox_inches=fig.get_tightbbox(fig.canvas.get_renderer()).padded(pad, pad))
     finally:
@@ -195,11 +197,9 @@ def _draw_dense(ax, xs, ys, stable, color, label=None, lw=1.6):
         ax.plot(xs, ys, "-", color=color, label=label, lw=lw)
         return
     cut = np.flatnonzero(np.diff(stable.astype(int))) + 1
-    first = True
-    for s0, e0 in zip(np.concatenate([[0], cut]), np.concatenate([cut, [len(xs)]])):
+    for k, (s0, e0) in enumerate(zip(np.concatenate([[0], cut]), np.concatenate([cut, [len(xs)]]))):
         sl = slice(max(s0 - 1, 0), e0)
-        ax.plot(xs[sl], ys[sl], "-" if stable[s0] else "--", color=color, label=label if first else None, lw=lw)
-        first = False
+        ax.plot(xs[sl], ys[sl], "-" if stable[s0] else "--", color=color, label=label if k == 0 else None, lw=lw)
 
 
 def _end_points(br):
