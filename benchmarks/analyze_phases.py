@@ -305,6 +305,11 @@ def where_the_time_goes(r: dict) -> str:
                  f"figures, the viewer page beside the paper model's steps: the jobs' CPU times give "
                  f"{r['jobs_schedule_s']:.1f} s on {r['machine']['cores']} cores after the parent's imports, "
                  f"gear load and checks, {r['analyze_estimate_idle_s']:.1f} s in all with nothing else running.")
+    if r.get("figure_tick_layouts"):
+        n = r["figure_tick_layouts"]
+        text += (f" A figure's cost is mostly its layouts (ticks, text, legends), each one laying out every "
+                 f"axis again: {sum(n.values())} axis layouts for the {len(n)} figures, the six-panel cases "
+                 f"figure {n.get('cases', 0)} of them (its tight_layout, the 'tight' box of its file, its draw).")
     return text
 
 

@@ -4,7 +4,8 @@ The driver: DIR is checked and locked before any work, the gear loaded once (and
 check``'s checks), then each model's analysis runs as its steps (``analysis.study``: the lock, the
 cycle, the six cases, the loci and cusps, the Table 2 springs, the hold-force curves, the deflection
 study) in forked worker processes, one per core at a time (``run_jobs``: they inherit the parent's
-models and the results of the steps they need, and die with the run).  Each step renders its own
+models, the figures' fonts loaded once before the first fork and the results of the steps they need,
+and die with the run).  Each step renders its own
 figures (``report.figures``) into the staging folder where it ran, so the figures spread over the
 cores with the solves; once a model's steps are done its summary (``report.analyze``) and branch
 files (``report.branches``) are written, and for the exact model the viewer page
