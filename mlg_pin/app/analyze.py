@@ -4,7 +4,8 @@ The driver: DIR is checked and locked before any work, the gear loaded once (and
 check``'s checks), then each model's analysis runs as its steps (``analysis.study``: the lock, the
 cycle, the six cases, the loci and cusps, the Table 2 springs, the hold-force curves, the deflection
 study) in forked worker processes, one per core at a time (``run_jobs``: they inherit the parent's
-models and the results of the steps they need, and die with the run).  Each step renders its own
+models, the figures' fonts loaded once before the first fork and the results of the steps they need,
+and die with the run).  Each step renders its own
 figures (``report.figures``) into the staging folder where it ran, so the figures spread over the
 cores with the solves; once a model's steps are done its summary (``report.analyze``) and branch
 files (``report.branches``) are written, and for the exact model the viewer page
@@ -195,6 +196,22 @@ def analysis_jobs(models: dict, staging: str, viewer: bool, actuators: tuple = (
     return jobs
 
 
+def load_figure_fonts() -> None:
+    """One small figure with a mathtext label drawn into memory here, in the parent: the fonts,
+    mathtext's parser and the PNG writer that every figure loads on its first draw are loaded once,
+    and the step workers forked after it inherit them (each loaded its own: about 0.1 s of CPU per
+    step, measured in benchmarks/analyze_phases.py; this costs about 0.2 s)."""
+    import io
+
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(2.0, 1.5))
+    ax.plot([0.0, 1.0], [0.0, 1.0], "--", label=r"$\theta_{ov}$")
+    ax.set_xlabel("$M_{act}$ (kN·m)")
+    ax.legend(fontsize=8)
+    fig.savefig(io.BytesIO(), format="png", dpi=figures.DPI, bbox_inches="tight")
+    plt.close(fig)
+
+
 def _previous_files(out: str) -> list[str]:
     """The files an earlier ``mlg analyze`` (one that kept no record of them) wrote in ``out``,
     from its summary.json: they are replaced or deleted by the commit, not left as a mix."""
@@ -270,6 +287,7 @@ def run(job: AnalyzeJob) -> dict:
         gear = Gear.load(urdf, xacro_args=xacro_args)    # a bad URDF fails here, in one line, before any work
         models, paper_skipped = _models(gear, with_paper_model, urdf, xacro_args)
         st = od.staging
+        load_figure_fonts()
         try:
             if job.progress:
                 from tqdm import tqdm
