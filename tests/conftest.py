@@ -3,6 +3,7 @@ import fcntl
 import json
 import os
 import signal
+import subprocess
 import sys
 
 import pytest
@@ -76,6 +77,37 @@ def shared_once(tmp_path_factory, worker_id):
                 value.write_text(json.dumps(result))
             return json.loads(value.read_text())
     return get
+
+
+@pytest.fixture(scope="session")
+def analyze_over_an_old_run(shared_once):
+    """(returncode, stdout, stderr, out folder) of one real ``mlg analyze --no-paper-model
+    --no-viewer --quiet`` (the exact model alone) into a folder that a killed run, an older
+    mlg-pin and ``mlg optimize`` left files in.  One run for the suite, read by the test of what
+    analyze clears and keeps there (test_outputs) and by the test of what it writes
+    (test_cli_analysis): the same command, so that it is not paid twice (10-12 s of CPU)."""
+    def build(d):
+        out = d / "out"
+        (out / "branches").mkdir(parents=True)
+        dead = subprocess.Popen([sys.executable, "-c", "pass"])
+        dead.wait()
+        killed = out / ".mlg-partial-killed"                 # a killed run's (its pid is dead)
+        (killed / "branches").mkdir(parents=True)
+        (killed / ".mlg-owner").write_text(json.dumps({"pid": dead.pid, "start": None}))
+        (killed / "branches" / "x.npz").write_bytes(b"x" * 1000)
+        older = out / ".mlg-partial-older"                   # an older mlg-pin's (no owner record)
+        older.mkdir()
+        (older / "cases.png").write_bytes(b"x" * 1000)
+        # a previous run of an older mlg-pin (no record of its files but its summary.json)
+        for rel in ("branches/gone.json", "branches/gone.npz", "old_figure.png"):
+            (out / rel).write_text("old")
+        (out / "summary.json").write_text(json.dumps({"branches": ["branches/gone"],
+                                                      "figures": {"x": "old_figure.png"}}))
+        (out / "optimization.json").write_text("{}")         # optimize's: not analyze's to delete
+        r = subprocess.run([sys.executable, "-m", "mlg_pin.cli", "analyze", "--out", str(out), "--no-paper-model",
+                            "--no-viewer", "--quiet"], capture_output=True, text=True, timeout=300)
+        return [r.returncode, r.stdout, r.stderr, str(out)]
+    return tuple(shared_once("analyze_over_an_old_run", build))
 
 
 @contextlib.contextmanager

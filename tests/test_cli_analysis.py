@@ -82,11 +82,12 @@ def test_bad_input_is_one_line_and_nonzero(args, needle, tmp_path):
     assert "Traceback" not in r.stderr
 
 
-def test_analyze_of_the_exact_model_writes_summary_report_figures_and_branches(tmp_path):
-    out = str(tmp_path / "out")
-    r = run("analyze", "--out", out, "--no-paper-model", "--no-viewer", "--quiet")
-    assert r.returncode == 0, r.stderr
-    assert "down-locked (on the stops)" in r.stdout and "critical unlock force" in r.stdout
+def test_analyze_of_the_exact_model_writes_summary_report_figures_and_branches(analyze_over_an_old_run):
+    # one real `mlg analyze --no-paper-model --no-viewer --quiet`, shared with test_outputs
+    # (tests/conftest.py): it ran over an old run's files, which must not change what it writes
+    rc, stdout, stderr, out = analyze_over_an_old_run
+    assert rc == 0, stderr
+    assert "down-locked (on the stops)" in stdout and "critical unlock force" in stdout
     s = json.load(open(os.path.join(out, "summary.json")))
     for key in ("structural_angle_deg", "initial_overcentre_angle_deg", "critical_unlock_force_N",
                 "critical_unlock_angle_deg", "cases", "table2", "paper"):

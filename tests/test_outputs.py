@@ -14,6 +14,7 @@ import sys
 import tempfile
 import textwrap
 import time
+from pathlib import Path
 
 import pytest
 
@@ -309,26 +310,12 @@ def test_sigint_during_the_moves_is_held_until_the_commit_is_complete(tmp_path):
     assert not os.path.exists(out / JOURNAL)
 
 
-def test_analyze_removes_stale_staging_and_the_old_run_s_files_and_writes_readable_files(tmp_path):
-    out = tmp_path / "out"
-    (out / "branches").mkdir(parents=True)
-    dead = subprocess.Popen([sys.executable, "-c", "pass"])
-    dead.wait()
-    killed = out / ".mlg-partial-killed"                 # a killed run's (its pid is dead)
-    (killed / "branches").mkdir(parents=True)
-    (killed / OWNER).write_text(json.dumps({"pid": dead.pid, "start": None}))
-    (killed / "branches" / "x.npz").write_bytes(b"x" * 1000)
-    older = out / ".mlg-partial-older"                   # an older mlg-pin's (no owner record)
-    older.mkdir()
-    (older / "cases.png").write_bytes(b"x" * 1000)
-    # a previous run of an older mlg-pin (no record of its files but its summary.json)
-    for rel in ("branches/gone.json", "branches/gone.npz", "old_figure.png"):
-        (out / rel).write_text("old")
-    (out / "summary.json").write_text(json.dumps({"branches": ["branches/gone"], "figures": {"x": "old_figure.png"}}))
-    (out / "optimization.json").write_text("{}")         # optimize's: not analyze's to delete
-    r = subprocess.run(MLG + ["analyze", "--out", str(out), "--no-paper-model", *QUICK], capture_output=True,
-                       text=True, timeout=120)
-    assert r.returncode == 0, r.stderr
+def test_analyze_removes_stale_staging_and_the_old_run_s_files_and_writes_readable_files(analyze_over_an_old_run):
+    # the folder as a killed run, an older mlg-pin and `mlg optimize` left it, then one real
+    # `mlg analyze` (tests/conftest.py: the run is shared with test_cli_analysis, which reads it)
+    rc, _, stderr, out = analyze_over_an_old_run
+    out = Path(out)
+    assert rc == 0, stderr
     names = os.listdir(out)
     assert not [n for n in names if n.startswith(STAGING)]
     assert "old_figure.png" not in names and "optimization.json" in names
