@@ -162,8 +162,12 @@ def test_tolerance(tmp_path, phase):
     spec.write_text(SPEC)
     out = str(tmp_path / "out")
     previous(out, "tolerance.json")
-    samples = "56" if phase == "after the last chunk" else "400"
-    run = Run(["tolerance", "--spec", str(spec), "--samples", samples, "--chunk", "8", "--workers", "2",
+    # after the last chunk, the figures are drawn in the command's own process: a small study (8
+    # samples + Saltelli's 48 rows, 7 chunks) on one worker gets there soonest; in the other two
+    # phases the study is too large to end before the Ctrl-C, on two workers
+    last = phase == "after the last chunk"
+    samples = "8" if last else "400"
+    run = Run(["tolerance", "--spec", str(spec), "--samples", samples, "--chunk", "8", "--workers", "1" if last else "2",
                "--out", out], tmp_path)
     state = os.path.join(out, ".mlg-tolerance")
     if phase == "cluster starting":
@@ -172,7 +176,7 @@ def test_tolerance(tmp_path, phase):
     elif phase == "chunks running":
         run.wait_for(_chunks(state, 2))
     else:                                    # the bar at 100 %: the tornado and the figures follow
-        run.wait_for(_chunks(state, -(-(56 + 8 * 6) // 8)))
+        run.wait_for(_chunks(state, -(-(8 + 8 * 6) // 8)))
     check_interrupted(run)
     intact(out, "tolerance.json")
     # the gear count (Monte Carlo samples + Saltelli's 8 x (4 + 2) rows) and its time, printed first

@@ -222,12 +222,20 @@ def _start_until(args, out, chunks: int):
     return proc, state
 
 
-# A killed run, a killed worker and Ctrl-C: each ends with the uninterrupted run's numbers.  Three
-# tests (each its own `mlg tolerance` processes and cluster), so that the two xdist workers share them.
+# A killed run, Ctrl-C and a killed worker: each ends with the uninterrupted run's numbers.  Two
+# tests, so that the two xdist workers share them: the killed run and its resume; Ctrl-C, then a
+# resume of that run in which one Dask worker is killed (the resume is a whole run of the study:
+# it carries the killed worker's check too, one `mlg tolerance` process fewer).  The runs that are
+# killed or interrupted have one Dask worker (--workers 1: one worker process fewer to start; the
+# chunks do not depend on the workers, as the reference's two and the external scheduler's one
+# show); the run whose worker is killed has two, one to be killed and one to rerun its chunk.
+ONE_WORKER = ["--workers", "1"]
+
+
 def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path, reference):
     args, b = reference
     out = tmp_path / "killed"
-    proc, state = _start_until(args, out, chunks=3)
+    proc, state = _start_until(args + ONE_WORKER, out, chunks=3)
     assert proc.poll() is None, "the run ended before it could be killed"
     os.kill(proc.pid, signal.SIGKILL)                 # a killed run: no cleanup of its own
     proc.wait()
@@ -236,9 +244,9 @@ def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path,
     assert 3 <= done < total and not (out / "tolerance.json").exists()
     t0 = time.time()                                  # its workers die with it
     while _alive_children(proc.pid) and time.time() - t0 < 15:
-        time.sleep(0.3)
+        time.sleep(0.1)
     assert _alive_children(proc.pid) == []
-    again = _cli(args + ["--out", str(out)])
+    again = _cli(args + ONE_WORKER + ["--out", str(out)])
     assert again.returncode == 0, again.stderr
     a = json.loads((out / "tolerance.json").read_text())
     assert a["chunks"]["reused"] == done and a["chunks"]["total"] == total
@@ -246,32 +254,28 @@ def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path,
     assert a["statistics"] == b["statistics"] and a["answer"] == b["answer"]
 
 
-def test_a_worker_killed_mid_run_has_its_chunk_rerun_elsewhere_with_the_same_numbers(tmp_path, reference):
-    args, b = reference
-    out = tmp_path / "worker_killed"
-    proc, state = _start_until(args, out, chunks=2)
-    workers = [int(line.split()[0]) for line in _alive_children(proc.pid) if "spawn_main" in line]
-    assert workers and proc.poll() is None, (_alive_children(proc.pid), proc.poll(), list(state.glob("*")))
-    os.kill(workers[0], signal.SIGKILL)
-    assert proc.wait(timeout=240) == 0, proc.stderr.read()
-    c = json.loads((out / "tolerance.json").read_text())
-    assert c["gears"] == b["gears"] and c["chunks"]["reused"] == 0
-
-
-def test_ctrl_c_ends_the_run_at_once_and_it_resumes_with_the_same_numbers(tmp_path, reference):
-    """Exit 130, its workers gone, no tolerance.json; the next run reuses its chunks."""
+def test_ctrl_c_ends_the_run_at_once_and_its_resume_has_a_killed_workers_chunk_rerun_elsewhere(tmp_path, reference):
+    """Ctrl-C: exit 130, its workers gone, no tolerance.json.  The next run reuses its chunks; one
+    of its two Dask workers killed mid-run, the chunk it held is rerun on the other: the same
+    numbers as the uninterrupted run."""
     args, b = reference
     out = tmp_path / "interrupted"
-    proc, state = _start_until(args, out, chunks=2)
+    proc, state = _start_until(args + ONE_WORKER, out, chunks=2)
     os.kill(proc.pid, signal.SIGINT)
     t0 = time.time()
     assert proc.wait(timeout=30) == 130 and time.time() - t0 < 2.0     # issue 19 finding 8: within 2 s
     assert "mlg: interrupted" in proc.stderr.read() and _alive_children(proc.pid) == []
     assert not (out / "tolerance.json").exists()
-    again = _cli(args + ["--out", str(out)])
-    assert again.returncode == 0, again.stderr
+    done = len(list(state.glob("chunk_*.npz")))
+    assert done >= 2
+    # the resume, on two workers, until two chunks of its own are on disk: then one worker killed
+    again, state = _start_until(args, out, chunks=done + 2)
+    workers = [int(line.split()[0]) for line in _alive_children(again.pid) if "spawn_main" in line]
+    assert workers and again.poll() is None, (_alive_children(again.pid), again.poll(), list(state.glob("*")))
+    os.kill(workers[0], signal.SIGKILL)
+    assert again.wait(timeout=240) == 0, again.stderr.read()
     d = json.loads((out / "tolerance.json").read_text())
-    assert d["gears"] == b["gears"] and d["chunks"]["reused"] >= 2
+    assert d["gears"] == b["gears"] and d["chunks"]["reused"] == done
 
 
 def _free_port():
