@@ -5,9 +5,9 @@
         --label before --save /tmp/suite_before.json --no-doc             # another checkout's suite
     .venv/bin/python benchmarks/suite.py --baseline /tmp/suite_before.json   # the table with ratios
 
-Runs ``python -m pytest -q -n 2 --dist MODE -p no:cacheprovider`` in the checkout that
-``mlg_pin`` is imported from (PYTHONPATH picks it), with MODE read from that checkout's Makefile
-(``--dist``; ``loadfile`` if it names none), exactly the command of ``make test`` minus installing
+Runs ``python -m pytest -q -n N --dist MODE -p no:cacheprovider`` in the checkout that
+``mlg_pin`` is imported from (PYTHONPATH picks it), with N and MODE read from that checkout's
+Makefile (``-n``, 2 if it names none; ``--dist``, ``loadfile`` if it names none), exactly the command of ``make test`` minus installing
 the dependencies.  This file is also loaded into every pytest worker as a plugin (``-p suite``):
 per test phase (setup, call, teardown) it records the wall time, the worker's CPU time and the CPU
 time of the child processes it reaped (the ``mlg`` subprocesses and Dask workers of the CLI and
@@ -120,22 +120,31 @@ def checkout_root() -> str:
     return os.path.dirname(os.path.dirname(os.path.abspath(mlg_pin.__file__)))
 
 
+def _makefile(root: str) -> str:
+    try:
+        return open(os.path.join(root, "Makefile")).read()
+    except OSError:
+        return ""
+
+
 def dist_mode(root: str) -> str:
     """The --dist mode of the checkout's `make test` (feature detection: BASE uses loadfile)."""
-    try:
-        text = open(os.path.join(root, "Makefile")).read()
-    except OSError:
-        return "loadfile"
-    m = re.search(r"--dist[ =](\w+)", text)
+    m = re.search(r"--dist[ =](\w+)", _makefile(root))
     return m.group(1) if m else "loadfile"
 
 
-def run_suite(root: str, dist: str, extra: list[str]) -> dict:
+def worker_count(root: str) -> str:
+    """The -n of the checkout's `make test` (feature detection: BASE runs 2)."""
+    m = re.search(r"\s-n[ =]?(\w+)", _makefile(root))
+    return m.group(1) if m else "2"
+
+
+def run_suite(root: str, workers: str, dist: str, extra: list[str]) -> dict:
     with tempfile.TemporaryDirectory(prefix="mlg-suite-") as directory:
         env = dict(os.environ)
         env[TIMING_DIR_ENV] = directory
         env["PYTHONPATH"] = os.pathsep.join(p for p in (root, HERE, env.get("PYTHONPATH")) if p)
-        cmd = [sys.executable, "-m", "pytest", "-q", "-n", "2", "--dist", dist,
+        cmd = [sys.executable, "-m", "pytest", "-q", "-n", workers, "--dist", dist,
                "-p", "no:cacheprovider", "-p", "suite", *extra]
         print("$ " + " ".join(cmd), f"(in {root})", flush=True)
         wall0, load0 = time.perf_counter(), os.getloadavg()[1]
@@ -250,6 +259,7 @@ def main(argv=None):
     ap.add_argument("--save", help="write the figures to this JSON")
     ap.add_argument("--baseline", help="a JSON saved with --save from the checkout before the change")
     ap.add_argument("--dist", help="override the --dist mode read from the checkout's Makefile")
+    ap.add_argument("-n", dest="workers", help="override the worker count (-n) read from the checkout's Makefile")
     ap.add_argument("--no-doc", action="store_true", help="do not refresh docs/benchmarks.md")
     ap.add_argument("pytest_args", nargs="*", help="extra pytest arguments (e.g. a subset of files)")
     ap.add_argument("--from-saved", help="no run: the table of a JSON saved with --save (e.g. with --baseline)")
@@ -261,10 +271,10 @@ def main(argv=None):
         returncode = now["returncode"]
     else:
         root = checkout_root()
-        dist = a.dist or dist_mode(root)
-        run = run_suite(root, dist, a.pytest_args)
+        dist, workers = a.dist or dist_mode(root), a.workers or worker_count(root)
+        run = run_suite(root, workers, dist, a.pytest_args)
         now = summarize(run)
-        now.update(label=a.label, dist=dist, checkout=root, machine=machine_info())
+        now.update(label=a.label, dist=dist, workers_n=workers, checkout=root, machine=machine_info())
         returncode = run["returncode"]
         print(run["summary"])
         if returncode != 0:
@@ -274,13 +284,13 @@ def main(argv=None):
         with open(a.baseline) as f:
             before = json.load(f)
     text = ("## The test suite (`benchmarks/suite.py`)\n\n" + HOW + "\n\n"
-            f"`pytest -q -n 2 --dist {now['dist']}` (the command of `make test`), {now['tests']} tests "
+            f"`pytest -q -n {now.get('workers_n', 2)} --dist {now['dist']}` (the command of `make test`), {now['tests']} tests "
             f"({', '.join(f'{n} {k}' for k, n in now['counts'].items())}); "
             f"{machine_line(now['machine'])}"
             + "".join(f" {d['label']}: 5-minute load average {d['load'][0]:.1f} at the start, {d['load'][1]:.1f} at the end"
                       f"{' (a shared machine: wall times inflated, CPU less so)' if d['load'][1] > 2.5 else ''}."
                       for d in (before, now) if d and d.get("load"))
-            + (f" Before: the checkout at `{before['label']}` (`--dist {before['dist']}`), measured "
+            + (f" Before: the checkout at `{before['label']}` (`-n {before.get('workers_n', 2)} --dist {before['dist']}`), measured "
                f"{before['machine']['date']}." if before else "") + "\n\n"
             + "".join(f"- {where_the_time_goes(d)}\n" for d in (before, now) if d)
             + (f"- not passed ({now['label']}): " + "; ".join(f"`{t}`" for t in now["not_passed"]) + "\n"
