@@ -188,7 +188,8 @@ def test_tolerance(tmp_path, phase):
 def test_map(tmp_path):
     out = str(tmp_path / "out")
     previous(out, "map.json")
-    run = Run(["map", "--param", "k=3kN/m:8kN/m:30", "--param", "l_u=0.3:0.4:20", "--workers", "2",
+    # one Dask worker (the two-worker Ctrl-C in the chunks is test_tolerance's): the map's own path
+    run = Run(["map", "--param", "k=3kN/m:8kN/m:30", "--param", "l_u=0.3:0.4:20", "--workers", "1",
                "--out", out], tmp_path)
     run.wait_for(_chunks(os.path.join(out, ".mlg-map"), 1))
     check_interrupted(run)

@@ -342,30 +342,36 @@ def test_the_map_is_the_gears_solved_on_the_api_with_failures_kept(gear, tmp_pat
 _FOREIGN = """
 import sys
 from distributed import Client
-kw = {}
-if sys.argv[2] == "own-credentials":         # TLS, but with credentials of its own making
-    from distributed.security import Security
-    kw["security"] = Security.temporary()
-try:
-    c = Client(sys.argv[1], timeout="3s", **kw)
-    print("RAN ON", c.run(lambda: __import__("os").getpid()))
-except BaseException as exc:
-    print("REFUSED", type(exc).__name__)
+for address, how in zip(sys.argv[1::2], sys.argv[2::2]):
+    kw = {}
+    if how == "own-credentials":         # TLS, but with credentials of its own making
+        from distributed.security import Security
+        kw["security"] = Security.temporary()
+    try:
+        c = Client(address, timeout="3s", **kw)
+        print(address, how, "RAN ON", c.run(lambda: __import__("os").getpid()), flush=True)
+    except BaseException as exc:
+        print(address, how, "REFUSED", type(exc).__name__, flush=True)
 """
 
 
 def test_the_embedded_cluster_refuses_a_foreign_local_client(tmp_path):
     """Issue 23 finding 3: another local process connects to the embedded scheduler's port and
     tries to run code on its workers: without this run's credentials (none, a guessed tcp://, or
-    TLS credentials of its own) it is refused; the run's own client works."""
+    TLS credentials of its own) it is refused; the run's own client works.  One foreign process
+    tries the three ways in turn (each a client of its own)."""
     with DaskCluster(None, 1) as cl:
         addr = cl.address
         assert addr.startswith("tls://127.0.0.1:")
         assert cl.client.run(os.getpid)                 # the run itself reaches its workers
-        for address, how in ((addr, "none"), (addr.replace("tls://", "tcp://"), "none"), (addr, "own-credentials")):
-            r = subprocess.run([sys.executable, "-c", _FOREIGN, address, how], capture_output=True, text=True,
-                               timeout=60)
-            assert "RAN ON" not in r.stdout and "REFUSED" in r.stdout, (address, how, r.stdout, r.stderr[-500:])
+        tries = ((addr, "none"), (addr.replace("tls://", "tcp://"), "none"), (addr, "own-credentials"))
+        r = subprocess.run([sys.executable, "-c", _FOREIGN, *(x for t in tries for x in t)], capture_output=True,
+                           text=True, timeout=120)
+        lines = r.stdout.splitlines()
+        assert len(lines) == len(tries), (r.stdout, r.stderr[-500:])
+        for (address, how), line in zip(tries, lines):
+            assert line.startswith(f"{address} {how} ") and "RAN ON" not in line and "REFUSED" in line, \
+                (address, how, line, r.stderr[-500:])
 
 
 @pytest.fixture(scope="module")
