@@ -239,15 +239,19 @@ def where_the_time_goes(d: dict) -> str:
             + (f"; the longest test, `{slow['nodeid']}`, {slow['wall_s']:.0f} s." if slow else "."))
 
 
-HOW = """How the suite is spread over the two workers (tests/conftest.py, `--dist loadgroup`): each test
+HOW = """How the suite is spread over the workers (tests/conftest.py, `--dist loadgroup`): each test
 goes to whichever worker is free, the files that start real `mlg` processes, Dask clusters and
 browsers first (their tests are the longest: handed out last, one of them would run alone at the
 end), and the files whose module fixtures are most of their cost (an optimization, an installed
 wheel, Chromium) each stay on one worker so that the fixture is built once.  Expensive results that
 tests only read (the uninterrupted reference run of the kill/resume tolerance tests, the bundled
-trace of test_cli_analysis) are computed once per run for both workers (`shared_once`).  Under
-`--dist loadfile` (BASE) the longest file bounded a worker: test_tolerance.py alone (one 100 s
-kill/resume test among them) ran on one worker while the other finished its files and idled."""
+trace of test_cli_analysis, one `mlg analyze --no-paper-model` read by test_outputs and
+test_cli_analysis) are computed once per run for all workers (`shared_once`).  Three workers on
+the two cores (`make test` -n 3): a sixth of the workers' busy time is tests waiting (a browser
+answering, a Ctrl-C'd process ending, a server starting: busy time above CPU time), which a third
+worker fills.  Under `--dist loadfile` (BASE) the longest file bounded a worker: test_tolerance.py
+alone (one 100 s kill/resume test among them) ran on one worker while the other finished its
+files and idled."""
 
 
 def main(argv=None):

@@ -20,7 +20,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
-# How the two xdist workers share the suite (`make test`: -n 2 --dist loadgroup).  Every test is
+# How the xdist workers share the suite (`make test`: -n 3 --dist loadgroup).  Every test is
 # scheduled on its own, to whichever worker is free, except the files named here, whose
 # module-scoped fixtures are a large part of their cost (benchmarks/suite.py, setup time per
 # file): each runs on one worker so that its fixtures are built once: the soft gear's analysis
@@ -32,8 +32,10 @@ KEEP_TOGETHER = ("test_analyze_checked.py", "test_optimization.py", "test_optimi
                  "test_viewer_browser.py", "test_viewer_hover.py")
 
 # Files whose tests start real `mlg` processes, Dask clusters and browsers: the longest tests of
-# the suite.  They are handed out first, so that at the end both workers are left with short
-# tests and finish together instead of one worker running a 30 s test while the other idles.
+# the suite.  They are handed out first (after the groups above: xdist's loadgroup hands out the
+# groups first, the largest first, then the single tests in this order), so that at the end the
+# workers are left with short tests and finish together instead of one worker running a 30 s
+# test while the others idle.
 START_FIRST = ("test_tolerance.py", "test_interrupt.py", "test_outputs.py", "test_cli_analysis.py",
                "test_studies_checks.py", "test_cli_basic.py", "test_valid_designs.py", "test_paper_speed.py",
                "test_exact_speed.py")
