@@ -297,8 +297,8 @@ def main(argv=None):
             + (f" Before: the checkout at `{before['label']}` (`-n {before.get('workers_n', 2)} --dist {before['dist']}`), measured "
                f"{before['machine']['date']}." if before else "") + "\n\n"
             + "".join(f"- {where_the_time_goes(d)}\n" for d in (before, now) if d)
-            + (f"- not passed ({now['label']}): " + "; ".join(f"`{t}`" for t in now["not_passed"]) + "\n"
-               if now.get("not_passed") else "")
+            + "".join(f"- not passed ({d['label']}): " + "; ".join(f"`{t}`" for t in d["not_passed"]) + "\n"
+                      for d in (before, now) if d and d.get("not_passed"))
             + "\n" + table(now, before))
     print(text)
     if a.save:
