@@ -24,14 +24,12 @@ test-deps: $(BIN)/python
 	  echo "installing Debian chromium for the browser test"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }
 
-# Three workers on the two cores: a sixth of the suite's time is its tests waiting (on a browser,
-# a Ctrl-C'd process ending, a server starting), time in which a third worker keeps the cores busy.
-# Each test goes to whichever worker is free (--dist loadgroup), but for the files that
+# Two workers, each test to whichever worker is free (--dist loadgroup), but for the files that
 # tests/conftest.py keeps together for their module fixtures; the longest tests go out first
-# (tests/conftest.py) so that the workers finish together.  docs/benchmarks.md ("suite"): where
-# the time goes; benchmarks/suite.py measures it (-n 2 against -n 3: `benchmarks/suite.py -n 2`).
+# (tests/conftest.py) so that both workers finish together.  docs/benchmarks.md ("suite"): where
+# the time goes; benchmarks/suite.py measures it.
 test: test-deps
-	$(BIN)/python -m pytest -q -n 3 --dist loadgroup
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
 # urdf/mlg.urdf is generated from urdf/mlg.urdf.xacro (Table 1's numbers as xacro args);
 # tests/test_xacro_source.py checks that the committed file is a fresh generation.

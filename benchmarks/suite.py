@@ -246,10 +246,13 @@ end), and the files whose module fixtures are most of their cost (an optimizatio
 wheel, Chromium) each stay on one worker so that the fixture is built once.  Expensive results that
 tests only read (the uninterrupted reference run of the kill/resume tolerance tests, the bundled
 trace of test_cli_analysis, one `mlg analyze --no-paper-model` read by test_outputs and
-test_cli_analysis) are computed once per run for all workers (`shared_once`).  Three workers on
-the two cores (`make test` -n 3): a sixth of the workers' busy time is tests waiting (a browser
-answering, a Ctrl-C'd process ending, a server starting: busy time above CPU time), which a third
-worker fills.  Under `--dist loadfile` (BASE) the longest file bounded a worker: test_tolerance.py
+test_cli_analysis) are computed once per run for all workers (`shared_once`).  `make test` keeps
+two workers: a third (-n 3, the "after" run below) filled no idle time worth having: on the four
+process-heavy files (test_tolerance, test_interrupt, test_outputs, test_cli_analysis) measured
+one after the other at load average 2-4, -n 3 took 133 s, -n 2 123 s (BASE, -n 2: 166 s); the
+viewer tests' waits are mostly Chromium's own CPU (software WebGL: a page load 5-6 s, a
+screenshot 2-4 s), not idle cores.
+Under `--dist loadfile` (BASE) the longest file bounded a worker: test_tolerance.py
 alone (one 100 s kill/resume test among them) ran on one worker while the other finished its
 files and idled."""
 
@@ -288,7 +291,9 @@ def main(argv=None):
         with open(a.baseline) as f:
             before = json.load(f)
     text = ("## The test suite (`benchmarks/suite.py`)\n\n" + HOW + "\n\n"
-            f"`pytest -q -n {now.get('workers_n', 2)} --dist {now['dist']}` (the command of `make test`), {now['tests']} tests "
+            f"`pytest -q -n {now.get('workers_n', 2)} --dist {now['dist']}` ("
+            + ("the command of `make test`" if str(now.get('workers_n', 2)) == worker_count(ROOT)
+               else f"`make test` runs -n {worker_count(ROOT)}") + f"), {now['tests']} tests "
             f"({', '.join(f'{n} {k}' for k, n in now['counts'].items())}); "
             f"{machine_line(now['machine'])}"
             + "".join(f" {d['label']}: 5-minute load average {d['load'][0]:.1f} at the start, {d['load'][1]:.1f} at the end"

@@ -20,7 +20,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
-# How the xdist workers share the suite (`make test`: -n 3 --dist loadgroup).  Every test is
+# How the xdist workers share the suite (`make test`: -n 2 --dist loadgroup).  Every test is
 # scheduled on its own, to whichever worker is free, except the files named here, whose
 # module-scoped fixtures are a large part of their cost (benchmarks/suite.py, setup time per
 # file): each runs on one worker so that its fixtures are built once: the soft gear's analysis
