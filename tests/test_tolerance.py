@@ -222,12 +222,20 @@ def _start_until(args, out, chunks: int):
     return proc, state
 
 
-# A killed run, a killed worker and Ctrl-C: each ends with the uninterrupted run's numbers.  Three
-# tests (each its own `mlg tolerance` processes and cluster), so that the two xdist workers share them.
+# A killed run, Ctrl-C and a killed worker: each ends with the uninterrupted run's numbers.  Two
+# tests, so that the two xdist workers share them: the killed run and its resume; Ctrl-C, then a
+# resume of that run in which one Dask worker is killed (the resume is a whole run of the study:
+# it carries the killed worker's check too, one `mlg tolerance` process fewer).  The runs that are
+# killed or interrupted have one Dask worker (--workers 1: one worker process fewer to start; the
+# chunks do not depend on the workers, as the reference's two and the external scheduler's one
+# show); the run whose worker is killed has two, one to be killed and one to rerun its chunk.
+ONE_WORKER = ["--workers", "1"]
+
+
 def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path, reference):
     args, b = reference
     out = tmp_path / "killed"
-    proc, state = _start_until(args, out, chunks=3)
+    proc, state = _start_until(args + ONE_WORKER, out, chunks=3)
     assert proc.poll() is None, "the run ended before it could be killed"
     os.kill(proc.pid, signal.SIGKILL)                 # a killed run: no cleanup of its own
     proc.wait()
@@ -236,9 +244,9 @@ def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path,
     assert 3 <= done < total and not (out / "tolerance.json").exists()
     t0 = time.time()                                  # its workers die with it
     while _alive_children(proc.pid) and time.time() - t0 < 15:
-        time.sleep(0.3)
+        time.sleep(0.1)
     assert _alive_children(proc.pid) == []
-    again = _cli(args + ["--out", str(out)])
+    again = _cli(args + ONE_WORKER + ["--out", str(out)])
     assert again.returncode == 0, again.stderr
     a = json.loads((out / "tolerance.json").read_text())
     assert a["chunks"]["reused"] == done and a["chunks"]["total"] == total
@@ -246,32 +254,28 @@ def test_a_run_killed_half_way_resumes_with_nothing_lost_or_duplicated(tmp_path,
     assert a["statistics"] == b["statistics"] and a["answer"] == b["answer"]
 
 
-def test_a_worker_killed_mid_run_has_its_chunk_rerun_elsewhere_with_the_same_numbers(tmp_path, reference):
-    args, b = reference
-    out = tmp_path / "worker_killed"
-    proc, state = _start_until(args, out, chunks=2)
-    workers = [int(line.split()[0]) for line in _alive_children(proc.pid) if "spawn_main" in line]
-    assert workers and proc.poll() is None, (_alive_children(proc.pid), proc.poll(), list(state.glob("*")))
-    os.kill(workers[0], signal.SIGKILL)
-    assert proc.wait(timeout=240) == 0, proc.stderr.read()
-    c = json.loads((out / "tolerance.json").read_text())
-    assert c["gears"] == b["gears"] and c["chunks"]["reused"] == 0
-
-
-def test_ctrl_c_ends_the_run_at_once_and_it_resumes_with_the_same_numbers(tmp_path, reference):
-    """Exit 130, its workers gone, no tolerance.json; the next run reuses its chunks."""
+def test_ctrl_c_ends_the_run_at_once_and_its_resume_has_a_killed_workers_chunk_rerun_elsewhere(tmp_path, reference):
+    """Ctrl-C: exit 130, its workers gone, no tolerance.json.  The next run reuses its chunks; one
+    of its two Dask workers killed mid-run, the chunk it held is rerun on the other: the same
+    numbers as the uninterrupted run."""
     args, b = reference
     out = tmp_path / "interrupted"
-    proc, state = _start_until(args, out, chunks=2)
+    proc, state = _start_until(args + ONE_WORKER, out, chunks=2)
     os.kill(proc.pid, signal.SIGINT)
     t0 = time.time()
     assert proc.wait(timeout=30) == 130 and time.time() - t0 < 2.0     # issue 19 finding 8: within 2 s
     assert "mlg: interrupted" in proc.stderr.read() and _alive_children(proc.pid) == []
     assert not (out / "tolerance.json").exists()
-    again = _cli(args + ["--out", str(out)])
-    assert again.returncode == 0, again.stderr
+    done = len(list(state.glob("chunk_*.npz")))
+    assert done >= 2
+    # the resume, on two workers, until two chunks of its own are on disk: then one worker killed
+    again, state = _start_until(args, out, chunks=done + 2)
+    workers = [int(line.split()[0]) for line in _alive_children(again.pid) if "spawn_main" in line]
+    assert workers and again.poll() is None, (_alive_children(again.pid), again.poll(), list(state.glob("*")))
+    os.kill(workers[0], signal.SIGKILL)
+    assert again.wait(timeout=240) == 0, again.stderr.read()
     d = json.loads((out / "tolerance.json").read_text())
-    assert d["gears"] == b["gears"] and d["chunks"]["reused"] >= 2
+    assert d["gears"] == b["gears"] and d["chunks"]["reused"] == done
 
 
 def _free_port():
@@ -338,30 +342,36 @@ def test_the_map_is_the_gears_solved_on_the_api_with_failures_kept(gear, tmp_pat
 _FOREIGN = """
 import sys
 from distributed import Client
-kw = {}
-if sys.argv[2] == "own-credentials":         # TLS, but with credentials of its own making
-    from distributed.security import Security
-    kw["security"] = Security.temporary()
-try:
-    c = Client(sys.argv[1], timeout="3s", **kw)
-    print("RAN ON", c.run(lambda: __import__("os").getpid()))
-except BaseException as exc:
-    print("REFUSED", type(exc).__name__)
+for address, how in zip(sys.argv[1::2], sys.argv[2::2]):
+    kw = {}
+    if how == "own-credentials":         # TLS, but with credentials of its own making
+        from distributed.security import Security
+        kw["security"] = Security.temporary()
+    try:
+        c = Client(address, timeout="3s", **kw)
+        print(address, how, "RAN ON", c.run(lambda: __import__("os").getpid()), flush=True)
+    except BaseException as exc:
+        print(address, how, "REFUSED", type(exc).__name__, flush=True)
 """
 
 
 def test_the_embedded_cluster_refuses_a_foreign_local_client(tmp_path):
     """Issue 23 finding 3: another local process connects to the embedded scheduler's port and
     tries to run code on its workers: without this run's credentials (none, a guessed tcp://, or
-    TLS credentials of its own) it is refused; the run's own client works."""
+    TLS credentials of its own) it is refused; the run's own client works.  One foreign process
+    tries the three ways in turn (each a client of its own)."""
     with DaskCluster(None, 1) as cl:
         addr = cl.address
         assert addr.startswith("tls://127.0.0.1:")
         assert cl.client.run(os.getpid)                 # the run itself reaches its workers
-        for address, how in ((addr, "none"), (addr.replace("tls://", "tcp://"), "none"), (addr, "own-credentials")):
-            r = subprocess.run([sys.executable, "-c", _FOREIGN, address, how], capture_output=True, text=True,
-                               timeout=60)
-            assert "RAN ON" not in r.stdout and "REFUSED" in r.stdout, (address, how, r.stdout, r.stderr[-500:])
+        tries = ((addr, "none"), (addr.replace("tls://", "tcp://"), "none"), (addr, "own-credentials"))
+        r = subprocess.run([sys.executable, "-c", _FOREIGN, *(x for t in tries for x in t)], capture_output=True,
+                           text=True, timeout=120)
+        lines = r.stdout.splitlines()
+        assert len(lines) == len(tries), (r.stdout, r.stderr[-500:])
+        for (address, how), line in zip(tries, lines):
+            assert line.startswith(f"{address} {how} ") and "RAN ON" not in line and "REFUSED" in line, \
+                (address, how, line, r.stderr[-500:])
 
 
 @pytest.fixture(scope="module")
