@@ -64,6 +64,11 @@ def _on_interrupt(signum, frame):
 
 
 def _watchdog() -> None:
+    # A main thread that swallowed the interrupt may be spinning (an exception caught at every
+    # turn of a loop): at the default 5 ms switch interval each of the cleanups' system calls
+    # waited that long for the GIL back, and killing a study's children (psutil reads /proc)
+    # took 3.3 s.  The process is ending: the watchdog gets the GIL back at once.
+    sys.setswitchinterval(1e-5)
     for cleanup in reversed(list(_state.cleanups)):
         with contextlib.suppress(Exception):
             cleanup()

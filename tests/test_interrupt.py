@@ -285,24 +285,29 @@ with running_study(od, "tolerance"):
 """
 
 
+def _interrupt_a_swallowing_run(script, out, writes=False):
+    """Start ``script`` (it prints "staged <its staging folder>" and goes on), Ctrl-C its group
+    0.3 s later; (the process, seconds to its end, its stderr)."""
+    p = subprocess.Popen([sys.executable, "-c", script, out], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, start_new_session=True)
+    line = p.stdout.readline().decode()
+    assert line.startswith("staged"), (line, p.stderr.read().decode()[-2000:])
+    time.sleep(0.3)
+    if writes:
+        assert len(os.listdir(line.split()[1])) > 3             # it writes while it runs
+    t = time.time()
+    os.killpg(p.pid, signal.SIGINT)
+    p.wait(timeout=30)
+    return p, time.time() - t, p.stderr.read().decode()
+
+
 def test_the_watchdog_ends_a_study_that_swallowed_the_interrupt_and_removes_its_staging(tmp_path):
     """The CI failure of issue 20's submission: a Ctrl-C swallowed after the last chunk let the
     study write its figures on; the watchdog ended the process (exit 130 within 2 s) but left
     ``.mlg-partial-*`` beside the intact tolerance.json.  The watchdog removes the staging too."""
     out = str(tmp_path / "out")
     previous(out, "tolerance.json")
-    p = subprocess.Popen([sys.executable, "-c", SWALLOWING_STUDY, out], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, start_new_session=True)
-    line = p.stdout.readline().decode()
-    assert line.startswith("staged"), (line, p.stderr.read().decode()[-2000:])
-    staging = line.split()[1]
-    time.sleep(0.3)
-    assert len(os.listdir(staging)) > 3                 # it writes while it runs
-    t = time.time()
-    os.killpg(p.pid, signal.SIGINT)
-    p.wait(timeout=30)
-    took = time.time() - t
-    err = p.stderr.read().decode()
+    p, took, err = _interrupt_a_swallowing_run(SWALLOWING_STUDY, out, writes=True)
     assert p.returncode == 130 and err.strip().splitlines()[-1] == "mlg: interrupted", err[-2000:]
     assert 1.0 < took < LIMIT, took                     # it was the watchdog that ended it
     intact(out, "tolerance.json")
@@ -336,16 +341,7 @@ def test_a_command_that_swallowed_the_interrupt_writes_nothing_and_ends_within_2
     ends the process, staging removed, without the ignored exception's traceback."""
     out = str(tmp_path / "out")
     previous(out, "summary.json")
-    p = subprocess.Popen([sys.executable, "-c", SWALLOWING_COMMAND, out], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, start_new_session=True)
-    line = p.stdout.readline().decode()
-    assert line.startswith("staged"), (line, p.stderr.read().decode()[-2000:])
-    time.sleep(0.3)
-    t = time.time()
-    os.killpg(p.pid, signal.SIGINT)
-    p.wait(timeout=30)
-    took = time.time() - t
-    err = p.stderr.read().decode()
+    p, took, err = _interrupt_a_swallowing_run(SWALLOWING_COMMAND, out)
     assert p.returncode == 130 and err.strip().splitlines() == ["mlg: interrupted"], err[-2000:]
     assert took < LIMIT, took
     intact(out, "summary.json")
