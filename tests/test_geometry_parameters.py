@@ -121,8 +121,8 @@ def test_a_file_edited_by_hand_equals_the_parameter_and_the_xacro(gear):
 
 def test_the_critical_forces_derivative_in_a_deflection_matches_central_differences(gear):
     """dF_uc/d(delta_A_y) by the cusp's implicit-function sensitivity, with the deflection's
-    column of dF/dp by central differences of the residual between the gears either side, against
-    central differences of F_uc itself (two cusp solves at +-0.5 mm)."""
+    exact column of dF/dp (``model.parameter_derivatives``), against central differences of F_uc
+    itself (two cusp solves at +-0.5 mm)."""
     m = gear.differentiating(["delta_A_y"])
     p = gear.defaults
     cu = critical_unlock(m, p)
