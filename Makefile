@@ -31,13 +31,15 @@ test-deps: $(BIN)/python
 test: test-deps
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
-# urdf/mlg.urdf is generated from urdf/mlg.urdf.xacro (Table 1's numbers as xacro args);
-# tests/test_xacro_source.py checks that the committed file is a fresh generation.
+# urdf/mlg.urdf is generated from urdf/mlg.urdf.xacro (Table 1's numbers as xacro args), and the
+# nose gear's urdf/nlg.urdf from urdf/nlg.urdf.xacro; tests/test_xacro_source.py and
+# tests/test_nlg_source.py check that the committed files are fresh generations.
 # urdf/ is a symlink to mlg_pin/data/, where the bundled gears live (they ship in the package):
 # the real paths are written so that the generated file lands there whatever urdf/ is.
 DATA := mlg_pin/data
 urdf: venv
 	$(BIN)/python -m mlg_pin.model.xacro_source $(DATA)/mlg.urdf.xacro $(DATA)/mlg.urdf
+	$(BIN)/python -m mlg_pin.model.xacro_source $(DATA)/nlg.urdf.xacro $(DATA)/nlg.urdf
 
 bench: venv
 	$(BIN)/pip install -q -e ".[bench]"

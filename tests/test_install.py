@@ -29,7 +29,7 @@ with open(os.path.join(ROOT, "pyproject.toml"), "rb") as _f:
 VERSION = PYPROJECT["project"]["version"]
 DATA = os.path.join(ROOT, "mlg_pin", "data")
 #: the gears the package ships (README, docs/model.md): the gear, its xacro source, a second mechanism
-BUNDLED = ("mlg.urdf", "mlg.urdf.xacro", "planar_overcentre.urdf")
+BUNDLED = ("mlg.urdf", "mlg.urdf.xacro", "nlg.urdf", "nlg.urdf.xacro", "planar_overcentre.urdf")
 #: what the build copies beside the sources is never wanted in the copy it builds from
 JUNK = (".venv", ".git", "out", "build", "dist", "*.egg-info", "__pycache__", ".pytest_cache", "artifacts")
 

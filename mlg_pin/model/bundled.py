@@ -13,7 +13,7 @@ from importlib import resources
 from ..errors import GearFileError
 
 #: the gears shipped inside the package (mlg_pin/data/; ``urdf/`` of a clone is a symlink to it)
-BUNDLED_FILES = ("mlg.urdf", "mlg.urdf.xacro", "planar_overcentre.urdf")
+BUNDLED_FILES = ("mlg.urdf", "mlg.urdf.xacro", "nlg.urdf", "nlg.urdf.xacro", "planar_overcentre.urdf")
 
 
 def bundled_file(name: str = "mlg.urdf") -> str:
