@@ -11,6 +11,7 @@ gear, a file that does not load being the first check's FAIL, and prints the che
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -230,15 +231,50 @@ def _lock(gear, p, ctx):
     from ..errors import NoEquilibriumError
     if "theta_s" not in ctx:
         return Check("the spring locks (F_u = 0, M_act = 0)", "SKIP", "-", "needs the structural angle")
-    p0 = np.array(p, float)
-    for role in (gear.roles.unlock_force, gear.roles.retraction_moment):
-        if role.present and role.index is not None:
-            p0[role.index] = 0.0
+    p0 = _unloaded(gear, p)
     try:
         x, _ = branches.lock(gear, p0, ctx["theta_s"])
     except NoEquilibriumError as exc:
         return Check("the spring locks (F_u = 0, M_act = 0)", "FAIL", "-", str(exc))
     return Check("the spring locks (F_u = 0, M_act = 0)", "PASS", f"theta_ov0 = {_deg(gear.overcentre_angle(x))}")
+
+
+def _locked_state(gear, p, ctx, state):
+    """A locked state the file declares (``<mlg:locked_state>``): the lock links assemble on its
+    stop from the strut angle ``near`` and press on it (stop reaction >= 0) with F_u = 0, M_act =
+    0, so that the analyses of that state start from a lock that holds."""
+    from ..errors import AssemblyError
+    from ..model import statics
+    name = _locked_name(state)
+    p0 = _unloaded(gear, p)
+    values = dict(zip(gear.param_names, p0))
+    near, stop = state.near.resolve(values), state.stop.lower.resolve(values)
+    try:
+        q = gear.assemble(theta1=near, mode="below")
+    except AssemblyError as exc:
+        return Check(name, "FAIL", "-", f"the lock links of '{state.name}' do not assemble below over-centre near "
+                                        f"theta1 = {_deg(near)} ({one_line(exc)})")
+    st = statics.stop_state(gear, p0, stop, seed=q)
+    value = (f"theta1 = {_deg(gear.retraction_angle(st.x))}, theta_ov = {_deg(stop)} on {state.stop.name}, "
+             f"stop reaction {st.stop_reaction:.4g} N*m")
+    if not st.stop_reaction >= 0.0:
+        return Check(name, "FAIL", value, f"the lock links of '{state.name}' do not press on their stop "
+                                          f"{state.stop.name} at F_u = 0, M_act = 0 (stop reaction "
+                                          f"{st.stop_reaction:.4g} N*m < 0): the state does not hold")
+    return Check(name, "PASS", value)
+
+
+def _locked_name(state) -> str:
+    return f"locked state {state.name} holds on its stop (F_u = 0, M_act = 0)"
+
+
+def _unloaded(gear, p):
+    """p with the unlock force and the retraction moment set to 0."""
+    p0 = np.array(p, float)
+    for role in (gear.roles.unlock_force, gear.roles.retraction_moment):
+        if role.present and role.index is not None:
+            p0[role.index] = 0.0
+    return p0
 
 
 #: the cause's tail of the paper-model WARN, left off where the caller says it in its own words
@@ -247,6 +283,9 @@ _PAPER_TAIL = " (the exact model still runs)"
 
 def _paper(gear, p, ctx):
     from ..model import PaperModel
+    if gear.description.paper_frame_euler is None:
+        return Check("the paper model can be built", "SKIP", "-",
+                     f"the gear has no <mlg:paper_frame>: the paper's formulation needs one{_PAPER_TAIL}")
     try:
         PaperModel.load(ctx["path"], xacro_args=ctx["xacro_args"]).at(ctx["p"])
     except GearError as exc:
@@ -262,6 +301,17 @@ _NAMES = {_geometry: "hard points and lengths", _zero_pose: "loops close in the 
           _convention: "lock-knee axis vs the over-centre convention", _closing: "loops close over the analysed range",
           _structural: "the side-stay straightens (structural angle)", _retracted: "the up-lock angle is reachable",
           _lock: "the spring locks (F_u = 0, M_act = 0)", _paper: "the paper model can be built"}
+
+
+def _plan(gear) -> list[tuple]:
+    """(check, name) in order: ``CHECKS``, with one check per locked state of the lock links that
+    the file declares after the spring's lock (a gear whose locked states are implicit, the main
+    gear, has none: its stop is the lock the other checks test)."""
+    plan = [(fn, _NAMES[fn]) for fn in CHECKS]
+    declared = [s for s in gear.description.locked_states.values() if not s.implicit and s.kind == "lock_links"]
+    at = CHECKS.index(_lock) + 1
+    plan[at:at] = [(functools.partial(_locked_state, state=s), _locked_name(s)) for s in declared]
+    return plan
 
 
 def run_checks(gear, p, path=None, xacro_args=None) -> list[Check]:
@@ -281,16 +331,16 @@ def run_checks(gear, p, path=None, xacro_args=None) -> list[Check]:
         return [Check("the gear builds at the parameters set", "FAIL", "-", one_line(exc))]
     out = []
     failed = False
-    for fn in CHECKS:
+    for fn, name in _plan(gear):
         if failed and fn not in (_geometry, _paper):
-            out.append(Check(_NAMES[fn], "SKIP", "-", "an earlier check failed"))
+            out.append(Check(name, "SKIP", "-", "an earlier check failed"))
             continue
         try:
             c = fn(gear, p, ctx)
         except GearError as exc:
-            c = Check(_NAMES[fn], "FAIL", "-", one_line(exc))
+            c = Check(name, "FAIL", "-", one_line(exc))
         except (ArithmeticError, np.linalg.LinAlgError) as exc:   # a singular solve or an overflow, not named
-            c = Check(_NAMES[fn], "FAIL", "-",
+            c = Check(name, "FAIL", "-",
                       f"numerical failure ({type(exc).__name__}: {one_line(exc)})")
         out.append(c)
         failed = failed or c.status == "FAIL"
@@ -300,12 +350,13 @@ def run_checks(gear, p, path=None, xacro_args=None) -> list[Check]:
 def preflight(gear, p, path=None, xacro_args=None) -> str | None:
     """``mlg check``'s checks without the printout, for a command about to start a long run
     (``mlg analyze``): raise CheckFailed with the first failure's cause (the check named), and
-    return why the paper model cannot be built (its WARN), or None if it can."""
+    return why the paper model cannot be built (its WARN, or its SKIP for a gear without
+    <mlg:paper_frame>), or None if it can."""
     checks = run_checks(gear, p, path, xacro_args)
     first = next((c for c in checks if c.status == "FAIL"), None)
     if first is not None:
         raise CheckFailed(f"the gear fails mlg check ({first.name}): {first.cause}")
-    paper = next((c for c in checks if c.name == _NAMES[_paper] and c.status == "WARN"), None)
+    paper = next((c for c in checks if c.name == _NAMES[_paper] and c.status in ("WARN", "SKIP")), None)
     return None if paper is None else paper.cause.removesuffix(_PAPER_TAIL)
 
 

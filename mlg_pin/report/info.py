@@ -18,7 +18,8 @@ def _fmt_ref(ref, desc) -> str:
     if ref.parameter is None:
         return f"{ref.constant:g}"
     prm = desc.parameters[ref.parameter]
-    return f"{ref.parameter} (= {prm.display_value():g} {prm.unit})"
+    unit = "" if prm.unit == "1" else f" {prm.unit}"          # "1": a pure number
+    return f"{ref.parameter} (= {prm.display_value():g}{unit})"
 
 
 def _loop_gaps(gear, p) -> list[tuple[str, list[float] | None]]:
@@ -43,6 +44,22 @@ def _loop_gaps(gear, p) -> list[tuple[str, list[float] | None]]:
             out.append((label, [d for _, d, _ in gear.closure_gaps(q)]))
         except GearError:
             out.append((label, None))
+    return out
+
+
+def _locked_states(desc) -> list[str]:
+    """The lines of the locked states the file declares (``<mlg:locked_state>``); none for a gear
+    whose locked states are implicit (the main gear's down-lock and up-lock catch)."""
+    declared = [s for s in desc.locked_states.values() if not s.implicit]
+    if not declared:
+        return []
+    out = [f"\nlocked states ({len(declared)}; the analyses take one by name, default {declared[0].name}):"]
+    for s in declared:
+        if s.kind == "lock_links":
+            where = f"lock links on stop {s.stop.name}, assembled near theta1 = {_fmt_ref(s.near, desc)}"
+        else:
+            where = f"up-lock catch at theta1 = {_fmt_ref(s.angle, desc)}"
+        out.append(f"  {s.name}: {where}; unlocks toward {s.unlocks_toward}")
     return out
 
 
@@ -97,7 +114,9 @@ def model_summary(gear, p: np.ndarray) -> str:
         out.append(f"  stop {st.name}: {st.coordinate} >= {_fmt_ref(st.lower, desc)}")
     if desc.uplock is not None:
         out.append(f"  up-lock on {desc.uplock.joint} at {_fmt_ref(desc.uplock.angle, desc)}")
-    out.append(f"  gravity {_fmt_vec(desc.gravity)} m/s^2")
+    lf = desc.gravity_load_factor
+    out.append(f"  gravity {_fmt_vec(desc.gravity)} m/s^2" + ("" if lf is None else f" times the load factor {_fmt_ref(lf, desc)}"))
+    out += _locked_states(desc)
     roles = gear.roles
     out.append("\nroles (what the analyses use each parameter for):")
     for field in ("unlock_force", "retraction_moment", "stop_angle", "retracted_angle", "spring_stiffness",
@@ -113,6 +132,8 @@ def model_summary(gear, p: np.ndarray) -> str:
         v = float(p[i])
         if prm.unit == "deg":
             shown = f"{math.degrees(v):g} deg ({v:.6g} rad)"
+        elif prm.unit == "1":                     # a pure number (a load factor): no unit to show
+            shown = f"{v:g}"
         else:
             shown = f"{v:g} {prm.si_unit}"
         changed = "  [set]" if v != prm.value else ""
@@ -141,7 +162,7 @@ def xacro_args_summary(desc) -> list[str]:
     for d in decls.values():
         value = set_args.get(d.name, d.default)
         unit = "" if d.unit in (None, "1") else d.unit
-        kind = {"bool": "true/false", "text": "text"}.get(d.kind, "" if unit else "(no unit declared)")
+        kind = {"bool": "true/false", "text": "text"}.get(d.kind, "" if d.unit else "(no unit declared)")
         rng = d.range_text()
         shown = f"{value} {unit}".strip() if d.kind == "number" else f"{value}"
         changed = "  [set]" if d.name in set_args else ""
