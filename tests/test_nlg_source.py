@@ -36,3 +36,29 @@ def test_zero_pose_closes_both_loops_exactly():
     gear = Gear.load(XACRO)
     for cl, gap, dropped in gear.closure_gaps(np.zeros(gear.nq)):
         assert gap < 1e-14 and abs(dropped or 0.0) < 1e-15, cl.name
+
+
+def test_mlg_check_passes_with_one_check_per_locked_state(capsys):
+    # each declared locked state is assembled on its stop from its `near` angle and holds; the
+    # stop reactions printed are the closed form's (tests/test_nlg_closed_form.py)
+    from mlg_pin.cli import main
+    from test_nlg_closed_form import ARGS, stop_reaction
+    rc = main(["check", "--urdf", XACRO])
+    out, err = capsys.readouterr()
+    assert rc == 0 and err == "", (out, err)
+    for name, half in (("down_lock", "down"), ("up_lock", "up")):
+        line = next(ln for ln in out.splitlines() if f"locked state {name} holds" in ln)
+        assert line.startswith("PASS") and f"stop reaction {stop_reaction(ARGS, half):.4g} N*m" in line, line
+    assert "SKIP  the paper model can be built" in out            # no <mlg:paper_frame>: said, not failed
+    assert "FAIL" not in out and "WARN" not in out
+
+
+def test_mlg_check_refuses_a_locked_state_that_does_not_hold(capsys):
+    # a load factor of 4 pulls the up-lock off its stop (its margin is 2.38): the check names it
+    from mlg_pin.cli import main
+    rc = main(["check", "--urdf", XACRO, "--set", "n=4"])
+    out, err = capsys.readouterr()
+    assert rc != 0
+    line = next(ln for ln in out.splitlines() if "locked state up_lock holds" in ln)
+    assert line.startswith("FAIL") and "do not press on their stop" in out + err
+    assert next(ln for ln in out.splitlines() if "locked state down_lock holds" in ln).startswith("PASS")

@@ -149,9 +149,10 @@ def _redundant_cause(gear, rank):
 
 def _convention(gear, p, ctx):
     """theta_ov's sign means "which side the spring pulls to" (docs/model.md, "Sign of
-    theta_ov"): the lock spring must lengthen with theta_ov through the straight links, so that
-    its tension pulls theta_ov down (below over-centre).  A lock-knee axis negated in the file
-    turns that round, and would end, after the whole search, in "the spring does not lock"."""
+    theta_ov"): a lock spring in tension must lengthen with theta_ov through the straight links,
+    so that its tension pulls theta_ov down (below over-centre); one in compression (the nose
+    gear's) must shorten.  A lock-knee axis negated in the file turns that round, and would end,
+    after the whole search, in "the spring does not lock"."""
     spring = gear.description.roles.lock_spring
     if spring is None:
         return Check("lock-knee axis vs the over-centre convention", "SKIP", "-", "the gear has no lock spring")
@@ -162,7 +163,10 @@ def _convention(gear, p, ctx):
         lengths.append(float(np.linalg.norm(a - b)))
     slope = (lengths[1] - lengths[0]) / (2 * math.degrees(CONVENTION_STEP))
     value = f"d(spring length)/d theta_ov = {slope * 1e3:+.3f} mm/deg at theta_ov = 0"
-    if not slope > 0.0:
+    stretch = 0.5 * (lengths[0] + lengths[1]) - spring.free_length.resolve(dict(zip(gear.param_names, p)))
+    if stretch < 0.0:
+        value += " (the spring in compression: shortening, it pushes theta_ov down)"
+    if not slope * stretch > 0.0:
         return Check("lock-knee axis vs the over-centre convention", "FAIL", value,
                      f"the lock-knee axis is flipped against the over-centre convention: the lock spring "
                      f"'{spring.name}' pulls theta_ov up ({value}); negate the '{gear.description.overcentre.knee}' "

@@ -56,17 +56,24 @@
 
   What it was designed to do (numbers from tests/test_nlg_closed_form.py's closed form, which
   owes nothing to mlg-pin; `mlg check` on this file shows them from the model):
-  - both locked states hold at M_act = 0, F_u = 0, n = 1: the stop reaction is about 94 N*m at
-    the down-lock and 45 N*m at the up-lock;
+  - both locked states hold at M_act = 0, F_u = 0, n = 1: the stop reaction is 85.5 N*m at the
+    down-lock (theta1 = 0.23 deg) and 36.2 N*m at the up-lock (theta1 = 99.77 deg);
   - the stay's own weight presses the down-lock onto its stop; at the up-lock the stowed strut's
-    weight (the stay in compression: gravity pulls the strut down, C towards D) pulls the lock
-    links off their stop, so the up-lock's holding margin over n is finite: it unlocks at about
-    n = 2.7 with F_u = 0 (26 N*m of the stop reaction per unit of n against the spring's 71);
+    weight pulls the lock links off their stop (through the stay in compression: gravity swings
+    the strut down, C towards D, which bends the stay further past straight, towards the links'
+    straight line), so the up-lock's holding margin over n is finite: its stop reaction reaches
+    zero at n = 2.38 with F_u = 0;
   - a retraction moment unloads the down-lock's stop and an extension moment the up-lock's
     (<mlg:locked_state unlocks_toward>);
-  - the unlock actuator needs a few kN (the force that would empty the stop: about 3.7 kN down,
-    1.8 kN up).  The spring (50 kN/m) is stiffer than the main gear's 6 kN/m because the lock's
-    parts are about 0.6 times as long and its arms shorter.
+  - the unlock needs a few kN, like the main gear's 4.3 kN: the critical unlock force (the cusp
+    of the fold locus) is 2.47 kN at theta_ov = 49.3 deg for the down-lock and 2.66 kN at 50.0 deg
+    for the up-lock.
+  The lock spring works in compression: its ends are 23 to 83 mm apart over the stroke against a
+  free length of 200 mm (59 mm on the stop, 3.9 kN).  That is a preloaded spring cartridge's
+  load, not a catalogue coil's travel: with this short lock (links about 0.6 times the main
+  gear's) no tension spring along the links found by a search of the attachments gave a fold
+  locus that mlg-pin's cusp solve starts from (positive just past the straight stay) together
+  with the holding margin above.
 
   Force elements and parameters are <mlg:*> extension elements (namespace urn:mlg-pin; see
   mlg_pin/model/description.py); Pinocchio and yourdfpy ignore them.  An attribute that names a
@@ -215,12 +222,12 @@
   <!-- gravity times the load factor n (default 1): the up-lock's holding margin is the n at
        which its stop reaction reaches zero -->
   <mlg:gravity xyz="0 0 9.81" load_factor="n"/>
-  <mlg:parameter name="k" value="50000" unit="N/m" min="0" description="lock spring stiffness"/>
-  <mlg:parameter name="l_u" value="0.10" unit="m" min="0" description="lock spring free (unstrained) length"/>
-  <mlg:parameter name="s_u" value="0.10" unit="m" description="spring upper end: distance from the CG of the upper drag-stay arm towards D"/>
-  <mlg:parameter name="s_l" value="0.10" unit="m" description="spring lower end: distance from the lock joint P along the lower lock link towards the lock knee"/>
-  <mlg:parameter name="u_u" value="0.15" unit="m" description="unlock actuator upper end: distance from the CG of the upper drag-stay arm towards the knee"/>
-  <mlg:parameter name="u_l" value="0.10" unit="m" description="unlock actuator lower end: distance from the lock knee along the lower lock link towards P"/>
+  <mlg:parameter name="k" value="28000" unit="N/m" min="0" description="lock spring stiffness"/>
+  <mlg:parameter name="l_u" value="0.20" unit="m" min="0" description="lock spring free (unstrained) length"/>
+  <mlg:parameter name="s_u" value="-0.015" unit="m" description="spring upper end: distance from the CG of the upper drag-stay arm towards D"/>
+  <mlg:parameter name="s_l" value="-0.055" unit="m" description="spring lower end: distance from the lock joint P along the lower lock link towards the lock knee"/>
+  <mlg:parameter name="u_u" value="0.21" unit="m" description="unlock actuator upper end: distance from the CG of the upper drag-stay arm towards the knee"/>
+  <mlg:parameter name="u_l" value="-0.035" unit="m" description="unlock actuator lower end: distance from the lock knee along the lower lock link towards P"/>
   <mlg:parameter name="F_u" value="0" unit="N" description="unlock actuator force (positive drives the lock links above over-centre)"/>
   <mlg:parameter name="M_act" value="0" unit="N*m" description="retraction actuator moment on the strut hinge (positive retracts)"/>
   <mlg:parameter name="stop_angle" value="-10" unit="deg" description="lock-link stop: lowest over-centre angle allowed (both locks)"/>

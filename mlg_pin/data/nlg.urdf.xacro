@@ -55,17 +55,24 @@
 
   What it was designed to do (numbers from tests/test_nlg_closed_form.py's closed form, which
   owes nothing to mlg-pin; `mlg check` on this file shows them from the model):
-  - both locked states hold at M_act = 0, F_u = 0, n = 1: the stop reaction is about 94 N*m at
-    the down-lock and 45 N*m at the up-lock;
+  - both locked states hold at M_act = 0, F_u = 0, n = 1: the stop reaction is 85.5 N*m at the
+    down-lock (theta1 = 0.23 deg) and 36.2 N*m at the up-lock (theta1 = 99.77 deg);
   - the stay's own weight presses the down-lock onto its stop; at the up-lock the stowed strut's
-    weight (the stay in compression: gravity pulls the strut down, C towards D) pulls the lock
-    links off their stop, so the up-lock's holding margin over n is finite: it unlocks at about
-    n = 2.7 with F_u = 0 (26 N*m of the stop reaction per unit of n against the spring's 71);
+    weight pulls the lock links off their stop (through the stay in compression: gravity swings
+    the strut down, C towards D, which bends the stay further past straight, towards the links'
+    straight line), so the up-lock's holding margin over n is finite: its stop reaction reaches
+    zero at n = 2.38 with F_u = 0;
   - a retraction moment unloads the down-lock's stop and an extension moment the up-lock's
     (<mlg:locked_state unlocks_toward>);
-  - the unlock actuator needs a few kN (the force that would empty the stop: about 3.7 kN down,
-    1.8 kN up).  The spring (50 kN/m) is stiffer than the main gear's 6 kN/m because the lock's
-    parts are about 0.6 times as long and its arms shorter.
+  - the unlock needs a few kN, like the main gear's 4.3 kN: the critical unlock force (the cusp
+    of the fold locus) is 2.47 kN at theta_ov = 49.3 deg for the down-lock and 2.66 kN at 50.0 deg
+    for the up-lock.
+  The lock spring works in compression: its ends are 23 to 83 mm apart over the stroke against a
+  free length of 200 mm (59 mm on the stop, 3.9 kN).  That is a preloaded spring cartridge's
+  load, not a catalogue coil's travel: with this short lock (links about 0.6 times the main
+  gear's) no tension spring along the links found by a search of the attachments gave a fold
+  locus that mlg-pin's cusp solve starts from (positive just past the straight stay) together
+  with the holding margin above.
 
   Force elements and parameters are <mlg:*> extension elements (namespace urn:mlg-pin; see
   mlg_pin/model/description.py); Pinocchio and yourdfpy ignore them.  An attribute that names a
@@ -106,12 +113,12 @@
   <xacro:arg name="m4" default="3"/> <xacro:arg_unit arg="m4" unit="kg" above="0"/>
   <xacro:arg name="m5" default="3"/> <xacro:arg_unit arg="m5" unit="kg" above="0"/>
   <!-- lock spring and unlock actuator (the main gear's arrangement, docs/model.md) -->
-  <xacro:arg name="k" default="50000"/> <xacro:arg_unit arg="k" unit="N/m" low="0"/>
-  <xacro:arg name="l_u" default="0.10"/> <xacro:arg_unit arg="l_u" unit="m" above="0"/>
-  <xacro:arg name="s_u" default="0.10"/> <xacro:arg_unit arg="s_u" unit="m" low="-100" high="100"/>
-  <xacro:arg name="s_l" default="0.10"/> <xacro:arg_unit arg="s_l" unit="m" low="-100" high="100"/>
-  <xacro:arg name="u_u" default="0.15"/> <xacro:arg_unit arg="u_u" unit="m" low="-100" high="100"/>
-  <xacro:arg name="u_l" default="0.10"/> <xacro:arg_unit arg="u_l" unit="m" low="-100" high="100"/>
+  <xacro:arg name="k" default="28000"/> <xacro:arg_unit arg="k" unit="N/m" low="0"/>
+  <xacro:arg name="l_u" default="0.20"/> <xacro:arg_unit arg="l_u" unit="m" above="0"/>
+  <xacro:arg name="s_u" default="-0.015"/> <xacro:arg_unit arg="s_u" unit="m" low="-100" high="100"/>
+  <xacro:arg name="s_l" default="-0.055"/> <xacro:arg_unit arg="s_l" unit="m" low="-100" high="100"/>
+  <xacro:arg name="u_u" default="0.21"/> <xacro:arg_unit arg="u_u" unit="m" low="-100" high="100"/>
+  <xacro:arg name="u_l" default="-0.035"/> <xacro:arg_unit arg="u_l" unit="m" low="-100" high="100"/>
   <!-- loads of an evaluation, the stop, the two ends of the stroke, gravity -->
   <xacro:arg name="F_u" default="0"/> <xacro:arg_unit arg="F_u" unit="N"/>
   <xacro:arg name="M_act" default="0"/> <xacro:arg_unit arg="M_act" unit="N*m"/>
