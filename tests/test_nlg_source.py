@@ -62,3 +62,13 @@ def test_mlg_check_refuses_a_locked_state_that_does_not_hold(capsys):
     line = next(ln for ln in out.splitlines() if "locked state up_lock holds" in ln)
     assert line.startswith("FAIL") and "do not press on their stop" in out + err
     assert next(ln for ln in out.splitlines() if "locked state down_lock holds" in ln).startswith("PASS")
+
+
+def test_lock_links_too_short_to_span_the_knee_are_refused_in_one_line():
+    # l4 + l5 below |PH| with the stay straight: the xacro's zero pose has no lock knee E
+    import pytest
+    from mlg_pin import GearFileError
+    with pytest.raises(GearFileError) as exc:
+        expand(XACRO, {"l5": "0.20"})
+    msg = str(exc.value)
+    assert "\n" not in msg and "the lock links cannot span P-H" in msg and "l4 + l5 = 0.3900 m" in msg, msg

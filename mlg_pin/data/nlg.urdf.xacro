@@ -152,6 +152,10 @@
        +theta_s about +Y at E (theta_s by the cosine law; theta_ov = -theta_s, the lock knee's
        axis being -Y), so E is H + l5 unit(P - H) turned by -atan2(l4 sin, l5 + l4 cos) -->
   <xacro:property name="lPH" value="${sqrt((P[0] - H[0])**2 + (P[1] - H[1])**2)}"/>
+  <!-- lock links that cannot span P-H with the stay straight cannot lock it: refused, named -->
+  <xacro:if value="${not (fabs(l4 - l5) &lt;= lPH &lt;= l4 + l5)}">
+    ${xacro.fatal('the lock links cannot span P-H with the stay straight: |PH| = %.4f m, outside |l4 - l5| = %.4f m to l4 + l5 = %.4f m' % (lPH, fabs(l4 - l5), l4 + l5))}
+  </xacro:if>
   <xacro:property name="ths" value="${acos((lPH**2 - l4**2 - l5**2) / (2*l4*l5))}"/>
   <xacro:property name="bE" value="${atan2(l4*sin(ths), l5 + l4*cos(ths))}"/>
   <xacro:property name="eHP" value="${[(P[0] - H[0]) / lPH, (P[1] - H[1]) / lPH]}"/>
