@@ -339,6 +339,10 @@ def test_args_are_read_from_the_file_and_the_design_is_what_the_file_says():
         assert stop_reaction(ARGS, half) > 0.0                                 # both locks hold
     assert 1.5 < holding_margin(ARGS, "up") < 4.0                              # the up-lock's margin
     assert holding_margin(ARGS, "down") < 0.0                                  # gravity presses the down-lock
+    # unlocks_toward: a retraction moment unloads the down-lock's stop, an extension moment the up-lock's
+    for half, unloading in (("down", 100.0), ("up", -100.0)):
+        assert stop_reaction(ARGS, half, M_act=unloading) < stop_reaction(ARGS, half) < stop_reaction(
+            ARGS, half, M_act=-unloading)
 
 
 def test_configurations_along_the_whole_stroke(gear):

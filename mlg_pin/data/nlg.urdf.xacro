@@ -7,14 +7,14 @@
   REPRESENTATIVE, NOT MEASURED.  The geometry is a regional-jet-class nose gear drawn for this
   package, not the gear of Knowles, Lowenberg, Neild and Krauskopf (Proc. R. Soc. A 470:20140332,
   2014), whose dimensions are not published in a form that can be copied here, and not any
-  manufacturer's drawing.  Its sizes are those of the class: CRJ700 / E175 nose gears have a
-  twin-wheel shock strut about 1.5-1.7 m from the trunnion to the axle and retract forward
-  through about 100 deg into a bay under the cockpit floor; the strut with its wheels and tyres
-  is taken as 150 kg (about 1 % of the aircraft's 35-40 t maximum take-off mass, the usual
-  nose-gear share; wheels and tyres about 40 kg of it at the axle).  Drag-stay arms, lock links,
-  spring and actuator are sized so that the two locks behave as the brief of issue 22 asks (see
-  "What it was designed to do" below), with the main gear's Table 1 (Yin et al., J. Aircraft
-  54(6), 2017) as the scale of the lock's parts.
+  manufacturer's drawing.  Its sizes are those issue 22 gives for the class (CRJ700 / E175
+  regional jets, whose nose gears retract forward): a twin-wheel shock strut about 1.6 m from
+  the trunnion to the axle, about 150 kg with its wheels and tyres (taken here with its CG 1.0 m
+  from the trunnion, the wheels' mass at the axle pulling it below mid-strut), retracting
+  through about 100 deg.  These are class estimates, not a manufacturer's figures.  Drag-stay
+  arms, lock links, spring and actuator are sized so that the two locks behave as issue 22 asks
+  (see "What it was designed to do" below), with the main gear's Table 1 (Yin et al., J.
+  Aircraft 54(6), 2017) as the scale of the lock's parts and of its unlock force.
 
   Frame (docs/model.md): O the strut's trunnion (pivot), X forward, Z vertically DOWN, Y to
   starboard (right-handed); gravity is +Z times the load factor n (<mlg:gravity>).  The gear is
@@ -69,7 +69,7 @@
     for the up-lock.
   The lock spring works in compression: its ends are 23 to 83 mm apart over the stroke against a
   free length of 200 mm (59 mm on the stop, 3.9 kN).  That is a preloaded spring cartridge's
-  load, not a catalogue coil's travel: with this short lock (links about 0.6 times the main
+  load, not a catalogue coil's travel: with this short lock (links about half the main
   gear's) no tension spring along the links found by a search of the attachments gave a fold
   locus that mlg-pin's cusp solve starts from (positive just past the straight stay) together
   with the holding margin above.

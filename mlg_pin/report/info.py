@@ -115,7 +115,8 @@ def model_summary(gear, p: np.ndarray) -> str:
     if desc.uplock is not None:
         out.append(f"  up-lock on {desc.uplock.joint} at {_fmt_ref(desc.uplock.angle, desc)}")
     lf = desc.gravity_load_factor
-    out.append(f"  gravity {_fmt_vec(desc.gravity)} m/s^2" + ("" if lf is None else f" times the load factor {_fmt_ref(lf, desc)}"))
+    factor = "" if lf is None else f" times the load factor {_fmt_ref(lf, desc)}"
+    out.append(f"  gravity {_fmt_vec(desc.gravity)} m/s^2{factor}")
     out += _locked_states(desc)
     roles = gear.roles
     out.append("\nroles (what the analyses use each parameter for):")
