@@ -1,7 +1,8 @@
 """Models of a closed-loop mechanism and the statics built on them.
 
 ``description`` reads the URDF (its tree checked by ``urdf_tree``, a .xacro expanded by
-``xacro_source``, geometric parameters by ``geometry``) and its ``mlg:`` elements; ``exact``
+``xacro_source``, geometric parameters by ``geometry``) and its ``mlg:`` elements into the plain
+data of ``description_parts``; ``exact``
 (``Gear``, with ``exact_equations``: its equations and analytic Jacobian, and ``points``: the
 batched point kinematics) and ``paper_model`` (``PaperModel``, with ``paper_equations``: the
 transcription, and ``paper_fast``: the same equations with hand-written derivatives) are the two

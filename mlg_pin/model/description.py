@@ -20,7 +20,17 @@ Extension elements (namespace ``urn:mlg-pin``), see ``urdf/mlg.urdf`` for the bu
 ``<mlg:joint_moment name joint moment/>``: a moment on a revolute joint, conjugate to its angle.
 ``<mlg:overcentre_angle lower_link upper_link knee/>``, ``<mlg:stop name coordinate lower/>``,
 ``<mlg:uplock joint angle/>`` (the strut angle at which the up-lock ends the retraction),
-``<mlg:gravity xyz/>``, ``<mlg:paper_frame euler unit/>``.
+``<mlg:gravity xyz [load_factor]/>``: gravity, times the load factor (a number or a
+dimensionless parameter, default 1: the up-lock's holding margin is the largest one it holds at);
+``<mlg:paper_frame euler unit/>``.
+``<mlg:locked_state name stop near unlocks_toward/>``
+    One locked state of the lock links: they rest on the named stop, in the assembly reached
+    from the retraction joint's angle ``near`` (a number in rad, or an angle parameter: it picks
+    which end of the stroke), and the retraction moment loads the stay away from the lock when it
+    is positive (``unlocks_toward="retraction"``, as the main gear's down-lock) or negative
+    (``"extension"``, as a nose gear's up-lock).  A file without one has implicit locked states:
+    ``down_lock`` on its one stop (near = 0, unlocks toward retraction) and, with an
+    ``<mlg:uplock>``, ``up_lock``, the strut catch (no lock links, so no critical unlock force).
 
 Roles: the analyses never use a parameter's name; they ask for the unlock force, the retraction
 moment, the stop or the retracted angle, and ``GearDescription.roles`` says which attribute of
@@ -42,120 +52,14 @@ from ..errors import GearFileError
 from ..units import UNITS, WRITTEN
 from . import geometry
 from .bundled import is_bundled
+from .description_parts import (UNLOCKS_TOWARD, Attachment, JointMoment, LockedState, LoopClosure, OvercentreAngle,
+                                Parameter, Roles, Stop, TwoPointElement, Uplock, ValueRef)
 from .frames import rpy_matrix
 from .urdf_tree import JointInfo, LinkInfo, check_materials, read_joints, read_links, required, vector
 from .xacro_source import bundled_xacro, echo_args, expand, is_xacro, normalize_args
 
 NS = "urn:mlg-pin"
 _Q = "{%s}" % NS
-
-
-@dataclass(frozen=True)
-class Parameter:
-    name: str
-    value: float            # SI
-    unit: str               # unit as written in the file (deg stays "deg" for display)
-    minimum: float | None
-    description: str
-
-    @property
-    def si_unit(self) -> str:
-        return UNITS[self.unit][1]
-
-    def display_value(self) -> float:
-        """Value in the file's unit (degrees for an angle written in degrees)."""
-        return self.value / UNITS[self.unit][0]
-
-
-@dataclass(frozen=True)
-class ValueRef:
-    """An attribute that is either a number or the name of a parameter."""
-    parameter: str | None
-    constant: float = 0.0
-
-    def resolve(self, values: dict[str, float]) -> float:
-        return values[self.parameter] if self.parameter is not None else self.constant
-
-
-@dataclass(frozen=True)
-class Attachment:
-    """A point on a link: from + distance * unit(toward - from), link-frame coordinates."""
-    link: str
-    origin: np.ndarray      # the 'from' point, link frame
-    direction: np.ndarray   # unit vector, link frame
-    distance: ValueRef
-    from_name: str
-    toward_name: str
-
-    def local_point(self, values: dict[str, float]) -> np.ndarray:
-        return self.origin + self.distance.resolve(values) * self.direction
-
-
-@dataclass(frozen=True)
-class LoopClosure:
-    name: str
-    link1: str
-    placement1: tuple[np.ndarray, np.ndarray]   # (xyz, rpy) w.r.t. link1's frame
-    link2: str
-    placement2: tuple[np.ndarray, np.ndarray]
-    redundant_axis_of: str | None
-
-
-@dataclass(frozen=True)
-class TwoPointElement:
-    name: str
-    kind: str                       # "spring" | "actuator"
-    ends: tuple[Attachment, Attachment]
-    stiffness: ValueRef | None = None
-    free_length: ValueRef | None = None
-    force: ValueRef | None = None
-    action: str = "push"            # actuators: "push" drives the ends apart
-    role: str = ""                  # "unlock" (actuator), "lock" (spring), or "" (see Roles)
-
-
-@dataclass(frozen=True)
-class JointMoment:
-    name: str
-    joint: str
-    moment: ValueRef
-    role: str = ""                  # "retraction", or "" (see Roles)
-
-
-@dataclass(frozen=True)
-class Uplock:
-    """The up-lock: it engages the strut when ``joint`` reaches ``angle`` (rad), the end of the
-    retraction stage."""
-    joint: str
-    angle: ValueRef
-
-
-@dataclass(frozen=True)
-class OvercentreAngle:
-    lower_link: str
-    upper_link: str
-    knee: str
-
-
-@dataclass(frozen=True)
-class Stop:
-    name: str
-    coordinate: str
-    lower: ValueRef
-
-
-@dataclass(frozen=True)
-class Roles:
-    """What the analyses need, by what it does rather than by name: which attribute of which
-    element is the unlock force, the retraction moment (and the strut joint it turns: theta1 is
-    that joint's angle), the lowest over-centre angle the stop allows, the strut angle at the
-    up-lock, and the lock spring.  ``None`` where the file has no such element."""
-    unlock_force: ValueRef | None
-    retraction_moment: ValueRef | None
-    retraction_joint: str | None
-    stop_angle: ValueRef | None
-    retracted_angle: ValueRef | None
-    lock_spring: TwoPointElement | None
-    unlock_actuator: TwoPointElement | None
 
 
 @dataclass
@@ -186,6 +90,30 @@ class GearDescription:
     # change lengths, in file order, and the parameters they use
     geometry: tuple = ()
     geometric_parameters: tuple[str, ...] = ()
+    # the locked states, in file order (the implicit ones of a file without <mlg:locked_state>),
+    # and gravity's load factor (None: 1)
+    locked_states: dict[str, LockedState] = field(default_factory=dict)
+    gravity_load_factor: ValueRef | None = None
+
+    @property
+    def default_locked_state(self) -> LockedState | None:
+        """The locked state the analyses take unless told: the first of the lock links (None
+        without a stop)."""
+        return next((s for s in self.locked_states.values() if s.kind == "lock_links"), None)
+
+    def locked_state(self, name: str | None = None) -> LockedState:
+        """The locked state ``name`` (None: the default one); GearFileError, one line, naming the
+        gear's locked states, if it has none of that name (or no lock-link one for None)."""
+        known = ", ".join(self.locked_states) or "none"
+        if name is None:
+            state = self.default_locked_state
+            if state is None:
+                raise GearFileError(f"{self.path}: the gear has no locked state of its lock links (it needs "
+                                    f"an <mlg:stop>; its locked states: {known})")
+            return state
+        if not isinstance(name, str) or name not in self.locked_states:
+            raise GearFileError(f"{self.path}: no locked state '{str(name)[:40]}' (the gear has: {known})")
+        return self.locked_states[name]
 
     def parameter_values(self) -> dict[str, float]:
         return {n: p.value for n, p in self.parameters.items()}
@@ -281,9 +209,11 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
     uplock = el.uplock()
     ge = root.find(_Q + "gravity")
     gravity = vector(None if ge is None else ge.get("xyz"), 3, f"{path}: <mlg:gravity>", "0 0 -9.81")
+    load_factor = el.load_factor(ge)
     paper_euler = el.paper_frame()
 
-    roles = _roles(path, springs, actuators, joint_moments, stops, uplock)
+    locked = el.locked_states(stops, uplock, joint_moments)
+    roles = _roles(path, springs, actuators, joint_moments, stops, uplock, locked)
     edits = geometry.parse(root, path, lambda e, a, w: el.ref(e, a, w, geometric=True), joints, links, el.loops)
     geo_names = tuple(n for n in el.parameters if any(n in ed.parameters for ed in edits))
     for n in geo_names:
@@ -293,7 +223,8 @@ def parse_description(xml: str, path: str = "<string>") -> GearDescription:
                                 f"mechanism with it): give the element its own parameter")
     desc = GearDescription(path, xml, links, joints, el.parameters, el.loops, springs, actuators,
                            joint_moments, overcentre, stops, gravity, paper_euler, root_link, parent_joint_of,
-                           uplock, roles, geometry=edits, geometric_parameters=geo_names)
+                           uplock, roles, geometry=edits, geometric_parameters=geo_names,
+                           locked_states=locked, gravity_load_factor=load_factor)
     geometry.check(desc, edits)
     return desc
 
@@ -468,6 +399,54 @@ class _Elements:
         jn = self._revolute(ue, what)
         return Uplock(jn, self.ref(ue, "angle", what))
 
+    def load_factor(self, ge: ET.Element | None) -> ValueRef | None:
+        """``<mlg:gravity load_factor>``: a number or a dimensionless parameter (None: absent)."""
+        if ge is None or ge.get("load_factor") is None:
+            return None
+        what = f"{self.path}: <mlg:gravity>"
+        ref = self.ref(ge, "load_factor", what)
+        if ref.parameter is not None and self.parameters[ref.parameter].si_unit != "1":
+            raise GearFileError(f"{what}: load_factor names '{ref.parameter}', a parameter in "
+                                f"{self.parameters[ref.parameter].unit}; a load factor is dimensionless (unit=\"1\")")
+        return ref
+
+    def locked_states(self, stops: list[Stop], uplock: Uplock | None,
+                      joint_moments: list[JointMoment]) -> dict[str, LockedState]:
+        """The ``<mlg:locked_state>`` elements, in file order, each checked against the stops and
+        the retraction joint; without any, the implicit ones (module docstring)."""
+        elements = list(self._named("locked_state"))
+        if not elements:
+            out = {}
+            if stops:
+                out["down_lock"] = LockedState("down_lock", "lock_links", stops[0], ValueRef(None, 0.0), None,
+                                               "retraction", implicit=True)
+            if uplock is not None:
+                out["up_lock"] = LockedState("up_lock", "catch", None, None, uplock.angle, "extension", implicit=True)
+            return out
+        if not stops:
+            raise GearFileError(f"{elements[0][2]}: the gear has no <mlg:stop> for its lock links to rest on")
+        if _the_one(joint_moments, "retraction", "<mlg:joint_moment>", self.path) is None:
+            raise GearFileError(f"{elements[0][2]}: 'near' is an angle of the retraction joint, and the gear "
+                                f"has no retraction moment (a <mlg:joint_moment role=\"retraction\">)")
+        by_name = {s.name: s for s in stops}
+        out = {}
+        for e, name, what in elements:
+            if name in out:
+                raise GearFileError(f"{what}: defined twice")
+            stop = required(e, "stop", what)
+            if stop not in by_name:
+                raise GearFileError(f"{what}: stop '{stop}' is not an <mlg:stop> of the gear "
+                                    f"(it has: {', '.join(by_name)})")
+            toward = required(e, "unlocks_toward", what)
+            if toward not in UNLOCKS_TOWARD:
+                raise GearFileError(f"{what}: unlocks_toward must be 'retraction' or 'extension', not '{toward}'")
+            near = self.ref(e, "near", what, geometric=True)     # (an angle, not a force: not recorded)
+            if near.parameter is not None and self.parameters[near.parameter].si_unit != "rad":
+                raise GearFileError(f"{what}: near names '{near.parameter}', a parameter in "
+                                    f"{self.parameters[near.parameter].unit}, not an angle of the retraction joint")
+            out[name] = LockedState(name, "lock_links", by_name[stop], near, None, toward, implicit=False)
+        return out
+
     def paper_frame(self) -> np.ndarray | None:
         """The ``<mlg:paper_frame euler>`` angles (rad), None without one."""
         pf = self.root.find(_Q + "paper_frame")
@@ -489,19 +468,22 @@ def _the_one(items, role: str, what: str, path: str):
     return items[0] if len(items) == 1 else None
 
 
-def _roles(path, springs, actuators, joint_moments, stops, uplock) -> Roles:
+def _roles(path, springs, actuators, joint_moments, stops, uplock, locked) -> Roles:
     spring = _the_one(springs, "lock", "<mlg:spring>", path)
     actuator = _the_one(actuators, "unlock", "<mlg:actuator>", path)
     moment = _the_one(joint_moments, "retraction", "<mlg:joint_moment>", path)
     if uplock is not None and (moment is None or uplock.joint != moment.joint):
         raise GearFileError(f"{path}: <mlg:uplock> must name the joint of the retraction moment "
                             f"('{moment.joint if moment else '(none)'}'), not '{uplock.joint}'")
-    if len(stops) > 1:
-        raise GearFileError(f"{path}: only one <mlg:stop> on the over-centre angle is supported")
+    if len(stops) > 1 and not any(not s.implicit for s in locked.values()):
+        raise GearFileError(f"{path}: {len(stops)} <mlg:stop> elements and no <mlg:locked_state> saying which "
+                            f"one each lock rests on")
+    # the stop of the default locked state (the first of the lock links)
+    default = next((s for s in locked.values() if s.kind == "lock_links"), None)
     return Roles(unlock_force=actuator.force if actuator else None,
                  retraction_moment=moment.moment if moment else None,
                  retraction_joint=moment.joint if moment else None,
-                 stop_angle=stops[0].lower if stops else None,
+                 stop_angle=default.stop.lower if default else None,
                  retracted_angle=uplock.angle if uplock else None,
                  lock_spring=spring, unlock_actuator=actuator)
 
