@@ -4,6 +4,8 @@ default one the analyses take, gravity's load factor, and a one-line GearFileErr
 the elements can be wrong."""
 import math
 
+import numpy as np
+
 import pytest
 
 from mlg_pin import GearFileError, bundled_urdf
@@ -121,3 +123,75 @@ def test_a_locked_state_is_asked_for_by_name_in_one_line():
     assert list(d.locked_states) == ["up_lock"] and d.default_locked_state is None
     with pytest.raises(GearFileError, match=r"no locked state of its lock links .*its locked states: up_lock"):
         d.locked_state()
+
+
+# --- the load factor in the exact model -----------------------------------------------------------
+def _loaded_gear():
+    from mlg_pin import Gear
+    xml = _xml().replace('<mlg:gravity xyz="0 0 9.81"/>', '<mlg:gravity xyz="0 0 9.81" load_factor="n"/>')
+    return Gear(_with('<mlg:parameter name="n" value="1" unit="1"/>\n', xml))
+
+
+def _state(gear, deg=40.0):
+    x, _ = gear.static_state(math.radians(deg), gear.defaults)
+    return x
+
+
+def test_at_load_factor_one_the_equations_are_the_file_without_one_bit_for_bit():
+    from mlg_pin import Gear
+    g, ref = _loaded_gear(), Gear.load()
+    x = _state(ref)
+    p = g.defaults
+    F, Jx, Jp = g.residual_and_jacobian(x, p)
+    Fr, Jxr, Jpr = ref.residual_and_jacobian(x, ref.defaults)
+    assert np.array_equal(F, Fr) and np.array_equal(Jx, Jxr)
+    i = g.param_index("n")
+    assert np.array_equal(np.delete(Jp, i, axis=1), Jpr, equal_nan=True)     # (NaN: geometric columns)
+    assert g.potential_energy(x[: g.nq], p) == ref.potential_energy(x[: ref.nq], ref.defaults)
+
+
+def test_gravity_is_linear_in_the_load_factor_and_its_column_is_exact():
+    g = _loaded_gear()
+    x = _state(g)
+    i = g.param_index("n")
+    F = {n: g.residual(x, g.parameter_vector(n=n)) for n in (0.0, 1.0, 2.5)}
+    np.testing.assert_allclose(F[2.5] - F[0.0], 2.5 * (F[1.0] - F[0.0]), rtol=0, atol=1e-9)
+    for n in (0.0, 2.5):                      # (at n = 0 the column is computed apart)
+        p = g.parameter_vector(n=n)
+        _, Jx, Jp = g.residual_and_jacobian(x, p)
+        h = 1e-4
+        fd = (g.residual(x, g.parameter_vector(n=n + h)) - g.residual(x, g.parameter_vector(n=n - h))) / (2 * h)
+        np.testing.assert_allclose(Jp[:, i], fd, rtol=1e-7, atol=1e-7)
+        np.testing.assert_allclose(Jp[:, i], F[1.0] - F[0.0], rtol=1e-12, atol=1e-9)
+        # dF/dx at n: central differences in each state component
+        for k in range(g.nx):
+            e = np.zeros(g.nx)
+            e[k] = 1e-6 * (1.0 if k < g.nq else max(1.0, abs(x[k])))
+            col = (g.residual(x + e, p) - g.residual(x - e, p)) / (2 * e[k])
+            np.testing.assert_allclose(Jx[:, k], col, rtol=1e-5, atol=1e-4)
+
+
+def test_the_potential_energy_scales_its_gravity_with_the_load_factor():
+    g = _loaded_gear()
+    q = _state(g)[: g.nq]
+    V = [g.potential_energy(q, g.parameter_vector(n=n)) for n in (0.0, 1.0, 3.0)]
+    assert V[2] - V[0] == pytest.approx(3.0 * (V[1] - V[0]), rel=1e-12)
+
+
+def test_the_paper_formulation_refuses_a_load_factor():
+    from mlg_pin import PaperModel
+    with pytest.raises(GearFileError, match="the paper's formulation has no gravity load factor"):
+        PaperModel(_loaded_gear().description)
+
+
+def test_a_geometric_column_sees_the_load_factor():
+    g = _loaded_gear().differentiating(["l4"])
+    x = _state(g)
+    p = g.parameter_vector(n=2.0)
+    _, _, Jp = g.residual_and_jacobian(x, p)
+    i, h = g.param_index("l4"), 1e-6
+    up, down = p.copy(), p.copy()
+    up[i] += h
+    down[i] -= h
+    fd = (g.residual(x, up) - g.residual(x, down)) / (2 * h)
+    np.testing.assert_allclose(Jp[: g.nq, i], fd[: g.nq], rtol=1e-5, atol=1e-3)

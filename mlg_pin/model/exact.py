@@ -86,7 +86,6 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
             self.model = pin.buildModelFromXML(desc.xml)
         except Exception as exc:  # Pinocchio's own message, on one line
             raise GearFileError(f"{desc.path}: Pinocchio cannot build the model ({one_line(exc)})") from None
-        self.model.gravity = pin.Motion(np.asarray(desc.gravity, float), np.zeros(3))
         self.data = self.model.createData()
         self._check_masses()
         m = self.model
@@ -105,6 +104,7 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
         self.force_rows = slice(0, self.nq)              # the generalized force balance
 
         self._init_parameters()
+        self._init_gravity()
         self._springs, self._actuators = self._build_elements()
         self._moments = [(self._qidx[jm.joint], jm.moment) for jm in desc.joint_moments]
         theta1_joint = desc.roles.retraction_joint or self.joint_names[0]
@@ -377,8 +377,9 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
         return s
 
     def state_scale(self) -> np.ndarray:
-        """Typical magnitudes of the state components (rad, N): for norms and continuation."""
-        w = self.model.gravity.linear
+        """Typical magnitudes of the state components (rad, N): for norms and continuation (the
+        weight at the file's gravity: not the load factor of the last evaluation)."""
+        w = self._gravity_unit
         weight = float(sum(inert.mass for inert in self.model.inertias)) * float(np.linalg.norm(w))
         return np.concatenate([np.ones(self.nq), np.full(self.nc, max(weight, 1.0))])
 
@@ -470,7 +471,9 @@ class Gear(GeometryVariants, NamedParameters, BatchedPoints, ExactEquations):
         """Total potential (J): gravity + springs - actuator work - moment work (M * angle)."""
         m, d = self.model, self.data
         q = checks.configuration(self, q, "potential_energy: q")
-        vals = self._values(checks.parameters(self, p, "potential_energy: p"))
+        p = checks.parameters(self, p, "potential_energy: p")
+        vals = self._values(p)
+        self.apply_gravity(p)
         V = float(pin.computePotentialEnergy(m, d, q))   # runs forward kinematics
         for tp in self._springs:
             ra, rb = tp.elem.ends[0].local_point(vals), tp.elem.ends[1].local_point(vals)

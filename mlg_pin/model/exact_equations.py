@@ -22,6 +22,28 @@ class ExactEquations(GeometricColumns):
     """Mixin of ``Gear``: the loop closures, the equilibrium equations and their Jacobian (the
     geometric parameters' columns of dF/dp: ``GeometricColumns``)."""
 
+    # ------------------------------------------------------------------ gravity
+    def _init_gravity(self) -> None:
+        """Gravity times the load factor (``<mlg:gravity load_factor>``): a constant scales it once;
+        a parameter n is set on the Pinocchio model by each evaluation (``apply_gravity``), which
+        every gravity term then reads (the equations, their derivatives, reactions, energy)."""
+        desc = self.description
+        self._gravity_unit = np.asarray(desc.gravity, float)
+        lf = desc.gravity_load_factor
+        self._load_index = None if lf is None or lf.parameter is None else self._pidx[lf.parameter]
+        factor = lf.constant if lf is not None and lf.parameter is None else 1.0
+        self.model.gravity = pin.Motion(self._gravity_unit * factor, np.zeros(3))
+
+    def apply_gravity(self, p: np.ndarray) -> float | None:
+        """Set the Pinocchio model's gravity to the file's times the load factor at the parameters
+        p, and return that factor; None (nothing to set) if the file's load factor is not a
+        parameter.  Each evaluation calls it (gravity is linear in the load factor)."""
+        if self._load_index is None:
+            return None
+        n = float(p[self._load_index])
+        self.model.gravity = pin.Motion(self._gravity_unit * n, np.zeros(3))
+        return n
+
     # ------------------------------------------------------------------ closures
     def closure_error(self, q: np.ndarray) -> np.ndarray:
         """The closure equations c(q) (m) of every loop."""
@@ -130,7 +152,10 @@ class ExactEquations(GeometricColumns):
         m, d = self.model, self.data
         pext = self._pext
         pext[: self._n_par] = p
+        load = None if self._load_index is None else self.apply_gravity(p)
         pin.computeJointJacobians(m, d, q)
+        if load is not None and jacobian:
+            g_unit = self._unit_gravity_terms(q, load)
         g = pin.computeGeneralizedGravity(m, d, q)
         X = self._X_view
         if X is None or d is not self._views_of:
@@ -226,4 +251,15 @@ class ExactEquations(GeometricColumns):
             Jp_out[:nq] += Jl[self._con_elem, :nq].T @ (pick[:, None] * self._con_onehot)
         if natt:
             Jp_out[:nq] += G[:nq, nq:] @ self._att_onehot
+        if load is not None:
+            Jp_out[:nq, self._load_index] += g_unit
         return F, Jx, Jp_out
+
+    def _unit_gravity_terms(self, q: np.ndarray, load: float) -> np.ndarray:
+        """dF/dn of the load factor n: the generalized gravity at the file's gravity (n = 1), since
+        gravity is linear in n; the model's gravity is left at ``load`` times the file's."""
+        m = self.model
+        m.gravity = pin.Motion(self._gravity_unit, np.zeros(3))
+        out = pin.computeGeneralizedGravity(m, self.data, q).copy()
+        m.gravity = pin.Motion(self._gravity_unit * load, np.zeros(3))
+        return out

@@ -79,6 +79,9 @@ class PaperModel(NamedParameters, PaperEquations, PaperFastEvaluation):
         self.description = desc = description
         if desc.paper_frame_euler is None:
             raise GearFileError(f"{desc.path}: the paper's formulation needs <mlg:paper_frame euler=...>")
+        if desc.gravity_load_factor is not None:
+            raise GearFileError(f"{desc.path}: the paper's formulation has no gravity load factor "
+                                f"(<mlg:gravity load_factor>): use the exact model")
         self.T_prime = euler_xyz(*desc.paper_frame_euler)
         oc = desc.overcentre
         pj = desc.parent_joint_of

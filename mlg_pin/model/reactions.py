@@ -65,6 +65,7 @@ def joint_reactions(gear, x: np.ndarray, p: np.ndarray) -> dict[str, dict]:
             fa = tp.sign * tp.elem.force.resolve(vals) * geo["u"]
         add(tp.ends[0], geo["ra"], fa)
         add(tp.ends[1], geo["rb"], -fa)
+    gear.apply_gravity(p)                     # the load factor's gravity (a file with one)
     pin.rnea(m, d, q, np.zeros(m.nv), np.zeros(m.nv), fext)
     for name in gear.joint_names:
         jid = gear.joint_id(name)
