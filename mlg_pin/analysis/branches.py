@@ -101,7 +101,8 @@ def retracted_angle(model, p: np.ndarray) -> float:
     return model.roles.retracted_angle.value(p)
 
 
-def structural_angle(model, side: str = "above", bracket_deg=None) -> float:
+def structural_angle(model, side: str = "above", bracket_deg=None, seed: np.ndarray | None = None,
+                     extreme: str = "min") -> float:
     """theta_ov (rad) where the side-stay is straight: dtheta1/dtheta_ov = 0, theta1 at its minimum.
 
     The root of dtheta1/dtheta_ov (``statics.retraction_slope``: the exact tangent of the
@@ -109,14 +110,21 @@ def structural_angle(model, side: str = "above", bracket_deg=None) -> float:
     where the lock links are straight, theta1 has a maximum), on the given side of theta_ov = 0.
     Bracketed by a walk out from theta_ov = 0 in ``SCAN_STEP`` steps over the range where the
     loops close (or inside ``bracket_deg`` = (lo, hi) in degrees from 0, if given); refined by
-    brentq.  Raises NoEquilibriumError naming the range if the side-stay never straightens."""
+    brentq.  ``seed``: a configuration the walk starts from (a locked state's, ``analysis.locks``:
+    on a gear whose stroke has a lock at each end, each theta_ov has one assembly per end), else
+    the zero pose; ``extreme="max"``: where theta1 has a maximum instead (the stowed end of a
+    stroke with a lock at each end: the stay straightens there with the strut at its highest).
+    Raises NoEquilibriumError naming the range if the side-stay never straightens."""
     if side not in ("above", "below"):
         raise InputError(f"structural_angle: side = {str(side)[:20]!r} must be 'above' or 'below'")
+    if extreme not in ("min", "max"):
+        raise InputError(f"structural_angle: extreme = {str(extreme)[:20]!r} must be 'min' or 'max'")
     sign = 1.0 if side == "above" else -1.0
+    turn = 1.0 if extreme == "min" else -1.0
 
     def slope(t, seed):
         q = model.assemble(theta_ov=sign * t, seed=seed)
-        return statics.retraction_slope(model, q) * sign, q
+        return statics.retraction_slope(model, q) * sign * turn, q
 
     if bracket_deg is not None:
         lo, hi = (checks.number(v, "structural_angle: bracket_deg") * DEG for v in bracket_deg)
@@ -125,7 +133,8 @@ def structural_angle(model, side: str = "above", bracket_deg=None) -> float:
         # from just off 0 (the slope vanishes at theta_ov = 0 on a symmetric gear) outwards
         grid = (np.arange(int(math.ceil(THETA_OV_LIMIT / SCAN_STEP))) + 0.25) * SCAN_STEP
     # each assembly seeded by the last one, the refinement's too (the walk's seeds)
-    found = statics.walk(slope, grid, "the straight side-stay (dtheta1/dtheta_ov = 0)", rising=True, rolling=True)
+    found = statics.walk(slope, grid, "the straight side-stay (dtheta1/dtheta_ov = 0)", seed=seed, rising=True,
+                         rolling=True)
     if found.roots:
         return sign * found.roots[0][0]
     start, end = float(grid[0]), (found.end if found.end is not None else 0.0)

@@ -28,11 +28,12 @@ FOLD_LOCUS_OFFSET = 4 * DEG
 FOLD_LOCUS_STEP = 3 * DEG
 
 
-def _fold_locus_guess(model, p, theta_s, side="above"):
+def _fold_locus_guess(model, p, theta_s, side="above", seed=None):
     """A start for the cusp solve: the fold locus F_u(theta) = -a'/b' (``folds.moment_line``) on a
     coarse theta_ov grid walked out from the straight side-stay along the piece, over its stretch
     of one sign next to the locked band (past it the locus has poles where b' = 0), and its
-    extremum there (a maximum above over-centre, a minimum below, as ``sweep.cusp``)."""
+    extremum there (a maximum above over-centre, a minimum below, as ``sweep.cusp``).  ``seed``: the
+    configuration the walk starts from (a locked state's: the piece of its end of the stroke)."""
     sign = 1.0 if side == "above" else -1.0
     end = sign * closing_range(model)[0 if sign < 0 else 1] - 1 * DEG
     n = int(math.floor((end - theta_s - FOLD_LOCUS_OFFSET) / FOLD_LOCUS_STEP)) + 1
@@ -41,14 +42,14 @@ def _fold_locus_guess(model, p, theta_s, side="above"):
                                  f"{math.degrees(sign * (end + 1 * DEG)):.2f} deg, within "
                                  f"{math.degrees(FOLD_LOCUS_OFFSET):g} deg of the straight side-stay")
     grid = sign * (theta_s + FOLD_LOCUS_OFFSET + FOLD_LOCUS_STEP * np.arange(n))
-    best, seed, first = None, None, None
+    best, first, start = None, None, seed
     for th in grid:
         try:
             line = moment_line(model, float(th), p, seed=seed)
         except (AssemblyError, np.linalg.LinAlgError):
             if best is not None:
                 break
-            seed = None
+            seed = start            # (the walk's start: its end of the stroke)
             continue
         seed = line.x[: model.nq]
         fu = line.fold_force()
@@ -133,7 +134,7 @@ def _check_asked(model, x: np.ndarray, p_solved: np.ndarray, p: np.ndarray, free
 
 def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: float | None = None,
                     side: str = "above", tol: float = 1e-10, max_iter: int = 30, null_vectors=None,
-                    sensitivities: bool = True) -> Cusp:
+                    sensitivities: bool = True, seed: np.ndarray | None = None) -> Cusp:
     """The cusp of the fold locus on the above branch, by a direct Newton solve of the cusp's
     defining system (no tracing): the critical unlock force and angle, with the derivatives of
     both with respect to every other parameter (implicit function theorem).
@@ -142,7 +143,9 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
     seeds the solve: the cusp is solved at ``p``, the guess's state moved to p's design
     (``_guess_at``); if None a coarse fold-locus scan supplies one.  ``max_iter``, ``null_vectors``
     = (v, w) of a nearby cusp and ``sensitivities=False`` (no derivatives: the Cusp's
-    sensitivities are empty) are ``continuation.locate_cusp``'s, for many solves of nearby gears."""
+    sensitivities are empty) are ``continuation.locate_cusp``'s, for many solves of nearby gears.
+    ``seed``: without a guess, the configuration the fold-locus scan starts from (a locked state's,
+    ``analysis.locks``), else the zero pose."""
     roles = model.roles
     M, F = roles.retraction_moment.name, roles.unlock_force.name
     p = model.parameter_vector(base=p)
@@ -156,7 +159,7 @@ def critical_unlock(model, p: np.ndarray | None = None, guess=None, theta_s: flo
     if guess is None:
         theta_s = checks.optional_number(theta_s, "critical_unlock: theta_s (rad)")
         theta_s = structural_angle(model) if theta_s is None else theta_s
-        guess = _fold_locus_guess(model, p, theta_s, side)
+        guess = _fold_locus_guess(model, p, theta_s, side, seed=seed)
     x0, p0 = guess
     prob = equilibrium_problem(model, x0, p0)
     n0 = sum(prob.counts())

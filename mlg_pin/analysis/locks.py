@@ -1,0 +1,295 @@
+"""The analyses per locked state (issue 22): where each lock rests, how firmly, what unlocks it.
+
+A gear file names its locked states (``GearDescription.locked_states``): the lock links resting on
+a stop, in the assembly reached from the retraction angle ``near``.  On a gear whose drag stay is
+at full length at both ends of the stroke (a nose gear), theta_ov is not a global coordinate:
+each theta_ov on the stop has two assemblies, one per end of the stroke, and ``near`` picks it.
+Every walk along theta_ov here therefore starts from the locked state's configuration
+(``locked_configuration``) and follows its end of the stroke, seeded point by point.
+
+The default locked state (None) is the file's first of the lock links; for a file without
+``<mlg:locked_state>`` (the main gear) it is the implicit down-lock, whose stop state is the one
+the main gear's analyses have always computed (``statics.stop_state`` from the zero pose): its
+numbers do not change.  Every result names the locked state it is for.  SI (rad, N, N*m).
+"""
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError, NoEquilibriumError
+from ..model import checks, statics
+from ..model.description_parts import LockedState
+from ..units import DEG
+from .branches import structural_angle
+from .cusp import critical_unlock
+from .folds import Cusp
+
+#: the step of the walk along the curve of assemblies (``stop_crossings``): its length in the
+#: joint angles (rad), and the most steps it takes (the curve of the bundled gear is ~12 rad long)
+ARC_STEP = 0.02
+ARC_STEPS = 4000
+#: the step (rad) of the walk down from the stop to the lock without stops
+LOCK_STEP = 0.5 * DEG
+#: how far below the stop that walk goes (rad)
+LOCK_SPAN = 90.0 * DEG
+#: the default top of the holding margin's range of load factors
+LOAD_FACTOR_MAX = 3.0
+
+
+def locked_state(model, name: str | LockedState | None = None) -> LockedState:
+    """The gear's locked state ``name`` (None: the default, the first of the lock links);
+    GearFileError, one line naming the gear's locked states, for an unknown name."""
+    if isinstance(name, LockedState):
+        return name
+    return model.description.locked_state(name)
+
+
+def _lock_links(model, name) -> LockedState:
+    state = locked_state(model, name)
+    if state.kind != "lock_links":
+        raise InputError(f"locked state '{state.name}' is the up-lock catch (the strut held at "
+                         f"<mlg:uplock>): it has no lock links, so no stop state, lock ability or unlock force")
+    return state
+
+
+_crossings_cache = weakref.WeakKeyDictionary()
+
+
+def locked_configuration(model, p: np.ndarray, name=None) -> np.ndarray | None:
+    """A configuration (nq) of the locked state on its stop, to seed its walks: None for an
+    implicit locked state (assembled from the zero pose, as the main gear always was); else, of
+    the assemblies on the stop (``stop_crossings``), the one whose theta1 is nearest ``near``."""
+    state = _lock_links(model, name)
+    p = checks.parameters(model, p, "locked_configuration: p")
+    if state.implicit:
+        return None
+    model = model.at(p)
+    values = dict(zip(model.param_names, p))
+    near = state.near.resolve(values)
+    found = stop_crossings(model, state.stop.lower.resolve(values))
+    if not found:
+        raise NoEquilibriumError(f"locked state '{state.name}': the lock links never reach the stop '{state.stop.name}' "
+                                 f"(theta_ov = {math.degrees(state.stop.lower.resolve(values)):.2f} deg) along the "
+                                 f"curve of assemblies")
+    return min(found, key=lambda q: abs(model.retraction_angle(q) - near)).copy()
+
+
+def stop_crossings(model, angle: float) -> list[np.ndarray]:
+    """Every configuration of the gear with theta_ov = ``angle`` (rad): the curve of assemblies
+    (the mechanism has one degree of freedom) walked by pseudo-arclength from the zero pose's
+    assembly at that angle, steps of ``ARC_STEP`` in the joint angles, until it closes on itself
+    (or stops closing: then the other way too); each crossing is an assembly at ``angle`` seeded
+    from the walk.  A property of the geometry: cached per model and angle."""
+    angle = checks.number(angle, "stop_crossings: angle (rad)")
+    cache = _crossings_cache.setdefault(model, {})
+    if angle in cache:
+        return cache[angle]
+    q0 = model.assemble(theta_ov=angle)
+    out = [q0]
+    for direction in (1.0, -1.0):
+        closed, seeds = _walk_curve(model, q0, direction, angle)
+        for s in seeds:
+            q = model.assemble(theta_ov=angle, seed=s)
+            if all(np.abs(q - o).max() > 1e-6 for o in out):
+                out.append(q)
+        if closed:
+            break
+    cache[angle] = out
+    return out
+
+
+def _closure_rows(model, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The closure equations c(q) and dc/dq at the configuration q (the geometric rows of F)."""
+    x = np.concatenate([q, np.zeros(model.nx - model.nq)])
+    F, Jx, _ = model.residual_and_jacobian(x, model.defaults)
+    return F[model.geometry_rows], Jx[model.geometry_rows, : model.nq]
+
+
+def _walk_curve(model, q0: np.ndarray, direction: float, angle: float) -> tuple[bool, list]:
+    """Walk the curve of assemblies from q0 one way (``direction``: the sign of the first step's
+    theta_ov change): (whether it came back to q0, the midpoints of the steps over which
+    theta_ov - angle changed sign)."""
+    q, seeds = q0.copy(), []
+    _, J = _closure_rows(model, q)
+    t = np.linalg.svd(J)[2][-1]
+    t *= direction * np.sign(model.overcentre_gradient() @ t or 1.0)
+    h = ARC_STEP
+    for step in range(ARC_STEPS):
+        pred = q + h * t
+        qn = _correct(model, pred, t)
+        if qn is None:
+            if h < ARC_STEP / 64:
+                return False, seeds
+            h /= 2
+            continue
+        d0, d1 = model.overcentre_angle(q) - angle, model.overcentre_angle(qn) - angle
+        if d0 * d1 < 0 or (d1 == 0 and d0 != 0):
+            seeds.append(q + (qn - q) * (d0 / (d0 - d1)))
+        _, J = _closure_rows(model, qn)
+        tn = np.linalg.svd(J)[2][-1]
+        t = tn if tn @ t > 0 else -tn
+        q, h = qn, min(ARC_STEP, 2 * h)
+        if step > 10 and np.abs(q - q0).max() < 0.75 * ARC_STEP:
+            return True, seeds
+    return False, seeds
+
+
+def _correct(model, pred: np.ndarray, t: np.ndarray) -> np.ndarray | None:
+    """Newton from ``pred`` onto the curve in the plane normal to the tangent ``t``; None if it
+    does not converge in a few steps (the step is too long there)."""
+    q = pred.copy()
+    for _ in range(8):
+        c, J = _closure_rows(model, q)
+        if np.abs(c).max() < 1e-11:
+            return q
+        A = np.vstack([J, t])
+        try:
+            dq = np.linalg.solve(A, np.concatenate([-c, [t @ (pred - q)]]))
+        except np.linalg.LinAlgError:
+            return None
+        q += dq
+    return None
+
+
+@dataclass(frozen=True)
+class LockedStop:
+    """A locked state resting on its stop: the ``StopState`` (its reaction, N*m, >= 0 pressing on
+    the stop), the strut angle theta1 there (rad) and the locked state's name."""
+    locked_state: str
+    stop: statics.StopState
+    theta1: float
+
+
+def locked_stop_state(model, p: np.ndarray, name=None, seed: np.ndarray | None = None) -> LockedStop:
+    """The equilibrium of the locked state ``name`` (None: the default) resting on its stop at the
+    parameters p, the stop's reaction solved with the internal forces (``statics.stop_state``),
+    at its end of the stroke (``seed``: a configuration there, default ``locked_configuration``)."""
+    state = _lock_links(model, name)
+    p = checks.parameters(model, p, "locked_stop_state: p")
+    model = model.at(p)
+    if seed is None:
+        seed = locked_configuration(model, p, state)
+    angle = state.stop.lower.resolve(dict(zip(model.param_names, p)))
+    st = statics.stop_state(model, p, angle, seed=seed)
+    return LockedStop(state.name, st, model.retraction_angle(st.x))
+
+
+@dataclass(frozen=True)
+class LockAbility:
+    """How firmly a locked state's spring locks (``lock_ability``): without the stops at F_u = 0,
+    M_act = 0 the links rest at ``initial_overcentre_angle`` (rad, theta_ov0) with the reduced
+    ``lock_stiffness`` (N*m/rad) there; with the stop, ``stop`` (its reaction at F_u = 0, M_act =
+    0).  ``x``: the state at theta_ov0."""
+    locked_state: str
+    initial_overcentre_angle: float
+    lock_stiffness: float
+    stop: LockedStop
+    x: np.ndarray
+
+
+def loads_off(model, p: np.ndarray | None = None) -> np.ndarray:
+    """p (default the file's) at zero unlock force and retraction moment."""
+    roles = model.roles
+    return model.parameter_vector(base=p, **{roles.unlock_force.name: 0.0, roles.retraction_moment.name: 0.0})
+
+
+def lock_ability(model, p: np.ndarray | None = None, name=None) -> LockAbility:
+    """The lock ability of the locked state ``name`` at p's design with F_u = 0, M_act = 0: its
+    stop state, and the stable equilibrium without stops nearest below the stop: the first zero of
+    the holding moment (``statics.holding_moment``) that rises with theta_ov, walking down from
+    the stop in ``LOCK_STEP`` steps along its end of the stroke (to ``LOCK_SPAN`` below it, or
+    where the loops stop closing).  NoEquilibriumError if the spring holds no equilibrium there."""
+    state = _lock_links(model, name)
+    p = loads_off(model, p)
+    model = model.at(p)
+    on_stop = locked_stop_state(model, p, state)
+    top = model.overcentre_angle(on_stop.stop.x)
+    grid = top - LOCK_STEP * np.arange(int(math.ceil(LOCK_SPAN / LOCK_STEP)) + 1)
+
+    def holding(t, seed):
+        r, x = statics.holding_moment(model, t, p, seed=seed)
+        return r, x[: model.nq]
+
+    found = statics.walk(holding, grid, f"the lock of '{state.name}' (holding moment 0)",
+                         seed=on_stop.stop.x[: model.nq], every=True)
+    for t, s0 in found.roots:
+        _, x = statics.holding_moment(model, t, p, seed=s0)
+        k = statics.reduced_stiffness(model, x, p)
+        if k > 0:
+            return LockAbility(state.name, float(t), float(k), on_stop, x)
+    end = found.end if found.end is not None else top
+    raise NoEquilibriumError(f"locked state '{state.name}': no stable equilibrium without the stops between theta_ov "
+                             f"= {math.degrees(top):.2f} and {math.degrees(end):.2f} deg below it: the spring "
+                             f"does not lock it")
+
+
+def unlock_cusp(model, p: np.ndarray | None = None, name=None, side: str = "above", **kw) -> Cusp:
+    """The critical unlock force and angle of the locked state ``name`` (the cusp, with its
+    sensitivities: ``cusp.critical_unlock``), its fold-locus scan and its structural angle walked
+    from the locked state's configuration, so on its end of the stroke.  The retraction moment at
+    the cusp has the sign that leaves the lock (``LockedState.moment_sign``: > 0 for a lock left
+    by the retraction, < 0 by the extension); ``kw`` are ``critical_unlock``'s."""
+    state = _lock_links(model, name)
+    p = model.parameter_vector(base=p)
+    model = model.at(p)
+    seed = locked_configuration(model, p, state)
+    if seed is None:
+        return critical_unlock(model, p, side=side, **kw)
+    # the stay straightens at the locked state's end of the stroke: theta1 least at the end a
+    # retraction leaves, greatest at the end an extension leaves
+    theta_s = structural_angle(model, seed=seed, extreme="min" if state.moment_sign > 0 else "max")
+    return critical_unlock(model, p, theta_s=theta_s, side=side, seed=seed, **kw)
+
+
+@dataclass(frozen=True)
+class HoldingMargin:
+    """The largest load factor n in [0, ``n_max``] at which the locked state stays on its stop at
+    F_u = 0, M_act = 0 (``load_factor``; None if it holds beyond n_max, or is not locked at n = 0)
+    and why it ends (``limit``).  On the stop the configuration is fixed, so the stop reaction is
+    affine in n (gravity is linear in it): r(n) = ``reaction_unloaded`` + n ``reaction_per_g``
+    (N*m), and the margin is where it reaches zero."""
+    locked_state: str
+    load_factor: float | None
+    limit: str
+    n_max: float
+    reaction_unloaded: float
+    reaction_per_g: float
+
+
+#: the ``HoldingMargin.limit`` words
+STOP_REACTION_ZERO = "the stop reaction reaches zero"
+HOLDS_BEYOND = "holds beyond n_max"
+NOT_LOCKED = "not locked at n = 0 (the stop reaction is negative without gravity)"
+
+
+def holding_margin(model, p: np.ndarray | None = None, name=None, n_max: float = LOAD_FACTOR_MAX) -> HoldingMargin:
+    """The holding margin of the locked state ``name`` (``HoldingMargin``): the stop reaction at n
+    = 0 and at n = 1 (two stop states at one configuration), and the zero of the line through them,
+    checked by a third stop state there (its reaction within 1e-9 of the larger of the two)."""
+    state = _lock_links(model, name)
+    lf = model.description.gravity_load_factor
+    if lf is None or lf.parameter is None:
+        raise InputError(f"{model.description.path}: the holding margin varies the gravity load factor: give "
+                         f"<mlg:gravity load_factor=\"NAME\"> a dimensionless <mlg:parameter>")
+    n_max = checks.positive(n_max, "holding_margin: n_max")
+    p = loads_off(model, p)
+    model = model.at(p)
+    seed = locked_configuration(model, p, state)
+    r0 = locked_stop_state(model, model.parameter_vector(base=p, **{lf.parameter: 0.0}), state, seed).stop
+    r1 = locked_stop_state(model, model.parameter_vector(base=p, **{lf.parameter: 1.0}), state,
+                           r0.x[: model.nq]).stop
+    a, b = r0.stop_reaction, r1.stop_reaction - r0.stop_reaction
+    if a < 0:
+        return HoldingMargin(state.name, None, NOT_LOCKED, n_max, a, b)
+    if b >= 0 or -a / b > n_max:
+        return HoldingMargin(state.name, None, HOLDS_BEYOND, n_max, a, b)
+    n = -a / b
+    check = locked_stop_state(model, model.parameter_vector(base=p, **{lf.parameter: n}), state, r0.x[: model.nq])
+    if not abs(check.stop.stop_reaction) <= 1e-9 * max(abs(a), abs(r1.stop_reaction)):
+        raise NoEquilibriumError(f"locked state '{state.name}': the stop reaction is not affine in the load factor "
+                                 f"({check.stop.stop_reaction:.3g} N*m at the predicted zero n = {n:.6g})")
+    return HoldingMargin(state.name, float(n), STOP_REACTION_ZERO, n_max, a, b)

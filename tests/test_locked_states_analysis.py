@@ -1,0 +1,173 @@
+"""The analyses per locked state (issue 22 item 3, ``mlg_pin.analysis.locks``), checked against
+numbers that owe nothing to them:
+
+* a two-lock planar gear: ``urdf/planar_overcentre.urdf`` turned through its whole stroke.  Its
+  stay pivot A and leg pin B are placed so that B passes the line A-O (O the leg pivot) at
+  theta1 = 90 deg: |AB| is 1.0 = la + lb at theta1 = 0 and at 180 deg, so the same knee stop
+  locks the stay at both ends of the stroke, and the two locked states are mirror images in the
+  line A-O: theta1_up = 180 deg - theta1_down exactly;
+* the stop reaction against virtual work: the derivative of the potential energy along the
+  one-degree-of-freedom path (central differences);
+* the holding margin against bisection on the load factor of the stop reaction's sign;
+* the main gear written with an explicit down-lock: the seeded walks give what the main gear's
+  own analyses give.
+"""
+import math
+import os
+
+import numpy as np
+import pytest
+
+from mlg_pin import Gear, GearFileError, bundled_urdf
+from mlg_pin.analysis import branches, locks
+from mlg_pin.analysis.cusp import critical_unlock
+from mlg_pin.model import statics
+from mlg_pin.errors import InputError
+from mlg_pin.model.description import parse_description
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DEG = math.pi / 180.0
+STOP = -6.0 * DEG                      # the toy's knee stop
+
+TWO_LOCKS = ('<mlg:parameter name="leg_up" value="175" unit="deg"/>\n'
+             '<mlg:parameter name="n" value="1" unit="1"/>\n'
+             '<mlg:locked_state name="down_lock" stop="knee_stop" near="0" unlocks_toward="retraction"/>\n'
+             '<mlg:locked_state name="up_lock" stop="knee_stop" near="leg_up" unlocks_toward="extension"/>\n')
+
+
+def _toy(gravity="0 -9.81 0"):
+    with open(os.path.join(ROOT, "urdf", "planar_overcentre.urdf")) as f:
+        xml = f.read()
+    xml = xml.replace('<mlg:gravity xyz="0 -9.81 0"/>', f'<mlg:gravity xyz="{gravity}" load_factor="n"/>')
+    return Gear(parse_description(xml.replace("</robot>", TWO_LOCKS + "</robot>"), "<two-lock toy>"))
+
+
+@pytest.fixture(scope="module")
+def toy():
+    return _toy()
+
+
+@pytest.fixture(scope="module")
+def lifted():
+    """The toy with gravity reversed: at the up-lock it pulls the knee off the stop, so the
+    holding margin is finite."""
+    return _toy("0 9.81 0")
+
+
+def test_the_two_locked_states_are_the_two_ends_of_the_stroke(toy):
+    p = toy.defaults
+    down, up = (locks.locked_stop_state(toy, p, n) for n in ("down_lock", "up_lock"))
+    assert (down.locked_state, up.locked_state) == ("down_lock", "up_lock")
+    for s in (down, up):
+        assert toy.overcentre_angle(s.stop.x) == pytest.approx(STOP, abs=1e-12)
+    assert 0.0 < down.theta1 < 5 * DEG
+    # the mirror image in the line A-O: theta1_up = 180 deg - theta1_down
+    assert up.theta1 == pytest.approx(math.pi - down.theta1, rel=1e-10)
+    # the default is the first lock-link locked state
+    assert locks.locked_stop_state(toy, p).locked_state == "down_lock"
+    assert {round(toy.retraction_angle(q) / DEG, 6) for q in locks.stop_crossings(toy, STOP)} == \
+        {round(down.theta1 / DEG, 6), round(up.theta1 / DEG, 6)}
+
+
+def _virtual_work_reaction(model, state, p, h=1e-5):
+    """dV/dtheta_ov along the one-degree-of-freedom path through the locked state (central
+    differences of the potential energy): the moment the stop must supply to hold it there."""
+    q0 = state.stop.x[: model.nq]
+    V = [model.potential_energy(model.assemble(STOP + s, seed=q0), p) for s in (-h, h)]
+    return (V[1] - V[0]) / (2 * h)
+
+
+@pytest.mark.parametrize("name", ["down_lock", "up_lock"])
+@pytest.mark.parametrize("n", [0.0, 1.0, 2.5])
+def test_the_stop_reaction_is_virtual_work(toy, name, n):
+    p = toy.parameter_vector(n=n)
+    s = locks.locked_stop_state(toy, p, name)
+    assert s.stop.stop_reaction == pytest.approx(_virtual_work_reaction(toy, s, p), rel=1e-6)
+    assert s.stop.in_contact
+
+
+def _bisect_margin(model, name, lo=0.0, hi=3.0, tol=1e-12):
+    """The load factor at which the stop reaction changes sign, by bisection on its sign."""
+    def reaction(n):
+        return locks.locked_stop_state(model, model.parameter_vector(n=n), name).stop.stop_reaction
+    assert reaction(lo) > 0 > reaction(hi)
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if reaction(mid) > 0 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def test_the_holding_margin_is_where_the_stop_reaction_changes_sign(lifted):
+    m = locks.holding_margin(lifted, name="up_lock")
+    assert (m.locked_state, m.limit) == ("up_lock", locks.STOP_REACTION_ZERO)
+    assert m.load_factor == pytest.approx(_bisect_margin(lifted, "up_lock"), rel=1e-9)
+    # below it the stop still presses, above it the links have lifted off
+    for n, pressing in ((0.999 * m.load_factor, True), (1.001 * m.load_factor, False)):
+        st = locks.locked_stop_state(lifted, lifted.parameter_vector(n=n), "up_lock").stop
+        assert st.in_contact is pressing
+
+
+def test_a_lock_that_gravity_presses_holds_beyond_the_range(toy, lifted):
+    m = locks.holding_margin(toy, name="up_lock")
+    assert (m.load_factor, m.limit, m.n_max) == (None, locks.HOLDS_BEYOND, 3.0)
+    assert locks.locked_stop_state(toy, toy.parameter_vector(n=3.0), "up_lock").stop.stop_reaction > 0
+    # a smaller range than the margin: it holds beyond that too
+    finite = locks.holding_margin(lifted, name="up_lock").load_factor
+    short = locks.holding_margin(lifted, name="up_lock", n_max=0.5 * finite)
+    assert (short.load_factor, short.limit) == (None, locks.HOLDS_BEYOND)
+
+
+def test_the_lock_ability_is_a_stable_equilibrium_without_the_stops(toy):
+    la = locks.lock_ability(toy, name="down_lock")
+    assert la.locked_state == "down_lock" and la.initial_overcentre_angle < STOP
+    # an equilibrium: the holding moment vanishes there, and rises through zero (stable)
+    p = locks.loads_off(toy)
+    r, _ = statics.holding_moment(toy, la.initial_overcentre_angle, p, seed=la.x[: toy.nq])
+    assert abs(r) < 1e-8
+    up = statics.holding_moment(toy, la.initial_overcentre_angle + 1e-4, p, seed=la.x[: toy.nq])[0]
+    assert up > 0 and la.lock_stiffness == pytest.approx(up / 1e-4, rel=1e-3)
+
+
+def test_the_up_lock_catch_has_no_lock_links():
+    g = Gear.load()
+    with pytest.raises(InputError, match="'up_lock' is the up-lock catch"):
+        locks.locked_stop_state(g, g.defaults, "up_lock")
+    with pytest.raises(GearFileError, match=r"no locked state 'up'"):
+        locks.locked_stop_state(g, g.defaults, "up")
+    with pytest.raises(InputError, match="the holding margin varies the gravity load factor"):
+        locks.holding_margin(g)
+
+
+# --- the main gear: its default lock is its implicit down-lock, unchanged -------------------------
+@pytest.fixture(scope="module")
+def explicit_main():
+    """The main gear with its down-lock written out (near = 0): the seeded walks run on it."""
+    with open(bundled_urdf()) as f:
+        xml = f.read()
+    extra = '<mlg:locked_state name="down_lock" stop="lock_link_stop" near="0" unlocks_toward="retraction"/>\n'
+    return Gear(parse_description(xml.replace("</robot>", extra + "</robot>"), "<explicit>"))
+
+
+def test_the_main_gear_default_lock_is_its_stop_state_bit_for_bit():
+    g = Gear.load()
+    p = locks.loads_off(g)
+    s = locks.locked_stop_state(g, p)
+    ref = statics.stop_state(g, p)
+    assert s.locked_state == "down_lock"
+    assert np.array_equal(s.stop.x, ref.x) and s.stop.stop_reaction == ref.stop_reaction
+
+
+def test_an_explicit_down_lock_gives_the_main_gear_answers(explicit_main):
+    g, ref = explicit_main, Gear.load()
+    p = locks.loads_off(g)
+    s = locks.locked_stop_state(g, p)
+    r = statics.stop_state(ref, p)
+    assert s.stop.stop_reaction == pytest.approx(r.stop_reaction, rel=1e-9)
+    la = locks.lock_ability(g)
+    lx, lp = branches.lock(ref, p, branches.structural_angle(ref))
+    assert la.initial_overcentre_angle == pytest.approx(ref.overcentre_angle(lx), abs=1e-9)
+    assert la.lock_stiffness == pytest.approx(ref.reduced_stiffness(lx, lp), rel=1e-6)
+    cu, cref = locks.unlock_cusp(g), critical_unlock(ref, ref.defaults)
+    assert cu.critical_unlock_force == pytest.approx(cref.critical_unlock_force, rel=1e-8)
+    assert cu.critical_unlock_angle == pytest.approx(cref.critical_unlock_angle, abs=1e-8)
+    assert cu.retraction_moment > 0                   # left by the retraction
