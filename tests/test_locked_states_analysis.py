@@ -171,3 +171,50 @@ def test_an_explicit_down_lock_gives_the_main_gear_answers(explicit_main):
     assert cu.critical_unlock_force == pytest.approx(cref.critical_unlock_force, rel=1e-8)
     assert cu.critical_unlock_angle == pytest.approx(cref.critical_unlock_angle, abs=1e-8)
     assert cu.retraction_moment > 0                   # left by the retraction
+
+
+# --- mlg analyze of a gear with two locked states -------------------------------------------------
+def _check_summary(s, g):
+    """summary.json's locked states against the analyses of ``analysis.locks`` run here."""
+    assert s["locked_state"] == "down_lock" and list(s["locked_states"])[:2] == ["down_lock", "up_lock"]
+    for name in ("down_lock", "up_lock"):
+        d = s["locked_states"][name]
+        ref = locks.locked_stop_state(g, locks.loads_off(g), name)
+        assert d["locked"]["stop_reaction_Nm"] == pytest.approx(ref.stop.stop_reaction, rel=1e-12)
+        assert d["locked"]["theta1_deg"] == pytest.approx(math.degrees(ref.theta1), rel=1e-12)
+        assert d["unlocks_toward"] == ("retraction" if name == "down_lock" else "extension")
+        assert "critical_unlock" in d or "critical_unlock" in d["not_found"]       # said either way
+    assert "holding_margin" not in s["locked_states"]["down_lock"]                # left by the retraction
+    hm = s["locked_states"]["up_lock"]["holding_margin"]
+    assert hm["load_factor"] == pytest.approx(locks.holding_margin(g, name="up_lock").load_factor, rel=1e-12)
+    return hm
+
+
+def test_the_summary_and_the_report_name_each_locked_state(lifted):
+    from mlg_pin.app.analyze import _locked_states_summary
+    from mlg_pin.report.markdown import locked_states_markdown
+    s = _locked_states_summary(lifted)
+    hm = _check_summary(s, lifted)
+    answers = locked_states_markdown(s)
+    answers = answers[answers.index("## Answers"):]
+    assert answers.index("**down_lock**") < answers.index("**up_lock**")
+    assert f"holding margin n = {hm['load_factor']:.3f}" in answers
+
+
+NLG = os.path.join(ROOT, "mlg_pin", "data", "nlg.urdf")
+
+
+@pytest.mark.skipif(not os.path.exists(NLG), reason="the nose gear is the nlg branch's (merged at the end)")
+def test_mlg_analyze_of_the_nose_gear_writes_both_locked_states(tmp_path):
+    import json
+    import subprocess
+    import sys
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "mlg_pin.cli", "analyze", "--urdf", NLG, "--out", str(out), "--quiet"],
+                       capture_output=True, text=True, cwd=ROOT, timeout=900)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    hm = _check_summary(s, Gear.load(NLG))
+    report = (out / "report.md").read_text()
+    assert f"holding margin n = {hm['load_factor']:.3f}" in report[report.index("## Answers"):]
+    assert "up_lock: on the stop at theta1 = " in r.stdout

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError, NoEquilibriumError
+from ..errors import GearError, InputError, NoEquilibriumError, one_line
 from ..model import checks, statics
 from ..model.description_parts import LockedState
 from ..units import DEG
@@ -293,3 +293,43 @@ def holding_margin(model, p: np.ndarray | None = None, name=None, n_max: float =
         raise NoEquilibriumError(f"locked state '{state.name}': the stop reaction is not affine in the load factor "
                                  f"({check.stop.stop_reaction:.3g} N*m at the predicted zero n = {n:.6g})")
     return HoldingMargin(state.name, float(n), STOP_REACTION_ZERO, n_max, a, b)
+
+
+@dataclass(frozen=True)
+class LockAnswers:
+    """What ``mlg analyze`` says of one locked state of the lock links: resting on its stop at
+    F_u = 0, M_act = 0 (``stop``), its lock ability, its critical unlock force (``cusp``) and, for a
+    lock left by the extension (the stowed gear's), its holding margin over the load factor; each
+    None where it was not found, with the one-line reason in ``failures`` (part -> reason)."""
+    locked_state: LockedState
+    default: bool
+    stop: LockedStop | None
+    ability: LockAbility | None
+    cusp: Cusp | None
+    margin: HoldingMargin | None
+    failures: dict
+
+
+def answers(model, p: np.ndarray | None = None, name=None) -> LockAnswers:
+    """The ``LockAnswers`` of the locked state ``name`` (None: the default) at p (default the
+    file's) with F_u = 0, M_act = 0."""
+    state = _lock_links(model, name)
+    p = loads_off(model, p)
+    failures = {}
+
+    def attempt(part, fn, *args, **kw):
+        try:
+            return fn(*args, **kw)
+        except (GearError, np.linalg.LinAlgError) as exc:
+            failures[part] = one_line(exc)
+            return None
+
+    stop = attempt("stop", locked_stop_state, model, p, state)
+    ability = attempt("lock_ability", lock_ability, model, p, state)
+    cusp = attempt("critical_unlock", unlock_cusp, model, p, state)
+    lf = model.description.gravity_load_factor
+    margin = None
+    if state.unlocks_toward == "extension" and lf is not None and lf.parameter is not None:
+        margin = attempt("holding_margin", holding_margin, model, p, state)
+    default = state is model.description.default_locked_state
+    return LockAnswers(state, default, stop, ability, cusp, margin, failures)

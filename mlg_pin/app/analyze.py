@@ -22,17 +22,17 @@ import traceback
 from dataclasses import dataclass
 
 from .. import paper
-from ..analysis import study
+from ..analysis import locks, study
 from ..analysis.study import STEPS, Analysis
 from ..errors import GearError, one_line
 from ..files import OutputDir, Staging, write_json, write_text
 from ..model import Gear, PaperModel
 from ..report import figures
 from ..report.actuator import checked_forces
-from ..report.analyze import summary
+from ..report.analyze import locked_states_json, summary
 from ..report.branches import save_branches
-from ..report.markdown import report_markdown
-from ..report.schema import PAPER_MODEL_SKIPPED, si_unit
+from ..report.markdown import locked_states_markdown, report_markdown
+from ..report.schema import PAPER_MODEL_SKIPPED, gear_identity, si_unit
 from .actuator import answers_for
 from .check import preflight
 from .executor import RemoteTraceback, run_jobs
@@ -265,6 +265,40 @@ def run_analyze(out: str, urdf: str | None = None, progress: bool = True, with_p
     return run(AnalyzeJob(out, urdf, xacro_args, with_paper_model, viewer, actuators, progress))
 
 
+def lock_link_states(gear) -> list[str]:
+    """The names of the gear's locked states of the lock links, in file order."""
+    return [n for n, st in gear.description.locked_states.items() if st.kind == "lock_links"]
+
+
+#: why a gear with several locked states of its lock links is not given the paper's analysis
+PAPER_ANALYSIS_SKIPPED = ("the paper's analysis (the cycle, the six unlock cases, Table 2, the hold-force curves) "
+                          "walks theta_ov as a global coordinate of the mechanism; with a lock at each end of the "
+                          "stroke each theta_ov has one assembly per end, so each locked state is analysed from "
+                          "its own end instead")
+
+
+def _locked_states_run(gear: Gear, od: OutputDir, t0: float) -> dict:
+    """``mlg analyze`` of a gear with several locked states of its lock links: each one's answers
+    (``analysis.locks.answers``) into summary.json's ``locked_states`` and report.md, committed
+    into the output folder as one unit."""
+    st = od.staging
+    s = _locked_states_summary(gear)
+    s["wall_time_s"] = time.perf_counter() - t0
+    write_text(st.path("report.md"), locked_states_markdown(s))
+    write_json(st.path("summary.json"), s)
+    od.commit("analyze", previous=_previous_files(od.out))
+    return s
+
+
+def _locked_states_summary(gear: Gear) -> dict:
+    """summary.json of a gear with several locked states of its lock links (no wall time)."""
+    answers = [locks.answers(gear, None, n) for n in lock_link_states(gear)]
+    s = dict(model="exact", gear=gear_identity(gear), locked_state=gear.description.default_locked_state.name,
+             locked_states=locked_states_json(gear, answers), paper_model=None)
+    s[PAPER_MODEL_SKIPPED] = PAPER_ANALYSIS_SKIPPED
+    return s
+
+
 def run(job: AnalyzeJob) -> dict:
     """``mlg analyze``: the analyses of ``job`` into ``job.out``.  Returns the summary written to
     ``out/summary.json``.
@@ -285,6 +319,9 @@ def run(job: AnalyzeJob) -> dict:
     bar = None
     with od:                            # locked: a second writer is refused here, before any work
         gear = Gear.load(urdf, xacro_args=xacro_args)    # a bad URDF fails here, in one line, before any work
+        if len(lock_link_states(gear)) > 1:
+            preflight(gear, gear.parameter_vector(), urdf, xacro_args)
+            return _locked_states_run(gear, od, t0)
         models, paper_skipped = _models(gear, with_paper_model, urdf, xacro_args)
         st = od.staging
         load_figure_fonts()

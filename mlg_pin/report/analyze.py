@@ -11,12 +11,13 @@ import math
 import numpy as np
 
 from .. import paper
+from ..analysis.locks import LockAbility, LockAnswers, LockedStop
 from ..analysis.study import Analysis
 from .schema import PAPER_MODEL_SKIPPED, gear_identity, sensitivity_json, si_unit
 from .text import KN, change_text
 
 __all__ = ["gear_identity", "sensitivity_json", "hold_json", "down_locked", "summary", "geometry_json",
-           "fold_position", "print_summary"]
+           "fold_position", "print_summary", "locked_states_json", "lock_answers_json", "locked_state_line"]
 
 
 def hold_json(h, model) -> dict:
@@ -85,9 +86,87 @@ def summary(a: Analysis, model) -> dict:
     )
     if a.stop is not None:
         out["down_locked"] = down_locked(model, a.stop)
+        # the locked states: the default one's answers are the ones above (no new computation)
+        mine = LockAnswers(model.description.locked_state(), True,
+                           LockedStop("down_lock", a.stop, model.retraction_angle(a.stop.x)),
+                           LockAbility("down_lock", a.initial_overcentre_angle, a.lock_stiffness, None, a.lock_x),
+                           cu, None, {})
+        out["locked_state"] = mine.locked_state.name
+        out["locked_states"] = locked_states_json(model, [mine])
     if a.geometry is not None:
         out["geometry_study"] = geometry_json(a.geometry, model)
     return out
+
+
+def locked_states_json(model, answers: list[LockAnswers]) -> dict:
+    """summary.json's ``locked_states``: every locked state of the gear in file order, each lock-link
+    one with its answers (``lock_answers_json``: those in ``answers``), the up-lock catch with its
+    strut angle."""
+    given = {a.locked_state.name: a for a in answers}
+    out = {}
+    for name, st in model.description.locked_states.items():
+        if st.kind == "catch":
+            out[name] = dict(kind="catch", default=False, implicit=st.implicit, unlocks_toward=st.unlocks_toward,
+                             retracted_angle_deg=math.degrees(st.angle.resolve(model.description.parameter_values())),
+                             note="the up-lock catch holds the strut: no lock links, so no critical unlock force")
+        elif name in given:
+            out[name] = lock_answers_json(model, given[name])
+    return out
+
+
+def lock_answers_json(model, ans: LockAnswers) -> dict:
+    """One locked state of the lock links (``analysis.locks.LockAnswers``) in summary.json's layout:
+    what it is, resting on its stop at F_u = 0 and M_act = 0, its lock ability, its critical unlock
+    force (the cusp, with d F_uc / d parameter) and, for a lock left by the extension, its holding
+    margin over the load factor; ``not_found``: what could not be found, and why."""
+    st = ans.locked_state
+    values = model.description.parameter_values()
+    d = dict(kind="lock_links", default=ans.default, implicit=st.implicit, stop=st.stop.name,
+             unlocks_toward=st.unlocks_toward,
+             leaving_retraction_moment_sign=int(st.moment_sign),
+             near_theta1_deg=math.degrees(st.near.resolve(values)))
+    if ans.stop is not None:
+        x = ans.stop.stop.x
+        d["locked"] = dict(name=f"{st.name}: resting on the stop at M_act = 0, F_u = 0",
+                           theta1_deg=math.degrees(ans.stop.theta1),
+                           overcentre_angle_deg=math.degrees(model.overcentre_angle(x)),
+                           stop_reaction_Nm=ans.stop.stop.stop_reaction, in_contact=ans.stop.stop.in_contact)
+    if ans.ability is not None:
+        d["lock_ability"] = dict(initial_overcentre_angle_deg=math.degrees(ans.ability.initial_overcentre_angle),
+                                 initial_lock_stiffness_Nm_per_rad=ans.ability.lock_stiffness)
+    if ans.cusp is not None:
+        cu = ans.cusp
+        d["critical_unlock"] = dict(force_N=cu.critical_unlock_force,
+                                    angle_deg=math.degrees(cu.critical_unlock_angle),
+                                    retraction_moment_Nm=cu.retraction_moment,
+                                    force_sensitivity=sensitivity_json(cu.sensitivity, model))
+    if ans.margin is not None:
+        m = ans.margin
+        d["holding_margin"] = dict(load_factor=m.load_factor, limit=m.limit, load_factor_max=m.n_max,
+                                   stop_reaction_at_zero_load_factor_Nm=m.reaction_unloaded,
+                                   stop_reaction_per_unit_load_factor_Nm=m.reaction_per_g)
+    if ans.failures:
+        d["not_found"] = dict(ans.failures)
+    return d
+
+
+def locked_state_line(name: str, d: dict) -> str:
+    """One locked state of summary.json's ``locked_states`` in one line, each number with its unit."""
+    if d["kind"] == "catch":
+        return f"{name}: the up-lock catch at theta1 = {d['retracted_angle_deg']:.2f} deg"
+    parts = []
+    lk, la, cu, hm = (d.get(k) for k in ("locked", "lock_ability", "critical_unlock", "holding_margin"))
+    if lk:
+        parts.append(f"on the stop at theta1 = {lk['theta1_deg']:.3f} deg, stop reaction {lk['stop_reaction_Nm']:.1f} N*m")
+    if la:
+        parts.append(f"theta_ov0 {la['initial_overcentre_angle_deg']:.2f} deg")
+    if cu:
+        parts.append(f"critical unlock force {cu['force_N'] * KN:.3f} kN at theta_ov = {cu['angle_deg']:.2f} deg")
+    if hm:
+        parts.append(f"holding margin n = {hm['load_factor']:.3f}" if hm["load_factor"] is not None
+                     else f"holds beyond n = {hm['load_factor_max']:g}")
+    parts += [f"{part.replace('_', ' ')} not found" for part in d.get("not_found") or {}]
+    return f"{name}: " + "; ".join(parts)
 
 
 def geometry_json(study: dict, model) -> dict:
@@ -108,6 +187,11 @@ def fold_position(f, name: str) -> dict:
 
 def print_summary(s: dict, out: str) -> None:
     """``mlg analyze``'s few lines: the answers, each number with its unit and the state it is of."""
+    if "critical_unlock_force_N" not in s:          # a gear with several locked states
+        print(f"mlg analyze: wrote {out}/summary.json and report.md ({s['wall_time_s']:.1f} s)")
+        for name, d in s["locked_states"].items():
+            print("  " + locked_state_line(name, d))
+        return
     d = s.get("down_locked")
     print(f"mlg analyze: wrote {out}/summary.json, report.md, figures and branches ({s['wall_time_s']:.1f} s)")
     for act in s.get("actuators") or []:

@@ -388,3 +388,60 @@ def optimization_markdown(r: dict) -> str:
              "[optimization_tradeoff.png](optimization_tradeoff.png) (lock angle vs unlock force, with the bounds)."]
     return "\n".join(lines)
 
+
+
+def locked_states_markdown(s: dict) -> str:
+    """report.md of a gear with several locked states of its lock links (``mlg analyze``'s
+    summary with ``locked_states``): the answers first, one per locked state (which force unlocks
+    it, what holds it, and the stowed gear's holding margin over the load factor), then what could
+    not be found and why."""
+    gear = s.get("gear") or {}
+    name = gear.get("robot_name") or gear.get("urdf_file") or "the gear"
+    states = s["locked_states"]
+    L = [f"# mlg-pin analysis report: {name} ({gear.get('urdf_file', '')})", "",
+         f"`{name}` has {len(states)} locked states ({', '.join(states)}): each analysed from its own end of the "
+         f"stroke with the exact rigid-body model (URDF + Pinocchio). Produced by `mlg analyze`. Signs: theta_ov > 0 "
+         f"above over-centre, M_act > 0 retracts.", "", "## Answers (exact model)", ""]
+    for n, d in states.items():
+        L.append(_locked_state_answer(n, d))
+    L += ["", "| locked state | theta1 on the stop, deg | stop reaction, N·m | theta_ov0, deg | lock stiffness, "
+          "N·m/rad | F_uc, kN | theta_ov at F_uc, deg | M_act at F_uc, kN·m | holding margin n |",
+          "|---|---|---|---|---|---|---|---|---|"]
+    for n, d in states.items():
+        if d["kind"] != "lock_links":
+            continue
+        lk, la, cu, hm = (d.get(k) or {} for k in ("locked", "lock_ability", "critical_unlock", "holding_margin"))
+        margin = "—" if not hm else (fmt(hm["load_factor"], 3) if hm["load_factor"] is not None
+                                     else f"> {hm['load_factor_max']:g}")
+        L.append(f"| {n} | {fmt(lk.get('theta1_deg'), 3)} | {fmt(lk.get('stop_reaction_Nm'), 1)} | "
+                 f"{fmt(la.get('initial_overcentre_angle_deg'), 2)} | {fmt(la.get('initial_lock_stiffness_Nm_per_rad'), 1)} | "
+                 f"{fmt(None if not cu else cu['force_N'] * KN, 3)} | {fmt(cu.get('angle_deg'), 2)} | "
+                 f"{fmt(None if not cu else cu['retraction_moment_Nm'] * KNM, 3)} | {margin} |")
+    missing = [(n, part, why) for n, d in states.items() for part, why in (d.get("not_found") or {}).items()]
+    if missing:
+        L += ["", "## Not found", ""]
+        L += [f"- {n}, {part.replace('_', ' ')}: {why}" for n, part, why in missing]
+    return "\n".join(L) + "\n"
+
+
+def _locked_state_answer(name: str, d: dict) -> str:
+    """One locked state's answer line of ``locked_states_markdown``."""
+    if d["kind"] == "catch":
+        return f"- **{name}**: the up-lock catch holds the strut at theta1 = {d['retracted_angle_deg']:.2f} deg."
+    lk, cu, hm = d.get("locked"), d.get("critical_unlock"), d.get("holding_margin")
+    leave = "a retraction moment (M_act > 0)" if d["unlocks_toward"] == "retraction" else \
+        "an extension moment (M_act < 0) or gravity"
+    text = f"- **{name}**{' (default)' if d['default'] else ''}: "
+    if lk:
+        text += (f"rests on its stop at theta1 = {lk['theta1_deg']:.2f} deg with a stop reaction of "
+                 f"{lk['stop_reaction_Nm']:.1f} N·m (F_u = 0, M_act = 0); ")
+    if cu:
+        text += (f"**unlocked by F_u = {cu['force_N'] * KN:.3f} kN** (the critical unlock force, at theta_ov = "
+                 f"{cu['angle_deg']:.2f} deg, M_act = {cu['retraction_moment_Nm'] * KNM:.3f} kN·m), then left by {leave}")
+    else:
+        text += f"critical unlock force not found ({(d.get('not_found') or {}).get('critical_unlock', '')}); left by {leave}"
+    if hm:
+        text += (f"; **holding margin n = {hm['load_factor']:.3f}** (gravity times n with F_u = 0: {hm['limit']})"
+                 if hm["load_factor"] is not None else
+                 f"; **holds beyond n = {hm['load_factor_max']:g}** (gravity times n with F_u = 0)")
+    return text + "."
