@@ -218,3 +218,29 @@ def test_mlg_analyze_of_the_nose_gear_writes_both_locked_states(tmp_path):
     report = (out / "report.md").read_text()
     assert f"holding margin n = {hm['load_factor']:.3f}" in report[report.index("## Answers"):]
     assert "up_lock: on the stop at theta1 = " in r.stdout
+
+
+@pytest.mark.parametrize("name", ["down_lock", "up_lock"])
+def test_the_loads_that_empty_a_stop_are_where_its_reaction_changes_sign(toy, name):
+    """F_u alone (M_act = 0) empties the stop where its reaction changes sign (against bisection
+    on the sign); on this gear the stay is the lock, so the moment that leaves the lock presses
+    it onto the stop: no moment alone empties it (its value None), at any size."""
+    a = locks.answers(toy, None, name)
+    assert a.locked_state.name == name and not set(a.failures) & {"stop", "release_unlock_force"}
+    p0 = locks.loads_off(toy)
+
+    def reaction(role, value):
+        p = toy.parameter_vector(base=p0, **{role.name: value})
+        return locks.locked_stop_state(toy, p, name).stop.stop_reaction
+
+    F = toy.roles.unlock_force
+    v = a.releases["unlock_force"].value
+    lo, hi = 0.0, 2.0 * v                       # the reaction is positive at 0, negative past the release
+    assert reaction(F, lo) > 0 > reaction(F, hi)
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if reaction(F, mid) > 0 else (lo, mid)
+    assert v == pytest.approx(0.5 * (lo + hi), rel=1e-9)
+    M, sign = toy.roles.retraction_moment, a.locked_state.moment_sign
+    assert a.releases["retraction_moment"].value is None
+    assert reaction(M, sign * 1e4) > reaction(M, 0.0) > 0

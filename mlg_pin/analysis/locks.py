@@ -267,39 +267,75 @@ NOT_LOCKED = "not locked at n = 0 (the stop reaction is negative without gravity
 
 
 def holding_margin(model, p: np.ndarray | None = None, name=None, n_max: float = LOAD_FACTOR_MAX) -> HoldingMargin:
-    """The holding margin of the locked state ``name`` (``HoldingMargin``): the stop reaction at n
-    = 0 and at n = 1 (two stop states at one configuration), and the zero of the line through them,
-    checked by a third stop state there (its reaction within 1e-9 of the larger of the two)."""
+    """The holding margin of the locked state ``name`` (``HoldingMargin``) at F_u = 0, M_act = 0:
+    where the stop reaction, affine in the load factor, reaches zero (``stop_release``)."""
     state = _lock_links(model, name)
     lf = model.description.gravity_load_factor
     if lf is None or lf.parameter is None:
         raise InputError(f"{model.description.path}: the holding margin varies the gravity load factor: give "
                          f"<mlg:gravity load_factor=\"NAME\"> a dimensionless <mlg:parameter>")
     n_max = checks.positive(n_max, "holding_margin: n_max")
-    p = loads_off(model, p)
-    model = model.at(p)
-    seed = locked_configuration(model, p, state)
-    r0 = locked_stop_state(model, model.parameter_vector(base=p, **{lf.parameter: 0.0}), state, seed).stop
-    r1 = locked_stop_state(model, model.parameter_vector(base=p, **{lf.parameter: 1.0}), state,
-                           r0.x[: model.nq]).stop
-    a, b = r0.stop_reaction, r1.stop_reaction - r0.stop_reaction
+    rel = stop_release(model, p, state, lf.parameter, start=0.0)
+    a, b = rel.reaction_at_start, rel.reaction_slope
     if a < 0:
         return HoldingMargin(state.name, None, NOT_LOCKED, n_max, a, b)
-    if b >= 0 or -a / b > n_max:
+    if rel.value is None or rel.value > n_max:
         return HoldingMargin(state.name, None, HOLDS_BEYOND, n_max, a, b)
-    n = -a / b
-    check = locked_stop_state(model, model.parameter_vector(base=p, **{lf.parameter: n}), state, r0.x[: model.nq])
-    if not abs(check.stop.stop_reaction) <= 1e-9 * max(abs(a), abs(r1.stop_reaction)):
-        raise NoEquilibriumError(f"locked state '{state.name}': the stop reaction is not affine in the load factor "
-                                 f"({check.stop.stop_reaction:.3g} N*m at the predicted zero n = {n:.6g})")
-    return HoldingMargin(state.name, float(n), STOP_REACTION_ZERO, n_max, a, b)
+    return HoldingMargin(state.name, rel.value, STOP_REACTION_ZERO, n_max, a, b)
+
+
+@dataclass(frozen=True)
+class StopRelease:
+    """Where the stop of a locked state lets go as one load is raised (``stop_release``): the
+    load ``parameter``'s ``value`` (SI) at which the stop reaction reaches zero, the others held
+    (None: it never does that way, the reaction rising or flat), and the line r(v) = ``reaction_at_start``
+    + (v - ``start``) ``reaction_slope`` (N*m per SI unit) it is the zero of."""
+    locked_state: str
+    parameter: str
+    value: float | None
+    start: float
+    reaction_at_start: float
+    reaction_slope: float
+
+
+def stop_release(model, p: np.ndarray | None, name, parameter: str, start: float = 0.0) -> StopRelease:
+    """The value of the load ``parameter`` (one of ``model.affine_parameters`` or the load factor:
+    the force rows are affine in it at a fixed configuration) at which the locked state ``name``
+    leaves its stop, F_u and M_act at 0 but for that parameter, raised from ``start``: on the stop
+    the configuration is fixed, so the reaction is affine in it; the zero of the line through its
+    values at ``start`` and ``start + 1``, checked by a third stop state there (its reaction within
+    1e-9 of the larger of the two)."""
+    state = _lock_links(model, name)
+    p = loads_off(model, p)
+    model = model.at(p)
+    i = model.param_index(parameter)
+    seed = locked_configuration(model, p, state)
+
+    def reaction(v, seed):
+        q = p.copy()
+        q[i] = v
+        return locked_stop_state(model, q, state, seed).stop
+
+    r0 = reaction(start, seed)
+    r1 = reaction(start + 1.0, r0.x[: model.nq])
+    a, b = r0.stop_reaction, r1.stop_reaction - r0.stop_reaction
+    if not (a > 0 > b):
+        return StopRelease(state.name, parameter, None, start, a, b)
+    v = start - a / b
+    check = reaction(v, r0.x[: model.nq]).stop_reaction
+    if not abs(check) <= 1e-9 * max(abs(a), abs(r1.stop_reaction)):
+        raise NoEquilibriumError(f"locked state '{state.name}': the stop reaction is not affine in {parameter} "
+                                 f"({check:.3g} N*m at its predicted zero {parameter} = {v:.6g})")
+    return StopRelease(state.name, parameter, float(v), start, a, b)
 
 
 @dataclass(frozen=True)
 class LockAnswers:
     """What ``mlg analyze`` says of one locked state of the lock links: resting on its stop at
-    F_u = 0, M_act = 0 (``stop``), its lock ability, its critical unlock force (``cusp``) and, for a
-    lock left by the extension (the stowed gear's), its holding margin over the load factor; each
+    F_u = 0, M_act = 0 (``stop``), its lock ability, its critical unlock force (``cusp``), the loads
+    that alone empty its stop (``releases``: "unlock_force" at M_act = 0, "retraction_moment" of the
+    sign that leaves it at F_u = 0, each a ``StopRelease``) and, for a lock left by the extension
+    (the stowed gear's), its holding margin over the load factor; each
     None where it was not found, with the one-line reason in ``failures`` (part -> reason)."""
     locked_state: LockedState
     default: bool
@@ -307,6 +343,7 @@ class LockAnswers:
     ability: LockAbility | None
     cusp: Cusp | None
     margin: HoldingMargin | None
+    releases: dict
     failures: dict
 
 
@@ -331,5 +368,26 @@ def answers(model, p: np.ndarray | None = None, name=None) -> LockAnswers:
     margin = None
     if state.unlocks_toward == "extension" and lf is not None and lf.parameter is not None:
         margin = attempt("holding_margin", holding_margin, model, p, state)
+    roles = model.roles
+    releases = {}
+    for what, role in (("unlock_force", roles.unlock_force), ("retraction_moment", roles.retraction_moment)):
+        rel = attempt(f"release_{what}", stop_release, model, p, state, role.name)
+        if rel is not None:
+            releases[what] = rel
+    # M_act leaves the lock the way it unlocks toward: the other way only presses it (the line's zero is
+    # then no release)
+    rm = releases.get("retraction_moment")
+    if rm is not None:
+        releases["retraction_moment"] = _toward(rm, state.moment_sign)
     default = state is model.description.default_locked_state
-    return LockAnswers(state, default, stop, ability, cusp, margin, failures)
+    return LockAnswers(state, default, stop, ability, cusp, margin, releases, failures)
+
+
+def _toward(rel: StopRelease, sign: float) -> StopRelease:
+    """The release of a stop in the retraction moment, raised from 0 with the given ``sign``
+    (M_act > 0 or < 0): the zero of its reaction's line on that side, None if it is on the other."""
+    if rel.reaction_at_start > 0 and rel.reaction_slope * sign < 0:
+        v = rel.start - rel.reaction_at_start / rel.reaction_slope
+    else:
+        v = None
+    return StopRelease(rel.locked_state, rel.parameter, v, rel.start, rel.reaction_at_start, rel.reaction_slope)

@@ -90,7 +90,7 @@ def summary(a: Analysis, model) -> dict:
         mine = LockAnswers(model.description.locked_state(), True,
                            LockedStop("down_lock", a.stop, model.retraction_angle(a.stop.x)),
                            LockAbility("down_lock", a.initial_overcentre_angle, a.lock_stiffness, None, a.lock_x),
-                           cu, None, {})
+                           cu, None, {}, {})
         out["locked_state"] = mine.locked_state.name
         out["locked_states"] = locked_states_json(model, [mine])
     if a.geometry is not None:
@@ -140,6 +140,12 @@ def lock_answers_json(model, ans: LockAnswers) -> dict:
                                     angle_deg=math.degrees(cu.critical_unlock_angle),
                                     retraction_moment_Nm=cu.retraction_moment,
                                     force_sensitivity=sensitivity_json(cu.sensitivity, model))
+    rel = {k: r.value for k, r in ans.releases.items()}
+    if rel:
+        # the one load that, raised from zero alone, empties the stop (None: it never does)
+        d["stop_emptied_by"] = dict(unlock_force_N=rel.get("unlock_force"),
+                                    retraction_moment_Nm=rel.get("retraction_moment"),
+                                    note="each load alone, the other at 0, n at its value")
     if ans.margin is not None:
         m = ans.margin
         d["holding_margin"] = dict(load_factor=m.load_factor, limit=m.limit, load_factor_max=m.n_max,
@@ -162,6 +168,11 @@ def locked_state_line(name: str, d: dict) -> str:
         parts.append(f"theta_ov0 {la['initial_overcentre_angle_deg']:.2f} deg")
     if cu:
         parts.append(f"critical unlock force {cu['force_N'] * KN:.3f} kN at theta_ov = {cu['angle_deg']:.2f} deg")
+    em = d.get("stop_emptied_by") or {}
+    if em.get("unlock_force_N") is not None:
+        parts.append(f"F_u {em['unlock_force_N'] * KN:.3f} kN alone empties the stop")
+    if em.get("retraction_moment_Nm") is not None:
+        parts.append(f"M_act {em['retraction_moment_Nm'] / 1e3:.3f} kN*m alone empties it")
     if hm:
         parts.append(f"holding margin n = {hm['load_factor']:.3f}" if hm["load_factor"] is not None
                      else f"holds beyond n = {hm['load_factor_max']:g}")

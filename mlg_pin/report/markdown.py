@@ -405,18 +405,23 @@ def locked_states_markdown(s: dict) -> str:
     for n, d in states.items():
         L.append(_locked_state_answer(n, d))
     L += ["", "| locked state | theta1 on the stop, deg | stop reaction, N·m | theta_ov0, deg | lock stiffness, "
-          "N·m/rad | F_uc, kN | theta_ov at F_uc, deg | M_act at F_uc, kN·m | holding margin n |",
-          "|---|---|---|---|---|---|---|---|---|"]
+          "N·m/rad | F_uc, kN | theta_ov at F_uc, deg | M_act at F_uc, kN·m | F_u emptying the stop, kN | "
+          "M_act emptying the stop, kN·m | holding margin n |",
+          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for n, d in states.items():
         if d["kind"] != "lock_links":
             continue
-        lk, la, cu, hm = (d.get(k) or {} for k in ("locked", "lock_ability", "critical_unlock", "holding_margin"))
+        lk, la, cu, hm, em = (d.get(k) or {} for k in ("locked", "lock_ability", "critical_unlock", "holding_margin",
+                                                       "stop_emptied_by"))
         margin = "—" if not hm else (fmt(hm["load_factor"], 3) if hm["load_factor"] is not None
                                      else f"> {hm['load_factor_max']:g}")
         L.append(f"| {n} | {fmt(lk.get('theta1_deg'), 3)} | {fmt(lk.get('stop_reaction_Nm'), 1)} | "
                  f"{fmt(la.get('initial_overcentre_angle_deg'), 2)} | {fmt(la.get('initial_lock_stiffness_Nm_per_rad'), 1)} | "
                  f"{fmt(None if not cu else cu['force_N'] * KN, 3)} | {fmt(cu.get('angle_deg'), 2)} | "
-                 f"{fmt(None if not cu else cu['retraction_moment_Nm'] * KNM, 3)} | {margin} |")
+                 f"{fmt(None if not cu else cu['retraction_moment_Nm'] * KNM, 3)} | "
+                 f"{fmt(None if em.get('unlock_force_N') is None else em['unlock_force_N'] * KN, 3)} | "
+                 f"{fmt(None if em.get('retraction_moment_Nm') is None else em['retraction_moment_Nm'] * KNM, 3)} | "
+                 f"{margin} |")
     missing = [(n, part, why) for n, d in states.items() for part, why in (d.get("not_found") or {}).items()]
     if missing:
         L += ["", "## Not found", ""]
@@ -440,6 +445,12 @@ def _locked_state_answer(name: str, d: dict) -> str:
                  f"{cu['angle_deg']:.2f} deg, M_act = {cu['retraction_moment_Nm'] * KNM:.3f} kN·m), then left by {leave}")
     else:
         text += f"critical unlock force not found ({(d.get('not_found') or {}).get('critical_unlock', '')}); left by {leave}"
+    em = d.get("stop_emptied_by") or {}
+    alone = [f"F_u = {em['unlock_force_N'] * KN:.3f} kN (M_act = 0)" if em.get("unlock_force_N") is not None else "",
+             f"M_act = {em['retraction_moment_Nm'] * KNM:.3f} kN·m (F_u = 0)"
+             if em.get("retraction_moment_Nm") is not None else ""]
+    if any(alone):
+        text += "; its stop is emptied by " + " or by ".join(a for a in alone if a) + " alone"
     if hm:
         text += (f"; **holding margin n = {hm['load_factor']:.3f}** (gravity times n with F_u = 0: {hm['limit']})"
                  if hm["load_factor"] is not None else
