@@ -244,3 +244,22 @@ def test_the_loads_that_empty_a_stop_are_where_its_reaction_changes_sign(toy, na
     M, sign = toy.roles.retraction_moment, a.locked_state.moment_sign
     assert a.releases["retraction_moment"].value is None
     assert reaction(M, sign * 1e4) > reaction(M, 0.0) > 0
+
+
+def test_an_explicit_down_lock_has_the_main_gear_regions(explicit_main):
+    from mlg_pin.analysis.unlock import locked_region_edges
+    g, ref = explicit_main, Gear.load()
+    a = locks.answers(g)
+    p = locks.loads_off(ref)
+    ts = branches.structural_angle(ref)
+    assert a.structural_angle == pytest.approx(ts, abs=1e-10)
+    want = locked_region_edges(ref, p, ts)
+    for side in ("above", "below"):
+        assert a.edges[side] == pytest.approx(want[side], rel=1e-9)
+        # an edge holds the straight side-stay at M_act = 0: the holding moment there is zero
+        th = ts if side == "above" else -ts
+        r, _ = statics.holding_moment(g, th, g.parameter_vector(base=p, F_u=a.edges[side]),
+                                      seed=a.stop.stop.x[: g.nq])
+        assert abs(r) < 1e-6 * a.edges[side]
+    assert a.below_cusp.critical_unlock_force == pytest.approx(
+        critical_unlock(ref, ref.defaults, side="below").critical_unlock_force, rel=1e-8)

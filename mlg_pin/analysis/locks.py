@@ -27,6 +27,7 @@ from ..units import DEG
 from .branches import structural_angle
 from .cusp import critical_unlock
 from .folds import Cusp
+from .unlock import locked_region_edges
 
 #: the step of the walk along the curve of assemblies (``stop_crossings``): its length in the
 #: joint angles (rad), and the most steps it takes (the curve of the bundled gear is ~12 rad long)
@@ -239,10 +240,18 @@ def unlock_cusp(model, p: np.ndarray | None = None, name=None, side: str = "abov
     seed = locked_configuration(model, p, state)
     if seed is None:
         return critical_unlock(model, p, side=side, **kw)
-    # the stay straightens at the locked state's end of the stroke: theta1 least at the end a
-    # retraction leaves, greatest at the end an extension leaves
-    theta_s = structural_angle(model, seed=seed, extreme="min" if state.moment_sign > 0 else "max")
-    return critical_unlock(model, p, theta_s=theta_s, side=side, seed=seed, **kw)
+    return critical_unlock(model, p, theta_s=lock_structural_angle(model, p, state, seed), side=side, seed=seed,
+                           **kw)
+
+
+def lock_structural_angle(model, p: np.ndarray, name=None, seed: np.ndarray | None = None) -> float:
+    """theta_ov (rad) where the side-stay is straight at the locked state's end of the stroke
+    (``branches.structural_angle`` walked from its configuration, ``seed`` if given): there theta1
+    is least at the end a retraction leaves, greatest at the end an extension leaves."""
+    state = _lock_links(model, name)
+    model = model.at(p)
+    seed = locked_configuration(model, p, state) if seed is None else seed
+    return structural_angle(model, seed=seed, extreme="min" if state.moment_sign > 0 else "max")
 
 
 @dataclass(frozen=True)
@@ -345,6 +354,9 @@ class LockAnswers:
     margin: HoldingMargin | None
     releases: dict
     failures: dict
+    below_cusp: Cusp | None = None       # the cusp below over-centre (the regions' lowest boundary)
+    structural_angle: float | None = None   # rad, at its end of the stroke
+    edges: dict | None = None            # the locked region's edges in F_u (N): {"above": .., "below": ..}
 
 
 def answers(model, p: np.ndarray | None = None, name=None) -> LockAnswers:
@@ -364,6 +376,11 @@ def answers(model, p: np.ndarray | None = None, name=None) -> LockAnswers:
     stop = attempt("stop", locked_stop_state, model, p, state)
     ability = attempt("lock_ability", lock_ability, model, p, state)
     cusp = attempt("critical_unlock", unlock_cusp, model, p, state)
+    below = attempt("below_cusp", unlock_cusp, model, p, state, side="below")
+    seed = attempt("configuration", locked_configuration, model, p, state)
+    theta_s = attempt("structural_angle", lock_structural_angle, model, p, state, seed)
+    edges = None if theta_s is None else attempt("locked_region_edges", locked_region_edges, model.at(p), p,
+                                                 theta_s, seed=seed)
     lf = model.description.gravity_load_factor
     margin = None
     if state.unlocks_toward == "extension" and lf is not None and lf.parameter is not None:
@@ -380,7 +397,7 @@ def answers(model, p: np.ndarray | None = None, name=None) -> LockAnswers:
     if rm is not None:
         releases["retraction_moment"] = _toward(rm, state.moment_sign)
     default = state is model.description.default_locked_state
-    return LockAnswers(state, default, stop, ability, cusp, margin, releases, failures)
+    return LockAnswers(state, default, stop, ability, cusp, margin, releases, failures, below, theta_s, edges)
 
 
 def _toward(rel: StopRelease, sign: float) -> StopRelease:

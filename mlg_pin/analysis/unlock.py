@@ -207,17 +207,19 @@ def operating_angle(model, p: np.ndarray, unlock_force: float, theta_s: float, t
     return float(found.roots[0][0]) if found.roots else None
 
 
-def locked_region_edges(model, p: np.ndarray | None = None, theta_s: float | None = None) -> dict:
+def locked_region_edges(model, p: np.ndarray | None = None, theta_s: float | None = None,
+                        seed: np.ndarray | None = None) -> dict:
     """The unlock force at the two edges of the locked region: at theta_ov = +/-theta_s
     (side-stay straight, dtheta1/dtheta_ov = 0) the retraction moment drops out of the balance
     along the mechanism, so equilibrium there fixes the unlock force alone; approaching it, the
-    fold moment goes to infinity."""
+    fold moment goes to infinity.  ``seed``: a configuration of the end of the stroke meant (a
+    locked state's, ``analysis.locks``; default the zero pose's)."""
     role = model.roles.unlock_force
     p = model.parameter_vector(base=p, **{model.roles.retraction_moment.name: 0.0})
     model = model.at(p)
     theta_s = checks.optional_number(theta_s, "locked_region_edges: theta_s (rad)")
     theta_s = structural_angle(model) if theta_s is None else theta_s
-    return {side: role.value(model.static_state(th, p, free=role.name)[1])
+    return {side: role.value(model.static_state(th, p, free=role.name, seed=seed)[1])
             for side, th in (("above", theta_s), ("below", -theta_s))}
 
 

@@ -90,7 +90,7 @@ def summary(a: Analysis, model) -> dict:
         mine = LockAnswers(model.description.locked_state(), True,
                            LockedStop("down_lock", a.stop, model.retraction_angle(a.stop.x)),
                            LockAbility("down_lock", a.initial_overcentre_angle, a.lock_stiffness, None, a.lock_x),
-                           cu, None, {}, {})
+                           cu, None, {}, {}, a.cusps.get("below"), a.structural_angle, a.edges)
         out["locked_state"] = mine.locked_state.name
         out["locked_states"] = locked_states_json(model, [mine])
     if a.geometry is not None:
@@ -140,6 +140,17 @@ def lock_answers_json(model, ans: LockAnswers) -> dict:
                                     angle_deg=math.degrees(cu.critical_unlock_angle),
                                     retraction_moment_Nm=cu.retraction_moment,
                                     force_sensitivity=sensitivity_json(cu.sensitivity, model))
+    if ans.structural_angle is not None:
+        d["structural_angle_deg"] = math.degrees(ans.structural_angle)
+    if ans.edges is not None:
+        # the regions over F_u, as the main gear's region_boundaries_N (a cusp not found: absent)
+        b = dict(above_edge=ans.edges["above"], below_edge=ans.edges["below"])
+        if ans.cusp is not None:
+            b["above_cusp"] = ans.cusp.critical_unlock_force
+        if ans.below_cusp is not None:
+            b["below_cusp"] = ans.below_cusp.critical_unlock_force
+        d["locked_region_N"] = dict(lower=ans.edges["below"], upper=ans.edges["above"])
+        d["region_boundaries_N"] = b
     rel = {k: r.value for k, r in ans.releases.items()}
     if rel:
         # the one load that, raised from zero alone, empties the stop (None: it never does)

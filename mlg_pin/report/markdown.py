@@ -451,6 +451,11 @@ def _locked_state_answer(name: str, d: dict) -> str:
              if em.get("retraction_moment_Nm") is not None else ""]
     if any(alone):
         text += "; its stop is emptied by " + " or by ".join(a for a in alone if a) + " alone"
+    lr = d.get("locked_region_N")
+    if lr:
+        text += (f"; the unlock force that holds the straight side-stay at M_act = 0 (the locked region's edges) is "
+                 f"{lr['upper'] * KN:.3f} kN at theta_ov = {d['structural_angle_deg']:.2f} deg and "
+                 f"{lr['lower'] * KN:.3f} kN at {-d['structural_angle_deg']:.2f} deg")
     if hm:
         text += (f"; **holding margin n = {hm['load_factor']:.3f}** (gravity times n with F_u = 0: {hm['limit']})"
                  if hm["load_factor"] is not None else
