@@ -273,7 +273,7 @@ def cmd_trace(args):
     from .app.trace import TraceJob, run
     run(TraceJob(gear_source(args), args.param, math.radians(args.theta_ov), math.radians(args.theta1_max),
                  free=args.free, lower=args.min, upper=args.max, max_steps=args.max_steps,
-                 one_way=args.one_way, model=args.model, out=args.out))
+                 one_way=args.one_way, model=args.model, out=args.out, lock=args.lock))
 
 
 def _bounds(items, gear) -> dict[str, tuple[float, float]]:
@@ -420,6 +420,9 @@ register("trace", cmd_trace, SET,
              help="steps per direction, 1..100000 (default %(default)s)"),
          arg("--one-way", action="store_true", help="continue only towards increasing --param"),
          arg("--model", choices=["exact", "paper"], default="exact", help="model (default %(default)s)"),
+         arg("--lock", metavar="NAME", default=None,
+             help="start at this locked state's end of the stroke (<mlg:locked_state name>; a gear with a "
+                  "lock at each end has one assembly per theta_ov and end; default: from the zero pose)"),
          arg("--out", metavar="PATH", default=None, help="write the branch to PATH.json + PATH.npz"))
 register("info", cmd_info, SET)
 register("check", cmd_check, SET)

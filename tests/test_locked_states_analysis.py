@@ -263,3 +263,17 @@ def test_an_explicit_down_lock_has_the_main_gear_regions(explicit_main):
         assert abs(r) < 1e-6 * a.edges[side]
     assert a.below_cusp.critical_unlock_force == pytest.approx(
         critical_unlock(ref, ref.defaults, side="below").critical_unlock_force, rel=1e-8)
+
+
+def test_a_trace_starts_at_the_end_of_the_stroke_of_its_locked_state(toy):
+    from mlg_pin.analysis.trace import summary, trace
+    p = toy.defaults
+    kw = dict(max_steps=3, one_way=True, theta1_max=190 * DEG)
+    up = trace(toy, "hinge_moment", -20 * DEG, p, locked_state="up_lock", **kw)
+    down = trace(toy, "hinge_moment", -20 * DEG, p, **kw)
+    # the same theta_ov, one assembly per end: mirror images in the line A-O
+    t_up, t_down = (toy.retraction_angle(t.branch.x[0]) for t in (up, down))
+    assert t_up == pytest.approx(math.pi - t_down, rel=1e-9) and t_down < 90 * DEG
+    assert up.branch.metadata["traced"]["locked_state"] == "up_lock"
+    assert "locked_state" not in down.branch.metadata["traced"]
+    assert "at the end of the stroke of the locked state up_lock" in summary(toy, up)

@@ -18,6 +18,7 @@ import continuation as cont
 from .. import units
 from ..errors import ConvergenceError, GearError, ParameterError
 from ..model import checks
+from . import locks
 from .branches import DEG, THETA_OV_LIMIT, settings, trace_both_ways
 from .problems import OVERCENTRE, RETRACTION, equilibrium_problem, parameter_scale
 
@@ -104,13 +105,14 @@ def _too_large(model, p, free, theta_ov, detail: str) -> GearError:
                             f"reduce it")
 
 
-def _start_state(model, param, theta_ov, p, free):
-    """static_state with a numerical blow-up reported as its cause (an input too large)."""
+def _start_state(model, param, theta_ov, p, free, seed=None):
+    """static_state (assembled from ``seed``: a locked state's end of the stroke, else the zero
+    pose) with a numerical blow-up reported as its cause (an input too large)."""
     ratio, _ = _largest_input(model, p, free)
-    model.assemble(theta_ov)        # geometry first: a state that does not close says so itself
+    model.assemble(theta_ov, seed=seed)        # geometry first: a state that does not close says so itself
     try:
         with np.errstate(over="ignore", invalid="ignore"):    # overflow shows up as inf below
-            x0, p0 = model.static_state(theta_ov, p, free=free)
+            x0, p0 = model.static_state(theta_ov, p, free=free, seed=seed)
     except ParameterError:
         raise
     except GearError as exc:
@@ -124,11 +126,13 @@ def _start_state(model, param, theta_ov, p, free):
 
 def trace(model, param: str, theta_ov: float, p: np.ndarray, free: str | None = None,
           bounds: tuple[float | None, float | None] = (None, None), max_steps: int = 600,
-          one_way: bool = False, theta1_max: float = THETA1_MAX) -> Trace:
+          one_way: bool = False, theta1_max: float = THETA1_MAX, locked_state: str | None = None) -> Trace:
     """The branch in ``param`` through the equilibrium at theta_ov (rad) with ``free`` solved so
     that the mechanism balances there; within ``bounds`` (SI; None = ``default_bounds``), theta1
     in [THETA1_MIN, theta1_max] (rad) and |theta_ov| <= THETA_OV_LIMIT, both ways unless
-    ``one_way``."""
+    ``one_way``.  ``locked_state``: the start is at that locked state's end of the stroke
+    (``analysis.locks``: on a gear with a lock at each end each theta_ov has one assembly per end);
+    None: assembled from the zero pose."""
     i = model.param_index(param)
     # the gear at the start's geometry; a geometric param's dF/dp exact (``differentiating``)
     model = model.at(checks.parameters(model, p, "trace: p")).differentiating([param])
@@ -138,7 +142,8 @@ def trace(model, param: str, theta_ov: float, p: np.ndarray, free: str | None = 
     if not (math.isfinite(theta1_max) and theta1_max > THETA1_MIN):
         raise ParameterError(f"theta1_max = {math.degrees(theta1_max):g} deg must be above "
                              f"{math.degrees(THETA1_MIN):g} deg")
-    x0, p0 = _start_state(model, param, theta_ov, p, free)
+    seed = None if locked_state is None else locks.locked_configuration(model, p, locked_state)
+    x0, p0 = _start_state(model, param, theta_ov, p, free, seed)
     if abs(theta_ov) > THETA_OV_LIMIT:        # closes, but the trace would stop at once
         raise ParameterError(f"theta_ov = {math.degrees(theta_ov):g} deg is outside the traced range "
                              f"+-{math.degrees(THETA_OV_LIMIT):g} deg")
@@ -200,8 +205,10 @@ def trace(model, param: str, theta_ov: float, p: np.ndarray, free: str | None = 
                                                        f"{_show(model, param, br.p[k, i])})")
     # the branch file carries the SI unit of every number, and what it was traced from
     br.units = {**{n: _unit(model, n) for n in model.param_names}, OVERCENTRE: "rad", RETRACTION: "rad"}
-    br.metadata = {**model.provenance(p), "traced": dict(param=param, free=free, theta_ov_start_rad=float(theta_ov),
-                                                         bounds_SI=[float(lo), float(hi)])}
+    traced = dict(param=param, free=free, theta_ov_start_rad=float(theta_ov), bounds_SI=[float(lo), float(hi)])
+    if locked_state is not None:
+        traced["locked_state"] = locked_state
+    br.metadata = {**model.provenance(p), "traced": traced}
     return Trace(br, param, free, theta_ov, start, (lo, hi), bounds_from, obs_bounds, given)
 
 
@@ -252,8 +259,10 @@ def summary(model, t: Trace) -> str:
     lo, hi = t.bounds
     th_lo, th_hi = t.observable_bounds[RETRACTION]
     ov = t.observable_bounds[OVERCENTRE][1]
+    lock = (br.metadata or {}).get("traced", {}).get("locked_state")
     lines = [f"branch of {t.param}, {len(br)} points, from the equilibrium at "
-             f"theta_ov = {units.show_si(t.theta_ov, 'rad')} with {t.free} solved",
+             f"theta_ov = {units.show_si(t.theta_ov, 'rad')} with {t.free} solved"
+             + (f", at the end of the stroke of the locked state {lock}" if lock else ""),
              f" start: {t.param} = {_show(model, t.param, t.start)}",
              f" bounds: {t.param} in [{_show(model, t.param, lo)}, {_show(model, t.param, hi)}] ({t.bounds_from}); "
              f"theta1 in [{units.show_si(th_lo, 'rad')}, {units.show_si(th_hi, 'rad')}]; "

@@ -27,6 +27,7 @@ class TraceJob:
     one_way: bool = False
     model: str = "exact"             # "exact" | "paper"
     out: str | None = None           # the stem of OUT.json + OUT.npz
+    lock: str | None = None          # a locked state: start at its end of the stroke
 
 
 def run(job: TraceJob) -> None:
@@ -51,7 +52,7 @@ def run(job: TraceJob) -> None:
     if lo is not None and hi is not None and not lo < hi:
         raise ParameterError(f"--min must be below --max (got {lo:g} and {hi:g} in SI)")
     t = trace(model, job.param, job.theta_ov, p, free=job.free, bounds=(lo, hi), max_steps=job.max_steps,
-              one_way=job.one_way, theta1_max=job.theta1_max)
+              one_way=job.one_way, theta1_max=job.theta1_max, locked_state=job.lock)
     if out:
         save_branch(t.branch, out)
     print(summary(model, t))
