@@ -26,7 +26,7 @@ from ..model.description_parts import LockedState
 from ..units import DEG
 from .branches import structural_angle
 from .cusp import critical_unlock
-from .folds import Cusp
+from .folds import Cusp, moment_line
 from .unlock import locked_region_edges
 
 #: the step of the walk along the curve of assemblies (``stop_crossings``): its length in the
@@ -240,8 +240,30 @@ def unlock_cusp(model, p: np.ndarray | None = None, name=None, side: str = "abov
     seed = locked_configuration(model, p, state)
     if seed is None:
         return critical_unlock(model, p, side=side, **kw)
-    return critical_unlock(model, p, theta_s=lock_structural_angle(model, p, state, seed), side=side, seed=seed,
-                           **kw)
+    theta_s = lock_structural_angle(model, p, state, seed)
+    try:
+        return critical_unlock(model, p, theta_s=theta_s, side=side, seed=seed, **kw)
+    except GearError as exc:
+        raise NoEquilibriumError(f"locked state '{state.name}': {one_line(exc)}"
+                                 f"{_locus_shape(model, p, theta_s, side, seed)}") from None
+
+
+def _locus_shape(model, p, theta_s: float, side: str, seed) -> str:
+    """Why a cusp solve may find none, in words: the fold locus F_u(theta_ov) at two angles just
+    past the straight side-stay (``folds.moment_line``); if it falls away from the side-stay, its
+    largest value is at the locked region's edge and there is no cusp beyond it."""
+    sign = 1.0 if side == "above" else -1.0
+    try:
+        a, b = (moment_line(model, sign * (theta_s + d), p, seed=seed) for d in (0.5 * DEG, 2.0 * DEG))
+    except (GearError, np.linalg.LinAlgError):
+        return ""
+    fa, fb = a.fold_force(), b.fold_force()
+    if not (math.isfinite(fa) and math.isfinite(fb)) or sign * (fb - fa) > 0:
+        return ""
+    return (f"; the fold locus falls away from the straight side-stay (F_u = {fa:.1f} N at theta_ov = "
+            f"{math.degrees(sign * (theta_s + 0.5 * DEG)):.2f} deg, {fb:.1f} N at "
+            f"{math.degrees(sign * (theta_s + 2.0 * DEG)):.2f} deg): its largest force is at the locked region's "
+            f"edge, with no cusp beyond it")
 
 
 def lock_structural_angle(model, p: np.ndarray, name=None, seed: np.ndarray | None = None) -> float:
