@@ -30,8 +30,9 @@ from .folds import Cusp, moment_line
 from .unlock import locked_region_edges
 
 #: the step of the walk along the curve of assemblies (``stop_crossings``): its length in the
-#: joint angles (rad), and the most steps it takes (the curve of the bundled gear is ~12 rad long)
-ARC_STEP = 0.02
+#: joint angles (rad; 0.05 finds the bundled gears' crossings in ~1,200-1,700 evaluations, 0.02 the
+#: same ones in 3,000-4,200), and the most steps it takes before it gives up
+ARC_STEP = 0.05
 ARC_STEPS = 4000
 #: the step (rad) of the walk down from the stop to the lock without stops
 LOCK_STEP = 0.5 * DEG
