@@ -277,3 +277,12 @@ def test_a_trace_starts_at_the_end_of_the_stroke_of_its_locked_state(toy):
     assert up.branch.metadata["traced"]["locked_state"] == "up_lock"
     assert "locked_state" not in down.branch.metadata["traced"]
     assert "at the end of the stroke of the locked state up_lock" in summary(toy, up)
+
+
+def test_the_paper_unlock_cases_are_refused_for_a_gear_with_two_locks(tmp_path, toy):
+    from mlg_pin.app.analyze import AnalyzeJob, run
+    urdf = tmp_path / "two_locks.urdf"
+    urdf.write_text(toy.description.xml)
+    with pytest.raises(InputError, match=r"--actuator: .*several locked states of its lock links \(down_lock, up_lock\)"):
+        run(AnalyzeJob(str(tmp_path / "out"), urdf=str(urdf), actuators=(4000.0,), progress=False))
+    assert not (tmp_path / "out" / "summary.json").exists()

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from .. import paper
 from ..analysis import locks, study
 from ..analysis.study import STEPS, Analysis
-from ..errors import GearError, one_line
+from ..errors import GearError, InputError, one_line
 from ..files import OutputDir, Staging, write_json, write_text
 from ..model import Gear, PaperModel
 from ..report import figures
@@ -320,6 +320,10 @@ def run(job: AnalyzeJob) -> dict:
     with od:                            # locked: a second writer is refused here, before any work
         gear = Gear.load(urdf, xacro_args=xacro_args)    # a bad URDF fails here, in one line, before any work
         if len(lock_link_states(gear)) > 1:
+            if actuators:
+                raise InputError(f"--actuator: the unlock cases it plays are the paper's analysis, which a gear with "
+                                 f"several locked states of its lock links ({', '.join(lock_link_states(gear))}) "
+                                 f"does not get: leave it out (the report gives each lock's unlock forces)")
             preflight(gear, gear.parameter_vector(), urdf, xacro_args)
             return _locked_states_run(gear, od, t0)
         models, paper_skipped = _models(gear, with_paper_model, urdf, xacro_args)
