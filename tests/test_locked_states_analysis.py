@@ -98,7 +98,7 @@ def _bisect_margin(model, name, lo=0.0, hi=3.0, tol=1e-12):
 
 
 def test_the_holding_margin_is_where_the_stop_reaction_changes_sign(lifted):
-    m = locks.holding_margin(lifted, name="up_lock")
+    m = locks.holding_margin(lifted, locked_state="up_lock")
     assert (m.locked_state, m.limit) == ("up_lock", locks.STOP_REACTION_ZERO)
     assert m.load_factor == pytest.approx(_bisect_margin(lifted, "up_lock"), rel=1e-9)
     # below it the stop still presses, above it the links have lifted off
@@ -108,17 +108,17 @@ def test_the_holding_margin_is_where_the_stop_reaction_changes_sign(lifted):
 
 
 def test_a_lock_that_gravity_presses_holds_beyond_the_range(toy, lifted):
-    m = locks.holding_margin(toy, name="up_lock")
+    m = locks.holding_margin(toy, locked_state="up_lock")
     assert (m.load_factor, m.limit, m.n_max) == (None, locks.HOLDS_BEYOND, 3.0)
     assert locks.locked_stop_state(toy, toy.parameter_vector(n=3.0), "up_lock").stop.stop_reaction > 0
     # a smaller range than the margin: it holds beyond that too
-    finite = locks.holding_margin(lifted, name="up_lock").load_factor
-    short = locks.holding_margin(lifted, name="up_lock", n_max=0.5 * finite)
+    finite = locks.holding_margin(lifted, locked_state="up_lock").load_factor
+    short = locks.holding_margin(lifted, locked_state="up_lock", n_max=0.5 * finite)
     assert (short.load_factor, short.limit) == (None, locks.HOLDS_BEYOND)
 
 
 def test_the_lock_ability_is_a_stable_equilibrium_without_the_stops(toy):
-    la = locks.lock_ability(toy, name="down_lock")
+    la = locks.lock_ability(toy, locked_state="down_lock")
     assert la.locked_state == "down_lock" and la.initial_overcentre_angle < STOP
     # an equilibrium: the holding moment vanishes there, and rises through zero (stable)
     p = locks.loads_off(toy)
@@ -186,7 +186,7 @@ def _check_summary(s, g):
         assert "critical_unlock" in d or "critical_unlock" in d["not_found"]       # said either way
     assert "holding_margin" not in s["locked_states"]["down_lock"]                # left by the retraction
     hm = s["locked_states"]["up_lock"]["holding_margin"]
-    assert hm["load_factor"] == pytest.approx(locks.holding_margin(g, name="up_lock").load_factor, rel=1e-12)
+    assert hm["load_factor"] == pytest.approx(locks.holding_margin(g, locked_state="up_lock").load_factor, rel=1e-12)
     return hm
 
 
@@ -283,6 +283,7 @@ def test_the_paper_unlock_cases_are_refused_for_a_gear_with_two_locks(tmp_path, 
     from mlg_pin.app.analyze import AnalyzeJob, run
     urdf = tmp_path / "two_locks.urdf"
     urdf.write_text(toy.description.xml)
-    with pytest.raises(InputError, match=r"--actuator: .*several locked states of its lock links \(down_lock, up_lock\)"):
+    with pytest.raises(InputError, match=r"--actuator: .*several locked states of its lock links "
+                                         r"\(down_lock, up_lock\)"):
         run(AnalyzeJob(str(tmp_path / "out"), urdf=str(urdf), actuators=(4000.0,), progress=False))
     assert not (tmp_path / "out" / "summary.json").exists()

@@ -42,16 +42,16 @@ LOCK_SPAN = 90.0 * DEG
 LOAD_FACTOR_MAX = 3.0
 
 
-def locked_state(model, name: str | LockedState | None = None) -> LockedState:
-    """The gear's locked state ``name`` (None: the default, the first of the lock links);
-    GearFileError, one line naming the gear's locked states, for an unknown name."""
-    if isinstance(name, LockedState):
-        return name
-    return model.description.locked_state(name)
+def find_locked_state(model, locked_state: str | LockedState | None = None) -> LockedState:
+    """The gear's locked state named ``locked_state`` (None: the default, the first of the lock
+    links); GearFileError, one line naming the gear's locked states, for an unknown name."""
+    if isinstance(locked_state, LockedState):
+        return locked_state
+    return model.description.locked_state(locked_state)
 
 
 def _lock_links(model, name) -> LockedState:
-    state = locked_state(model, name)
+    state = find_locked_state(model, name)
     if state.kind != "lock_links":
         raise InputError(f"locked state '{state.name}' is the up-lock catch (the strut held at "
                          f"<mlg:uplock>): it has no lock links, so no stop state, lock ability or unlock force")
@@ -61,11 +61,11 @@ def _lock_links(model, name) -> LockedState:
 _crossings_cache = weakref.WeakKeyDictionary()
 
 
-def locked_configuration(model, p: np.ndarray, name=None) -> np.ndarray | None:
+def locked_configuration(model, p: np.ndarray, locked_state=None) -> np.ndarray | None:
     """A configuration (nq) of the locked state on its stop, to seed its walks: None for an
     implicit locked state (assembled from the zero pose, as the main gear always was); else, of
     the assemblies on the stop (``stop_crossings``), the one whose theta1 is nearest ``near``."""
-    state = _lock_links(model, name)
+    state = _lock_links(model, locked_state)
     p = checks.parameters(model, p, "locked_configuration: p")
     if state.implicit:
         return None
@@ -74,7 +74,8 @@ def locked_configuration(model, p: np.ndarray, name=None) -> np.ndarray | None:
     near = state.near.resolve(values)
     found = stop_crossings(model, state.stop.lower.resolve(values))
     if not found:
-        raise NoEquilibriumError(f"locked state '{state.name}': the lock links never reach the stop '{state.stop.name}' "
+        raise NoEquilibriumError(f"locked state '{state.name}': the lock links never reach the stop "
+                                 f"'{state.stop.name}' "
                                  f"(theta_ov = {math.degrees(state.stop.lower.resolve(values)):.2f} deg) along the "
                                  f"curve of assemblies")
     return min(found, key=lambda q: abs(model.retraction_angle(q) - near)).copy()
@@ -166,11 +167,11 @@ class LockedStop:
     theta1: float
 
 
-def locked_stop_state(model, p: np.ndarray, name=None, seed: np.ndarray | None = None) -> LockedStop:
-    """The equilibrium of the locked state ``name`` (None: the default) resting on its stop at the
+def locked_stop_state(model, p: np.ndarray, locked_state=None, seed: np.ndarray | None = None) -> LockedStop:
+    """The equilibrium of the locked state ``locked_state`` (None: the default) resting on its stop at the
     parameters p, the stop's reaction solved with the internal forces (``statics.stop_state``),
     at its end of the stroke (``seed``: a configuration there, default ``locked_configuration``)."""
-    state = _lock_links(model, name)
+    state = _lock_links(model, locked_state)
     p = checks.parameters(model, p, "locked_stop_state: p")
     model = model.at(p)
     if seed is None:
@@ -199,13 +200,13 @@ def loads_off(model, p: np.ndarray | None = None) -> np.ndarray:
     return model.parameter_vector(base=p, **{roles.unlock_force.name: 0.0, roles.retraction_moment.name: 0.0})
 
 
-def lock_ability(model, p: np.ndarray | None = None, name=None) -> LockAbility:
-    """The lock ability of the locked state ``name`` at p's design with F_u = 0, M_act = 0: its
+def lock_ability(model, p: np.ndarray | None = None, locked_state=None) -> LockAbility:
+    """The lock ability of the locked state ``locked_state`` at p's design with F_u = 0, M_act = 0: its
     stop state, and the stable equilibrium without stops nearest below the stop: the first zero of
     the holding moment (``statics.holding_moment``) that rises with theta_ov, walking down from
     the stop in ``LOCK_STEP`` steps along its end of the stroke (to ``LOCK_SPAN`` below it, or
     where the loops stop closing).  NoEquilibriumError if the spring holds no equilibrium there."""
-    state = _lock_links(model, name)
+    state = _lock_links(model, locked_state)
     p = loads_off(model, p)
     model = model.at(p)
     on_stop = locked_stop_state(model, p, state)
@@ -229,13 +230,13 @@ def lock_ability(model, p: np.ndarray | None = None, name=None) -> LockAbility:
                              f"does not lock it")
 
 
-def unlock_cusp(model, p: np.ndarray | None = None, name=None, side: str = "above", **kw) -> Cusp:
-    """The critical unlock force and angle of the locked state ``name`` (the cusp, with its
+def unlock_cusp(model, p: np.ndarray | None = None, locked_state=None, side: str = "above", **kw) -> Cusp:
+    """The critical unlock force and angle of the locked state ``locked_state`` (the cusp, with its
     sensitivities: ``cusp.critical_unlock``), its fold-locus scan and its structural angle walked
     from the locked state's configuration, so on its end of the stroke.  The retraction moment at
     the cusp has the sign that leaves the lock (``LockedState.moment_sign``: > 0 for a lock left
     by the retraction, < 0 by the extension); ``kw`` are ``critical_unlock``'s."""
-    state = _lock_links(model, name)
+    state = _lock_links(model, locked_state)
     p = model.parameter_vector(base=p)
     model = model.at(p)
     seed = locked_configuration(model, p, state)
@@ -267,11 +268,11 @@ def _locus_shape(model, p, theta_s: float, side: str, seed) -> str:
             f"edge, with no cusp beyond it")
 
 
-def lock_structural_angle(model, p: np.ndarray, name=None, seed: np.ndarray | None = None) -> float:
+def lock_structural_angle(model, p: np.ndarray, locked_state=None, seed: np.ndarray | None = None) -> float:
     """theta_ov (rad) where the side-stay is straight at the locked state's end of the stroke
     (``branches.structural_angle`` walked from its configuration, ``seed`` if given): there theta1
     is least at the end a retraction leaves, greatest at the end an extension leaves."""
-    state = _lock_links(model, name)
+    state = _lock_links(model, locked_state)
     model = model.at(p)
     seed = locked_configuration(model, p, state) if seed is None else seed
     return structural_angle(model, seed=seed, extreme="min" if state.moment_sign > 0 else "max")
@@ -298,10 +299,11 @@ HOLDS_BEYOND = "holds beyond n_max"
 NOT_LOCKED = "not locked at n = 0 (the stop reaction is negative without gravity)"
 
 
-def holding_margin(model, p: np.ndarray | None = None, name=None, n_max: float = LOAD_FACTOR_MAX) -> HoldingMargin:
-    """The holding margin of the locked state ``name`` (``HoldingMargin``) at F_u = 0, M_act = 0:
+def holding_margin(model, p: np.ndarray | None = None, locked_state=None,
+                   n_max: float = LOAD_FACTOR_MAX) -> HoldingMargin:
+    """The holding margin of the locked state ``locked_state`` (``HoldingMargin``) at F_u = 0, M_act = 0:
     where the stop reaction, affine in the load factor, reaches zero (``stop_release``)."""
-    state = _lock_links(model, name)
+    state = _lock_links(model, locked_state)
     lf = model.description.gravity_load_factor
     if lf is None or lf.parameter is None:
         raise InputError(f"{model.description.path}: the holding margin varies the gravity load factor: give "
@@ -330,14 +332,14 @@ class StopRelease:
     reaction_slope: float
 
 
-def stop_release(model, p: np.ndarray | None, name, parameter: str, start: float = 0.0) -> StopRelease:
+def stop_release(model, p: np.ndarray | None, locked_state, parameter: str, start: float = 0.0) -> StopRelease:
     """The value of the load ``parameter`` (one of ``model.affine_parameters`` or the load factor:
-    the force rows are affine in it at a fixed configuration) at which the locked state ``name``
+    the force rows are affine in it at a fixed configuration) at which the locked state ``locked_state``
     leaves its stop, F_u and M_act at 0 but for that parameter, raised from ``start``: on the stop
     the configuration is fixed, so the reaction is affine in it; the zero of the line through its
     values at ``start`` and ``start + 1``, checked by a third stop state there (its reaction within
     1e-9 of the larger of the two)."""
-    state = _lock_links(model, name)
+    state = _lock_links(model, locked_state)
     p = loads_off(model, p)
     model = model.at(p)
     i = model.param_index(parameter)
@@ -382,10 +384,10 @@ class LockAnswers:
     edges: dict | None = None            # the locked region's edges in F_u (N): {"above": .., "below": ..}
 
 
-def answers(model, p: np.ndarray | None = None, name=None) -> LockAnswers:
-    """The ``LockAnswers`` of the locked state ``name`` (None: the default) at p (default the
+def answers(model, p: np.ndarray | None = None, locked_state=None) -> LockAnswers:
+    """The ``LockAnswers`` of the locked state ``locked_state`` (None: the default) at p (default the
     file's) with F_u = 0, M_act = 0."""
-    state = _lock_links(model, name)
+    state = _lock_links(model, locked_state)
     p = loads_off(model, p)
     failures = {}
 

@@ -174,7 +174,8 @@ def locked_state_line(name: str, d: dict) -> str:
     parts = []
     lk, la, cu, hm = (d.get(k) for k in ("locked", "lock_ability", "critical_unlock", "holding_margin"))
     if lk:
-        parts.append(f"on the stop at theta1 = {lk['theta1_deg']:.3f} deg, stop reaction {lk['stop_reaction_Nm']:.1f} N*m")
+        parts.append(f"on the stop at theta1 = {lk['theta1_deg']:.3f} deg, stop reaction "
+                     f"{lk['stop_reaction_Nm']:.1f} N*m")
     if la:
         parts.append(f"theta_ov0 {la['initial_overcentre_angle_deg']:.2f} deg")
     if cu:

@@ -416,7 +416,8 @@ def locked_states_markdown(s: dict) -> str:
         margin = "—" if not hm else (fmt(hm["load_factor"], 3) if hm["load_factor"] is not None
                                      else f"> {hm['load_factor_max']:g}")
         L.append(f"| {n} | {fmt(lk.get('theta1_deg'), 3)} | {fmt(lk.get('stop_reaction_Nm'), 1)} | "
-                 f"{fmt(la.get('initial_overcentre_angle_deg'), 2)} | {fmt(la.get('initial_lock_stiffness_Nm_per_rad'), 1)} | "
+                 f"{fmt(la.get('initial_overcentre_angle_deg'), 2)} | "
+                 f"{fmt(la.get('initial_lock_stiffness_Nm_per_rad'), 1)} | "
                  f"{fmt(None if not cu else cu['force_N'] * KN, 3)} | {fmt(cu.get('angle_deg'), 2)} | "
                  f"{fmt(None if not cu else cu['retraction_moment_Nm'] * KNM, 3)} | "
                  f"{fmt(None if em.get('unlock_force_N') is None else em['unlock_force_N'] * KN, 3)} | "
@@ -442,9 +443,11 @@ def _locked_state_answer(name: str, d: dict) -> str:
                  f"{lk['stop_reaction_Nm']:.1f} N·m (F_u = 0, M_act = 0); ")
     if cu:
         text += (f"**unlocked by F_u = {cu['force_N'] * KN:.3f} kN** (the critical unlock force, at theta_ov = "
-                 f"{cu['angle_deg']:.2f} deg, M_act = {cu['retraction_moment_Nm'] * KNM:.3f} kN·m), then left by {leave}")
+                 f"{cu['angle_deg']:.2f} deg, M_act = {cu['retraction_moment_Nm'] * KNM:.3f} kN·m), then left by "
+                 f"{leave}")
     else:
-        text += f"critical unlock force not found ({(d.get('not_found') or {}).get('critical_unlock', '')}); left by {leave}"
+        why = (d.get("not_found") or {}).get("critical_unlock", "")
+        text += f"critical unlock force not found ({why}); left by {leave}"
     em = d.get("stop_emptied_by") or {}
     alone = [f"F_u = {em['unlock_force_N'] * KN:.3f} kN (M_act = 0)" if em.get("unlock_force_N") is not None else "",
              f"M_act = {em['retraction_moment_Nm'] * KNM:.3f} kN·m (F_u = 0)"
