@@ -187,6 +187,8 @@ def _check_summary(s, g):
     assert "holding_margin" not in s["locked_states"]["down_lock"]                # left by the retraction
     hm = s["locked_states"]["up_lock"]["holding_margin"]
     assert hm["load_factor"] == pytest.approx(locks.holding_margin(g, locked_state="up_lock").load_factor, rel=1e-12)
+    from test_report_honest import _unitless
+    assert _unitless(s["locked_states"]) == []                  # every number says its unit
     return hm
 
 
@@ -263,6 +265,12 @@ def test_an_explicit_down_lock_has_the_main_gear_regions(explicit_main):
         assert abs(r) < 1e-6 * a.edges[side]
     assert a.below_cusp.critical_unlock_force == pytest.approx(
         critical_unlock(ref, ref.defaults, side="below").critical_unlock_force, rel=1e-8)
+    # in summary.json's layout every number says its unit
+    from mlg_pin.report.analyze import locked_states_json
+    from test_report_honest import _unitless
+    d = locked_states_json(g, [a])
+    assert list(d) == ["down_lock"] and _unitless(d) == []
+    assert set(d["down_lock"]["region_boundaries_N"]) == {"above_cusp", "above_edge", "below_edge", "below_cusp"}
 
 
 def test_a_trace_starts_at_the_end_of_the_stroke_of_its_locked_state(toy):

@@ -122,9 +122,7 @@ def lock_answers_json(model, ans: LockAnswers) -> dict:
     st = ans.locked_state
     values = model.description.parameter_values()
     d = dict(kind="lock_links", default=ans.default, implicit=st.implicit, stop=st.stop.name,
-             unlocks_toward=st.unlocks_toward,
-             leaving_retraction_moment_sign=int(st.moment_sign),
-             near_theta1_deg=math.degrees(st.near.resolve(values)))
+             unlocks_toward=st.unlocks_toward, near_theta1_deg=math.degrees(st.near.resolve(values)))
     if ans.stop is not None:
         x = ans.stop.stop.x
         d["locked"] = dict(name=f"{st.name}: resting on the stop at M_act = 0, F_u = 0",
@@ -159,7 +157,8 @@ def lock_answers_json(model, ans: LockAnswers) -> dict:
                                     note="each load alone, the other at 0, n at its value")
     if ans.margin is not None:
         m = ans.margin
-        d["holding_margin"] = dict(load_factor=m.load_factor, limit=m.limit, load_factor_max=m.n_max,
+        d["holding_margin"] = dict(load_factor=m.load_factor, load_factor_unit="1 (gravity times it)",
+                                   limit=m.limit, load_factor_max=m.n_max, load_factor_max_unit="1",
                                    stop_reaction_at_zero_load_factor_Nm=m.reaction_unloaded,
                                    stop_reaction_per_unit_load_factor_Nm=m.reaction_per_g)
     if ans.failures:
