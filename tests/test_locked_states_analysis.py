@@ -171,6 +171,7 @@ def test_an_explicit_down_lock_gives_the_main_gear_answers(explicit_main):
     assert cu.critical_unlock_force == pytest.approx(cref.critical_unlock_force, rel=1e-8)
     assert cu.critical_unlock_angle == pytest.approx(cref.critical_unlock_angle, abs=1e-8)
     assert cu.retraction_moment > 0                   # left by the retraction
+    assert cu.locked_state == "down_lock" and la.locked_state == "down_lock" and s.locked_state == "down_lock"
 
 
 # --- mlg analyze of a gear with two locked states -------------------------------------------------

@@ -138,6 +138,7 @@ class Cusp:
     evaluations: int = -1                        # model evaluations spent (residual + Jacobian)
     shape: str = "smooth"
     diagnostics: dict = field(default_factory=dict, repr=False, compare=False)
+    locked_state: str = ""                       # the locked state it unlocks (``analysis.locks``), if said
 
     def __repr__(self) -> str:
         return labelled_repr(self, dict(critical_unlock_force="N", critical_unlock_angle="rad",

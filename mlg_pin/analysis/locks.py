@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -241,10 +241,10 @@ def unlock_cusp(model, p: np.ndarray | None = None, locked_state=None, side: str
     model = model.at(p)
     seed = locked_configuration(model, p, state)
     if seed is None:
-        return critical_unlock(model, p, side=side, **kw)
+        return replace(critical_unlock(model, p, side=side, **kw), locked_state=state.name)
     theta_s = lock_structural_angle(model, p, state, seed)
     try:
-        return critical_unlock(model, p, theta_s=theta_s, side=side, seed=seed, **kw)
+        return replace(critical_unlock(model, p, theta_s=theta_s, side=side, seed=seed, **kw), locked_state=state.name)
     except GearError as exc:
         raise NoEquilibriumError(f"locked state '{state.name}': {one_line(exc)}"
                                  f"{_locus_shape(model, p, theta_s, side, seed)}") from None
