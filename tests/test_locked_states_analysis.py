@@ -217,7 +217,14 @@ def test_mlg_analyze_of_the_nose_gear_writes_both_locked_states(tmp_path):
                        capture_output=True, text=True, cwd=ROOT, timeout=900)
     assert r.returncode == 0, r.stderr
     s = json.loads((out / "summary.json").read_text())
-    hm = _check_summary(s, Gear.load(NLG))
+    g = Gear.load(NLG)
+    hm = _check_summary(s, g)
+    # each lock's cusp on its own half of the stroke (the closed form's values: tests/test_nlg_closed_form.py)
+    for name, half in (("down_lock", lambda t: t < 50.0), ("up_lock", lambda t: t > 50.0)):
+        cu = locks.unlock_cusp(g, locked_state=name)
+        assert half(math.degrees(g.retraction_angle(cu.x))) and cu.locked_state == name
+        assert s["locked_states"][name]["critical_unlock"]["force_N"] == pytest.approx(cu.critical_unlock_force,
+                                                                                        rel=1e-9)
     report = (out / "report.md").read_text()
     assert f"holding margin n = {hm['load_factor']:.3f}" in report[report.index("## Answers"):]
     assert "up_lock: on the stop at theta1 = " in r.stdout

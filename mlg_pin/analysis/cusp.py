@@ -59,14 +59,15 @@ def _fold_locus_guess(model, p, theta_s, side="above", seed=None):
             continue
         first = np.sign(fu) if first is None else first
         if best is None or sign * fu > sign * best[1]:
-            best = (th, fu)
+            best = (th, fu, seed)
     if best is None:
         raise NoEquilibriumError(f"no fold locus on the {side} piece to start the cusp solve from (theta_ov from "
                                  f"{math.degrees(grid[0]):.2f} to {math.degrees(grid[-1]):.2f} deg)")
-    th, fu = best
+    th, fu, at = best
     roles = model.roles
+    # a seeded walk's guess on its own end of the stroke (the zero pose's assembly may be the other)
     return model.static_state(th, model.parameter_vector(base=p, **{roles.unlock_force.name: fu}),
-                              free=roles.retraction_moment.name)
+                              free=roles.retraction_moment.name, seed=None if start is None else at)
 
 
 def _guess_at(model, p: np.ndarray, guess) -> tuple[np.ndarray, np.ndarray, bool]:

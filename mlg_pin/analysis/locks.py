@@ -233,9 +233,9 @@ def lock_ability(model, p: np.ndarray | None = None, locked_state=None) -> LockA
 def unlock_cusp(model, p: np.ndarray | None = None, locked_state=None, side: str = "above", **kw) -> Cusp:
     """The critical unlock force and angle of the locked state ``locked_state`` (the cusp, with its
     sensitivities: ``cusp.critical_unlock``), its fold-locus scan and its structural angle walked
-    from the locked state's configuration, so on its end of the stroke.  The retraction moment at
-    the cusp has the sign that leaves the lock (``LockedState.moment_sign``: > 0 for a lock left
-    by the retraction, < 0 by the extension); ``kw`` are ``critical_unlock``'s."""
+    from the locked state's configuration, so on its end of the stroke (the cusp's retraction moment
+    has whatever sign the gear gives it: the nose gear's down-lock cusp is at M_act < 0); ``kw`` are
+    ``critical_unlock``'s."""
     state = _lock_links(model, locked_state)
     p = model.parameter_vector(base=p)
     model = model.at(p)
