@@ -252,8 +252,9 @@ def unlock_cusp(model, p: np.ndarray | None = None, locked_state=None, side: str
 
 def _locus_shape(model, p, theta_s: float, side: str, seed) -> str:
     """Why a cusp solve may find none, in words: the fold locus F_u(theta_ov) at two angles just
-    past the straight side-stay (``folds.moment_line``); if it falls away from the side-stay, its
-    largest value is at the locked region's edge and there is no cusp beyond it."""
+    past the straight side-stay (``folds.moment_line``); if it falls away from the side-stay above
+    over-centre (rises below, where the cusp is its minimum), its extreme value is at the locked
+    region's edge and there is no cusp beyond it."""
     sign = 1.0 if side == "above" else -1.0
     try:
         a, b = (moment_line(model, sign * (theta_s + d), p, seed=seed) for d in (0.5 * DEG, 2.0 * DEG))
@@ -262,9 +263,10 @@ def _locus_shape(model, p, theta_s: float, side: str, seed) -> str:
     fa, fb = a.fold_force(), b.fold_force()
     if not (math.isfinite(fa) and math.isfinite(fb)) or sign * (fb - fa) > 0:
         return ""
-    return (f"; the fold locus falls away from the straight side-stay (F_u = {fa:.1f} N at theta_ov = "
+    way, extreme = ("falls", "largest") if side == "above" else ("rises", "least")
+    return (f"; the fold locus {way} away from the straight side-stay (F_u = {fa:.1f} N at theta_ov = "
             f"{math.degrees(sign * (theta_s + 0.5 * DEG)):.2f} deg, {fb:.1f} N at "
-            f"{math.degrees(sign * (theta_s + 2.0 * DEG)):.2f} deg): its largest force is at the locked region's "
+            f"{math.degrees(sign * (theta_s + 2.0 * DEG)):.2f} deg): its {extreme} force is at the locked region's "
             f"edge, with no cusp beyond it")
 
 
