@@ -210,6 +210,35 @@ def kkt_check(problem: Problem, v: Values, z, primary: int, bounded, eps, fscale
     return mult, float(res) / norm
 
 
+def _onto_active(problem: Problem, cache, z, bounded, eps, fscale, gscale, active_tol: float = 1e-6,
+                 steps: int = 3) -> np.ndarray:
+    """z moved onto its active constraints (values within active_tol of their bound, or beyond):
+    Gauss-Newton steps dz = -J^+ c on those constraints, the variables at a bound held.  SLSQP
+    may end with an active constraint broken by ~1e-9 of its scale, which buys f_0 a slope times
+    that much: the front then sits off its true place by that, and its slopes by finite differences
+    (and any caller's feasibility check) see it."""
+    span = problem.bounds[:, 1] - problem.bounds[:, 0]
+    for _ in range(steps):
+        v = cache(z)
+        rows, c = [], []
+        for j, e in zip(bounded, eps):
+            if v.f[j] - e >= -active_tol * fscale[j]:
+                rows.append(v.df[j] * span / fscale[j])
+                c.append((v.f[j] - e) / fscale[j])
+        for k in range(len(v.g)):
+            if v.g[k] >= -active_tol * gscale[k]:
+                rows.append(v.dg[k] * span / gscale[k])
+                c.append(v.g[k] / gscale[k])
+        if not c or max(abs(x) for x in c) <= 1e-14:
+            return z
+        free = (z > active_tol) & (z < 1.0 - active_tol)
+        J = np.array(rows)[:, free]
+        dz = np.zeros_like(z)
+        dz[free] = -np.linalg.lstsq(J, np.array(c), rcond=None)[0]
+        z = np.clip(z + dz, 0.0, 1.0)
+    return z
+
+
 def _solve(problem: Problem, primary: int, bounded, eps, z0, fscale, gscale, weights=None,
            feas_tol: float = 1e-6, kkt_tol: float = 1e-4, maxiter: int = 100):
     """min f_primary (or, with ``weights``, sum w_j f_j / fscale_j) s.t. f_j <= eps_j, g <= 0, from
@@ -228,11 +257,16 @@ def _solve(problem: Problem, primary: int, bounded, eps, z0, fscale, gscale, wei
         cons.append(dict(type="ineq", fun=lambda z: -cache(z).g / gscale,
                          jac=lambda z: -cache(z).dg * span / gscale[:, None]))
     try:
-        res = minimize(lambda z: float(w @ cache(z).f), np.clip(z0, 0.0, 1.0), jac=lambda z: (w @ cache(z).df) * span,
-                       method="SLSQP", bounds=[(0.0, 1.0)] * problem.n, constraints=cons,
-                       options=dict(maxiter=maxiter, ftol=1e-15))
-        it = int(res.nit)
-        z = np.clip(res.x, 0.0, 1.0)
+        z = np.clip(z0, 0.0, 1.0)
+        # twice: SLSQP may stop with a stale quasi-Newton Hessian a little short of the optimum; the
+        # second run, from the first's end with a fresh one, costs a few iterations and closes the gap
+        for _ in range(2):
+            res = minimize(lambda z: float(w @ cache(z).f), z, jac=lambda z: (w @ cache(z).df) * span,
+                           method="SLSQP", bounds=[(0.0, 1.0)] * problem.n, constraints=cons,
+                           options=dict(maxiter=maxiter, ftol=1e-15))
+            it += int(res.nit)
+            z = np.clip(res.x, 0.0, 1.0)
+        z = _onto_active(problem, cache, z, bounded, eps, fscale, gscale)
         v = cache(z)
     except MlgError as exc:
         return f"the solve left the region where the objectives exist: {exc}"
