@@ -311,25 +311,37 @@ def cmd_optimize(args):
     Without --bound a variable gets the paper's bound (k, l_u, s_l) or else its file value +- 50 %,
     clipped to the minimum the file declares.  Writes DIR/optimization.json and its figures.  If
     DIR holds a `mlg analyze` report, the result is added to DIR/summary.json ("optimization") and
-    to DIR/report.md."""
+    to DIR/report.md.
+
+    --objectives F_uc,k (F_uc and design variables, minimized as themselves): the Pareto front
+    of those objectives at the same lock ability instead, by warm-started epsilon-constraint
+    solves with exact gradients, compared with pymoo's NSGA-II; writes DIR/pareto.json,
+    DIR/pareto.png and DIR/pareto.md (the chosen design: the knee)."""
     from .app.optimize import OptimizeJob, optimize_into, optimize_output
     from .design.evaluator import design_space
     from .model import Gear
     from .report.optimize import print_optimization
     od = optimize_output(args.out)          # checked before the work
-    variables, bounds, gear = None, {}, None
-    if args.vars is not None or args.bound:        # (the default study has nothing to check here)
+    variables, bounds, gear, objectives = None, {}, None, None
+    if args.vars is not None or args.bound or args.objectives is not None:  # (the default study: nothing to check)
         if args.vars is not None:
             variables = [v.strip() for v in args.vars.split(",")]
             if not all(variables):
                 raise CliError(f"--vars expects NAME,NAME,... (e.g. k,l_u,s_l,s_u), got '{args.vars}'")
         gear = Gear.load(args.urdf, xacro_args=xacro_args(args))     # the bounds' units are the gear's
         bounds = _bounds(args.bound, gear)
-        design_space(gear, variables, bounds)        # every problem one line, before DIR is made
+        names = design_space(gear, variables, bounds)[0]        # every problem one line, before DIR is made
+        if args.objectives is not None:
+            from .design.spring_objectives import parse_objectives
+            objectives = parse_objectives(args.objectives, names)
     job = OptimizeJob(args.out, urdf=args.urdf, xacro_args=xacro_args(args), variables=variables, bounds=bounds,
-                      quick=args.quick, progress=not args.quiet)
+                      quick=args.quick, progress=not args.quiet, objectives=objectives)
     with _stop_signals():
         r, merged = optimize_into(job, model=gear, output=od)
+    if objectives:
+        from .report.pareto import print_pareto
+        print_pareto(r)
+        return
     print_optimization(r)
     if merged:
         print(f"added the optimization to {args.out}/summary.json and {args.out}/report.md")
@@ -389,6 +401,9 @@ register("optimize", cmd_optimize,
          arg("--bound", metavar="NAME=LO:HI", action="append", default=[],
              help="bounds of a design variable (repeatable; SI or with a unit, e.g. k=2kN/m:8kN/m; default: "
                   "the paper's for k, l_u, s_l, else the file value +- 50 %%, clipped to its declared minimum)"),
+         arg("--objectives", metavar="NAME,...", default=None,
+             help="the Pareto front of these objectives instead (F_uc and design variables, e.g. F_uc,k): "
+                  "pareto.json, pareto.png, pareto.md"),
          arg("--quiet", action="store_true", help="no progress bar"))
 register("analyze", cmd_analyze,
          arg("--out", metavar="DIR", default="out", help="output directory (default %(default)s)"),

@@ -18,19 +18,25 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..design.evaluator import DesignEvaluation, DesignEvaluator, design_space
+from ..design.nsga import DEFAULT_POPULATION, nsga2
 from ..design.optimization import (OptimizationResult, Scan, constraint_scan, genetic_baseline, k_on_constraint, kkt,
                                    optimize, sensitivity_at, tradeoff_curve)
+from ..design.pareto import Front, pareto_front
+from ..design.spring_objectives import spring_problem
 from ..errors import GearError
 from ..files import OutputDir, json_text, json_value, write_json, write_text
 from ..model import Gear
 from ..report.markdown import optimization_markdown
 from ..report.optimize import optimization_json, write_figures
+from ..report.pareto import pareto_json, pareto_markdown, write_figure
 from ..report.schema import PAPER_TABLE3, optimization_section
 from ..report.text import OPTIMIZATION_BEGIN, OPTIMIZATION_END
 from ..units import DEG
 
 #: what ``mlg optimize`` writes in DIR (checked before the work: none may be a folder)
 OPTIMIZE_FILES = ("optimization.json", "optimization.png", "optimization_tradeoff.png")
+#: what ``mlg optimize --objectives`` writes in DIR
+PARETO_FILES = ("pareto.json", "pareto.png", "pareto.md")
 #: the files of an ``mlg analyze`` report in DIR that the optimization is merged into
 MERGED_FILES = ("summary.json", "report.md")
 
@@ -211,7 +217,7 @@ def merge_optimization(out: str, r: dict, output: OutputDir | None = None) -> bo
 def optimize_output(out: str) -> OutputDir:
     """``mlg optimize``'s output folder, checked (not yet made or locked): a bad location is one
     line before any work, the gear's loading included."""
-    return OutputDir(out, files=OPTIMIZE_FILES + MERGED_FILES)
+    return OutputDir(out, files=OPTIMIZE_FILES + MERGED_FILES + PARETO_FILES)
 
 
 @dataclass(frozen=True)
@@ -225,6 +231,7 @@ class OptimizeJob:
     bounds: dict | None = None
     quick: bool = False
     progress: bool = True
+    objectives: tuple | None = None     # names (``design.spring_objectives``): the Pareto study instead
 
 
 def optimize_into(job: OptimizeJob, model=None, output: OutputDir | None = None) -> tuple[dict, bool]:
@@ -232,11 +239,64 @@ def optimize_into(job: OptimizeJob, model=None, output: OutputDir | None = None)
     there, under one lock and one commit: a concurrent analyze is refused instead of erasing the
     merge, and the folder never holds the study without its merge.  ``model``: the gear, if the
     caller loaded it (to read the bounds' units); ``output``: DIR's ``optimize_output``, if the
-    caller checked it before its own work.  Returns the result and whether it was merged."""
+    caller checked it before its own work.  Returns the result and whether it was merged.  With
+    ``job.objectives`` the Pareto study instead (``run_pareto``: pareto.json, its figure and
+    pareto.md; not merged, the analyze report's optimization block stays the single-objective one)."""
     od = optimize_output(job.out) if output is None else output
+    if job.objectives:
+        with od:
+            r = run_pareto(job, model, od)
+            od.commit("pareto")
+        return r, False
     with od:
         r = run_optimize(job.out, urdf=job.urdf, progress=job.progress, quick=job.quick, output=od,
                          variables=job.variables, bounds=job.bounds, xacro_args=job.xacro_args, model=model)
         merged = merge_optimization(job.out, r, output=od)
         od.commit("optimize", shared=MERGED_FILES)
     return r, merged
+
+
+@dataclass
+class ParetoStudy:
+    """The typed results of one ``mlg optimize --objectives`` study (SI, angles in rad)."""
+    model: object
+    evaluator: DesignEvaluator          # the front's: its variables, keys and bounds are the study's
+    bounds_source: tuple
+    target: float                       # theta_ov0 of the default design (rad): the constraint's centre
+    tol: float                          # rad
+    n_points: int
+    front: Front
+    nsga: list                          # design.nsga.NSGAResult per run
+
+
+#: the studies' sizes: the grid of bounds per objective after the first, NSGA-II's population,
+#: generations and seeds (pymoo's default population; the benchmark, benchmarks/pareto.py, runs more)
+PARETO_FULL = dict(n_points=12, population=DEFAULT_POPULATION, generations=40, seeds=(0,))
+PARETO_QUICK = dict(n_points=6, population=40, generations=10, seeds=(0,))
+
+
+def run_pareto(job: OptimizeJob, model, od: OutputDir) -> dict:
+    """The Pareto study into ``od``'s staging: the front of ``job.objectives`` subject to the lock
+    ability of the default design (+- 0.1 deg, as the single-objective study), the same problem
+    by pymoo's NSGA-II, pareto.json, pareto.png and pareto.md.  Returns pareto.json's dict."""
+    if model is None:
+        model = Gear.load(job.urdf, xacro_args=job.xacro_args)
+    names, box, how = design_space(model, job.variables, job.bounds)
+    cfg = PARETO_QUICK if job.quick else PARETO_FULL
+    ev = DesignEvaluator(model, bounds=box, variables=names)
+    target = ev.evaluate(ev.default_design).raise_if_failed().initial_overcentre_angle
+    tol = 0.1 * DEG
+    front = pareto_front(spring_problem(ev, job.objectives, target, tol), cfg["n_points"])
+    runs = []
+    for seed in cfg["seeds"]:
+        ga_ev = DesignEvaluator(model, theta_s=ev.theta_s, bounds=box, variables=names, warm="nearest")
+        runs.append(nsga2(spring_problem(ga_ev, job.objectives, target, tol), cfg["population"], cfg["generations"],
+                          seed))
+    study = ParetoStudy(model, ev, tuple(how), target, tol, cfg["n_points"], front, runs)
+    result = pareto_json(study)
+    write_figure(od.path("pareto.png"), study)
+    result["figure"] = os.path.join(job.out, "pareto.png")
+    result = json_value(result)
+    write_json(od.path("pareto.json"), result)
+    write_text(od.path("pareto.md"), pareto_markdown(result))
+    return result

@@ -150,6 +150,10 @@ class Front:
         """Objectives scaled to 0 at the ideal point and 1 at the nadir point."""
         return (np.asarray(F, float) - self.ideal) / (self.nadir - self.ideal)
 
+    def hypervolume(self) -> float:
+        """The front's hypervolume (``hypervolume``: normalized by its own ideal and nadir)."""
+        return hypervolume(self.objectives, self.ideal, self.nadir)
+
     @property
     def single_objective(self) -> FrontPoint:
         """min f_0 subject to the constraints (the first extreme point)."""

@@ -12,31 +12,16 @@ import os
 
 import numpy as np
 
-from ..design.evaluator import SPRING_KEYS, DesignEvaluation, DesignEvaluator, unit_suffix, variable_key
+from ..design.evaluator import SPRING_KEYS, DesignEvaluation, unit_suffix, variable_key
 from ..design.optimization import Scan, at_target
 from ..files import save_figure, write_text
 from ..units import DEG
-from .schema import PAPER_TABLE3, design_variables, gear_identity, kkt_json
+from .schema import PAPER_TABLE3, design_row, design_variables, gear_identity, kkt_json
 from .text import KN, KN_PER_M, MM, bounds_text, change_text
 
 __all__ = ["PAPER_TABLE3", "kkt_json", "bounds_text", "change_text", "design_row", "paper_optimum_note",
            "write_figures", "upper_attachment_json", "optimization_json", "print_optimization",
            "markdown_report", "update_doc"]
-
-
-def design_row(e: DesignEvaluation, ev: DesignEvaluator | None = None) -> dict:
-    """A design's row: the lock spring's (k, l_u, s_l) always (the file's value where not a
-    variable), then any other design variable (NAME_UNIT keys), theta_ov0, F_uc and its angle."""
-    if ev is None:
-        k, l_u, s_l = map(float, e.design)
-        d = dict(k_N_per_m=k, free_length_m=l_u, s_l_m=s_l)
-    else:
-        p = ev.params(e.design)
-        d = dict(zip(SPRING_KEYS, (float(p[r.index]) for r in ev.model.roles.spring)))
-        d.update((key, float(v)) for key, v in zip(ev.keys, e.design) if key not in SPRING_KEYS)
-    return dict(**d, initial_overcentre_angle_deg=math.degrees(e.initial_overcentre_angle),
-                critical_unlock_force_N=float(e.critical_unlock_force),
-                critical_unlock_angle_deg=math.degrees(e.critical_unlock_angle))
 
 
 def paper_optimum_note(result: dict) -> str:

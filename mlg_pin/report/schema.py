@@ -3,17 +3,18 @@
 The key/unit convention is ``mlg_pin.units``' (a number's key ends with its unit, angles in
 degrees, everything else SI); here are the pieces more than one renderer writes or reads: the
 gear's identity, the unit of a parameter, the sensitivity keys, the design-variable keys and
-units of an optimization result, and the optimization section that ``mlg optimize`` merges into
+units of an optimization result, a design's row (optimization.json, pareto.json), and the optimization section that ``mlg optimize`` merges into
 summary.json.  Renderers build their dicts from typed results with these; readers of a saved
 file (report.md's optimization block, the docs' tables) read it with the same names.
 """
 from __future__ import annotations
 
+import math
 import os
 import re
 
 from .. import paper, units
-from ..design.evaluator import SPRING_KEYS
+from ..design.evaluator import SPRING_KEYS, DesignEvaluation, DesignEvaluator
 
 #: the key of summary.json that says why the paper model was not run (its one-line reason)
 PAPER_MODEL_SKIPPED = "paper_model_skipped"
@@ -133,3 +134,17 @@ def degrees(angle: float | None) -> float | None:
     """An angle (rad) as the JSON outputs write it (deg); None stays None."""
     return None if angle is None else units.json_number(angle, "rad")
 
+
+def design_row(e: DesignEvaluation, ev: DesignEvaluator | None = None) -> dict:
+    """A design's row: the lock spring's (k, l_u, s_l) always (the file's value where not a
+    variable), then any other design variable (NAME_UNIT keys), theta_ov0, F_uc and its angle."""
+    if ev is None:
+        k, l_u, s_l = map(float, e.design)
+        d = dict(k_N_per_m=k, free_length_m=l_u, s_l_m=s_l)
+    else:
+        p = ev.params(e.design)
+        d = dict(zip(SPRING_KEYS, (float(p[r.index]) for r in ev.model.roles.spring)))
+        d.update((key, float(v)) for key, v in zip(ev.keys, e.design) if key not in SPRING_KEYS)
+    return dict(**d, initial_overcentre_angle_deg=math.degrees(e.initial_overcentre_angle),
+                critical_unlock_force_N=float(e.critical_unlock_force),
+                critical_unlock_angle_deg=math.degrees(e.critical_unlock_angle))
