@@ -79,3 +79,28 @@ def test_objectives_are_checked_in_one_line(gear):
                        ("k,l_u", "must be F_uc"), ("F_uc:up_lock,k", "locked state")):
         with pytest.raises(InputError, match=words):
             spring_problem(ev, bad.split(","), -0.8)
+
+
+def test_mlg_optimize_objectives_writes_the_front_the_comparison_and_the_figure(tmp_path, capsys):
+    import json
+    from mlg_pin.cli import main
+    out = tmp_path / "front"
+    assert main(["optimize", "--objectives", "F_uc,k", "--quick", "--quiet", "--out", str(out)]) == 0
+    r = json.loads((out / "pareto.json").read_text())
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["pareto.json", "pareto.md",
+                                                                                     "pareto.png"]
+    front = [p["objectives"] for p in r["front"]]
+    assert len(front) >= 5 and r["chosen_design"] == r["front"][r["knee_index"]]
+    F = np.array([[p["F_uc_N"], p["k_N_per_m"]] for p in front])
+    assert not any(dominates(a, b) for a in F for b in F)
+    assert r["single_objective_optimum"]["objectives"]["F_uc_N"] == pytest.approx(F[:, 0].min(), rel=1e-12)
+    assert r["nsga2"]["runs"] and r["comparison"]["model_evaluations_ours"] > 0
+    assert "Chosen design (the knee)" in (out / "pareto.md").read_text()
+    assert "chosen design (knee)" in capsys.readouterr().out
+
+
+def test_mlg_optimize_objectives_refuses_a_bad_name_before_any_work(tmp_path, capsys):
+    from mlg_pin.cli import main
+    assert main(["optimize", "--objectives", "F_uc,zz", "--out", str(tmp_path / "x")]) == 2
+    assert "'zz' is neither F_uc nor a design variable" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
