@@ -18,6 +18,8 @@ from mlg_pin.design.pareto import (Problem, Values, dominates, epsilon_grid, hyp
 from mlg_pin.errors import InputError
 
 A = np.array([[0.0, 0.0], [1.0, 0.5], [0.2, 1.0]])
+#: SLSQP's tolerance here: the closed forms are checked to 1e-8, so the solves converge well below
+TIGHT = 1e-15
 
 
 def quadratics(m, a=A, start=(0.9, -1.0)):
@@ -33,12 +35,12 @@ def quadratics(m, a=A, start=(0.9, -1.0)):
 
 @pytest.fixture(scope="module")
 def front2():
-    return pareto_front(quadratics(2), n_points=10)
+    return pareto_front(quadratics(2), n_points=10, ftol=TIGHT)
 
 
 @pytest.fixture(scope="module")
 def front3():
-    return pareto_front(quadratics(3), n_points=6)
+    return pareto_front(quadratics(3), n_points=6, ftol=TIGHT)
 
 
 def test_two_objective_front_points_satisfy_the_closed_form(front2):
@@ -62,7 +64,7 @@ def test_extreme_points_ideal_and_nadir_are_the_closed_form_ones(front2):
 def test_knee_of_the_symmetric_two_objective_front_is_its_middle():
     # normalized, the front is sqrt(u) + sqrt(v) = 1: farthest from u + v = 1 at u = v = 1/4; of
     # the grid nodes eps = 3/4, 1/2, 1/4 (normalized) the last is exactly there
-    fr = pareto_front(quadratics(2), n_points=3)
+    fr = pareto_front(quadratics(2), n_points=3, ftol=TIGHT)
     knee = fr.points[fr.knee]
     np.testing.assert_allclose(fr.normalized(knee.f), [0.25, 0.25], rtol=1e-8)
 
@@ -94,7 +96,7 @@ def test_multipliers_are_the_slopes_of_the_front_by_finite_differences(front3):
             for s in (+1, -1):
                 eps = p.eps.copy()
                 eps[j] += s * h
-                q = _solve(problem, 0, [1, 2], eps, problem.scale(p.design), scale, np.zeros(0))
+                q = _solve(problem, 0, [1, 2], eps, problem.scale(p.design), scale, np.zeros(0), ftol=TIGHT)
                 fs.append(q.f[0])
             assert -(fs[0] - fs[1]) / (2 * h) == pytest.approx(p.multipliers[j], rel=2e-5)
             checked += 1

@@ -27,7 +27,9 @@ The method (``pareto_front``):
    tolerance), SLSQP converged and the KKT conditions hold (``kkt_check``: non-negative
    multipliers by NNLS on the active set, residual of stationarity below a tolerance); a grid node
    whose bounds no design meets is dropped (with its reason);
-4. the non-dominated points among those kept, the extreme points included.
+4. a node whose optimum another point dominates (a local optimum: the problem need not be
+   convex) is solved again from the dominating point, which meets its bounds; then the
+   non-dominated points among those kept, the extreme points included.
 
 The multipliers of the bounds eps are the front's slopes: d f_0* / d eps_j = -multiplier_j
 (the envelope theorem), in f_0's unit per f_j's unit: what one more unit of f_j buys in f_0.
@@ -49,6 +51,13 @@ import numpy as np
 from scipy.optimize import minimize, nnls
 
 from ..errors import InputError, MlgError
+
+
+#: SLSQP's tolerance on the objective, which is scaled by the front's range (ideal to nadir): the
+#: optimum to 1e-8 of that range, far below what a designer reads, and the KKT check still
+#: applies; the spring front costs 184 model evaluations with it, 430 with 1e-10 and the same
+#: hypervolume to 5 digits.  The closed-form tests ask 1e-15 (their front to 1e-8 relative)
+FTOL = 1e-8
 
 
 @dataclass
@@ -244,7 +253,7 @@ def _onto_active(problem: Problem, cache, z, bounded, eps, fscale, gscale, activ
 
 
 def _solve(problem: Problem, primary: int, bounded, eps, z0, fscale, gscale, weights=None,
-           feas_tol: float = 1e-6, kkt_tol: float = 1e-4, maxiter: int = 100):
+           feas_tol: float = 1e-6, kkt_tol: float = 1e-4, maxiter: int = 100, ftol: float = FTOL):
     """min f_primary (or, with ``weights``, sum w_j f_j / fscale_j) s.t. f_j <= eps_j, g <= 0, from
     z0.  A FrontPoint, or the reason there is none (a string)."""
     e0, it = problem.evaluations(), 0
@@ -261,15 +270,11 @@ def _solve(problem: Problem, primary: int, bounded, eps, z0, fscale, gscale, wei
         cons.append(dict(type="ineq", fun=lambda z: -cache(z).g / gscale,
                          jac=lambda z: -cache(z).dg * span / gscale[:, None]))
     try:
-        z = np.clip(z0, 0.0, 1.0)
-        # twice: SLSQP may stop with a stale quasi-Newton Hessian a little short of the optimum; the
-        # second run, from the first's end with a fresh one, costs a few iterations and closes the gap
-        for _ in range(2):
-            res = minimize(lambda z: float(w @ cache(z).f), z, jac=lambda z: (w @ cache(z).df) * span,
-                           method="SLSQP", bounds=[(0.0, 1.0)] * problem.n, constraints=cons,
-                           options=dict(maxiter=maxiter, ftol=1e-15))
-            it += int(res.nit)
-            z = np.clip(res.x, 0.0, 1.0)
+        res = minimize(lambda z: float(w @ cache(z).f), np.clip(z0, 0.0, 1.0), jac=lambda z: (w @ cache(z).df) * span,
+                       method="SLSQP", bounds=[(0.0, 1.0)] * problem.n, constraints=cons,
+                       options=dict(maxiter=maxiter, ftol=ftol))
+        it = int(res.nit)
+        z = np.clip(res.x, 0.0, 1.0)
         z = _onto_active(problem, cache, z, bounded, eps, fscale, gscale)
         v = cache(z)
     except MlgError as exc:
@@ -334,7 +339,8 @@ def epsilon_grid(ideal, nadir, m: int, n_points: int) -> list:
     return nodes
 
 
-def pareto_front(problem: Problem, n_points: int = 12, kkt_tol: float = 1e-4, progress=None) -> Front:
+def pareto_front(problem: Problem, n_points: int = 12, kkt_tol: float = 1e-4, ftol: float = FTOL,
+                 progress=None) -> Front:
     """The front of ``problem`` by warm-started epsilon-constraint solves (the module's docstring):
     ``n_points`` bounds per objective after the first (a line of n_points for two objectives, an
     n_points x n_points grid for three), plus the m extreme points."""
@@ -352,14 +358,14 @@ def pareto_front(problem: Problem, n_points: int = 12, kkt_tol: float = 1e-4, pr
     # 1. the extreme points (lexicographic), from the start
     extremes = []
     for i in range(m):
-        first = _solve(problem, i, [], [], z_start, fscale, gscale, kkt_tol=kkt_tol)
+        first = _solve(problem, i, [], [], z_start, fscale, gscale, kkt_tol=kkt_tol, ftol=ftol)
         if isinstance(first, str):
             raise MlgError(f"pareto_front: no minimum of {problem.objectives[i]}: {first}")
         others = [j for j in range(m) if j != i]
         w = np.ones(m)
         w[i] = 0.0
         second = _solve(problem, i, [i], [first.f[i] + 1e-9 * fscale[i]], problem.scale(first.design), fscale,
-                        gscale, weights=w)
+                        gscale, weights=w, ftol=ftol)
         best = second if not isinstance(second, str) and np.all(second.f[others] <= first.f[others]) else first
         if best is second:          # the lexicographic point must still be a KKT point of min f_i
             _, best.kkt_residual = kkt_check(problem, problem.evaluate(best.design), problem.scale(best.design), i,
@@ -381,15 +387,27 @@ def pareto_front(problem: Problem, n_points: int = 12, kkt_tol: float = 1e-4, pr
         if progress:
             progress()
         near = min(solved, key=lambda p: float(np.sum(((np.minimum(p.f[1:], nadir[1:]) - eps) / fscale[1:]) ** 2)))
-        pt = _solve(problem, 0, bounded, eps, problem.scale(near.design), fscale, gscale, kkt_tol=kkt_tol)
+        pt = _solve(problem, 0, bounded, eps, problem.scale(near.design), fscale, gscale, kkt_tol=kkt_tol,
+                    ftol=ftol)
         if isinstance(pt, str):
             rejected.append(dict(eps=eps.tolist(), reason=pt))
         else:
             solved.append(pt)
-    # 3. the non-dominated points, extremes included (a grid node may repeat an extreme point)
+    # 3. a node's optimum that another point dominates is a local one (the problem is not convex):
+    # the dominating point meets that node's bounds with a smaller f_0, so it is a feasible start
+    # from which the node is solved again
+    tol = 1e-9 * fscale
+    for k in range(1, len(solved)):
+        better = [q for q in solved + extremes if dominates(q.f, solved[k].f, tol)]
+        if better:
+            again = _solve(problem, 0, bounded, solved[k].eps, problem.scale(min(better, key=lambda q: q.f[0]).design),
+                           fscale, gscale, kkt_tol=kkt_tol, ftol=ftol)
+            if not isinstance(again, str) and again.f[0] < solved[k].f[0]:
+                solved[k] = again
+    # 4. the non-dominated points, extremes included (a grid node may repeat an extreme point)
     cand = solved[1:] + extremes
     F = np.array([p.f for p in cand])
-    keep = non_dominated(F, tol=1e-9 * float(np.max(fscale)))
+    keep = non_dominated(F, tol=tol)
     points = sorted((cand[i] for i in keep), key=lambda p: tuple(p.f))
     Fn = (np.array([p.f for p in points]) - ideal) / np.where(span > 0, span, 1.0)
     En = (payoff - ideal) / np.where(span > 0, span, 1.0)
