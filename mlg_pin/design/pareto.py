@@ -190,8 +190,9 @@ def kkt_check(problem: Problem, v: Values, z, primary: int, bounded, eps, fscale
     """First-order optimality of min f_primary s.t. f_j <= eps_j (j in ``bounded``), g <= 0 and
     0 <= z <= 1, in scaled variables z and objectives f / fscale: the multipliers (>= 0, by NNLS)
     of the active constraints and bounds that best satisfy grad f + sum lambda grad c = 0, and the
-    relative residual of that stationarity (relative to |grad f|, or to 1 if smaller).  Returns the multipliers of the bounds eps in
-    physical units (d f_primary* / d eps_j = -multiplier_j; 0 where inactive) and the residual."""
+    residual of that stationarity, relative to |grad f| (or to 1 if smaller).  Returns the
+    multipliers of the bounds eps in physical units (d f_primary* / d eps_j = -multiplier_j; 0
+    where inactive) and the residual."""
     span = problem.bounds[:, 1] - problem.bounds[:, 0]
     grad = v.df[primary] * span / fscale[primary]
     cols, owners = [], []

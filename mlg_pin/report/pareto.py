@@ -190,7 +190,7 @@ def pareto_markdown(result: dict, figure: str = "pareto.png") -> str:
              "|" + "---|" * (len(objs) + 3)]
     for r in result["front"]:
         vals = [r["objectives"][_key(o["name"], o["si_unit"])] * DISPLAY.get(o["si_unit"], ("", 1.0))[1] for o in objs]
-        slope = ", ".join(f"{v:.4g}" for v in r["front_slope"].values()) or "(extreme)"
+        slope = ", ".join(f"{v + 0.0:.4g}" for v in r["front_slope"].values()) or "(extreme)"   # no "-0"
         lines.append("| " + " | ".join(f"{v:.4f}" for v in vals) + f" | {r['design']['free_length_m']:.4f} | "
                      f"{r['design']['s_l_m']:.4f} | {slope} |")
     lines += ["", "Slope: d F_uc / d (the other objective) along the front (N per its SI unit), the "
