@@ -127,8 +127,8 @@ per-locked-state evaluator (issue 22 item 2).
 
 {machine_line(info)}
 """
-    update_doc_section("pareto", md)
     print(md)
+    update_doc_section("pareto", md)
     return out
 
 

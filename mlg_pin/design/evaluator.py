@@ -27,6 +27,7 @@ from ..analysis.branches import structural_angle
 from ..analysis.nearby import Known, nearby_cusp, nearby_lock
 from ..model import statics
 from ..units import DEG
+from .pareto import from_unit_box, to_unit_box
 
 
 #: a design variable with no bound given and no paper bound: its file value +- this fraction of
@@ -380,12 +381,10 @@ class DesignEvaluator:
         return self.base[self.idx].copy()
 
     def scale(self, design) -> np.ndarray:
-        lo, hi = self.bounds.T
-        return (np.asarray(design, float) - lo) / (hi - lo)
+        return to_unit_box(self.bounds, design)
 
     def unscale(self, z) -> np.ndarray:
-        lo, hi = self.bounds.T
-        return lo + np.asarray(z, float) * (hi - lo)
+        return from_unit_box(self.bounds, z)
 
     def params(self, design, **overrides) -> np.ndarray:
         p = self.base.copy()

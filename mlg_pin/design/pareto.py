@@ -60,6 +60,18 @@ from ..errors import InputError, MlgError
 FTOL = 1e-8
 
 
+def to_unit_box(bounds: np.ndarray, x) -> np.ndarray:
+    """A design (SI) in the box ``bounds`` (n x 2) scaled to [0, 1] per variable."""
+    lo, hi = bounds.T
+    return (np.asarray(x, float) - lo) / (hi - lo)
+
+
+def from_unit_box(bounds: np.ndarray, z) -> np.ndarray:
+    """The design (SI) at the scaled point z of the box ``bounds`` (``to_unit_box``'s inverse)."""
+    lo, hi = bounds.T
+    return lo + np.asarray(z, float) * (hi - lo)
+
+
 @dataclass
 class Values:
     """A design's objectives f (m,) and constraints g (q,) (feasible: g <= 0), each with its exact
@@ -111,12 +123,10 @@ class Problem:
         return len(self.objectives)
 
     def scale(self, x) -> np.ndarray:
-        lo, hi = self.bounds.T
-        return (np.asarray(x, float) - lo) / (hi - lo)
+        return to_unit_box(self.bounds, x)
 
     def unscale(self, z) -> np.ndarray:
-        lo, hi = self.bounds.T
-        return lo + np.asarray(z, float) * (hi - lo)
+        return from_unit_box(self.bounds, z)
 
 
 @dataclass
