@@ -286,12 +286,22 @@ def run_pareto(job: OptimizeJob, model, od: OutputDir) -> dict:
     ev = DesignEvaluator(model, bounds=box, variables=names)
     target = ev.evaluate(ev.default_design).raise_if_failed().initial_overcentre_angle
     tol = 0.1 * DEG
-    front = pareto_front(spring_problem(ev, job.objectives, target, tol), cfg["n_points"])
-    runs = []
-    for seed in cfg["seeds"]:
-        ga_ev = DesignEvaluator(model, theta_s=ev.theta_s, bounds=box, variables=names, warm="nearest")
-        runs.append(nsga2(spring_problem(ga_ev, job.objectives, target, tol), cfg["population"], cfg["generations"],
-                          seed))
+    problem = spring_problem(ev, job.objectives, target, tol)
+    from tqdm.auto import tqdm
+    nodes = cfg["n_points"] ** (problem.m - 1)
+    bar = tqdm(total=problem.m + nodes + cfg["generations"] * len(cfg["seeds"]), desc="pareto",
+               disable=not job.progress, unit="step")
+    bar.set_postfix_str("front (epsilon-constraint)")
+    try:
+        front = pareto_front(problem, cfg["n_points"], progress=lambda: bar.update(1))
+        bar.set_postfix_str("NSGA-II")
+        runs = []
+        for seed in cfg["seeds"]:
+            ga_ev = DesignEvaluator(model, theta_s=ev.theta_s, bounds=box, variables=names, warm="nearest")
+            runs.append(nsga2(spring_problem(ga_ev, job.objectives, target, tol), cfg["population"],
+                              cfg["generations"], seed, progress=lambda: bar.update(1)))
+    finally:
+        bar.close()       # a failure's one line then starts on a line of its own
     study = ParetoStudy(model, ev, tuple(how), target, tol, cfg["n_points"], front, runs)
     result = pareto_json(study)
     write_figure(od.path("pareto.png"), study)

@@ -84,9 +84,11 @@ def _feasible_front(pop):
     return F[keep], X[keep]
 
 
-def nsga2(problem: Problem, population: int = DEFAULT_POPULATION, generations: int = 50, seed: int = 0) -> NSGAResult:
+def nsga2(problem: Problem, population: int = DEFAULT_POPULATION, generations: int = 50, seed: int = 0,
+          progress=None) -> NSGAResult:
     """pymoo's NSGA-II at its defaults (SBX crossover, polynomial mutation, binary tournament,
-    rank and crowding survival) but for the population and the generations, from ``seed``."""
+    rank and crowding survival) but for the population and the generations, from ``seed``;
+    ``progress()`` is called after each generation."""
     if population < 2 or generations < 1:
         raise InputError(f"nsga2: the population must be at least 2 and the generations at least 1 "
                          f"(got {population}, {generations})")
@@ -99,6 +101,8 @@ def nsga2(problem: Problem, population: int = DEFAULT_POPULATION, generations: i
     def record(algorithm):
         F, _ = _feasible_front(algorithm.opt)
         history.append((problem.evaluations() - e0, F.copy()))
+        if progress:
+            progress()
 
     res = minimize(_pymoo_problem(problem), NSGA2(pop_size=population), ("n_gen", generations), seed=seed,
                    callback=record, verbose=False)

@@ -166,8 +166,8 @@ class Front:
         return np.array([p.f for p in self.points])
 
     def normalized(self, F) -> np.ndarray:
-        """Objectives scaled to 0 at the ideal point and 1 at the nadir point."""
-        return (np.asarray(F, float) - self.ideal) / (self.nadir - self.ideal)
+        """Objectives scaled to 0 at the ideal point and 1 at the nadir point (``normalize``)."""
+        return normalize(F, self.ideal, self.nadir)
 
     def hypervolume(self) -> float:
         """The front's hypervolume (``hypervolume``: normalized by its own ideal and nadir)."""
@@ -420,8 +420,7 @@ def pareto_front(problem: Problem, n_points: int = 12, kkt_tol: float = 1e-4, ft
     F = np.array([p.f for p in cand])
     keep = non_dominated(F, tol=tol)
     points = sorted((cand[i] for i in keep), key=lambda p: tuple(p.f))
-    Fn = (np.array([p.f for p in points]) - ideal) / np.where(span > 0, span, 1.0)
-    En = (payoff - ideal) / np.where(span > 0, span, 1.0)
+    Fn, En = normalize([p.f for p in points], ideal, nadir), normalize(payoff, ideal, nadir)
     return Front(problem, points, extremes, ideal, nadir, knee_index(Fn, En), rejected,
                  problem.evaluations() - e0, time.perf_counter() - t0)
 
@@ -439,6 +438,12 @@ def hypervolume(F, ideal, nadir, reference: float = REFERENCE) -> float:
     F = np.asarray(F, float)
     if F.size == 0:
         return 0.0
+    return float(HV(ref_point=np.full(F.shape[1], reference))(normalize(F, ideal, nadir)))
+
+
+def normalize(F, ideal, nadir) -> np.ndarray:
+    """Objectives scaled to 0 at ``ideal`` and 1 at ``nadir``; an objective with ideal = nadir
+    (the same at every extreme point: it does not conflict with the others) is only shifted."""
     ideal, nadir = np.asarray(ideal, float), np.asarray(nadir, float)
-    Fn = (F - ideal) / (nadir - ideal)
-    return float(HV(ref_point=np.full(F.shape[1], reference))(Fn))
+    span = nadir - ideal
+    return (np.asarray(F, float) - ideal) / np.where(span > 0, span, 1.0)

@@ -89,8 +89,8 @@ def pareto_json(study) -> dict:
 
 
 def write_figure(path: str, study) -> str:
-    """The front in the two force objectives coloured by the third (stiffness); for two
-    objectives F_uc against the other.  NSGA-II's fronts in grey, the knee and the single-objective
+    """The front in the two force objectives (else F_uc against the first other objective),
+    coloured by the third objective if there is one (the stiffness).  NSGA-II's fronts in grey, the knee and the single-objective
     optimum marked."""
     import matplotlib
     matplotlib.use("Agg")
@@ -100,11 +100,8 @@ def write_figure(path: str, study) -> str:
     pb = fr.problem
     F = fr.objectives
     forces = [j for j, u in enumerate(pb.units) if u == "N"]
-    if len(forces) >= 2 and pb.m >= 3:
-        ax_x, ax_y = forces[0], forces[1]
-        colour = next(j for j in range(pb.m) if j not in (ax_x, ax_y))
-    else:
-        ax_x, ax_y, colour = 1, 0, None
+    ax_x, ax_y = (forces[0], forces[1]) if len(forces) >= 2 else (1, 0)
+    colour = next((j for j in range(pb.m) if j not in (ax_x, ax_y)), None)     # three objectives: the third
 
     def scale(j):
         return DISPLAY.get(pb.units[j], (pb.units[j], 1.0))
@@ -143,8 +140,11 @@ def _design_text(r: dict, result: dict) -> str:
     objs = result["problem"]["objectives"]
     parts = [f"{o['name']} {_shown(r['objectives'][_key(o['name'], o['si_unit'])], o['si_unit'])}" for o in objs]
     d = r["design"]
+    rows = {"initial_overcentre_angle_deg", "critical_unlock_force_N", "critical_unlock_angle_deg",
+            "k_N_per_m", "free_length_m", "s_l_m"}
+    others = "".join(f", {key} {v:.6g}" for key, v in d.items() if key not in rows)     # --vars beyond the three
     return (", ".join(parts) + f" (k {_shown(d['k_N_per_m'], 'N/m')}, l_u {d['free_length_m']:.4f} m, "
-            f"s_l {d['s_l_m']:.4f} m, theta_ov0 {d['initial_overcentre_angle_deg']:.2f} deg)")
+            f"s_l {d['s_l_m']:.4f} m{others}, theta_ov0 {d['initial_overcentre_angle_deg']:.2f} deg)")
 
 
 def _comparison_lines(result: dict) -> list:
