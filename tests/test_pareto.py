@@ -157,3 +157,46 @@ def test_bad_problems_are_one_line_errors_before_any_solve():
         Problem(("x", "y"), [[0, 1]], ("f", "g"), (), ev)
     with pytest.raises(InputError, match="n_points"):
         pareto_front(quadratics(2), n_points=0)
+
+
+def test_nsga2_on_the_analytic_problem_approaches_the_closed_form_and_stays_below_our_hypervolume(front2):
+    """pymoo's NSGA-II through ``design.nsga`` (scaled variables, objectives as F): its feasible
+    front lies near sqrt(f_0) + sqrt(f_1) = d, and its hypervolume (same ideal, nadir and
+    reference) is at most the exact front's, 1.21 - 1/6 in normalized objectives."""
+    from mlg_pin.design.nsga import nsga2
+    d = float(np.linalg.norm(A[1] - A[0]))
+    r = nsga2(quadratics(2), population=20, generations=40, seed=1)
+    assert len(r.front) >= 10 and r.evaluations == 20 * 40
+    gap = np.sqrt(r.front[:, 0]) + np.sqrt(r.front[:, 1]) - d
+    assert np.all(gap >= -1e-12) and np.median(gap) < 0.05
+    assert r.hypervolume(front2.ideal, front2.nadir) <= 1.21 - 1 / 6
+
+
+def test_nsga2_treats_a_broken_constraint_as_infeasible():
+    """min |x - a_0|^2, |x - a_1|^2 s.t. x <= 0.5 (g = x - 0.5): no front point beyond it."""
+    from mlg_pin.design.nsga import nsga2
+    base = quadratics(2)
+
+    def evaluate(x):
+        v = base.evaluate(x)
+        return Values(v.f, v.df, np.array([x[0] - 0.5]), np.array([[1.0, 0.0]]))
+    p = Problem(("x", "y"), base.bounds, base.objectives, ("x <= 0.5",), evaluate, base.evaluations,
+                screen=lambda x: np.array([x[0] - 0.5]))
+    r = nsga2(p, population=20, generations=20, seed=0)
+    assert len(r.front) and np.all(r.designs[:, 0] <= 0.5)
+
+
+def test_an_objective_that_does_not_conflict_is_shifted_not_divided_by_zero():
+    """f_2 = 3 everywhere conflicts with nothing: ideal = nadir = 3, and the hypervolume is the
+    two others' times 1.1 (the reference point's extent beyond it in f_2)."""
+    base = quadratics(2)
+
+    def evaluate(x):
+        v = base.evaluate(x)
+        return Values(np.r_[v.f, 3.0], np.vstack([v.df, np.zeros(2)]), v.g, v.dg)
+    p = Problem(("x", "y"), base.bounds, base.objectives + ("three",), (), evaluate, base.evaluations,
+                start=base.start)
+    fr = pareto_front(p, n_points=4, ftol=TIGHT)
+    assert fr.ideal[2] == fr.nadir[2] == 3.0
+    two = hypervolume(fr.objectives[:, :2], fr.ideal[:2], fr.nadir[:2])
+    assert fr.hypervolume() == pytest.approx(1.1 * two, rel=1e-12)
