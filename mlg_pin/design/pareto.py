@@ -23,10 +23,11 @@ The method (``pareto_front``):
    between the ideal and the nadir; at each node min f_0 subject to f_j <= eps_j and the
    constraints, SLSQP on the variables scaled to [0, 1], warm-started from the optimum of the
    nearest node already solved;
-3. each optimum is kept only if it is feasible (the constraints and the bounds eps, to a
-   tolerance), SLSQP converged and the KKT conditions hold (``kkt_check``: non-negative
-   multipliers by NNLS on the active set, residual of stationarity below a tolerance); a grid node
-   whose bounds no design meets is dropped (with its reason);
+3. each optimum is moved onto its active constraints (``_onto_active``), then kept only if it
+   is feasible (the constraints and the bounds eps, to a tolerance) and the KKT conditions hold
+   (``kkt_check``: non-negative multipliers by NNLS on the active set, residual of stationarity
+   below a tolerance): that check, not SLSQP's own message, says it converged; a grid node whose
+   bounds no design meets, or whose solve fails the check, is dropped (with its reason);
 4. a node whose optimum another point dominates (a local optimum: the problem need not be
    convex) is solved again from the dominating point, which meets its bounds; then the
    non-dominated points among those kept, the extreme points included.
@@ -51,6 +52,10 @@ import numpy as np
 from scipy.optimize import minimize, nnls
 
 from ..errors import InputError, MlgError
+
+
+class FrontError(MlgError):
+    """No front: an objective has no minimum under the constraints (the reason in words)."""
 
 
 #: SLSQP's tolerance on the objective, which is scaled by the front's range (ideal to nadir): the
@@ -371,7 +376,7 @@ def pareto_front(problem: Problem, n_points: int = 12, kkt_tol: float = 1e-4, ft
     for i in range(m):
         first = _solve(problem, i, [], [], z_start, fscale, gscale, kkt_tol=kkt_tol, ftol=ftol)
         if isinstance(first, str):
-            raise MlgError(f"pareto_front: no minimum of {problem.objectives[i]}: {first}")
+            raise FrontError(f"pareto_front: no minimum of {problem.objectives[i]}: {first}")
         others = [j for j in range(m) if j != i]
         w = np.ones(m)
         w[i] = 0.0
