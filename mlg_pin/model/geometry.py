@@ -201,34 +201,64 @@ def parse(root: ET.Element, path: str, ref, joints, links, loops) -> tuple[Edit,
 # ------------------------------------------------------------------------ the working geometry
 class Working:
     """The file's geometry as numbers that ``solve`` edits: joint origins, loop ends, inertials
-    (``values``: every parameter's value, SI, the geometric ones as asked)."""
+    (``values``: every parameter's value, SI, the geometric ones as asked).  ``start``: the
+    file's own ``Working`` (a ``Solver``'s), whose dicts are copied and whose rotations and
+    zero-pose placements are shared (the file's numbers, found once)."""
 
-    def __init__(self, desc, values: dict[str, float] | None = None):
+    def __init__(self, desc, values: dict[str, float] | None = None, start: "Working | None" = None):
         self.desc = desc
         self.values = desc.parameter_values() if values is None else values
         # the file's arrays, replaced (never written into) by an edit
-        self.joint_xyz = {n: j.xyz for n, j in desc.joints.items()}
-        self.joint_rpy = {n: j.rpy for n, j in desc.joints.items()}
-        self.loop_xyz = {}
-        for lp in desc.loops:
-            self.loop_xyz[(lp.name, lp.link1)] = lp.placement1[0]
-            self.loop_xyz[(lp.name, lp.link2)] = lp.placement2[0]
+        if start is None:
+            self.joint_xyz = {n: j.xyz for n, j in desc.joints.items()}
+            self.joint_rpy = {n: j.rpy for n, j in desc.joints.items()}
+            self.loop_xyz = {}
+            for lp in desc.loops:
+                self.loop_xyz[(lp.name, lp.link1)] = lp.placement1[0]
+                self.loop_xyz[(lp.name, lp.link2)] = lp.placement2[0]
+            self._file = {}               # the file's rotations and zero-pose placements, as found
+        else:
+            self.joint_xyz, self.joint_rpy = dict(start.joint_xyz), dict(start.joint_rpy)
+            self.loop_xyz, self._file = dict(start.loop_xyz), start._file
         self.moved_joints = set()         # joints whose origin (or rpy) an element changed
         self.length_edits = {}            # link -> (new vector to 'to', old vector, inertia mode)
         self.masses = {}                  # link -> new mass (kg)
 
+    def rotation(self, joint: str) -> np.ndarray:
+        """The rotation of the joint's rpy as edited so far (the file's found once; not to be
+        written into)."""
+        rpy = self.joint_rpy[joint]
+        known = self._file.get(joint)
+        if known is not None and known[0] is rpy:
+            return known[1]
+        R = rpy_matrix(rpy)
+        if rpy is self.desc.joints[joint].rpy:
+            self._file[joint] = (rpy, R)
+        return R
+
     def placement_zero(self, link: str) -> tuple[np.ndarray, np.ndarray]:
-        """(R, p) of a link's frame in the world with every joint at 0, as edited so far."""
+        """(R, p) of a link's frame in the world with every joint at 0, as edited so far (the
+        file's found once: a chain no element moved; not to be written into)."""
         d = self.desc
-        chain = []
-        while link != d.root_link:
-            jn = d.parent_joint_of[link]
-            chain.append(jn)
-            link = d.joints[jn].parent
+        chain = self._file.get(("chain", link))
+        if chain is None:
+            chain, at = [], link
+            while at != d.root_link:
+                jn = d.parent_joint_of[at]
+                chain.append(jn)
+                at = d.joints[jn].parent
+            chain = self._file[("chain", link)] = tuple(reversed(chain))
+        unmoved = all(self.joint_xyz[jn] is d.joints[jn].xyz and self.joint_rpy[jn] is d.joints[jn].rpy
+                      for jn in chain)
+        known = self._file.get(("zero", link)) if unmoved else None
+        if known is not None:
+            return known
         R, p = np.eye(3), np.zeros(3)
-        for jn in reversed(chain):
+        for jn in chain:
             p = p + R @ self.joint_xyz[jn]
-            R = R @ rpy_matrix(self.joint_rpy[jn])
+            R = R @ self.rotation(jn)
+        if unmoved:
+            self._file[("zero", link)] = (R, p)
         return R, p
 
     def vector_to(self, link: str, to: str) -> np.ndarray:
@@ -247,8 +277,7 @@ class Working:
 
 
 def _axis_in_parent(w: Working, joint: str) -> np.ndarray:
-    j = w.desc.joints[joint]
-    return rpy_matrix(w.joint_rpy[joint]) @ j.axis
+    return w.rotation(joint) @ w.desc.joints[joint].axis
 
 
 def check(desc, edits: tuple[Edit, ...]) -> None:
@@ -341,53 +370,68 @@ def solve(desc, edits: tuple[Edit, ...], values: dict[str, float]) -> Working:
     numbers: each element applied, in file order, for the change from the file's value (a move,
     a turn) or to the new value (a length).  A geometry no element can make (a length or mass
     not > 0, an axis through its own point): GearFileError naming the element."""
-    file_values = desc.parameter_values()
-    new_values = {**file_values, **values}
-    w = Working(desc, new_values)
-    for ed in edits:
-        if ed.kind == "move":
-            delta = np.array([r.resolve(new_values) - r.resolve(file_values) for r in ed.refs])
-            if ed.joint is not None:
-                t_old = w.joint_xyz[ed.joint]
-                t_new = t_old + delta
-                if ed.axis_through is not None:
-                    a = _axis_in_parent(w, ed.joint)
-                    r = t_new - w.joint_xyz[ed.axis_through]
-                    nr = _norm(r)
-                    if nr < 1e-9:
-                        raise GearFileError(f"{ed.what}: the move puts '{ed.joint}' on '{ed.axis_through}': "
-                                            f"no axis through both")
-                    b = r / nr if a @ r >= 0 else -r / nr
-                    R0 = _aim(a, b)
-                    w.joint_rpy[ed.joint] = _matrix_rpy(R0 @ rpy_matrix(w.joint_rpy[ed.joint]))
-                w.joint_xyz[ed.joint] = t_new
-                w.moved_joints.add(ed.joint)
+    return Solver(desc, edits).solve(values)
+
+
+class Solver:
+    """``solve`` for one file, its variants one after another: the file's values, numbers,
+    rotations and zero-pose placements found once (a tolerance study solves a new geometry per
+    sample), the same numbers as ``solve`` to the last bit."""
+
+    def __init__(self, desc, edits: tuple[Edit, ...]):
+        self.desc, self.edits = desc, edits
+        self.file = Working(desc)
+        # each element's numbers at the file's values
+        self.file_refs = tuple(tuple(r.resolve(self.file.values) for r in ed.refs) for ed in edits)
+
+    def solve(self, values: dict[str, float]) -> Working:
+        """``solve(desc, edits, values)``."""
+        new_values = {**self.file.values, **values}
+        w = Working(self.desc, new_values, self.file)
+        for ed, at_file in zip(self.edits, self.file_refs):
+            if ed.kind == "move":
+                delta = np.array([r.resolve(new_values) - v for r, v in zip(ed.refs, at_file)])
+                if ed.joint is not None:
+                    t_old = w.joint_xyz[ed.joint]
+                    t_new = t_old + delta
+                    if ed.axis_through is not None:
+                        a = _axis_in_parent(w, ed.joint)
+                        r = t_new - w.joint_xyz[ed.axis_through]
+                        nr = _norm(r)
+                        if nr < 1e-9:
+                            raise GearFileError(f"{ed.what}: the move puts '{ed.joint}' on '{ed.axis_through}': "
+                                                f"no axis through both")
+                        b = r / nr if a @ r >= 0 else -r / nr
+                        R0 = _aim(a, b)
+                        w.joint_rpy[ed.joint] = _matrix_rpy(R0 @ w.rotation(ed.joint))
+                    w.joint_xyz[ed.joint] = t_new
+                    w.moved_joints.add(ed.joint)
+                else:
+                    w.loop_xyz[(ed.loop, ed.link)] = w.loop_xyz[(ed.loop, ed.link)] + delta
+            elif ed.kind == "length":
+                L = ed.refs[0].resolve(new_values)
+                if not (math.isfinite(L) and L > 0.0):
+                    raise GearFileError(f"{ed.what}: the length must be > 0 m, not {L:g}")
+                v = w.vector_to(ed.link, ed.to)
+                v_new = v / _norm(v) * L
+                w.length_edits[ed.link] = (v_new, v, ed.inertia)      # (arrays are replaced, never written into)
+                w.set_vector_to(ed.link, ed.to, v_new)
+            elif ed.kind == "mass":
+                mass = ed.refs[0].resolve(new_values)
+                if not (math.isfinite(mass) and mass > 0.0):
+                    raise GearFileError(f"{ed.what}: the mass must be > 0 kg, not {mass:g}")
+                w.masses[ed.link] = mass
             else:
-                w.loop_xyz[(ed.loop, ed.link)] = w.loop_xyz[(ed.loop, ed.link)] + delta
-        elif ed.kind == "length":
-            L = ed.refs[0].resolve(new_values)
-            if not (math.isfinite(L) and L > 0.0):
-                raise GearFileError(f"{ed.what}: the length must be > 0 m, not {L:g}")
-            v = w.vector_to(ed.link, ed.to)
-            nv = _norm(v)
-            w.length_edits[ed.link] = (v / nv * L, v.copy(), ed.inertia)
-            w.set_vector_to(ed.link, ed.to, v / nv * L)
-        elif ed.kind == "mass":
-            mass = ed.refs[0].resolve(new_values)
-            if not (math.isfinite(mass) and mass > 0.0):
-                raise GearFileError(f"{ed.what}: the mass must be > 0 kg, not {mass:g}")
-            w.masses[ed.link] = mass
-        else:
-            dphi = ed.refs[0].resolve(new_values) - ed.refs[0].resolve(file_values)
-            Rp, pp = w.placement_zero(w.desc.joints[ed.joint].parent)
-            origin_w = pp + Rp @ w.joint_xyz[ed.joint]
-            axis_w = Rp @ _axis_in_parent(w, ed.joint)
-            Rl, pl = w.placement_zero(ed.link)
-            c = Rl.T @ (origin_w - pl)
-            R = _rot(Rl.T @ axis_w, dphi)
-            for lname in ed.loops:
-                w.loop_xyz[(lname, ed.link)] = c + R @ (w.loop_xyz[(lname, ed.link)] - c)
-    return w
+                dphi = ed.refs[0].resolve(new_values) - at_file[0]
+                Rp, pp = w.placement_zero(w.desc.joints[ed.joint].parent)
+                origin_w = pp + Rp @ w.joint_xyz[ed.joint]
+                axis_w = Rp @ _axis_in_parent(w, ed.joint)
+                Rl, pl = w.placement_zero(ed.link)
+                c = Rl.T @ (origin_w - pl)
+                R = _rot(Rl.T @ axis_w, dphi)
+                for lname in ed.loops:
+                    w.loop_xyz[(lname, ed.link)] = c + R @ (w.loop_xyz[(lname, ed.link)] - c)
+        return w
 
 
 class Inertial(NamedTuple):

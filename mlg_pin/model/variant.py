@@ -91,6 +91,7 @@ class _Plan:
     zero_pose: np.ndarray | None   # the zero pose of the plan's gear, loops closed (None: it does not close)
     zero_pose_slope: np.ndarray | None  # its derivative in the geometric parameters (nq x n)
     geometry: np.ndarray           # the plan's gear's geometric parameters
+    solver: geometry.Solver        # geometry.solve for this file, its constants found once
 
 
 def urdf_rotation(rpy) -> np.ndarray:
@@ -164,7 +165,8 @@ class GeometryVariants:
         far = next(i for i, lp in enumerate(d.loops) if upper in (lp.link1, lp.link2))
         q0 = self._closed_zero_pose()
         self._plan = _Plan(jrows, bodies, loop_frames, (far, 0 if d.loops[far].link1 == upper else 1),
-                           inertials, q0, None if q0 is None else self._zero_pose_slope(q0), self._geo_values.copy())
+                           inertials, q0, None if q0 is None else self._zero_pose_slope(q0), self._geo_values.copy(),
+                           geometry.Solver(d, edits))
         return self._plan
 
     def _zero_pose_slope(self, q0: np.ndarray) -> np.ndarray:
@@ -192,7 +194,7 @@ class GeometryVariants:
         if plan is None:
             return self._build_variant(values)
         d = self.root_description
-        w = geometry.solve(d, d.geometry, values)
+        w = plan.solver.solve(values)
         m = object.__new__(type(self))
         drop = self._VIEWS + self._GEOMETRY_CACHES
         m.__dict__.update(self.__dict__)
