@@ -30,12 +30,16 @@ from ..analysis.nearby import SAME_STATE, Known, nearby_cusp, nearby_lock
 from ..analysis.cusp import critical_unlock
 from ..analysis.unlock import locked_region_edges
 #: the columns of a chunk's result (SI); NaN where a sample failed or an output was not asked for
+#: (the structural angle: NaN where a geometry sample only estimated it, its states far from it)
 COLUMNS = ("critical_unlock_force", "critical_unlock_angle", "initial_overcentre_angle",
            "locked_band_below", "locked_band_above", "structural_angle")
 #: the cusp Newton's tolerance on the scaled update for samples (the nominal uses 1e-10)
 SAMPLE_TOL = 1e-9
 #: a structural angle's bracket about the nominal's (deg) for a sample that moves the geometry
 THETA_S_BRACKET = 3.0
+#: the largest Newton step (rad) from the predicted structural angle that its estimate takes
+#: (``SampleEvaluator._structural_angle_estimate``); beyond it theta_s is solved
+ESTIMATE_STEP = 1e-3
 
 
 def make_job(model, names, outputs, p=None, label: str = "", same_state: float | None = SAME_STATE) -> dict:
@@ -103,24 +107,31 @@ class SampleEvaluator:
         dv = np.asarray(values, float) - self.p0[self.idx]
         try:
             m = self.model.at(p)
-            theta_s = self.theta_s0
+            theta_s, margin = self.theta_s0, 0.0
             if self.geometric:
-                theta_s = self._structural_angle(m, dv)
+                theta_s, margin = self._structural_angle_estimate(m, dv)
         except (GearError, np.linalg.LinAlgError) as exc:
             return out, one_line(exc)
-        prev = self._prev
-        lock = nearby_lock(m, p, theta_s, self.known_lock, None if prev is None else prev[1], self.same_state)
+        lock, cusp = self._lock_and_cusp(m, p, dv, theta_s)
+        if margin and not (lock.success and cusp.success and lock.start == cusp.start == "prediction"
+                           and lock.angle < -theta_s - margin and cusp.angle > theta_s + margin):
+            # a state near theta_s, or one the estimate may have classed otherwise: the
+            # sample's own theta_s, and the solves again on it
+            try:
+                theta_s, margin = self._structural_angle(m, dv), 0.0
+            except (GearError, np.linalg.LinAlgError) as exc:
+                return out, one_line(exc)
+            lock, cusp = self._lock_and_cusp(m, p, dv, theta_s)
         if not lock.success:
             return out, lock.message
-        cusp = nearby_cusp(m, p, theta_s, self._cusp_starts(p, dv), self.cusp_angle0, self.same_state,
-                           anchored=True, warm_options=self._warm_cusp)
         if not cusp.success:
             return out, cusp.message
         x_lock, x_cusp, p_cusp = lock.x, cusp.x, cusp.p
         out[0] = p_cusp[self.iF]
         out[1] = m.overcentre_angle(x_cusp)
         out[2] = m.overcentre_angle(x_lock)
-        out[5] = theta_s
+        if not margin:
+            out[5] = theta_s
         if self.want_band:
             try:
                 e = locked_region_edges(m, p, theta_s=theta_s)
@@ -129,6 +140,33 @@ class SampleEvaluator:
                 return out, "locked band: " + one_line(exc)
         self._prev = (dv, x_lock, x_cusp, p_cusp)
         return out, ""
+
+    def _lock_and_cusp(self, m, p, dv, theta_s):
+        """The sample's lock and cusp (``NearbySolve``s), warm (the cusp only if the lock is solved)."""
+        prev = self._prev
+        lock = nearby_lock(m, p, theta_s, self.known_lock, None if prev is None else prev[1], self.same_state)
+        if not lock.success:
+            return lock, lock
+        cusp = nearby_cusp(m, p, theta_s, self._cusp_starts(p, dv), self.cusp_angle0, self.same_state,
+                           anchored=True, warm_options=self._warm_cusp)
+        return lock, cusp
+
+    def _structural_angle_estimate(self, m, dv) -> tuple[float, float]:
+        """(theta_s, margin): the sample's straight side-stay to within ``margin`` (rad), enough
+        to class its lock (below -theta_s) and cusp (above theta_s) when they lie farther from
+        it (a tolerance sample's: 30 to 50 deg): the nominal's first-order prediction moved by
+        one Newton step along the nominal's slope rate, one assembly where the solve to 1e-12
+        rad takes three or four, its error bounded by ten times the step (the step is the
+        prediction's error to first order; the rate changes little).  Margin 0: theta_s solved
+        (``_structural_angle``: the locked band's edges start from it, or the step is large)."""
+        if self.want_band:
+            return self._structural_angle(m, dv), 0.0
+        t = self.theta_s0 + self.theta_s_grad @ dv
+        _, _, slope = _slope_at(m, t, self.q_s0)
+        step = -slope / self.slope_rate0
+        if not abs(step) < ESTIMATE_STEP:
+            return self._structural_angle(m, dv), 0.0
+        return t + step, 10.0 * abs(step) + 1e-6
 
     def _init_structural_angle(self, m) -> None:
         """For samples that move the geometry: the nominal's straight side-stay theta_s0 as the
@@ -161,17 +199,11 @@ class SampleEvaluator:
         t, q, rate = self.theta_s0 + self.theta_s_grad @ dv, self.q_s0, self.slope_rate0
         window = math.radians(THETA_S_BRACKET)
         prev = None
-        jx = np.zeros((m.nx, m.nx))            # dF/dx's closure rows, all configuration_tangent reads
-        grad1 = m.retraction_gradient()
         for _ in range(10):
             try:
-                # (the closures' Jacobian from the assembly's own last evaluation: a full
-                # residual + Jacobian fewer per step)
-                q, jx[m.geometry_rows, : m.nq] = m.assemble_with_jacobian(t, seed=q)
+                q, dq, s = _slope_at(m, t, q)
             except GearError:
                 break
-            dq = statics.configuration_tangent(m, q, jac=(jx, None))
-            s = float(grad1 @ dq)                  # (statics.retraction_slope's product)
             if prev is not None and abs(t - prev[0]) > 1e-9:     # (closer: the slopes' rounding)
                 rate = (s - prev[1]) / (t - prev[0])
             if not rate > 0.0:                     # not rising here: leave it to the walk
@@ -206,6 +238,16 @@ class SampleEvaluator:
             gq[[self.iM, self.iF]] = self._prev[3][[self.iM, self.iF]]
             starts.append(("previous", (self._prev[2], gq)))
         return starts
+
+
+def _slope_at(m, t: float, seed: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """(q, dq/dtheta_ov, dtheta1/dtheta_ov) of the gear m assembled at theta_ov = t from ``seed``:
+    the closures' Jacobian from the assembly's own last evaluation (a full residual + Jacobian
+    fewer than ``statics.retraction_slope``, the same product)."""
+    jx = np.zeros((m.nx, m.nx))                # dF/dx's closure rows, all configuration_tangent reads
+    q, jx[m.geometry_rows, : m.nq] = m.assemble_with_jacobian(t, seed=seed)
+    dq = statics.configuration_tangent(m, q, jac=(jx, None))
+    return q, dq, float(m.retraction_gradient() @ dq)
 
 
 # ------------------------------------------------------------------------ chunks (worker side)
