@@ -223,8 +223,7 @@ class GeometryVariants:
         m.data = model.createData()
         m.description = desc = _description(d, w, values, edited)
         m.defaults = self.defaults.copy()
-        for n, v in values.items():          # the values exactly as asked
-            m.defaults[self._pidx[n]] = v
+        m.defaults[[self._pidx[n] for n in values]] = list(values.values())      # the values exactly as asked
         m._geo_values = m.defaults[self._geo_idx].copy()
         m._fd_idx = ()
         m._pext = self._pext.copy()
@@ -269,13 +268,24 @@ def _description(d: GearDescription, w: geometry.Working, values: dict[str, floa
         loop_points[(lp.link1, lp.name)] = lp.placement1[0]
         loop_points[(lp.link2, lp.name)] = lp.placement2[0]
 
+    # the links whose points moved: a joint on them, a loop end, the CG of a rod of a new length
+    # (an attachment on any other link keeps the file's line, the same numbers)
+    moved = {d.joints[j].parent for j in w.moved_joints}
+    moved.update(ln for ln, edit in w.length_edits.items() if edit[2] == "rod")
+    moved.update(link for lp in d.loops for link, (xyz, _) in ((lp.link1, lp.placement1), (lp.link2, lp.placement2))
+                 if w.loop_xyz[(lp.name, link)] is not xyz)
+
     def element(e):
+        if not any(a.link in moved for a in e.ends):
+            return e
         ends = []
         for i, a in enumerate(e.ends):
-            # (the message names the variant: its path made only for it)
-            o, u = attachment_line(a.link, a.from_name, a.toward_name, links, joints, loop_points,
-                                   _Lazy(lambda i=i: f"{variant_path(d, values)}: <mlg:{e.kind} {e.name}> end {i + 1}"))
-            ends.append(_with(a, origin=o, direction=u))
+            if a.link in moved:
+                # (the message names the variant: its path made only for it)
+                o, u = attachment_line(a.link, a.from_name, a.toward_name, links, joints, loop_points,
+                                       _Lazy(lambda i=i: f"{variant_path(d, values)}: <mlg:{e.kind} {e.name}> end {i + 1}"))
+                a = _with(a, origin=o, direction=u)
+            ends.append(a)
         return _with(e, ends=tuple(ends))
 
     out = object.__new__(VariantDescription)
