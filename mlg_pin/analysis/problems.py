@@ -17,8 +17,9 @@ UNIT_SCALE = {"N*m": 1.0e4, "N": 1.0e3, "N/m": 1.0e3, "m": 0.1, "rad": 0.1}
 
 
 def parameter_scale(model, name: str) -> float:
-    """Typical magnitude of a parameter (SI), from its unit."""
-    return UNIT_SCALE.get(model.description.parameters[name].si_unit, 1.0)
+    """Typical magnitude of a parameter (SI), from its unit (the file's: a geometric variant's
+    description makes its parameters when first read, ~15 us a sample)."""
+    return UNIT_SCALE.get(model.root_description.parameters[name].si_unit, 1.0)
 
 
 class _Memo:

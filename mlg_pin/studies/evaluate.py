@@ -37,9 +37,10 @@ COLUMNS = ("critical_unlock_force", "critical_unlock_angle", "initial_overcentre
 SAMPLE_TOL = 1e-9
 #: a structural angle's bracket about the nominal's (deg) for a sample that moves the geometry
 THETA_S_BRACKET = 3.0
-#: the largest Newton step (rad) from the predicted structural angle that its estimate takes
-#: (``SampleEvaluator._structural_angle_estimate``); beyond it theta_s is solved
-ESTIMATE_STEP = 1e-3
+#: the floor (rad) of the margin by which a geometry sample's lock and cusp must clear its
+#: predicted structural angle to be classed on the prediction
+#: (``SampleEvaluator._structural_angle_estimate``); nearer, theta_s is solved
+ESTIMATE_MARGIN = 0.02
 
 
 def make_job(model, names, outputs, p=None, label: str = "", same_state: float | None = SAME_STATE) -> dict:
@@ -154,19 +155,15 @@ class SampleEvaluator:
     def _structural_angle_estimate(self, m, dv) -> tuple[float, float]:
         """(theta_s, margin): the sample's straight side-stay to within ``margin`` (rad), enough
         to class its lock (below -theta_s) and cusp (above theta_s) when they lie farther from
-        it (a tolerance sample's: 30 to 50 deg): the nominal's first-order prediction moved by
-        one Newton step along the nominal's slope rate, one assembly where the solve to 1e-12
-        rad takes three or four, its error bounded by ten times the step (the step is the
-        prediction's error to first order; the rate changes little).  Margin 0: theta_s solved
-        (``_structural_angle``: the locked band's edges start from it, or the step is large)."""
+        it (a tolerance sample's: 30 to 50 deg away): the nominal's first-order prediction, no
+        assembly, its error bounded by ten times its first-order move plus ESTIMATE_MARGIN (the
+        error is second order: at most 3.5e-4 rad for moves up to 1.4e-2 rad, 60 samples of
+        benchmarks/tolerance.py's geometry laws).  Margin 0: theta_s solved
+        (``_structural_angle``), as the locked band's edges start from it."""
         if self.want_band:
             return self._structural_angle(m, dv), 0.0
-        t = self.theta_s0 + self.theta_s_grad @ dv
-        _, _, slope = _slope_at(m, t, self.q_s0)
-        step = -slope / self.slope_rate0
-        if not abs(step) < ESTIMATE_STEP:
-            return self._structural_angle(m, dv), 0.0
-        return t + step, 10.0 * abs(step) + 1e-6
+        move = float(self.theta_s_grad @ dv)
+        return self.theta_s0 + move, 10.0 * abs(move) + ESTIMATE_MARGIN
 
     def _init_structural_angle(self, m) -> None:
         """For samples that move the geometry: the nominal's straight side-stay theta_s0 as the
@@ -199,11 +196,17 @@ class SampleEvaluator:
         t, q, rate = self.theta_s0 + self.theta_s_grad @ dv, self.q_s0, self.slope_rate0
         window = math.radians(THETA_S_BRACKET)
         prev = None
+        jx = np.zeros((m.nx, m.nx))            # dF/dx's closure rows, all configuration_tangent reads
+        grad1 = m.retraction_gradient()
         for _ in range(10):
             try:
-                q, dq, s = _slope_at(m, t, q)
+                # (the closures' Jacobian from the assembly's own last evaluation: a full
+                # residual + Jacobian fewer per step)
+                q, jx[m.geometry_rows, : m.nq] = m.assemble_with_jacobian(t, seed=q)
             except GearError:
                 break
+            dq = statics.configuration_tangent(m, q, jac=(jx, None))
+            s = float(grad1 @ dq)                  # (statics.retraction_slope's product)
             if prev is not None and abs(t - prev[0]) > 1e-9:     # (closer: the slopes' rounding)
                 rate = (s - prev[1]) / (t - prev[0])
             if not rate > 0.0:                     # not rising here: leave it to the walk
@@ -238,16 +241,6 @@ class SampleEvaluator:
             gq[[self.iM, self.iF]] = self._prev[3][[self.iM, self.iF]]
             starts.append(("previous", (self._prev[2], gq)))
         return starts
-
-
-def _slope_at(m, t: float, seed: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """(q, dq/dtheta_ov, dtheta1/dtheta_ov) of the gear m assembled at theta_ov = t from ``seed``:
-    the closures' Jacobian from the assembly's own last evaluation (a full residual + Jacobian
-    fewer than ``statics.retraction_slope``, the same product)."""
-    jx = np.zeros((m.nx, m.nx))                # dF/dx's closure rows, all configuration_tangent reads
-    q, jx[m.geometry_rows, : m.nq] = m.assemble_with_jacobian(t, seed=seed)
-    dq = statics.configuration_tangent(m, q, jac=(jx, None))
-    return q, dq, float(m.retraction_gradient() @ dq)
 
 
 # ------------------------------------------------------------------------ chunks (worker side)
