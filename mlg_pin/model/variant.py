@@ -94,6 +94,10 @@ class _Plan:
     solver: geometry.Solver        # geometry.solve for this file, its constants found once
 
 
+#: the body frame's inertia the parser adds after each link (read only)
+_ZERO_INERTIA = pin.Inertia.Zero()
+
+
 def urdf_rotation(rpy) -> np.ndarray:
     """The rotation of a URDF rpy as Pinocchio's parser makes it, to the last bit: urdfdom's
     quaternion (``Rotation::setFromRPY``, normalized), then Eigen's ``Quaternion::matrix``.  (Not
@@ -218,9 +222,9 @@ class GeometryVariants:
                 # (R: the tensor is written in the inertial's frame, turned by its rpy)
                 tensor = it.tensor if R is None else R @ it.tensor @ R.T
                 Y += placement.act(pin.Inertia(it.mass, it.xyz, tensor))
-                Y += pin.Inertia.Zero()
+                Y += _ZERO_INERTIA
             model.inertias[jid] = Y
-        m.data = model.createData()
+        m.data = pin.Data(model)             # (createData returns a copy: twice the cost)
         m.description = desc = _description(d, w, values, edited)
         m.defaults = self.defaults.copy()
         m.defaults[[self._pidx[n] for n in values]] = list(values.values())      # the values exactly as asked
@@ -229,12 +233,18 @@ class GeometryVariants:
         m._pext = self._pext.copy()
         # the loop ends: a body point's rotation is its link frame's times the end's (unchanged),
         # its origin the end's xyz through the link frame
+        # (an end at the same xyz as this gear's keeps its body point)
         closures = []
-        for cl, lp, ((R1, t1), (R2, t2)) in zip(self.closures, desc.loops, plan.loop_frames):
-            o1, o2 = R1 @ lp.placement1[0] + t1, R2 @ lp.placement2[0] + t2
-            e1 = type(cl.end1)(cl.end1.joint, pin.SE3(cl.end1.rotation, o1), cl.end1.rotation, o1)
-            e2 = type(cl.end2)(cl.end2.joint, pin.SE3(cl.end2.rotation, o2), cl.end2.rotation, o2)
-            closures.append(_with(cl, end1=e1, end2=e2))
+        for cl, lp, was, ((R1, t1), (R2, t2)) in zip(self.closures, desc.loops, self.description.loops,
+                                                      plan.loop_frames):
+            e1, e2 = cl.end1, cl.end2
+            if lp.placement1[0] is not was.placement1[0]:
+                o1 = R1 @ lp.placement1[0] + t1
+                e1 = type(e1)(e1.joint, pin.SE3(e1.rotation, o1), e1.rotation, o1)
+            if lp.placement2[0] is not was.placement2[0]:
+                o2 = R2 @ lp.placement2[0] + t2
+                e2 = type(e2)(e2.joint, pin.SE3(e2.rotation, o2), e2.rotation, o2)
+            closures.append(cl if e1 is cl.end1 and e2 is cl.end2 else _with(cl, end1=e1, end2=e2))
         m.closures = tuple(closures)
         m._planar = tuple(cl for cl in m.closures if cl.basis is not None)
         far, end = plan.upper_far
@@ -242,7 +252,7 @@ class GeometryVariants:
         m._springs = [_with(tp, elem=e) for tp, e in zip(self._springs, desc.springs)]
         m._actuators = [_with(tp, elem=e) for tp, e in zip(self._actuators, desc.actuators)]
         m._M_points = self._M_points.copy()
-        m._set_point_offsets(m._batch_points())
+        m._set_point_offsets(m._batch_points(), self._offset_points)
         m._bind_views(layout_checked=self._X_view is not None)
         m._set_planar_ends()
         m.theta_ov_ref = m._overcentre_from_points(np.zeros(m.nq))
