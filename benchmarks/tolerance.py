@@ -206,7 +206,8 @@ Scaling efficiency from 1 to 2 workers: {100 * res['scaling_efficiency']:.0f} %.
 (lock + cusp, warm from the nominal's first-order prediction) takes {sp['sample_ms']:.1f} ms (median of 200),
 against {sp['warm_cusp_solve_ms']:.1f} ms for one warm `critical_unlock` from the previous cusp (median of
 30): the sample's cusp Newton starts one order closer and skips the sensitivities. A sample that moves
-the geometry also makes its own gear (``Gear.at``) and solves its own theta_s.
+the geometry also makes its own gear (``Gear.at``), and classes its lock and cusp on its
+structural angle predicted to first order (solved only for a state near it, or for the locked band).
 
 Geometry against spring-only samples, side by side (issue 21's target: >= 0.8): on the cluster
 above, {res['geometry_vs_spring_evaluation']:.2f} in samples/s of evaluation ({res['geometry_vs_spring_wall']:.2f} in
