@@ -270,28 +270,20 @@ class BatchedPoints:
                    for end, att in zip(tp.ends, tp.elem.ends)]
         return points
 
-    def _set_point_offsets(self, points: list, written: list | None = None) -> None:
+    def _set_point_offsets(self, points: list) -> None:
         """Write each point's place in its joint's frame, c0 + s c1, into ``_M_points`` (and the
-        closures' rows into ``_M_closure_points``): the part of the batch a geometry moves.
-        ``written``: the points ``_M_points`` holds already (a geometric variant's copy of its
-        gear's): a point of the same body point and attachment keeps its rows."""
-        if written is None:
-            ks = list(range(len(points)))
-        else:
-            ks = [k for k, (now, was) in enumerate(zip(points, written)) if now[0] is not was[0] or now[1] is not was[1]]
-        C0, C1 = np.empty((len(ks), 3)), np.zeros((len(ks), 3))
-        for i, k in enumerate(ks):
-            bp, at, _ = points[k]
+        closures' rows into ``_M_closure_points``): the part of the batch a geometry moves."""
+        C0, C1 = np.empty((len(points), 3)), np.zeros((len(points), 3))
+        for k, (bp, at, _) in enumerate(points):
             Rb, tb = bp.rotation, bp.translation
-            C0[i] = tb if at is None else tb + Rb @ at.origin
+            C0[k] = tb if at is None else tb + Rb @ at.origin
             if at is not None:
-                C1[i] = Rb @ at.direction
+                C1[k] = Rb @ at.direction
         rows0, rows1, cols = self._pt_offset_index
         M = self._M_points
-        M[rows0[ks], cols[ks]] = C0[:, None, :]
-        M[rows1[ks], cols[ks]] = C1[:, None, :]
+        M[rows0, cols] = C0[:, None, :]
+        M[rows1, cols] = C1[:, None, :]
         self._M_closure_points = M[: self._n_closure_rows].copy()     # the closures' rows, for Newton
-        self._offset_points = points
 
     def _bind_views(self, layout_checked: bool = False) -> None:
         """Numpy views of ``self.data``'s joint placements, read by every evaluation.

@@ -252,7 +252,7 @@ class GeometryVariants:
         m._springs = [_with(tp, elem=e) for tp, e in zip(self._springs, desc.springs)]
         m._actuators = [_with(tp, elem=e) for tp, e in zip(self._actuators, desc.actuators)]
         m._M_points = self._M_points.copy()
-        m._set_point_offsets(m._batch_points(), self._offset_points)
+        m._set_point_offsets(m._batch_points())
         m._bind_views(layout_checked=self._X_view is not None)
         m._set_planar_ends()
         m.theta_ov_ref = m._overcentre_from_points(np.zeros(m.nq))
