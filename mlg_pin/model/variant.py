@@ -91,6 +91,11 @@ class _Plan:
     zero_pose: np.ndarray | None   # the zero pose of the plan's gear, loops closed (None: it does not close)
     zero_pose_slope: np.ndarray | None  # its derivative in the geometric parameters (nq x n)
     geometry: np.ndarray           # the plan's gear's geometric parameters
+    solver: geometry.Solver        # geometry.solve for this file, its constants found once
+
+
+#: the body frame's inertia the parser adds after each link (read only)
+_ZERO_INERTIA = pin.Inertia.Zero()
 
 
 def urdf_rotation(rpy) -> np.ndarray:
@@ -164,7 +169,8 @@ class GeometryVariants:
         far = next(i for i, lp in enumerate(d.loops) if upper in (lp.link1, lp.link2))
         q0 = self._closed_zero_pose()
         self._plan = _Plan(jrows, bodies, loop_frames, (far, 0 if d.loops[far].link1 == upper else 1),
-                           inertials, q0, None if q0 is None else self._zero_pose_slope(q0), self._geo_values.copy())
+                           inertials, q0, None if q0 is None else self._zero_pose_slope(q0), self._geo_values.copy(),
+                           geometry.Solver(d, edits))
         return self._plan
 
     def _zero_pose_slope(self, q0: np.ndarray) -> np.ndarray:
@@ -192,7 +198,7 @@ class GeometryVariants:
         if plan is None:
             return self._build_variant(values)
         d = self.root_description
-        w = geometry.solve(d, d.geometry, values)
+        w = plan.solver.solve(values)
         m = object.__new__(type(self))
         drop = self._VIEWS + self._GEOMETRY_CACHES
         m.__dict__.update(self.__dict__)
@@ -216,24 +222,29 @@ class GeometryVariants:
                 # (R: the tensor is written in the inertial's frame, turned by its rpy)
                 tensor = it.tensor if R is None else R @ it.tensor @ R.T
                 Y += placement.act(pin.Inertia(it.mass, it.xyz, tensor))
-                Y += pin.Inertia.Zero()
+                Y += _ZERO_INERTIA
             model.inertias[jid] = Y
-        m.data = model.createData()
+        m.data = pin.Data(model)             # (createData returns a copy: twice the cost)
         m.description = desc = _description(d, w, values, edited)
         m.defaults = self.defaults.copy()
-        for n, v in values.items():          # the values exactly as asked
-            m.defaults[self._pidx[n]] = v
+        m.defaults[[self._pidx[n] for n in values]] = list(values.values())      # the values exactly as asked
         m._geo_values = m.defaults[self._geo_idx].copy()
         m._fd_idx = ()
         m._pext = self._pext.copy()
         # the loop ends: a body point's rotation is its link frame's times the end's (unchanged),
         # its origin the end's xyz through the link frame
+        # (an end at the same xyz as this gear's keeps its body point)
         closures = []
-        for cl, lp, ((R1, t1), (R2, t2)) in zip(self.closures, desc.loops, plan.loop_frames):
-            o1, o2 = R1 @ lp.placement1[0] + t1, R2 @ lp.placement2[0] + t2
-            e1 = type(cl.end1)(cl.end1.joint, pin.SE3(cl.end1.rotation, o1), cl.end1.rotation, o1)
-            e2 = type(cl.end2)(cl.end2.joint, pin.SE3(cl.end2.rotation, o2), cl.end2.rotation, o2)
-            closures.append(_with(cl, end1=e1, end2=e2))
+        for cl, lp, was, ((R1, t1), (R2, t2)) in zip(self.closures, desc.loops, self.description.loops,
+                                                      plan.loop_frames):
+            e1, e2 = cl.end1, cl.end2
+            if lp.placement1[0] is not was.placement1[0]:
+                o1 = R1 @ lp.placement1[0] + t1
+                e1 = type(e1)(e1.joint, pin.SE3(e1.rotation, o1), e1.rotation, o1)
+            if lp.placement2[0] is not was.placement2[0]:
+                o2 = R2 @ lp.placement2[0] + t2
+                e2 = type(e2)(e2.joint, pin.SE3(e2.rotation, o2), e2.rotation, o2)
+            closures.append(cl if e1 is cl.end1 and e2 is cl.end2 else _with(cl, end1=e1, end2=e2))
         m.closures = tuple(closures)
         m._planar = tuple(cl for cl in m.closures if cl.basis is not None)
         far, end = plan.upper_far
@@ -267,13 +278,24 @@ def _description(d: GearDescription, w: geometry.Working, values: dict[str, floa
         loop_points[(lp.link1, lp.name)] = lp.placement1[0]
         loop_points[(lp.link2, lp.name)] = lp.placement2[0]
 
+    # the links whose points moved: a joint on them, a loop end, the CG of a rod of a new length
+    # (an attachment on any other link keeps the file's line, the same numbers)
+    moved = {d.joints[j].parent for j in w.moved_joints}
+    moved.update(ln for ln, edit in w.length_edits.items() if edit[2] == "rod")
+    moved.update(link for lp in d.loops for link, (xyz, _) in ((lp.link1, lp.placement1), (lp.link2, lp.placement2))
+                 if w.loop_xyz[(lp.name, link)] is not xyz)
+
     def element(e):
+        if not any(a.link in moved for a in e.ends):
+            return e
         ends = []
         for i, a in enumerate(e.ends):
-            # (the message names the variant: its path made only for it)
-            o, u = attachment_line(a.link, a.from_name, a.toward_name, links, joints, loop_points,
-                                   _Lazy(lambda i=i: f"{variant_path(d, values)}: <mlg:{e.kind} {e.name}> end {i + 1}"))
-            ends.append(_with(a, origin=o, direction=u))
+            if a.link in moved:
+                # (the message names the variant: its path made only for it)
+                o, u = attachment_line(a.link, a.from_name, a.toward_name, links, joints, loop_points,
+                                       _Lazy(lambda i=i: f"{variant_path(d, values)}: <mlg:{e.kind} {e.name}> end {i + 1}"))
+                a = _with(a, origin=o, direction=u)
+            ends.append(a)
         return _with(e, ends=tuple(ends))
 
     out = object.__new__(VariantDescription)

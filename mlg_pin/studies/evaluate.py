@@ -30,12 +30,17 @@ from ..analysis.nearby import SAME_STATE, Known, nearby_cusp, nearby_lock
 from ..analysis.cusp import critical_unlock
 from ..analysis.unlock import locked_region_edges
 #: the columns of a chunk's result (SI); NaN where a sample failed or an output was not asked for
+#: (the structural angle: NaN where a geometry sample only estimated it, its states far from it)
 COLUMNS = ("critical_unlock_force", "critical_unlock_angle", "initial_overcentre_angle",
            "locked_band_below", "locked_band_above", "structural_angle")
 #: the cusp Newton's tolerance on the scaled update for samples (the nominal uses 1e-10)
 SAMPLE_TOL = 1e-9
 #: a structural angle's bracket about the nominal's (deg) for a sample that moves the geometry
 THETA_S_BRACKET = 3.0
+#: the floor (rad) of the margin by which a geometry sample's lock and cusp must clear its
+#: predicted structural angle to be classed on the prediction
+#: (``SampleEvaluator._structural_angle_estimate``); nearer, theta_s is solved
+ESTIMATE_MARGIN = 0.02
 
 
 def make_job(model, names, outputs, p=None, label: str = "", same_state: float | None = SAME_STATE) -> dict:
@@ -103,24 +108,31 @@ class SampleEvaluator:
         dv = np.asarray(values, float) - self.p0[self.idx]
         try:
             m = self.model.at(p)
-            theta_s = self.theta_s0
+            theta_s, margin = self.theta_s0, 0.0
             if self.geometric:
-                theta_s = self._structural_angle(m, dv)
+                theta_s, margin = self._structural_angle_estimate(m, dv)
         except (GearError, np.linalg.LinAlgError) as exc:
             return out, one_line(exc)
-        prev = self._prev
-        lock = nearby_lock(m, p, theta_s, self.known_lock, None if prev is None else prev[1], self.same_state)
+        lock, cusp = self._lock_and_cusp(m, p, dv, theta_s)
+        if margin and not (lock.success and cusp.success and lock.start == cusp.start == "prediction"
+                           and lock.angle < -theta_s - margin and cusp.angle > theta_s + margin):
+            # a state near theta_s, or one the estimate may have classed otherwise: the
+            # sample's own theta_s, and the solves again on it
+            try:
+                theta_s, margin = self._structural_angle(m, dv), 0.0
+            except (GearError, np.linalg.LinAlgError) as exc:
+                return out, one_line(exc)
+            lock, cusp = self._lock_and_cusp(m, p, dv, theta_s)
         if not lock.success:
             return out, lock.message
-        cusp = nearby_cusp(m, p, theta_s, self._cusp_starts(p, dv), self.cusp_angle0, self.same_state,
-                           anchored=True, warm_options=self._warm_cusp)
         if not cusp.success:
             return out, cusp.message
         x_lock, x_cusp, p_cusp = lock.x, cusp.x, cusp.p
         out[0] = p_cusp[self.iF]
         out[1] = m.overcentre_angle(x_cusp)
         out[2] = m.overcentre_angle(x_lock)
-        out[5] = theta_s
+        if not margin:
+            out[5] = theta_s
         if self.want_band:
             try:
                 e = locked_region_edges(m, p, theta_s=theta_s)
@@ -129,6 +141,29 @@ class SampleEvaluator:
                 return out, "locked band: " + one_line(exc)
         self._prev = (dv, x_lock, x_cusp, p_cusp)
         return out, ""
+
+    def _lock_and_cusp(self, m, p, dv, theta_s):
+        """The sample's lock and cusp (``NearbySolve``s), warm (the cusp only if the lock is solved)."""
+        prev = self._prev
+        lock = nearby_lock(m, p, theta_s, self.known_lock, None if prev is None else prev[1], self.same_state)
+        if not lock.success:
+            return lock, lock
+        cusp = nearby_cusp(m, p, theta_s, self._cusp_starts(p, dv), self.cusp_angle0, self.same_state,
+                           anchored=True, warm_options=self._warm_cusp)
+        return lock, cusp
+
+    def _structural_angle_estimate(self, m, dv) -> tuple[float, float]:
+        """(theta_s, margin): the sample's straight side-stay to within ``margin`` (rad), enough
+        to class its lock (below -theta_s) and cusp (above theta_s) when they lie farther from
+        it (a tolerance sample's: 30 to 50 deg away): the nominal's first-order prediction, no
+        assembly, its error bounded by ten times its first-order move plus ESTIMATE_MARGIN (the
+        error is second order: at most 3.5e-4 rad for moves up to 1.4e-2 rad, 60 samples of
+        benchmarks/tolerance.py's geometry laws).  Margin 0: theta_s solved
+        (``_structural_angle``), as the locked band's edges start from it."""
+        if self.want_band:
+            return self._structural_angle(m, dv), 0.0
+        move = float(self.theta_s_grad @ dv)
+        return self.theta_s0 + move, 10.0 * abs(move) + ESTIMATE_MARGIN
 
     def _init_structural_angle(self, m) -> None:
         """For samples that move the geometry: the nominal's straight side-stay theta_s0 as the
