@@ -75,7 +75,8 @@ def build_branch_page(gear, views, cycle=None, title: str = "mlg-pin: equilibriu
     return fill("branch_page.html", title=esc(title), css=static_text("branch_page.css"),
                 source=esc(source_text(prov)), spring_colour=f"{SPRING_COLOUR:06x}",
                 actuator_colour=f"{ACTUATOR_COLOUR:06x}", cycle_hidden="" if frames else "hidden",
-                meshcat_js=meshcat_js(), scene_commands=window.commands(), plotly_js=plotly_js(),
+                meshcat_js=meshcat_js(), renderer_js=static_text("renderer.js"), scene_commands=window.commands(),
+                plotly_js=plotly_js(),
                 data=script_json(payload), page_js=static_text("branch_page.js"))
 
 

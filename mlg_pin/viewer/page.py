@@ -87,7 +87,7 @@ def build_static_html(gear, frames: list[ViewerFrame], fps: float = 30,
                 retraction_moment=esc(first["retraction_moment"]), unlock_force=esc(first["unlock_force"]),
                 n_frames=str(len(frames)), label=esc(first["label"]), source=esc(source_text(prov)),
                 spring_colour=f"{SPRING_COLOUR:06x}", actuator_colour=f"{ACTUATOR_COLOUR:06x}",
-                meshcat_js=meshcat_js(), scene_commands=window.commands(),
+                meshcat_js=meshcat_js(), renderer_js=static_text("renderer.js"), scene_commands=window.commands(),
                 frames=script_json(dict(fps=fps, frames=texts, title=title, provenance=prov)),
                 overlay_js=static_text("page.js"))
 
