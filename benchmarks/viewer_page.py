@@ -104,25 +104,33 @@ SHOW_JS = ("(() => { const b = mlg.branches()[0], ts = []; "
 
 
 def browser_cpu_s() -> dict:
-    """pid -> CPU seconds (user + system) of every Chromium process under this one: a load's CPU
-    cost, which the other work on a shared machine stretches far less than its wall time."""
+    """pid -> (kind, CPU seconds, user + system) of every Chromium process under this one: a load's
+    CPU cost, which the other work on a shared machine stretches far less than its wall time.  The
+    kind is its ``--type`` ("renderer": the page's scripts, layout and paint; "gpu-process":
+    SwiftShader's WebGL and the compositor; "browser" for the process without one)."""
     import psutil
     out = {}
     for c in psutil.Process().children(recursive=True):
         try:
             if "chrom" in c.name():
                 t = c.cpu_times()
-                out[c.pid] = t.user + t.system
+                kind = next((a[7:] for a in c.cmdline() if a.startswith("--type=")), "browser")
+                out[c.pid] = (kind, t.user + t.system)
         except psutil.Error:
             continue
     return out
+
+
+def cpu_spent(before: dict, after: dict, kind: str | None = None) -> float:
+    """CPU seconds the processes (of ``kind``, or all) spent between two ``browser_cpu_s``."""
+    return sum(t - before.get(pid, (k, 0.0))[1] for pid, (k, t) in after.items() if kind in (None, k))
 
 
 def load_times(paths: list[str], loads: int) -> dict:
     """path -> dict(load_s=[...], cpu_s=[...], show_ms=[...]): ``loads`` rounds, each loading every
     page once."""
     from playwright.sync_api import sync_playwright
-    out = {p: dict(load_s=[], cpu_s=[], show_ms=[]) for p in paths}
+    out = {p: dict(load_s=[], cpu_s=[], cpu_renderer_s=[], cpu_gpu_s=[], show_ms=[]) for p in paths}
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path="/usr/bin/chromium", args=FLAGS)
         try:
@@ -134,7 +142,10 @@ def load_times(paths: list[str], loads: int) -> dict:
                     page.goto("file://" + os.path.abspath(path), timeout=120_000)
                     page.wait_for_function("window.mlg && window.mlg.ready", timeout=120_000)
                     out[path]["load_s"].append(time.perf_counter() - t)
-                    out[path]["cpu_s"].append(sum(v - cpu.get(k, 0.0) for k, v in browser_cpu_s().items()))
+                    now = browser_cpu_s()
+                    out[path]["cpu_s"].append(cpu_spent(cpu, now))
+                    out[path]["cpu_renderer_s"].append(cpu_spent(cpu, now, "renderer"))
+                    out[path]["cpu_gpu_s"].append(cpu_spent(cpu, now, "gpu-process"))
                     out[path]["show_ms"].append(page.evaluate(SHOW_JS))
                     page.close()
         finally:
@@ -178,6 +189,8 @@ def measure(a, d: str) -> dict:
         r = res[key]
         r.update(parts=page_parts(path), loads=lt[path]["load_s"], load_s=statistics.median(lt[path]["load_s"]),
                  cpu_s=statistics.median(lt[path]["cpu_s"]),
+                 cpu_renderer_s=statistics.median(lt[path]["cpu_renderer_s"]),
+                 cpu_gpu_s=statistics.median(lt[path]["cpu_gpu_s"]),
                  show_ms=statistics.median(lt[path]["show_ms"]))
     return res
 
@@ -189,6 +202,8 @@ def table(now: dict, before: dict | None) -> str:
     rows += [(f"part {k}", f"  of it: {k} (kB)", (lambda k: lambda r: r["parts"][k] / 1e3)(k), "{:.0f}") for k in PARTS]
     rows += [("load_s", "load, median (s)", lambda r: r["load_s"], "{:.2f}"),
              ("cpu_s", "  its CPU time in Chromium's processes, median (s)", lambda r: r["cpu_s"], "{:.2f}"),
+             ("cpu_renderer_s", "    of it: the page's renderer process (s)", lambda r: r.get("cpu_renderer_s"), "{:.2f}"),
+             ("cpu_gpu_s", "    of it: the GPU process, SwiftShader and compositing (s)", lambda r: r.get("cpu_gpu_s"), "{:.2f}"),
              ("show_ms", "`show()`, median (ms)", lambda r: r["show_ms"], "{:.1f}"),
              ("build_first_s", "build in Python, first in the process (s)", lambda r: r.get("build_first_s"), "{:.2f}"),
              ("build_s", "build in Python, again (s)", lambda r: r.get("build_s"), "{:.2f}")]
