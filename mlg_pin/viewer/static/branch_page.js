@@ -335,5 +335,8 @@ if (D.frames.length){ cur = {b: first, i: pos(B[first], 0)}; sel.value = first; 
   slider.value = 0; showFrame(0); playCycle(); }
 else toEnd(first, false);
 tick();
+// ready means the gear is drawn too: meshcat's loop renders it at the browser's first frame, which
+// mostly comes while plotly.js is being parsed; if none has come yet, it is rendered here
+if (!viewer.renderer.info.render.frame) viewer.render();
 window.mlg.ready = true;
 })();
