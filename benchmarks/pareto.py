@@ -3,8 +3,8 @@
 min F_uc and min k subject to theta_ov0 within 0.1 deg of the default design's, over the paper's
 (k, l_u, s_l) and bounds (``mlg optimize --objectives F_uc,k``).
 
-    .venv/bin/python benchmarks/pareto.py [--repeats 3] [--seeds 3] [--default-generations 50]
-                                          [--best 20:250]
+    .venv/bin/python benchmarks/pareto.py [--repeats 3] [--seeds 3] [--default-generations 40]
+                                          [--best 20:200]
 
 Each run uses a fresh evaluator (nothing cached between runs; its first design is a cold start).
 The hypervolume of every front is pymoo's HV in objectives normalized by the ideal and nadir
@@ -60,8 +60,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=3, help="runs of the epsilon-constraint front")
     ap.add_argument("--seeds", type=int, default=3, help="NSGA-II seeds per setting")
-    ap.add_argument("--default-generations", type=int, default=50)
-    ap.add_argument("--best", default="20:250", metavar="POP:GEN", help="NSGA-II's best setting found")
+    ap.add_argument("--default-generations", type=int, default=40)
+    ap.add_argument("--best", default="20:200", metavar="POP:GEN", help="NSGA-II's best setting found")
     a = ap.parse_args(argv)
     best_pop, best_gen = map(int, a.best.split(":"))
     gear = Gear.load()
