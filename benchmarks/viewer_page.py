@@ -12,8 +12,9 @@ process, as ``mlg analyze`` pays it with its imports, and the median of the next
 ``LOADS`` loads in headless Chromium (Debian's /usr/bin/chromium, software WebGL, every hostname
 blocked; the pages' loads interleaved, so that they share the machine's load alike), timing
 ``page.goto`` until ``window.mlg.ready`` (and the CPU time Chromium's processes spend on it,
-which a shared machine stretches less than the wall time); and ``mlg.show`` (the median over 20 points of every
-load, then the median over the loads).
+which a shared machine stretches less than the wall time, split into the page's renderer process
+and the GPU process); ``mlg.show`` (the median over 20 points of every load, then the median over
+the loads); and one frame of the 3-D view rendered and rasterised (``FRAME_JS``, the same medians).
 
     .venv/bin/python benchmarks/viewer_page.py --analysis                 # this checkout; refreshes its doc section
     PYTHONPATH=/path/to/other/checkout .venv/bin/python benchmarks/viewer_page.py --analysis \\
@@ -103,6 +104,14 @@ SHOW_JS = ("(() => { const b = mlg.branches()[0], ts = []; "
            "ts.sort((x, y) => x - y); return (ts[9] + ts[10]) / 2; })()")
 
 
+#: one frame of the 3-D view: meshcat's render, then a one-pixel readPixels, which waits until the
+#: WebGL frame is rasterised (by SwiftShader on the CPU here); the median of 20
+FRAME_JS = ("(() => { const gl = viewer.renderer.getContext(), px = new Uint8Array(4), ts = []; "
+            "for (let i = 0; i < 20; i++) { const t = performance.now(); viewer.render(); "
+            "gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px); ts.push(performance.now() - t); } "
+            "ts.sort((x, y) => x - y); return (ts[9] + ts[10]) / 2; })()")
+
+
 def browser_cpu_s() -> dict:
     """pid -> (kind, CPU seconds, user + system) of every Chromium process under this one: a load's
     CPU cost, which the other work on a shared machine stretches far less than its wall time.  The
@@ -127,10 +136,10 @@ def cpu_spent(before: dict, after: dict, kind: str | None = None) -> float:
 
 
 def load_times(paths: list[str], loads: int) -> dict:
-    """path -> dict(load_s=[...], cpu_s=[...], show_ms=[...]): ``loads`` rounds, each loading every
-    page once."""
+    """path -> dict(load_s=[...], cpu_s=[...], cpu_renderer_s=[...], cpu_gpu_s=[...], show_ms=[...],
+    frame_ms=[...]): ``loads`` rounds, each loading every page once."""
     from playwright.sync_api import sync_playwright
-    out = {p: dict(load_s=[], cpu_s=[], cpu_renderer_s=[], cpu_gpu_s=[], show_ms=[]) for p in paths}
+    out = {p: dict(load_s=[], cpu_s=[], cpu_renderer_s=[], cpu_gpu_s=[], show_ms=[], frame_ms=[]) for p in paths}
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path="/usr/bin/chromium", args=FLAGS)
         try:
@@ -147,6 +156,7 @@ def load_times(paths: list[str], loads: int) -> dict:
                     out[path]["cpu_renderer_s"].append(cpu_spent(cpu, now, "renderer"))
                     out[path]["cpu_gpu_s"].append(cpu_spent(cpu, now, "gpu-process"))
                     out[path]["show_ms"].append(page.evaluate(SHOW_JS))
+                    out[path]["frame_ms"].append(page.evaluate(FRAME_JS))
                     page.close()
         finally:
             browser.close()
@@ -191,7 +201,8 @@ def measure(a, d: str) -> dict:
                  cpu_s=statistics.median(lt[path]["cpu_s"]),
                  cpu_renderer_s=statistics.median(lt[path]["cpu_renderer_s"]),
                  cpu_gpu_s=statistics.median(lt[path]["cpu_gpu_s"]),
-                 show_ms=statistics.median(lt[path]["show_ms"]))
+                 show_ms=statistics.median(lt[path]["show_ms"]),
+                 frame_ms=statistics.median(lt[path]["frame_ms"]))
     return res
 
 
@@ -205,6 +216,7 @@ def table(now: dict, before: dict | None) -> str:
              ("cpu_renderer_s", "    of it: the page's renderer process (s)", lambda r: r.get("cpu_renderer_s"), "{:.2f}"),
              ("cpu_gpu_s", "    of it: the GPU process, SwiftShader and compositing (s)", lambda r: r.get("cpu_gpu_s"), "{:.2f}"),
              ("show_ms", "`show()`, median (ms)", lambda r: r["show_ms"], "{:.1f}"),
+             ("frame_ms", "a frame of the 3-D view, rendered and rasterised, median (ms)", lambda r: r.get("frame_ms"), "{:.0f}"),
              ("build_first_s", "build in Python, first in the process (s)", lambda r: r.get("build_first_s"), "{:.2f}"),
              ("build_s", "build in Python, again (s)", lambda r: r.get("build_s"), "{:.2f}")]
     for page, r in now.items():
@@ -238,9 +250,11 @@ def main(argv=None) -> None:
     now["label"], now["machine"] = a.label, machine_info(("pin", "numpy", "meshcat", "playwright"))
     before = save_and_baseline(a, now)
     md = ["## The branch viewer page (`benchmarks/viewer_page.py`)", "", machine_line(now["machine"]), "",
-          "Load = `page.goto` until `window.mlg.ready`, headless Debian Chromium, software WebGL, the pages' "
+          "Load = `page.goto` (a new tab; it waits for the `load` event) until `window.mlg.ready` (both diagrams "
+          "drawn, the gear rendered, the cycle started), headless Debian Chromium, software WebGL, the pages' "
           f"loads interleaved ({a.loads} each); `show()` = one `mlg.show` (gear, overlay, diagram cursor), the median "
-          "over 20 points; build = writing the page from the traced branches in Python (see the script's docstring)."
+          "over 20 points; a frame = meshcat's render and a one-pixel readPixels (the WebGL frame rasterised), the "
+          "median over 20; build = writing the page from the traced branches in Python (see the script's docstring)."
           + before_sentence(before),
           "", table(now, before)]
     publish(a, "viewer_page", "viewer-page", "\n".join(md), now, before)
