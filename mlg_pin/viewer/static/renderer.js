@@ -1,7 +1,7 @@
 // meshcat's WebGL renderer, made here rather than by meshcat.Viewer (which takes it as its third
 // argument) to choose its antialiasing: a software WebGL (SwiftShader, llvmpipe) rasterises every
-// frame on the CPU, and multisampled 4x a frame of the gear took 2.3x as long (290 against 120 ms,
-// headless Chromium on the 2-core machine under load).  So the renderer starts without
+// frame on the CPU, and multisampled 4x a frame of the gear took 2.5x as long (346 against 138 ms
+// rendered and rasterised, benchmarks/viewer_page.py under load).  So the renderer starts without
 // antialiasing and, on a GPU, is made again with it (meshcat's own setting); asking a throwaway
 // context first would cost a software WebGL a second context (20-120 ms).  The rest is meshcat's
 // own setup (alpha, soft shadow maps, the canvas in the pane).
