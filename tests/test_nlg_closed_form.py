@@ -25,6 +25,7 @@ import pinocchio as pin
 import pytest
 
 from mlg_pin import Gear, bundled_file
+from mlg_pin.analysis import locks
 from mlg_pin.analysis.cusp import critical_unlock
 from mlg_pin.model import statics
 
@@ -427,3 +428,31 @@ def test_up_lock_cusp_against_a_brute_force_scan(gear):
     assert gear.retraction_angle(c.x) > ARGS["stroke"] / 2                  # on the up half
     _close(c.critical_unlock_force, F_uc, F_uc, rel=1e-6)
     _close(c.critical_unlock_angle, theta_c, theta_c, rel=1e-6)
+
+
+# ------------------------------------------------- the locked-state analyses (analysis.locks)
+@pytest.mark.parametrize("name, half", [("down_lock", "down"), ("up_lock", "up")])
+def test_each_locked_state_by_name_rests_where_the_closed_form_puts_its_lock(gear, name, half):
+    # found by name alone (no seed): the analyses' own walk to the right end of the stroke
+    st = locks.locked_stop_state(gear, gear.parameter_vector(), name)
+    pts = pose(ARGS, _var(ARGS["stop_angle"]), half)
+    _close(st.theta1, pts["theta1"].value, math.pi)
+    r = stop_reaction(ARGS, half)
+    _close(st.stop.stop_reaction, r, abs(r))
+
+
+def test_up_lock_holding_margin_by_name_is_the_closed_forms(gear):
+    m = locks.holding_margin(gear, locked_state="up_lock")
+    assert (m.locked_state, m.limit) == ("up_lock", locks.STOP_REACTION_ZERO)
+    _close(m.load_factor, holding_margin(ARGS, "up"), holding_margin(ARGS, "up"))
+
+
+@pytest.mark.parametrize("name, half", [("down_lock", "down"), ("up_lock", "up")])
+def test_each_locked_states_cusp_by_name_is_the_brute_force_scans(gear, name, half):
+    F_uc, theta_c = cusp(ARGS, half)
+    c = locks.unlock_cusp(gear, locked_state=name)
+    assert c.locked_state == name
+    _close(c.critical_unlock_force, F_uc, F_uc, rel=1e-6)
+    _close(c.critical_unlock_angle, theta_c, theta_c, rel=1e-6)
+    on_up_half = gear.retraction_angle(c.x) > ARGS["stroke"] / 2
+    assert on_up_half == (half == "up")
