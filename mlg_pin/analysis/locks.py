@@ -264,7 +264,7 @@ def _locus_shape(model, p, theta_s: float, side: str, seed) -> str:
     if not (math.isfinite(fa) and math.isfinite(fb)) or sign * (fb - fa) > 0:
         return ""
     way, extreme = ("falls", "largest") if side == "above" else ("rises", "least")
-    return (f"; the fold locus {way} away from the straight side-stay (F_u = {fa:.1f} N at theta_ov = "
+    return (f"; the fold locus {way} away from the straight stay (F_u = {fa:.1f} N at theta_ov = "
             f"{math.degrees(sign * (theta_s + 0.5 * DEG)):.2f} deg, {fb:.1f} N at "
             f"{math.degrees(sign * (theta_s + 2.0 * DEG)):.2f} deg): its {extreme} force is at the locked region's "
             f"edge, with no cusp beyond it")

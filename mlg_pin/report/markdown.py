@@ -456,7 +456,7 @@ def _locked_state_answer(name: str, d: dict) -> str:
         text += "; its stop is emptied by " + " or by ".join(a for a in alone if a) + " alone"
     lr = d.get("locked_region_N")
     if lr:
-        text += (f"; the unlock force that holds the straight side-stay at M_act = 0 (the locked region's edges) is "
+        text += (f"; the unlock force that holds the stay straight at M_act = 0 (the locked region's edges) is "
                  f"{lr['upper'] * KN:.3f} kN at theta_ov = {d['structural_angle_deg']:.2f} deg and "
                  f"{lr['lower'] * KN:.3f} kN at {-d['structural_angle_deg']:.2f} deg")
     if hm:
