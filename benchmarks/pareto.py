@@ -110,7 +110,8 @@ Hypervolume: pymoo's HV in objectives normalized by the epsilon-constraint front
 k {front.nadir[1]:.0f} N/m), reference point (1.1, 1.1); the most any front can reach is
 1.21 - (the area above the true front), so the numbers compare fronts, not percentages.  A model
 evaluation is one cusp solve or one equilibrium solve.  Medians of {mine['runs']} runs (ours) and
-{a.seeds} seeds (NSGA-II), a fresh evaluator each run; measured under load (2 shared cores).
+{a.seeds} seeds (NSGA-II), a fresh evaluator each run; the machine's load average at the end of the
+run {os.getloadavg()[0]:.1f} (2 cores: above 2, the wall times are inflated; the counts are not).
 
 | | hypervolume | model evaluations | wall time | NSGA-II / ours, evaluations | NSGA-II reached our hypervolume after (per seed) |
 |---|---|---|---|---|---|
